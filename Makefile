@@ -1,0 +1,29 @@
+# Fresh machine: `make demo` (set up + default run) and `make test` (set up + tests).
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup demo test lint bench clean
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test,lint]'
+	touch $@
+
+setup: $(BIN)/.installed
+
+demo: setup
+	$(BIN)/pareto-shev run --out reports/demo
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+lint: setup
+	$(BIN)/ruff check pareto_shev tests benchmarks
+
+bench: setup
+	$(BIN)/python benchmarks/bench_closed_loop.py
+
+clean:
+	rm -rf $(VENV) reports/demo .pytest_cache

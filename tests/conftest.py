@@ -1,0 +1,35 @@
+from __future__ import annotations
+
+import dataclasses
+
+import matplotlib
+import pytest
+
+matplotlib.use("Agg")
+
+from pareto_shev.closed_loop import simulate  # noqa: E402
+from pareto_shev.scenario import default_scenario  # noqa: E402
+
+
+def with_controller(scenario, **changes):
+    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, **changes))
+
+
+@pytest.fixture(scope="session")
+def udds_segment_run():
+    """The default scenario over the first 300 s of UDDS (two launches, hard accelerations)."""
+    return simulate(default_scenario().replace(duration_s=300))
+
+
+@pytest.fixture(scope="session")
+def us06_run():
+    """The default scenario over all of US06 (more power asked than the powertrain has)."""
+    return simulate(default_scenario().replace(cycle="us06"))
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
