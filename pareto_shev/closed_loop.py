@@ -21,8 +21,8 @@ from pareto_shev import __version__
 from pareto_shev.controller import MompcController, observation_at
 from pareto_shev.cycles import Cycle, load_cycle
 from pareto_shev.objectives import closed_loop_summary
-from pareto_shev.plant import Plant, PlantState
 from pareto_shev.params import Scenario
+from pareto_shev.plant import Plant, PlantState
 from pareto_shev.weights import Weights
 
 TRAJECTORY_COLUMNS = (
@@ -76,6 +76,7 @@ def simulate(
     policy: WeightPolicy | None = None,
     controller: MompcController | None = None,
     progress: Callable[[int, int], None] | None = None,
+    on_step: Callable[[int, Any, Any, Any], None] | None = None,
 ) -> RunResult:
     """Run the closed loop of ``scenario`` over its cycle.
 
@@ -91,6 +92,8 @@ def simulate(
         A controller built for this scenario to reuse (it is reset first).
     progress
         Called as ``progress(t, T)`` after every step.
+    on_step
+        Called as ``on_step(t, observation, decision, plant_record)`` after every step.
 
     Returns
     -------
@@ -147,6 +150,8 @@ def simulate(
         ):  # fmt: skip
             r[col[name]] = getattr(rec, name)
         statuses.append(decision.status)
+        if on_step is not None:
+            on_step(t, obs, decision, rec)
         if progress is not None:
             progress(t + 1, n_steps)
     traj = pd.DataFrame(rows, columns=list(TRAJECTORY_COLUMNS))

@@ -94,7 +94,9 @@ class MompcController:
         self.hp: HorizonProblem = build_horizon_problem(scenario)
         self.solver = make_solver(self.hp, backend or c.backend)
         self.slices = self.hp.slices()
-        self._values = {name: np.zeros(() if param.shape == () else param.shape) for name, param in self.hp.params.items()}
+        self._values = {
+            name: np.zeros(() if param.shape == () else param.shape) for name, param in self.hp.params.items()
+        }
         self.set_weights(scenario.weights)
         self._plan_u: np.ndarray | None = None
         self._plan_v: np.ndarray | None = None  # predicted speed at k = 0..N
@@ -138,7 +140,9 @@ class MompcController:
         sigma = np.where(power >= 0.0, self.sigma_traction, self.sigma_regen)
         friction = sigma * power / 1000.0 < self.pb_min + FRICTION_MARGIN_KW
         sigma = np.where(friction, 0.0, sigma) / 1000.0
-        vals["a0"] = sigma * (power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref) + np.where(friction, self.pb_min, 0.0)
+        vals["a0"] = sigma * (power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref) + np.where(
+            friction, self.pb_min, 0.0
+        )
         vals["au"] = sigma * dp_du
         vals["av"] = sigma * dp_dv
         vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0

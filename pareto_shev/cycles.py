@@ -86,7 +86,9 @@ def _validate_frame(df: pd.DataFrame, source: str) -> tuple[float, np.ndarray, n
         bad = np.flatnonzero(~np.isfinite(numeric))
         if bad.size:
             row = int(bad[0])
-            raise CycleError(f"cycle {source}: row {row + 1}: column {col!r} is not a finite number ({df[col].iloc[row]!r})")
+            raise CycleError(
+                f"cycle {source}: row {row + 1}: column {col!r} is not a finite number ({df[col].iloc[row]!r})"
+            )
         values[col] = numeric
     t, v = values["time_s"], values["speed_mps"]
     grade = values.get("grade", np.zeros_like(v))

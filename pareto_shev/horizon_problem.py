@@ -85,8 +85,15 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     # Each objective as z' H z + g' z with constant H, g: quad_form of the bare Variable keeps
     # cvxpy from adding auxiliary variables, so the solver's x is z itself (the fast backend needs it).
     idx = {name: np.arange(i * n, (i + 1) * n) for i, name in enumerate(("u", "pb", "pe", "ev", "es", "soc"))}
-    j_m = _quadratic(z, 6 * n, [(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0),
-                                (idx["u"], c.s_accel, 1.0, 0.0)])
+    j_m = _quadratic(
+        z,
+        6 * n,
+        [
+            (idx["es"], c.q_position_per_m2, 1.0, 0.0),
+            (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0),
+            (idx["u"], c.s_accel, 1.0, 0.0),
+        ],
+    )
     # fuel per step dt (alpha P_e + beta) [g]
     j_f = _quadratic(z, 6 * n, [(idx["pe"], c.r_fuel_per_g2, dt * eng.fuel_alpha_gps_per_kw, dt * eng.fuel_beta_gps)])
     j_b = _quadratic(z, 6 * n, [(idx["soc"], c.p_soc, 1.0, -c.soc_ref)])

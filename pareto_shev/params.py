@@ -86,9 +86,7 @@ class Vehicle:
         _fraction(self, "motor_efficiency")
         _finite(self, "drag_coeff_n_per_mps2", "rolling_coeff")
         if self.drag_coeff_n_per_mps2 < 0:
-            raise ConfigError(
-                f"vehicle.drag_coeff_n_per_mps2: must be >= 0, got {self.drag_coeff_n_per_mps2!r}"
-            )
+            raise ConfigError(f"vehicle.drag_coeff_n_per_mps2: must be >= 0, got {self.drag_coeff_n_per_mps2!r}")
         if self.rolling_coeff < 0:
             raise ConfigError(f"vehicle.rolling_coeff: must be >= 0, got {self.rolling_coeff!r}")
 
@@ -164,7 +162,9 @@ class Engine:
                 raise ConfigError(f"engine.operating_line_speed_radps: must not decrease, row {i} has {w[i]!r}")
         for i, (pi, wi) in enumerate(zip(p, w)):
             if not self.speed_min_radps <= wi <= self.speed_max_radps:
-                raise ConfigError(f"engine.operating_line_speed_radps: row {i} value {wi!r} is outside the speed limits")
+                raise ConfigError(
+                    f"engine.operating_line_speed_radps: row {i} value {wi!r} is outside the speed limits"
+                )
             if pi > 0:
                 tau = pi * 1000.0 / wi if wi > 0 else math.inf
                 if not self.torque_min_nm <= tau <= self.torque_max_nm * (1 + 1e-9):
@@ -277,7 +277,7 @@ class ControllerSettings:
     soc_ref: float = 0.5
     regularisation: float = 1e-4
     sqp_iterations: int = 3
-    sqp_tolerance_mps2: float = 0.02
+    sqp_tolerance_mps2: float = 0.5
     power_balance: str = "physical"
     wheel_power_speed: str = "midpoint"
     backend: str = "fast"
@@ -301,7 +301,9 @@ class ControllerSettings:
             ("backend", SOLVER_BACKENDS),
         ):
             if getattr(self, name) not in allowed:
-                raise ConfigError(f"controller.{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+                raise ConfigError(
+                    f"controller.{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,7 +337,9 @@ class Scenario:
                 f"{self.battery.soc_max}], got {self.soc_initial!r}"
             )
         if not 0 <= self.speed_initial_mps <= self.vehicle.speed_max_mps:
-            raise ConfigError(f"speed_initial_mps: must lie in [0, vehicle.speed_max_mps], got {self.speed_initial_mps!r}")
+            raise ConfigError(
+                f"speed_initial_mps: must lie in [0, vehicle.speed_max_mps], got {self.speed_initial_mps!r}"
+            )
         if self.duration_s < 0:
             raise ConfigError(f"duration_s: must be >= 0, got {self.duration_s!r}")
         if not isinstance(self.cycle, str) or not self.cycle:

@@ -123,7 +123,9 @@ class Plant:
             hi = _largest_true(lambda a: traction_force_n(veh, a, speed, grade, self.kappa) <= veh.force_max_n, lo, hi)
         return lo, hi
 
-    def step(self, state: PlantState, accel_cmd: float, battery_cmd_kw: float, grade: float) -> tuple[PlantState, StepRecord]:
+    def step(
+        self, state: PlantState, accel_cmd: float, battery_cmd_kw: float, grade: float
+    ) -> tuple[PlantState, StepRecord]:
         """Apply the controller's acceleration and battery power for one step.
 
         Returns the next state and the record of what was applied.

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -96,13 +97,21 @@ def _theta(layout: list[tuple[str, int, int]], values: dict[str, np.ndarray | fl
     return theta
 
 
-def _data_at(hp: HorizonProblem, layout, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, object]:
-    for (name, offset, size), param in zip(layout, hp.param_order):
+def _data_at(
+    hp: HorizonProblem, layout, theta: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, object]:
+    for (_, offset, size), param in zip(layout, hp.param_order):
         val = theta[offset : offset + size]
         param.value = val[0] if param.shape == () else val.reshape(param.shape)
     data, _, _ = hp.problem.get_problem_data(cp.CLARABEL)
     P = sp.triu(sp.csc_matrix(data["P"])).toarray() if data.get("P") is not None else None
-    return P, np.asarray(data["c"], dtype=float), sp.csc_matrix(data["A"]).toarray(), np.asarray(data["b"], dtype=float), data["dims"]
+    return (
+        P,
+        np.asarray(data["c"], dtype=float),
+        sp.csc_matrix(data["A"]).toarray(),
+        np.asarray(data["b"], dtype=float),
+        data["dims"],
+    )
 
 
 def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
@@ -188,6 +197,7 @@ class FastClarabelSolver:
         self.layout = _param_layout(hp)
         self._solver: clarabel.DefaultSolver | None = None
         self._last_weights: np.ndarray | None = None
+        self.last_clarabel_s = 0.0  # time of the last Clarabel solve alone (timed here, see module doc)
         self.settings = clarabel.DefaultSettings()
         for name, value in CLARABEL_SETTINGS.items():
             setattr(self.settings, name, value)
@@ -212,7 +222,9 @@ class FastClarabelSolver:
         else:
             self._solver.update(P=m.P @ theta, q=q, A=m.A @ theta, b=b)
         self._last_weights = weights
+        t0 = time.perf_counter()
         sol = self._solver.solve()
+        self.last_clarabel_s = time.perf_counter() - t0
         status = str(sol.status)
         if status != "Solved":
             return SolveResult(False, status, None)

@@ -91,8 +91,12 @@ def test_gradient_matches_finite_difference():
     res = np.full(3, 140.0)
     p, dpu, dpv, f, dfu, dfv = wheel_power_and_gradient(V, u, v, res, 0.5)
     h = 1e-6
-    pu = (wheel_power_and_gradient(V, u + h, v, res, 0.5)[0] - wheel_power_and_gradient(V, u - h, v, res, 0.5)[0]) / (2 * h)
-    pv = (wheel_power_and_gradient(V, u, v + h, res, 0.5)[0] - wheel_power_and_gradient(V, u, v - h, res, 0.5)[0]) / (2 * h)
+    pu = (wheel_power_and_gradient(V, u + h, v, res, 0.5)[0] - wheel_power_and_gradient(V, u - h, v, res, 0.5)[0]) / (
+        2 * h
+    )
+    pv = (wheel_power_and_gradient(V, u, v + h, res, 0.5)[0] - wheel_power_and_gradient(V, u, v - h, res, 0.5)[0]) / (
+        2 * h
+    )
     np.testing.assert_allclose(dpu, pu, rtol=1e-6)
     np.testing.assert_allclose(dpv, pv, rtol=1e-6)
     assert f[1] == pytest.approx(traction_force_n(V, 0.3, 10.0, 0.0, 0.5) + 140.0 - V.mass_kg * V.gravity_mps2 * 0.01)

@@ -7,7 +7,12 @@ from pareto_shev.cycles import SHIPPED_CYCLES, load_cycle
 from pareto_shev.errors import CycleError
 
 # duration, distance and top speed from the provenance note shipped with the cycles
-EXPECTED = {"udds": (1369, 11.99, 25.35), "hwfet": (765, 16.51, 26.78), "us06": (600, 12.89, 35.90), "wltc3b": (1800, 23.27, 36.47)}
+EXPECTED = {
+    "udds": (1369, 11.99, 25.35),
+    "hwfet": (765, 16.51, 26.78),
+    "us06": (600, 12.89, 35.90),
+    "wltc3b": (1800, 23.27, 36.47),
+}
 
 
 @pytest.mark.parametrize("name", SHIPPED_CYCLES)

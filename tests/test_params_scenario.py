@@ -21,7 +21,9 @@ def test_defaults_are_the_paper():
 
 def test_overrides_from_toml(tmp_path):
     p = tmp_path / "s.toml"
-    p.write_text('cycle = "us06"\nsoc_initial = 0.6\n[vehicle]\nmass_kg = 1500\n[weights]\nalpha1 = 2\nalpha2 = 1\nalpha3 = 1\n')
+    p.write_text(
+        'cycle = "us06"\nsoc_initial = 0.6\n[vehicle]\nmass_kg = 1500\n[weights]\nalpha1 = 2\nalpha2 = 1\nalpha3 = 1\n'
+    )
     sc = load_scenario(p)
     assert sc.cycle == "us06" and sc.vehicle.mass_kg == 1500.0 and sc.soc_initial == 0.6
     assert sc.weights.alpha1 == pytest.approx(0.5)

@@ -1,0 +1,195 @@
+"""The ORIGINAL nonconvex horizon problem of P2, solved by IPOPT through casadi (optional extra).
+
+Exact bilinear wheel power, exact battery current I_b(P_b), the exact piecewise drivetrain
+map, same cost and limits as the convexified controller (including its regularisation), so
+that the relative cost gap of the convex controller's applied move can be measured::
+
+    gap = (J(best plan whose first move is the applied one) - J*) / J*
+
+Requires ``pip install 'pareto-shev[nlp]'`` (casadi ships IPOPT).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pareto_shev.controller import Observation
+from pareto_shev.errors import ConfigError
+from pareto_shev.params import Scenario
+from pareto_shev.vehicle import resistance_force_n, speed_factor
+from pareto_shev.weights import Weights
+
+
+def _casadi():
+    try:
+        import casadi
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ConfigError("the IPOPT check needs casadi: pip install 'pareto-shev[nlp]'") from None
+    return casadi
+
+
+@dataclass(frozen=True)
+class NlpSolution:
+    """Best plan found by IPOPT and its cost."""
+
+    cost: float
+    accel: np.ndarray
+    battery_kw: np.ndarray
+    success: bool
+    solve_time_s: float
+
+
+class ExactHorizonNlp:
+    """The exact horizon problem at one observation, built for repeated solves."""
+
+    def __init__(self, scenario: Scenario, obs: Observation, weights: Weights) -> None:
+        ca = _casadi()
+        self.scenario = scenario
+        c, veh, eng, batt = scenario.controller, scenario.vehicle, scenario.engine, scenario.battery
+        n, dt = c.horizon_steps, c.dt_s
+        self.n = n
+        kappa = speed_factor(c.wheel_power_speed, dt)
+        sig_t = 1.0 / (veh.driveline_efficiency * veh.motor_efficiency)
+        sig_r = (
+            veh.driveline_efficiency / veh.motor_efficiency
+            if c.power_balance == "paper"
+            else veh.driveline_efficiency * veh.motor_efficiency
+        )
+        eps = c.regularisation
+        w1, w2, w3 = (a + eps for a in weights.as_tuple())
+        res = resistance_force_n(veh, obs.grade[:n])
+        vd = obs.ref_speed_mps
+        x = ca.SX.sym("x", 2 * n)
+        u, pb = x[:n], x[n:]
+        v, es, soc = obs.speed_mps, obs.position_error_m, obs.soc
+        g, lbg, ubg = [], [], []
+        cost = 0
+        voc, rb = batt.open_circuit_voltage_v, batt.resistance_ohm
+        for k in range(n):
+            vp = v + kappa * u[k]
+            force = veh.mass_kg * u[k] + veh.drag_coeff_n_per_mps2 * vp**2 + res[k]
+            pw = force * vp / 1000.0
+            elec = ca.fmax(ca.fmax(sig_t * pw, sig_r * pw), batt.power_min_kw)
+            pe = elec - pb[k]
+            current = 2000.0 * pb[k] / (voc + ca.sqrt(voc**2 - 4000.0 * rb * pb[k]))
+            es = es + dt * (v - vd[k])
+            v = v + dt * u[k]
+            soc = soc - dt * current / batt.capacity_c
+            g += [pe, force / 1000.0, v, soc]
+            lbg += [0.0, veh.force_min_n / 1000.0, 0.0, batt.soc_min]
+            ubg += [eng.power_max_kw, veh.force_max_n / 1000.0, veh.speed_max_mps, batt.soc_max]
+            fuel = dt * (eng.fuel_alpha_gps_per_kw * pe + eng.fuel_beta_gps)
+            cost += w1 * (
+                c.q_position_per_m2 * es**2 + c.q_speed_per_mps2 * (v - vd[k + 1]) ** 2 + c.s_accel * u[k] ** 2
+            )
+            cost += w2 * c.r_fuel_per_g2 * fuel**2 + w3 * c.p_soc * (soc - c.soc_ref) ** 2
+        self._cost_fn = ca.Function("cost", [x], [cost])
+        self._g_fn = ca.Function("g", [x], [ca.vertcat(*g)])
+        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
+        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes"}
+        self._solver = ca.nlpsol("exact_p2", "ipopt", {"x": x, "f": cost, "g": ca.vertcat(*g)}, opts)
+        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, batt.power_min_kw)])
+        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, batt.power_max_kw)])
+
+    def cost(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
+        """Exact cost of a plan (k = 1..N terms, as the convex problem)."""
+        return float(self._cost_fn(np.concatenate([accel, battery_kw])))
+
+    def max_violation(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
+        """Largest constraint violation of a plan."""
+        g = np.asarray(self._g_fn(np.concatenate([accel, battery_kw]))).ravel()
+        return float(max(np.max(self.lbg - g), np.max(g - self.ubg), 0.0))
+
+    def solve(
+        self, starts: list[tuple[np.ndarray, np.ndarray]], fix_first: tuple[float, float] | None = None
+    ) -> NlpSolution:
+        """Best local optimum over ``starts``; ``fix_first`` pins (u(0), P_b(0))."""
+        import time
+
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        if fix_first is not None:
+            lbx[0] = ubx[0] = fix_first[0]
+            lbx[self.n] = ubx[self.n] = fix_first[1]
+        best: NlpSolution | None = None
+        total = 0.0
+        for accel, battery in starts:
+            x0 = np.clip(np.concatenate([accel, battery]), lbx, ubx)
+            t0 = time.perf_counter()
+            sol = self._solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+            total += time.perf_counter() - t0
+            ok = bool(self._solver.stats()["success"])
+            xs = np.asarray(sol["x"]).ravel()
+            if not ok and self.max_violation(xs[: self.n], xs[self.n :]) > 1e-6:
+                continue
+            cost = float(sol["f"])
+            if best is None or cost < best.cost:
+                best = NlpSolution(cost, xs[: self.n], xs[self.n :], ok, 0.0)
+        if best is None:
+            return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total)
+        return NlpSolution(best.cost, best.accel, best.battery_kw, best.success, total)
+
+
+@dataclass(frozen=True)
+class GapRecord:
+    """The convex controller's applied move against the exact problem at one state."""
+
+    t: int
+    speed_mps: float
+    cost_optimal: float
+    cost_applied: float
+    relative_gap: float
+    accel_applied: float
+    accel_optimal: float
+    battery_applied_kw: float
+    battery_optimal_kw: float
+    nlp_time_s: float
+
+
+def applied_move_gap(
+    scenario: Scenario, obs: Observation, weights: Weights, applied: tuple[float, float],
+    plan: tuple[np.ndarray, np.ndarray], t: int = 0,
+) -> GapRecord:  # fmt: skip
+    """Relative cost gap of ``applied`` = (u(0), P_b(0)) at ``obs`` (IPOPT from several starts)."""
+    nlp = ExactHorizonNlp(scenario, obs, weights)
+    n = nlp.n
+    ref_accel = np.diff(obs.ref_speed_mps) / scenario.controller.dt_s
+    starts = [plan, (ref_accel, np.zeros(n)), (np.zeros(n), np.zeros(n)), (ref_accel, np.full(n, 5.0))]
+    free = nlp.solve(starts)
+    fixed_starts = [(np.concatenate([[applied[0]], a[1:]]), np.concatenate([[applied[1]], b[1:]])) for a, b in starts]
+    fixed = nlp.solve(fixed_starts, fix_first=applied)
+    j_star = min(free.cost, fixed.cost)
+    gap = (fixed.cost - j_star) / abs(j_star)
+    return GapRecord(
+        t=t,
+        speed_mps=obs.speed_mps,
+        cost_optimal=j_star,
+        cost_applied=fixed.cost,
+        relative_gap=gap,
+        accel_applied=applied[0],
+        accel_optimal=float(free.accel[0]),
+        battery_applied_kw=applied[1],
+        battery_optimal_kw=float(free.battery_kw[0]),
+        nlp_time_s=free.solve_time_s,
+    )
+
+
+def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
+    """Run the closed loop of ``scenario`` and measure the applied-move gap at steps ``times``."""
+    from pareto_shev.closed_loop import simulate
+
+    wanted = set(times)
+    captured: list[tuple[int, Observation, object, object]] = []
+
+    def grab(t, obs, decision, rec):
+        if t in wanted:
+            captured.append((t, obs, decision, rec))
+
+    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab)
+    out = []
+    for t, obs, decision, rec in captured:
+        applied = (rec.accel_mps2, rec.battery_power_kw)
+        plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
+        out.append(applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t))
+    return out

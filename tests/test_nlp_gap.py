@@ -1,0 +1,33 @@
+"""The convexified controller against an independent solution of the ORIGINAL nonconvex P2.
+
+IPOPT (casadi) solves the exact horizon problem (bilinear wheel power, exact battery current,
+exact piecewise drivetrain) from several starts; the applied move's relative cost gap is
+(J with u(0), P_b(0) pinned to the applied move - J*) / J*.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("casadi")
+
+from pareto_shev.cycles import load_cycle  # noqa: E402
+from pareto_shev.nlp import gap_study  # noqa: E402
+from pareto_shev.scenario import default_scenario  # noqa: E402
+
+
+def launch_times(name: str, until: int) -> list[int]:
+    c = load_cycle(name)
+    return [t for t in range(1, min(c.steps, until)) if c.speed_mps[t] == 0 and c.speed_mps[t + 1] > 0]
+
+
+@pytest.mark.parametrize("cycle", ["udds", "us06"])
+def test_applied_move_gap_below_1e_3(cycle):
+    launches = launch_times(cycle, 210)
+    times = sorted(set(launches + [t + 1 for t in launches] + [t + 2 for t in launches] + list(range(15, 210, 23))))
+    records = gap_study(default_scenario().replace(cycle=cycle), times)
+    assert len(records) == len(times)
+    worst = max(records, key=lambda r: r.relative_gap)
+    assert worst.relative_gap <= 1e-3, worst
+    # the NLP is a real check: its optimum is never worse than the applied move's
+    assert all(r.relative_gap >= -1e-9 for r in records)
