@@ -121,8 +121,7 @@ def main() -> None:
         )
     print(f"\nfirst {args.steps} s of UDDS, same settings, fast vs cvxpy problem.solve():")
     print(
-        f"  cvxpy: per step median {cvx_seg['step_median_ms']:.3f} ms "
-        f"(solver call {cvx_seg['call_median_ms']:.3f} ms)"
+        f"  cvxpy: per step median {cvx_seg['step_median_ms']:.3f} ms (solver call {cvx_seg['call_median_ms']:.3f} ms)"
     )
     print(
         f"  fast : per step median {fast_seg['step_median_ms']:.3f} ms "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import sys
 from collections.abc import Callable
+from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -113,6 +114,95 @@ def run(
     typer.echo(f"wrote {paths['trajectory'].parent}")
     if result.summary["status"] != "ok":
         _fail(result.summary["message"], 1)
+
+
+class Backend(str, Enum):
+    loky = "loky"
+    dask = "dask"
+
+
+@app.command()
+@domain_errors
+def sweep(
+    definition: Annotated[
+        Path | None,
+        typer.Argument(help="Sweep definition TOML (default: sweeps/paper_udds.toml, else the embedded paper sweep)."),
+    ] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Results directory [sweeps/out/NAME].")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel workers (-1: all cores).")] = -1,
+    refine: Annotated[int, typer.Option(help="Extra triples placed where the fronts have the largest gaps.")] = 0,
+    backend: Annotated[Backend, typer.Option(help="loky (this machine) or dask (a cluster).")] = Backend.loky,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address tcp://HOST:PORT (with --backend dask).")
+    ] = None,
+    retry_failed: Annotated[bool, typer.Option(help="Run again the runs recorded as failed.")] = False,
+) -> None:
+    """Run one closed loop per weight triple (and cycle, and scenario variant); resumable."""
+    from pareto_shev.sweep import SweepRunner
+    from pareto_shev.sweep_definition import default_sweep, load_sweep
+
+    if definition is None:
+        default_file = Path("sweeps/paper_udds.toml")
+        sw = load_sweep(default_file) if default_file.is_file() else default_sweep()
+    else:
+        sw = load_sweep(definition)
+    out_dir = out or Path("sweeps/out") / sw.name
+    n_groups = len(sw.groups()) * len(sw.cycles)
+    typer.echo(
+        f"sweep {sw.name}: {len(sw.weights)} weight triples x {n_groups} front(s), normalisation {sw.normalisation}, "
+        f"into {out_dir}",
+        err=True,
+    )
+
+    def progress(done: int, total: int, eta: float) -> None:
+        typer.echo(f"  run {done}/{total}  ETA {eta:5.0f} s", err=True)
+
+    runner = SweepRunner(
+        sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler, progress=progress, retry_failed=retry_failed
+    )
+    result = runner.run(refine=refine)
+    meta = result.meta
+    typer.echo(
+        f"{meta['runs_ok']} ok, {meta['runs_failed']} failed of {meta['runs_total']} runs "
+        f"({meta['runs_executed_this_call']} run now) in {meta['elapsed_s']:.1f} s"
+    )
+    for key, f in meta["fronts"].items():
+        if f.get("front_size"):
+            w = f["knee_weights"]
+            typer.echo(
+                f"front {key}: {f['front_size']} non-dominated, knee at weights ({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) "
+                f"J1 {f['knee_J1']:.4g} J2 {f['knee_J2']:.4g}, normalised hypervolume {f['hypervolume_normalised']:.4f}"
+            )
+    failed = result.table[result.table.status == "failed"]
+    for _, row in failed.head(5).iterrows():
+        typer.echo(
+            f"failed {row.run_id} ({row.alpha1:.2f}, {row.alpha2:.2f}, {row.alpha3:.2f}): {row.message}", err=True
+        )
+    typer.echo(f"wrote {out_dir / 'results.csv'}")
+
+
+@app.command()
+@domain_errors
+def pareto(
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
+    objectives: Annotated[
+        str,
+        typer.Option(help="Comma-separated objective columns to minimise, e.g. rms_speed_error_mps,fuel_corrected_g."),
+    ] = "J1,J2",
+) -> None:
+    """Print the non-dominated runs of a sweep (per group and cycle) and write front.csv."""
+    from pareto_shev.sweep import load_results, pareto_front
+
+    cols = tuple(c.strip() for c in objectives.split(",") if c.strip())
+    if not cols:
+        raise ConfigError(f"objectives: give at least one column, got {objectives!r}")
+    front = pareto_front(load_results(results_dir), cols)
+    show = ["group", "cycle", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal", *cols]
+    show += [c for c in ("fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps") if c not in cols]
+    typer.echo(front[show].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
+    path = results_dir / "front.csv"
+    front.to_csv(path, index=False, float_format="%.10g")
+    typer.echo(f"wrote {path} ({len(front)} runs)")
 
 
 def main() -> None:  # pragma: no cover - entry point

@@ -116,6 +116,7 @@ class MompcController:
         """Forget the previous plan (start of a new run)."""
         self._plan_u = self._plan_v = self._plan_pb = None
         self._fallback_shift = 0
+        self.solver.reset()
 
     def _linearisation_point(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = self.n

@@ -43,6 +43,22 @@ def objectives(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     }
 
 
+def battery_energy_used_kj(scenario: Scenario, soc_start: float, soc_end: float) -> float:
+    """Net electric energy drawn from the battery, at open-circuit voltage: (SOC0 - SOC_T) Q_b V_oc [kJ]."""
+    b = scenario.battery
+    return (soc_start - soc_end) * b.capacity_c * b.open_circuit_voltage_v / 1000.0
+
+
+def soc_correction_factor_g_per_kj(scenario: Scenario) -> float:
+    """Fuel that replaces one kJ of battery energy: the engine's marginal fuel alpha [g/kJ].
+
+    SAE J1711-style net-energy-change correction: a run that ends with less charge is charged
+    the fuel the engine would burn (at its marginal rate alpha, charging losses ignored) to put
+    that energy back, so runs ending at different SOC compare fairly.
+    """
+    return scenario.engine.fuel_alpha_gps_per_kw
+
+
 def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: str) -> dict[str, Any]:
     """Objectives, KPIs and the scenario as run."""
     c, batt = scenario.controller, scenario.battery
@@ -55,9 +71,13 @@ def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: s
     out: dict[str, Any] = {"cycle": cycle_name, "steps": int(len(inputs))}
     out.update(objectives(traj, scenario))
     distance_m = float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0])
+    fuel_g = float(np.sum(inputs["fuel_rate_gps"]) * c.dt_s)
+    battery_kj = battery_energy_used_kj(scenario, float(traj["soc"].iloc[0]), float(traj["soc"].iloc[-1]))
     out.update(
         {
-            "fuel_g": float(np.sum(inputs["fuel_rate_gps"]) * c.dt_s),
+            "fuel_g": fuel_g,
+            "battery_energy_used_kj": battery_kj,
+            "fuel_corrected_g": fuel_g + soc_correction_factor_g_per_kj(scenario) * battery_kj,
             "distance_m": distance_m,
             "soc_final": float(traj["soc"].iloc[-1]),
             "max_abs_current_a": float(np.max(np.abs(current))) if current.size else 0.0,

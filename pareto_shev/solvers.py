@@ -44,12 +44,17 @@ class SolveResult:
 class HorizonSolver(Protocol):
     def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult: ...
 
+    def reset(self) -> None: ...
+
 
 class CvxpySolver:
     """Reference backend: set Parameter values and call ``problem.solve`` (DPP cache reused)."""
 
     def __init__(self, hp: HorizonProblem) -> None:
         self.hp = hp
+
+    def reset(self) -> None:
+        """Nothing to forget: every call re-solves from scratch."""
 
     def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
         for name, param in self.hp.params.items():
@@ -201,6 +206,15 @@ class FastClarabelSolver:
         self.settings = clarabel.DefaultSettings()
         for name, value in CLARABEL_SETTINGS.items():
             setattr(self.settings, name, value)
+
+    def reset(self) -> None:
+        """Drop the persistent Clarabel solver: the next solve sets it up afresh.
+
+        Clarabel keeps the equilibration computed at setup for every in-place update, so a run
+        must not inherit a solver set up by another run, or its result would depend on history.
+        """
+        self._solver = None
+        self._last_weights = None
 
     def _matrices(self, theta: np.ndarray) -> tuple[sp.csc_matrix, sp.csc_matrix]:
         m = self.cmap
