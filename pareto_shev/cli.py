@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import sys
 from collections.abc import Callable
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -116,7 +116,7 @@ def run(
         _fail(result.summary["message"], 1)
 
 
-class Backend(str, Enum):
+class Backend(StrEnum):
     loky = "loky"
     dask = "dask"
 

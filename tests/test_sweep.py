@@ -100,7 +100,7 @@ def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
     full = SweepRunner(d, tmp_path / "full", jobs=1).run().table
     out = tmp_path / "killed"
     code = (
-        "import sys; from pareto_shev.sweep import SweepRunner; from pareto_shev.sweep_definition import sweep_from_dict;"
+        "from pareto_shev.sweep import SweepRunner; from pareto_shev.sweep_definition import sweep_from_dict;"
         f"SweepRunner(sweep_from_dict({TINY | {'weights': {'source': 'lattice', 'step': 0.25}}!r}), "
         f"__import__('pathlib').Path({str(out)!r}), jobs=1).run()"
     )
