@@ -14,7 +14,8 @@ $(BIN)/.installed: pyproject.toml
 setup: $(BIN)/.installed
 
 demo: setup
-	$(BIN)/pareto-shev run --out reports/demo
+	$(BIN)/pareto-shev sweep sweeps/paper_udds.toml --out sweeps/out/paper_udds
+	$(BIN)/pareto-shev report sweeps/out/paper_udds --out reports/paper_udds
 
 test: setup
 	$(BIN)/python -m pytest -q

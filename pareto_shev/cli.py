@@ -205,6 +205,19 @@ def pareto(
     typer.echo(f"wrote {path} ({len(front)} runs)")
 
 
+@app.command()
+@domain_errors
+def report(
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Report directory [reports/NAME].")] = None,
+) -> None:
+    """Write index.html and PNG figures for a sweep (works offline from file://)."""
+    from pareto_shev.report import build_report
+
+    index = build_report(results_dir, out or Path("reports") / results_dir.name)
+    typer.echo(str(index.resolve()))
+
+
 def main() -> None:  # pragma: no cover - entry point
     app()
 

@@ -390,6 +390,7 @@ class SweepRunner:
             "name": self.sweep.name,
             "definition": self.sweep.source,
             "groups": self.sweep.groups(),
+            "group_scenarios": {f"{g}:{sc.cycle}": sc.to_dict() for g, sc in self._bases()},
             "cycles": list(self.sweep.cycles),
             "normalisation": self.sweep.normalisation,
             "normalisation_scales": self.scales,
