@@ -205,6 +205,43 @@ def pareto(
     typer.echo(f"wrote {path} ({len(front)} runs)")
 
 
+@app.command("fit-schedule")
+@domain_errors
+def fit_schedule(
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory (its static front).")],
+    criterion: Annotated[str, typer.Option(help="budget (min J2 s.t. J1 <= budget), utopia, or dominate.")] = "budget",
+    budget_j1: Annotated[float | None, typer.Option(help="J1 budget for 'budget' [the knee's J1].")] = None,
+    reference_run: Annotated[str | None, typer.Option(help="run_id of the point to dominate [the knee].")] = None,
+    evaluations: Annotated[int, typer.Option(help="Closed loops to spend.")] = 30,
+    seed: Annotated[int, typer.Option(help="Seed of the search.")] = 0,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")] = -1,
+    group: Annotated[str | None, typer.Option(help="Front to fit against, GROUP:CYCLE [the first].")] = None,
+) -> None:
+    """Fit a logistic weight schedule (Shen et al. 2018) against a sweep's static front."""
+    from pareto_shev.schedule_fit import ScheduleFitter
+
+    def progress(done: int, total: int, best: float) -> None:
+        typer.echo(f"  evaluations {done}/{total}, best criterion {best:.5g}", err=True)
+
+    fitter = ScheduleFitter(
+        criterion=criterion, budget_j1=budget_j1, reference_run=reference_run, evaluations=evaluations,
+        seed=seed, jobs=jobs, progress=progress,
+    )  # fmt: skip
+    fitter.fit(results_dir, group=group)
+    path = fitter.write()
+    s, c, r = fitter.schedule_, fitter.comparison_, fitter.record_
+    typer.echo(
+        f"schedule: k {s.steepness:.4g}, e0 {s.midpoint:.4g}, a1 in [{s.alpha1_low:.3f}, {s.alpha1_high:.3f}], "
+        f"fuel share {s.fuel_share:.3f}\nscheduled run: J1 {r['J1']:.5g}, J2 {r['J2']:.5g}, fuel {r['fuel_g']:.2f} g; "
+        f"knee J1 {fitter.knee_.J1:.5g}, J2 {fitter.knee_.J2:.5g}"
+    )
+    if c["dominates_static_runs"]:
+        typer.echo(f"dominates {len(c['dominates_static_runs'])} static runs")
+    if c["J2_offset_from_front"] is not None:
+        typer.echo(f"J2 offset from the static front at equal J1: {c['J2_offset_from_front']:+.5g}")
+    typer.echo(f"wrote {path}")
+
+
 @app.command()
 @domain_errors
 def report(

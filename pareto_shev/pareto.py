@@ -31,17 +31,17 @@ def _as_points(points: np.ndarray) -> np.ndarray:
 def _nondominated_2d(p: np.ndarray, keep_weakly: bool) -> np.ndarray:
     n = len(p)
     order = np.lexsort((np.arange(n), p[:, 1], p[:, 0]))  # by f1, then f2, then index
+    f1, f2 = p[order, 0], p[order, 1]
+    # a point is non-dominated iff its f2 beats every f2 before it in this order
+    prev_min = np.concatenate(([np.inf], np.minimum.accumulate(f2)[:-1]))
+    strict = f2 < prev_min
+    if keep_weakly:
+        # identical points are adjacent: each copies the verdict on the first of its run
+        new_run = np.concatenate(([True], (f1[1:] != f1[:-1]) | (f2[1:] != f2[:-1])))
+        run_id = np.cumsum(new_run) - 1
+        strict = strict[new_run][run_id]
     mask = np.zeros(n, dtype=bool)
-    best_f2 = np.inf
-    last = None
-    for i in order:
-        f1, f2 = p[i]
-        if f2 < best_f2:
-            mask[i] = True
-            best_f2 = f2
-            last = (f1, f2)
-        elif keep_weakly and last is not None and f1 == last[0] and f2 == last[1]:
-            mask[i] = True
+    mask[order] = strict
     return mask
 
 

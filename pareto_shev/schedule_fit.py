@@ -1,0 +1,364 @@
+"""Fitting the logistic weight schedule to a sweep's static front.
+
+Each evaluation is a closed loop, so the search is derivative-free and spends a fixed budget of
+evaluations, in parallel batches: a coarse grid over (k, e0) with the other parameters at a start
+taken from the knee, then a seeded (1 + lambda) evolution strategy in the bounded box of all five
+parameters (lambda = the batch size, the step halved after a round without improvement). Every
+evaluation is stored like a sweep run (``schedule_runs/<id>.json``), so a fit resumes.
+
+Criteria (all minimised):
+
+* ``budget``: J2 subject to J1 <= a budget (default: the knee's J1), as J2 (1 + 10 max(0, J1/B - 1));
+* ``utopia``: distance to the utopia point in (J1, J2) normalised by the static front's range;
+* ``dominate``: max((J1 - J1_p)/J1_p, (J2 - J2_p)/J2_p) for a chosen static point p (default the knee):
+  negative when the schedule dominates p.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev import __version__
+from pareto_shev.errors import ConfigError
+from pareto_shev.params import Scenario
+from pareto_shev.pareto import is_nondominated, knee_index
+from pareto_shev.run_io import write_json
+from pareto_shev.scenario import scenario_from_dict
+from pareto_shev.schedule import LogisticSchedule
+from pareto_shev.sweep import load_results
+
+CRITERIA = ("budget", "utopia", "dominate")
+PARAM_NAMES = ("steepness", "midpoint", "alpha1_low", "alpha1_high", "fuel_share")
+DEFAULT_BOUNDS = ((0.0, 20.0), (0.0, 10.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0))
+
+
+def minimise_bounded(
+    evaluate: Callable[[list[np.ndarray]], list[float]],
+    x0: np.ndarray,
+    bounds: Sequence[tuple[float, float]],
+    *,
+    grid: list[np.ndarray],
+    budget: int,
+    batch: int,
+    seed: int,
+) -> tuple[np.ndarray, float, list[tuple[np.ndarray, float]]]:
+    """Grid then (1 + lambda) evolution strategy within ``bounds``; ``evaluate`` takes a batch.
+
+    Returns the best point, its value and every (point, value) evaluated, in order.
+    """
+    rng = np.random.default_rng(seed)
+    lo = np.array([b[0] for b in bounds], dtype=float)
+    hi = np.array([b[1] for b in bounds], dtype=float)
+    history: list[tuple[np.ndarray, float]] = []
+
+    def run(points: list[np.ndarray]) -> None:
+        points = [np.clip(p, lo, hi) for p in points]
+        for p, v in zip(points, evaluate(points)):
+            history.append((p, float(v) if math.isfinite(v) else math.inf))
+
+    first = [np.clip(np.asarray(x0, dtype=float), lo, hi)] + [np.clip(g, lo, hi) for g in grid]
+    run(first[: max(1, budget)])
+    best_x, best_v = min(history, key=lambda h: h[1])
+    step = 0.25 * (hi - lo)
+    while len(history) < budget:
+        n = min(batch, budget - len(history))
+        cand = [best_x + step * rng.standard_normal(len(lo)) for _ in range(n)]
+        before = best_v
+        run(cand)
+        best_x, best_v = min(history, key=lambda h: h[1])
+        if best_v >= before:
+            step = step / 2
+    return best_x, best_v, history
+
+
+def _vector_to_schedule(x: np.ndarray, q: tuple[float, float]) -> LogisticSchedule:
+    k, e0, a, b, r = (float(v) for v in x)
+    return LogisticSchedule(
+        steepness=k, midpoint=e0, alpha1_low=min(a, b), alpha1_high=max(a, b), fuel_share=r,
+        q_position_per_m2=q[0], q_speed_per_mps2=q[1],
+    )  # fmt: skip
+
+
+def schedule_run_id(scenario: Scenario, schedule: LogisticSchedule) -> str:
+    text = json.dumps({"scenario": scenario.to_dict(), "schedule": schedule.to_dict(), "version": __version__},
+                      sort_keys=True)  # fmt: skip
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def evaluate_schedule(scenario: Scenario, schedule: LogisticSchedule) -> tuple[dict[str, Any], pd.DataFrame | None]:
+    """One closed loop under ``schedule``; never raises (a failure is a record)."""
+    from pareto_shev.closed_loop import simulate
+    from pareto_shev.sweep import _controller_for
+
+    try:
+        result = simulate(scenario, policy=schedule, controller=_controller_for(scenario))
+    except Exception as exc:  # noqa: BLE001 - recorded, the fit goes on
+        return {"status": "failed", "message": f"{type(exc).__name__}: {exc}".splitlines()[0]}, None
+    s = result.summary
+    keys = ("J_m", "J_f", "J_b", "J1", "J2", "fuel_g", "fuel_corrected_g", "soc_final", "max_abs_current_a",
+            "rms_speed_error_mps", "fallbacks", "status", "message", "wall_time_s")  # fmt: skip
+    return {k: s[k] for k in keys}, result.trajectory
+
+
+def _evaluate_remote(scenario: Scenario, schedule: LogisticSchedule) -> tuple[dict[str, Any], bytes | None]:
+    record, traj = evaluate_schedule(scenario, schedule)
+    return record, None if traj is None else traj.to_csv(index=False, float_format="%.7g").encode()
+
+
+class ScheduleFitter:
+    """Fit a :class:`LogisticSchedule` to a sweep (scikit-learn style: settings here, work in ``fit``).
+
+    Parameters
+    ----------
+    criterion : "budget", "utopia" or "dominate" (module docstring).
+    budget_j1 : the J1 budget for ``budget`` (default: the knee's J1).
+    reference_run : run_id of the static point for ``dominate`` (default: the knee).
+    evaluations : closed loops to spend.
+    seed : seed of the search.
+    jobs : parallel closed loops (-1: all cores).
+    bounds : (low, high) for steepness, midpoint, alpha1_low, alpha1_high, fuel_share.
+    progress : called as ``progress(done, budget, best_value)``.
+
+    Attributes (after ``fit``)
+    --------------------------
+    schedule_ : the best schedule.
+    record_ : its closed-loop objectives and KPIs.
+    evaluations_ : DataFrame of every evaluation.
+    comparison_ : where it falls against the static front.
+    """
+
+    def __init__(
+        self,
+        *,
+        criterion: str = "budget",
+        budget_j1: float | None = None,
+        reference_run: str | None = None,
+        evaluations: int = 30,
+        seed: int = 0,
+        jobs: int = -1,
+        bounds: Sequence[tuple[float, float]] = DEFAULT_BOUNDS,
+        progress: Callable[[int, int, float], None] | None = None,
+    ) -> None:
+        self.criterion = criterion
+        self.budget_j1 = budget_j1
+        self.reference_run = reference_run
+        self.evaluations = evaluations
+        self.seed = seed
+        self.jobs = jobs
+        self.bounds = tuple(bounds)
+        self.progress = progress
+
+    def _validate(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise ConfigError(f"criterion: must be one of {', '.join(CRITERIA)}, got {self.criterion!r}")
+        if isinstance(self.evaluations, bool) or not isinstance(self.evaluations, int) or self.evaluations < 1:
+            raise ConfigError(f"evaluations: must be an integer >= 1, got {self.evaluations!r}")
+        if self.budget_j1 is not None and not (self.budget_j1 > 0):
+            raise ConfigError(f"budget_j1: must be > 0, got {self.budget_j1!r}")
+        if len(self.bounds) != 5 or any(lo > hi for lo, hi in self.bounds):
+            raise ConfigError(f"bounds: need five (low, high) pairs with low <= high, got {self.bounds!r}")
+
+    def fit(self, results_dir: str | Path, group: str | None = None) -> ScheduleFitter:
+        """Fit against the static front of ``group`` ("GROUP:CYCLE", default the first) in ``results_dir``."""
+        self._validate()
+        results_dir = Path(results_dir)
+        table = load_results(results_dir)
+        meta_path = results_dir / "sweep.json"
+        meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+        scenarios = meta.get("group_scenarios", {})
+        keys = sorted(scenarios) or sorted({f"{g}:{c}" for g, c in zip(table.group, table.cycle)})
+        key = group or keys[0]
+        if key not in scenarios:
+            raise ConfigError(f"group: {key!r} is not a group of this sweep (groups: {', '.join(keys)})")
+        g, cycle = key.split(":", 1)
+        static = table[(table.group == int(g)) & (table.cycle == cycle) & (table.status == "ok")]
+        if len(static) < 2:
+            raise ConfigError(f"group {key}: needs at least 2 successful static runs to fit against")
+        scenario = scenario_from_dict(scenarios[key])
+        self.group_key_ = key
+        self.static_ = static
+        pts = np.array(static[["J1", "J2"]], dtype=float)
+        knee = static.iloc[knee_index(pts)]
+        self.knee_ = knee
+        crit = self._criterion(static, knee)
+        q = (scenario.controller.q_position_per_m2, scenario.controller.q_speed_per_mps2)
+        a2, a3 = float(knee.alpha2), float(knee.alpha3)
+        x0 = np.array(
+            [1.0, 0.0, float(knee.alpha1), min(1.0, float(knee.alpha1) + 0.5), a2 / (a2 + a3) if a2 + a3 else 0.5]
+        )
+        grid = [np.array([k, e0, *x0[2:]]) for k in (0.1, 1.0, 10.0) for e0 in (0.0, 1.0, 5.0)]
+        cache_dir = results_dir / "schedule_runs"
+        cache_dir.mkdir(exist_ok=True)
+        records: dict[str, dict[str, Any]] = {}
+
+        def evaluate(points: list[np.ndarray]) -> list[float]:
+            schedules = [_vector_to_schedule(p, q) for p in points]
+            ids = [schedule_run_id(scenario, s) for s in schedules]
+            todo = [(i, s) for i, s in zip(ids, schedules) if not (cache_dir / f"{i}.json").exists()]
+            for (rid, sched), (rec, traj) in zip(todo, self._map(scenario, [s for _, s in todo])):
+                rec = {"run_id": rid, **sched.to_dict(), **rec}
+                if traj is not None:
+                    (cache_dir / f"{rid}.trajectory.csv").write_bytes(traj)
+                write_json(cache_dir / f"{rid}.json", rec)
+            values = []
+            for rid in ids:
+                rec = json.loads((cache_dir / f"{rid}.json").read_text())
+                rec["criterion_value"] = crit(rec) if rec.get("status") == "ok" else math.inf
+                records[rid] = rec
+                values.append(rec["criterion_value"])
+            if self.progress is not None:
+                self.progress(len(records), self.evaluations, min(r["criterion_value"] for r in records.values()))
+            return values
+
+        batch = max(2, self._workers())
+        best_x, best_v, history = minimise_bounded(
+            evaluate, x0, self.bounds, grid=grid, budget=self.evaluations, batch=batch, seed=self.seed
+        )
+        self.schedule_ = _vector_to_schedule(best_x, q)
+        best_id = schedule_run_id(scenario, self.schedule_)
+        self.record_ = records[best_id]
+        self.criterion_value_ = best_v
+        self.evaluations_ = pd.DataFrame(
+            [records[schedule_run_id(scenario, _vector_to_schedule(x, q))] for x, _ in history]
+        )
+        self.comparison_ = compare_to_front(self.record_, static)
+        self.scenario_ = scenario
+        self.results_dir_ = results_dir
+        self.best_run_id_ = best_id
+        return self
+
+    def _criterion(self, static: pd.DataFrame, knee: pd.Series) -> Callable[[dict[str, Any]], float]:
+        if self.criterion == "budget":
+            budget = self.budget_j1 if self.budget_j1 is not None else float(knee.J1)
+            self.budget_used_ = budget
+            return lambda r: r["J2"] * (1.0 + 10.0 * max(0.0, r["J1"] / budget - 1.0))
+        if self.criterion == "utopia":
+            pts = np.array(static[["J1", "J2"]], dtype=float)
+            front = pts[is_nondominated(pts)]
+            lo, hi = front.min(axis=0), front.max(axis=0)
+            span = np.where(hi > lo, hi - lo, 1.0)
+            return lambda r: float(np.hypot((r["J1"] - lo[0]) / span[0], (r["J2"] - lo[1]) / span[1]))
+        if self.reference_run is not None:
+            ref = static[static.run_id == self.reference_run]
+            if ref.empty:
+                raise ConfigError(f"reference_run: {self.reference_run!r} is not a successful run of this group")
+            point = ref.iloc[0]
+        else:
+            point = knee
+        self.reference_point_ = point
+        return lambda r: max((r["J1"] - point.J1) / abs(point.J1), (r["J2"] - point.J2) / abs(point.J2))
+
+    def _workers(self) -> int:
+        import os
+
+        return (os.cpu_count() or 1) if self.jobs == -1 else self.jobs
+
+    def _map(self, scenario: Scenario, schedules: list[LogisticSchedule]):
+        if not schedules:
+            return []
+        if self._workers() == 1:
+            return [_evaluate_remote(scenario, s) for s in schedules]
+        from joblib import Parallel, delayed
+
+        return Parallel(n_jobs=self.jobs)(delayed(_evaluate_remote)(scenario, s) for s in schedules)
+
+    def write(self) -> Path:
+        """Write ``schedule.json``, the scheduled run's trajectory and the plots into the results directory."""
+        out = self.results_dir_
+        traj_src = out / "schedule_runs" / f"{self.best_run_id_}.trajectory.csv"
+        traj = pd.read_csv(traj_src)
+        traj.to_csv(out / "schedule_trajectory.csv", index=False, float_format="%.9g")
+        self.evaluations_.to_csv(out / "schedule_evaluations.csv", index=False, float_format="%.10g")
+        doc = {
+            "group_key": self.group_key_,
+            "schedule": self.schedule_.to_dict(),
+            "criterion": self.criterion,
+            "criterion_value": self.criterion_value_,
+            "budget_j1": getattr(self, "budget_used_", None),
+            "reference_run": getattr(self, "reference_point_", pd.Series({"run_id": None})).get("run_id"),
+            "evaluations_used": int(len(self.evaluations_)),
+            "seed": self.seed,
+            "J1": self.record_["J1"],
+            "J2": self.record_["J2"],
+            "kpis": {
+                k: self.record_[k]
+                for k in (
+                    "fuel_g",
+                    "fuel_corrected_g",
+                    "soc_final",
+                    "max_abs_current_a",
+                    "rms_speed_error_mps",
+                    "fallbacks",
+                )
+            },  # fmt: skip
+            "comparison": self.comparison_,
+            "knee": {"run_id": str(self.knee_.run_id), "J1": float(self.knee_.J1), "J2": float(self.knee_.J2)},
+        }
+        write_json(out / "schedule.json", doc)
+        _schedule_plots(self.schedule_, traj, out)
+        return out / "schedule.json"
+
+
+def compare_to_front(record: dict[str, Any], static: pd.DataFrame) -> dict[str, Any]:
+    """Which static points the scheduled run dominates, and its J2 offset from the front at equal J1."""
+    j1, j2 = record["J1"], record["J2"]
+    dominated = static[(j1 <= static.J1) & (j2 <= static.J2) & ((j1 < static.J1) | (j2 < static.J2))]
+    pts = np.array(static[["J1", "J2"]], dtype=float)
+    front = static[is_nondominated(pts)].sort_values("J1")
+    dominated_by = static[(static.J1 <= j1) & (static.J2 <= j2) & ((static.J1 < j1) | (static.J2 < j2))]
+    if front.J1.min() <= j1 <= front.J1.max() and len(front) > 1:
+        j2_front = float(np.interp(j1, front.J1, front.J2))
+        offset = j2 - j2_front
+    else:
+        j2_front, offset = None, None
+    return {
+        "dominates_static_runs": [str(r) for r in dominated.run_id],
+        "dominated_by_static_runs": [str(r) for r in dominated_by.run_id],
+        "on_or_beyond_front": bool(dominated_by.empty),
+        "front_J2_at_same_J1": j2_front,
+        "J2_offset_from_front": offset,
+    }
+
+
+def _schedule_plots(schedule: LogisticSchedule, traj: pd.DataFrame, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    es = traj.position_m - traj.ref_position_m
+    ev = traj.speed_mps - traj.ref_speed_mps
+    e = schedule.error(es, ev)
+    e_max = max(float(np.nanmax(e)) * 1.2, schedule.midpoint * 2 + 1.0)
+    grid = np.linspace(0, e_max, 400)
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(grid, schedule.alpha1(grid), "C0")
+    ax.set_xlabel("tracking error e = q_s es^2 + q_v ev^2 [m^2 + (m/s)^2]")
+    ax.set_ylabel("a1 (tracking weight)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.set_title("Logistic schedule a1(e)")
+    fig.tight_layout()
+    fig.savefig(out / "schedule_alpha1_vs_error.png", dpi=100)
+    plt.close(fig)
+    fig, ax1 = plt.subplots(figsize=(9, 4))
+    ax1.plot(traj.time_s, traj.alpha1, "C3", lw=1, label="a1(t)")
+    ax1.set_ylabel("a1")
+    ax1.set_xlabel("time [s]")
+    ax2 = ax1.twinx()
+    ax2.plot(traj.time_s, traj.ref_speed_mps, "k--", lw=0.8, label="reference speed")
+    ax2.plot(traj.time_s, traj.speed_mps, "C0", lw=0.8, label="speed")
+    ax2.set_ylabel("speed [m/s]")
+    fig.legend(loc="upper right")
+    ax1.set_title("Tracking weight along the cycle")
+    fig.tight_layout()
+    fig.savefig(out / "schedule_alpha1_along_cycle.png", dpi=100)
+    plt.close(fig)
