@@ -239,6 +239,13 @@ def fit_schedule(
         typer.echo(f"dominates {len(c['dominates_static_runs'])} static runs")
     if c["J2_offset_from_front"] is not None:
         typer.echo(f"J2 offset from the static front at equal J1: {c['J2_offset_from_front']:+.5g}")
+    m = c["static_at_mean_weights"]
+    if m.get("status") == "ok":
+        w = m["weights"]
+        typer.echo(
+            f"control: fixed weights at the schedule's mean ({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) give "
+            f"J1 {m['J1']:.5g}, J2 {m['J2']:.5g}"
+        )
     typer.echo(f"wrote {path}")
 
 

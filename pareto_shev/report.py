@@ -224,6 +224,31 @@ def _failures_text(table: pd.DataFrame) -> str:
     return text + f" Solver fallbacks (the shifted previous plan applied) over all runs: {fallbacks} steps."
 
 
+def _schedule_text(schedule: dict[str, Any] | None) -> str:
+    if not schedule:
+        return ""
+    p, c = schedule["schedule"], schedule["comparison"]
+    text = (
+        f"A logistic weight schedule was fitted ({schedule['criterion']} criterion, "
+        f"{schedule['evaluations_used']} closed loops) on front {schedule['group_key']}: k = {p['steepness']:.4g}, "
+        f"e0 = {p['midpoint']:.4g}, a1 between {p['alpha1_low']:.3f} and {p['alpha1_high']:.3f}, fuel share "
+        f"{p['fuel_share']:.3f}. Its run has J1 {schedule['J1']:.5g} and J2 {schedule['J2']:.5g} "
+        f"(knee: J1 {schedule['knee']['J1']:.5g}, J2 {schedule['knee']['J2']:.5g}); it dominates "
+        f"{len(c['dominates_static_runs'])} static runs and is dominated by {len(c['dominated_by_static_runs'])}."
+    )
+    if c.get("J2_offset_from_front") is not None:
+        text += f" At equal J1 its J2 is {c['J2_offset_from_front']:+.4g} from the static front (interpolated)."
+    m = c.get("static_at_mean_weights", {})
+    if m.get("status") == "ok":
+        w = m["weights"]
+        text += (
+            f" Control: the schedule's mean weights ({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) held fixed give J1 "
+            f"{m['J1']:.5g}, J2 {m['J2']:.5g}; where these match the schedule's, its gain comes from the level of "
+            f"the weights, which the lattice did not sample, rather than from varying them."
+        )
+    return text
+
+
 def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
     """Write ``index.html`` and its PNGs for the sweep in ``results_dir``; returns the page's path."""
     results_dir, out_dir = Path(results_dir), Path(out_dir)
@@ -278,6 +303,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         results_dir=str(results_dir),
         groups=views,
         failures_text=_failures_text(table),
+        schedule_text=_schedule_text(schedule),
         front_table=_markup(_front_table(groups, distance_m)),
         fuel_density=FUEL_DENSITY_KG_PER_L,
         versions=", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items()),

@@ -230,6 +230,21 @@ class ScheduleFitter:
             [records[schedule_run_id(scenario, _vector_to_schedule(x, q))] for x, _ in history]
         )
         self.comparison_ = compare_to_front(self.record_, static)
+        # Control experiment: the same weights on average, held fixed. If this matches the schedule,
+        # the gain comes from the weights' level, not from their variation.
+        traj = pd.read_csv(cache_dir / f"{best_id}.trajectory.csv")
+        mean = traj[["alpha1", "alpha2", "alpha3"]].iloc[:-1].mean()
+        share = float(mean.alpha2 / (mean.alpha2 + mean.alpha3)) if mean.alpha2 + mean.alpha3 > 0 else 0.5
+        fixed = np.array([0.0, 0.0, float(mean.alpha1), float(mean.alpha1), share])
+        evaluate([fixed])
+        fixed_rec = records[schedule_run_id(scenario, _vector_to_schedule(fixed, q))]
+        self.comparison_["static_at_mean_weights"] = {
+            "weights": [float(mean.alpha1), float(mean.alpha2), float(mean.alpha3)],
+            "J1": fixed_rec.get("J1"),
+            "J2": fixed_rec.get("J2"),
+            "fuel_g": fixed_rec.get("fuel_g"),
+            "status": fixed_rec.get("status"),
+        }
         self.scenario_ = scenario
         self.results_dir_ = results_dir
         self.best_run_id_ = best_id

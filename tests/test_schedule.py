@@ -94,6 +94,11 @@ def test_fit_on_a_sweep_writes_outputs_and_is_reproducible(tmp_path):
     doc = json.loads(path.read_text())
     assert doc["evaluations_used"] == 12 and doc["group_key"] == "0:udds"
     assert (tmp_path / "schedule_alpha1_vs_error.png").exists() and (tmp_path / "schedule_trajectory.csv").exists()
+    assert doc["comparison"]["static_at_mean_weights"]["status"] == "ok"
+    from pareto_shev.report import build_report
+
+    page = build_report(tmp_path, tmp_path / "rep").read_text()
+    assert 'id="schedule"' in page and "fitted schedule" in page
     again = ScheduleFitter(criterion="utopia", evaluations=12, seed=3, jobs=1).fit(tmp_path)
     assert again.schedule_ == fitter.schedule_
     res = CliRunner().invoke(app, ["fit-schedule", str(tmp_path), "--evaluations", "12", "--seed", "3", "--jobs", "1",
