@@ -251,6 +251,20 @@ def fit_schedule(
 
 @app.command()
 @domain_errors
+def baselines(
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
+) -> None:
+    """DP optimum, thermostat and ECMS on the speed of each front's knee run; writes baselines.csv."""
+    from pareto_shev.baselines import run_baselines
+
+    df = run_baselines(results_dir)
+    cols = ["controller", "cycle", "fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps", "time_s"]
+    typer.echo(df[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
+    typer.echo(f"wrote {results_dir / 'baselines.csv'}")
+
+
+@app.command()
+@domain_errors
 def report(
     results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Report directory [reports/NAME].")] = None,

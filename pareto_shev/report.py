@@ -224,6 +224,39 @@ def _failures_text(table: pd.DataFrame) -> str:
     return text + f" Solver fallbacks (the shifted previous plan applied) over all runs: {fallbacks} steps."
 
 
+def _baselines_figure(g: GroupView, base: pd.DataFrame, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ax.scatter(g.ok.rms_speed_error_mps, g.ok.fuel_corrected_g, s=16, c="0.65", label="MOMPC runs")
+    ax.scatter(g.front.rms_speed_error_mps, g.front.fuel_corrected_g, s=26, c="C0", label="front of P1")
+    markers = {
+        "dp_charge_sustaining": "P",
+        "dp_at_knee_final_soc": "X",
+        "thermostat": "s",
+        "ecms_charge_sustaining": "^",
+    }
+    for i, (_, r) in enumerate(base.iterrows()):
+        ax.plot([r.rms_speed_error_mps], [r.fuel_corrected_g], markers.get(r.controller, "o"), color=f"C{i + 1}",
+                ms=11, label=str(r.controller))  # fmt: skip
+    if _log_if_wide(g.ok.rms_speed_error_mps.to_numpy()):
+        ax.set_xscale("log")
+    ax.set_xlabel("RMS speed error [m/s]")
+    ax.set_ylabel("SOC-corrected fuel [g]")
+    ax.set_title(f"Fuel against tracking, with reference points, {g.label}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _baselines_table(base: pd.DataFrame) -> str:
+    cols = ["controller", "cycle", "fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps", "J1", "J2",
+            "max_abs_current_a", "speed_source"]  # fmt: skip
+    return base[[c for c in cols if c in base.columns]].to_html(
+        index=False, classes="sortable", float_format=lambda x: f"{x:.5g}", border=0
+    )
+
+
 def _schedule_text(schedule: dict[str, Any] | None) -> str:
     if not schedule:
         return ""
@@ -257,6 +290,10 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     schedule_path = results_dir / "schedule.json"
     schedule = json.loads(schedule_path.read_text()) if schedule_path.is_file() else None
+    base_path = results_dir / "baselines.csv"
+    baselines = pd.read_csv(base_path) if base_path.is_file() else None
+    if baselines is not None and "fuel_g" in baselines.columns:
+        baselines = baselines[pd.to_numeric(baselines.fuel_g, errors="coerce").notna()]
     out_dir.mkdir(parents=True, exist_ok=True)
     groups = _groups(table, meta)
     scenarios = meta.get("group_scenarios", {})
@@ -269,6 +306,14 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
             _front_figure(g, out_dir / front_png, sched)
             _ternary_figure(g, out_dir / ternary_png)
             _pairs_figure(g, out_dir / pairs_png)
+        base_png = None
+        if baselines is not None and not g.ok.empty:
+            mine = baselines[
+                (baselines.group == int(g.key.split(":")[0])) & (baselines.cycle == g.key.split(":", 1)[1])
+            ]
+            if not mine.empty:
+                base_png = f"baselines_{i}.png"
+                _baselines_figure(g, mine, out_dir / base_png)
         runs = []
         if g.knee is not None:
             scenario = scenario_from_dict(scenarios[g.key]) if g.key in scenarios else scenario_from_dict({})
@@ -293,6 +338,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
                 "drivers": _drivers_text(g),
                 "runs": runs,
                 "has_schedule": sched is not None,
+                "baselines_png": base_png,
             }
         )
     env = Environment(loader=PackageLoader("pareto_shev", "templates"), autoescape=select_autoescape(["html"]))
@@ -304,6 +350,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         groups=views,
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule),
+        baselines_table=_markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
         front_table=_markup(_front_table(groups, distance_m)),
         fuel_density=FUEL_DENSITY_KG_PER_L,
         versions=", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items()),
