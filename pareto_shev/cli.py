@@ -263,6 +263,40 @@ def baselines(
     typer.echo(f"wrote {results_dir / 'baselines.csv'}")
 
 
+@app.command("nlp-check")
+@domain_errors
+def nlp_check(
+    scenario: ScenarioOpt = None,
+    cycle: CycleOpt = None,
+    weights: WeightsOpt = None,
+    count: Annotated[int, typer.Option(help="Evenly spaced states to check (launches are added).")] = 20,
+    until: Annotated[int, typer.Option(help="Check within the first UNTIL seconds.")] = 400,
+) -> None:
+    """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp])."""
+    import numpy as np
+
+    from pareto_shev.api import build_scenario
+    from pareto_shev.cycles import load_cycle
+    from pareto_shev.nlp import check_times, gap_study, warm_ipopt_times
+
+    sc = build_scenario(scenario, cycle=cycle, weights=weights)
+    times = check_times(load_cycle(sc.cycle).speed_mps, count, until)
+    typer.echo(f"checking {len(times)} states along {sc.cycle}", err=True)
+    gaps = gap_study(sc, times)
+    timing = warm_ipopt_times(sc, times)
+    for g in gaps:
+        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  gap {g.relative_gap:9.2e}  u {g.accel_applied:+.3f} "
+                   f"(IPOPT {g.accel_optimal:+.3f}) m/s^2  P_b {g.battery_applied_kw:+.3f} (IPOPT "
+                   f"{g.battery_optimal_kw:+.3f}) kW")  # fmt: skip
+    ours = np.median([t[1] for t in timing])
+    ipopt = np.median([t[2] for t in timing])
+    worst = max(g.relative_gap for g in gaps)
+    typer.echo(
+        f"max relative cost gap {worst:.2e}; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
+        f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
+    )
+
+
 @app.command()
 @domain_errors
 def report(

@@ -193,3 +193,37 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
         plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
         out.append(applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t))
     return out
+
+
+def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None) -> list[int]:
+    """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations)."""
+    steps = len(cycle_speed) - 1 if until is None else min(until, len(cycle_speed) - 1)
+    launches = [t for t in range(1, steps) if cycle_speed[t] == 0 and cycle_speed[t + 1] > 0]
+    even = list(np.linspace(5, steps - 1, count).astype(int))
+    return sorted(set(even + launches + [t + 1 for t in launches if t + 1 < steps]))
+
+
+def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, float, float, float]]:
+    """(t, our step time, warm-started IPOPT time, relative cost gap of our plan) at ``times``.
+
+    IPOPT solves the exact problem once from our own plan (a warm start as good as the previous
+    solution shifted); our time is the controller's whole step (all its SQP solves).
+    """
+    from pareto_shev.closed_loop import simulate
+
+    wanted, captured = set(times), []
+
+    def grab(t, obs, decision, rec):
+        if t in wanted:
+            captured.append((t, obs, decision))
+
+    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab)
+    out = []
+    for t, obs, decision in captured:
+        nlp = ExactHorizonNlp(scenario, obs, scenario.weights)
+        plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
+        sol = nlp.solve([plan])
+        ours = nlp.cost(*plan) if nlp.max_violation(*plan) < 1e-6 else float("nan")
+        gap = (ours - sol.cost) / abs(sol.cost) if np.isfinite(ours) else float("nan")
+        out.append((t, decision.solve_time_s, sol.solve_time_s, gap))
+    return out

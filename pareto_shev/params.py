@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,14 +24,14 @@ SOLVER_BACKENDS = ("fast", "cvxpy")
 def _positive(obj: object, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
             raise ConfigError(f"{_prefix(obj)}{name}: must be a finite number > 0, got {value!r}")
 
 
 def _finite(obj: object, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value)):
             raise ConfigError(f"{_prefix(obj)}{name}: must be a finite number, got {value!r}")
 
 

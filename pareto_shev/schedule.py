@@ -14,6 +14,7 @@ at e = 0. Shen's form is a_lo = 0, a_hi = 1, e0 = 0: a1 = 1/(1 + exp(-k e)), equ
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +48,7 @@ class LogisticSchedule:
         for name in ("steepness", "midpoint", "alpha1_low", "alpha1_high", "fuel_share", "q_position_per_m2",
                      "q_speed_per_mps2"):  # fmt: skip
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ConfigError(f"schedule.{name}: must be a finite number, got {v!r}")
         if self.steepness < 0:
             raise ConfigError(f"schedule.steepness: must be >= 0, got {self.steepness!r}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from pareto_shev.errors import ConfigError
@@ -28,7 +29,7 @@ class Weights:
     def __post_init__(self) -> None:
         values = (self.alpha1, self.alpha2, self.alpha3)
         for i, value in enumerate(values, start=1):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise ConfigError(f"weights.alpha{i}: must be a finite number, got {value!r}")
             if value < 0:
                 raise ConfigError(f"weights.alpha{i}: must be >= 0, got {value!r}")

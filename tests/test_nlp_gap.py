@@ -31,3 +31,13 @@ def test_applied_move_gap_below_1e_3(cycle):
     assert worst.relative_gap <= 1e-3, worst
     # the NLP is a real check: its optimum is never worse than the applied move's
     assert all(r.relative_gap >= -1e-9 for r in records)
+
+
+def test_nlp_check_command():
+    from typer.testing import CliRunner
+
+    from pareto_shev.cli import app
+
+    res = CliRunner().invoke(app, ["nlp-check", "--count", "3", "--until", "60"])
+    assert res.exit_code == 0, res.output
+    assert "max relative cost gap" in res.output
