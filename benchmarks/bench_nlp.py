@@ -36,7 +36,8 @@ def main() -> None:
         f"  ours (whole step, SQP):   median {1e3 * np.median(ours):.3f} ms, p95 {1e3 * np.percentile(ours, 95):.3f} ms"
     )
     print(
-        f"  IPOPT, warm from our plan: median {1e3 * np.median(ipopt):.3f} ms, p95 {1e3 * np.percentile(ipopt, 95):.3f} ms"
+        f"  IPOPT, warm from our plan: median {1e3 * np.median(ipopt):.3f} ms, "
+        f"p95 {1e3 * np.percentile(ipopt, 95):.3f} ms"
     )
     print(f"  ratio IPOPT / ours (medians): {np.median(ipopt) / np.median(ours):.1f}x")
     gaps = [g.relative_gap for g in gap_study(sc, times)]
