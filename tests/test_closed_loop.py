@@ -151,3 +151,13 @@ def test_user_cycle_with_grade(tmp_path):
     assert_plant_limits(res.trajectory, sc)
     assert res.summary["cycle"] == "hill"
     assert load_cycle(p).grade[5] == 0.05
+
+
+def test_whole_udds_default_quality():
+    """The paper's default scenario over all of UDDS: every limit on the plant, tracking, current limit binding."""
+    sc = default_scenario()
+    res = simulate(sc)
+    assert_plant_limits(res.trajectory, sc)
+    s = res.summary
+    assert s["rms_speed_error_mps"] < 0.5 and s["fallbacks"] == 0 and s["accel_cut_steps"] == 0
+    assert s["steps_at_current_limit"] >= 20
