@@ -184,7 +184,7 @@ def _answer_text(g: GroupView, distance_m: dict[str, float]) -> str:
     )
 
 
-def _front_table(groups: list[GroupView], distance_m: dict[str, float]) -> str:
+def _front_table(groups: list[GroupView], distance_m: dict[str, float], schedule: dict[str, Any] | None) -> str:
     rows = []
     for g in groups:
         for _, r in g.front.iterrows():
@@ -206,6 +206,21 @@ def _front_table(groups: list[GroupView], distance_m: dict[str, float]) -> str:
                     "run_id": r.run_id,
                 }
             )
+    if schedule:
+        k = schedule["kpis"]
+        label = next((g.label for g in groups if g.key == schedule.get("group_key")), schedule.get("group_key"))
+        rows.append(
+            {
+                "front": f"{label}: fitted schedule",
+                "a1": float("nan"), "a2": float("nan"), "a3": float("nan"),
+                "J1": schedule["J1"], "J2": schedule["J2"],
+                "fuel [g]": k["fuel_g"],
+                "fuel [L/100 km]": liters_per_100km(k["fuel_g"], distance_m.get(schedule["group_key"], float("nan"))),
+                "SOC-corrected fuel [g]": k["fuel_corrected_g"], "final SOC": k["soc_final"],
+                "max |I_b| [A]": k["max_abs_current_a"], "RMS speed error [m/s]": k["rms_speed_error_mps"],
+                "fallbacks": int(k["fallbacks"]), "run_id": "schedule",
+            }
+        )  # fmt: skip
     df = pd.DataFrame(rows)
     if df.empty:
         return "<p>No non-dominated run.</p>"
@@ -351,7 +366,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule),
         baselines_table=_markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
-        front_table=_markup(_front_table(groups, distance_m)),
+        front_table=_markup(_front_table(groups, distance_m, schedule)),
         fuel_density=FUEL_DENSITY_KG_PER_L,
         versions=", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items()),
         elapsed=f"{meta.get('elapsed_s', float('nan')):.1f}",
