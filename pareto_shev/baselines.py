@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev import battery as bat
-from pareto_shev.closed_loop import TRAJECTORY_COLUMNS, prepare_cycle
+from pareto_shev.closed_loop import PLANT_RECORD_COLUMNS, TRAJECTORY_COLUMNS, prepare_cycle, trajectory_frame
 from pareto_shev.cycles import Cycle
 from pareto_shev.errors import ConfigError
 from pareto_shev.objectives import closed_loop_summary
@@ -105,19 +104,13 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
         demand = plant.electric_demand_kw(accel[t], state.speed_mps, trace.grade[t])
         cmd = decide(t, state.soc, demand)
         state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]))
-        for name in ("accel_mps2", "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
-                     "battery_current_a", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
-                     "wheel_power_kw", "motor_power_kw", "accel_cut"):  # fmt: skip
+        for name in PLANT_RECORD_COLUMNS:
             r[col[name]] = getattr(rec, name)
         r[col["accel_cmd_mps2"]] = accel[t]
         r[col["solve_time_s"]] = 0.0
         r[col["fallback"]] = 0.0
         r[col["sqp_iterations"]] = 0
-    traj = pd.DataFrame(rows, columns=list(TRAJECTORY_COLUMNS))
-    traj["solver_status"] = [label] * n + [""]
-    traj["fallback"] = traj["fallback"].map(lambda x: bool(x) if not math.isnan(x) else pd.NA).astype("boolean")
-    traj["accel_cut"] = traj["accel_cut"].map(lambda x: bool(x) if not math.isnan(x) else pd.NA).astype("boolean")
-    traj["sqp_iterations"] = traj["sqp_iterations"].astype("Int64")
+    traj = trajectory_frame(rows, [label] * n + [""])
     summary = closed_loop_summary(traj, scenario, cycle_name=trace.name)
     summary["controller"] = label
     return traj, summary

@@ -35,6 +35,24 @@ TRAJECTORY_COLUMNS = (
 )  # fmt: skip
 
 
+PLANT_RECORD_COLUMNS = (
+    "accel_mps2", "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
+    "battery_current_a", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
+    "wheel_power_kw", "motor_power_kw", "accel_cut",
+)  # fmt: skip
+"""Trajectory columns copied from the plant's StepRecord of the same name."""
+
+
+def trajectory_frame(rows: np.ndarray, statuses: list[str]) -> pd.DataFrame:
+    """The trajectory table from its numeric rows (``TRAJECTORY_COLUMNS`` order) and solver statuses."""
+    traj = pd.DataFrame(rows, columns=list(TRAJECTORY_COLUMNS))
+    traj["solver_status"] = statuses[: len(traj)]
+    for name in ("fallback", "accel_cut"):
+        traj[name] = traj[name].map(lambda x: bool(x) if not math.isnan(x) else pd.NA).astype("boolean")
+    traj["sqp_iterations"] = traj["sqp_iterations"].astype("Int64")
+    return traj
+
+
 class WeightPolicy(Protocol):
     """Something that gives the weights in force at step t (a fixed triple or a schedule)."""
 
@@ -143,22 +161,14 @@ def simulate(
         r[col["solve_time_s"]] = decision.solve_time_s
         r[col["sqp_iterations"]] = decision.iterations
         r[col["fallback"]] = decision.fallback
-        for name in (
-            "accel_mps2", "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
-            "battery_current_a", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
-            "wheel_power_kw", "motor_power_kw", "accel_cut",
-        ):  # fmt: skip
+        for name in PLANT_RECORD_COLUMNS:
             r[col[name]] = getattr(rec, name)
         statuses.append(decision.status)
         if on_step is not None:
             on_step(t, obs, decision, rec)
         if progress is not None:
             progress(t + 1, n_steps)
-    traj = pd.DataFrame(rows, columns=list(TRAJECTORY_COLUMNS))
-    traj["solver_status"] = statuses[: len(traj)]
-    for name in ("fallback", "accel_cut"):
-        traj[name] = traj[name].map(lambda x: bool(x) if not math.isnan(x) else pd.NA).astype("boolean")
-    traj["sqp_iterations"] = traj["sqp_iterations"].astype("Int64")
+    traj = trajectory_frame(rows, statuses)
     summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
     summary["status"] = "ok" if error is None else "failed"
     summary["message"] = error or ""

@@ -101,7 +101,6 @@ class MompcController:
         self._plan_u: np.ndarray | None = None
         self._plan_v: np.ndarray | None = None  # predicted speed at k = 0..N
         self._plan_pb: np.ndarray | None = None
-        self._fallback_shift = 0
 
     # --- parameters -------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -115,7 +114,6 @@ class MompcController:
     def reset(self) -> None:
         """Forget the previous plan (start of a new run)."""
         self._plan_u = self._plan_v = self._plan_pb = None
-        self._fallback_shift = 0
         self.solver.reset()
 
     def _linearisation_point(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -191,7 +189,6 @@ class MompcController:
                 break
         if solved is None:
             return self._fallback(status, solve_time, iterations)
-        self._fallback_shift = 0
         self._plan_u = solved[sl["u"]].copy()
         self._plan_v = np.concatenate(([obs.speed_mps], solved[sl["ev"]] + obs.ref_speed_mps[1:]))
         self._plan_pb = solved[sl["pb"]].copy()
@@ -217,7 +214,6 @@ class MompcController:
             pb = np.concatenate((self._plan_pb[1:], self._plan_pb[-1:]))
             self._plan_v = np.concatenate((self._plan_v[1:], self._plan_v[-1:]))
         self._plan_u, self._plan_pb = u, pb
-        self._fallback_shift += 1
         accel = float(u[0]) if math.isfinite(u[0]) else 0.0
         return Decision(
             accel_mps2=accel,

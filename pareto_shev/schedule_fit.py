@@ -96,10 +96,10 @@ def schedule_run_id(scenario: Scenario, schedule: LogisticSchedule) -> str:
 def evaluate_schedule(scenario: Scenario, schedule: LogisticSchedule) -> tuple[dict[str, Any], pd.DataFrame | None]:
     """One closed loop under ``schedule``; never raises (a failure is a record)."""
     from pareto_shev.closed_loop import simulate
-    from pareto_shev.sweep import _controller_for
+    from pareto_shev.sweep import cached_controller
 
     try:
-        result = simulate(scenario, policy=schedule, controller=_controller_for(scenario))
+        result = simulate(scenario, policy=schedule, controller=cached_controller(scenario))
     except Exception as exc:  # noqa: BLE001 - recorded, the fit goes on
         return {"status": "failed", "message": f"{type(exc).__name__}: {exc}".splitlines()[0]}, None
     s = result.summary

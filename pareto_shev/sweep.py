@@ -83,7 +83,8 @@ def run_id_for(scenario: Scenario) -> str:
 _CONTROLLERS: dict[str, Any] = {}
 
 
-def _controller_for(scenario: Scenario):
+def cached_controller(scenario: Scenario):
+    """A controller for ``scenario`` from this process's cache (built and compiled once per structure)."""
     from pareto_shev.controller import MompcController
 
     key = json.dumps({k: v for k, v in scenario.to_dict().items() if k not in ("weights", "cycle")}, sort_keys=True)
@@ -115,7 +116,7 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
         "soc_initial": spec.scenario.soc_initial,
     }
     try:
-        result = simulate(spec.scenario, controller=_controller_for(spec.scenario))
+        result = simulate(spec.scenario, controller=cached_controller(spec.scenario))
     except Exception as exc:  # noqa: BLE001 - any failure of one run is recorded, the sweep goes on
         record = {**base, "status": "failed", "message": f"{type(exc).__name__}: {exc}".splitlines()[0]}
         record["wall_time_s"] = time.perf_counter() - started
@@ -280,7 +281,7 @@ class SweepRunner:
         ]
 
     def _normalise_by_corners(self, bases: list[tuple[int, Scenario]]) -> None:
-        corners = [self._spec(g, sc, w, "corner") for g, sc in bases for w in corner_weights()]
+        corners = self._corner_specs(bases)
         self._execute(corners)
         for g, sc in bases:
             recs = [self.records[s.run_id] for s in corners if s.group == g and s.cycle == sc.cycle]
@@ -330,6 +331,7 @@ class SweepRunner:
         return (os.cpu_count() or 1) if self.jobs == -1 else self.jobs
 
     def _corner_specs(self, bases: list[tuple[int, Scenario]]) -> list[RunSpec]:
+        """The single-objective corner runs of every group (normalisation = "corners" only)."""
         if self.sweep.normalisation != "corners":
             return []
         return [self._spec(g, sc, w, "corner") for g, sc in bases for w in corner_weights()]
