@@ -116,6 +116,21 @@ def run(
         _fail(result.summary["message"], 1)
 
 
+@app.command("scenario")
+@domain_errors
+def show_scenario(
+    scenario: ScenarioOpt = None,
+    cycle: CycleOpt = None,
+    weights: WeightsOpt = None,
+    duration: DurationOpt = None,
+) -> None:
+    """Print the scenario as run (defaults, then the file, then the options) as a TOML scenario file."""
+    from pareto_shev.api import build_scenario
+    from pareto_shev.scenario import scenario_to_toml
+
+    typer.echo(scenario_to_toml(build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)), nl=False)
+
+
 class Backend(StrEnum):
     loky = "loky"
     dask = "dask"

@@ -174,6 +174,12 @@ def simulate(
     summary["message"] = error or ""
     summary["wall_time_s"] = time.perf_counter() - started
     summary["versions"] = versions()
+    if not isinstance(policy, FixedWeights):
+        # the scenario's weights were not the ones in force: say what was
+        summary["weights"] = None
+        summary["weight_policy"] = policy.to_dict() if hasattr(policy, "to_dict") else repr(policy)
+        inputs = traj.iloc[:-1]
+        summary["weights_mean"] = {k: float(inputs[k].mean()) for k in ("alpha1", "alpha2", "alpha3")}
     return RunResult(traj, summary)
 
 

@@ -135,3 +135,33 @@ def load_scenario(path: str | Path | None = None, base: Scenario | None = None) 
     if path is None:
         return base if base is not None else default_scenario()
     return scenario_from_dict(read_toml(path), base)
+
+
+def _toml_value(value: Any) -> str:
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise ConfigError(f"scenario: cannot write {value!r} as TOML")
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """The full scenario as a TOML scenario file (every field, units in the names); inverse of load_scenario."""
+    data = scenario.to_dict()
+    lines = ["# pareto-shev scenario: every field, SI units in the names (see README)"]
+    tables = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            tables[key] = value
+        else:
+            lines.append(f"{key} = {_toml_value(value)}")
+    for name, table in tables.items():
+        lines.append(f"\n[{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"

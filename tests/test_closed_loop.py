@@ -161,3 +161,25 @@ def test_whole_udds_default_quality():
     s = res.summary
     assert s["rms_speed_error_mps"] < 0.5 and s["fallbacks"] == 0 and s["accel_cut_steps"] == 0
     assert s["steps_at_current_limit"] >= 20
+
+
+def test_paper_setting_is_reachable_and_physical_limits_still_hold():
+    """The paper's literal balance and P = F v(t): the loop runs, limits hold, regeneration gains energy."""
+    sc = with_controller(default_scenario().replace(duration_s=150), power_balance="paper", wheel_power_speed="start")
+    res = simulate(sc)
+    assert res.summary["fallbacks"] == 0
+    assert_plant_limits(res.trajectory, sc)
+    inp = res.trajectory.iloc[:-1]
+    regen = inp[inp.motor_power_kw < -1.0]
+    assert len(regen) > 5
+    np.testing.assert_allclose(regen.engine_power_kw + regen.battery_power_kw, regen.motor_power_kw / 0.96, rtol=1e-9)
+    physical = simulate(default_scenario().replace(duration_s=150)).summary
+    assert res.summary["soc_final"] > physical["soc_final"]  # 108 % regeneration recovers more charge
+
+
+def test_schedule_run_summary_names_the_policy():
+    from pareto_shev.schedule import LogisticSchedule
+
+    res = simulate(default_scenario().replace(duration_s=20), policy=LogisticSchedule.shen(1.0))
+    assert res.summary["weights"] is None and res.summary["weight_policy"]["steepness"] == 1.0
+    assert res.summary["weights_mean"]["alpha1"] >= 0.5

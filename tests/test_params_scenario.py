@@ -68,3 +68,17 @@ def test_weights_parse_and_normalise():
         Weights.parse("1,2")
     with pytest.raises(ConfigError, match="alpha2"):
         Weights(1, float("nan"), 1)
+
+
+def test_scenario_toml_round_trip(tmp_path):
+    from typer.testing import CliRunner
+
+    from pareto_shev.cli import app
+    from pareto_shev.scenario import scenario_to_toml
+
+    sc = scenario_from_dict({"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1]})
+    p = tmp_path / "s.toml"
+    p.write_text(scenario_to_toml(sc))
+    assert load_scenario(p) == sc
+    res = CliRunner().invoke(app, ["scenario", "--cycle", "hwfet"])
+    assert res.exit_code == 0 and 'cycle = "hwfet"' in res.output and "[battery]" in res.output
