@@ -61,6 +61,11 @@ DurationOpt = Annotated[
 ]
 
 
+class ControllerKind(StrEnum):
+    convex = "convex"
+    nmpc = "nmpc"
+
+
 def _progress_printer(label: str) -> Callable[[int, int], None]:
     state = {"last": -1}
     interactive = sys.stderr.isatty()
@@ -86,6 +91,9 @@ def run(
     duration: DurationOpt = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Output directory.")] = Path("reports/run"),
     figures: Annotated[bool, typer.Option(help="Write the paper's Figures 3-5 as PNG.")] = True,
+    controller: Annotated[
+        ControllerKind, typer.Option(help="convex (the SCP controller) or nmpc (IPOPT on the exact P2; needs [nlp]).")
+    ] = ControllerKind.convex,
 ) -> None:
     """Run the closed loop once (one weight triple) and write trajectory.csv, summary.json and figures."""
     from pareto_shev.api import build_scenario
@@ -100,7 +108,12 @@ def run(
         f"N = {sc.controller.horizon_steps}, dt = {sc.controller.dt_s} s",
         err=True,
     )
-    result = simulate(sc, progress=_progress_printer("closed loop"))
+    ctrl = None
+    if controller == ControllerKind.nmpc:
+        from pareto_shev.nmpc import ExactNmpcController
+
+        ctrl = ExactNmpcController(sc)
+    result = simulate(sc, controller=ctrl, progress=_progress_printer("closed loop"))
     paths = write_run(result, out)
     if figures:
         write_run_figures(result.trajectory, sc, out)

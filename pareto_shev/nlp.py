@@ -11,6 +11,7 @@ Requires ``pip install 'pareto-shev[nlp]'`` (casadi ships IPOPT).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,10 +42,15 @@ class NlpSolution:
     solve_time_s: float
 
 
-class ExactHorizonNlp:
-    """The exact horizon problem at one observation, built for repeated solves."""
+class ExactHorizonProblem:
+    """The exact horizon problem of ``scenario``, built once with casadi parameters.
 
-    def __init__(self, scenario: Scenario, obs: Observation, weights: Weights) -> None:
+    Parameters of one solve: the measured speed, distance error and SOC, the reference speeds
+    v_d(0..N), the grade resistance at k = 0..N-1, and the weights (with the controller's
+    regularisation added, as in the convex problem).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
         ca = _casadi()
         self.scenario = scenario
         c, veh, eng, batt = scenario.controller, scenario.vehicle, scenario.engine, scenario.battery
@@ -57,13 +63,13 @@ class ExactHorizonNlp:
             if c.power_balance == "paper"
             else veh.driveline_efficiency * veh.motor_efficiency
         )
-        eps = c.regularisation
-        w1, w2, w3 = (a + eps for a in weights.as_tuple())
-        res = resistance_force_n(veh, obs.grade[:n])
-        vd = obs.ref_speed_mps
         x = ca.SX.sym("x", 2 * n)
+        par = ca.SX.sym("p", 3 + (n + 1) + n + 3)
+        v, es, soc = par[0], par[1], par[2]
+        vd = par[3 : 3 + n + 1]
+        res = par[4 + n : 4 + 2 * n]
+        w1, w2, w3 = par[4 + 2 * n], par[5 + 2 * n], par[6 + 2 * n]
         u, pb = x[:n], x[n:]
-        v, es, soc = obs.speed_mps, obs.position_error_m, obs.soc
         g, lbg, ubg = [], [], []
         cost = 0
         voc, rb = batt.open_circuit_voltage_v, batt.resistance_ohm
@@ -85,50 +91,82 @@ class ExactHorizonNlp:
                 c.q_position_per_m2 * es**2 + c.q_speed_per_mps2 * (v - vd[k + 1]) ** 2 + c.s_accel * u[k] ** 2
             )
             cost += w2 * c.r_fuel_per_g2 * fuel**2 + w3 * c.p_soc * (soc - c.soc_ref) ** 2
-        self._cost_fn = ca.Function("cost", [x], [cost])
-        self._g_fn = ca.Function("g", [x], [ca.vertcat(*g)])
+        self._cost_fn = ca.Function("cost", [x, par], [cost])
+        self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes"}
-        self._solver = ca.nlpsol("exact_p2", "ipopt", {"x": x, "f": cost, "g": ca.vertcat(*g)}, opts)
+        self._solver = ca.nlpsol("exact_p2", "ipopt", {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}, opts)
         self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, batt.power_min_kw)])
         self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, batt.power_max_kw)])
 
-    def cost(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
-        """Exact cost of a plan (k = 1..N terms, as the convex problem)."""
-        return float(self._cost_fn(np.concatenate([accel, battery_kw])))
+    def parameters(self, obs: Observation, weights: Weights) -> np.ndarray:
+        """The parameter vector of one solve."""
+        eps = self.scenario.controller.regularisation
+        res = resistance_force_n(self.scenario.vehicle, obs.grade[: self.n])
+        return np.concatenate([
+            [obs.speed_mps, obs.position_error_m, obs.soc], obs.ref_speed_mps, res,
+            [a + eps for a in weights.as_tuple()],
+        ])  # fmt: skip
 
-    def max_violation(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
+    def cost(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> float:
+        """Exact cost of a plan (k = 1..N terms, as the convex problem)."""
+        return float(self._cost_fn(np.concatenate([accel, battery_kw]), par))
+
+    def max_violation(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> float:
         """Largest constraint violation of a plan."""
-        g = np.asarray(self._g_fn(np.concatenate([accel, battery_kw]))).ravel()
+        g = np.asarray(self._g_fn(np.concatenate([accel, battery_kw]), par)).ravel()
         return float(max(np.max(self.lbg - g), np.max(g - self.ubg), 0.0))
 
     def solve(
-        self, starts: list[tuple[np.ndarray, np.ndarray]], fix_first: tuple[float, float] | None = None
+        self, par: np.ndarray, starts: list[tuple[np.ndarray, np.ndarray]], fix_first: tuple[float, float] | None = None
     ) -> NlpSolution:
         """Best local optimum over ``starts``; ``fix_first`` pins (u(0), P_b(0))."""
-        import time
-
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         if fix_first is not None:
             lbx[0] = ubx[0] = fix_first[0]
             lbx[self.n] = ubx[self.n] = fix_first[1]
-        best: NlpSolution | None = None
+        best: tuple[float, np.ndarray, bool] | None = None
         total = 0.0
         for accel, battery in starts:
             x0 = np.clip(np.concatenate([accel, battery]), lbx, ubx)
             t0 = time.perf_counter()
-            sol = self._solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+            sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             total += time.perf_counter() - t0
             ok = bool(self._solver.stats()["success"])
             xs = np.asarray(sol["x"]).ravel()
-            if not ok and self.max_violation(xs[: self.n], xs[self.n :]) > 1e-6:
+            if not ok and self.max_violation(par, xs[: self.n], xs[self.n :]) > 1e-6:
                 continue
-            cost = float(sol["f"])
-            if best is None or cost < best.cost:
-                best = NlpSolution(cost, xs[: self.n], xs[self.n :], ok, 0.0)
+            if best is None or float(sol["f"]) < best[0]:
+                best = (float(sol["f"]), xs, ok)
         if best is None:
             return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total)
-        return NlpSolution(best.cost, best.accel, best.battery_kw, best.success, total)
+        return NlpSolution(best[0], best[1][: self.n], best[1][self.n :], best[2], total)
+
+
+class ExactHorizonNlp:
+    """The exact horizon problem at one observation (a thin view on :class:`ExactHorizonProblem`)."""
+
+    _cache: dict[int, ExactHorizonProblem] = {}
+
+    def __init__(self, scenario: Scenario, obs: Observation, weights: Weights) -> None:
+        key = id(scenario)
+        if key not in self._cache or self._cache[key].scenario is not scenario:
+            self._cache.clear()
+            self._cache[key] = ExactHorizonProblem(scenario)
+        self.problem = self._cache[key]
+        self.n = self.problem.n
+        self.par = self.problem.parameters(obs, weights)
+
+    def cost(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
+        return self.problem.cost(self.par, accel, battery_kw)
+
+    def max_violation(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
+        return self.problem.max_violation(self.par, accel, battery_kw)
+
+    def solve(
+        self, starts: list[tuple[np.ndarray, np.ndarray]], fix_first: tuple[float, float] | None = None
+    ) -> NlpSolution:
+        return self.problem.solve(self.par, starts, fix_first)
 
 
 @dataclass(frozen=True)
