@@ -225,6 +225,8 @@ def pareto(
     if not cols:
         raise ConfigError(f"objectives: give at least one column, got {objectives!r}")
     front = pareto_front(load_results(results_dir), cols)
+    if front.empty:
+        typer.echo("no successful run: the front is empty (see results.csv's status and message)", err=True)
     show = ["group", "cycle", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal", *cols]
     show += [c for c in ("fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps") if c not in cols]
     typer.echo(front[show].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
@@ -286,6 +288,9 @@ def baselines(
     from pareto_shev.baselines import run_baselines
 
     df = run_baselines(results_dir)
+    if df.empty:
+        typer.echo("no front has a successful run whose speed the baselines could drive", err=True)
+        raise typer.Exit(1)
     cols = ["controller", "cycle", "fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps", "time_s"]
     typer.echo(df[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
     typer.echo(f"wrote {results_dir / 'baselines.csv'}")
