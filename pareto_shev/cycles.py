@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -41,9 +42,12 @@ class Cycle:
     def time_s(self) -> np.ndarray:
         return np.arange(len(self.speed_mps)) * self.dt_s
 
-    @property
+    @functools.cached_property
     def ref_position_m(self) -> np.ndarray:
-        """s_d(0) = 0, s_d(t+1) = s_d(t) + dt v_d(t): Euler-consistent, zero error for a perfect tracker."""
+        """s_d(0) = 0, s_d(t+1) = s_d(t) + dt v_d(t): Euler-consistent, zero error for a perfect tracker.
+
+        Cached: the controller reads one sample of it every step.
+        """
         return np.concatenate(([0.0], np.cumsum(self.speed_mps[:-1]) * self.dt_s))
 
     def truncated(self, duration_s: float) -> Cycle:

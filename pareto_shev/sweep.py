@@ -216,12 +216,14 @@ class SweepRunner:
 
     # execution
     def _execute(self, specs: list[RunSpec]) -> None:
-        todo = []
+        todo: list[RunSpec] = []
+        queued: set[str] = set()
         for spec in specs:
             done = self._load_done(spec.run_id)
             if done is not None:
                 self.records[spec.run_id] = done
-            elif spec.run_id not in {s.run_id for s in todo}:
+            elif spec.run_id not in queued:
+                queued.add(spec.run_id)
                 todo.append(spec)
         if not todo:
             return
