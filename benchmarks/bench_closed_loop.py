@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from pareto_shev.closed_loop import simulate
-from pareto_shev.controller import MompcController
-from pareto_shev.scenario import default_scenario
-from pareto_shev.solvers import FastClarabelSolver
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control.mompc import MompcController
+from pareto_shev.control.solvers import FastClarabelSolver
+from pareto_shev.simulation.closed_loop import simulate
 
 
 def pin_one_core() -> None:

@@ -9,10 +9,11 @@ from __future__ import annotations
 import os
 import time
 
-from pareto_shev.baselines import Ecms, trace_from_trajectory
-from pareto_shev.closed_loop import simulate
-from pareto_shev.dp import DpSettings, solve_dp
-from pareto_shev.scenario import default_scenario
+from pareto_shev.baselines.dp import DpSettings, solve_dp
+from pareto_shev.baselines.drive import trace_from_trajectory
+from pareto_shev.baselines.rules import Ecms
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.simulation.closed_loop import simulate
 
 
 def main() -> None:
@@ -20,7 +21,7 @@ def main() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     sc = default_scenario()
     trace = trace_from_trajectory(sc, simulate(sc).trajectory)
-    ecms = Ecms().run(sc, trace)[1]
+    ecms = Ecms().run(sc, trace).summary
     print(f"ECMS (charge-sustaining): fuel {ecms['fuel_g']:.2f} g, SOC-corrected {ecms['fuel_corrected_g']:.2f} g")
     previous = None
     for soc_points in (201, 401, 801, 1201, 1601):

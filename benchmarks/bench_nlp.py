@@ -13,9 +13,9 @@ import os
 
 import numpy as np
 
-from pareto_shev.cycles import load_cycle
-from pareto_shev.nlp import check_times, gap_study, warm_ipopt_times
-from pareto_shev.scenario import default_scenario
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.model.cycles import load_cycle
+from pareto_shev.studies.nlp_check import check_times, gap_study, warm_ipopt_times
 
 
 def main() -> None:

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from pareto_shev.pareto import hypervolume, is_nondominated
+from pareto_shev.analysis.pareto import hypervolume, is_nondominated
 
 
 def median_time(fn, repeats: int = 5) -> float:

@@ -11,10 +11,10 @@ import time
 
 import numpy as np
 
-from pareto_shev.closed_loop import simulate
-from pareto_shev.controller import MompcController
-from pareto_shev.scenario import default_scenario
-from pareto_shev.schedule import LogisticSchedule
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control.mompc import MompcController
+from pareto_shev.control.weight_policies import LogisticSchedule
+from pareto_shev.simulation.closed_loop import simulate
 
 
 def main() -> None:

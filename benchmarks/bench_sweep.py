@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pareto_shev.pareto import hypervolume, normalise
-from pareto_shev.sweep import SweepRunner
-from pareto_shev.sweep_definition import sweep_from_dict
+from pareto_shev.analysis.pareto import hypervolume, normalise
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 
 def definition(step: float, duration: float) -> dict:

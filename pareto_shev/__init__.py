@@ -1,29 +1,84 @@
-"""pareto-shev: Pareto front exploration and weight tuning of a multi-objective MPC for a series HEV."""
+"""pareto-shev: Pareto front exploration and weight tuning of a multi-objective MPC for a series HEV.
+
+``import pareto_shev as ps`` gives the public API (``ps.__all__``). Names are imported on first
+use, so ``import pareto_shev`` stays light (the CLI and the workers of a sweep start fast).
+"""
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+from typing import Any
 
-from pareto_shev.errors import ConfigError, CycleError, ParetoShevError, SolverError  # noqa: E402
-from pareto_shev.params import (  # noqa: E402
-    Battery,
-    ControllerSettings,
-    Engine,
-    Scenario,
-    Vehicle,
-)
-from pareto_shev.weights import Weights  # noqa: E402
+from pareto_shev._version import __version__
 
-__all__ = [
-    "Battery",
-    "ConfigError",
-    "ControllerSettings",
-    "CycleError",
-    "Engine",
-    "ParetoShevError",
-    "Scenario",
-    "SolverError",
-    "Vehicle",
-    "Weights",
-    "__version__",
-]
+_API = {
+    # configuration
+    "Battery": "pareto_shev.config.parameters",
+    "ControllerSettings": "pareto_shev.config.parameters",
+    "Engine": "pareto_shev.config.parameters",
+    "Vehicle": "pareto_shev.config.parameters",
+    "Scenario": "pareto_shev.config.scenario",
+    "default_scenario": "pareto_shev.config.scenario",
+    "load_scenario": "pareto_shev.config.scenario",
+    "scenario_from_dict": "pareto_shev.config.scenario",
+    "scenario_to_toml": "pareto_shev.config.scenario",
+    "Weights": "pareto_shev.config.weights",
+    # model
+    "Cycle": "pareto_shev.model.cycles",
+    "load_cycle": "pareto_shev.model.cycles",
+    # control
+    "MompcController": "pareto_shev.control.mompc",
+    "ExactNmpcController": "pareto_shev.control.nmpc",
+    "LogisticSchedule": "pareto_shev.control.weight_policies",
+    "FixedWeights": "pareto_shev.control.weight_policies",
+    # simulation
+    "simulate": "pareto_shev.simulation.closed_loop",
+    "RunResult": "pareto_shev.simulation.closed_loop",
+    "build_scenario": "pareto_shev.simulation.inputs",
+    "write_run": "pareto_shev.simulation.run_files",
+    # analysis
+    "pareto_front": "pareto_shev.analysis.fronts",
+    "is_nondominated": "pareto_shev.analysis.pareto",
+    "hypervolume": "pareto_shev.analysis.pareto",
+    "knee_index": "pareto_shev.analysis.pareto",
+    # baselines
+    "solve_dp": "pareto_shev.baselines.dp",
+    "DpSettings": "pareto_shev.baselines.dp",
+    "Thermostat": "pareto_shev.baselines.rules",
+    "Ecms": "pareto_shev.baselines.rules",
+    # studies
+    "load_sweep": "pareto_shev.studies.sweep_definition",
+    "default_sweep": "pareto_shev.studies.sweep_definition",
+    "SweepRunner": "pareto_shev.studies.sweep",
+    "ResultsDir": "pareto_shev.studies.results_dir",
+    "load_results": "pareto_shev.studies.results_dir",
+    "read_trajectory": "pareto_shev.studies.results_dir",
+    "ScheduleFitter": "pareto_shev.studies.schedule_fit",
+    "run_baselines": "pareto_shev.studies.baseline_study",
+    "gap_study": "pareto_shev.studies.nlp_check",
+    "check_times": "pareto_shev.studies.nlp_check",
+    "warm_ipopt_times": "pareto_shev.studies.nlp_check",
+    # report
+    "build_report": "pareto_shev.report.html_report",
+    "write_run_figures": "pareto_shev.report.run_figures",
+    # errors
+    "ParetoShevError": "pareto_shev.errors",
+    "ConfigError": "pareto_shev.errors",
+    "CycleError": "pareto_shev.errors",
+    "SolverError": "pareto_shev.errors",
+}
+
+__all__ = sorted(_API) + ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'pareto_shev' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

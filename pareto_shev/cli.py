@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
-import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
 
+import pareto_shev as ps
 from pareto_shev.errors import ConfigError, ParetoShevError
 
 app = typer.Typer(
     no_args_is_help=True,
+    rich_markup_mode=None,  # help texts are plain: "[nlp]" is an extra's name, not markup
     add_completion=False,
     help="Pareto front exploration and weight tuning of a multi-objective MPC for a series HEV.",
 )
@@ -66,20 +68,31 @@ class ControllerKind(StrEnum):
     nmpc = "nmpc"
 
 
-def _progress_printer(label: str) -> Callable[[int, int], None]:
-    state = {"last": -1}
-    interactive = sys.stderr.isatty()
+@contextlib.contextmanager
+def _progress(label: str, unit: str) -> Iterator[Callable[..., None]]:
+    """A rich progress bar on stderr (done/total, percentage, elapsed, ETA); yields ``update(done, total, ...)``."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    def report(done: int, total: int) -> None:
-        pct = int(100 * done / max(total, 1))
-        if pct == state["last"] or (not interactive and pct % 10 and done != total):
-            return
-        state["last"] = pct
-        end = "\n" if done == total or not interactive else "\r"
-        typer.echo(f"{label}: step {done}/{total} ({pct}%)", err=True, nl=False)
-        typer.echo(end, err=True, nl=False)
+    columns = (
+        TextColumn(f"{label}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit), TaskProgressColumn(),
+        TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), TextColumn("{task.fields[extra]}"),
+    )  # fmt: skip
+    with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
+        task = bar.add_task(label, total=None, extra="")
 
-    return report
+        def update(done: int, total: int, *extra: Any, note: str = "") -> None:
+            bar.update(task, completed=done, total=total, extra=note)
+
+        yield update
 
 
 @app.command()
@@ -96,12 +109,8 @@ def run(
     ] = ControllerKind.convex,
 ) -> None:
     """Run the closed loop once (one weight triple) and write trajectory.csv, summary.json and figures."""
-    from pareto_shev.api import build_scenario
-    from pareto_shev.closed_loop import simulate
-    from pareto_shev.figures import write_run_figures
-    from pareto_shev.run_io import write_run
 
-    sc = build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
     w = sc.weights
     typer.echo(
         f"running {sc.cycle} with weights ({w.alpha1:.3f}, {w.alpha2:.3f}, {w.alpha3:.3f}), "
@@ -110,13 +119,12 @@ def run(
     )
     ctrl = None
     if controller == ControllerKind.nmpc:
-        from pareto_shev.nmpc import ExactNmpcController
-
-        ctrl = ExactNmpcController(sc)
-    result = simulate(sc, controller=ctrl, progress=_progress_printer("closed loop"))
-    paths = write_run(result, out)
+        ctrl = ps.ExactNmpcController(sc)
+    with _progress("closed loop", "steps") as update:
+        result = ps.simulate(sc, controller=ctrl, progress=update)
+    paths = ps.write_run(result, out)
     if figures:
-        write_run_figures(result.trajectory, sc, out)
+        ps.write_run_figures(result.trajectory, sc, out)
     s = result.summary
     typer.echo(
         f"J1 = J_m = {s['J_m']:.4g}  J2 = J_f + J_b = {s['J2']:.4g}  (J_f {s['J_f']:.4g}, J_b {s['J_b']:.4g})\n"
@@ -138,10 +146,9 @@ def show_scenario(
     duration: DurationOpt = None,
 ) -> None:
     """Print the scenario as run (defaults, then the file, then the options) as a TOML scenario file."""
-    from pareto_shev.api import build_scenario
-    from pareto_shev.scenario import scenario_to_toml
 
-    typer.echo(scenario_to_toml(build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)), nl=False)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    typer.echo(ps.scenario_to_toml(sc), nl=False)
 
 
 class Backend(StrEnum):
@@ -166,14 +173,12 @@ def sweep(
     retry_failed: Annotated[bool, typer.Option(help="Run again the runs recorded as failed.")] = False,
 ) -> None:
     """Run one closed loop per weight triple (and cycle, and scenario variant); resumable."""
-    from pareto_shev.sweep import SweepRunner
-    from pareto_shev.sweep_definition import default_sweep, load_sweep
 
     if definition is None:
         default_file = Path("sweeps/paper_udds.toml")
-        sw = load_sweep(default_file) if default_file.is_file() else default_sweep()
+        sw = ps.load_sweep(default_file) if default_file.is_file() else ps.default_sweep()
     else:
-        sw = load_sweep(definition)
+        sw = ps.load_sweep(definition)
     out_dir = out or Path("sweeps/out") / sw.name
     n_groups = len(sw.groups()) * len(sw.cycles)
     typer.echo(
@@ -182,13 +187,12 @@ def sweep(
         err=True,
     )
 
-    def progress(done: int, total: int, eta: float) -> None:
-        typer.echo(f"  run {done}/{total}  ETA {eta:5.0f} s", err=True)
-
-    runner = SweepRunner(
-        sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler, progress=progress, retry_failed=retry_failed
-    )
-    result = runner.run(refine=refine)
+    with _progress("sweep", "runs") as update:
+        runner = ps.SweepRunner(
+            sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler, progress=update,
+            retry_failed=retry_failed,
+        )  # fmt: skip
+        result = runner.run(refine=refine)
     meta = result.meta
     typer.echo(
         f"{meta['runs_ok']} ok, {meta['runs_failed']} failed of {meta['runs_total']} runs "
@@ -219,12 +223,11 @@ def pareto(
     ] = "J1,J2",
 ) -> None:
     """Print the non-dominated runs of a sweep (per group and cycle) and write front.csv."""
-    from pareto_shev.sweep import load_results, pareto_front
 
     cols = tuple(c.strip() for c in objectives.split(",") if c.strip())
     if not cols:
         raise ConfigError(f"objectives: give at least one column, got {objectives!r}")
-    front = pareto_front(load_results(results_dir), cols)
+    front = ps.pareto_front(ps.load_results(results_dir), cols)
     if front.empty:
         typer.echo("no successful run: the front is empty (see results.csv's status and message)", err=True)
     show = ["group", "cycle", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal", *cols]
@@ -248,16 +251,13 @@ def fit_schedule(
     group: Annotated[str | None, typer.Option(help="Front to fit against, GROUP:CYCLE [the first].")] = None,
 ) -> None:
     """Fit a logistic weight schedule (Shen et al. 2018) against a sweep's static front."""
-    from pareto_shev.schedule_fit import ScheduleFitter
 
-    def progress(done: int, total: int, best: float) -> None:
-        typer.echo(f"  evaluations {done}/{total}, best criterion {best:.5g}", err=True)
-
-    fitter = ScheduleFitter(
-        criterion=criterion, budget_j1=budget_j1, reference_run=reference_run, evaluations=evaluations,
-        seed=seed, jobs=jobs, progress=progress,
-    )  # fmt: skip
-    fitter.fit(results_dir, group=group)
+    with _progress("schedule fit", "evaluations") as update:
+        fitter = ps.ScheduleFitter(
+            criterion=criterion, budget_j1=budget_j1, reference_run=reference_run, evaluations=evaluations,
+            seed=seed, jobs=jobs, progress=lambda done, total, best: update(done, total, note=f"best {best:.5g}"),
+        )  # fmt: skip
+        fitter.fit(results_dir, group=group)
     path = fitter.write()
     s, c, r = fitter.schedule_, fitter.comparison_, fitter.record_
     typer.echo(
@@ -285,9 +285,8 @@ def baselines(
     results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
 ) -> None:
     """DP optimum, thermostat and ECMS on the speed of each front's knee run; writes baselines.csv."""
-    from pareto_shev.baselines import run_baselines
 
-    df = run_baselines(results_dir)
+    df = ps.run_baselines(results_dir)
     if df.empty:
         typer.echo("no front has a successful run whose speed the baselines could drive", err=True)
         raise typer.Exit(1)
@@ -308,15 +307,11 @@ def nlp_check(
     """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp])."""
     import numpy as np
 
-    from pareto_shev.api import build_scenario
-    from pareto_shev.cycles import load_cycle
-    from pareto_shev.nlp import check_times, gap_study, warm_ipopt_times
-
-    sc = build_scenario(scenario, cycle=cycle, weights=weights)
-    times = check_times(load_cycle(sc.cycle).speed_mps, count, until)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights)
+    times = ps.check_times(ps.load_cycle(sc.cycle).speed_mps, count, until)
     typer.echo(f"checking {len(times)} states along {sc.cycle}", err=True)
-    gaps = gap_study(sc, times)
-    timing = warm_ipopt_times(sc, times)
+    gaps = ps.gap_study(sc, times)
+    timing = ps.warm_ipopt_times(sc, times)
     for g in gaps:
         typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  gap {g.relative_gap:9.2e}  u {g.accel_applied:+.3f} "
                    f"(IPOPT {g.accel_optimal:+.3f}) m/s^2  P_b {g.battery_applied_kw:+.3f} (IPOPT "
@@ -337,9 +332,8 @@ def report(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Report directory [reports/NAME].")] = None,
 ) -> None:
     """Write index.html and PNG figures for a sweep (works offline from file://)."""
-    from pareto_shev.report import build_report
 
-    index = build_report(results_dir, out or Path("reports") / results_dir.name)
+    index = ps.build_report(results_dir, out or Path("reports") / results_dir.name)
     typer.echo(str(index.resolve()))
 
 

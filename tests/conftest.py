@@ -1,18 +1,12 @@
 from __future__ import annotations
 
-import dataclasses
-
 import matplotlib
 import pytest
 
 matplotlib.use("Agg")
 
-from pareto_shev.closed_loop import simulate  # noqa: E402
-from pareto_shev.scenario import default_scenario  # noqa: E402
-
-
-def with_controller(scenario, **changes):
-    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, **changes))
+from pareto_shev.config.scenario import default_scenario  # noqa: E402
+from pareto_shev.simulation.closed_loop import simulate  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from pareto_shev.sweep import SweepRunner
-from pareto_shev.sweep_definition import load_sweep
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

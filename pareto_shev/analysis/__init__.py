@@ -1,0 +1,1 @@
+"""Analysis of results tables: Pareto kernels (numpy only) and fronts per group with their knee."""

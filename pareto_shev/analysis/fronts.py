@@ -1,0 +1,96 @@
+"""Fronts of a results table: non-dominated runs per (group, cycle), ranks, the knee and summary stats.
+
+Pure functions on pandas tables (no files): the sweep engine, the baselines study, the schedule
+fit and the report all find the knee here, once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.analysis.pareto import hypervolume, is_nondominated, knee_index, nondominated_ranks, normalise
+from pareto_shev.errors import ConfigError
+
+HV_REFERENCE = 1.1
+"""Hypervolumes are of the (J1, J2) front normalised by the group's min and max, reference (1.1, 1.1)."""
+PAPER_OBJECTIVES = ("J1", "J2")
+
+
+def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
+    """The successful runs of a table."""
+    return table[table.status == "ok"]
+
+
+def knee_row(ok: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> pd.Series | None:
+    """The knee run (``analysis.pareto.knee_index``) among successful runs ``ok``; None when there are none."""
+    if ok.empty:
+        return None
+    return ok.iloc[knee_index(np.array(ok[list(objectives)], dtype=float))]
+
+
+def front_rows(ok: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECTIVES) -> pd.DataFrame:
+    """The non-dominated rows of ``ok``, sorted by the objectives."""
+    if ok.empty:
+        return ok
+    return ok[is_nondominated(np.array(ok[list(objectives)], dtype=float))].sort_values(list(objectives))
+
+
+def add_front_columns(table: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> pd.DataFrame:
+    """Add ``is_nondominated`` and ``front_rank`` per (group, cycle) over the ok runs."""
+    out = table.copy()
+    out["is_nondominated"] = False
+    out["front_rank"] = -1
+    for _, idx in out.groupby(["group", "cycle"]).groups.items():
+        sub = out.loc[idx]
+        pts = np.array(sub[list(objectives)], dtype=float)
+        pts[(sub.status != "ok").to_numpy()] = np.nan
+        out.loc[idx, "is_nondominated"] = is_nondominated(pts)
+        out.loc[idx, "front_rank"] = nondominated_ranks(pts)
+    out["is_nondominated"] = out["is_nondominated"].astype(bool)
+    out["front_rank"] = out["front_rank"].astype(int)
+    return out
+
+
+def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> dict[str, Any]:
+    """Front size, knee, and normalised hypervolume of one group's runs."""
+    ok = ok_runs(sub)
+    if ok.empty:
+        return {"front_size": 0, "runs_failed": int((sub.status != "ok").sum())}
+    pts = ok[list(objectives)].to_numpy(dtype=float)
+    knee = knee_row(ok, objectives)
+    return {
+        "front_size": int(is_nondominated(pts).sum()),
+        "hypervolume_normalised": normalised_hypervolume(pts),
+        "knee_run_id": str(knee.run_id),
+        "knee_weights": [float(knee.alpha1_nominal), float(knee.alpha2_nominal), float(knee.alpha3_nominal)],
+        "knee_J1": float(knee[objectives[0]]),
+        "knee_J2": float(knee[objectives[1]]),
+        "runs_failed": int((sub.status != "ok").sum()),
+        "objective_min": [float(v) for v in pts.min(axis=0)],
+        "objective_max": [float(v) for v in pts.max(axis=0)],
+    }
+
+
+def normalised_hypervolume(points: np.ndarray) -> float:
+    """Hypervolume of ``points`` scaled to [0, 1] by their own min and max, reference (1.1, 1.1)."""
+    return hypervolume(normalise(points), np.full(points.shape[1], HV_REFERENCE))
+
+
+def pareto_front(table: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECTIVES) -> pd.DataFrame:
+    """The non-dominated ok runs of each (group, cycle) for the chosen objective columns."""
+    for col in objectives:
+        if col not in table.columns:
+            raise ConfigError(f"objectives: unknown column {col!r} (columns: {', '.join(map(str, table.columns))})")
+        if not pd.api.types.is_numeric_dtype(table[col]):
+            raise ConfigError(f"objectives: column {col!r} is not numeric")
+    parts = []
+    for _, sub in table.groupby(["group", "cycle"]):
+        pts = np.array(sub[list(objectives)], dtype=float)
+        pts[(sub.status != "ok").to_numpy()] = np.nan
+        parts.append(sub[is_nondominated(pts)].sort_values(list(objectives)))
+    if not parts:
+        return table.iloc[0:0]
+    return pd.concat(parts, ignore_index=True)

@@ -1,0 +1,105 @@
+"""Rule-based energy management on the same exact plant: ADVISOR's series thermostat and ECMS."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pareto_shev.baselines.drive import BaselineResult, SpeedTrace, drive
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.errors import ConfigError
+from pareto_shev.model import battery as bat
+
+
+# --- thermostat ---------------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class Thermostat:
+    """ADVISOR-style series thermostat: the engine runs at ``engine_power_kw`` from when SOC falls
+    below ``soc_low`` until it rises above ``soc_high``, and idles otherwise.
+
+    The default engine power is the maximum, the engine's most efficient point for a linear fuel
+    map (efficiency P / (alpha P + beta) rises with P).
+    """
+
+    soc_low: float = 0.45
+    soc_high: float = 0.55
+    engine_power_kw: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.soc_low < self.soc_high <= 1:
+            raise ConfigError(f"thermostat.soc_low: must satisfy 0 <= soc_low < soc_high <= 1, got {self.soc_low!r}")
+
+    def run(self, scenario: Scenario, trace: SpeedTrace) -> BaselineResult:
+        p_on = scenario.engine.power_max_kw if self.engine_power_kw is None else self.engine_power_kw
+        state = {"on": scenario.soc_initial < self.soc_low}
+
+        def decide(t: int, soc: float, demand: float) -> float:
+            if soc < self.soc_low:
+                state["on"] = True
+            elif soc > self.soc_high:
+                state["on"] = False
+            return demand - (p_on if state["on"] else 0.0)
+
+        return drive(scenario, trace, decide, "thermostat")
+
+
+# --- ECMS ---------------------------------------------------------------------------------------
+def ecms_battery_power_kw(scenario: Scenario, s: float, demand: float, soc: float) -> float:
+    """Instantaneous ECMS split: minimise alpha P_e + s alpha V_oc I_b(P_b) / 1000 with P_e + P_b = demand.
+
+    The battery's chemical power V_oc I_b(P_b) is convex, so the optimum is where its slope
+    V_oc / sqrt(V_oc^2 - 4000 R_b P_b) equals 1 / s: P_b* = V_oc^2 (1 - s^2) / (4000 R_b) (kW), clipped
+    to the engine and battery limits. s < 1 values battery energy below engine energy (discharge),
+    s > 1 above it (charge from the engine).
+    """
+    b, e = scenario.battery, scenario.engine
+    v, r = b.open_circuit_voltage_v, b.resistance_ohm
+    lo, hi = bat.power_bounds_kw(b, soc, scenario.controller.dt_s)
+    if demand <= 0:  # braking: regenerate as much as the battery takes; the engine idles
+        return max(demand, lo)
+    pb_star = v * v * (1.0 - s * s) / (4000.0 * r)
+    pb = min(max(pb_star, demand - e.power_max_kw, lo), min(hi, demand))
+    return pb
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ecms:
+    """ECMS with a constant equivalence factor, tuned for charge-sustaining operation.
+
+    ``equivalence_factor`` None: bisection on s in [s_min, s_max] so that the final SOC equals
+    the target (default the initial SOC), to ``soc_tolerance``.
+    """
+
+    equivalence_factor: float | None = None
+    target_soc: float | None = None
+    s_min: float = 0.0
+    s_max: float = 2.0
+    soc_tolerance: float = 1e-4
+    max_iterations: int = 40
+
+    def run_with(self, scenario: Scenario, trace: SpeedTrace, s: float) -> BaselineResult:
+        def decide(t: int, soc: float, demand: float) -> float:
+            return ecms_battery_power_kw(scenario, s, demand, soc)
+
+        result = drive(scenario, trace, decide, "ecms")
+        result.summary["equivalence_factor"] = s
+        return result
+
+    def run(self, scenario: Scenario, trace: SpeedTrace) -> BaselineResult:
+        if self.equivalence_factor is not None:
+            return self.run_with(scenario, trace, self.equivalence_factor)
+        target = scenario.soc_initial if self.target_soc is None else self.target_soc
+        lo, hi = self.s_min, self.s_max
+        best = None
+        for _ in range(self.max_iterations):
+            mid = 0.5 * (lo + hi)
+            best = self.run_with(scenario, trace, mid)
+            err = best.summary["soc_final"] - target
+            if abs(err) <= self.soc_tolerance:
+                break
+            if err < 0:  # ended too low: battery energy must look dearer
+                lo = mid
+            else:
+                hi = mid
+        assert best is not None
+        best.summary["target_soc"] = target
+        return best

@@ -1,0 +1,1 @@
+"""Configuration: the parameter dataclasses, the weight triple and the scenario (TOML)."""

@@ -1,0 +1,304 @@
+"""Parameters of the vehicle, engine, battery and controller (the scenario bundles them: ``config.scenario``).
+
+All parameter sets are frozen, keyword-only dataclasses with SI units in their field names.
+Defaults are the paper's Table 1 and Section 4 (see README, "Model and deviations").
+Each class validates itself in ``__post_init__`` and raises :class:`ConfigError` naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+
+from pareto_shev.errors import ConfigError
+
+POWER_BALANCES = ("physical", "paper")
+WHEEL_POWER_SPEEDS = ("midpoint", "start")
+SOLVER_BACKENDS = ("fast", "cvxpy")
+
+
+def _positive(obj: object, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+            raise ConfigError(f"{_prefix(obj)}{name}: must be a finite number > 0, got {value!r}")
+
+
+def check_finite(obj: object, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value)):
+            raise ConfigError(f"{_prefix(obj)}{name}: must be a finite number, got {value!r}")
+
+
+def _fraction(obj: object, name: str, *, open_low: bool = True) -> None:
+    value = getattr(obj, name)
+    check_finite(obj, name)
+    low_ok = value > 0 if open_low else value >= 0
+    if not (low_ok and value <= 1):
+        raise ConfigError(f"{_prefix(obj)}{name}: must lie in (0, 1], got {value!r}")
+
+
+def _prefix(obj: object) -> str:
+    return {
+        "Vehicle": "vehicle.",
+        "Engine": "engine.",
+        "Battery": "battery.",
+        "ControllerSettings": "controller.",
+        "Scenario": "",
+    }.get(type(obj).__name__, "")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Vehicle:
+    """Longitudinal vehicle and electric drive.
+
+    Attributes
+    ----------
+    mass_kg : vehicle mass m [kg].
+    driveline_efficiency : eta, wheel to motor shaft, applied in both directions [-].
+    wheel_radius_m : tyre radius R_w [m] (used only to report wheel torque).
+    drag_coeff_n_per_mps2 : lumped aerodynamic coefficient C_A, drag = C_A v^2 [N/(m/s)^2].
+    rolling_coeff : rolling resistance coefficient f [-].
+    gravity_mps2 : g [m/s^2].
+    motor_efficiency : eta_m, electric machine and inverter [-].
+    speed_max_mps : v_max [m/s] (the paper gives no value).
+    adhesion_coeff : tyre-road friction coefficient mu; the traction force box is
+        |F_t| <= mu m g (the paper's F_min <= F_d <= F_max, Table 1 gives no values) [-].
+    """
+
+    mass_kg: float = 1405.0
+    driveline_efficiency: float = 0.96
+    wheel_radius_m: float = 0.305
+    drag_coeff_n_per_mps2: float = 0.5063
+    rolling_coeff: float = 0.01
+    gravity_mps2: float = 9.81
+    motor_efficiency: float = 0.96
+    speed_max_mps: float = 40.0
+    adhesion_coeff: float = 0.9
+
+    def __post_init__(self) -> None:
+        _positive(self, "mass_kg", "wheel_radius_m", "gravity_mps2", "speed_max_mps", "adhesion_coeff")
+        _fraction(self, "driveline_efficiency")
+        _fraction(self, "motor_efficiency")
+        check_finite(self, "drag_coeff_n_per_mps2", "rolling_coeff")
+        if self.drag_coeff_n_per_mps2 < 0:
+            raise ConfigError(f"vehicle.drag_coeff_n_per_mps2: must be >= 0, got {self.drag_coeff_n_per_mps2!r}")
+        if self.rolling_coeff < 0:
+            raise ConfigError(f"vehicle.rolling_coeff: must be >= 0, got {self.rolling_coeff!r}")
+
+    @property
+    def force_max_n(self) -> float:
+        """Largest traction force at the wheels, mu m g [N]."""
+        return self.adhesion_coeff * self.mass_kg * self.gravity_mps2
+
+    @property
+    def force_min_n(self) -> float:
+        """Largest braking force at the wheels (negative), -mu m g [N]."""
+        return -self.force_max_n
+
+
+@dataclass(frozen=True, kw_only=True)
+class Engine:
+    """Engine-generator set with a linear fuel map.
+
+    Attributes
+    ----------
+    fuel_alpha_gps_per_kw : alpha in dm_f/dt = alpha P_e + beta [g/s per kW].
+    fuel_beta_gps : beta, idle fuel rate, burned at every instant as in the paper [g/s].
+    speed_min_radps, speed_max_radps : engine speed box [rad/s].
+    torque_min_nm, torque_max_nm : engine torque box [N m].
+    operating_line_power_kw, operating_line_speed_radps : optional table of the efficient
+        operating line (engine power -> engine speed), both increasing, starting at 0 kW.
+        Empty (default): the line w = w_max sqrt(P/P_max), tau = tau_max sqrt(P/P_max),
+        which satisfies w tau = P and both limits at every power.
+    """
+
+    fuel_alpha_gps_per_kw: float = 0.0614
+    fuel_beta_gps: float = 0.0583
+    speed_min_radps: float = 0.0
+    speed_max_radps: float = 105.0
+    torque_min_nm: float = 0.0
+    torque_max_nm: float = 112.0
+    operating_line_power_kw: tuple[float, ...] = ()
+    operating_line_speed_radps: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_finite(self, "fuel_alpha_gps_per_kw", "fuel_beta_gps", "speed_min_radps", "torque_min_nm")
+        _positive(self, "speed_max_radps", "torque_max_nm")
+        if self.fuel_alpha_gps_per_kw < 0:
+            raise ConfigError(f"engine.fuel_alpha_gps_per_kw: must be >= 0, got {self.fuel_alpha_gps_per_kw!r}")
+        if self.fuel_beta_gps < 0:
+            raise ConfigError(f"engine.fuel_beta_gps: must be >= 0, got {self.fuel_beta_gps!r}")
+        if not 0 <= self.speed_min_radps < self.speed_max_radps:
+            raise ConfigError(
+                "engine.speed_min_radps: must satisfy 0 <= speed_min_radps < speed_max_radps, "
+                f"got {self.speed_min_radps!r} (max {self.speed_max_radps!r})"
+            )
+        if not 0 <= self.torque_min_nm < self.torque_max_nm:
+            raise ConfigError(
+                "engine.torque_min_nm: must satisfy 0 <= torque_min_nm < torque_max_nm, "
+                f"got {self.torque_min_nm!r} (max {self.torque_max_nm!r})"
+            )
+        p, w = self.operating_line_power_kw, self.operating_line_speed_radps
+        if len(p) != len(w):
+            raise ConfigError(
+                "engine.operating_line_speed_radps: needs one speed per power in "
+                f"operating_line_power_kw, got {len(w)} speeds for {len(p)} powers"
+            )
+        if p:
+            self._check_operating_line(p, w)
+
+    def _check_operating_line(self, p: tuple[float, ...], w: tuple[float, ...]) -> None:
+        if len(p) < 2 or p[0] != 0:
+            raise ConfigError(f"engine.operating_line_power_kw: needs >= 2 points starting at 0, got {p!r}")
+        for i in range(1, len(p)):
+            if not p[i] > p[i - 1]:
+                raise ConfigError(f"engine.operating_line_power_kw: must increase, row {i} has {p[i]!r}")
+            if not w[i] >= w[i - 1]:
+                raise ConfigError(f"engine.operating_line_speed_radps: must not decrease, row {i} has {w[i]!r}")
+        for i, (pi, wi) in enumerate(zip(p, w)):
+            if not self.speed_min_radps <= wi <= self.speed_max_radps:
+                raise ConfigError(
+                    f"engine.operating_line_speed_radps: row {i} value {wi!r} is outside the speed limits"
+                )
+            if pi > 0:
+                tau = pi * 1000.0 / wi if wi > 0 else math.inf
+                if not self.torque_min_nm <= tau <= self.torque_max_nm * (1 + 1e-9):
+                    raise ConfigError(
+                        f"engine.operating_line_power_kw: row {i} ({pi!r} kW at {wi!r} rad/s) needs torque "
+                        f"{tau:.1f} N m, outside the torque limits"
+                    )
+
+    @property
+    def power_max_kw(self) -> float:
+        """Largest engine power on the operating line [kW]."""
+        if self.operating_line_power_kw:
+            return float(self.operating_line_power_kw[-1])
+        return self.speed_max_radps * self.torque_max_nm / 1000.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Battery:
+    """Battery as an open-circuit voltage behind an internal resistance.
+
+    Attributes
+    ----------
+    open_circuit_voltage_v : V_oc [V].
+    resistance_ohm : R_b [ohm].
+    capacity_ah : Q_b [A h].
+    soc_min, soc_max : state-of-charge box [-].
+    current_min_a, current_max_a : battery current box [A]; negative current charges.
+    """
+
+    open_circuit_voltage_v: float = 220.64
+    resistance_ohm: float = 0.3757
+    capacity_ah: float = 23.4
+    soc_min: float = 0.3
+    soc_max: float = 0.8
+    current_min_a: float = -90.0
+    current_max_a: float = 90.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "open_circuit_voltage_v", "resistance_ohm", "capacity_ah")
+        check_finite(self, "soc_min", "soc_max", "current_min_a", "current_max_a")
+        if not 0 <= self.soc_min < self.soc_max <= 1:
+            raise ConfigError(
+                f"battery.soc_min: must satisfy 0 <= soc_min < soc_max <= 1, got soc_min={self.soc_min!r}, "
+                f"soc_max={self.soc_max!r}"
+            )
+        if not self.current_min_a < 0 < self.current_max_a:
+            raise ConfigError(
+                "battery.current_min_a: must satisfy current_min_a < 0 < current_max_a, got "
+                f"current_min_a={self.current_min_a!r}, current_max_a={self.current_max_a!r}"
+            )
+        if self.current_max_a > self.open_circuit_voltage_v / (2 * self.resistance_ohm):
+            raise ConfigError(
+                f"battery.current_max_a: {self.current_max_a!r} A exceeds the maximum-power current "
+                f"V_oc/(2 R_b) = {self.open_circuit_voltage_v / (2 * self.resistance_ohm):.1f} A"
+            )
+
+    @property
+    def capacity_c(self) -> float:
+        """Capacity in coulomb [A s]."""
+        return self.capacity_ah * 3600.0
+
+    def power_at_current_kw(self, current_a: float) -> float:
+        """Terminal power P_b = V_oc I - R_b I^2 delivered at current I [kW]."""
+        return (self.open_circuit_voltage_v * current_a - self.resistance_ohm * current_a**2) / 1000.0
+
+    @property
+    def power_max_kw(self) -> float:
+        """Largest discharge power, at ``current_max_a`` [kW]."""
+        return self.power_at_current_kw(self.current_max_a)
+
+    @property
+    def power_min_kw(self) -> float:
+        """Largest charge power (negative), at ``current_min_a`` [kW]."""
+        return self.power_at_current_kw(self.current_min_a)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerSettings:
+    """The MOMPC problem P2 and how it is solved.
+
+    Attributes
+    ----------
+    dt_s : sampling period delta t [s].
+    horizon_steps : prediction horizon N [steps].
+    q_position_per_m2, q_speed_per_mps2 : diagonal of Q on the distance and speed errors.
+    s_accel : S, weight of the input effort u^2 [(m/s^2)^-2].
+    r_fuel_per_g2 : R, weight of (fuel per step)^2 [g^-2].
+    p_soc : P, weight of (SOC - SOC_r)^2 [-].
+    soc_ref : SOC_r [-].
+    regularisation : added to every weight alpha_i inside the solver so that corner weights
+        (a zero alpha) keep the problem strictly convex; the reported objectives are unweighted.
+    sqp_iterations : most sequential-convex iterations per step (re-linearise and re-solve
+        while the plan moves by more than ``sqp_tolerance``).
+    sqp_tolerance_mps2 : stop iterating when no acceleration of the plan moved more [m/s^2].
+    power_balance : "physical" (P_e+P_b = P_mot/eta_m in traction, P_mot eta_m when regenerating)
+        or "paper" (P_r = eta_m (P_e + P_b) in both directions: 108 % efficient regeneration).
+    wheel_power_speed : speed at which wheel power is evaluated over a step: "midpoint"
+        ((v(t)+v(t+1))/2, exact kinetic energy balance) or "start" (v(t), the paper's P = F v).
+    backend : "fast" (one affine map from parameters to solver data, one persistent Clarabel
+        solver updated in place) or "cvxpy" (``problem.solve`` every step; the reference).
+    """
+
+    dt_s: float = 1.0
+    horizon_steps: int = 10
+    q_position_per_m2: float = 1.0
+    q_speed_per_mps2: float = 1.0
+    s_accel: float = 1.0
+    r_fuel_per_g2: float = 5.0
+    p_soc: float = 300.0
+    soc_ref: float = 0.5
+    regularisation: float = 1e-4
+    sqp_iterations: int = 3
+    sqp_tolerance_mps2: float = 0.5
+    power_balance: str = "physical"
+    wheel_power_speed: str = "midpoint"
+    backend: str = "fast"
+
+    def __post_init__(self) -> None:
+        _positive(self, "dt_s", "regularisation", "sqp_tolerance_mps2")
+        check_finite(self, "q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc")
+        for name in ("horizon_steps", "sqp_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"controller.{name}: must be an integer >= 1, got {value!r}")
+        for name in ("q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"controller.{name}: must be >= 0, got {getattr(self, name)!r}")
+        _positive(self, "s_accel")
+        if not 0 < self.soc_ref < 1:
+            raise ConfigError(f"controller.soc_ref: must lie in (0, 1), got {self.soc_ref!r}")
+        for name, allowed in (
+            ("power_balance", POWER_BALANCES),
+            ("wheel_power_speed", WHEEL_POWER_SPEEDS),
+            ("backend", SOLVER_BACKENDS),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(
+                    f"controller.{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
+                )

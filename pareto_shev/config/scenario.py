@@ -1,0 +1,220 @@
+"""The :class:`Scenario` (every parameter one closed-loop run needs) and building it from the embedded
+defaults plus overrides (TOML files or dicts).
+
+A scenario file is TOML whose tables mirror the dataclasses::
+
+    cycle = "us06"
+    soc_initial = 0.6
+    [vehicle]
+    mass_kg = 1500
+    [controller]
+    horizon_steps = 15
+    [weights]
+    alpha1 = 0.5
+    alpha2 = 0.25
+    alpha3 = 0.25
+
+An unknown field or a value of the wrong type is a :class:`ConfigError` naming it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle, check_finite
+from pareto_shev.config.weights import Weights
+from pareto_shev.errors import ConfigError
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """Everything one closed-loop run needs besides the weights' provenance.
+
+    Attributes
+    ----------
+    cycle : a shipped cycle name (udds, hwfet, us06, wltc3b) or a path to a CSV file.
+    soc_initial : SOC(0) [-].
+    position_initial_m, speed_initial_mps : x(0) = [s(0), v(0)].
+    duration_s : simulate only the first ``duration_s`` seconds of the cycle (0: all of it).
+    """
+
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    engine: Engine = field(default_factory=Engine)
+    battery: Battery = field(default_factory=Battery)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    weights: Weights = field(default_factory=lambda: Weights(0.33, 0.33, 0.33))
+    cycle: str = "udds"
+    soc_initial: float = 0.66
+    position_initial_m: float = 0.0
+    speed_initial_mps: float = 0.0
+    duration_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_finite(self, "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
+        if not self.battery.soc_min <= self.soc_initial <= self.battery.soc_max:
+            raise ConfigError(
+                f"soc_initial: must lie within the battery SOC limits [{self.battery.soc_min}, "
+                f"{self.battery.soc_max}], got {self.soc_initial!r}"
+            )
+        if not 0 <= self.speed_initial_mps <= self.vehicle.speed_max_mps:
+            raise ConfigError(
+                f"speed_initial_mps: must lie in [0, vehicle.speed_max_mps], got {self.speed_initial_mps!r}"
+            )
+        if self.duration_s < 0:
+            raise ConfigError(f"duration_s: must be >= 0, got {self.duration_s!r}")
+        if not isinstance(self.cycle, str) or not self.cycle:
+            raise ConfigError(f"cycle: must be a cycle name or a CSV path, got {self.cycle!r}")
+
+    def replace(self, **changes: Any) -> Scenario:
+        """Return a copy with top-level fields replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain-dict form (JSON and TOML friendly), the inverse of ``scenario_from_dict``."""
+        out = dataclasses.asdict(self)
+        out["weights"] = self.weights.to_dict()
+        return out
+
+
+_NESTED = ("vehicle", "engine", "battery", "controller")
+
+
+def default_scenario() -> Scenario:
+    """The paper's scenario: Table 1, UDDS, dt = 1 s, N = 10, weights 1/3 each, SOC(0) = 0.66."""
+    return Scenario()
+
+
+def _coerce(path: str, value: Any, annotation: Any) -> Any:
+    kind = typing.get_origin(annotation) or annotation
+    if annotation in (float, "float"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: must be a number, got {value!r}")
+        return float(value)
+    if annotation in (int, "int"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: must be an integer, got {value!r}")
+        return value
+    if annotation in (str, "str"):
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: must be a string, got {value!r}")
+        return value
+    if kind is tuple or (isinstance(annotation, str) and annotation.startswith("tuple")):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path}: must be a list of numbers, got {value!r}")
+        out = []
+        for i, item in enumerate(value):
+            if isinstance(item, bool) or not isinstance(item, (int, float)):
+                raise ConfigError(f"{path}[{i}]: must be a number, got {item!r}")
+            out.append(float(item))
+        return tuple(out)
+    return value
+
+
+def _override_dataclass(obj: Any, changes: Mapping[str, Any], prefix: str) -> Any:
+    if not isinstance(changes, Mapping):
+        raise ConfigError(f"{prefix.rstrip('.')}: must be a table of fields, got {changes!r}")
+    hints = typing.get_type_hints(type(obj))
+    known = {f.name for f in dataclasses.fields(obj)}
+    kwargs = {}
+    for key, value in changes.items():
+        if key not in known:
+            raise ConfigError(f"{prefix}{key}: unknown field (known: {', '.join(sorted(known))})")
+        kwargs[key] = _coerce(prefix + key, value, hints[key])
+    return dataclasses.replace(obj, **kwargs)
+
+
+def _weights_from(value: Any) -> Weights:
+    if isinstance(value, str):
+        return Weights.parse(value)
+    if isinstance(value, (list, tuple)):
+        if len(value) != 3:
+            raise ConfigError(f"weights: expected three numbers, got {value!r}")
+        return Weights(*value)
+    if isinstance(value, Mapping):
+        for key in value:
+            if key not in ("alpha1", "alpha2", "alpha3"):
+                raise ConfigError(f"weights.{key}: unknown field (known: alpha1, alpha2, alpha3)")
+        missing = [k for k in ("alpha1", "alpha2", "alpha3") if k not in value]
+        if missing:
+            raise ConfigError(f"weights: give all of alpha1, alpha2, alpha3 (missing {', '.join(missing)})")
+        return Weights(value["alpha1"], value["alpha2"], value["alpha3"])
+    raise ConfigError(f"weights: expected a table or three numbers, got {value!r}")
+
+
+def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = None) -> Scenario:
+    """Apply nested ``overrides`` to ``base`` (default: the paper's scenario).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown field, a value of the wrong type, or a value that fails validation.
+    """
+    scenario = base if base is not None else default_scenario()
+    top_known = {f.name for f in dataclasses.fields(Scenario)}
+    hints = typing.get_type_hints(Scenario)
+    top: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if key not in top_known:
+            raise ConfigError(f"{key}: unknown scenario field (known: {', '.join(sorted(top_known))})")
+        if key in _NESTED:
+            top[key] = _override_dataclass(getattr(scenario, key), value, key + ".")
+        elif key == "weights":
+            top[key] = _weights_from(value)
+        else:
+            top[key] = _coerce(key, value, hints[key])
+    return dataclasses.replace(scenario, **top)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file, turning a missing file or a syntax error into a one-line ConfigError."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"scenario: file not found: {str(p)!r}")
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario: {p}: invalid TOML ({exc})") from None
+
+
+def load_scenario(path: str | Path | None = None, base: Scenario | None = None) -> Scenario:
+    """The default scenario overridden by the TOML file at ``path`` (if given)."""
+    if path is None:
+        return base if base is not None else default_scenario()
+    return scenario_from_dict(read_toml(path), base)
+
+
+def _toml_value(value: Any) -> str:
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise ConfigError(f"scenario: cannot write {value!r} as TOML")
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """The full scenario as a TOML scenario file (every field, units in the names); inverse of load_scenario."""
+    data = scenario.to_dict()
+    lines = ["# pareto-shev scenario: every field, SI units in the names (see README)"]
+    tables = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            tables[key] = value
+        else:
+            lines.append(f"{key} = {_toml_value(value)}")
+    for name, table in tables.items():
+        lines.append(f"\n[{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,111 @@
+"""The convexified horizon problem of P2 as one DPP-compliant cvxpy problem, built once per run.
+
+Decision vector z (one cvxpy Variable, so that the solver's x is z itself), for k = 0..N-1:
+``u`` acceleration [m/s^2], ``pb`` battery power [kW], ``pe`` engine power [kW]; and for the
+predicted states at k = 1..N: ``ev`` speed error v - v_d [m/s], ``es`` distance error
+s - s_d [m] (positions relative to the reference, so values stay near unit scale), ``soc``.
+
+Everything that changes from step to step is a Parameter: the measured state (as errors), the
+reference window, the linearisation of the bilinear wheel power and of the battery current
+around the previous plan, and the weights. Terms at k = 0 are constants and are left out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from pareto_shev.config.scenario import Scenario
+
+
+@dataclass
+class HorizonProblem:
+    """The cvxpy problem and its Parameters (see module docstring)."""
+
+    problem: cp.Problem
+    z: cp.Variable
+    params: dict[str, cp.Parameter]
+    horizon: int
+
+    def slices(self) -> dict[str, slice]:
+        n = self.horizon
+        names = ("u", "pb", "pe", "ev", "es", "soc")
+        return {name: slice(i * n, (i + 1) * n) for i, name in enumerate(names)}
+
+    @property
+    def param_order(self) -> list[cp.Parameter]:
+        """Parameters in a fixed order (the order of the compiled parameter vector)."""
+        return [self.params[k] for k in PARAM_NAMES]
+
+
+PARAM_NAMES = (
+    "ev0", "es0", "soc0", "dvd", "vd_next",
+    "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
+    "w1", "w2", "w3",
+)  # fmt: skip
+_SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3"}
+
+
+def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
+    """Build the parametrised convex horizon problem for ``scenario`` (DPP-compliant)."""
+    c = scenario.controller
+    veh, eng, batt = scenario.vehicle, scenario.engine, scenario.battery
+    n, dt = c.horizon_steps, c.dt_s
+    p: dict[str, cp.Parameter] = {}
+    for name in PARAM_NAMES:
+        nonneg = name in ("w1", "w2", "w3")
+        p[name] = cp.Parameter(() if name in _SCALARS else (n,), name=name, nonneg=nonneg)
+
+    z = cp.Variable(6 * n, name="z")
+    u, pb, pe, ev, es, soc = (z[i * n : (i + 1) * n] for i in range(6))
+    shift = np.eye(n, k=-1)  # (shift @ x)[k] = x[k-1], 0 at k = 0
+    e0 = np.zeros(n)
+    e0[0] = 1.0
+    ev_at_k = shift @ ev  # speed error at the start of step k (k = 0 enters through a0)
+    soc_coeff = dt / batt.capacity_c
+
+    constraints = [
+        ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
+        es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
+        soc == shift @ soc + p["soc0"] * e0 - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb)),
+        pe + pb == p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k),
+        ev >= -p["vd_next"],
+        ev <= veh.speed_max_mps - p["vd_next"],
+        p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k) <= veh.force_max_n / 1000.0,
+        p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k) >= veh.force_min_n / 1000.0,
+        pb >= batt.power_min_kw,
+        pb <= batt.power_max_kw,
+        pe >= 0.0,
+        pe <= eng.power_max_kw,
+        soc >= batt.soc_min,
+        soc <= batt.soc_max,
+    ]
+    # Each objective as z' H z + g' z with constant H, g: quad_form of the bare Variable keeps
+    # cvxpy from adding auxiliary variables, so the solver's x is z itself (the fast backend needs it).
+    idx = {name: np.arange(i * n, (i + 1) * n) for i, name in enumerate(("u", "pb", "pe", "ev", "es", "soc"))}
+    j_m = _quadratic(
+        z,
+        6 * n,
+        [
+            (idx["es"], c.q_position_per_m2, 1.0, 0.0),
+            (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0),
+            (idx["u"], c.s_accel, 1.0, 0.0),
+        ],
+    )
+    # fuel per step dt (alpha P_e + beta) [g]
+    j_f = _quadratic(z, 6 * n, [(idx["pe"], c.r_fuel_per_g2, dt * eng.fuel_alpha_gps_per_kw, dt * eng.fuel_beta_gps)])
+    j_b = _quadratic(z, 6 * n, [(idx["soc"], c.p_soc, 1.0, -c.soc_ref)])
+    objective = cp.Minimize(p["w1"] * j_m + p["w2"] * j_f + p["w3"] * j_b)
+    return HorizonProblem(cp.Problem(objective, constraints), z, p, n)
+
+
+def _quadratic(z: cp.Variable, size: int, terms: list[tuple[np.ndarray, float, float, float]]) -> cp.Expression:
+    """sum over terms of weight * sum_k (scale z[i_k] + offset)^2, without the constant part."""
+    h = np.zeros((size, size))
+    g = np.zeros(size)
+    for index, weight, scale, offset in terms:
+        h[index, index] += weight * scale * scale
+        g[index] += 2.0 * weight * scale * offset
+    return cp.quad_form(z, h, assume_PSD=True) + g @ z

@@ -1,0 +1,74 @@
+"""What every controller of the closed loop sees and returns, and the protocol it implements.
+
+The closed loop (``simulation.closed_loop.simulate``) drives any object that satisfies
+:class:`Controller`: the convexified MOMPC (``control.mompc``), the exact NMPC (``control.nmpc``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from pareto_shev.config.weights import Weights
+from pareto_shev.model.cycles import Cycle
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the controller sees at time t: the measured state and the reference window."""
+
+    speed_mps: float
+    position_error_m: float
+    soc: float
+    ref_speed_mps: np.ndarray  # v_d(t..t+N)
+    grade: np.ndarray  # grade(t..t+N)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Decision:
+    """The move to apply and how it was obtained.
+
+    Attributes
+    ----------
+    accel_mps2, battery_power_kw : the first move of the plan (u(0) [m/s^2], P_b(0) [kW]).
+    engine_power_kw : the planned engine power at k = 0 [kW] (NaN when the controller does not plan it).
+    status : "optimal" or the solver's status when it failed.
+    solve_time_s : time in the solver(s) for this step [s].
+    iterations : solves used (SQP iterations).
+    fallback : True when the shifted previous plan was applied instead of a new solution.
+    plan_accel, plan_battery_kw : the whole plan over the horizon.
+    """
+
+    accel_mps2: float
+    battery_power_kw: float
+    engine_power_kw: float
+    status: str
+    solve_time_s: float
+    iterations: int
+    fallback: bool
+    plan_accel: np.ndarray = field(repr=False)
+    plan_battery_kw: np.ndarray = field(repr=False)
+
+
+class Controller(Protocol):
+    """A receding-horizon controller the closed loop can drive."""
+
+    weights: Weights
+
+    def reset(self) -> None:
+        """Forget the previous plan (start of a new run)."""
+
+    def set_weights(self, weights: Weights) -> None:
+        """Set the weights in force from the next step on."""
+
+    def step(self, obs: Observation) -> Decision:
+        """The move to apply at the observed state."""
+
+
+def observation_at(cycle: Cycle, t: int, horizon: int, speed: float, position: float, soc: float) -> Observation:
+    """The controller's view at step t of ``cycle`` given the measured state."""
+    vd, grade = cycle.reference_window(t, horizon)
+    s_d = cycle.ref_position_m[min(t, cycle.steps)]
+    return Observation(speed_mps=speed, position_error_m=position - s_d, soc=soc, ref_speed_mps=vd, grade=grade)

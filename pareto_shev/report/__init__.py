@@ -1,0 +1,1 @@
+"""Reports: run figures, sweep figures and the HTML page (templates)."""

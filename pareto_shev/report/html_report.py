@@ -1,0 +1,257 @@
+"""The sweep report: a self-contained HTML page (jinja2) with PNG figures beside it.
+
+The page works offline from ``file://``: images are files in the same directory, the only script
+is inline (table sorting), nothing is fetched.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from jinja2 import Environment, PackageLoader
+from markupsafe import Markup
+
+from pareto_shev.analysis.fronts import HV_REFERENCE, front_rows, knee_row, normalised_hypervolume, ok_runs
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.errors import ConfigError
+from pareto_shev.report.run_figures import write_run_figures
+from pareto_shev.report.sweep_figures import FrontView, baselines_figure, front_figure, pairs_figure, ternary_figure
+from pareto_shev.studies.results_dir import ResultsDir, group_key, parse_group_key
+
+FUEL_DENSITY_KG_PER_L = 0.745
+"""Gasoline density used to express fuel in L/100 km."""
+
+
+def liters_per_100km(fuel_g: float, distance_m: float) -> float:
+    """Fuel in L/100 km at :data:`FUEL_DENSITY_KG_PER_L`."""
+    if not distance_m or distance_m <= 0:
+        return float("nan")
+    return fuel_g / 1000.0 / FUEL_DENSITY_KG_PER_L / (distance_m / 1000.0) * 100.0
+
+
+def _views(table: pd.DataFrame, labels: dict[str, str]) -> list[FrontView]:
+    out = []
+    for (group, cycle), sub in table.groupby(["group", "cycle"], sort=True):
+        ok = ok_runs(sub)
+        key = group_key(group, cycle)
+        out.append(FrontView(key, labels.get(key, str(cycle)), sub, ok, front_rows(ok), knee_row(ok)))
+    return out
+
+
+def _drivers_text(g: FrontView) -> str:
+    ok = g.ok
+    if ok.empty:
+        return "No successful run."
+    effort_share = (ok.J_m_effort / ok.J_m).median()
+    jb_floor = ok.J_b.min()
+    jb_share = (jb_floor / ok.J_b).median()
+    return (
+        f"Across the runs, the input-effort term S u^2 is a median {100 * effort_share:.0f} % of J_m (the rest is "
+        f"distance and speed error). J_b never falls below {jb_floor:.4g}: that floor is set by the initial SOC "
+        f"offset and how fast the battery can be drained towards SOC_r, and it is a median {100 * jb_share:.0f} % "
+        f"of a run's J_b, so the weights can move J_b only in the remaining part. J2 rewards draining a battery "
+        f"that starts above SOC_r; compare fuel_corrected_g, which charges the net battery energy used as fuel."
+    )
+
+
+def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
+    if g.knee is None or g.front.empty:
+        return "No successful run, so no front: see the failures below."
+    k = g.knee
+    dist = distance_m.get(g.key, float("nan"))
+    lo_j1 = g.front.iloc[0]
+    lo_j2 = g.front.sort_values("J2").iloc[0]
+    hv = normalised_hypervolume(np.array(g.ok[["J1", "J2"]], dtype=float))
+
+    def w(r: pd.Series) -> str:
+        return f"({r.alpha1_nominal:.2f}, {r.alpha2_nominal:.2f}, {r.alpha3_nominal:.2f})"
+
+    return (
+        f"The knee of the front is at weights {w(k)}: fuel {k.fuel_g:.1f} g "
+        f"({liters_per_100km(k.fuel_g, dist):.2f} L/100 km; SOC-corrected {k.fuel_corrected_g:.1f} g), "
+        f"RMS speed error {k.rms_speed_error_mps:.3f} m/s, final SOC {k.soc_final:.3f}, max |I_b| "
+        f"{k.max_abs_current_a:.0f} A. Towards tracking, weights {w(lo_j1)} give the lowest J1 "
+        f"({lo_j1.J1:.4g}, RMS speed error {lo_j1.rms_speed_error_mps:.3f} m/s) at J2 {lo_j1.J2:.4g} "
+        f"(fuel {lo_j1.fuel_g:.1f} g); towards energy, weights {w(lo_j2)} give the lowest J2 ({lo_j2.J2:.4g}, "
+        f"fuel {lo_j2.fuel_g:.1f} g, final SOC {lo_j2.soc_final:.3f}) at J1 {lo_j2.J1:.4g} (RMS speed error "
+        f"{lo_j2.rms_speed_error_mps:.3f} m/s). {len(g.front)} of {len(g.ok)} successful runs are non-dominated; "
+        f"normalised hypervolume {hv:.4f} (objectives scaled to [0, 1] by this group's runs, reference "
+        f"({HV_REFERENCE}, {HV_REFERENCE}))."
+    )
+
+
+def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule: dict[str, Any] | None) -> str:
+    rows = []
+    for g in groups:
+        for _, r in g.front.iterrows():
+            rows.append(
+                {
+                    "front": g.label,
+                    "a1": r.alpha1_nominal,
+                    "a2": r.alpha2_nominal,
+                    "a3": r.alpha3_nominal,
+                    "J1": r.J1,
+                    "J2": r.J2,
+                    "fuel [g]": r.fuel_g,
+                    "fuel [L/100 km]": liters_per_100km(r.fuel_g, distance_m.get(g.key, float("nan"))),
+                    "SOC-corrected fuel [g]": r.fuel_corrected_g,
+                    "final SOC": r.soc_final,
+                    "max |I_b| [A]": r.max_abs_current_a,
+                    "RMS speed error [m/s]": r.rms_speed_error_mps,
+                    "fallbacks": int(r.fallbacks),
+                    "run_id": r.run_id,
+                }
+            )
+    if schedule:
+        k = schedule["kpis"]
+        label = next((g.label for g in groups if g.key == schedule.get("group_key")), schedule.get("group_key"))
+        rows.append(
+            {
+                "front": f"{label}: fitted schedule",
+                "a1": float("nan"), "a2": float("nan"), "a3": float("nan"),
+                "J1": schedule["J1"], "J2": schedule["J2"],
+                "fuel [g]": k["fuel_g"],
+                "fuel [L/100 km]": liters_per_100km(k["fuel_g"], distance_m.get(schedule["group_key"], float("nan"))),
+                "SOC-corrected fuel [g]": k["fuel_corrected_g"], "final SOC": k["soc_final"],
+                "max |I_b| [A]": k["max_abs_current_a"], "RMS speed error [m/s]": k["rms_speed_error_mps"],
+                "fallbacks": int(k["fallbacks"]), "run_id": "schedule",
+            }
+        )  # fmt: skip
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return "<p>No non-dominated run.</p>"
+    return df.to_html(index=False, classes="sortable", float_format=lambda x: f"{x:.5g}", border=0, table_id="front")
+
+
+def _failures_text(table: pd.DataFrame) -> str:
+    failed = table[table.status != "ok"]
+    fallbacks = int(pd.to_numeric(table.fallbacks, errors="coerce").fillna(0).sum())
+    if failed.empty:
+        text = f"All {len(table)} runs succeeded."
+    else:
+        reasons = failed.message.fillna("").value_counts().head(5)
+        listed = "; ".join(f"{n} x {str(m) or 'no message'}" for m, n in reasons.items())
+        text = f"{len(failed)} of {len(table)} runs failed and are left out of the fronts: {listed}."
+    return text + f" Solver fallbacks (the shifted previous plan applied) over all runs: {fallbacks} steps."
+
+
+def _baselines_table(base: pd.DataFrame) -> str:
+    cols = ["controller", "cycle", "fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps", "J1", "J2",
+            "max_abs_current_a", "speed_source"]  # fmt: skip
+    return base[[c for c in cols if c in base.columns]].to_html(
+        index=False, classes="sortable", float_format=lambda x: f"{x:.5g}", border=0
+    )
+
+
+def _schedule_text(schedule: dict[str, Any] | None) -> str:
+    if not schedule:
+        return ""
+    p, c = schedule["schedule"], schedule["comparison"]
+    text = (
+        f"A logistic weight schedule was fitted ({schedule['criterion']} criterion, "
+        f"{schedule['evaluations_used']} closed loops) on front {schedule['group_key']}: k = {p['steepness']:.4g}, "
+        f"e0 = {p['midpoint']:.4g}, a1 between {p['alpha1_low']:.3f} and {p['alpha1_high']:.3f}, fuel share "
+        f"{p['fuel_share']:.3f}. Its run has J1 {schedule['J1']:.5g} and J2 {schedule['J2']:.5g} "
+        f"(knee: J1 {schedule['knee']['J1']:.5g}, J2 {schedule['knee']['J2']:.5g}); it dominates "
+        f"{len(c['dominates_static_runs'])} static runs and is dominated by {len(c['dominated_by_static_runs'])}."
+    )
+    if c.get("J2_offset_from_front") is not None:
+        text += f" At equal J1 its J2 is {c['J2_offset_from_front']:+.4g} from the static front (interpolated)."
+    m = c.get("static_at_mean_weights", {})
+    if m.get("status") == "ok":
+        w = m["weights"]
+        text += (
+            f" Control: the schedule's mean weights ({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) held fixed give J1 "
+            f"{m['J1']:.5g}, J2 {m['J2']:.5g}; where these match the schedule's, its gain comes from the level of "
+            f"the weights, which the lattice did not sample, rather than from varying them."
+        )
+    return text
+
+
+def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
+    """Write ``index.html`` and its PNGs for the sweep in ``results_dir``; returns the page's path.
+
+    Every template is autoescaped: text from the results (sweep and cycle names, messages, scenario
+    values) reaches the page as text; only HTML the package built itself (its tables, whose cells
+    pandas escapes) is marked safe.
+    """
+    results = ResultsDir(results_dir)
+    out_dir = Path(out_dir)
+    table = results.load_results()
+    meta = results.meta()
+    schedule = results.read_json("schedule.json")
+    baselines = results.read_csv("baselines.csv")
+    if baselines is not None and "fuel_g" in baselines.columns:
+        baselines = baselines[pd.to_numeric(baselines.fuel_g, errors="coerce").notna()]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    groups = _views(table, results.group_labels())
+    scenarios = results.group_scenarios()
+    distance_m: dict[str, float] = {}
+    views = []
+    for i, g in enumerate(groups):
+        front_png, ternary_png, pairs_png = f"front_{i}.png", f"weights_{i}.png", f"objectives_{i}.png"
+        sched = schedule if schedule and schedule.get("group_key") == g.key else None
+        if not g.ok.empty:
+            front_figure(g, out_dir / front_png, sched)
+            ternary_figure(g, out_dir / ternary_png)
+            pairs_figure(g, out_dir / pairs_png)
+        base_png = None
+        if baselines is not None and not g.ok.empty:
+            group, cycle = parse_group_key(g.key)
+            mine = baselines[(baselines.group == group) & (baselines.cycle == cycle)]
+            if not mine.empty:
+                base_png = f"baselines_{i}.png"
+                baselines_figure(g, mine, out_dir / base_png)
+        runs = []
+        if g.knee is not None:
+            scenario = scenarios.get(g.key, default_scenario())
+            picks = [("knee", g.knee), ("lowest J1 (tracking end)", g.front.iloc[0])]
+            picks.append(("lowest J2 (energy end)", g.front.sort_values("J2").iloc[0]))
+            for j, (title, row) in enumerate(picks):
+                try:
+                    traj = results.read_trajectory(row.run_id)
+                except ConfigError:
+                    continue
+                distance_m.setdefault(g.key, float(traj.ref_position_m.iloc[-1]))
+                w = f"({row.alpha1_nominal:.2f}, {row.alpha2_nominal:.2f}, {row.alpha3_nominal:.2f})"
+                paths = write_run_figures(traj, scenario, out_dir, prefix=f"g{i}_r{j}_", title=f"{title}, weights {w}")
+                runs.append({"title": f"{title}, weights {w}", "images": [p.name for p in paths]})
+        views.append(
+            {
+                "label": g.label,
+                "answer": _answer_text(g, distance_m),
+                "front_png": front_png,
+                "ternary_png": ternary_png,
+                "pairs_png": pairs_png,
+                "drivers": _drivers_text(g),
+                "runs": runs,
+                "has_schedule": sched is not None,
+                "baselines_png": base_png,
+            }
+        )
+    env = Environment(loader=PackageLoader("pareto_shev.report", "templates"), autoescape=True)
+    first_scenario = next(iter(meta.get("group_scenarios", {}).values()), {})
+    page = env.get_template("report.html.j2").render(
+        name=meta.get("name", results.path.name),
+        generated=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        results_dir=str(results.path),
+        groups=views,
+        failures_text=_failures_text(table),
+        schedule_text=_schedule_text(schedule),
+        baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
+        front_table=Markup(_front_table(groups, distance_m, schedule)),
+        fuel_density=FUEL_DENSITY_KG_PER_L,
+        versions=", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items()),
+        elapsed=f"{meta.get('elapsed_s', float('nan')):.1f}",
+        normalisation=meta.get("normalisation_note", meta.get("normalisation", "unknown")),
+        definition=json.dumps(meta.get("definition", {}), indent=2),
+        scenario=json.dumps(first_scenario, indent=2),
+    )
+    index = out_dir / "index.html"
+    index.write_text(page)
+    return index

@@ -1,0 +1,128 @@
+"""Figures of a sweep's fronts (PNG): the front of P1, the weight simplex, the objective projections,
+and the reference points. Made through matplotlib's object API, so the global backend is never touched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.colors import LogNorm, Normalize
+from matplotlib.figure import Figure
+
+
+@dataclass
+class FrontView:
+    """One front of a sweep as the report shows it: its runs, successful runs, non-dominated runs, knee."""
+
+    key: str
+    label: str
+    rows: pd.DataFrame
+    ok: pd.DataFrame
+    front: pd.DataFrame
+    knee: pd.Series | None
+
+
+def _log_if_wide(values: np.ndarray) -> bool:
+    v = values[np.isfinite(values) & (values > 0)]
+    return v.size > 1 and v.max() / v.min() > 50
+
+
+def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> None:
+    fig = Figure(figsize=(7.5, 5))
+    ax = fig.subplots()
+    ax.scatter(g.ok.J1, g.ok.J2, s=18, c="0.65", label="all runs")
+    ax.plot(g.front.J1, g.front.J2, "o-", color="C0", ms=5, label="non-dominated")
+    if g.knee is not None:
+        ax.plot([g.knee.J1], [g.knee.J2], "*", color="C3", ms=16, label="knee")
+    if schedule and schedule.get("J1") is not None:
+        ax.plot([schedule["J1"]], [schedule["J2"]], "D", color="C2", ms=10, label="fitted schedule")
+    if _log_if_wide(g.ok.J1.to_numpy()):
+        ax.set_xscale("log")
+    if _log_if_wide(g.ok.J2.to_numpy()):
+        ax.set_yscale("log")
+    ax.set_xlabel("J1 = J_m: distance and speed tracking + input effort [-]")
+    ax.set_ylabel("J2 = J_f + J_b: fuel and SOC tracking [-]")
+    ax.set_title(f"Front of P1, {g.label}")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def _ternary_xy(a: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    a1, a2, a3 = (a[f"alpha{i}_nominal"].to_numpy(dtype=float) for i in (1, 2, 3))
+    return a2 + 0.5 * a3, a3 * np.sqrt(3) / 2
+
+
+def ternary_figure(g: FrontView, path: Path) -> None:
+    fig = Figure(figsize=(14, 4.6))
+    axes = fig.subplots(1, 3)
+    x, y = _ternary_xy(g.ok)
+    fx, fy = _ternary_xy(g.front)
+    for ax, col, label in zip(axes, ("J1", "J2", "fuel_g"), ("J1 = J_m", "J2 = J_f + J_b", "fuel [g]")):
+        vals = g.ok[col].to_numpy(dtype=float)
+        norm = LogNorm(vmin=vals.min(), vmax=vals.max()) if _log_if_wide(vals) else Normalize(vals.min(), vals.max())
+        sc = ax.scatter(x, y, c=vals, cmap="viridis", norm=norm, s=60)
+        ax.scatter(fx, fy, s=150, facecolors="none", edgecolors="C3", linewidths=1.5, label="front")
+        ax.plot([0, 1, 0.5, 0], [0, 0, np.sqrt(3) / 2, 0], "k-", lw=0.8)
+        ax.text(-0.04, -0.06, "a1 = 1\n(tracking)", ha="center", va="top", fontsize=8)
+        ax.text(1.04, -0.06, "a2 = 1\n(fuel)", ha="center", va="top", fontsize=8)
+        ax.text(0.5, np.sqrt(3) / 2 + 0.03, "a3 = 1 (SOC)", ha="center", va="bottom", fontsize=8)
+        ax.set_aspect("equal")
+        ax.axis("off")
+        ax.set_title(label, pad=22)
+        fig.colorbar(sc, ax=ax, shrink=0.7)
+    axes[0].legend(loc="upper left", fontsize=8)
+    fig.suptitle(f"Weights, {g.label}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def pairs_figure(g: FrontView, path: Path) -> None:
+    fig = Figure(figsize=(14, 4.2))
+    axes = fig.subplots(1, 3)
+    front_ids = set(g.front.run_id)
+    is_front = g.ok.run_id.isin(front_ids).to_numpy()
+    for ax, (a, b) in zip(axes, (("J_m", "J_f"), ("J_m", "J_b"), ("J_f", "J_b"))):
+        ax.scatter(g.ok[a][~is_front], g.ok[b][~is_front], s=16, c="0.6", label="run")
+        ax.scatter(g.ok[a][is_front], g.ok[b][is_front], s=24, c="C0", label="front of P1")
+        if _log_if_wide(g.ok[a].to_numpy()):
+            ax.set_xscale("log")
+        if _log_if_wide(g.ok[b].to_numpy()):
+            ax.set_yscale("log")
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Objectives, {g.label}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def baselines_figure(g: FrontView, base: pd.DataFrame, path: Path) -> None:
+    fig = Figure(figsize=(7.5, 5))
+    ax = fig.subplots()
+    ax.scatter(g.ok.rms_speed_error_mps, g.ok.fuel_corrected_g, s=16, c="0.65", label="MOMPC runs")
+    ax.scatter(g.front.rms_speed_error_mps, g.front.fuel_corrected_g, s=26, c="C0", label="front of P1")
+    markers = {
+        "dp_charge_sustaining": "P",
+        "dp_at_knee_final_soc": "X",
+        "thermostat": "s",
+        "ecms_charge_sustaining": "^",
+    }
+    for i, (_, r) in enumerate(base.iterrows()):
+        ax.plot([r.rms_speed_error_mps], [r.fuel_corrected_g], markers.get(r.controller, "o"), color=f"C{i + 1}",
+                ms=11, label=str(r.controller))  # fmt: skip
+    if _log_if_wide(g.ok.rms_speed_error_mps.to_numpy()):
+        ax.set_xscale("log")
+    ax.set_xlabel("RMS speed error [m/s]")
+    ax.set_ylabel("SOC-corrected fuel [g]")
+    ax.set_title(f"Fuel against tracking, with reference points, {g.label}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)

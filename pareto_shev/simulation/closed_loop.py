@@ -1,0 +1,121 @@
+"""The closed loop (the paper's Algorithm 1): controller step, plant step, repeat.
+
+:func:`simulate` runs one weight triple (or a weight schedule) over a cycle with the exact plant
+in the loop and returns a :class:`RunResult`: the trajectory table (one row per sample
+t = 0..T, the input applied over [t, t + dt), NaN inputs on the last row) and the summary.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.interface import Controller, observation_at
+from pareto_shev.control.mompc import MompcController
+from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
+from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.simulation.inputs import prepare_cycle
+from pareto_shev.simulation.objectives import closed_loop_summary
+from pareto_shev.simulation.provenance import versions
+from pareto_shev.simulation.recording import TrajectoryRecorder
+
+
+@dataclass
+class RunResult:
+    """Trajectory table and summary of one closed-loop run."""
+
+    trajectory: pd.DataFrame
+    summary: dict[str, Any]
+
+    @property
+    def ok(self) -> bool:
+        return self.summary["status"] == "ok"
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    cycle: Cycle | None = None,
+    policy: WeightPolicy | None = None,
+    controller: Controller | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_step: Callable[[int, Any, Any, Any], None] | None = None,
+) -> RunResult:
+    """Run the closed loop of ``scenario`` over its cycle.
+
+    Parameters
+    ----------
+    scenario
+        The scenario; its ``weights`` are used unless ``policy`` is given.
+    cycle
+        A cycle to use instead of ``scenario.cycle``.
+    policy
+        Weights in force at each step (default: ``scenario.weights`` throughout).
+    controller
+        A controller built for this scenario to reuse (it is reset first); any :class:`Controller`
+        (default: a new :class:`MompcController`).
+    progress
+        Called as ``progress(t, T)`` after every step.
+    on_step
+        Called as ``on_step(t, observation, decision, plant_record)`` after every step.
+
+    Returns
+    -------
+    RunResult
+        The trajectory (``simulation.recording.TRAJECTORY_COLUMNS``) and the summary (objectives, KPIs, provenance).
+    """
+    started = time.perf_counter()
+    cyc = prepare_cycle(scenario, cycle)
+    policy = policy or FixedWeights(scenario.weights)
+    ctrl = controller or MompcController(scenario)
+    ctrl.reset()
+    plant = Plant(scenario)
+    n_steps = cyc.steps
+    n = scenario.controller.horizon_steps
+    recorder = TrajectoryRecorder(n_steps)
+    state = PlantState(scenario.position_initial_m, scenario.speed_initial_mps, scenario.soc_initial)
+    ref_pos = cyc.ref_position_m
+    error: str | None = None
+    for t in range(n_steps + 1):
+        recorder.state(t, t * cyc.dt_s, ref_pos[t], cyc.speed_mps[t], state, cyc.grade[t])
+        if t == n_steps:
+            recorder.end(t)
+            break
+        obs = observation_at(cyc, t, n, state.speed_mps, state.position_m, state.soc)
+        weights = policy.weights_at(t, obs)
+        if weights != ctrl.weights:
+            ctrl.set_weights(weights)
+        decision = ctrl.step(obs)
+        try:
+            state, rec = plant.step(state, decision.accel_mps2, decision.battery_power_kw, float(cyc.grade[t]))
+        except (ValueError, ArithmeticError) as exc:  # a physics failure ends the run, recorded
+            error = f"plant failed at t={t}: {exc}"
+            recorder.end(t, "plant_error")
+            break
+        recorder.step(
+            t, rec, accel_cmd_mps2=decision.accel_mps2, status=decision.status, solve_time_s=decision.solve_time_s,
+            iterations=decision.iterations, fallback=decision.fallback, weights=weights.as_tuple(),
+        )  # fmt: skip
+        if on_step is not None:
+            on_step(t, obs, decision, rec)
+        if progress is not None:
+            progress(t + 1, n_steps)
+    traj = recorder.frame()
+    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
+    summary["status"] = "ok" if error is None else "failed"
+    summary["message"] = error or ""
+    summary["wall_time_s"] = time.perf_counter() - started
+    summary["versions"] = versions()
+    if not isinstance(policy, FixedWeights):
+        # the scenario's weights were not the ones in force: say what was
+        summary["weights"] = None
+        summary["weight_policy"] = policy.to_dict() if hasattr(policy, "to_dict") else repr(policy)
+        inputs = traj.iloc[:-1]
+        summary["weights_mean"] = {k: float(inputs[k].mean()) for k in ("alpha1", "alpha2", "alpha3")}
+    return RunResult(traj, summary)

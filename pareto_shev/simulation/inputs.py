@@ -1,0 +1,39 @@
+"""Turning user input into what a run needs: the scenario (defaults, file, options) and its cycle."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pareto_shev.config.scenario import Scenario, load_scenario
+from pareto_shev.config.weights import Weights
+from pareto_shev.model.cycles import Cycle, load_cycle
+
+
+def build_scenario(
+    scenario_file: str | Path | None = None,
+    *,
+    cycle: str | None = None,
+    weights: str | Weights | None = None,
+    duration_s: float | None = None,
+) -> Scenario:
+    """The paper's scenario, overridden by a TOML file and then by explicit arguments.
+
+    The cycle is loaded once here so that a bad name or file fails before any work starts.
+    """
+    sc = load_scenario(scenario_file)
+    changes: dict = {}
+    if cycle is not None:
+        changes["cycle"] = cycle
+    if weights is not None:
+        changes["weights"] = Weights.parse(weights) if isinstance(weights, str) else weights
+    if duration_s is not None:
+        changes["duration_s"] = float(duration_s)
+    sc = sc.replace(**changes) if changes else sc
+    load_cycle(sc.cycle)
+    return sc
+
+
+def prepare_cycle(scenario: Scenario, cycle: Cycle | None = None) -> Cycle:
+    """The scenario's cycle (or ``cycle``), resampled to dt and truncated to ``duration_s``."""
+    cyc = cycle if cycle is not None else load_cycle(scenario.cycle)
+    return cyc.resampled(scenario.controller.dt_s).truncated(scenario.duration_s)

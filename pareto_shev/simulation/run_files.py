@@ -1,0 +1,46 @@
+"""Writing and reading one run's results: ``trajectory.csv`` and ``summary.json``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from pareto_shev.simulation.closed_loop import RunResult
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON atomically (temporary file then rename), NaN as null."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_json_safe(data), indent=2, sort_keys=False) + "\n")
+    tmp.replace(path)
+
+
+def write_run(result: RunResult, out_dir: Path) -> dict[str, Path]:
+    """Write ``trajectory.csv`` and ``summary.json`` into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    traj_path = out_dir / "trajectory.csv"
+    tmp = traj_path.with_suffix(".csv.tmp")
+    result.trajectory.to_csv(tmp, index=False, float_format="%.9g")
+    tmp.replace(traj_path)
+    summary_path = out_dir / "summary.json"
+    write_json(summary_path, result.summary)
+    return {"trajectory": traj_path, "summary": summary_path}
+
+
+def read_trajectory(path: Path) -> pd.DataFrame:
+    """Read a trajectory table written by :func:`write_run`."""
+    return pd.read_csv(path, keep_default_na=True, dtype={"solver_status": str})

@@ -1,0 +1,64 @@
+"""The one registry of a run's summary: every scalar KPI a run reports, with its unit and meaning.
+
+``closed_loop_summary`` (``simulation.objectives``) produces exactly these keys (a test holds it to
+that); the results table of a sweep, the tuner and the report read their columns from here instead
+of restating key lists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SummaryField:
+    """One scalar of a run's summary."""
+
+    name: str
+    unit: str
+    description: str
+
+
+SUMMARY_FIELDS: tuple[SummaryField, ...] = (
+    SummaryField("steps", "-", "control steps simulated"),
+    SummaryField("J_m", "-", "paper's J_m = tracking + effort over the run"),
+    SummaryField("J_m_tracking", "-", "sum |x - x_d|_Q^2 part of J_m"),
+    SummaryField("J_m_effort", "-", "sum S u^2 part of J_m"),
+    SummaryField("J_f", "-", "paper's J_f = sum R (dt mdot_f)^2"),
+    SummaryField("J_b", "-", "paper's J_b = sum P (SOC - SOC_r)^2"),
+    SummaryField("J1", "-", "P1's first objective, J_m"),
+    SummaryField("J2", "-", "P1's second objective, J_f + J_b"),
+    SummaryField("fuel_g", "g", "fuel burned"),
+    SummaryField("battery_energy_used_kj", "kJ", "(SOC0 - SOC_T) Q_b V_oc: net chemical energy drawn"),
+    SummaryField("fuel_corrected_g", "g", "fuel + alpha x battery_energy_used_kj (SAE J1711-style, losses ignored)"),
+    SummaryField("distance_m", "m", "distance driven"),
+    SummaryField("soc_initial", "-", "SOC at t = 0"),
+    SummaryField("soc_final", "-", "SOC at the end"),
+    SummaryField("max_abs_current_a", "A", "largest |I_b|"),
+    SummaryField("rms_speed_error_mps", "m/s", "RMS of v - v_d"),
+    SummaryField("max_abs_position_error_m", "m", "largest |s - s_d|"),
+    SummaryField("final_position_error_m", "m", "s - s_d at the end"),
+    SummaryField("steps_at_current_limit", "-", "steps with |I_b| >= 99.9 % of its limit"),
+    SummaryField("fallbacks", "-", "steps that applied the shifted previous plan"),
+    SummaryField("accel_cut_steps", "-", "steps whose acceleration the plant reduced for lack of power"),
+    SummaryField("friction_steps", "-", "steps with friction braking"),
+    SummaryField("friction_energy_kj", "kJ", "energy dissipated by friction brakes"),
+    SummaryField("solve_time_median_s", "s", "median solver time per step"),
+    SummaryField("solve_time_p95_s", "s", "95th percentile solver time per step"),
+    SummaryField("sqp_iterations_mean", "-", "mean solves per step"),
+)
+SUMMARY_NAMES = tuple(f.name for f in SUMMARY_FIELDS)
+
+RESULT_KPIS = (
+    "J_m", "J_m_tracking", "J_m_effort", "J_f", "J_b", "J1", "J2", "fuel_g", "fuel_corrected_g", "soc_initial",
+    "soc_final", "max_abs_current_a", "rms_speed_error_mps", "max_abs_position_error_m", "final_position_error_m",
+    "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps",
+)  # fmt: skip
+"""The summary fields a results table carries per run, in column order."""
+
+RUN_OUTCOME = ("status", "message", "wall_time_s")
+"""How a run ended: "ok" or "failed", the message, and its wall time [s]."""
+
+def unit_of(name: str) -> str:
+    """The unit of a summary field ('' when ``name`` is not one)."""
+    return next((f.unit for f in SUMMARY_FIELDS if f.name == name), "")

@@ -1,0 +1,110 @@
+"""The IPOPT check of the convexified controller: the applied move's cost gap against the ORIGINAL
+nonconvex horizon problem (``control.exact_problem``) at states along a closed loop, and the time per
+solve against warm-started IPOPT. Needs the ``[nlp]`` extra (casadi).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.config.weights import Weights
+from pareto_shev.control.exact_problem import ExactHorizonNlp
+from pareto_shev.control.interface import Observation
+from pareto_shev.simulation.closed_loop import simulate
+
+
+@dataclass(frozen=True)
+class GapRecord:
+    """The convex controller's applied move against the exact problem at one state."""
+
+    t: int
+    speed_mps: float
+    cost_optimal: float
+    cost_applied: float
+    relative_gap: float
+    accel_applied: float
+    accel_optimal: float
+    battery_applied_kw: float
+    battery_optimal_kw: float
+    nlp_time_s: float
+
+
+def applied_move_gap(
+    scenario: Scenario, obs: Observation, weights: Weights, applied: tuple[float, float],
+    plan: tuple[np.ndarray, np.ndarray], t: int = 0,
+) -> GapRecord:  # fmt: skip
+    """Relative cost gap of ``applied`` = (u(0), P_b(0)) at ``obs`` (IPOPT from several starts)."""
+    nlp = ExactHorizonNlp(scenario, obs, weights)
+    n = nlp.n
+    ref_accel = np.diff(obs.ref_speed_mps) / scenario.controller.dt_s
+    starts = [plan, (ref_accel, np.zeros(n)), (np.zeros(n), np.zeros(n)), (ref_accel, np.full(n, 5.0))]
+    free = nlp.solve(starts)
+    fixed_starts = [(np.concatenate([[applied[0]], a[1:]]), np.concatenate([[applied[1]], b[1:]])) for a, b in starts]
+    fixed = nlp.solve(fixed_starts, fix_first=applied)
+    j_star = min(free.cost, fixed.cost)
+    gap = (fixed.cost - j_star) / abs(j_star)
+    return GapRecord(
+        t=t,
+        speed_mps=obs.speed_mps,
+        cost_optimal=j_star,
+        cost_applied=fixed.cost,
+        relative_gap=gap,
+        accel_applied=applied[0],
+        accel_optimal=float(free.accel[0]),
+        battery_applied_kw=applied[1],
+        battery_optimal_kw=float(free.battery_kw[0]),
+        nlp_time_s=free.solve_time_s,
+    )
+
+
+def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
+    """Run the closed loop of ``scenario`` and measure the applied-move gap at steps ``times``."""
+    wanted = set(times)
+    captured: list[tuple[int, Observation, object, object]] = []
+
+    def grab(t, obs, decision, rec):
+        if t in wanted:
+            captured.append((t, obs, decision, rec))
+
+    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab)
+    out = []
+    for t, obs, decision, rec in captured:
+        applied = (rec.accel_mps2, rec.battery_power_kw)
+        plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
+        out.append(applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t))
+    return out
+
+
+def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None) -> list[int]:
+    """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations)."""
+    steps = len(cycle_speed) - 1 if until is None else min(until, len(cycle_speed) - 1)
+    launches = [t for t in range(1, steps) if cycle_speed[t] == 0 and cycle_speed[t + 1] > 0]
+    even = list(np.linspace(5, steps - 1, count).astype(int))
+    return sorted(set(even + launches + [t + 1 for t in launches if t + 1 < steps]))
+
+
+def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, float, float, float]]:
+    """(t, our step time, warm-started IPOPT time, relative cost gap of our plan) at ``times``.
+
+    IPOPT solves the exact problem once from our own plan (a warm start as good as the previous
+    solution shifted); our time is the controller's whole step (all its SQP solves).
+    """
+    wanted, captured = set(times), []
+
+    def grab(t, obs, decision, rec):
+        if t in wanted:
+            captured.append((t, obs, decision))
+
+    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab)
+    out = []
+    for t, obs, decision in captured:
+        nlp = ExactHorizonNlp(scenario, obs, scenario.weights)
+        plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
+        sol = nlp.solve([plan])
+        ours = nlp.cost(*plan) if nlp.max_violation(*plan) < 1e-6 else float("nan")
+        gap = (ours - sol.cost) / abs(sol.cost) if np.isfinite(ours) else float("nan")
+        out.append((t, decision.solve_time_s, sol.solve_time_s, gap))
+    return out

@@ -1,0 +1,200 @@
+"""The sweep: one closed loop per (group, cycle, weight triple), in parallel, resumable.
+
+The runs go through :class:`~pareto_shev.studies.runner.RunExecutor` into a
+:class:`~pareto_shev.studies.results_dir.ResultsDir`; this module decides which runs a sweep
+holds (the definition's weights, the corner runs of the normalisation, the refinement) and writes
+the results table and ``sweep.json``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.analysis.fronts import add_front_columns, front_stats
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.config.weights import Weights
+from pareto_shev.errors import ConfigError
+from pareto_shev.simulation.provenance import versions
+from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
+from pareto_shev.studies.refinement import midpoint_candidates
+from pareto_shev.studies.results_dir import ResultsDir, group_key
+from pareto_shev.studies.runner import ProgressFn, RunExecutor, RunSpec, make_spec
+from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
+
+RUN_IDENTITY = (
+    "run_id", "group", "cycle", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
+    "alpha1", "alpha2", "alpha3",
+)  # fmt: skip
+RESULT_COLUMNS = RUN_IDENTITY + RESULT_KPIS + RUN_OUTCOME
+"""The leading columns of ``results.csv``; the varied scenario fields and the front columns follow."""
+OBJECTIVE_KEYS = ("J_m", "J_f", "J_b")
+
+
+@dataclass
+class SweepResult:
+    """The results table and where it is."""
+
+    table: pd.DataFrame
+    out_dir: Path
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+class SweepRunner:
+    """Runs a :class:`SweepDefinition` into ``out_dir``.
+
+    Parameters
+    ----------
+    sweep : the definition.
+    out_dir : results directory (created).
+    jobs : parallel workers (joblib; -1 = all cores).
+    backend : "loky" (local processes) or "dask" (``scheduler`` address, or a local cluster).
+    progress : called as ``progress(done, total, eta_s)``.
+    retry_failed : run again the runs recorded as failed.
+    """
+
+    def __init__(
+        self,
+        sweep: SweepDefinition,
+        out_dir: Path,
+        *,
+        jobs: int = -1,
+        backend: str = "loky",
+        scheduler: str | None = None,
+        progress: ProgressFn | None = None,
+        retry_failed: bool = False,
+    ) -> None:
+        self.sweep = sweep
+        self.out_dir = Path(out_dir)
+        self.results = ResultsDir(self.out_dir)
+        self.executor = RunExecutor(
+            self.results, jobs=jobs, backend=backend, scheduler=scheduler, progress=progress,
+            retry_failed=retry_failed,
+        )  # fmt: skip
+        self.jobs = jobs
+        self.backend = backend
+        self.scales: dict[str, dict[str, float]] = {}
+
+    @property
+    def records(self) -> dict[str, dict[str, Any]]:
+        return self.executor.records
+
+    def _spec(self, group: int, scenario: Scenario, nominal: Weights, source: str) -> RunSpec:
+        effective = self._effective(group, scenario.cycle, nominal)
+        return make_spec(group, scenario.replace(weights=effective), nominal, source)
+
+    def _effective(self, group: int, cycle: str, nominal: Weights) -> Weights:
+        scale = self.scales.get(group_key(group, cycle))
+        if scale is None:
+            return nominal
+        return Weights(*(a / scale[k] for a, k in zip(nominal.as_tuple(), OBJECTIVE_KEYS)))
+
+    def _bases(self) -> list[tuple[int, Scenario]]:
+        return [
+            (g, self.sweep.scenario_for(values, cycle))
+            for g, values in enumerate(self.sweep.groups())
+            for cycle in self.sweep.cycles
+        ]
+
+    def _normalise_by_corners(self, bases: list[tuple[int, Scenario]]) -> None:
+        corners = self._corner_specs(bases)
+        self.executor.execute(corners)
+        for g, sc in bases:
+            recs = [self.records[s.run_id] for s in corners if s.group == g and s.cycle == sc.cycle]
+            scale = {}
+            for k in OBJECTIVE_KEYS:
+                vals = [r.get(k) for r in recs if r.get("status") == "ok"]
+                if len(vals) < 3:
+                    raise ConfigError(
+                        f"normalisation: the corner runs of group {g} on {sc.cycle} failed; use normalisation = 'none'"
+                    )
+                span = max(vals) - min(vals)
+                scale[k] = span if span > 0 else 1.0
+            self.scales[group_key(g, sc.cycle)] = scale
+
+    def run(self, refine: int = 0) -> SweepResult:
+        """Run everything missing, then ``refine`` more triples where the fronts have gaps."""
+        if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
+            raise ConfigError(f"refine: must be an integer >= 0, got {refine!r}")
+        started = time.perf_counter()
+        self.results.runs.mkdir(parents=True, exist_ok=True)
+        bases = self._bases()
+        if self.sweep.normalisation == "corners":
+            self._normalise_by_corners(bases)
+        specs = [self._spec(g, sc, w, "grid") for g, sc in bases for w in self.sweep.weights]
+        self.executor.execute(specs)
+        all_specs = list(specs) + self._corner_specs(bases)
+        budget = refine
+        batch = max(1, self.executor.workers)
+        while budget > 0:
+            new = midpoint_candidates(
+                bases, all_specs, self.records, min(batch, budget),
+                lambda g, sc, w: self._spec(g, sc, w, "refine"),
+            )  # fmt: skip
+            if not new:
+                break
+            self.executor.execute(new)
+            all_specs += new
+            budget -= len(new)
+        table = self._table(all_specs)
+        meta = self._meta(table, time.perf_counter() - started, refine)
+        self.results.write_results(table)
+        self.results.write_meta(meta)
+        return SweepResult(table, self.out_dir, meta)
+
+    def _corner_specs(self, bases: list[tuple[int, Scenario]]) -> list[RunSpec]:
+        """The single-objective corner runs of every group (normalisation = "corners" only)."""
+        if self.sweep.normalisation != "corners":
+            return []
+        return [self._spec(g, sc, w, "corner") for g, sc in bases for w in corner_weights()]
+
+    def _table(self, specs: list[RunSpec]) -> pd.DataFrame:
+        unique = {s.run_id: s for s in specs}
+        groups = self.sweep.groups()
+        rows = []
+        for spec in unique.values():
+            rec = dict(self.records.get(spec.run_id, {"run_id": spec.run_id, "status": "missing"}))
+            for dotted, value in groups[spec.group].items():
+                rec[dotted] = value
+            rows.append(rec)
+        table = pd.DataFrame(rows)
+        for col in RESULT_COLUMNS:
+            if col not in table.columns:
+                table[col] = np.nan
+        extra = [c for c in table.columns if c not in RESULT_COLUMNS]
+        table = table[list(RESULT_COLUMNS) + extra]
+        return add_front_columns(table)
+
+    def _meta(self, table: pd.DataFrame, elapsed: float, refine: int) -> dict[str, Any]:
+        fronts = {}
+        for (group, cycle), sub in table.groupby(["group", "cycle"]):
+            fronts[group_key(group, cycle)] = front_stats(sub)
+        return {
+            "name": self.sweep.name,
+            "definition": self.sweep.source,
+            "groups": self.sweep.groups(),
+            "group_scenarios": {group_key(g, sc.cycle): sc.to_dict() for g, sc in self._bases()},
+            "cycles": list(self.sweep.cycles),
+            "normalisation": self.sweep.normalisation,
+            "normalisation_scales": self.scales,
+            "normalisation_note": (
+                "controller weights = nominal a_i / (nadir_i - utopia_i) over the corner runs, renormalised"
+                if self.sweep.normalisation == "corners"
+                else "none: the controller uses the nominal weights"
+            ),
+            "runs_total": int(len(table)),
+            "runs_ok": int((table.status == "ok").sum()),
+            "runs_failed": int((table.status == "failed").sum()),
+            "runs_executed_this_call": self.executor.ran,
+            "refine_budget": refine,
+            "elapsed_s": elapsed,
+            "jobs": self.jobs,
+            "backend": self.backend,
+            "fronts": fronts,
+            "versions": versions(),
+        }

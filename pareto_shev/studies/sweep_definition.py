@@ -1,0 +1,255 @@
+"""Sweep definitions: which weight triples, cycles and scenario variants to run.
+
+A definition is TOML::
+
+    name = "paper_udds"
+    cycles = ["udds"]                 # one front per cycle
+    normalisation = "none"            # or "corners" (see below)
+    [weights]
+    source = "lattice"                # lattice (step), list (triples), random (count, seed)
+    step = 0.1
+    [scenario]                        # overrides as in `pareto-shev run`; a list varies the field
+    soc_initial = [0.6, 0.66]
+    [scenario.controller]
+    horizon_steps = [10, 15]
+
+Every combination of the listed values is a *group* with a front of its own. ``normalisation =
+"corners"`` first runs the three single-objective corners of each group and divides each
+objective by its utopia-nadir range over them: the nominal weights a_i then act as
+a_i / range_i (renormalised), so equal weights mean equal priorities.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pareto_shev.config.scenario import Scenario, read_toml, scenario_from_dict
+from pareto_shev.config.weights import Weights
+from pareto_shev.errors import ConfigError
+
+NORMALISATIONS = ("none", "corners")
+WEIGHT_SOURCES = ("lattice", "list", "random")
+_KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description"}
+_TUPLE_FIELDS = {"operating_line_power_kw", "operating_line_speed_radps"}
+
+
+def simplex_lattice(step: float) -> list[Weights]:
+    """All triples a_i = k_i h with sum 1 (vertices and edges included); h must divide 1."""
+    if not (isinstance(step, (int, float)) and 0 < step <= 1):
+        raise ConfigError(f"weights.step: must lie in (0, 1], got {step!r}")
+    m = round(1.0 / step)
+    if not math.isclose(m * step, 1.0, rel_tol=1e-9):
+        raise ConfigError(f"weights.step: 1/step must be a whole number, got step {step!r}")
+    out = []
+    for i in range(m, -1, -1):
+        for j in range(m - i, -1, -1):
+            out.append(Weights(i / m, j / m, (m - i - j) / m))
+    return out
+
+
+def simplex_random(count: int, seed: int) -> list[Weights]:
+    """``count`` quasi-random points on the simplex (scrambled Halton, uniform on the triangle)."""
+    from scipy.stats import qmc
+
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ConfigError(f"weights.count: must be an integer >= 1, got {count!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError(f"weights.seed: must be an integer, got {seed!r}")
+    r = qmc.Halton(d=2, scramble=True, seed=seed).random(count)
+    s = np.sqrt(r[:, 0])
+    return [Weights(1 - a, a * (1 - b), a * b) for a, b in zip(s, r[:, 1])]
+
+
+def corner_weights() -> list[Weights]:
+    return [Weights(1, 0, 0), Weights(0, 1, 0), Weights(0, 0, 1)]
+
+
+@dataclass(frozen=True)
+class SweepDefinition:
+    """A parsed sweep definition (see module docstring).
+
+    Attributes
+    ----------
+    name : sweep name (the default results directory is ``sweeps/out/<name>``).
+    cycles : cycles to run, each with its own front.
+    weights : the nominal weight triples.
+    base : scenario overrides common to every run.
+    varied : (dotted field, values) pairs whose product defines the groups.
+    normalisation : "none" or "corners".
+    source : the definition as read (written back beside the results).
+    """
+
+    name: str
+    cycles: tuple[str, ...]
+    weights: tuple[Weights, ...]
+    base: Mapping[str, Any]
+    varied: tuple[tuple[str, tuple[Any, ...]], ...]
+    normalisation: str
+    source: Mapping[str, Any]
+
+    def groups(self) -> list[dict[str, Any]]:
+        """Each combination of the varied fields as {dotted field: value}."""
+        if not self.varied:
+            return [{}]
+        names = [name for name, _ in self.varied]
+        return [dict(zip(names, combo)) for combo in itertools.product(*[vals for _, vals in self.varied])]
+
+    def scenario_for(self, group: Mapping[str, Any], cycle: str) -> Scenario:
+        """The scenario of one group and cycle (weights left at the default)."""
+        overrides: dict[str, Any] = _deep_copy(self.base)
+        for dotted, value in group.items():
+            _set_dotted(overrides, dotted, value)
+        overrides["cycle"] = cycle
+        return scenario_from_dict(overrides)
+
+
+def _deep_copy(m: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _deep_copy(v) if isinstance(v, Mapping) else v for k, v in m.items()}
+
+
+def _set_dotted(d: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    for p in parts[:-1]:
+        d = d.setdefault(p, {})
+    d[parts[-1]] = value
+
+
+def _split_varied(scn: Mapping[str, Any], prefix: str = "") -> tuple[dict[str, Any], list[tuple[str, tuple]]]:
+    base: dict[str, Any] = {}
+    varied: list[tuple[str, tuple]] = []
+    for key, value in scn.items():
+        dotted = prefix + key
+        if isinstance(value, Mapping) and key != "weights":
+            sub_base, sub_varied = _split_varied(value, dotted + ".")
+            base[key] = sub_base
+            varied += sub_varied
+        elif isinstance(value, list) and key not in _TUPLE_FIELDS and key != "weights":
+            if not value:
+                raise ConfigError(f"scenario.{dotted}: an empty list varies nothing")
+            varied.append((dotted, tuple(value)))
+        elif isinstance(value, list) and key in _TUPLE_FIELDS and value and isinstance(value[0], list):
+            varied.append((dotted, tuple(tuple(v) for v in value)))
+        else:
+            base[key] = value
+    return base, varied
+
+
+def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> SweepDefinition:
+    """Validate and parse a sweep definition.
+
+    Raises
+    ------
+    ConfigError
+        Naming the bad field, for an unknown key, bad weights source, or an invalid scenario.
+    """
+    for key in data:
+        if key not in _KNOWN:
+            raise ConfigError(f"sweep.{key}: unknown field (known: {', '.join(sorted(_KNOWN))})")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
+        raise ConfigError(f"sweep.name: must be a non-empty word without slashes or spaces, got {name!r}")
+    cycles = data.get("cycles", ["udds"])
+    if isinstance(cycles, str):
+        cycles = [cycles]
+    if not isinstance(cycles, list) or not cycles or not all(isinstance(c, str) for c in cycles):
+        raise ConfigError(f"sweep.cycles: must be a non-empty list of cycle names or paths, got {cycles!r}")
+    normalisation = data.get("normalisation", "none")
+    if normalisation not in NORMALISATIONS:
+        raise ConfigError(f"sweep.normalisation: must be one of {', '.join(NORMALISATIONS)}, got {normalisation!r}")
+    weights = _parse_weights(data.get("weights", {"source": "lattice", "step": 0.1}))
+    scn = data.get("scenario", {})
+    if not isinstance(scn, Mapping):
+        raise ConfigError(f"sweep.scenario: must be a table of scenario overrides, got {scn!r}")
+    if "cycle" in scn:
+        raise ConfigError("sweep.scenario.cycle: give cycles in the top-level 'cycles' list")
+    if "weights" in scn:
+        raise ConfigError("sweep.scenario.weights: give weights in the [weights] table")
+    base, varied = _split_varied(scn)
+    if "duration_s" in data:
+        base["duration_s"] = data["duration_s"]
+    from pareto_shev.model.cycles import load_cycle
+
+    for i, cycle in enumerate(cycles):
+        try:
+            load_cycle(cycle)
+        except ConfigError as exc:
+            raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
+    sweep = SweepDefinition(name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data))
+    for group in sweep.groups():  # fail now, naming the field, rather than in a worker
+        for cycle in sweep.cycles:
+            try:
+                sweep.scenario_for(group, cycle)
+            except ConfigError as exc:
+                raise ConfigError(f"sweep.scenario: {exc}") from None
+    return sweep
+
+
+def _parse_weights(w: Any) -> list[Weights]:
+    if not isinstance(w, Mapping):
+        raise ConfigError(f"sweep.weights: must be a table with a 'source', got {w!r}")
+    source = w.get("source", "lattice")
+    allowed = {"lattice": {"source", "step"}, "list": {"source", "triples"}, "random": {"source", "count", "seed"}}
+    if source not in allowed:
+        raise ConfigError(f"sweep.weights.source: must be one of {', '.join(WEIGHT_SOURCES)}, got {source!r}")
+    for key in w:
+        if key not in allowed[source]:
+            raise ConfigError(
+                f"sweep.weights.{key}: not a field of source {source!r} (fields: {sorted(allowed[source])})"
+            )
+    if source == "lattice":
+        return simplex_lattice(w.get("step", 0.1))
+    if source == "random":
+        return simplex_random(w.get("count", 20), w.get("seed", 0))
+    triples = w.get("triples")
+    if not isinstance(triples, list) or not triples:
+        raise ConfigError(f"sweep.weights.triples: must be a non-empty list of [a1, a2, a3], got {triples!r}")
+    out = []
+    for i, t in enumerate(triples):
+        if not isinstance(t, list) or len(t) != 3:
+            raise ConfigError(f"sweep.weights.triples[{i}]: must be [a1, a2, a3], got {t!r}")
+        try:
+            out.append(Weights(*t))
+        except ConfigError as exc:
+            raise ConfigError(f"sweep.weights.triples[{i}]: {exc}") from None
+    return out
+
+
+def load_sweep(path: str | Path) -> SweepDefinition:
+    """Read a sweep definition file (the name defaults to the file's stem)."""
+    p = Path(path)
+    try:
+        data = read_toml(p)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace("scenario:", "sweep:", 1)) from None
+    return sweep_from_dict(data, default_name=p.stem)
+
+
+def default_sweep() -> SweepDefinition:
+    """The paper's scenario on UDDS over the simplex lattice with step 0.1 (66 triples)."""
+    return sweep_from_dict(
+        {"name": "paper_udds", "cycles": ["udds"], "weights": {"source": "lattice", "step": 0.1}}, "paper_udds"
+    )
+
+
+def dataclass_fields_flat(scenario: Scenario) -> dict[str, Any]:
+    """Scenario as {dotted field: value} (for provenance tables)."""
+    out: dict[str, Any] = {}
+
+    def walk(obj: Any, prefix: str) -> None:
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                walk(value, prefix + f.name + ".")
+            else:
+                out[prefix + f.name] = value
+
+    walk(scenario, "")
+    return out

@@ -1,0 +1,119 @@
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from pareto_shev.baselines.dp import PENALTY_G_PER_SOC, DpSettings, solve_dp
+from pareto_shev.baselines.drive import SpeedTrace, check_drivable, trace_from_cycle, trace_from_trajectory
+from pareto_shev.baselines.rules import Ecms, Thermostat
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.errors import ConfigError
+from pareto_shev.model import battery as bat
+from pareto_shev.model.cycles import Cycle
+from pareto_shev.simulation.closed_loop import simulate
+from tests.helpers import assert_plant_limits
+
+SEG = default_scenario().replace(duration_s=180)  # the first 180 s of UDDS are drivable as the cycle
+
+
+def tiny_trace() -> SpeedTrace:
+    v = np.array([0.0, 1.0, 2.5, 3.5, 2.0])
+    cyc = Cycle("tiny", 1.0, v, np.zeros_like(v))
+    return SpeedTrace("tiny", 1.0, v, np.zeros_like(v), cyc)
+
+
+def test_dp_equals_brute_force_on_a_tiny_problem():
+    sc = default_scenario().replace(soc_initial=0.5)
+    trace = tiny_trace()
+    demand = check_drivable(sc, trace)
+    settings = DpSettings(soc_points=4001, engine_points=5, soc_final=0.5, soc_final_tolerance=1e-3)
+    res = solve_dp(sc, trace, settings)
+    engine = np.linspace(0, sc.engine.power_max_kw, 5)
+    b, dt = sc.battery, 1.0
+    best = np.inf
+    for seq in itertools.product(engine, repeat=len(demand)):
+        soc, fuel, ok = 0.5, 0.0, True
+        for d, e in zip(demand, seq):
+            lo, hi = bat.power_bounds_kw(b, soc, dt)
+            pb = d - e
+            if pb > hi + 1e-12:
+                ok = False
+                break
+            pb = min(max(pb, lo), hi)
+            soc = bat.next_soc(b, soc, bat.current_a(b, pb), dt)
+            fuel += (0.0614 * e + 0.0583) * dt
+        if ok:
+            best = min(best, fuel + PENALTY_G_PER_SOC * max(0.0, abs(soc - 0.5) - 1e-3))
+    assert res.summary["dp_predicted_fuel_g"] == pytest.approx(best, rel=1e-4)
+
+
+@pytest.fixture(scope="module")
+def segment_results():
+    trace = trace_from_cycle(SEG)
+    thermo = Thermostat(soc_low=0.655, soc_high=0.665).run(SEG, trace)
+    ecms = Ecms().run(SEG, trace)
+    mpc = simulate(SEG)
+    return trace, thermo, ecms, mpc
+
+
+def test_baselines_respect_every_limit(segment_results):
+    _, thermo, ecms, _ = segment_results
+    for traj in (thermo.trajectory, ecms.trajectory):
+        assert_plant_limits(traj, SEG)
+    assert abs(ecms.summary["soc_final"] - SEG.soc_initial) < 1e-3  # tuned for charge sustaining
+    assert thermo.trajectory.engine_power_kw.max() == pytest.approx(SEG.engine.power_max_kw)
+
+
+def test_dp_is_at_least_as_good_as_every_controller_at_the_same_final_soc(segment_results):
+    trace, thermo, ecms, mpc = segment_results
+    mpc_trace = trace_from_trajectory(SEG, mpc.trajectory)
+    for label, summary, tr in (
+        ("thermostat", thermo.summary, trace),
+        ("ecms", ecms.summary, trace),
+        ("mpc", mpc.summary, mpc_trace),
+    ):
+        dp = solve_dp(SEG, tr, DpSettings(soc_points=1601, soc_final=summary["soc_final"], soc_final_tolerance=0.0005))
+        assert_plant_limits(dp.trajectory, SEG)
+        # within grid resolution (0.5 %), on SOC-corrected fuel since the windows differ slightly
+        assert dp.summary["fuel_corrected_g"] <= summary["fuel_corrected_g"] * 1.005, label
+
+
+def test_dp_converges_with_the_grid(segment_results):
+    trace = segment_results[0]
+    fuels = [solve_dp(SEG, trace, DpSettings(soc_points=n, soc_final_tolerance=0.0005)).summary["fuel_corrected_g"]
+             for n in (801, 1601, 3201)]  # fmt: skip
+    assert abs(fuels[2] - fuels[1]) <= abs(fuels[1] - fuels[0]) + 1e-6
+    assert abs(fuels[2] - fuels[1]) / fuels[2] < 0.005
+
+
+def test_undrivable_trace_is_a_clear_error():
+    with pytest.raises(ConfigError, match=r"t = 193 s"):
+        check_drivable(default_scenario(), trace_from_cycle(default_scenario()))
+
+
+def test_baselines_command_and_report_section(tmp_path):
+    from typer.testing import CliRunner
+
+    from pareto_shev.cli import app
+    from pareto_shev.report.html_report import build_report
+    from pareto_shev.studies.sweep import SweepRunner
+    from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+    tiny = {"name": "tiny", "cycles": ["udds"], "duration_s": 60, "weights": {"source": "lattice", "step": 0.5}}
+    SweepRunner(sweep_from_dict(tiny), tmp_path, jobs=1).run()
+    res = CliRunner().invoke(app, ["baselines", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    import pandas as pd
+
+    base = pd.read_csv(tmp_path / "baselines.csv")
+    assert set(base.controller) == {
+        "dp_charge_sustaining",
+        "dp_at_knee_final_soc",
+        "thermostat",
+        "ecms_charge_sustaining",
+    }
+    assert base.fuel_g.notna().all()
+    page = build_report(tmp_path, tmp_path / "rep").read_text()
+    assert 'id="baselines"' in page and "baselines_0.png" in page

@@ -1,0 +1,84 @@
+from __future__ import annotations
+
+import pytest
+
+from pareto_shev.config.scenario import default_scenario, load_scenario, scenario_from_dict
+from pareto_shev.config.weights import Weights
+from pareto_shev.errors import ConfigError
+
+
+def test_defaults_are_the_paper():
+    sc = default_scenario()
+    assert sc.vehicle.mass_kg == 1405
+    assert sc.battery.capacity_ah == 23.4
+    assert sc.controller.horizon_steps == 10
+    assert sc.controller.dt_s == 1.0
+    assert sc.soc_initial == 0.66
+    assert sc.controller.soc_ref == 0.5
+    assert sc.cycle == "udds"
+    assert sc.weights.as_tuple() == pytest.approx((1 / 3, 1 / 3, 1 / 3))
+
+
+def test_overrides_from_toml(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(
+        'cycle = "us06"\nsoc_initial = 0.6\n[vehicle]\nmass_kg = 1500\n[weights]\nalpha1 = 2\nalpha2 = 1\nalpha3 = 1\n'
+    )
+    sc = load_scenario(p)
+    assert sc.cycle == "us06" and sc.vehicle.mass_kg == 1500.0 and sc.soc_initial == 0.6
+    assert sc.weights.alpha1 == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "needle"),
+    [
+        ({"vehicle": {"mass_kg": -3}}, "vehicle.mass_kg"),
+        ({"vehicle": {"mas_kg": 1}}, "vehicle.mas_kg: unknown field"),
+        ({"battery": {"soc_min": 0.9}}, "battery.soc_min"),
+        ({"controller": {"horizon_steps": 0}}, "controller.horizon_steps"),
+        ({"controller": {"horizon_steps": 2.5}}, "controller.horizon_steps"),
+        ({"weights": {"alpha1": -1, "alpha2": 1, "alpha3": 1}}, "weights.alpha1"),
+        ({"weights": [0, 0, 0]}, "weights"),
+        ({"weights": {"alpha1": 1}}, "missing alpha2, alpha3"),
+        ({"soc_initial": 0.95}, "soc_initial"),
+        ({"colour": "red"}, "colour: unknown scenario field"),
+        ({"controller": {"power_balance": "magic"}}, "controller.power_balance"),
+    ],
+)
+def test_bad_values_name_the_field(overrides, needle):
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(overrides)
+    msg = str(exc.value)
+    assert needle in msg
+    assert "\n" not in msg
+
+
+def test_bad_toml_and_missing_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("cycle = \n")
+    with pytest.raises(ConfigError, match="invalid TOML"):
+        load_scenario(p)
+    with pytest.raises(ConfigError, match="not found"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_weights_parse_and_normalise():
+    assert Weights.parse("1,1,2").as_tuple() == pytest.approx((0.25, 0.25, 0.5))
+    with pytest.raises(ConfigError, match="weights"):
+        Weights.parse("1,2")
+    with pytest.raises(ConfigError, match="alpha2"):
+        Weights(1, float("nan"), 1)
+
+
+def test_scenario_toml_round_trip(tmp_path):
+    from typer.testing import CliRunner
+
+    from pareto_shev.cli import app
+    from pareto_shev.config.scenario import scenario_to_toml
+
+    sc = scenario_from_dict({"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1]})
+    p = tmp_path / "s.toml"
+    p.write_text(scenario_to_toml(sc))
+    assert load_scenario(p) == sc
+    res = CliRunner().invoke(app, ["scenario", "--cycle", "hwfet"])
+    assert res.exit_code == 0 and 'cycle = "hwfet"' in res.output and "[battery]" in res.output

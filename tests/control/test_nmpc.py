@@ -1,0 +1,35 @@
+"""Closed loop of the convexified controller against the exact NMPC (IPOPT on the original P2 every step)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("casadi")
+
+from pareto_shev.config.scenario import default_scenario  # noqa: E402
+from pareto_shev.control.nmpc import ExactNmpcController  # noqa: E402
+from pareto_shev.simulation.closed_loop import simulate  # noqa: E402
+from tests.helpers import assert_plant_limits  # noqa: E402
+
+
+@pytest.mark.parametrize(("cycle", "tol"), [("udds", 1e-3), ("us06", 1e-2)])
+def test_convex_closed_loop_matches_exact_nmpc(cycle, tol):
+    sc = default_scenario().replace(cycle=cycle, duration_s=300)
+    ours = simulate(sc).summary
+    exact = simulate(sc, controller=ExactNmpcController(sc))
+    assert_plant_limits(exact.trajectory, sc)
+    assert exact.summary["fallbacks"] == 0
+    for key in ("J1", "J2", "fuel_g"):
+        assert ours[key] == pytest.approx(exact.summary[key], rel=tol), key
+
+
+def test_run_command_with_nmpc(tmp_path):
+    from typer.testing import CliRunner
+
+    from pareto_shev.cli import app
+
+    res = CliRunner().invoke(
+        app, ["run", "--controller", "nmpc", "--duration", "20", "--out", str(tmp_path), "--no-figures"]
+    )
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "trajectory.csv").exists()

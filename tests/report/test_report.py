@@ -1,0 +1,180 @@
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from pareto_shev.analysis.fronts import pareto_front
+from pareto_shev.cli import app
+from pareto_shev.report.html_report import build_report
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+TINY = {"name": "tiny", "cycles": ["udds"], "duration_s": 40, "weights": {"source": "lattice", "step": 0.5}}
+SECTIONS = ("answer", "front", "weights", "objectives", "runs", "table", "provenance")
+
+
+class _Collect(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs, self.ids, self.rows = [], set(), 0
+        self._in_front = False
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.imgs.append(a["src"])
+        if "id" in a:
+            self.ids.add(a["id"])
+        if tag == "table" and a.get("id") == "front":
+            self._in_front = True
+        if tag == "tr" and self._in_front:
+            self.rows += 1
+
+    def handle_endtag(self, tag):
+        if tag == "table":
+            self._in_front = False
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    SweepRunner(sweep_from_dict(TINY), out, jobs=1).run()
+    return out
+
+
+def test_report_sections_images_and_table(sweep_dir, tmp_path):
+    index = build_report(sweep_dir, tmp_path / "rep")
+    parser = _Collect()
+    parser.feed(index.read_text())
+    assert set(SECTIONS) <= parser.ids
+    assert parser.imgs, "no images"
+    for src in parser.imgs:
+        assert not re.match(r"^[a-z]+://", src), "images must be local files"
+        assert (index.parent / src).stat().st_size > 5000
+    table = pd.read_csv(sweep_dir / "results.csv")
+    assert parser.rows - 1 == len(pareto_front(table))
+    text = index.read_text()
+    assert "knee of the front is at weights" in text and "All 6 runs succeeded" in text
+
+
+def test_report_with_failed_runs(tmp_path, monkeypatch):
+    import pareto_shev.studies.runner as cl
+    from pareto_shev.errors import SolverError
+
+    real = cl.simulate
+
+    def flaky(scenario, **kwargs):
+        if scenario.weights.alpha3 == 1.0:
+            raise SolverError("synthetic failure")
+        return real(scenario, **kwargs)
+
+    monkeypatch.setattr(cl, "simulate", flaky)
+    SweepRunner(sweep_from_dict(TINY), tmp_path / "s", jobs=1).run()
+    index = build_report(tmp_path / "s", tmp_path / "rep")
+    text = index.read_text()
+    assert "1 of 6 runs failed" in text and "synthetic failure" in text
+
+
+def test_cli_report(sweep_dir, tmp_path):
+    res = CliRunner().invoke(app, ["report", str(sweep_dir), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    assert res.output.strip().endswith("index.html")
+    bad = CliRunner().invoke(app, ["report", str(tmp_path / "nothing")])
+    assert bad.exit_code == 2 and "results.csv" in bad.output
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def test_report_renders_in_headless_chromium(sweep_dir, tmp_path):
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("SKIPPED: Chromium is not installed (apt-get install chromium); the browser check did not run")
+    index = build_report(sweep_dir, tmp_path / "rep")
+    probe = index.parent / "probe.html"
+    # the page itself, plus a check that every <img> decoded (naturalWidth > 0), written into the title
+    html = index.read_text().replace(
+        "</body>",
+        "<script>window.addEventListener('load', function () {"
+        "var imgs = Array.from(document.images);"
+        "var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); }).length;"
+        "document.title = 'IMAGES ' + imgs.length + ' BAD ' + bad; });</script></body>",
+    )
+    probe.write_text(html)
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}"]  # fmt: skip
+    dom = subprocess.run(
+        [browser, *flags, "--virtual-time-budget=5000", "--dump-dom", probe.as_uri()],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    m = re.search(r"<title>IMAGES (\d+) BAD (\d+)</title>", dom.stdout)
+    assert m, dom.stderr[-2000:]
+    assert int(m.group(1)) > 5 and int(m.group(2)) == 0
+    shot = tmp_path / "shot.png"
+    subprocess.run(
+        [browser, *flags, "--window-size=1200,2400", f"--screenshot={shot}", index.as_uri()],
+        capture_output=True, timeout=120,
+    )  # fmt: skip
+    from matplotlib.image import imread
+
+    img = imread(shot)
+    assert img.shape[0] > 1000 and img[..., :3].std() > 0.05, "the screenshot is blank"
+
+
+def test_readme_main_command_is_sweep_then_report():
+    makefile = (Path(__file__).resolve().parents[2] / "Makefile").read_text()
+    demo = makefile.split("demo:")[1].split("\n\n")[0]
+    assert "pareto-shev sweep" in demo and "pareto-shev report" in demo
+
+
+HOSTILE = "<img src=x onerror=document.title=42>"
+
+
+def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
+    """Sweep name, cycle file name, a run's failure message: rendered as text, never as markup."""
+    import pareto_shev.studies.runner as runner
+    from pareto_shev.errors import SolverError
+
+    cycle = tmp_path / f"c{HOSTILE}.csv"
+    udds = pd.read_csv(Path(__file__).resolve().parents[2] / "pareto_shev/model/cycle_data/udds.csv")
+    udds.iloc[:41].to_csv(cycle, index=False)
+    real = runner.simulate
+
+    def flaky(scenario, **kwargs):
+        if scenario.weights.as_tuple() == (0.5, 0.5, 0.0):
+            raise SolverError(f"synthetic {HOSTILE} failure")
+        return real(scenario, **kwargs)
+
+    monkeypatch.setattr(runner, "simulate", flaky)
+    definition = {**TINY, "name": "n<b>bold<i>", "cycles": [str(cycle)]}  # names have no spaces or slashes
+    out = tmp_path / "sweep"
+    SweepRunner(sweep_from_dict(definition), out, jobs=1).run()
+    index = build_report(out, tmp_path / "rep")
+    page = index.read_text()
+    assert "<img src=x" not in page and "<b>bold" not in page
+    assert "n&lt;b&gt;bold&lt;i&gt;" in page
+    assert page.count("&lt;img src=x onerror=document.title=42&gt;") >= 3  # cycle label (several places), message
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("SKIPPED: Chromium is not installed; the escaped text was checked in the HTML only")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}"]
+    dom = subprocess.run(
+        [browser, *flags, "--virtual-time-budget=3000", "--dump-dom", index.as_uri()],
+        capture_output=True, text=True, timeout=120,
+    ).stdout  # fmt: skip
+    title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
+    assert title == "pareto-shev report: n&lt;b&gt;bold&lt;i&gt;"  # an executed onerror would have set it to 42
+    assert HOSTILE.replace("<", "&lt;").replace(">", "&gt;") in dom and "<img src=\"x\"" not in dom

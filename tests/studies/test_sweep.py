@@ -1,0 +1,199 @@
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from pareto_shev.analysis.fronts import pareto_front
+from pareto_shev.cli import app
+from pareto_shev.errors import ConfigError
+from pareto_shev.studies.results_dir import load_results
+from pareto_shev.studies.runner import execute_run
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import (
+    default_sweep,
+    load_sweep,
+    simplex_lattice,
+    simplex_random,
+    sweep_from_dict,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+runner = CliRunner()
+TINY = {"name": "tiny", "cycles": ["udds"], "duration_s": 40, "weights": {"source": "lattice", "step": 0.5}}
+
+
+def test_lattice_and_random_weights():
+    lat = simplex_lattice(0.1)
+    assert len(lat) == 66
+    assert all(abs(sum(w.as_tuple()) - 1) < 1e-12 for w in lat)
+    assert {w.as_tuple() for w in lat} >= {(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.5, 0.5, 0.0)}
+    r1, r2 = simplex_random(30, seed=3), simplex_random(30, seed=3)
+    assert r1 == r2 and len({w.as_tuple() for w in r1}) == 30
+    with pytest.raises(ConfigError, match="weights.step"):
+        simplex_lattice(0.3)
+
+
+def test_shipped_definitions_parse_and_default_matches():
+    d = load_sweep(ROOT / "sweeps" / "paper_udds.toml")
+    ref = default_sweep()
+    assert d.name == ref.name and d.weights == ref.weights and d.cycles == ref.cycles
+    h = load_sweep(ROOT / "sweeps" / "horizon_and_cycles.toml")
+    assert len(h.groups()) == 2 and h.cycles == ("udds", "us06")
+    for p in (ROOT / "sweeps").glob("*.toml"):
+        load_sweep(p)
+
+
+@pytest.mark.parametrize(
+    ("data", "needle"),
+    [
+        ({"cycles": []}, "sweep.cycles"),
+        ({"colour": 1}, "sweep.colour: unknown field"),
+        ({"weights": {"source": "magic"}}, "sweep.weights.source"),
+        ({"weights": {"source": "list", "triples": [[1, 2]]}}, "sweep.weights.triples[0]"),
+        ({"weights": {"source": "lattice", "count": 3}}, "sweep.weights.count"),
+        ({"scenario": {"vehicle": {"mass_kg": [1000, -1]}}}, "vehicle.mass_kg"),
+        ({"normalisation": "zscore"}, "sweep.normalisation"),
+        ({"cycles": ["nope"]}, "cycle"),
+    ],
+)
+def test_bad_definitions_name_the_field(data, needle):
+    with pytest.raises(ConfigError) as exc:
+        sweep_from_dict(data)
+    assert needle in str(exc.value)
+
+
+def test_product_of_listed_fields():
+    d = sweep_from_dict({**TINY, "scenario": {"soc_initial": [0.6, 0.7], "controller": {"horizon_steps": [5, 8]}}})
+    groups = d.groups()
+    assert len(groups) == 4
+    sc = d.scenario_for(groups[3], "udds")
+    assert sc.soc_initial == 0.7 and sc.controller.horizon_steps == 8
+
+
+def test_sweep_end_to_end_resume_and_jobs(tmp_path):
+    d = sweep_from_dict(TINY)
+    a = SweepRunner(d, tmp_path / "a", jobs=1).run()
+    assert len(a.table) == 6 and (a.table.status == "ok").all()
+    assert a.table.is_nondominated.any()
+    b = SweepRunner(d, tmp_path / "b", jobs=2).run()
+    cols = ["run_id", "J1", "J2", "fuel_g", "soc_final"]
+    pd.testing.assert_frame_equal(
+        a.table[cols].sort_values("run_id").reset_index(drop=True),
+        b.table[cols].sort_values("run_id").reset_index(drop=True),
+    )
+    again = SweepRunner(d, tmp_path / "a", jobs=1)
+    res = again.run()
+    assert res.meta["runs_executed_this_call"] == 0
+    for rid in a.table.run_id:
+        assert (tmp_path / "a" / "runs" / f"{rid}.trajectory.csv.gz").exists()
+    meta = json.loads((tmp_path / "a" / "sweep.json").read_text())
+    assert meta["fronts"]["0:udds"]["front_size"] >= 1
+
+
+def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
+    d = sweep_from_dict({**TINY, "weights": {"source": "lattice", "step": 0.25}})  # 15 runs
+    full = SweepRunner(d, tmp_path / "full", jobs=1).run().table
+    out = tmp_path / "killed"
+    code = (
+        "from pareto_shev.studies.sweep import SweepRunner; "
+        "from pareto_shev.studies.sweep_definition import sweep_from_dict;"
+        f"SweepRunner(sweep_from_dict({TINY | {'weights': {'source': 'lattice', 'step': 0.25}}!r}), "
+        f"__import__('pathlib').Path({str(out)!r}), jobs=1).run()"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.time() + 60
+    runs = out / "runs"
+    while time.time() < deadline and (not runs.exists() or len(list(runs.glob("*.json"))) < 4):
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    done_before = len(list(runs.glob("*.json")))
+    assert 0 < done_before < 15, "the kill should land mid-sweep"
+    res = SweepRunner(d, out, jobs=1).run()
+    assert res.meta["runs_executed_this_call"] == 15 - done_before
+    cols = ["run_id", "J1", "J2", "is_nondominated", "front_rank"]
+    pd.testing.assert_frame_equal(
+        res.table[cols].sort_values("run_id").reset_index(drop=True),
+        full[cols].sort_values("run_id").reset_index(drop=True),
+    )
+
+
+def test_failed_run_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
+    import pareto_shev.studies.runner as cl
+    from pareto_shev.errors import SolverError
+
+    real = cl.simulate
+
+    def flaky(scenario, **kwargs):
+        if scenario.weights.as_tuple() == (0.5, 0.5, 0.0):
+            raise SolverError("synthetic failure")
+        return real(scenario, **kwargs)
+
+    monkeypatch.setattr(cl, "simulate", flaky)
+    res = SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1).run()
+    failed = res.table[res.table.status == "failed"]
+    assert len(failed) == 1 and "synthetic failure" in failed.message.iloc[0]
+    assert not failed.is_nondominated.iloc[0] and failed.front_rank.iloc[0] == -1
+    assert (res.table.status == "ok").sum() == 5
+    assert res.meta["runs_failed"] == 1
+    # the failure is recorded on disk: a re-run does not repeat it unless asked
+    monkeypatch.setattr(cl, "simulate", real)
+    assert SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1).run().meta["runs_executed_this_call"] == 0
+    retry = SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1, retry_failed=True).run()
+    assert retry.meta["runs_executed_this_call"] == 1 and retry.meta["runs_failed"] == 0
+
+
+def test_refinement_adds_runs_in_gaps(tmp_path):
+    d = sweep_from_dict(TINY)
+    res = SweepRunner(d, tmp_path, jobs=1).run(refine=3)
+    refined = res.table[res.table.source == "refine"]
+    assert 1 <= len(refined) <= 3
+    assert len(res.table) == 6 + len(refined)
+
+
+def test_normalisation_by_corners_changes_effective_weights(tmp_path):
+    d = sweep_from_dict({**TINY, "normalisation": "corners"})
+    res = SweepRunner(d, tmp_path, jobs=1).run()
+    meta = res.meta
+    scale = meta["normalisation_scales"]["0:udds"]
+    assert set(scale) == {"J_m", "J_f", "J_b"}
+    mid = res.table[(res.table.alpha1_nominal == 0.5) & (res.table.alpha2_nominal == 0.5)].iloc[0]
+    expect = np.array([0.5 / scale["J_m"], 0.5 / scale["J_f"], 0.0])
+    np.testing.assert_allclose([mid.alpha1, mid.alpha2, mid.alpha3], expect / expect.sum(), rtol=1e-9)
+
+
+def test_cli_sweep_and_pareto(tmp_path):
+    defn = tmp_path / "tiny.toml"
+    defn.write_text('name = "tiny"\ncycles = ["udds"]\nduration_s = 30\n[weights]\nsource = "lattice"\nstep = 0.5\n')
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["sweep", str(defn), "--out", str(out), "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    table = load_results(out)
+    assert len(table) == 6
+    res = runner.invoke(app, ["pareto", str(out), "--objectives", "rms_speed_error_mps,fuel_corrected_g"])
+    assert res.exit_code == 0, res.output
+    front = pd.read_csv(out / "front.csv")
+    expected = pareto_front(table, ("rms_speed_error_mps", "fuel_corrected_g"))
+    assert sorted(front.run_id) == sorted(expected.run_id)
+    bad = runner.invoke(app, ["pareto", str(out), "--objectives", "nope"])
+    assert bad.exit_code == 2 and "nope" in bad.output
+    bad = runner.invoke(app, ["sweep", str(tmp_path / "missing.toml")])
+    assert bad.exit_code == 2
+    bad = runner.invoke(app, ["sweep", str(defn), "--jobs", "0", "--out", str(out)])
+    assert bad.exit_code == 2 and "jobs" in bad.output
+
+
+def test_execute_run_records_trajectory():
+    d = sweep_from_dict(TINY)
+    runner_ = SweepRunner(d, Path("/nonexistent"), jobs=1)
+    spec = runner_._spec(0, d.scenario_for({}, "udds"), d.weights[0], "grid")
+    record, traj = execute_run(spec)
+    assert record["status"] == "ok" and traj is not None and record["run_id"] == spec.run_id

@@ -1,0 +1,30 @@
+"""The README's Python API example, run as written on 60 s of each cycle in a temporary directory."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_example() -> str:
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Python API") :]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_readme_api_example_runs(tmp_path, monkeypatch):
+    code = readme_example()
+    assert "import pareto_shev as ps" in code and "from pareto_shev." not in code
+    code = code.replace("ps.default_scenario()", "ps.default_scenario().replace(duration_s=60)")
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "sweeps" / "smoke.toml").write_text((ROOT / "sweeps" / "smoke.toml").read_text())
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    assert namespace["result"].ok and namespace["table"].shape[0] == 61
+    assert len(namespace["front"]) >= 1
+    assert (tmp_path / "sweeps/out/smoke/schedule.json").is_file()
+    assert (tmp_path / "sweeps/out/smoke/baselines.csv").is_file()
+    assert namespace["page"].is_file()
