@@ -16,11 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pareto_shev.baselines.drive import BaselineResult, SpeedTrace, check_drivable, drive
+from pareto_shev.baselines.drive import SpeedTrace, check_drivable, drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model import battery as bat
 from pareto_shev.model import engine as eng
+from pareto_shev.simulation.closed_loop import RunResult
 
 PENALTY_G_PER_SOC = 1e5
 """Cost-to-go slope outside the terminal window [g per unit SOC]."""
@@ -55,8 +56,8 @@ class DpSettings:
 
 
 @dataclass
-class DpResult(BaselineResult):
-    """The DP's plant trajectory and summary (a :class:`BaselineResult`) with its cost-to-go."""
+class DpResult(RunResult):
+    """The DP's plant trajectory and summary (a :class:`RunResult`) with its cost-to-go."""
 
     cost_to_go: np.ndarray  # (T + 1, soc_points) [g]
     soc_grid: np.ndarray

@@ -1,5 +1,6 @@
-"""Driving a known speed trace on the exact plant with a rule for the power split (what every baseline
-shares: the thermostat and ECMS of ``baselines.rules`` and the DP of ``baselines.dp``).
+"""Driving a known speed trace on the exact plant with a rule for the power split: what every baseline
+(the thermostat and ECMS of ``baselines.rules``, the DP of ``baselines.dp``) shares. Each returns the
+closed loop's :class:`~pareto_shev.simulation.closed_loop.RunResult`.
 
 Each drives a given speed trace (by default the cycle itself, tracked exactly: accel(t) =
 (v(t+1) - v(t)) / dt) and decide only the power split, through the plant's power manager
@@ -11,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -20,22 +20,10 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.simulation.closed_loop import RunResult
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.recording import TrajectoryRecorder
-
-
-@dataclass
-class BaselineResult:
-    """Trajectory table and summary of one baseline run (the closed loop's columns and summary keys)."""
-
-    trajectory: pd.DataFrame
-    summary: dict[str, Any]
-
-    @property
-    def fuel_g(self) -> float:
-        return float(self.summary["fuel_g"])
-
 
 BatteryDecision = Callable[[int, float, float], float]
 """(t, soc, electric demand [kW]) -> battery power command [kW]."""
@@ -96,7 +84,7 @@ def check_drivable(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
     return np.minimum(demand, most)
 
 
-def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label: str) -> BaselineResult:
+def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label: str) -> RunResult:
     """Drive ``trace`` on the plant with battery commands from ``decide``."""
     plant = Plant(scenario)
     n = len(trace.speed_mps) - 1
@@ -116,4 +104,4 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
     traj = recorder.frame()
     summary = closed_loop_summary(traj, scenario, cycle_name=trace.name)
     summary["controller"] = label
-    return BaselineResult(traj, summary)
+    return RunResult(traj, summary)

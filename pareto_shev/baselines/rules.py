@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pareto_shev.baselines.drive import BaselineResult, SpeedTrace, drive
+from pareto_shev.baselines.drive import SpeedTrace, drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model import battery as bat
+from pareto_shev.simulation.closed_loop import RunResult
 
 
 # --- thermostat ---------------------------------------------------------------------------------
@@ -28,7 +29,7 @@ class Thermostat:
         if not 0 <= self.soc_low < self.soc_high <= 1:
             raise ConfigError(f"thermostat.soc_low: must satisfy 0 <= soc_low < soc_high <= 1, got {self.soc_low!r}")
 
-    def run(self, scenario: Scenario, trace: SpeedTrace) -> BaselineResult:
+    def run(self, scenario: Scenario, trace: SpeedTrace) -> RunResult:
         p_on = scenario.engine.power_max_kw if self.engine_power_kw is None else self.engine_power_kw
         state = {"on": scenario.soc_initial < self.soc_low}
 
@@ -76,7 +77,7 @@ class Ecms:
     soc_tolerance: float = 1e-4
     max_iterations: int = 40
 
-    def run_with(self, scenario: Scenario, trace: SpeedTrace, s: float) -> BaselineResult:
+    def run_with(self, scenario: Scenario, trace: SpeedTrace, s: float) -> RunResult:
         def decide(t: int, soc: float, demand: float) -> float:
             return ecms_battery_power_kw(scenario, s, demand, soc)
 
@@ -84,7 +85,7 @@ class Ecms:
         result.summary["equivalence_factor"] = s
         return result
 
-    def run(self, scenario: Scenario, trace: SpeedTrace) -> BaselineResult:
+    def run(self, scenario: Scenario, trace: SpeedTrace) -> RunResult:
         if self.equivalence_factor is not None:
             return self.run_with(scenario, trace, self.equivalence_factor)
         target = scenario.soc_initial if self.target_soc is None else self.target_soc

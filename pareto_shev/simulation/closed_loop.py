@@ -28,14 +28,18 @@ from pareto_shev.simulation.recording import TrajectoryRecorder
 
 @dataclass
 class RunResult:
-    """Trajectory table and summary of one closed-loop run."""
+    """Trajectory table and summary of one run (a closed loop, or a baseline driving a known trace)."""
 
     trajectory: pd.DataFrame
     summary: dict[str, Any]
 
     @property
     def ok(self) -> bool:
-        return self.summary["status"] == "ok"
+        return self.summary.get("status", "ok") == "ok"
+
+    @property
+    def fuel_g(self) -> float:
+        return float(self.summary["fuel_g"])
 
 
 def simulate(
