@@ -9,10 +9,11 @@ from __future__ import annotations
 import os
 import time
 
-from pareto_shev.baselines.dp import DpSettings, solve_dp
+from pareto_shev.baselines.dp import solve_dp
 from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms
 from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control.dp import DpSettings
 from pareto_shev.simulation.closed_loop import simulate
 
 

@@ -43,7 +43,7 @@ _API = {
     "knee_index": "pareto_shev.analysis.pareto",
     # baselines
     "solve_dp": "pareto_shev.baselines.dp",
-    "DpSettings": "pareto_shev.baselines.dp",
+    "DpSettings": "pareto_shev.control.dp",
     "Thermostat": "pareto_shev.baselines.rules",
     "Ecms": "pareto_shev.baselines.rules",
     # studies

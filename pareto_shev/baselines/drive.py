@@ -11,15 +11,14 @@ surplus). Their trajectories have the same columns as a closed-loop run.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.model.speed_trace import SpeedTrace
 from pareto_shev.simulation.closed_loop import RunResult
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
@@ -27,21 +26,6 @@ from pareto_shev.simulation.recording import TrajectoryRecorder
 
 BatteryDecision = Callable[[int, float, float], float]
 """(t, soc, electric demand [kW]) -> battery power command [kW]."""
-
-
-@dataclass(frozen=True)
-class SpeedTrace:
-    """Speeds to drive at t = 0..T (from a cycle or a run) with the grade at each sample."""
-
-    name: str
-    dt_s: float
-    speed_mps: np.ndarray
-    grade: np.ndarray
-    ref: Cycle  # the cycle, for the reference columns
-
-    @property
-    def accel(self) -> np.ndarray:
-        return np.diff(self.speed_mps) / self.dt_s
 
 
 def trace_from_cycle(scenario: Scenario, cycle: Cycle | None = None) -> SpeedTrace:
@@ -56,32 +40,6 @@ def trace_from_trajectory(scenario: Scenario, trajectory: pd.DataFrame) -> Speed
     if n != len(cyc.speed_mps):
         raise ConfigError(f"trajectory: {n} rows do not match the scenario's cycle ({len(cyc.speed_mps)} samples)")
     return SpeedTrace(cyc.name, cyc.dt_s, trajectory.speed_mps.to_numpy(float), cyc.grade.copy(), cyc)
-
-
-def electric_demands_kw(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
-    """Electric power the trace asks at each step, without friction (the plant's exact map)."""
-    plant = Plant(scenario)
-    return np.array(
-        [plant.electric_demand_kw(a, v, g) for a, v, g in zip(trace.accel, trace.speed_mps[:-1], trace.grade[:-1])]
-    )
-
-
-def check_drivable(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
-    """The demands, after checking that the powertrain can deliver every one of them at full charge.
-
-    A demand above the maximum by less than 0.1 % (the rounding of a stored trajectory that ran at
-    the limit) is clipped to the maximum; more is an error.
-    """
-    demand = electric_demands_kw(scenario, trace)
-    most = scenario.engine.power_max_kw + scenario.battery.power_max_kw
-    over = np.flatnonzero(demand > most * 1.001)
-    if over.size:
-        t = int(over[0])
-        raise ConfigError(
-            f"trace {trace.name}: at t = {t * trace.dt_s:g} s the speed trace asks {demand[t]:.1f} kW, more than the "
-            f"powertrain's {most:.1f} kW; drive the speed of a closed-loop run instead"
-        )
-    return np.minimum(demand, most)
 
 
 def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label: str) -> RunResult:
@@ -102,6 +60,6 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
         state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]))
         recorder.step(t, rec, accel_cmd_mps2=accel[t], status=label)
     traj = recorder.frame()
-    summary = closed_loop_summary(traj, scenario, cycle_name=trace.name)
+    summary = closed_loop_summary(traj, scenario, cycle_name=trace.name, energy_kpi=False)
     summary["controller"] = label
     return RunResult(traj, summary)

@@ -50,6 +50,7 @@ def simulate(
     controller: Controller | None = None,
     progress: Callable[[int, int], None] | None = None,
     on_step: Callable[[int, Any, Any, Any], None] | None = None,
+    energy_kpi: bool = True,
 ) -> RunResult:
     """Run the closed loop of ``scenario`` over its cycle.
 
@@ -68,6 +69,9 @@ def simulate(
         Called as ``progress(t, T)`` after every step.
     on_step
         Called as ``on_step(t, observation, decision, plant_record)`` after every step.
+    energy_kpi
+        Compute the DP-based energy KPI (``fuel_equivalent_g``, ``dp_gap_pct``, ...; one DP pass over
+        the run's own speed trace, about 1.5 s for all of UDDS); False leaves it NaN.
 
     Returns
     -------
@@ -111,7 +115,7 @@ def simulate(
         if progress is not None:
             progress(t + 1, n_steps)
     traj = recorder.frame()
-    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
+    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name, energy_kpi=energy_kpi)
     summary["status"] = "ok" if error is None else "failed"
     summary["message"] = error or ""
     summary["wall_time_s"] = time.perf_counter() - started

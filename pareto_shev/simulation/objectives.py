@@ -14,6 +14,10 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.errors import ConfigError
+from pareto_shev.simulation.audit import audit
+from pareto_shev.simulation.energy_value import NAN_KPI
+from pareto_shev.simulation.energy_value import energy_kpi as energy_kpi_of
 
 CURRENT_LIMIT_FRACTION = 0.999
 """A step counts as 'at the current limit' when |I_b| >= this fraction of the limit."""
@@ -59,8 +63,14 @@ def soc_correction_factor_g_per_kj(scenario: Scenario) -> float:
     return scenario.engine.fuel_alpha_gps_per_kw
 
 
-def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: str) -> dict[str, Any]:
-    """Objectives, KPIs and the scenario as run."""
+def closed_loop_summary(
+    traj: pd.DataFrame, scenario: Scenario, *, cycle_name: str, energy_kpi: bool = True
+) -> dict[str, Any]:
+    """Objectives, KPIs, the behaviour audit and the scenario as run.
+
+    ``energy_kpi`` False leaves the DP-based energy KPI (``simulation.energy_value``) as NaN: it costs
+    one DP pass over the run's own speed trace.
+    """
     c, batt = scenario.controller, scenario.battery
     inputs = traj.iloc[:-1]
     current = inputs["battery_current_a"].to_numpy()
@@ -93,8 +103,15 @@ def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: s
             "solve_time_median_s": float(np.median(solve)) if solve.size else 0.0,
             "solve_time_p95_s": float(np.percentile(solve, 95)) if solve.size else 0.0,
             "sqp_iterations_mean": float(inputs["sqp_iterations"].astype(float).mean()) if len(inputs) else 0.0,
-            "weights": scenario.weights.to_dict(),
-            "scenario": scenario.to_dict(),
         }
     )
+    out.update(audit(traj, scenario))
+    out.update(NAN_KPI)
+    if energy_kpi:
+        try:
+            out.update(energy_kpi_of(scenario, traj).as_dict())
+        except (ConfigError, ValueError, ArithmeticError) as exc:  # recorded: the KPI stays NaN
+            out["energy_kpi_message"] = f"energy KPI not computed: {exc}"
+    out["weights"] = scenario.weights.to_dict()
+    out["scenario"] = scenario.to_dict()
     return out

@@ -46,6 +46,22 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("solve_time_median_s", "s", "median solver time per step"),
     SummaryField("solve_time_p95_s", "s", "95th percentile solver time per step"),
     SummaryField("sqp_iterations_mean", "-", "mean solves per step"),
+    # the consistent energy KPI (simulation.energy_value)
+    SummaryField("fuel_equivalent_g", "g", "fuel + what the DP optimum on the own trace pays for the charge drawn"),
+    SummaryField("dp_fuel_g", "g", "DP-optimal fuel on the run's own speed trace at its own final SOC"),
+    SummaryField("dp_fuel_charge_sustaining_g", "g", "DP-optimal fuel on the run's own speed trace, no net charge"),
+    SummaryField("dp_gap_pct", "%", "fuel lost by the run's energy management: 100 (fuel - dp_fuel) / dp_fuel"),
+    # the behaviour audit (simulation.audit)
+    SummaryField("engine_energy_kj", "kJ", "engine output energy"),
+    SummaryField("wheel_work_kj", "kJ", "net work at the wheels"),
+    SummaryField("wheel_traction_kj", "kJ", "positive work at the wheels"),
+    SummaryField("drivetrain_loss_kj", "kJ", "driveline and motor losses"),
+    SummaryField("battery_loss_kj", "kJ", "battery internal loss R I^2"),
+    SummaryField("battery_throughput_kj", "kJ", "sum |P_b| dt"),
+    SummaryField("friction_avoidable_kj", "kJ", "friction the battery could have absorbed or the cycle did not ask"),
+    SummaryField("accel_reversals", "-", "sign changes of u - a_ref beyond 0.3 m/s^2 while the reference moves"),
+    SummaryField("accel_reversals_per_km", "1/km", "accel_reversals per km driven"),
+    SummaryField("audit_flags", "-", "'' when clean, else reversals and/or avoidable_friction"),
 )
 SUMMARY_NAMES = tuple(f.name for f in SUMMARY_FIELDS)
 
@@ -53,6 +69,10 @@ RESULT_KPIS = (
     "J_m", "J_m_tracking", "J_m_effort", "J_f", "J_b", "J1", "J2", "fuel_g", "fuel_corrected_g", "soc_initial",
     "soc_final", "max_abs_current_a", "rms_speed_error_mps", "max_abs_position_error_m", "final_position_error_m",
     "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps",
+    "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct",
+    "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "battery_throughput_kj",
+    "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
+    "audit_flags",
 )  # fmt: skip
 """The summary fields a results table carries per run, in column order."""
 

@@ -5,13 +5,15 @@ import itertools
 import numpy as np
 import pytest
 
-from pareto_shev.baselines.dp import PENALTY_G_PER_SOC, DpSettings, solve_dp
-from pareto_shev.baselines.drive import SpeedTrace, check_drivable, trace_from_cycle, trace_from_trajectory
+from pareto_shev.baselines.dp import solve_dp
+from pareto_shev.baselines.drive import trace_from_cycle, trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms, Thermostat
 from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control.dp import PENALTY_G_PER_SOC, DpSettings
 from pareto_shev.errors import ConfigError
 from pareto_shev.model import battery as bat
 from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
 from pareto_shev.simulation.closed_loop import simulate
 from tests.helpers import assert_plant_limits
 

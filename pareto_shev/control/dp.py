@@ -1,0 +1,134 @@
+"""Dynamic programming over SOC for a known sequence of electric demands: the fuel-optimal split.
+
+The backward pass over a SOC grid (linear interpolation of the cost-to-go) and an engine power grid
+minimises total fuel sum (alpha P_e + beta) dt on the exact battery and engine (exact current,
+current and SOC limits, friction for any braking surplus), with a terminal SOC window
+|SOC(T) - target| <= tolerance enforced by a steep penalty outside it. :class:`DpPolicy` then gives
+the optimal battery command at any (t, SOC), re-evaluated at the actual SOC. Driving a speed trace
+with it is ``baselines.dp.solve_dp``; the value of stored energy is ``simulation.energy_value``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.errors import ConfigError
+from pareto_shev.model import battery as bat
+from pareto_shev.model import engine as eng
+
+PENALTY_G_PER_SOC = 1e5
+"""Cost-to-go slope outside the terminal window [g per unit SOC]."""
+INFEASIBLE_G = 1e9
+"""Cost of a state with no feasible control (finite, so that interpolation between grid points stays defined)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class DpSettings:
+    """Grid and terminal condition of the DP.
+
+    Attributes
+    ----------
+    soc_points : SOC grid points between soc_min and soc_max.
+    engine_points : engine power grid points between 0 and P_e,max.
+    soc_final : target final SOC (None: the initial SOC).
+    soc_final_tolerance : half width of the terminal window.
+    """
+
+    soc_points: int = 1201
+    engine_points: int = 61
+    soc_final: float | None = None
+    soc_final_tolerance: float = 0.002
+
+    def __post_init__(self) -> None:
+        for name in ("soc_points", "engine_points"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 2:
+                raise ConfigError(f"dp.{name}: must be an integer >= 2, got {v!r}")
+        if not self.soc_final_tolerance > 0:
+            raise ConfigError(f"dp.soc_final_tolerance: must be > 0, got {self.soc_final_tolerance!r}")
+
+
+def _stage(scenario: Scenario, soc: np.ndarray, demand: float, engine: np.ndarray, soc_grid, v_next):
+    """Cost of every (soc, engine power) pair at one step: fuel + interpolated cost-to-go."""
+    lo, hi = bat.power_bounds_kw_vec(scenario.battery, soc, scenario.controller.dt_s)
+    pb_raw = demand - engine[None, :]
+    pb = np.maximum(pb_raw, lo[:, None])  # a surplus goes to friction
+    feasible = pb_raw <= hi[:, None] + 1e-12
+    pb = np.minimum(pb, hi[:, None])
+    current = bat.current_a_vec(scenario.battery, pb)
+    soc_next = soc[:, None] - current * scenario.controller.dt_s / scenario.battery.capacity_c
+    fuel = eng.fuel_rate_gps(scenario.engine, engine[None, :]) * scenario.controller.dt_s
+    cost = fuel + np.interp(soc_next.ravel(), soc_grid, v_next).reshape(soc_next.shape)
+    return np.where(feasible, cost, INFEASIBLE_G), pb
+
+
+@dataclass
+class DpPolicy:
+    """The cost-to-go of one backward pass and the optimal battery command it implies."""
+
+    scenario: Scenario
+    cost_to_go: np.ndarray  # (T + 1, soc_points) [g]
+    soc_grid: np.ndarray
+    engine_grid: np.ndarray
+    target_soc: float
+    solve_time_s: float
+
+    def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
+        """Optimal fuel from (t, SOC) to the end within the terminal window [g] (penalty outside it)."""
+        return np.interp(soc, self.soc_grid, self.cost_to_go[t])
+
+    def split_kw(self, t: int, soc: float, demand_kw: float) -> tuple[float, float]:
+        """The optimal (battery power, engine power) at step t and this SOC for electric demand ``demand_kw``."""
+        most = self.scenario.engine.power_max_kw + self.scenario.battery.power_max_kw
+        cost, pb = _stage(self.scenario, np.array([soc]), min(demand_kw, most), self.engine_grid, self.soc_grid,
+                          self.cost_to_go[t + 1])  # fmt: skip
+        k = int(np.argmin(cost[0]))
+        if cost[0, k] >= INFEASIBLE_G / 10:
+            raise ConfigError(
+                f"dp: no feasible split at t = {t} (SOC {soc:.4f}): the trace or the terminal window cannot be met"
+            )
+        return float(pb[0, k]), float(self.engine_grid[k])
+
+    def battery_command_kw(self, t: int, soc: float, demand_kw: float) -> float:
+        """The optimal battery power at step t and this SOC for electric demand ``demand_kw``."""
+        return self.split_kw(t, soc, demand_kw)[0]
+
+    def forward(self, demand_kw: np.ndarray, soc_start: float) -> tuple[float, float]:
+        """Apply the policy from ``soc_start`` over the demands: (fuel [g], final SOC).
+
+        The same split the plant's power manager would apply (engine from the grid, battery the rest
+        within its limits, friction any surplus), re-evaluated at the actual SOC every step, with the
+        exact battery current; the cost-to-go's interpolation error near the edge of the reachable set
+        (where the backward pass's value is unreliable) does not enter the result.
+        """
+        sc = self.scenario
+        dt, q = sc.controller.dt_s, sc.battery.capacity_c
+        soc, fuel = soc_start, 0.0
+        for t, demand in enumerate(demand_kw):
+            pb, pe = self.split_kw(t, soc, float(demand))
+            fuel += float(eng.fuel_rate_gps(sc.engine, pe)) * dt
+            soc -= bat.current_a(sc.battery, pb) * dt / q
+        return fuel, soc
+
+
+def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings | None = None) -> DpPolicy:
+    """The backward pass for the electric demands of steps 0..T-1 (see module docstring)."""
+    settings = settings or DpSettings()
+    started = time.perf_counter()
+    b = scenario.battery
+    target = scenario.soc_initial if settings.soc_final is None else settings.soc_final
+    if not b.soc_min <= target <= b.soc_max:
+        raise ConfigError(f"dp.soc_final: must lie within the SOC limits, got {target!r}")
+    grid = np.linspace(b.soc_min, b.soc_max, settings.soc_points)
+    engine = np.linspace(0.0, scenario.engine.power_max_kw, settings.engine_points)
+    n = len(demand_kw)
+    ctg = np.empty((n + 1, grid.size))
+    ctg[n] = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
+    for t in range(n - 1, -1, -1):
+        cost, _ = _stage(scenario, grid, float(demand_kw[t]), engine, grid, ctg[t + 1])
+        ctg[t] = np.minimum(cost.min(axis=1), INFEASIBLE_G)
+    return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started)

@@ -1,0 +1,101 @@
+"""The behaviour audit of one run: where its energy went, and whether it games its objective.
+
+Energy flows over the run [kJ], from the plant's records (steps t = 0..T-1, dt each):
+
+* ``engine_energy_kj`` sum P_e dt; ``battery_energy_used_kj`` (the summary's) the chemical energy drawn,
+  (SOC(0) - SOC(T)) Q_b V_oc;
+* ``wheel_work_kj`` sum P_w dt (net), ``wheel_traction_kj`` its positive part;
+* ``drivetrain_loss_kj`` driveline and motor losses, sum (P_e + P_b - P_w + P_fric) dt (P_fric <= 0);
+* ``battery_loss_kj`` internal loss sum R_b I_b^2 dt; ``friction_energy_kj`` (the summary's) sum -P_fric dt;
+* ``battery_throughput_kj`` sum |P_b| dt, against its net change ``battery_energy_used_kj``.
+
+They balance: engine + chemical = wheel work + drivetrain loss + friction + battery loss (a test
+holds it to 1e-6 relative).
+
+Gaming indicators:
+
+* ``friction_avoidable_kj``: friction on steps where the battery still had room to absorb it
+  (P_b above its charge limit by more than 0.05 kW), or where the cycle itself did not ask for
+  friction (the reference's own braking at that step was within what regeneration can take):
+  braking that the vehicle chose, not the cycle.
+* ``accel_reversals_per_km``: sign changes of the acceleration the reference does not ask for,
+  u - a_ref, at cruise: counted between successive steps where |u - a_ref| > 0.3 m/s^2 while the
+  reference moves faster than 2 m/s and changes speed by less than 0.5 m/s^2 (so lag behind the
+  cycle's own accelerations and decelerations does not count), per km driven: the
+  accelerate-then-brake cycles that burn charge in losses.
+* ``audit_flags``: "" when clean, else comma-separated words: ``reversals`` (>= 1 per km),
+  ``avoidable_friction`` (>= 1 kJ).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.model import battery as bat
+from pareto_shev.model.plant import Plant
+
+REVERSAL_ACCEL_MPS2 = 0.3
+REVERSAL_MIN_REF_SPEED_MPS = 2.0
+CRUISE_MAX_REF_ACCEL_MPS2 = 0.5
+ROOM_MARGIN_KW = 0.05
+FLAG_REVERSALS_PER_KM = 1.0
+FLAG_AVOIDABLE_FRICTION_KJ = 1.0
+
+
+def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVERSAL_ACCEL_MPS2) -> int:
+    """Sign changes of ``deviation`` between successive entries with |deviation| > threshold where ``active``."""
+    signs = np.sign(deviation[active & (np.abs(deviation) > threshold)])
+    return int(np.sum(signs[1:] != signs[:-1]))
+
+
+def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
+    """Energy flows and gaming indicators of a trajectory (see module docstring)."""
+    c, b = scenario.controller, scenario.battery
+    dt = c.dt_s
+    inp = traj.iloc[:-1]
+    pw = inp["wheel_power_kw"].to_numpy(float)
+    pe = inp["engine_power_kw"].to_numpy(float)
+    pb = inp["battery_power_kw"].to_numpy(float)
+    brake = inp["brake_power_kw"].to_numpy(float)
+    current = inp["battery_current_a"].to_numpy(float)
+    soc = traj["soc"].to_numpy(float)[:-1]
+    v_ref = traj["ref_speed_mps"].to_numpy(float)
+    grade = traj["grade"].to_numpy(float)[:-1] if "grade" in traj else np.zeros(len(inp))
+    grade = np.nan_to_num(grade)
+    friction = -np.minimum(brake, 0.0)
+
+    pb_lo = np.array([bat.power_bounds_kw(b, s, dt)[0] for s in soc])
+    plant = Plant(scenario)
+    a_ref = np.diff(v_ref) / dt
+    ref_demand = np.array(
+        [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
+    ) if len(inp) else np.zeros(0)  # fmt: skip
+    room = pb > pb_lo + ROOM_MARGIN_KW
+    not_asked = ref_demand >= pb_lo
+    avoidable = float(np.sum(friction[(friction > 0) & (room | not_asked)]) * dt)
+
+    u = inp["accel_mps2"].to_numpy(float)
+    distance_km = max(float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0]) / 1000.0, 1e-9)
+    cruise = (v_ref[:-1] > REVERSAL_MIN_REF_SPEED_MPS) & (np.abs(a_ref) < CRUISE_MAX_REF_ACCEL_MPS2)
+    rev = reversals(u - a_ref, cruise)
+    per_km = rev / distance_km
+
+    flags = []
+    if per_km >= FLAG_REVERSALS_PER_KM:
+        flags.append("reversals")
+    if avoidable >= FLAG_AVOIDABLE_FRICTION_KJ:
+        flags.append("avoidable_friction")
+    return {
+        "engine_energy_kj": float(np.sum(pe) * dt),
+        "wheel_work_kj": float(np.sum(pw) * dt),
+        "wheel_traction_kj": float(np.sum(np.maximum(pw, 0.0)) * dt),
+        "drivetrain_loss_kj": float(np.sum(pe + pb - pw + np.minimum(brake, 0.0)) * dt),
+        "battery_loss_kj": float(np.sum(b.resistance_ohm * current**2) * dt / 1000.0),
+        "battery_throughput_kj": float(np.sum(np.abs(pb)) * dt),
+        "friction_avoidable_kj": avoidable,
+        "accel_reversals": rev,
+        "accel_reversals_per_km": per_km,
+        "audit_flags": ",".join(flags),
+    }

@@ -1,0 +1,135 @@
+"""The value of stored energy, from the optimum itself: the consistent energy KPI ``fuel_equivalent_g``.
+
+A run that ends with less charge than it started with has used energy that fuel must replace. How
+much fuel depends on how the energy is managed and on the speed driven, so the value comes from the
+fuel-optimal energy management (dynamic programming, ``control.dp``) on the run's own speed trace:
+F(s0 -> sT) is the least fuel that drives the trace from SOC s0 to SOC sT. The plant does not
+depend on the SOC level away from the SOC box, so F depends on d = s0 - sT only, and one backward
+pass (to mid - d/2, with mid the middle of the SOC box, as far from its limits as possible) gives
+both numbers needed:
+
+    dp_fuel_g                    = F(SOC(0) -> SOC(T))   the optimum at the run's own final SOC
+    dp_fuel_charge_sustaining_g  = F(s -> s)             the optimum that draws no net charge
+    fuel_equivalent_g            = fuel_g + dp_fuel_charge_sustaining_g - dp_fuel_g
+    dp_gap_pct                   = 100 (fuel_g - dp_fuel_g) / dp_fuel_g
+
+So the charge a run drew is valued at what the optimum pays for it on the same trace (the integral of
+the DP co-state, not a constant: F is convex, the first kilojoules drawn replace the least efficient
+engine use), and ``fuel_equivalent_g`` = the charge-sustaining optimum on the run's trace + the fuel
+the run lost by its energy management. It is the same for every optimal run whatever SOC it ends at
+(a test holds DP runs ending at SOC 0.45 .. 0.66 within 0.5 % of each other). The SAE J1711-style
+``fuel_corrected_g`` (a constant alpha at open-circuit voltage) is kept beside it as the simple figure.
+
+The energy objective set's controller needs a price of charge before it runs: the co-state of the
+charge-sustaining optimum on the cycle made drivable (:func:`cycle_energy_price_g_per_soc`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
+from pareto_shev.simulation.inputs import prepare_cycle
+
+KPI_DP = DpSettings(soc_points=1001, engine_points=61, soc_final_tolerance=0.002)
+"""The DP grid of the energy KPI: SOC step 5e-4 over the SOC box, engine step 0.196 kW, terminal window +-2e-3."""
+
+
+@dataclass(frozen=True)
+class EnergyKpi:
+    """The DP figures of one run on its own speed trace (see module docstring)."""
+
+    fuel_g: float
+    dp_fuel_g: float
+    dp_fuel_charge_sustaining_g: float
+
+    @property
+    def fuel_equivalent_g(self) -> float:
+        return self.fuel_g + self.dp_fuel_charge_sustaining_g - self.dp_fuel_g
+
+    @property
+    def dp_gap_pct(self) -> float:
+        return 100.0 * (self.fuel_g - self.dp_fuel_g) / self.dp_fuel_g
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "fuel_equivalent_g": self.fuel_equivalent_g,
+            "dp_fuel_g": self.dp_fuel_g,
+            "dp_fuel_charge_sustaining_g": self.dp_fuel_charge_sustaining_g,
+            "dp_gap_pct": self.dp_gap_pct,
+        }
+
+
+NAN_KPI = {"fuel_equivalent_g": math.nan, "dp_fuel_g": math.nan, "dp_fuel_charge_sustaining_g": math.nan,
+           "dp_gap_pct": math.nan}  # fmt: skip
+
+
+def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSettings = KPI_DP) -> EnergyKpi:
+    """The energy KPI of a run from its trajectory (speeds, grade, SOC and fuel columns)."""
+    dt = scenario.controller.dt_s
+    speeds = trajectory["speed_mps"].to_numpy(float)
+    grade = trajectory["grade"].to_numpy(float) if "grade" in trajectory else np.zeros(len(speeds))
+    trace = SpeedTrace("run", dt, speeds, np.nan_to_num(grade), None)  # type: ignore[arg-type]
+    soc0, soc_t = float(trajectory["soc"].iloc[0]), float(trajectory["soc"].iloc[-1])
+    fuel = float(np.sum(trajectory["fuel_rate_gps"].to_numpy()[:-1]) * dt)
+    demand = check_drivable(scenario, trace)
+    # F depends on s0 - sT only, so evaluate it centred in the SOC box, as far from its limits as
+    # possible: from mid + d/2 to mid - d/2, and charge-sustaining at mid - d/2 (a run that ended near
+    # the box's floor could not sustain charge there).
+    d = soc0 - soc_t
+    mid = 0.5 * (scenario.battery.soc_min + scenario.battery.soc_max)
+    tau = mid - d / 2
+    policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=tau))
+    fuel_own, end_own = policy.forward(demand, tau + d)
+    try:
+        fuel_cs, end_cs = policy.forward(demand, tau)
+        cs_level = tau
+    except ConfigError:  # cannot sustain charge at mid - d/2 (a long discharge): sustain it at mid
+        cs_policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=mid))
+        fuel_cs, end_cs = cs_policy.forward(demand, mid)
+        cs_level = mid
+    # Both optima end inside the window around SOC(T) (usually at its lower edge, the cheaper one);
+    # bring each to exactly SOC(T) with the co-state, the average one between them where they differ
+    # enough in charge drawn, else the local one of the cost-to-go.
+    drawn = (tau + d - end_own) - (cs_level - end_cs)
+    if abs(drawn) > 0.01:
+        price = (fuel_cs - fuel_own) / drawn
+    else:
+        step = 0.01
+        price = float((policy.fuel_to_go_g(0, tau - step) - policy.fuel_to_go_g(0, tau + step)) / (2 * step))
+    return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
+
+
+_PRICES: dict[str, float] = {}
+
+
+def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:
+    """The co-state of the charge-sustaining optimum on the scenario's cycle made drivable [g per unit SOC].
+
+    -dF/d(s0 - sT) at s0 = sT = SOC(0), by a central difference of the DP optimum driven from SOC(0) -+ 0.01
+    to SOC(0); cached per process.
+    """
+    cyc = prepare_cycle(scenario, cycle)
+    key = json.dumps({k: v for k, v in scenario.to_dict().items() if k != "weights"}, sort_keys=True, default=str)
+    if cycle is None and key in _PRICES:
+        return _PRICES[key]
+    trace = drivable_trace(scenario, cyc)
+    soc = scenario.soc_initial
+    demand = check_drivable(scenario, trace)
+    step = 0.01
+    policy = dp_backward(scenario, demand, dataclasses.replace(KPI_DP, soc_final=soc))
+    (f_lo, e_lo), (f_hi, e_hi) = policy.forward(demand, soc - step), policy.forward(demand, soc + step)
+    price = float((f_lo - f_hi) / ((soc + step - e_hi) - (soc - step - e_lo)))
+    if cycle is None:
+        _PRICES[key] = price
+    return price

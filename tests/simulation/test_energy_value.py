@@ -1,0 +1,58 @@
+"""The consistent energy KPI: DP-optimal runs score the same whatever SOC they end at."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pareto_shev.baselines.dp import solve_dp
+from pareto_shev.baselines.drive import trace_from_trajectory
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.config.weights import Weights
+from pareto_shev.control.dp import DpSettings
+from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.energy_value import cycle_energy_price_g_per_soc, energy_kpi
+
+
+@pytest.fixture(scope="module")
+def udds_tracking_run():
+    sc = default_scenario().replace(weights=Weights(0.9, 0.0, 0.1))
+    return sc, simulate(sc)
+
+
+def test_dp_runs_ending_anywhere_have_the_same_equivalent_fuel(udds_tracking_run):
+    sc, run = udds_tracking_run
+    trace = trace_from_trajectory(sc, run.trajectory)
+    equivalent, corrected = [], []
+    for target in (0.45, 0.50, 0.55, 0.60, sc.soc_initial):
+        dp = solve_dp(sc, trace, DpSettings(soc_final=target))
+        assert abs(dp.summary["soc_final"] - target) < 0.003
+        equivalent.append(energy_kpi(sc, dp.trajectory).fuel_equivalent_g)
+        corrected.append(dp.summary["fuel_corrected_g"])
+    spread = (max(equivalent) - min(equivalent)) / np.mean(equivalent)
+    assert spread < 0.005, equivalent
+    # the J1711-style figure is not consistent: that is why the KPI exists
+    assert (max(corrected) - min(corrected)) / np.mean(corrected) > 0.02
+
+
+def test_closed_loop_kpi_is_bounded_by_the_optimum(udds_tracking_run):
+    sc, run = udds_tracking_run
+    s = run.summary
+    assert s["dp_fuel_g"] <= s["fuel_g"] * 1.005  # the DP is no worse than the run at its own final SOC
+    assert s["fuel_equivalent_g"] >= s["dp_fuel_charge_sustaining_g"] - 0.005 * s["fuel_equivalent_g"]
+    assert s["fuel_equivalent_g"] == pytest.approx(s["fuel_g"] + s["dp_fuel_charge_sustaining_g"] - s["dp_fuel_g"])
+    assert 0 < s["dp_gap_pct"] < 20
+
+
+def test_the_knee_of_the_paper_front_pays_for_its_waste():
+    sc = default_scenario().replace(duration_s=300)
+    knee = simulate(sc.replace(weights=Weights(0.1, 0.0, 0.9))).summary
+    tracking = simulate(sc.replace(weights=Weights(0.9, 0.0, 0.1))).summary
+    assert knee["J2"] < tracking["J2"]  # the paper's objective prefers the knee ...
+    assert knee["fuel_equivalent_g"] > tracking["fuel_equivalent_g"] + 1.0  # ... which uses more energy
+
+
+def test_cycle_price_is_the_slope_between_dp_runs(udds_tracking_run):
+    sc, _ = udds_tracking_run
+    price = cycle_energy_price_g_per_soc(sc.replace(duration_s=600))
+    assert 500 < price < 2000  # g per unit SOC: about alpha x Q_b V_oc = 1141, less the engine's idle share
