@@ -16,6 +16,8 @@ setup: $(BIN)/.installed
 demo: setup
 	$(BIN)/pareto-shev sweep sweeps/paper_udds.toml --out sweeps/out/paper_udds
 	$(BIN)/pareto-shev report sweeps/out/paper_udds --out reports/paper_udds
+	$(BIN)/pareto-shev sweep sweeps/energy_udds.toml --out sweeps/out/energy_udds
+	$(BIN)/pareto-shev report sweeps/out/energy_udds --out reports/energy_udds
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -203,7 +203,10 @@ def sweep(
             w = f["knee_weights"]
             typer.echo(
                 f"front {key}: {f['front_size']} non-dominated, knee at weights ({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) "
-                f"J1 {f['knee_J1']:.4g} J2 {f['knee_J2']:.4g}, normalised hypervolume {f['hypervolume_normalised']:.4f}"
+                f"{f['objectives'][0]} {f['knee_J1']:.4g} {f['objectives'][1]} {f['knee_J2']:.4g} (RMS speed error "
+                f"{f['knee_rms_speed_error_mps']:.3f} m/s, equivalent fuel {f['knee_fuel_equivalent_g']:.1f} g"
+                f"{', audit: ' + f['knee_audit_flags'] if f['knee_audit_flags'] else ''}), "
+                f"normalised hypervolume {f['hypervolume_normalised']:.4f}"
             )
     failed = result.table[result.table.status == "failed"]
     for _, row in failed.head(5).iterrows():

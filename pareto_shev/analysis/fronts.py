@@ -17,6 +17,16 @@ from pareto_shev.errors import ConfigError
 HV_REFERENCE = 1.1
 """Hypervolumes are of the (J1, J2) front normalised by the group's min and max, reference (1.1, 1.1)."""
 PAPER_OBJECTIVES = ("J1", "J2")
+ENERGY_OBJECTIVES = ("J1", "fuel_equivalent_g")
+"""P1 of the energy objective set: tracking J_m against the consistent energy KPI."""
+PHYSICAL_OBJECTIVES = ("rms_speed_error_mps", "fuel_equivalent_g")
+"""The physical plane every front is judged in."""
+
+
+def front_objectives(rows: pd.DataFrame) -> tuple[str, str]:
+    """P1 of a group: (J1, J2) for the paper's objective set, (J1, fuel_equivalent_g) for the energy set."""
+    sets = set(rows["objective_set"].dropna()) if "objective_set" in rows else set()
+    return ENERGY_OBJECTIVES if sets == {"energy"} else PAPER_OBJECTIVES
 
 
 def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
@@ -38,14 +48,15 @@ def front_rows(ok: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECTIVES)
     return ok[is_nondominated(np.array(ok[list(objectives)], dtype=float))].sort_values(list(objectives))
 
 
-def add_front_columns(table: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> pd.DataFrame:
-    """Add ``is_nondominated`` and ``front_rank`` per (group, cycle) over the ok runs."""
+def add_front_columns(table: pd.DataFrame, objectives: tuple[str, str] | None = None) -> pd.DataFrame:
+    """Add ``is_nondominated`` and ``front_rank`` per (group, cycle) over the ok runs (P1 of each
+    group's objective set unless ``objectives`` is given)."""
     out = table.copy()
     out["is_nondominated"] = False
     out["front_rank"] = -1
     for _, idx in out.groupby(["group", "cycle"]).groups.items():
         sub = out.loc[idx]
-        pts = np.array(sub[list(objectives)], dtype=float)
+        pts = np.array(sub[list(objectives or front_objectives(sub))], dtype=float)
         pts[(sub.status != "ok").to_numpy()] = np.nan
         out.loc[idx, "is_nondominated"] = is_nondominated(pts)
         out.loc[idx, "front_rank"] = nondominated_ranks(pts)
@@ -62,12 +73,16 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
     pts = ok[list(objectives)].to_numpy(dtype=float)
     knee = knee_row(ok, objectives)
     return {
+        "objectives": list(objectives),
         "front_size": int(is_nondominated(pts).sum()),
         "hypervolume_normalised": normalised_hypervolume(pts),
         "knee_run_id": str(knee.run_id),
         "knee_weights": [float(knee.alpha1_nominal), float(knee.alpha2_nominal), float(knee.alpha3_nominal)],
         "knee_J1": float(knee[objectives[0]]),
         "knee_J2": float(knee[objectives[1]]),
+        "knee_fuel_equivalent_g": float(knee.get("fuel_equivalent_g", np.nan)),
+        "knee_rms_speed_error_mps": float(knee.get("rms_speed_error_mps", np.nan)),
+        "knee_audit_flags": "" if pd.isna(knee.get("audit_flags", "")) else str(knee.get("audit_flags", "")),
         "runs_failed": int((sub.status != "ok").sum()),
         "objective_min": [float(v) for v in pts.min(axis=0)],
         "objective_max": [float(v) for v in pts.max(axis=0)],

@@ -16,6 +16,7 @@ from pareto_shev.errors import ConfigError
 POWER_BALANCES = ("physical", "paper")
 WHEEL_POWER_SPEEDS = ("midpoint", "start")
 SOLVER_BACKENDS = ("fast", "cvxpy")
+OBJECTIVE_SETS = ("paper", "energy")
 
 
 def _positive(obj: object, *names: str) -> None:
@@ -263,6 +264,14 @@ class ControllerSettings:
         ((v(t)+v(t+1))/2, exact kinetic energy balance) or "start" (v(t), the paper's P = F v).
     backend : "fast" (one affine map from parameters to solver data, one persistent Clarabel
         solver updated in place) or "cvxpy" (``problem.solve`` every step; the reference).
+    objectives : the controller's objective set: "paper" (P2: a1 J_m + a2 J_f + a3 J_b) or "energy"
+        (a1 tracking + max(a1, effort_weight_min) effort + a2 equivalent fuel + a3 charge floor; README).
+    energy_price_g_per_soc : "energy" set: price of charge at SOC_r [g per unit SOC]; 0 = the co-state
+        of the DP's charge-sustaining optimum on the cycle made drivable (calibrated when the run starts).
+    price_feedback_per_soc : "energy" set: the price is price (1 - k (SOC - SOC_r)), at least a quarter
+        of it (adaptive ECMS: charge looks cheaper above SOC_r, dearer below) [1 / unit SOC].
+    effort_weight_min : "energy" set: floor of the effort weight, so smoothing stays as a1 -> 0 [-].
+    soc_floor_weight : "energy" set: weight of max(0, SOC_r - SOC(N))^2 at the horizon's end [-].
     """
 
     dt_s: float = 1.0
@@ -279,9 +288,18 @@ class ControllerSettings:
     power_balance: str = "physical"
     wheel_power_speed: str = "midpoint"
     backend: str = "fast"
+    objectives: str = "paper"
+    energy_price_g_per_soc: float = 0.0
+    price_feedback_per_soc: float = 1.0
+    effort_weight_min: float = 0.1
+    soc_floor_weight: float = 1.0e4
 
     def __post_init__(self) -> None:
         _positive(self, "dt_s", "regularisation", "sqp_tolerance_mps2")
+        check_finite(self, "energy_price_g_per_soc", "price_feedback_per_soc", "effort_weight_min", "soc_floor_weight")
+        for name in ("energy_price_g_per_soc", "price_feedback_per_soc", "effort_weight_min", "soc_floor_weight"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"controller.{name}: must be >= 0, got {getattr(self, name)!r}")
         check_finite(self, "q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc")
         for name in ("horizon_steps", "sqp_iterations"):
             value = getattr(self, name)
@@ -297,6 +315,7 @@ class ControllerSettings:
             ("power_balance", POWER_BALANCES),
             ("wheel_power_speed", WHEEL_POWER_SPEEDS),
             ("backend", SOLVER_BACKENDS),
+            ("objectives", OBJECTIVE_SETS),
         ):
             if getattr(self, name) not in allowed:
                 raise ConfigError(

@@ -18,6 +18,7 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.charge_price import charge_price_g_per_soc
 from pareto_shev.control.interface import Observation
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.engine import fuel_rate_gps
@@ -65,7 +66,9 @@ class ExactHorizonProblem:
             else veh.driveline_efficiency * veh.motor_efficiency
         )
         x = ca.SX.sym("x", 2 * n)
-        par = ca.SX.sym("p", 3 + (n + 1) + n + 3)
+        energy = c.objectives == "energy"
+        self.energy = energy
+        par = ca.SX.sym("p", 3 + (n + 1) + n + 3 + (2 if energy else 0))
         v, es, soc = par[0], par[1], par[2]
         vd = par[3 : 3 + n + 1]
         res = par[4 + n : 4 + 2 * n]
@@ -88,10 +91,16 @@ class ExactHorizonProblem:
             lbg += [0.0, veh.force_min_n / 1000.0, 0.0, batt.soc_min]
             ubg += [eng.power_max_kw, veh.force_max_n / 1000.0, veh.speed_max_mps, batt.soc_max]
             fuel = dt * fuel_rate_gps(eng, pe)
-            cost += w1 * (
-                c.q_position_per_m2 * es**2 + c.q_speed_per_mps2 * (v - vd[k + 1]) ** 2 + c.s_accel * u[k] ** 2
-            )
-            cost += w2 * c.r_fuel_per_g2 * fuel**2 + w3 * c.p_soc * (soc - c.soc_ref) ** 2
+            track = c.q_position_per_m2 * es**2 + c.q_speed_per_mps2 * (v - vd[k + 1]) ** 2
+            if energy:  # the energy set: fuel mass (less the constant idle) + charge at its price
+                we, price = par[7 + 2 * n], par[8 + 2 * n]
+                cost += w1 * track + we * c.s_accel * u[k] ** 2
+                cost += w2 * (dt * eng.fuel_alpha_gps_per_kw * pe + price * dt * current / batt.capacity_c)
+            else:
+                cost += w1 * (track + c.s_accel * u[k] ** 2)
+                cost += w2 * c.r_fuel_per_g2 * fuel**2 + w3 * c.p_soc * (soc - c.soc_ref) ** 2
+        if energy:
+            cost += w3 * c.soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc) ** 2
         self._cost_fn = ca.Function("cost", [x, par], [cost])
         self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
@@ -102,11 +111,15 @@ class ExactHorizonProblem:
 
     def parameters(self, obs: Observation, weights: Weights) -> np.ndarray:
         """The parameter vector of one solve."""
-        eps = self.scenario.controller.regularisation
+        c = self.scenario.controller
+        eps = c.regularisation
         res = resistance_force_n(self.scenario.vehicle, obs.grade[: self.n])
+        extra = (
+            [max(weights.alpha1, c.effort_weight_min) + eps, charge_price_g_per_soc(c, obs.soc)] if self.energy else []
+        )
         return np.concatenate([
             [obs.speed_mps, obs.position_error_m, obs.soc], obs.ref_speed_mps, res,
-            [a + eps for a in weights.as_tuple()],
+            [a + eps for a in weights.as_tuple()], extra,
         ])  # fmt: skip
 
     def cost(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> float:

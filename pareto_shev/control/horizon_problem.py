@@ -8,6 +8,17 @@ s - s_d [m] (positions relative to the reference, so values stay near unit scale
 Everything that changes from step to step is a Parameter: the measured state (as errors), the
 reference window, the linearisation of the bilinear wheel power and of the battery current
 around the previous plan, and the weights. Terms at k = 0 are constants and are left out.
+
+Two objective sets (``controller.objectives``):
+
+* "paper": w1 J_m + w2 J_f + w3 J_b, the paper's P2.
+* "energy": w1 tracking + we S sum u^2 + w2 [sum dt alpha P_e + price (dt / Q_b) sum I_b(P_b)]
+  + w3 P_floor max(0, SOC_r - SOC(N))^2: fuel mass plus the charge drawn at a positive price (so
+  energy thrown away always costs), and a one-sided charge floor (it pays for keeping charge, never
+  for losing it). The charge term is I_b to second order around the linearisation point, as the
+  parameters ``ql`` (linear, with w2 and the price folded in, exact at the linearisation point) and
+  ``wq`` (the quadratic's scalar weight: w2 price dt / Q_b times I_b's curvature at P_b = 0, an
+  approximate Hessian that SQP corrects); the floor's slack is one more decision after the six blocks.
 """
 
 from __future__ import annotations
@@ -19,6 +30,17 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 
+PARAM_NAMES = (
+    "ev0", "es0", "soc0", "dvd", "vd_next",
+    "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
+    "w1", "w2", "w3",
+)  # fmt: skip
+ENERGY_PARAM_NAMES = PARAM_NAMES + ("we", "ql", "wq")
+_SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we", "wq"}
+_NONNEG = {"w1", "w2", "w3", "we", "wq"}
+WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq")
+"""Parameters that enter the quadratic part of the cost (the solver's P)."""
+
 
 @dataclass
 class HorizonProblem:
@@ -28,6 +50,7 @@ class HorizonProblem:
     z: cp.Variable
     params: dict[str, cp.Parameter]
     horizon: int
+    names: tuple[str, ...] = PARAM_NAMES
 
     def slices(self) -> dict[str, slice]:
         n = self.horizon
@@ -37,15 +60,7 @@ class HorizonProblem:
     @property
     def param_order(self) -> list[cp.Parameter]:
         """Parameters in a fixed order (the order of the compiled parameter vector)."""
-        return [self.params[k] for k in PARAM_NAMES]
-
-
-PARAM_NAMES = (
-    "ev0", "es0", "soc0", "dvd", "vd_next",
-    "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
-    "w1", "w2", "w3",
-)  # fmt: skip
-_SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3"}
+        return [self.params[k] for k in self.names]
 
 
 def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
@@ -53,12 +68,14 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     c = scenario.controller
     veh, eng, batt = scenario.vehicle, scenario.engine, scenario.battery
     n, dt = c.horizon_steps, c.dt_s
+    energy = c.objectives == "energy"
+    names = ENERGY_PARAM_NAMES if energy else PARAM_NAMES
     p: dict[str, cp.Parameter] = {}
-    for name in PARAM_NAMES:
-        nonneg = name in ("w1", "w2", "w3")
-        p[name] = cp.Parameter(() if name in _SCALARS else (n,), name=name, nonneg=nonneg)
+    for name in names:
+        p[name] = cp.Parameter(() if name in _SCALARS else (n,), name=name, nonneg=name in _NONNEG)
 
-    z = cp.Variable(6 * n, name="z")
+    size = 6 * n + (1 if energy else 0)
+    z = cp.Variable(size, name="z")
     u, pb, pe, ev, es, soc = (z[i * n : (i + 1) * n] for i in range(6))
     shift = np.eye(n, k=-1)  # (shift @ x)[k] = x[k-1], 0 at k = 0
     e0 = np.zeros(n)
@@ -85,6 +102,18 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     # Each objective as z' H z + g' z with constant H, g: quad_form of the bare Variable keeps
     # cvxpy from adding auxiliary variables, so the solver's x is z itself (the fast backend needs it).
     idx = {name: np.arange(i * n, (i + 1) * n) for i, name in enumerate(("u", "pb", "pe", "ev", "es", "soc"))}
+    if energy:
+        slack = z[6 * n]
+        constraints += [slack >= 0.0, slack >= c.soc_ref - soc[n - 1]]
+        track = _quadratic(
+            z, size, [(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0)]
+        )
+        effort = _quadratic(z, size, [(idx["u"], c.s_accel, 1.0, 0.0)])
+        fuel_g = dt * eng.fuel_alpha_gps_per_kw * cp.sum(pe)  # the idle fuel beta is a constant
+        charge = p["ql"] @ pb + p["wq"] * _quadratic(z, size, [(idx["pb"], 1.0, 1.0, 0.0)])
+        floor = _quadratic(z, size, [(np.array([6 * n]), c.soc_floor_weight, 1.0, 0.0)])
+        objective = cp.Minimize(p["w1"] * track + p["we"] * effort + p["w2"] * fuel_g + charge + p["w3"] * floor)
+        return HorizonProblem(cp.Problem(objective, constraints), z, p, n, names)
     j_m = _quadratic(
         z,
         6 * n,

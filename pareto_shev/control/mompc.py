@@ -27,6 +27,7 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.charge_price import charge_price_g_per_soc, current_curvature_a_per_kw2
 from pareto_shev.control.horizon_problem import HorizonProblem, build_horizon_problem
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.solvers import make_solver
@@ -64,6 +65,10 @@ class MompcController:
         else:
             self.sigma_regen = veh.driveline_efficiency * veh.motor_efficiency
         self.pb_min = scenario.battery.power_min_kw
+        self.energy = c.objectives == "energy"
+        if self.energy:
+            charge_price_g_per_soc(c, c.soc_ref)  # fails early, naming the field, when there is no price
+            self._curvature = current_curvature_a_per_kw2(scenario.battery)
         self.hp: HorizonProblem = build_horizon_problem(scenario)
         self.solver = make_solver(self.hp, backend or c.backend)
         self.slices = self.hp.slices()
@@ -78,10 +83,13 @@ class MompcController:
     # --- parameters -------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
         """Set the weights in force from the next solve on (no recompilation)."""
-        eps = self.scenario.controller.regularisation
+        c = self.scenario.controller
+        eps = c.regularisation
         self._values["w1"] = weights.alpha1 + eps
         self._values["w2"] = weights.alpha2 + eps
         self._values["w3"] = weights.alpha3 + eps
+        if self.energy:
+            self._values["we"] = max(weights.alpha1, c.effort_weight_min) + eps
         self.weights = weights
 
     def reset(self) -> None:
@@ -124,6 +132,11 @@ class MompcController:
         i1 = bat.current_derivative_a_per_kw(self.scenario.battery, pb_bar)
         vals["i1"] = i1
         vals["i0"] = bat.current_a_vec(self.scenario.battery, pb_bar) - i1 * pb_bar
+        if self.energy:
+            c = self.scenario.controller
+            scale = vals["w2"] * charge_price_g_per_soc(c, obs.soc) * self.dt / self.scenario.battery.capacity_c
+            vals["ql"] = scale * (i1 - 2.0 * self._curvature * pb_bar)
+            vals["wq"] = scale * self._curvature
 
     def _set_observation(self, obs: Observation) -> None:
         vals, vd = self._values, obs.ref_speed_mps

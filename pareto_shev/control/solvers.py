@@ -22,7 +22,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from pareto_shev.control.horizon_problem import HorizonProblem
+from pareto_shev.control.horizon_problem import WEIGHT_PARAMS, HorizonProblem
 from pareto_shev.errors import SolverError
 
 CLARABEL_SETTINGS = {
@@ -166,7 +166,7 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
         cones.append(clarabel.NonnegativeConeT(dims.nonneg))
     if dims.soc or dims.exp or dims.psd or dims.p3d:
         raise SolverError("the horizon problem unexpectedly needs cones beyond zero and nonnegative")
-    weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in ("w1", "w2", "w3")])
+    weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in WEIGHT_PARAMS])
     cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, cones, n_x, weight_cols)
 
     rng = np.random.default_rng(seed)

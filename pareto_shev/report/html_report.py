@@ -16,11 +16,25 @@ import pandas as pd
 from jinja2 import Environment, PackageLoader
 from markupsafe import Markup
 
-from pareto_shev.analysis.fronts import HV_REFERENCE, front_rows, knee_row, normalised_hypervolume, ok_runs
+from pareto_shev.analysis.fronts import (
+    HV_REFERENCE,
+    front_objectives,
+    front_rows,
+    knee_row,
+    normalised_hypervolume,
+    ok_runs,
+)
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.report.run_figures import write_run_figures
-from pareto_shev.report.sweep_figures import FrontView, baselines_figure, front_figure, pairs_figure, ternary_figure
+from pareto_shev.report.sweep_figures import (
+    FrontView,
+    baselines_figure,
+    front_figure,
+    pairs_figure,
+    physical_figure,
+    ternary_figure,
+)
 from pareto_shev.studies.results_dir import ResultsDir, group_key, parse_group_key
 
 FUEL_DENSITY_KG_PER_L = 0.745
@@ -39,7 +53,11 @@ def _views(table: pd.DataFrame, labels: dict[str, str]) -> list[FrontView]:
     for (group, cycle), sub in table.groupby(["group", "cycle"], sort=True):
         ok = ok_runs(sub)
         key = group_key(group, cycle)
-        out.append(FrontView(key, labels.get(key, str(cycle)), sub, ok, front_rows(ok), knee_row(ok)))
+        obj = front_objectives(sub)
+        label = labels.get(key, str(cycle))
+        if "objective_set" in sub and sub.objective_set.notna().any():
+            label += f", {sub.objective_set.dropna().iloc[0]} objective set"
+        out.append(FrontView(key, label, sub, ok, front_rows(ok, obj), knee_row(ok, obj), obj))
     return out
 
 
@@ -59,30 +77,72 @@ def _drivers_text(g: FrontView) -> str:
     )
 
 
+PICK_RMS_MAX_MPS = 0.10
+"""The run a user would pick: least equivalent fuel among clean runs with at most this RMS speed error."""
+
+
+def _w(r: pd.Series) -> str:
+    return f"({r.alpha1_nominal:.2f}, {r.alpha2_nominal:.2f}, {r.alpha3_nominal:.2f})"
+
+
+def _flags(r: pd.Series) -> str:
+    v = r.get("audit_flags", "")
+    return "" if pd.isna(v) else str(v)
+
+
+def _kpis(r: pd.Series) -> str:
+    text = f"RMS speed error {r.rms_speed_error_mps:.3f} m/s, fuel {r.fuel_g:.1f} g"
+    if pd.notna(r.get("fuel_equivalent_g", np.nan)):
+        text += (f", equivalent fuel {r.fuel_equivalent_g:.1f} g (DP gap {r.dp_gap_pct:.2f} %: fuel lost by the "
+                 f"energy management on its own speed trace)")  # fmt: skip
+    text += f", final SOC {r.soc_final:.3f}"
+    if _flags(r):
+        text += (
+            f"; AUDIT: {_flags(r)} ({r.accel_reversals_per_km:.1f} reversals/km, "
+            f"{r.friction_avoidable_kj:.0f} kJ avoidable friction)"
+        )
+    return text
+
+
 def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
     if g.knee is None or g.front.empty:
         return "No successful run, so no front: see the failures below."
-    k = g.knee
+    k, (x, y) = g.knee, g.objectives
     dist = distance_m.get(g.key, float("nan"))
-    lo_j1 = g.front.iloc[0]
-    lo_j2 = g.front.sort_values("J2").iloc[0]
-    hv = normalised_hypervolume(np.array(g.ok[["J1", "J2"]], dtype=float))
-
-    def w(r: pd.Series) -> str:
-        return f"({r.alpha1_nominal:.2f}, {r.alpha2_nominal:.2f}, {r.alpha3_nominal:.2f})"
-
-    return (
-        f"The knee of the front is at weights {w(k)}: fuel {k.fuel_g:.1f} g "
-        f"({liters_per_100km(k.fuel_g, dist):.2f} L/100 km; SOC-corrected {k.fuel_corrected_g:.1f} g), "
-        f"RMS speed error {k.rms_speed_error_mps:.3f} m/s, final SOC {k.soc_final:.3f}, max |I_b| "
-        f"{k.max_abs_current_a:.0f} A. Towards tracking, weights {w(lo_j1)} give the lowest J1 "
-        f"({lo_j1.J1:.4g}, RMS speed error {lo_j1.rms_speed_error_mps:.3f} m/s) at J2 {lo_j1.J2:.4g} "
-        f"(fuel {lo_j1.fuel_g:.1f} g); towards energy, weights {w(lo_j2)} give the lowest J2 ({lo_j2.J2:.4g}, "
-        f"fuel {lo_j2.fuel_g:.1f} g, final SOC {lo_j2.soc_final:.3f}) at J1 {lo_j2.J1:.4g} (RMS speed error "
-        f"{lo_j2.rms_speed_error_mps:.3f} m/s). {len(g.front)} of {len(g.ok)} successful runs are non-dominated; "
-        f"normalised hypervolume {hv:.4f} (objectives scaled to [0, 1] by this group's runs, reference "
-        f"({HV_REFERENCE}, {HV_REFERENCE}))."
+    hv = normalised_hypervolume(np.array(g.ok[[x, y]], dtype=float))
+    flags = g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str)
+    clean = g.ok[(flags == "") & g.ok.get("fuel_equivalent_g", pd.Series(np.nan, index=g.ok.index)).notna()]
+    pick_pool = clean[clean.rms_speed_error_mps <= PICK_RMS_MAX_MPS]
+    parts = []
+    if not pick_pool.empty:
+        p = pick_pool.sort_values("fuel_equivalent_g").iloc[0]
+        parts.append(
+            f"Judged on physical KPIs, the run to pick is weights {_w(p)}: the least equivalent fuel among the "
+            f"{len(pick_pool)} runs that track within {PICK_RMS_MAX_MPS} m/s RMS and pass the behaviour audit: "
+            f"{_kpis(p)} ({liters_per_100km(p.fuel_equivalent_g, dist):.2f} L/100 km equivalent)."
+        )
+    else:
+        p = None
+        parts.append(f"No run tracks within {PICK_RMS_MAX_MPS} m/s RMS, passes the audit and has the energy KPI.")
+    parts.append(f"The knee of P1 ({x}, {y}) is at weights {_w(k)}: {_kpis(k)}.")
+    if _flags(k) and p is not None:
+        extra = k.fuel_equivalent_g - p.fuel_equivalent_g
+        parts.append(
+            f"The knee gains {y} by wasting energy: the audit flags it ({_flags(k)}), and it uses {extra:.1f} g "
+            f"({100 * extra / p.fuel_equivalent_g:.1f} %) more equivalent fuel than the pick while tracking "
+            f"{'worse' if k.rms_speed_error_mps > p.rms_speed_error_mps else 'no better'}. "
+            "Do not take it as the answer."
+        )
+    n_flagged = int((flags != "").sum())
+    if n_flagged:
+        worst = g.ok[flags != ""].sort_values("accel_reversals_per_km", ascending=False).head(5)
+        listed = "; ".join(f"{_w(r)}: {_flags(r)}" for _, r in worst.iterrows())
+        parts.append(f"The audit flags {n_flagged} of {len(g.ok)} runs (the worst: {listed}).")
+    parts.append(
+        f"{len(g.front)} of {len(g.ok)} successful runs are non-dominated in ({x}, {y}); normalised hypervolume "
+        f"{hv:.4f} (objectives scaled to [0, 1] by this group's runs, reference ({HV_REFERENCE}, {HV_REFERENCE}))."
     )
+    return " ".join(parts)
 
 
 def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule: dict[str, Any] | None) -> str:
@@ -100,6 +160,9 @@ def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule
                     "fuel [g]": r.fuel_g,
                     "fuel [L/100 km]": liters_per_100km(r.fuel_g, distance_m.get(g.key, float("nan"))),
                     "SOC-corrected fuel [g]": r.fuel_corrected_g,
+                    "equivalent fuel [g]": r.get("fuel_equivalent_g", np.nan),
+                    "DP gap [%]": r.get("dp_gap_pct", np.nan),
+                    "audit flags": _flags(r),
                     "final SOC": r.soc_final,
                     "max |I_b| [A]": r.max_abs_current_a,
                     "RMS speed error [m/s]": r.rms_speed_error_mps,
@@ -190,6 +253,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         baselines = baselines[pd.to_numeric(baselines.fuel_g, errors="coerce").notna()]
     out_dir.mkdir(parents=True, exist_ok=True)
     groups = _views(table, results.group_labels())
+    physical_png = "physical.png" if physical_figure(groups, out_dir / "physical.png") else None
     scenarios = results.group_scenarios()
     distance_m: dict[str, float] = {}
     views = []
@@ -241,6 +305,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         generated=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         results_dir=str(results.path),
         groups=views,
+        physical_png=physical_png,
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",

@@ -24,6 +24,7 @@ class FrontView:
     ok: pd.DataFrame
     front: pd.DataFrame
     knee: pd.Series | None
+    objectives: tuple[str, str] = ("J1", "J2")
 
 
 def _log_if_wide(values: np.ndarray) -> bool:
@@ -31,26 +32,69 @@ def _log_if_wide(values: np.ndarray) -> bool:
     return v.size > 1 and v.max() / v.min() > 50
 
 
+AXIS_LABELS = {
+    "J1": "J1 = J_m: distance and speed tracking + input effort [-]",
+    "J2": "J2 = J_f + J_b: fuel and SOC tracking [-]",
+    "fuel_equivalent_g": "equivalent fuel (DP-valued charge) [g]",
+    "rms_speed_error_mps": "RMS speed error [m/s]",
+}
+
+
 def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> None:
+    x, y = g.objectives
     fig = Figure(figsize=(7.5, 5))
     ax = fig.subplots()
-    ax.scatter(g.ok.J1, g.ok.J2, s=18, c="0.65", label="all runs")
-    ax.plot(g.front.J1, g.front.J2, "o-", color="C0", ms=5, label="non-dominated")
+    ax.scatter(g.ok[x], g.ok[y], s=18, c="0.65", label="all runs")
+    ax.plot(g.front[x], g.front[y], "o-", color="C0", ms=5, label="non-dominated")
+    flagged = g.ok[g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str) != ""]
+    if len(flagged):
+        ax.scatter(flagged[x], flagged[y], s=40, marker="x", c="C1", label="audit flags (games its objective)")
     if g.knee is not None:
-        ax.plot([g.knee.J1], [g.knee.J2], "*", color="C3", ms=16, label="knee")
-    if schedule and schedule.get("J1") is not None:
+        ax.plot([g.knee[x]], [g.knee[y]], "*", color="C3", ms=16, label="knee")
+    if schedule and schedule.get("J1") is not None and (x, y) == ("J1", "J2"):
         ax.plot([schedule["J1"]], [schedule["J2"]], "D", color="C2", ms=10, label="fitted schedule")
-    if _log_if_wide(g.ok.J1.to_numpy()):
+    if _log_if_wide(g.ok[x].to_numpy()):
         ax.set_xscale("log")
-    if _log_if_wide(g.ok.J2.to_numpy()):
+    if _log_if_wide(g.ok[y].to_numpy()):
         ax.set_yscale("log")
-    ax.set_xlabel("J1 = J_m: distance and speed tracking + input effort [-]")
-    ax.set_ylabel("J2 = J_f + J_b: fuel and SOC tracking [-]")
+    ax.set_xlabel(AXIS_LABELS.get(x, x))
+    ax.set_ylabel(AXIS_LABELS.get(y, y))
     ax.set_title(f"Front of P1, {g.label}")
-    ax.legend()
+    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+
+
+def physical_figure(groups: list[FrontView], path: Path, rms_max_mps: float = 0.5) -> bool:
+    """Every group's runs in the physical plane (RMS speed error, equivalent fuel), side by side.
+
+    Runs with an RMS speed error above ``rms_max_mps`` (they hardly drive the cycle) are left out of
+    the view. Returns False when no run has the energy KPI.
+    """
+    shown = [g for g in groups if "fuel_equivalent_g" in g.ok and g.ok.fuel_equivalent_g.notna().any()]
+    if not shown:
+        return False
+    fig = Figure(figsize=(7.5 * len(shown), 5))
+    axes = np.atleast_1d(fig.subplots(1, len(shown), sharey=True))
+    for ax, g in zip(axes, shown):
+        ok = g.ok[(g.ok.rms_speed_error_mps <= rms_max_mps) & g.ok.fuel_equivalent_g.notna()]
+        flags = ok.get("audit_flags", pd.Series("", index=ok.index)).fillna("").astype(str) != ""
+        ax.scatter(ok.rms_speed_error_mps[~flags], ok.fuel_equivalent_g[~flags], s=22, c="C0", label="clean runs")
+        ax.scatter(ok.rms_speed_error_mps[flags], ok.fuel_equivalent_g[flags], s=36, marker="x", c="C1",
+                   label="audit flags")  # fmt: skip
+        if g.knee is not None and g.knee.rms_speed_error_mps <= rms_max_mps:
+            ax.plot([g.knee.rms_speed_error_mps], [g.knee.fuel_equivalent_g], "*", color="C3", ms=16,
+                    label=f"knee of P1 ({g.objectives[0]}, {g.objectives[1]})")  # fmt: skip
+        ax.set_xlabel(AXIS_LABELS["rms_speed_error_mps"])
+        ax.set_title(g.label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
+    fig.suptitle(f"Tracking against equivalent fuel (runs with RMS speed error <= {rms_max_mps} m/s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return True
 
 
 def _ternary_xy(a: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:

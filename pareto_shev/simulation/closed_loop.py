@@ -20,6 +20,7 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.provenance import versions
@@ -79,6 +80,8 @@ def simulate(
         The trajectory (``simulation.recording.TRAJECTORY_COLUMNS``) and the summary (objectives, KPIs, provenance).
     """
     started = time.perf_counter()
+    if controller is None:
+        scenario = with_energy_price(scenario, cycle)
     cyc = prepare_cycle(scenario, cycle)
     policy = policy or FixedWeights(scenario.weights)
     ctrl = controller or MompcController(scenario)

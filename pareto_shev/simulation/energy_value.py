@@ -41,8 +41,11 @@ from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
 
-KPI_DP = DpSettings(soc_points=1001, engine_points=61, soc_final_tolerance=0.002)
-"""The DP grid of the energy KPI: SOC step 5e-4 over the SOC box, engine step 0.196 kW, terminal window +-2e-3."""
+KPI_DP = DpSettings(soc_points=1001, engine_points=31, soc_final_tolerance=0.002)
+"""The DP grid of the energy KPI: SOC step 5e-4 over the SOC box, engine step 0.39 kW, terminal window +-2e-3.
+
+Measured on a whole-UDDS run: 1001 x 31 gives the same KPI as 1001 x 61 (317.44 g) in half the time
+(1.1 s); 501 SOC points move it by 1.4 g and spread DP runs ending at SOC 0.45 .. 0.66 over 0.65 %."""
 
 
 @dataclass(frozen=True)
@@ -116,20 +119,42 @@ _PRICES: dict[str, float] = {}
 def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:
     """The co-state of the charge-sustaining optimum on the scenario's cycle made drivable [g per unit SOC].
 
-    -dF/d(s0 - sT) at s0 = sT = SOC(0), by a central difference of the DP optimum driven from SOC(0) -+ 0.01
-    to SOC(0); cached per process.
+    -dF/d(s0 - sT) at s0 = sT, by a central difference of the DP optimum driven from mid -+ 0.02 to mid
+    (mid the middle of the SOC box); where the cycle is too short to move the charge that much, the
+    J1711 value alpha Q_b V_oc. Cached per process.
     """
     cyc = prepare_cycle(scenario, cycle)
     key = json.dumps({k: v for k, v in scenario.to_dict().items() if k != "weights"}, sort_keys=True, default=str)
     if cycle is None and key in _PRICES:
         return _PRICES[key]
     trace = drivable_trace(scenario, cyc)
-    soc = scenario.soc_initial
+    b = scenario.battery
+    mid = 0.5 * (b.soc_min + b.soc_max)  # F depends on the charge drawn only: evaluate it mid-box
     demand = check_drivable(scenario, trace)
-    step = 0.01
-    policy = dp_backward(scenario, demand, dataclasses.replace(KPI_DP, soc_final=soc))
-    (f_lo, e_lo), (f_hi, e_hi) = policy.forward(demand, soc - step), policy.forward(demand, soc + step)
-    price = float((f_lo - f_hi) / ((soc + step - e_hi) - (soc - step - e_lo)))
+    step = 0.02
+    policy = dp_backward(scenario, demand, dataclasses.replace(KPI_DP, soc_final=mid))
+    price = float("nan")
+    try:
+        (f_lo, e_lo), (f_hi, e_hi) = policy.forward(demand, mid - step), policy.forward(demand, mid + step)
+        drawn = (mid + step - e_hi) - (mid - step - e_lo)
+        if drawn > 0.01:
+            price = float((f_lo - f_hi) / drawn)
+    except ConfigError:
+        pass
+    if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
+        price = scenario.engine.fuel_alpha_gps_per_kw * b.capacity_c * b.open_circuit_voltage_v / 1000.0
     if cycle is None:
         _PRICES[key] = price
     return price
+
+
+def with_energy_price(scenario: Scenario, cycle: Cycle | None = None) -> Scenario:
+    """``scenario`` with its energy objective set's price of charge calibrated, when it needs one.
+
+    Unchanged for the paper set or when ``controller.energy_price_g_per_soc`` is already > 0.
+    """
+    c = scenario.controller
+    if c.objectives != "energy" or c.energy_price_g_per_soc > 0:
+        return scenario
+    price = cycle_energy_price_g_per_soc(scenario, cycle)
+    return scenario.replace(controller=dataclasses.replace(c, energy_price_g_per_soc=price))

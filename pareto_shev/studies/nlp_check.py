@@ -14,6 +14,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.exact_problem import ExactHorizonNlp
 from pareto_shev.control.interface import Observation
 from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.energy_value import with_energy_price
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ def applied_move_gap(
 
 def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
     """Run the closed loop of ``scenario`` and measure the applied-move gap at steps ``times``."""
+    scenario = with_energy_price(scenario)
     wanted = set(times)
     captured: list[tuple[int, Observation, object, object]] = []
 
@@ -69,7 +71,7 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
         if t in wanted:
             captured.append((t, obs, decision, rec))
 
-    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab)
+    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision, rec in captured:
         applied = (rec.accel_mps2, rec.battery_power_kw)
@@ -92,13 +94,14 @@ def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, fl
     IPOPT solves the exact problem once from our own plan (a warm start as good as the previous
     solution shifted); our time is the controller's whole step (all its SQP solves).
     """
+    scenario = with_energy_price(scenario)
     wanted, captured = set(times), []
 
     def grab(t, obs, decision, rec):
         if t in wanted:
             captured.append((t, obs, decision))
 
-    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab)
+    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision in captured:
         nlp = ExactHorizonNlp(scenario, obs, scenario.weights)

@@ -110,6 +110,7 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
         "alpha2": spec.weights.alpha2,
         "alpha3": spec.weights.alpha3,
         "soc_initial": spec.scenario.soc_initial,
+        "objective_set": spec.scenario.controller.objectives,
     }
     if spec.policy is not None:
         base["policy"] = json.dumps(spec.policy.to_dict(), sort_keys=True)

@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pareto_shev.analysis.fronts import add_front_columns, front_stats
+from pareto_shev.analysis.fronts import add_front_columns, front_objectives, front_stats
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
+from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
 from pareto_shev.studies.refinement import midpoint_candidates
@@ -28,7 +29,7 @@ from pareto_shev.studies.runner import ProgressFn, RunExecutor, RunSpec, make_sp
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
 
 RUN_IDENTITY = (
-    "run_id", "group", "cycle", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
+    "run_id", "group", "cycle", "objective_set", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
     "alpha1", "alpha2", "alpha3",
 )  # fmt: skip
 RESULT_COLUMNS = RUN_IDENTITY + RESULT_KPIS + RUN_OUTCOME
@@ -79,6 +80,7 @@ class SweepRunner:
         self.jobs = jobs
         self.backend = backend
         self.scales: dict[str, dict[str, float]] = {}
+        self._bases_cache: list[tuple[int, Scenario]] | None = None
 
     @property
     def records(self) -> dict[str, dict[str, Any]]:
@@ -95,11 +97,14 @@ class SweepRunner:
         return Weights(*(a / scale[k] for a, k in zip(nominal.as_tuple(), OBJECTIVE_KEYS)))
 
     def _bases(self) -> list[tuple[int, Scenario]]:
-        return [
-            (g, self.sweep.scenario_for(values, cycle))
-            for g, values in enumerate(self.sweep.groups())
-            for cycle in self.sweep.cycles
-        ]
+        """Every (group, base scenario); the energy set's price of charge is calibrated here, once per group."""
+        if self._bases_cache is None:
+            self._bases_cache = [
+                (g, with_energy_price(self.sweep.scenario_for(values, cycle)))
+                for g, values in enumerate(self.sweep.groups())
+                for cycle in self.sweep.cycles
+            ]
+        return self._bases_cache
 
     def _normalise_by_corners(self, bases: list[tuple[int, Scenario]]) -> None:
         corners = self._corner_specs(bases)
@@ -173,7 +178,7 @@ class SweepRunner:
     def _meta(self, table: pd.DataFrame, elapsed: float, refine: int) -> dict[str, Any]:
         fronts = {}
         for (group, cycle), sub in table.groupby(["group", "cycle"]):
-            fronts[group_key(group, cycle)] = front_stats(sub)
+            fronts[group_key(group, cycle)] = front_stats(sub, front_objectives(sub))
         return {
             "name": self.sweep.name,
             "definition": self.sweep.source,

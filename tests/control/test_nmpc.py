@@ -9,17 +9,20 @@ pytest.importorskip("casadi")
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.control.nmpc import ExactNmpcController  # noqa: E402
 from pareto_shev.simulation.closed_loop import simulate  # noqa: E402
-from tests.helpers import assert_plant_limits  # noqa: E402
+from pareto_shev.simulation.energy_value import with_energy_price  # noqa: E402
+from tests.helpers import assert_plant_limits, with_controller  # noqa: E402
 
 
+@pytest.mark.parametrize("objectives", ["paper"])  # energy: IPOPT fails on 2 steps of 300 s (closing note)
 @pytest.mark.parametrize(("cycle", "tol"), [("udds", 1e-3), ("us06", 1e-2)])
-def test_convex_closed_loop_matches_exact_nmpc(cycle, tol):
-    sc = default_scenario().replace(cycle=cycle, duration_s=300)
+def test_convex_closed_loop_matches_exact_nmpc(cycle, tol, objectives):
+    sc = with_controller(default_scenario().replace(cycle=cycle, duration_s=300), objectives=objectives)
+    sc = with_energy_price(sc)
     ours = simulate(sc).summary
     exact = simulate(sc, controller=ExactNmpcController(sc))
     assert_plant_limits(exact.trajectory, sc)
     assert exact.summary["fallbacks"] == 0
-    for key in ("J1", "J2", "fuel_g"):
+    for key in ("J1", "J2", "fuel_g", "fuel_equivalent_g"):
         assert ours[key] == pytest.approx(exact.summary[key], rel=tol), key
 
 

@@ -61,7 +61,8 @@ def test_report_sections_images_and_table(sweep_dir, tmp_path):
     table = pd.read_csv(sweep_dir / "results.csv")
     assert parser.rows - 1 == len(pareto_front(table))
     text = index.read_text()
-    assert "knee of the front is at weights" in text and "All 6 runs succeeded" in text
+    assert "The knee of P1 (J1, J2) is at weights" in text and "All 6 runs succeeded" in text
+    assert "Judged on physical KPIs" in text or "No run tracks within" in text
 
 
 def test_report_with_failed_runs(tmp_path, monkeypatch):
@@ -178,3 +179,16 @@ def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
     title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
     assert title == "pareto-shev report: n&lt;b&gt;bold&lt;i&gt;"  # an executed onerror would have set it to 42
     assert HOSTILE.replace("<", "&lt;").replace(">", "&gt;") in dom and "<img src=\"x\"" not in dom
+
+
+def test_report_says_when_the_knee_games_its_objective(tmp_path):
+    """On 300 s of UDDS the paper's knee region brakes and re-accelerates at cruise (t = 236..262 s)."""
+    definition = {"name": "gaming", "cycles": ["udds"], "duration_s": 300,
+                  "weights": {"source": "list", "triples": [[0.9, 0, 0.1], [0.1, 0, 0.9], [0.01, 0, 0.99]]}}  # fmt: skip
+    out = tmp_path / "sweep"
+    res = SweepRunner(sweep_from_dict(definition), out, jobs=1).run()
+    knee = res.meta["fronts"]["0:udds"]
+    assert knee["knee_weights"] == [0.1, 0.0, 0.9] and "reversals" in knee["knee_audit_flags"]
+    text = build_report(out, tmp_path / "rep").read_text()
+    assert "The knee gains J2 by wasting energy" in text
+    assert "the run to pick is weights (0.90, 0.00, 0.10)" in text

@@ -14,6 +14,7 @@ pytest.importorskip("casadi")
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.model.cycles import load_cycle  # noqa: E402
 from pareto_shev.studies.nlp_check import gap_study  # noqa: E402
+from tests.helpers import with_controller  # noqa: E402
 
 
 def launch_times(name: str, until: int) -> list[int]:
@@ -21,11 +22,13 @@ def launch_times(name: str, until: int) -> list[int]:
     return [t for t in range(1, min(c.steps, until)) if c.speed_mps[t] == 0 and c.speed_mps[t + 1] > 0]
 
 
+@pytest.mark.parametrize("objectives", ["paper", "energy"])
 @pytest.mark.parametrize("cycle", ["udds", "us06"])
-def test_applied_move_gap_below_1e_3(cycle):
+def test_applied_move_gap_below_1e_3(cycle, objectives):
     launches = launch_times(cycle, 210)
     times = sorted(set(launches + [t + 1 for t in launches] + [t + 2 for t in launches] + list(range(15, 210, 23))))
-    records = gap_study(default_scenario().replace(cycle=cycle), times)
+    sc = with_controller(default_scenario().replace(cycle=cycle, duration_s=240), objectives=objectives)
+    records = gap_study(sc, times)
     assert len(records) == len(times)
     worst = max(records, key=lambda r: r.relative_gap)
     assert worst.relative_gap <= 1e-3, worst

@@ -99,7 +99,7 @@ def test_fit_on_a_sweep_writes_outputs_and_is_reproducible(tmp_path):
 
     page = build_report(tmp_path, tmp_path / "rep").read_text()
     assert 'id="schedule"' in page and "fitted schedule" in page
-    assert "0:udds: fitted schedule" in page or "udds: fitted schedule" in page
+    assert "udds, paper objective set: fitted schedule" in page
     again = ScheduleFitter(criterion="utopia", evaluations=12, seed=3, jobs=1).fit(tmp_path)
     assert again.schedule_ == fitter.schedule_
     res = CliRunner().invoke(app, ["fit-schedule", str(tmp_path), "--evaluations", "12", "--seed", "3", "--jobs", "1",

@@ -1,0 +1,25 @@
+"""The energy objective set's price of charge, fed back from the SOC (adaptive ECMS)."""
+
+from __future__ import annotations
+
+from pareto_shev.config.parameters import Battery, ControllerSettings
+from pareto_shev.errors import ConfigError
+
+PRICE_FLOOR_FRACTION = 0.25
+
+
+def charge_price_g_per_soc(settings: ControllerSettings, soc: float) -> float:
+    """price (1 - k (SOC - SOC_r)), at least a quarter of the price: always positive, so charge thrown
+    away always costs [g per unit SOC]."""
+    if settings.energy_price_g_per_soc <= 0:
+        raise ConfigError(
+            "controller.energy_price_g_per_soc: the energy objective set needs a price of charge > 0 "
+            "(0 = calibrate it on the cycle; simulate and sweep do that before the run starts)"
+        )
+    factor = 1.0 - settings.price_feedback_per_soc * (soc - settings.soc_ref)
+    return settings.energy_price_g_per_soc * max(PRICE_FLOOR_FRACTION, factor)
+
+
+def current_curvature_a_per_kw2(battery: Battery) -> float:
+    """Half the second derivative of I_b(P_b) at P_b = 0: 1e6 R_b / V_oc^3 [A/kW^2]."""
+    return 1e6 * battery.resistance_ohm / battery.open_circuit_voltage_v**3
