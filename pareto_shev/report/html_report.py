@@ -127,10 +127,15 @@ def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
     parts.append(f"The knee of P1 ({x}, {y}) is at weights {_w(k)}: {_kpis(k)}.")
     if _flags(k) and p is not None:
         extra = k.fuel_equivalent_g - p.fuel_equivalent_g
+        d_rms = k.rms_speed_error_mps - p.rms_speed_error_mps
+        tracking = (
+            f"while tracking worse (+{d_rms:.3f} m/s RMS)"
+            if d_rms > 0
+            else f"for {-d_rms:.3f} m/s less RMS speed error"
+        )
         parts.append(
             f"The knee gains {y} by wasting energy: the audit flags it ({_flags(k)}), and it uses {extra:.1f} g "
-            f"({100 * extra / p.fuel_equivalent_g:.1f} %) more equivalent fuel than the pick while tracking "
-            f"{'worse' if k.rms_speed_error_mps > p.rms_speed_error_mps else 'no better'}. "
+            f"({100 * extra / p.fuel_equivalent_g:.1f} %) more equivalent fuel than the pick {tracking}. "
             "Do not take it as the answer."
         )
     n_flagged = int((flags != "").sum())

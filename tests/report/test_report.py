@@ -183,8 +183,9 @@ def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
 
 def test_report_says_when_the_knee_games_its_objective(tmp_path):
     """On 300 s of UDDS the paper's knee region brakes and re-accelerates at cruise (t = 236..262 s)."""
-    definition = {"name": "gaming", "cycles": ["udds"], "duration_s": 300,
-                  "weights": {"source": "list", "triples": [[0.9, 0, 0.1], [0.1, 0, 0.9], [0.01, 0, 0.99]]}}  # fmt: skip
+    triples = [[0.9, 0, 0.1], [0.1, 0, 0.9], [0.01, 0, 0.99]]
+    weights = {"source": "list", "triples": triples}
+    definition = {"name": "gaming", "cycles": ["udds"], "duration_s": 300, "weights": weights}
     out = tmp_path / "sweep"
     res = SweepRunner(sweep_from_dict(definition), out, jobs=1).run()
     knee = res.meta["fronts"]["0:udds"]
