@@ -55,7 +55,7 @@ def _views(table: pd.DataFrame, labels: dict[str, str]) -> list[FrontView]:
         key = group_key(group, cycle)
         obj = front_objectives(sub)
         label = labels.get(key, str(cycle))
-        if "objective_set" in sub and sub.objective_set.notna().any():
+        if "objective_set" in sub and sub.objective_set.notna().any() and "objectives" not in label:
             label += f", {sub.objective_set.dropna().iloc[0]} objective set"
         out.append(FrontView(key, label, sub, ok, front_rows(ok, obj), knee_row(ok, obj), obj))
     return out
@@ -111,18 +111,16 @@ def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
     dist = distance_m.get(g.key, float("nan"))
     hv = normalised_hypervolume(np.array(g.ok[[x, y]], dtype=float))
     flags = g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str)
-    clean = g.ok[(flags == "") & g.ok.get("fuel_equivalent_g", pd.Series(np.nan, index=g.ok.index)).notna()]
-    pick_pool = clean[clean.rms_speed_error_mps <= PICK_RMS_MAX_MPS]
+    p = _pick(g)
     parts = []
-    if not pick_pool.empty:
-        p = pick_pool.sort_values("fuel_equivalent_g").iloc[0]
+    if p is not None:
+        n_pool = int(((flags == "") & (g.ok.rms_speed_error_mps <= PICK_RMS_MAX_MPS)).sum())
         parts.append(
             f"Judged on physical KPIs, the run to pick is weights {_w(p)}: the least equivalent fuel among the "
-            f"{len(pick_pool)} runs that track within {PICK_RMS_MAX_MPS} m/s RMS and pass the behaviour audit: "
+            f"{n_pool} runs that track within {PICK_RMS_MAX_MPS} m/s RMS and pass the behaviour audit: "
             f"{_kpis(p)} ({liters_per_100km(p.fuel_equivalent_g, dist):.2f} L/100 km equivalent)."
         )
     else:
-        p = None
         parts.append(f"No run tracks within {PICK_RMS_MAX_MPS} m/s RMS, passes the audit and has the energy KPI.")
     parts.append(f"The knee of P1 ({x}, {y}) is at weights {_w(k)}: {_kpis(k)}.")
     if _flags(k) and p is not None:
@@ -148,6 +146,46 @@ def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
         f"{hv:.4f} (objectives scaled to [0, 1] by this group's runs, reference ({HV_REFERENCE}, {HV_REFERENCE}))."
     )
     return " ".join(parts)
+
+
+def _pick(g: FrontView) -> pd.Series | None:
+    """The run a user would pick (see ``PICK_RMS_MAX_MPS``), or None."""
+    flags = g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str)
+    has_kpi = g.ok.get("fuel_equivalent_g", pd.Series(np.nan, index=g.ok.index)).notna()
+    pool = g.ok[(flags == "") & has_kpi & (g.ok.rms_speed_error_mps <= PICK_RMS_MAX_MPS)]
+    return None if pool.empty else pool.sort_values("fuel_equivalent_g").iloc[0]
+
+
+def _fuel_split_table(groups: list[FrontView], cycle_energy: dict[str, Any]) -> str:
+    """Every front run (and the pick) split into fuel for the cycle, for its driving style, and lost by EM."""
+    rows = []
+    for g in groups:
+        ref = cycle_energy.get(g.key, {}).get("fuel_charge_sustaining_g")
+        if ref is None or "fuel_equivalent_g" not in g.ok:
+            continue
+        picked = _pick(g)
+        chosen = g.front if picked is None else pd.concat([g.front, picked.to_frame().T])
+        for _, r in chosen.drop_duplicates("run_id").iterrows():
+            if pd.isna(r.fuel_equivalent_g):
+                continue
+            rows.append(
+                {
+                    "front": g.label,
+                    "run": "pick" if picked is not None and r.run_id == picked.run_id else "front",
+                    "a1": r.alpha1_nominal, "a2": r.alpha2_nominal, "a3": r.alpha3_nominal,
+                    "RMS speed error [m/s]": r.rms_speed_error_mps,
+                    "equivalent fuel [g]": r.fuel_equivalent_g,
+                    "= cycle [g]": ref,
+                    "+ driving style [g]": r.dp_fuel_charge_sustaining_g - ref,
+                    "+ energy management [g]": r.fuel_equivalent_g - r.dp_fuel_charge_sustaining_g,
+                    "DP gap [%]": r.dp_gap_pct,
+                    "audit flags": _flags(r),
+                    "run_id": r.run_id,
+                }
+            )  # fmt: skip
+    if not rows:
+        return ""
+    return pd.DataFrame(rows).to_html(index=False, classes="sortable", float_format=lambda x: f"{x:.4g}", border=0)
 
 
 def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule: dict[str, Any] | None) -> str:
@@ -315,6 +353,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         schedule_text=_schedule_text(schedule),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
         front_table=Markup(_front_table(groups, distance_m, schedule)),
+        fuel_split_table=Markup(_fuel_split_table(groups, meta.get("cycle_energy", {}))),
         fuel_density=FUEL_DENSITY_KG_PER_L,
         versions=", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items()),
         elapsed=f"{meta.get('elapsed_s', float('nan')):.1f}",

@@ -113,26 +113,47 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
 
 
-_PRICES: dict[str, float] = {}
+@dataclass(frozen=True)
+class CycleEnergy:
+    """The fuel-optimal energy management on a cycle made drivable (the reference of every front).
+
+    Attributes
+    ----------
+    fuel_charge_sustaining_g : DP-optimal fuel on the drivable cycle, no net charge drawn [g].
+    price_g_per_soc : its co-state, the value of one unit of SOC [g].
+    trace : what it was computed on.
+    """
+
+    fuel_charge_sustaining_g: float
+    price_g_per_soc: float
+    trace: str
+
+    def to_dict(self) -> dict[str, float | str]:
+        return dataclasses.asdict(self)
 
 
-def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:
-    """The co-state of the charge-sustaining optimum on the scenario's cycle made drivable [g per unit SOC].
+_CYCLE_ENERGY: dict[str, CycleEnergy] = {}
 
-    -dF/d(s0 - sT) at s0 = sT, by a central difference of the DP optimum driven from mid -+ 0.02 to mid
-    (mid the middle of the SOC box); where the cycle is too short to move the charge that much, the
-    J1711 value alpha Q_b V_oc. Cached per process.
+
+def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
+    """DP on the scenario's cycle made drivable, charge-sustaining: its fuel and its co-state.
+
+    The co-state is -dF/d(s0 - sT) at s0 = sT, by a central difference of the DP optimum driven from
+    mid -+ 0.02 to mid (mid the middle of the SOC box); where the cycle is too short to move the
+    charge that much, the J1711 value alpha Q_b V_oc. Cached per process.
     """
     cyc = prepare_cycle(scenario, cycle)
-    key = json.dumps({k: v for k, v in scenario.to_dict().items() if k != "weights"}, sort_keys=True, default=str)
-    if cycle is None and key in _PRICES:
-        return _PRICES[key]
+    key = json.dumps({k: v for k, v in scenario.to_dict().items() if k not in ("weights", "soc_initial")},
+                     sort_keys=True, default=str)  # fmt: skip
+    if cycle is None and key in _CYCLE_ENERGY:
+        return _CYCLE_ENERGY[key]
     trace = drivable_trace(scenario, cyc)
     b = scenario.battery
     mid = 0.5 * (b.soc_min + b.soc_max)  # F depends on the charge drawn only: evaluate it mid-box
     demand = check_drivable(scenario, trace)
     step = 0.02
     policy = dp_backward(scenario, demand, dataclasses.replace(KPI_DP, soc_final=mid))
+    fuel_cs, end_cs = policy.forward(demand, mid)
     price = float("nan")
     try:
         (f_lo, e_lo), (f_hi, e_hi) = policy.forward(demand, mid - step), policy.forward(demand, mid + step)
@@ -143,9 +164,15 @@ def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None)
         pass
     if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
         price = scenario.engine.fuel_alpha_gps_per_kw * b.capacity_c * b.open_circuit_voltage_v / 1000.0
+    result = CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name)
     if cycle is None:
-        _PRICES[key] = price
-    return price
+        _CYCLE_ENERGY[key] = result
+    return result
+
+
+def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:
+    """The co-state of the charge-sustaining optimum on the cycle made drivable [g per unit SOC]."""
+    return cycle_energy(scenario, cycle).price_g_per_soc
 
 
 def with_energy_price(scenario: Scenario, cycle: Cycle | None = None) -> Scenario:

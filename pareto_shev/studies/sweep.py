@@ -20,7 +20,7 @@ from pareto_shev.analysis.fronts import add_front_columns, front_objectives, fro
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
-from pareto_shev.simulation.energy_value import with_energy_price
+from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
 from pareto_shev.studies.refinement import midpoint_candidates
@@ -201,5 +201,11 @@ class SweepRunner:
             "jobs": self.jobs,
             "backend": self.backend,
             "fronts": fronts,
+            "cycle_energy": {group_key(g, sc.cycle): cycle_energy(sc).to_dict() for g, sc in self._bases()},
+            "cycle_energy_note": (
+                "DP on the cycle made drivable, charge-sustaining: the fuel for the cycle itself; a run's "
+                "dp_fuel_charge_sustaining_g minus it is the fuel for its driving style, its fuel_equivalent_g "
+                "minus dp_fuel_charge_sustaining_g the fuel lost by its energy management"
+            ),
             "versions": versions(),
         }

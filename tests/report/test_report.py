@@ -190,6 +190,14 @@ def test_report_says_when_the_knee_games_its_objective(tmp_path):
     res = SweepRunner(sweep_from_dict(definition), out, jobs=1).run()
     knee = res.meta["fronts"]["0:udds"]
     assert knee["knee_weights"] == [0.1, 0.0, 0.9] and "reversals" in knee["knee_audit_flags"]
+    reference = res.meta["cycle_energy"]["0:udds"]
+    assert 0 < reference["fuel_charge_sustaining_g"] and reference["price_g_per_soc"] > 0
+    ok = res.table[res.table.status == "ok"]
+    loss = ok.fuel_equivalent_g - ok.dp_fuel_charge_sustaining_g
+    assert (loss > -0.01 * ok.fuel_equivalent_g).all()  # no run beats the DP by more than its resolution
+    # the drivable cycle asks at least as much as the smoother traces the controllers drive, within 2 %
+    assert (ok.dp_fuel_charge_sustaining_g > 0.98 * reference["fuel_charge_sustaining_g"]).all()
     text = build_report(out, tmp_path / "rep").read_text()
+    assert 'id="fuel_split"' in text
     assert "The knee gains J2 by wasting energy" in text
     assert "the run to pick is weights (0.90, 0.00, 0.10)" in text
