@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pareto_shev.analysis.admissible import AdmissibleRule, admissible_mask
 from pareto_shev.analysis.pareto import hypervolume, is_nondominated, knee_index, nondominated_ranks, normalise
 from pareto_shev.errors import ConfigError
 
@@ -30,8 +31,11 @@ def front_objectives(rows: pd.DataFrame) -> tuple[str, str]:
 
 
 def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
-    """The successful runs of a table."""
-    return table[table.status == "ok"]
+    """The runs that count: successful and, where the table says so, admissible."""
+    ok = table.status == "ok"
+    if "is_admissible" in table:
+        ok &= table["is_admissible"].fillna(False).astype(bool)
+    return table[ok]
 
 
 def knee_row(ok: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> pd.Series | None:
@@ -48,18 +52,29 @@ def front_rows(ok: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECTIVES)
     return ok[is_nondominated(np.array(ok[list(objectives)], dtype=float))].sort_values(list(objectives))
 
 
-def add_front_columns(table: pd.DataFrame, objectives: tuple[str, str] | None = None) -> pd.DataFrame:
-    """Add ``is_nondominated`` and ``front_rank`` per (group, cycle) over the ok runs (P1 of each
-    group's objective set unless ``objectives`` is given)."""
+def add_front_columns(
+    table: pd.DataFrame, objectives: tuple[str, str] | None = None, rule: AdmissibleRule | None = None
+) -> pd.DataFrame:
+    """Add ``is_admissible``, ``is_nondominated`` and ``front_rank`` per (group, cycle).
+
+    Fronts are over the admissible runs (``analysis.admissible``; default thresholds unless ``rule``)
+    on P1 of each group's objective set unless ``objectives`` is given: an inadmissible or failed run
+    is never non-dominated and has rank -1 (constraint domination: every admissible run dominates it).
+    """
+    rule = rule or AdmissibleRule()
     out = table.copy()
+    out["is_admissible"] = False
     out["is_nondominated"] = False
     out["front_rank"] = -1
     for _, idx in out.groupby(["group", "cycle"]).groups.items():
         sub = out.loc[idx]
+        admissible = admissible_mask(sub, rule)
+        out.loc[idx, "is_admissible"] = admissible
         pts = np.array(sub[list(objectives or front_objectives(sub))], dtype=float)
-        pts[(sub.status != "ok").to_numpy()] = np.nan
+        pts[~admissible] = np.nan
         out.loc[idx, "is_nondominated"] = is_nondominated(pts)
         out.loc[idx, "front_rank"] = nondominated_ranks(pts)
+    out["is_admissible"] = out["is_admissible"].astype(bool)
     out["is_nondominated"] = out["is_nondominated"].astype(bool)
     out["front_rank"] = out["front_rank"].astype(int)
     return out
@@ -69,7 +84,7 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
     """Front size, knee, and normalised hypervolume of one group's runs."""
     ok = ok_runs(sub)
     if ok.empty:
-        return {"front_size": 0, "runs_failed": int((sub.status != "ok").sum())}
+        return {"front_size": 0, "runs_failed": int((sub.status != "ok").sum()), "runs_admissible": 0}
     pts = ok[list(objectives)].to_numpy(dtype=float)
     knee = knee_row(ok, objectives)
     return {
@@ -84,6 +99,7 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
         "knee_rms_speed_error_mps": float(knee.get("rms_speed_error_mps", np.nan)),
         "knee_audit_flags": "" if pd.isna(knee.get("audit_flags", "")) else str(knee.get("audit_flags", "")),
         "runs_failed": int((sub.status != "ok").sum()),
+        "runs_admissible": int(len(ok)),
         "objective_min": [float(v) for v in pts.min(axis=0)],
         "objective_max": [float(v) for v in pts.max(axis=0)],
     }
@@ -95,7 +111,7 @@ def normalised_hypervolume(points: np.ndarray) -> float:
 
 
 def pareto_front(table: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECTIVES) -> pd.DataFrame:
-    """The non-dominated ok runs of each (group, cycle) for the chosen objective columns."""
+    """The non-dominated ok (and, where the table says so, admissible) runs of each (group, cycle)."""
     for col in objectives:
         if col not in table.columns:
             raise ConfigError(f"objectives: unknown column {col!r} (columns: {', '.join(map(str, table.columns))})")
@@ -104,7 +120,10 @@ def pareto_front(table: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECT
     parts = []
     for _, sub in table.groupby(["group", "cycle"]):
         pts = np.array(sub[list(objectives)], dtype=float)
-        pts[(sub.status != "ok").to_numpy()] = np.nan
+        counted = (sub.status == "ok").to_numpy().copy()
+        if "is_admissible" in sub:
+            counted &= sub["is_admissible"].fillna(False).astype(bool).to_numpy()
+        pts[~counted] = np.nan
         parts.append(sub[is_nondominated(pts)].sort_values(list(objectives)))
     if not parts:
         return table.iloc[0:0]

@@ -44,7 +44,11 @@ def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> N
     x, y = g.objectives
     fig = Figure(figsize=(7.5, 5))
     ax = fig.subplots()
-    ax.scatter(g.ok[x], g.ok[y], s=18, c="0.65", label="all runs")
+    if "is_admissible" in g.rows:
+        out = g.rows[(g.rows.status == "ok") & ~g.rows.is_admissible.fillna(False).astype(bool)]
+        if len(out):
+            ax.scatter(out[x], out[y], s=18, facecolors="none", edgecolors="0.5", label="inadmissible (does not drive)")
+    ax.scatter(g.ok[x], g.ok[y], s=18, c="0.65", label="admissible runs")
     ax.plot(g.front[x], g.front[y], "o-", color="C0", ms=5, label="non-dominated")
     flagged = g.ok[g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str) != ""]
     if len(flagged):

@@ -68,7 +68,7 @@ SUMMARY_NAMES = tuple(f.name for f in SUMMARY_FIELDS)
 RESULT_KPIS = (
     "J_m", "J_m_tracking", "J_m_effort", "J_f", "J_b", "J1", "J2", "fuel_g", "fuel_corrected_g", "soc_initial",
     "soc_final", "max_abs_current_a", "rms_speed_error_mps", "max_abs_position_error_m", "final_position_error_m",
-    "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps",
+    "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps", "steps", "distance_m",
     "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct",
     "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",

@@ -1,6 +1,6 @@
 """Adaptive refinement of a sweep: new weights where a front has its largest gaps.
 
-Each round takes, in every group, the two neighbours on the (J1, J2) front (normalised to
+Each round takes, in every group, the two neighbours on the admissible front of P1 (normalised to
 [0, 1] by the front's extremes) with the largest gap, and proposes the triple midway between
 their nominal weights (a simple variant of the adaptive weighted sum of Kim and de Weck 2005).
 """
@@ -11,7 +11,10 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
+from pareto_shev.analysis.admissible import AdmissibleRule, admissible_mask
+from pareto_shev.analysis.fronts import front_objectives
 from pareto_shev.analysis.pareto import is_nondominated, normalise
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
@@ -28,11 +31,14 @@ def midpoint_candidates(
     records: dict[str, dict[str, Any]],
     count: int,
     make: Callable[[int, Scenario, Weights], RunSpec],
+    rule: AdmissibleRule | None = None,
 ) -> list[RunSpec]:
     """Up to ``count`` new specs (one per group per round), the largest normalised gaps first.
 
-    ``make(group, base_scenario, nominal_weights)`` builds the spec of a proposed triple.
+    ``make(group, base_scenario, nominal_weights)`` builds the spec of a proposed triple. Only the
+    admissible runs (``rule``) form the fronts, on P1 of each group's objective set.
     """
+    rule = rule or AdmissibleRule()
     seen = {_key(s.group, s.cycle, s.nominal) for s in specs}
     candidates: list[tuple[float, RunSpec]] = []
     for g, sc in bases:
@@ -40,7 +46,13 @@ def midpoint_candidates(
         rows = [(s, r) for s, r in rows if r.get("status") == "ok"]
         if len(rows) < 2:
             continue
-        pts = np.array([[r["J1"], r["J2"]] for _, r in rows])
+        frame = pd.DataFrame([r for _, r in rows])
+        keep = admissible_mask(frame, rule)
+        rows = [row for row, k in zip(rows, keep) if k]
+        if len(rows) < 2:
+            continue
+        x, y = front_objectives(frame)
+        pts = np.array([[r[x], r[y]] for _, r in rows], dtype=float)
         front = np.flatnonzero(is_nondominated(pts))
         if len(front) < 2:
             continue

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pareto_shev.analysis.admissible import admissible_mask
 from pareto_shev.analysis.fronts import add_front_columns, front_objectives, front_stats
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
@@ -111,12 +112,15 @@ class SweepRunner:
         self.executor.execute(corners)
         for g, sc in bases:
             recs = [self.records[s.run_id] for s in corners if s.group == g and s.cycle == sc.cycle]
+            keep = admissible_mask(pd.DataFrame(recs), self.sweep.admissible)
+            recs = [r for r, k in zip(recs, keep) if k]  # an inadmissible corner never sets a scale
             scale = {}
             for k in OBJECTIVE_KEYS:
-                vals = [r.get(k) for r in recs if r.get("status") == "ok"]
-                if len(vals) < 3:
+                vals = [r.get(k) for r in recs]
+                if len(vals) < 2:
                     raise ConfigError(
-                        f"normalisation: the corner runs of group {g} on {sc.cycle} failed; use normalisation = 'none'"
+                        f"normalisation: fewer than 2 corner runs of group {g} on {sc.cycle} are admissible (they "
+                        "do not drive the cycle); use normalisation = 'none'"
                     )
                 span = max(vals) - min(vals)
                 scale[k] = span if span > 0 else 1.0
@@ -139,7 +143,7 @@ class SweepRunner:
         while budget > 0:
             new = midpoint_candidates(
                 bases, all_specs, self.records, min(batch, budget),
-                lambda g, sc, w: self._spec(g, sc, w, "refine"),
+                lambda g, sc, w: self._spec(g, sc, w, "refine"), self.sweep.admissible,
             )  # fmt: skip
             if not new:
                 break
@@ -173,7 +177,7 @@ class SweepRunner:
                 table[col] = np.nan
         extra = [c for c in table.columns if c not in RESULT_COLUMNS]
         table = table[list(RESULT_COLUMNS) + extra]
-        return add_front_columns(table)
+        return add_front_columns(table, rule=self.sweep.admissible)
 
     def _meta(self, table: pd.DataFrame, elapsed: float, refine: int) -> dict[str, Any]:
         fronts = {}
@@ -186,6 +190,7 @@ class SweepRunner:
             "group_scenarios": {group_key(g, sc.cycle): sc.to_dict() for g, sc in self._bases()},
             "cycles": list(self.sweep.cycles),
             "normalisation": self.sweep.normalisation,
+            "admissible": self.sweep.admissible.to_dict(),
             "normalisation_scales": self.scales,
             "normalisation_note": (
                 "controller weights = nominal a_i / (nadir_i - utopia_i) over the corner runs, renormalised"

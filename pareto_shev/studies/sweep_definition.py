@@ -31,13 +31,14 @@ from typing import Any
 
 import numpy as np
 
+from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.config.scenario import Scenario, read_toml, scenario_from_dict
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
 
 NORMALISATIONS = ("none", "corners")
 WEIGHT_SOURCES = ("lattice", "list", "random")
-_KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description"}
+_KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description", "admissible"}
 _TUPLE_FIELDS = {"operating_line_power_kw", "operating_line_speed_radps"}
 
 
@@ -85,6 +86,7 @@ class SweepDefinition:
     varied : (dotted field, values) pairs whose product defines the groups.
     normalisation : "none" or "corners".
     source : the definition as read (written back beside the results).
+    admissible : which runs count (``[admissible]`` table; ``analysis.admissible``).
     """
 
     name: str
@@ -94,6 +96,7 @@ class SweepDefinition:
     varied: tuple[tuple[str, tuple[Any, ...]], ...]
     normalisation: str
     source: Mapping[str, Any]
+    admissible: AdmissibleRule = AdmissibleRule()
 
     def groups(self) -> list[dict[str, Any]]:
         """Each combination of the varied fields as {dotted field: value}."""
@@ -182,7 +185,10 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
             load_cycle(cycle)
         except ConfigError as exc:
             raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
-    sweep = SweepDefinition(name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data))
+    admissible = AdmissibleRule.from_dict(data.get("admissible", {}))
+    sweep = SweepDefinition(
+        name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data), admissible
+    )
     for group in sweep.groups():  # fail now, naming the field, rather than in a worker
         for cycle in sweep.cycles:
             try:

@@ -183,13 +183,13 @@ def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
 
 def test_report_says_when_the_knee_games_its_objective(tmp_path):
     """On 300 s of UDDS the paper's knee region brakes and re-accelerates at cruise (t = 236..262 s)."""
-    triples = [[0.9, 0, 0.1], [0.1, 0, 0.9], [0.01, 0, 0.99]]
+    triples = [[0.9, 0, 0.1], [0.1, 0, 0.9], [0.05, 0, 0.95], [0.03, 0, 0.97]]
     weights = {"source": "list", "triples": triples}
     definition = {"name": "gaming", "cycles": ["udds"], "duration_s": 300, "weights": weights}
     out = tmp_path / "sweep"
     res = SweepRunner(sweep_from_dict(definition), out, jobs=1).run()
     knee = res.meta["fronts"]["0:udds"]
-    assert knee["knee_weights"] == [0.1, 0.0, 0.9] and "reversals" in knee["knee_audit_flags"]
+    assert knee["knee_weights"] == [0.05, 0.0, 0.95] and "reversals" in knee["knee_audit_flags"]
     reference = res.meta["cycle_energy"]["0:udds"]
     assert 0 < reference["fuel_charge_sustaining_g"] and reference["price_g_per_soc"] > 0
     ok = res.table[res.table.status == "ok"]

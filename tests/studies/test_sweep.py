@@ -197,3 +197,19 @@ def test_execute_run_records_trajectory():
     spec = runner_._spec(0, d.scenario_for({}, "udds"), d.weights[0], "grid")
     record, traj = execute_run(spec)
     assert record["status"] == "ok" and traj is not None and record["run_id"] == spec.run_id
+
+
+def test_admissible_table_in_a_sweep_definition(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "b"\n[admissible]\nrms_above_best_mps = -1\n')
+    res = CliRunner().invoke(app, ["sweep", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "admissible.rms_above_best_mps: must be a number >= 0" in res.output
+    bad.write_text('name = "b"\n[admissible]\ncolour = 1\n')
+    res = CliRunner().invoke(app, ["sweep", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "admissible.colour: unknown field" in res.output
+    d = sweep_from_dict({**TINY, "admissible": {"rms_max_mps": 0.05}})
+    out = SweepRunner(d, tmp_path / "s", jobs=1).run()
+    assert out.meta["admissible"]["rms_max_mps"] == 0.05
+    t = out.table[out.table.status == "ok"]
+    assert (t.is_admissible == (t.rms_speed_error_mps <= 0.05)).all()
+    assert not (t.is_nondominated & ~t.is_admissible).any()
