@@ -26,6 +26,7 @@ from pareto_shev.analysis.fronts import (
 )
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.errors import ConfigError
+from pareto_shev.report.interactive import front_div, run_page, write_plotlyjs
 from pareto_shev.report.run_figures import write_run_figures
 from pareto_shev.report.sweep_figures import (
     FrontView,
@@ -297,6 +298,18 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     groups = _views(table, results.group_labels())
     physical_png = "physical.png" if physical_figure(groups, out_dir / "physical.png") else None
+    write_plotlyjs(out_dir)
+    interactive = []
+    for i, g in enumerate(groups):
+        if g.ok.empty:
+            continue
+        interactive.append(front_div(g, f"interactive_{i}"))
+        for _, r in g.rows[g.rows.status == "ok"].iterrows():
+            try:
+                traj = results.read_trajectory(r.run_id)
+            except ConfigError:
+                continue
+            run_page(traj, f"{g.label}: run {r.run_id}, weights {_w(r)}", out_dir / "runs" / f"{r.run_id}.html")
     scenarios = results.group_scenarios()
     distance_m: dict[str, float] = {}
     views = []
@@ -349,6 +362,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         results_dir=str(results.path),
         groups=views,
         physical_png=physical_png,
+        interactive=Markup("".join(interactive)),
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",

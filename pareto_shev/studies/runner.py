@@ -57,26 +57,36 @@ class RunSpec:
     source: str
     scenario: Scenario  # with the effective weights
     policy: LogisticSchedule | None = None
+    energy_kpi: bool = True
 
     @property
     def weights(self) -> Weights:
         return self.scenario.weights
 
 
-def run_id_for(scenario: Scenario, policy: LogisticSchedule | None = None) -> str:
-    """Hash of the scenario as run (cycle and weights included), the policy if any, and the package version."""
+def run_id_for(scenario: Scenario, policy: LogisticSchedule | None = None, energy_kpi: bool = True) -> str:
+    """Hash of the scenario as run (cycle and weights included), the policy if any, and the package version
+    (and of ``energy_kpi`` when it is off, so that a run without the KPI is never taken for one with it)."""
     doc: dict[str, Any] = {"scenario": scenario.to_dict(), "version": __version__}
     if policy is not None:
         doc["policy"] = policy.to_dict()
+    if not energy_kpi:
+        doc["energy_kpi"] = False
     text = json.dumps(doc, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def make_spec(
-    group: int, scenario: Scenario, nominal: Weights, source: str, policy: LogisticSchedule | None = None
+    group: int,
+    scenario: Scenario,
+    nominal: Weights,
+    source: str,
+    policy: LogisticSchedule | None = None,
+    energy_kpi: bool = True,
 ) -> RunSpec:
     """The spec of a run of ``scenario`` (whose weights are the effective ones)."""
-    return RunSpec(run_id_for(scenario, policy), group, scenario.cycle, nominal, source, scenario, policy)
+    run_id = run_id_for(scenario, policy, energy_kpi)
+    return RunSpec(run_id, group, scenario.cycle, nominal, source, scenario, policy, energy_kpi)
 
 
 # --- the worker ---------------------------------------------------------------------------------
@@ -115,7 +125,9 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     if spec.policy is not None:
         base["policy"] = json.dumps(spec.policy.to_dict(), sort_keys=True)
     try:
-        result = simulate(spec.scenario, policy=spec.policy, controller=cached_controller(spec.scenario))
+        result = simulate(
+            spec.scenario, policy=spec.policy, controller=cached_controller(spec.scenario), energy_kpi=spec.energy_kpi
+        )
     except Exception as exc:  # noqa: BLE001 - any failure of one run is recorded, the study goes on
         record = {**base, "status": "failed", "message": f"{type(exc).__name__}: {exc}".splitlines()[0]}
         record["wall_time_s"] = time.perf_counter() - started

@@ -24,7 +24,7 @@ from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
-from pareto_shev.studies.refinement import midpoint_candidates
+from pareto_shev.studies.refinement import front_gaps, midpoint_candidates, propose
 from pareto_shev.studies.results_dir import ResultsDir, group_key
 from pareto_shev.studies.runner import ProgressFn, RunExecutor, RunSpec, make_spec
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
@@ -58,6 +58,7 @@ class SweepRunner:
     backend : "loky" (local processes) or "dask" (``scheduler`` address, or a local cluster).
     progress : called as ``progress(done, total, eta_s)``.
     retry_failed : run again the runs recorded as failed.
+    energy_kpi : compute the DP-based energy KPI of every run (False: NaN, for fast exploration studies).
     """
 
     def __init__(
@@ -70,8 +71,10 @@ class SweepRunner:
         scheduler: str | None = None,
         progress: ProgressFn | None = None,
         retry_failed: bool = False,
+        energy_kpi: bool = True,
     ) -> None:
         self.sweep = sweep
+        self.energy_kpi = energy_kpi
         self.out_dir = Path(out_dir)
         self.results = ResultsDir(self.out_dir)
         self.executor = RunExecutor(
@@ -82,6 +85,8 @@ class SweepRunner:
         self.backend = backend
         self.scales: dict[str, dict[str, float]] = {}
         self._bases_cache: list[tuple[int, Scenario]] | None = None
+        self.rounds: list[dict[str, Any]] = []
+        self.stop_reason: dict[str, str] = {}
 
     @property
     def records(self) -> dict[str, dict[str, Any]]:
@@ -89,7 +94,7 @@ class SweepRunner:
 
     def _spec(self, group: int, scenario: Scenario, nominal: Weights, source: str) -> RunSpec:
         effective = self._effective(group, scenario.cycle, nominal)
-        return make_spec(group, scenario.replace(weights=effective), nominal, source)
+        return make_spec(group, scenario.replace(weights=effective), nominal, source, energy_kpi=self.energy_kpi)
 
     def _effective(self, group: int, cycle: str, nominal: Weights) -> Weights:
         scale = self.scales.get(group_key(group, cycle))
@@ -138,6 +143,8 @@ class SweepRunner:
         specs = [self._spec(g, sc, w, "grid") for g, sc in bases for w in self.sweep.weights]
         self.executor.execute(specs)
         all_specs = list(specs) + self._corner_specs(bases)
+        if self.sweep.adaptive is not None:
+            all_specs = self._adapt(bases, all_specs)
         budget = refine
         batch = max(1, self.executor.workers)
         while budget > 0:
@@ -155,6 +162,73 @@ class SweepRunner:
         self.results.write_results(table)
         self.results.write_meta(meta)
         return SweepResult(table, self.out_dir, meta)
+
+    def _adapt(self, bases: list[tuple[int, Scenario]], specs: list[RunSpec]) -> list[RunSpec]:
+        """Rounds of new weights where the admissible fronts have their largest gaps (``AdaptivePlan``)."""
+        plan = self.sweep.adaptive
+        assert plan is not None
+        make = lambda g, sc, w: self._spec(g, sc, w, "adaptive")  # noqa: E731
+        keys = [(g, sc.cycle) for g, sc in bases]
+        count = {k: sum(1 for s in specs if (s.group, s.cycle) == k) for k in keys}
+        last_hv: dict[tuple[int, str], float] = {}
+        stale = dict.fromkeys(keys, 0)
+        self.stop_reason: dict[str, str] = {}
+        self.rounds: list[dict[str, Any]] = []
+        active = set(keys)
+        round_no = 0
+        while active:
+            stats = {}
+            for g, sc in bases:
+                k = (g, sc.cycle)
+                front = front_gaps([(s, self.records.get(s.run_id, {})) for s in specs if (s.group, s.cycle) == k],
+                                   self.sweep.admissible)  # fmt: skip
+                stats[k] = front
+                if k not in active:
+                    continue
+                if front is None:
+                    active.discard(k)
+                    self.stop_reason[group_key(*k)] = "fewer than 2 admissible non-dominated runs"
+                    continue
+                hv, gap = front["hypervolume"], float(front["gaps"].max())
+                if k in last_hv and hv - last_hv[k] < plan.min_hv_gain:
+                    stale[k] += 1
+                else:
+                    stale[k] = 0
+                last_hv[k] = hv
+                if count[k] >= plan.budget:
+                    reason = f"budget of {plan.budget} runs"
+                elif gap < plan.max_gap:
+                    reason = f"largest normalised gap {gap:.4f} < max_gap {plan.max_gap}"
+                elif stale[k] >= plan.patience:
+                    reason = f"hypervolume gain < {plan.min_hv_gain} for {plan.patience} rounds"
+                else:
+                    continue
+                active.discard(k)
+                self.stop_reason[group_key(*k)] = reason
+            self.rounds.append({
+                "round": round_no,
+                "runs": {group_key(*k): count[k] for k in keys},
+                "hypervolume": {group_key(*k): (f["hypervolume"] if f else None) for k, f in stats.items()},
+                "largest_gap": {group_key(*k): (float(f["gaps"].max()) if f else None) for k, f in stats.items()},
+            })  # fmt: skip
+            if not active:
+                break
+            per_group = max(1, -(-self.executor.workers // len(active)))  # keep every worker busy
+            new = []
+            for _gap, spec in propose(bases, specs, self.records, make, rule=plan.rule,
+                                     admissible=self.sweep.admissible, per_group=per_group, groups=active):  # fmt: skip
+                k = (spec.group, spec.cycle)
+                if count[k] < plan.budget:
+                    new.append(spec)
+                    count[k] += 1
+            if not new:
+                for k in list(active):
+                    self.stop_reason[group_key(*k)] = "no new weights between front neighbours"
+                break
+            self.executor.execute(new)
+            specs = specs + new
+            round_no += 1
+        return specs
 
     def _corner_specs(self, bases: list[tuple[int, Scenario]]) -> list[RunSpec]:
         """The single-objective corner runs of every group (normalisation = "corners" only)."""
@@ -191,6 +265,11 @@ class SweepRunner:
             "cycles": list(self.sweep.cycles),
             "normalisation": self.sweep.normalisation,
             "admissible": self.sweep.admissible.to_dict(),
+            "adaptive": (
+                {**self.sweep.adaptive.to_dict(), "rounds": self.rounds, "stop_reason": self.stop_reason}
+                if self.sweep.adaptive is not None
+                else None
+            ),
             "normalisation_scales": self.scales,
             "normalisation_note": (
                 "controller weights = nominal a_i / (nadir_i - utopia_i) over the corner runs, renormalised"

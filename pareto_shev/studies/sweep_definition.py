@@ -6,7 +6,8 @@ A definition is TOML::
     cycles = ["udds"]                 # one front per cycle
     normalisation = "none"            # or "corners" (see below)
     [weights]
-    source = "lattice"                # lattice (step), list (triples), random (count, seed)
+    source = "lattice"                # lattice (step), list (triples), random (count, seed),
+                                      # adaptive (budget, rule, max_gap, min_hv_gain, patience)
     step = 0.1
     [scenario]                        # overrides as in `pareto-shev run`; a list varies the field
     soc_initial = [0.6, 0.66]
@@ -37,7 +38,36 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
 
 NORMALISATIONS = ("none", "corners")
-WEIGHT_SOURCES = ("lattice", "list", "random")
+WEIGHT_SOURCES = ("lattice", "list", "random", "adaptive")
+REFINE_RULES = ("log_midpoint", "midpoint", "chord_normal")
+
+
+@dataclass(frozen=True, kw_only=True)
+class AdaptivePlan:
+    """An adaptive sweep: a start design of log-spaced weights, then rounds of new weights where each
+    group's admissible front has its largest normalised gaps, until ``budget`` runs per group, or the
+    largest gap is below ``max_gap``, or ``patience`` rounds in a row gain less than ``min_hv_gain``
+    of normalised hypervolume.
+    """
+
+    budget: int = 40
+    rule: str = "log_midpoint"
+    max_gap: float = 0.02
+    min_hv_gain: float = 0.0005
+    patience: int = 2
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def log_edge_design() -> list[Weights]:
+    """11 start triples: the tracking vertex, a1 in {0.3, 0.1, 0.03, 0.01} on the a2 = 0 and a3 = 0
+    edges, and a1 in {0.3, 0.03} with a2 = a3 (log-spaced, since fronts of P2 crowd at small a1)."""
+    out = [Weights(1.0, 0.0, 0.0)]
+    for a1 in (0.3, 0.1, 0.03, 0.01):
+        out += [Weights(a1, 0.0, 1.0 - a1), Weights(a1, 1.0 - a1, 0.0)]
+    out += [Weights(a1, (1.0 - a1) / 2, (1.0 - a1) / 2) for a1 in (0.3, 0.03)]
+    return out
 _KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description", "admissible"}
 _TUPLE_FIELDS = {"operating_line_power_kw", "operating_line_speed_radps"}
 
@@ -87,6 +117,7 @@ class SweepDefinition:
     normalisation : "none" or "corners".
     source : the definition as read (written back beside the results).
     admissible : which runs count (``[admissible]`` table; ``analysis.admissible``).
+    adaptive : the adaptive plan when ``weights.source = "adaptive"`` (then ``weights`` is its start design).
     """
 
     name: str
@@ -97,6 +128,7 @@ class SweepDefinition:
     normalisation: str
     source: Mapping[str, Any]
     admissible: AdmissibleRule = AdmissibleRule()
+    adaptive: AdaptivePlan | None = None
 
     def groups(self) -> list[dict[str, Any]]:
         """Each combination of the varied fields as {dotted field: value}."""
@@ -167,7 +199,7 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
     normalisation = data.get("normalisation", "none")
     if normalisation not in NORMALISATIONS:
         raise ConfigError(f"sweep.normalisation: must be one of {', '.join(NORMALISATIONS)}, got {normalisation!r}")
-    weights = _parse_weights(data.get("weights", {"source": "lattice", "step": 0.1}))
+    weights, adaptive = _parse_weights(data.get("weights", {"source": "lattice", "step": 0.1}))
     scn = data.get("scenario", {})
     if not isinstance(scn, Mapping):
         raise ConfigError(f"sweep.scenario: must be a table of scenario overrides, got {scn!r}")
@@ -187,7 +219,7 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
             raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
     admissible = AdmissibleRule.from_dict(data.get("admissible", {}))
     sweep = SweepDefinition(
-        name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data), admissible
+        name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data), admissible, adaptive
     )
     for group in sweep.groups():  # fail now, naming the field, rather than in a worker
         for cycle in sweep.cycles:
@@ -198,11 +230,12 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
     return sweep
 
 
-def _parse_weights(w: Any) -> list[Weights]:
+def _parse_weights(w: Any) -> tuple[list[Weights], AdaptivePlan | None]:
     if not isinstance(w, Mapping):
         raise ConfigError(f"sweep.weights: must be a table with a 'source', got {w!r}")
     source = w.get("source", "lattice")
-    allowed = {"lattice": {"source", "step"}, "list": {"source", "triples"}, "random": {"source", "count", "seed"}}
+    allowed = {"lattice": {"source", "step"}, "list": {"source", "triples"}, "random": {"source", "count", "seed"},
+               "adaptive": {"source", "budget", "rule", "max_gap", "min_hv_gain", "patience"}}  # fmt: skip
     if source not in allowed:
         raise ConfigError(f"sweep.weights.source: must be one of {', '.join(WEIGHT_SOURCES)}, got {source!r}")
     for key in w:
@@ -210,10 +243,12 @@ def _parse_weights(w: Any) -> list[Weights]:
             raise ConfigError(
                 f"sweep.weights.{key}: not a field of source {source!r} (fields: {sorted(allowed[source])})"
             )
+    if source == "adaptive":
+        return log_edge_design(), _parse_adaptive(w)
     if source == "lattice":
-        return simplex_lattice(w.get("step", 0.1))
+        return simplex_lattice(w.get("step", 0.1)), None
     if source == "random":
-        return simplex_random(w.get("count", 20), w.get("seed", 0))
+        return simplex_random(w.get("count", 20), w.get("seed", 0)), None
     triples = w.get("triples")
     if not isinstance(triples, list) or not triples:
         raise ConfigError(f"sweep.weights.triples: must be a non-empty list of [a1, a2, a3], got {triples!r}")
@@ -225,7 +260,29 @@ def _parse_weights(w: Any) -> list[Weights]:
             out.append(Weights(*t))
         except ConfigError as exc:
             raise ConfigError(f"sweep.weights.triples[{i}]: {exc}") from None
-    return out
+    return out, None
+
+
+def _parse_adaptive(w: Mapping[str, Any]) -> AdaptivePlan:
+    plan = AdaptivePlan()
+    budget = w.get("budget", plan.budget)
+    start = len(log_edge_design())
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < start:
+        raise ConfigError(
+            f"sweep.weights.budget: must be an integer >= the start design's {start} runs, got {budget!r}"
+        )
+    rule = w.get("rule", plan.rule)
+    if rule not in REFINE_RULES:
+        raise ConfigError(f"sweep.weights.rule: must be one of {', '.join(REFINE_RULES)}, got {rule!r}")
+    for name in ("max_gap", "min_hv_gain"):
+        v = w.get(name, getattr(plan, name))
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise ConfigError(f"sweep.weights.{name}: must be a number >= 0, got {v!r}")
+    patience = w.get("patience", plan.patience)
+    if isinstance(patience, bool) or not isinstance(patience, int) or patience < 1:
+        raise ConfigError(f"sweep.weights.patience: must be an integer >= 1, got {patience!r}")
+    return AdaptivePlan(budget=budget, rule=rule, max_gap=float(w.get("max_gap", plan.max_gap)),
+                        min_hv_gain=float(w.get("min_hv_gain", plan.min_hv_gain)), patience=patience)  # fmt: skip
 
 
 def load_sweep(path: str | Path) -> SweepDefinition:

@@ -201,3 +201,24 @@ def test_report_says_when_the_knee_games_its_objective(tmp_path):
     assert 'id="fuel_split"' in text
     assert "The knee gains J2 by wasting energy" in text
     assert "the run to pick is weights (0.90, 0.00, 0.10)" in text
+
+
+def test_interactive_front_renders_one_marker_per_run(sweep_dir, tmp_path):
+    browser = _chromium()
+    index = build_report(sweep_dir, tmp_path / "rep")
+    table = pd.read_csv(sweep_dir / "results.csv")
+    ok = table[table.status == "ok"]
+    page = index.read_text()
+    assert 'src="plotly.min.js"' in page and "cdn.plot.ly" not in page and "https://" not in page.split("<body")[0]
+    for run_id in ok.run_id:  # every run has its page of Figures 3-5
+        run_page = (index.parent / "runs" / f"{run_id}.html").read_text()
+        assert 'src="../plotly.min.js"' in run_page
+    if browser is None:
+        pytest.skip("SKIPPED: Chromium is not installed; the page's files were checked, not its rendering")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}"]
+    dom = subprocess.run(
+        [browser, *flags, "--virtual-time-budget=10000", "--dump-dom", index.as_uri()],
+        capture_output=True, text=True, timeout=180,
+    ).stdout  # fmt: skip
+    section = dom[dom.index('id="interactive"') : dom.index('id="front"')]
+    assert len(re.findall(r'<path class="point[ "]', section)) == len(ok), "one plotly marker per successful run"

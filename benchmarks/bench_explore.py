@@ -1,0 +1,95 @@
+"""Exploration strategies: hypervolume of the admissible front of P1 against the number of closed loops.
+
+On the paper's UDDS scenario (whole cycle), every strategy runs through the project's own runner
+(same cost per run; the energy KPI is off, it does not enter (J1, J2)). The dense reference is its
+own set of >= 200 runs (the 0.05 lattice plus 40 log-spaced triples along a2 = 0), never a seed of
+any strategy. As in the issue: runs with RMS speed error <= 0.5 m/s, (J1, J2) scaled by the
+reference front's range, reference point (1.1, 1.1); a strategy scores HV(its front) / HV(reference).
+
+    python benchmarks/bench_explore.py [--out DIR] [--jobs N] [--seeds 5]
+
+Results are cached in DIR (default benchmarks/out/explore), so a second call only prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.analysis.pareto import hypervolume, is_nondominated
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+COUNTS = (10, 20, 40, 80)
+
+
+def run(definition: dict, out: Path, jobs: int) -> tuple[pd.DataFrame, float]:
+    t0 = time.perf_counter()
+    res = SweepRunner(sweep_from_dict(definition), out, jobs=jobs, energy_kpi=False).run()
+    return res.table, time.perf_counter() - t0
+
+
+def scaled_points(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray) -> np.ndarray:
+    ok = table[(table.status == "ok") & (table.rms_speed_error_mps <= 0.5)]
+    return (ok[["J1", "J2"]].to_numpy(float) - lo) / span
+
+
+def score(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, ref_hv: float) -> float:
+    z = scaled_points(table, lo, span)
+    if len(z) == 0:
+        return 0.0
+    return hypervolume(z, np.array([1.1, 1.1])) / ref_hv
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/out/explore"))
+    ap.add_argument("--jobs", type=int, default=-1)
+    ap.add_argument("--seeds", type=int, default=5)
+    args = ap.parse_args()
+    base = {"cycles": ["udds"]}
+    edge = [[float(a), 0.0, float(1 - a)] for a in np.logspace(-2.5, 0, 40)]
+    reference, t_ref = run({**base, "name": "reference", "weights": {"source": "lattice", "step": 0.05}},
+                           args.out / "reference", args.jobs)  # fmt: skip
+    edge_t, t_edge = run({**base, "name": "reference_edge", "weights": {"source": "list", "triples": edge}},
+                         args.out / "reference", args.jobs)  # fmt: skip
+    dense = pd.concat([reference, edge_t], ignore_index=True).drop_duplicates("run_id")
+    ok = dense[(dense.status == "ok") & (dense.rms_speed_error_mps <= 0.5)]
+    pts = ok[["J1", "J2"]].to_numpy(float)
+    front = pts[is_nondominated(pts)]
+    lo, span = front.min(axis=0), np.ptp(front, axis=0)
+    ref_hv = hypervolume((pts - lo) / span, np.array([1.1, 1.1]))
+    print(f"dense reference: {len(dense)} runs ({t_ref + t_edge:.0f} s), {len(front)} on the admissible front")
+
+    rows = []
+    for step, n in ((0.25, 15), (0.2, 21), (0.125, 45), (0.1, 66)):
+        t, wall = run({**base, "name": f"lattice_{step}", "weights": {"source": "lattice", "step": step}},
+                      args.out / "lattice", args.jobs)  # fmt: skip
+        rows.append(("lattice", n, score(t, lo, span, ref_hv), wall))
+    for count in COUNTS:
+        for seed in range(args.seeds):
+            t, wall = run({**base, "name": f"random_{count}_{seed}",
+                           "weights": {"source": "random", "count": count, "seed": seed}},
+                          args.out / f"random_{seed}", args.jobs)  # fmt: skip
+            rows.append(("random", count, score(t, lo, span, ref_hv), wall))
+    for rule in ("log_midpoint", "midpoint", "chord_normal"):
+        t, wall = run({**base, "name": f"adaptive_{rule}",
+                       "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule,
+                                   "max_gap": 0.0, "patience": 1000}},
+                      args.out / f"adaptive_{rule}", args.jobs)  # fmt: skip
+        for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
+            rows.append((f"adaptive {rule}", count, score(t.iloc[:count], lo, span, ref_hv), wall * count / len(t)))
+    df = pd.DataFrame(rows, columns=["strategy", "runs", "hv_ratio", "wall_s"])
+    summary = df.groupby(["strategy", "runs"]).agg(
+        hv_median=("hv_ratio", "median"), hv_min=("hv_ratio", "min"), hv_max=("hv_ratio", "max"),
+        wall_median_s=("wall_s", "median"),
+    )  # fmt: skip
+    print(summary.to_string(float_format=lambda x: f"{x:.3f}"))
+
+
+if __name__ == "__main__":
+    main()

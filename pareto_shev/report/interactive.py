@@ -1,0 +1,99 @@
+"""The interactive front (plotly, offline): hover a run for its weights and KPIs, click it for its
+Figures 3 to 5. The page loads ``plotly.min.js`` from beside it (the bundle plotly ships), so it
+works from ``file://`` with nothing fetched; the PNG figures stay for print.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import plotly.graph_objects as go
+import plotly.io as pio
+from plotly.offline import get_plotlyjs
+from plotly.subplots import make_subplots
+
+from pareto_shev.report.sweep_figures import AXIS_LABELS, FrontView
+
+HOVER = (
+    "weights (%{customdata[1]}, %{customdata[2]}, %{customdata[3]})<br>"
+    "J1 %{customdata[4]:.5g}, J2 %{customdata[5]:.5g}<br>"
+    "RMS speed error %{customdata[6]:.3f} m/s<br>"
+    "fuel %{customdata[7]:.1f} g, equivalent fuel %{customdata[8]:.1f} g<br>"
+    "final SOC %{customdata[9]:.3f}<br>"
+    "audit: %{customdata[10]}<br>run %{customdata[0]} (click: Figures 3-5)<extra>%{fullData.name}</extra>"
+)
+CUSTOM = ("run_id", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal", "J1", "J2", "rms_speed_error_mps",
+          "fuel_g", "fuel_equivalent_g", "soc_final", "audit_flags")  # fmt: skip
+CLICK = (
+    "var plot = document.getElementById('{plot_id}');"
+    "plot.on('plotly_click', function (e) {{ window.location.href = 'runs/' + e.points[0].customdata[0] + '.html'; }});"
+)
+
+
+def write_plotlyjs(out_dir: Path) -> Path:
+    """plotly's bundled plotly.min.js beside the pages (written once)."""
+    path = out_dir / "plotly.min.js"
+    if not path.exists():
+        path.write_text(get_plotlyjs())
+    return path
+
+
+def _custom(rows: pd.DataFrame) -> np.ndarray:
+    data = rows.reindex(columns=list(CUSTOM)).copy()
+    data["audit_flags"] = data["audit_flags"].fillna("").astype(str).replace("", "clean")
+    for c in ("alpha1_nominal", "alpha2_nominal", "alpha3_nominal"):
+        data[c] = data[c].map(lambda v: f"{v:.3g}")
+    return data.to_numpy(dtype=object)
+
+
+def front_div(g: FrontView, div_id: str) -> str:
+    """One group's runs: front, other admissible runs, flagged runs and inadmissible runs, each a trace."""
+    x, y = g.objectives
+    rows = g.rows[g.rows.status == "ok"]
+    admissible = rows.get("is_admissible", pd.Series(True, index=rows.index)).fillna(False).astype(bool)
+    flagged = rows.get("audit_flags", pd.Series("", index=rows.index)).fillna("").astype(str) != ""
+    front = rows.get("is_nondominated", pd.Series(False, index=rows.index)).fillna(False).astype(bool)
+    groups = (
+        ("non-dominated", front, {"color": "#1f77b4", "size": 10, "symbol": "circle"}),
+        ("admissible, dominated", admissible & ~front & ~flagged, {"color": "#999999", "size": 7}),
+        ("admissible, audit flags", admissible & ~front & flagged, {"color": "#ff7f0e", "size": 9, "symbol": "x"}),
+        ("inadmissible (does not drive)", ~admissible, {"color": "#bbbbbb", "size": 7, "symbol": "circle-open"}),
+    )
+    fig = go.Figure()
+    for name, mask, marker in groups:
+        sub = rows[mask]
+        if sub.empty:
+            continue
+        fig.add_trace(go.Scatter(x=sub[x], y=sub[y], mode="markers", name=name, marker=marker,
+                                 customdata=_custom(sub), hovertemplate=HOVER))  # fmt: skip
+    log_x = (rows[x] > 0).all() and rows[x].max() / max(rows[x].min(), 1e-12) > 50
+    fig.update_layout(
+        title=html.escape(f"Front of P1, {g.label}"), xaxis_title=AXIS_LABELS.get(x, x),
+        yaxis_title=AXIS_LABELS.get(y, y), xaxis_type="log" if log_x else "linear", height=520,
+        legend={"orientation": "h", "y": -0.2},
+    )  # fmt: skip
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id,
+                       post_script=CLICK.format(plot_id=div_id))  # fmt: skip
+
+
+def run_page(traj: pd.DataFrame, title: str, path: Path) -> None:
+    """A run's Figures 3 to 5 (distance and speed, power split, SOC and current and fuel) as one page."""
+    titles = ("distance [km]", "speed [m/s]", "power [kW]", "SOC [-]", "fuel rate [g/s]")
+    fig = make_subplots(rows=5, cols=1, shared_xaxes=True, vertical_spacing=0.03, subplot_titles=titles)
+    t = traj.time_s
+    lines = [
+        (1, traj.ref_position_m / 1000, "reference distance"), (1, traj.position_m / 1000, "distance"),
+        (2, traj.ref_speed_mps, "reference speed"), (2, traj.speed_mps, "speed"),
+        (3, traj.power_request_kw, "P_r"), (3, traj.battery_power_kw, "P_b"), (3, traj.engine_power_kw, "P_e"),
+        (3, traj.brake_power_kw, "friction"), (4, traj.soc, "SOC"), (5, traj.fuel_rate_gps, "fuel rate"),
+    ]  # fmt: skip
+    for row, series, name in lines:
+        fig.add_trace(go.Scatter(x=t, y=series, mode="lines", name=name, line={"width": 1}), row=row, col=1)
+    fig.update_layout(title=html.escape(title), height=1100)
+    fig.update_xaxes(title_text="time [s]", row=5, col=1)
+    body = pio.to_html(fig, include_plotlyjs="../plotly.min.js", full_html=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(body.replace("<head>", '<head><meta charset="utf-8">', 1))
