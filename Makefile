@@ -14,10 +14,8 @@ $(BIN)/.installed: pyproject.toml
 setup: $(BIN)/.installed
 
 demo: setup
-	$(BIN)/pareto-shev sweep sweeps/paper_udds.toml --out sweeps/out/paper_udds
-	$(BIN)/pareto-shev report sweeps/out/paper_udds --out reports/paper_udds
-	$(BIN)/pareto-shev sweep sweeps/energy_udds.toml --out sweeps/out/energy_udds
-	$(BIN)/pareto-shev report sweeps/out/energy_udds --out reports/energy_udds
+	$(BIN)/pareto-shev sweep sweeps/default.toml --out sweeps/out/default
+	$(BIN)/pareto-shev report sweeps/out/default --out reports/default
 
 test: setup
 	$(BIN)/python -m pytest -q

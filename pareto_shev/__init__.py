@@ -55,6 +55,8 @@ _API = {
     "read_trajectory": "pareto_shev.studies.results_dir",
     "ScheduleFitter": "pareto_shev.studies.schedule_fit",
     "run_baselines": "pareto_shev.studies.baseline_study",
+    "Tuner": "pareto_shev.studies.tune",
+    "tune": "pareto_shev.studies.tune",
     "gap_study": "pareto_shev.studies.nlp_check",
     "check_times": "pareto_shev.studies.nlp_check",
     "warm_ipopt_times": "pareto_shev.studies.nlp_check",

@@ -161,7 +161,7 @@ class Backend(StrEnum):
 def sweep(
     definition: Annotated[
         Path | None,
-        typer.Argument(help="Sweep definition TOML (default: sweeps/paper_udds.toml, else the embedded paper sweep)."),
+        typer.Argument(help="Sweep definition TOML (default: sweeps/default.toml, else the same sweep embedded)."),
     ] = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Results directory [sweeps/out/NAME].")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel workers (-1: all cores).")] = -1,
@@ -175,7 +175,7 @@ def sweep(
     """Run one closed loop per weight triple (and cycle, and scenario variant); resumable."""
 
     if definition is None:
-        default_file = Path("sweeps/paper_udds.toml")
+        default_file = Path("sweeps/default.toml")
         sw = ps.load_sweep(default_file) if default_file.is_file() else ps.default_sweep()
     else:
         sw = ps.load_sweep(definition)
@@ -239,6 +239,37 @@ def pareto(
     path = results_dir / "front.csv"
     front.to_csv(path, index=False, float_format="%.10g")
     typer.echo(f"wrote {path} ({len(front)} runs)")
+
+
+@app.command()
+@domain_errors
+def tune(
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory (its runs seed the search).")],
+    minimise: Annotated[str, typer.Option(help="KPI to minimise, e.g. fuel_equivalent_g.")],
+    subject_to: Annotated[
+        list[str] | None, typer.Option(help='Constraint "KPI<=VALUE" or "KPI>=VALUE" (repeat for several).')
+    ] = None,
+    cycles: Annotated[str | None, typer.Option(help="Comma-separated cycles to hold it on [the group's].")] = None,
+    aggregate: Annotated[str, typer.Option(help="worst or mean of the KPI over the cycles.")] = "worst",
+    policy: Annotated[str, typer.Option(help="fixed (weights held through the run).")] = "fixed",
+    group: Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenario is tuned [the first].")] = None,
+    budget: Annotated[int, typer.Option(help="Closed-loop runs the search may propose beyond the seeds.")] = 25,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")] = -1,
+    seed: Annotated[int, typer.Option(help="Seed of the sampler.")] = 0,
+) -> None:
+    """Weights that minimise a KPI subject to KPI bounds (Optuna TPE through the sweep's runner); writes tune.json."""
+    names = [c.strip() for c in cycles.split(",") if c.strip()] if cycles else None
+    with _progress("tune", "runs") as update:
+        doc = ps.tune(
+            results_dir, minimise=minimise, subject_to=subject_to or [], cycles=names, aggregate=aggregate,
+            policy=policy, group=group, budget=budget, jobs=jobs, seed=seed,
+            progress=lambda done, total, best: update(done, total, note=f"best {best:.5g}"),
+        )  # fmt: skip
+    w = doc["weights"]
+    typer.echo(f"weights ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}): {doc['minimise']} {doc['objective']:.5g} "
+               f"({doc['aggregate']} over {', '.join(doc['cycles'])}); binding: {doc['binding_constraint']}; "
+               f"{doc['new_runs']} new runs, {doc['runs_evaluated']} evaluated; {doc['stopping_reason']}")  # fmt: skip
+    typer.echo(f"wrote {results_dir / 'tune.json'}")
 
 
 @app.command("fit-schedule")

@@ -255,6 +255,23 @@ def _baselines_table(base: pd.DataFrame) -> str:
     )
 
 
+def _tune_text(doc: dict[str, Any] | None) -> str:
+    if not doc:
+        return ""
+    w = doc["weights"]
+    per_cycle = "; ".join(
+        f"{c}: {doc['minimise']} {k.get(doc['minimise'], float('nan')):.5g}, RMS speed error "
+        f"{k.get('rms_speed_error_mps', float('nan')):.3f} m/s"
+        for c, k in doc["kpis"].items()
+    )
+    return (
+        f"Tuned (pareto-shev tune, group {doc['group_key']}): minimise {doc['minimise']} ({doc['aggregate']} over "
+        f"{', '.join(doc['cycles'])}) subject to {', '.join(doc['subject_to']) or 'admissibility only'}: weights "
+        f"({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}), {per_cycle}. Binding constraint: {doc['binding_constraint']}. "
+        f"{doc['runs_evaluated']} weightings evaluated, {doc['new_runs']} new closed loops; {doc['stopping_reason']}."
+    )
+
+
 def _schedule_text(schedule: dict[str, Any] | None) -> str:
     if not schedule:
         return ""
@@ -365,6 +382,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         interactive=Markup("".join(interactive)),
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule),
+        tune_text=_tune_text(results.read_json("tune.json")),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
         front_table=Markup(_front_table(groups, distance_m, schedule)),
         fuel_split_table=Markup(_fuel_split_table(groups, meta.get("cycle_energy", {}))),

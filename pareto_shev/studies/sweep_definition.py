@@ -296,9 +296,16 @@ def load_sweep(path: str | Path) -> SweepDefinition:
 
 
 def default_sweep() -> SweepDefinition:
-    """The paper's scenario on UDDS over the simplex lattice with step 0.1 (66 triples)."""
+    """The paper's scenario on UDDS, both objective sets, explored adaptively (40 runs per group);
+    the same as the shipped ``sweeps/default.toml``."""
     return sweep_from_dict(
-        {"name": "paper_udds", "cycles": ["udds"], "weights": {"source": "lattice", "step": 0.1}}, "paper_udds"
+        {
+            "name": "default",
+            "cycles": ["udds"],
+            "weights": {"source": "adaptive", "budget": 40},
+            "scenario": {"controller": {"objectives": ["paper", "energy"]}},
+        },
+        "default",
     )
 
 

@@ -42,9 +42,11 @@ def test_lattice_and_random_weights():
 
 
 def test_shipped_definitions_parse_and_default_matches():
-    d = load_sweep(ROOT / "sweeps" / "paper_udds.toml")
+    d = load_sweep(ROOT / "sweeps" / "default.toml")
     ref = default_sweep()
     assert d.name == ref.name and d.weights == ref.weights and d.cycles == ref.cycles
+    assert d.adaptive == ref.adaptive and d.groups() == ref.groups() == [
+        {"controller.objectives": "paper"}, {"controller.objectives": "energy"}]
     h = load_sweep(ROOT / "sweeps" / "horizon_and_cycles.toml")
     assert len(h.groups()) == 2 and h.cycles == ("udds", "us06")
     for p in (ROOT / "sweeps").glob("*.toml"):

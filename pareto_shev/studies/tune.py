@@ -1,0 +1,307 @@
+"""Weight tuning for a target: minimise one KPI subject to KPI bounds, on one cycle or robustly on several.
+
+``Tuner`` (and ``pareto-shev tune``) seeds itself from the runs already in a results directory,
+proposes new weight triples with Optuna's TPE sampler (constraints as Optuna constraints; ask/tell,
+so the project's own runner runs each batch in parallel and stores every run, and nothing stored
+is ever run again), and writes ``tune.json``. Weights are searched as log10(a1) in [-3, 0] and the
+fuel share r = a2 / (a2 + a3) in [0, 1]: fronts of P2 crowd at small a1.
+
+With several cycles every constraint must hold on every cycle, and the objective is the worst
+(``aggregate = "worst"``) or the mean of the KPI over the cycles.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.analysis.admissible import admissible_mask
+from pareto_shev.config.weights import Weights
+from pareto_shev.errors import ConfigError, ParetoShevError
+from pareto_shev.model.cycles import load_cycle
+from pareto_shev.simulation.summary import RESULT_KPIS
+from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
+from pareto_shev.studies.runner import RunExecutor, check_jobs, make_spec
+
+AGGREGATES = ("worst", "mean")
+POLICIES = ("fixed",)
+A1_LOG10_MIN = -3.0
+_CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=)\s*([-+0-9.eE]+)\s*$")
+
+
+class InfeasibleError(ParetoShevError):
+    """No evaluated run satisfies the constraints (the message names the closest one)."""
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``kpi <= value`` or ``kpi >= value``."""
+
+    kpi: str
+    op: str
+    value: float
+
+    @classmethod
+    def parse(cls, text: str) -> Constraint:
+        m = _CONSTRAINT.match(text)
+        if not m:
+            raise ConfigError(f"subject_to: expected KPI<=VALUE or KPI>=VALUE, got {text!r}")
+        try:
+            value = float(m.group(3))
+        except ValueError:
+            raise ConfigError(f"subject_to: {text!r}: {m.group(3)!r} is not a number") from None
+        return cls(m.group(1), m.group(2), value)
+
+    def violation(self, x: float) -> float:
+        """> 0 when violated (by how much), <= 0 when satisfied (its slack, negated)."""
+        if not math.isfinite(x):
+            return math.inf
+        return x - self.value if self.op == "<=" else self.value - x
+
+    def __str__(self) -> str:
+        return f"{self.kpi}{self.op}{self.value:g}"
+
+
+def weights_of(log10_a1: float, fuel_share: float) -> Weights:
+    a1 = 10.0**log10_a1
+    return Weights(a1, (1 - a1) * fuel_share, (1 - a1) * (1 - fuel_share))
+
+
+def params_of(w: Weights) -> dict[str, float]:
+    rest = w.alpha2 + w.alpha3
+    return {"log10_a1": min(0.0, max(A1_LOG10_MIN, math.log10(max(w.alpha1, 10**A1_LOG10_MIN)))),
+            "fuel_share": w.alpha2 / rest if rest > 0 else 0.5}  # fmt: skip
+
+
+class Tuner:
+    """Tune the weights of one group of a results directory (scikit-learn style: ``run`` does the work).
+
+    Parameters
+    ----------
+    results_dir : a sweep's results directory (its runs seed the search).
+    minimise : the KPI to minimise (any numeric column of the results).
+    subject_to : constraints "KPI<=VALUE" / "KPI>=VALUE".
+    cycles : cycles to hold the constraints and aggregate the objective on (default: the group's).
+    aggregate : "worst" or "mean" over cycles.
+    policy : "fixed" (weights held through the run).
+    group : "GROUP:CYCLE" of the scenario to tune (default: the first).
+    budget : closed-loop runs the sampler may propose beyond the seeds (a run on each cycle counts once);
+        runs already stored are not run again, so a resumed search costs only what is missing.
+    jobs, seed : parallel workers; seed of the sampler.
+    progress : called as ``progress(done, budget, best)`` after every batch.
+    """
+
+    def __init__(
+        self,
+        results_dir: str | Path,
+        *,
+        minimise: str,
+        subject_to: Sequence[str] = (),
+        cycles: Sequence[str] | None = None,
+        aggregate: str = "worst",
+        policy: str = "fixed",
+        group: str | None = None,
+        budget: int = 25,
+        jobs: int = -1,
+        seed: int = 0,
+        progress: Callable[[int, int, float], None] | None = None,
+    ) -> None:
+        self.results = ResultsDir(results_dir)
+        self.minimise = minimise
+        self.constraints = [Constraint.parse(c) for c in subject_to]
+        self.cycles = list(cycles) if cycles else None
+        self.aggregate = aggregate
+        self.policy = policy
+        self.group = group
+        self.budget = budget
+        self.jobs = jobs
+        self.seed = seed
+        self.progress = progress
+
+    def _validate(self, table: pd.DataFrame) -> None:
+        if self.aggregate not in AGGREGATES:
+            raise ConfigError(f"aggregate: must be one of {', '.join(AGGREGATES)}, got {self.aggregate!r}")
+        if self.policy not in POLICIES:
+            raise ConfigError(
+                f"policy: must be one of {', '.join(POLICIES)} (schedules: fit-schedule), got {self.policy!r}"
+            )
+        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+            raise ConfigError(f"budget: must be an integer >= 1, got {self.budget!r}")
+        check_jobs(self.jobs)
+        numeric = [c for c in RESULT_KPIS if c in table and pd.api.types.is_numeric_dtype(table[c])]
+        for kpi in [self.minimise] + [c.kpi for c in self.constraints]:
+            if kpi not in numeric:
+                raise ConfigError(f"KPI: unknown or non-numeric column {kpi!r} (numeric KPIs: {', '.join(numeric)})")
+        for i, name in enumerate(self.cycles or []):
+            try:
+                load_cycle(name)
+            except ConfigError as exc:
+                raise ConfigError(f"cycles[{i}]: {exc}") from None
+
+    def run(self) -> dict[str, Any]:
+        """Search, then write and return ``tune.json``'s document."""
+        try:
+            import optuna
+        except ImportError:  # pragma: no cover - depends on the environment
+            raise ConfigError("tune needs Optuna: pip install 'pareto-shev[tune]'") from None
+
+        table = self.results.load_results()
+        self._validate(table)
+        scenarios = self.results.group_scenarios()
+        keys = sorted(scenarios)
+        key = self.group or (keys[0] if keys else None)
+        if key not in scenarios:
+            raise ConfigError(f"group: {key!r} is not a group of this sweep (groups: {', '.join(keys)})")
+        g, home = parse_group_key(key)
+        base = scenarios[key]
+        cycles = self.cycles or [home]
+        rule = self._rule()
+        executor = RunExecutor(self.results, jobs=self.jobs)
+        evaluated: dict[tuple, dict[str, Any]] = {}  # weights -> {cycle: record}
+        new_runs = 0
+
+        def specs_for(w: Weights):
+            return [make_spec(g, base.replace(cycle=c, weights=w), w, "tune") for c in cycles]
+
+        def score(recs: dict[str, dict[str, Any]]) -> tuple[float, list[float]]:
+            vals = [float(recs[c].get(self.minimise, math.nan)) if recs[c].get("status") == "ok" else math.nan
+                    for c in cycles]  # fmt: skip
+            obj = max(vals) if self.aggregate == "worst" else float(np.mean(vals))
+            viol = [
+                max(con.violation(float(recs[c].get(con.kpi, math.nan))) for c in cycles) for con in self.constraints
+            ]
+            # a run that does not drive its cycle is never a feasible answer
+            viol.append(0.0 if all(admissible(recs[c], c) for c in cycles) else 1.0)
+            return (obj if math.isfinite(obj) else math.inf), viol
+
+        pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()] for c in cycles}
+
+        def admissible(rec: dict[str, Any], cycle: str) -> bool:
+            """Admissible against the group's best tracking on that cycle (stored runs and tuned ones)."""
+            frame = pd.DataFrame([*[dict(r) for r in pools[cycle]], rec])
+            return bool(admissible_mask(frame, rule)[-1])
+
+        with warnings.catch_warnings():  # Optuna 5 deprecates constraints_func (3.x has only it)
+            warnings.simplefilter("ignore", FutureWarning)
+            sampler = optuna.samplers.TPESampler(seed=self.seed, constraints_func=lambda t: t.user_attrs["violation"],
+                                                 n_startup_trials=5)  # fmt: skip
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        study = optuna.create_study(direction="minimize", sampler=sampler)
+        dists = {"log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
+                 "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
+
+        def record(w: Weights, recs: dict[str, dict[str, Any]], trial=None) -> None:
+            for c in cycles:
+                if recs[c].get("status") == "ok" and c != home:
+                    pools[c].append(pd.Series(recs[c]))
+            obj, viol = score(recs)
+            key_w = tuple(round(a, 12) for a in w.as_tuple())
+            evaluated[key_w] = {"weights": w, "records": recs, "objective": obj, "violation": viol}
+            if trial is None:
+                study.add_trial(optuna.trial.create_trial(params=params_of(w), distributions=dists, value=obj,
+                                                          user_attrs={"violation": viol},
+                                                          system_attrs={"constraints": viol}))  # fmt: skip
+            else:
+                trial.set_user_attr("violation", viol)
+                study.tell(trial, obj)
+
+        # seeds: the group's own runs (on its cycle); with other cycles, the best few are evaluated there too
+        seeds = table[(table.group == g) & (table.cycle == home) & (table.status == "ok")]
+        seeds = seeds.sort_values(self.minimise)
+        if len(cycles) > 1 or home not in cycles:
+            seeds = seeds.head(3)
+        seed_weights = [Weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal) for _, r in seeds.iterrows()]
+        extra = [s for w in seed_weights for s in specs_for(w) if executor.results.load_record(s.run_id) is None]
+        new_runs += len(extra)
+        executor.execute(extra)
+        for w in seed_weights:
+            recs = {s.cycle: executor.results.load_record(s.run_id) or {"status": "missing"} for s in specs_for(w)}
+            record(w, recs)
+        batch = max(1, executor.workers // len(cycles))
+        stop = f"budget of {self.budget} runs"
+        proposed = 0  # runs proposed by the sampler, stored ones included (a resumed search proposes them again)
+        while proposed + len(cycles) <= self.budget:
+            trials, specs = [], []
+            while len(trials) < batch and proposed + len(cycles) * (len(trials) + 1) <= self.budget:
+                t = study.ask(dists)
+                w = weights_of(t.params["log10_a1"], t.params["fuel_share"])
+                if tuple(round(a, 12) for a in w.as_tuple()) in evaluated:
+                    study.tell(t, state=optuna.trial.TrialState.PRUNED)
+                    continue
+                trials.append((t, w))
+                specs += specs_for(w)
+            if not trials:
+                stop = "the sampler proposed only weights already evaluated"
+                break
+            proposed += len(specs)
+            new_runs += sum(1 for s in specs if executor.results.load_record(s.run_id) is None)
+            executor.execute(specs)
+            for t, w in trials:
+                recs = {s.cycle: executor.results.load_record(s.run_id) or {"status": "missing"} for s in specs_for(w)}
+                record(w, recs, t)
+            if self.progress is not None:
+                feasible = [e["objective"] for e in evaluated.values() if max(e["violation"], default=0) <= 0]
+                self.progress(new_runs, self.budget, min(feasible, default=math.nan))
+        return self._write(key, cycles, evaluated, new_runs, stop)
+
+    def _rule(self):
+        from pareto_shev.analysis.admissible import AdmissibleRule
+
+        meta = self.results.meta().get("admissible") or {}
+        return AdmissibleRule(**meta) if meta else AdmissibleRule()
+
+    def _write(self, key: str, cycles: list[str], evaluated: dict, new_runs: int, stop: str) -> dict[str, Any]:
+        entries = list(evaluated.values())
+        feasible = [e for e in entries if max(e["violation"], default=0.0) <= 0 and math.isfinite(e["objective"])]
+        if not feasible:
+            closest = min(entries, key=lambda e: sum(max(v, 0) for v in e["violation"] if math.isfinite(v)) if all(
+                math.isfinite(v) for v in e["violation"]) else math.inf)  # fmt: skip
+            w = closest["weights"]
+            raise InfeasibleError(
+                f"subject_to: no run satisfies {', '.join(map(str, self.constraints)) or 'admissibility'} on "
+                f"{', '.join(cycles)}; closest: weights ({w.alpha1:.4g}, {w.alpha2:.4g}, {w.alpha3:.4g}) with "
+                + ", ".join(f"{c.kpi} {closest['records'][cycles[0]].get(c.kpi)}" for c in self.constraints)
+            )
+        best = min(feasible, key=lambda e: e["objective"])
+        w = best["weights"]
+        slack = {str(c): -v for c, v in zip(self.constraints, best["violation"])}
+        relative = {str(c): abs(-v) / max(abs(c.value), 1e-12) for c, v in zip(self.constraints, best["violation"])}
+        binding = min(relative, key=relative.get) if relative else None
+        doc = {
+            "group_key": key,
+            "minimise": self.minimise,
+            "subject_to": [str(c) for c in self.constraints],
+            "cycles": cycles,
+            "aggregate": self.aggregate,
+            "policy": self.policy,
+            "weights": [w.alpha1, w.alpha2, w.alpha3],
+            "objective": best["objective"],
+            "kpis": {c: {k: best["records"][c].get(k) for k in RESULT_KPIS} for c in cycles},
+            "run_ids": {c: best["records"][c].get("run_id") for c in cycles},
+            "constraint_slack": slack,
+            "binding_constraint": binding,
+            "runs_evaluated": len(entries),
+            "new_runs": new_runs,
+            "budget": self.budget,
+            "seed": self.seed,
+            "stopping_reason": stop,
+            "evaluations": [
+                {"weights": list(e["weights"].as_tuple()), "objective": e["objective"], "violation": e["violation"]}
+                for e in entries
+            ],
+        }
+        self.results.write_json("tune.json", doc)
+        return doc
+
+
+def tune(results_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
+    """``Tuner(results_dir, **kwargs).run()``."""
+    return Tuner(results_dir, **kwargs).run()

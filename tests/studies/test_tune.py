@@ -1,0 +1,79 @@
+"""pareto-shev tune: a target under constraints, through the sweep's runner, resumable, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from pareto_shev.cli import app
+from pareto_shev.errors import ConfigError
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import sweep_from_dict
+from pareto_shev.studies.tune import Constraint, Tuner
+
+pytest.importorskip("optuna")
+
+TINY = {"name": "tiny", "cycles": ["udds"], "duration_s": 80, "weights": {"source": "lattice", "step": 0.5}}
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tune")
+    SweepRunner(sweep_from_dict(TINY), out, jobs=1).run()
+    return out
+
+
+def test_tune_finds_a_feasible_optimum_and_resumes(sweep_dir):
+    doc = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6,
+                jobs=1, seed=1).run()  # fmt: skip
+    k = doc["kpis"]["udds"]
+    assert k["rms_speed_error_mps"] <= 0.10 and doc["objective"] == pytest.approx(k["fuel_equivalent_g"])
+    # no evaluated feasible run beats the answer (the tuner reports the best it saw, not the last)
+    feasible = [e["objective"] for e in doc["evaluations"] if max(e["violation"]) <= 0]
+    assert doc["objective"] == min(feasible)
+    assert 0 < doc["new_runs"] <= 6 and doc["binding_constraint"] == "rms_speed_error_mps<=0.1"
+    assert json.loads((sweep_dir / "tune.json").read_text())["weights"] == doc["weights"]
+    from pareto_shev.report.html_report import build_report
+
+    page = build_report(sweep_dir, sweep_dir / "rep").read_text()
+    assert 'id="tune"' in page and "Binding constraint: rms_speed_error_mps&lt;=0.1" in page
+    again = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6,
+                  jobs=1, seed=1).run()  # fmt: skip
+    assert again["new_runs"] == 0 and again["weights"] == doc["weights"]  # re-runs nothing that is stored
+
+
+def test_tuned_weights_reproduce_with_run(sweep_dir, tmp_path):
+    doc = json.loads((sweep_dir / "tune.json").read_text())
+    w = ",".join(repr(x) for x in doc["weights"])
+    res = CliRunner().invoke(app, ["run", "--weights", w, "--duration", "80", "--out", str(tmp_path), "--no-figures"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for kpi in ("fuel_equivalent_g", "rms_speed_error_mps", "J1", "J2"):
+        assert summary[kpi] == pytest.approx(doc["kpis"]["udds"][kpi], rel=1e-9), kpi
+
+
+@pytest.mark.parametrize(
+    ("args", "needle", "code"),
+    [
+        (["--minimise", "nonsense"], "KPI: unknown or non-numeric column 'nonsense'", 2),
+        (["--minimise", "fuel_g", "--subject-to", "rms<0.1"], "subject_to: expected KPI<=VALUE", 2),
+        (["--minimise", "fuel_g", "--subject-to", "x<=abc"], "subject_to: expected KPI<=VALUE", 2),
+        (["--minimise", "fuel_g", "--cycles", "nowhere"], "cycles[0]", 2),
+        (["--minimise", "fuel_g", "--budget", "0"], "budget: must be an integer >= 1", 2),
+        (["--minimise", "fuel_g", "--subject-to", "rms_speed_error_mps<=0.0001", "--budget", "1"],
+         "no run satisfies rms_speed_error_mps<=0.0001", 1),
+    ],
+)  # fmt: skip
+def test_tune_bad_input(sweep_dir, args, needle, code):
+    res = CliRunner().invoke(app, ["tune", str(sweep_dir), *args, "--jobs", "1"])
+    assert res.exit_code == code, res.output
+    assert needle in res.output and "Traceback" not in res.output
+
+
+def test_constraint_parse():
+    c = Constraint.parse(" fuel_g >= 3.5 ")
+    assert (c.kpi, c.op, c.value) == ("fuel_g", ">=", 3.5) and c.violation(4.0) == -0.5
+    with pytest.raises(ConfigError):
+        Constraint.parse("fuel_g == 3")
