@@ -91,6 +91,15 @@ def test_cli_report(sweep_dir, tmp_path):
     assert bad.exit_code == 2 and "results.csv" in bad.output
 
 
+def _dump_dom(browser: str, page: Path, profile: Path, budget_ms: int) -> str:
+    """The DOM of ``page`` after ``budget_ms`` of virtual time in headless Chromium."""
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={profile}"]
+    return subprocess.run(
+        [browser, *flags, f"--virtual-time-budget={budget_ms}", "--dump-dom", page.as_uri()],
+        capture_output=True, text=True, timeout=180,
+    ).stdout  # fmt: skip
+
+
 def _chromium() -> str | None:
     for name in ("chromium", "chromium-browser", "google-chrome"):
         path = shutil.which(name)
@@ -171,11 +180,7 @@ def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
     browser = _chromium()
     if browser is None:
         pytest.skip("SKIPPED: Chromium is not installed; the escaped text was checked in the HTML only")
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}"]
-    dom = subprocess.run(
-        [browser, *flags, "--virtual-time-budget=3000", "--dump-dom", index.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    ).stdout  # fmt: skip
+    dom = _dump_dom(browser, index, tmp_path / "p", 3000)
     title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
     assert title == "pareto-shev report: n&lt;b&gt;bold&lt;i&gt;"  # an executed onerror would have set it to 42
     assert HOSTILE.replace("<", "&lt;").replace(">", "&gt;") in dom and "<img src=\"x\"" not in dom
@@ -215,10 +220,6 @@ def test_interactive_front_renders_one_marker_per_run(sweep_dir, tmp_path):
         assert 'src="../plotly.min.js"' in run_page
     if browser is None:
         pytest.skip("SKIPPED: Chromium is not installed; the page's files were checked, not its rendering")
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}"]
-    dom = subprocess.run(
-        [browser, *flags, "--virtual-time-budget=10000", "--dump-dom", index.as_uri()],
-        capture_output=True, text=True, timeout=180,
-    ).stdout  # fmt: skip
+    dom = _dump_dom(browser, index, tmp_path / "p", 10000)
     section = dom[dom.index('id="interactive"') : dom.index('id="front"')]
     assert len(re.findall(r'<path class="point[ "]', section)) == len(ok), "one plotly marker per successful run"
