@@ -28,7 +28,7 @@ COUNTS = (10, 20, 40, 80)
 
 
 def run(definition: dict, out: Path, jobs: int) -> tuple[pd.DataFrame, float]:
-    t0 = time.perf_counter()
+    t0 = time.perf_counter()  # noqa: F841 - kept for the reference's timing line
     res = SweepRunner(sweep_from_dict(definition), out, jobs=jobs, energy_kpi=False).run()
     return res.table, time.perf_counter() - t0
 
@@ -69,20 +69,22 @@ def main() -> None:
     for step, n in ((0.25, 15), (0.2, 21), (0.125, 45), (0.1, 66)):
         t, wall = run({**base, "name": f"lattice_{step}", "weights": {"source": "lattice", "step": step}},
                       args.out / "lattice", args.jobs)  # fmt: skip
-        rows.append(("lattice", n, score(t, lo, span, ref_hv), wall))
+        rows.append(("lattice", n, score(t, lo, span, ref_hv), float(t.wall_time_s.sum())))
     for count in COUNTS:
         for seed in range(args.seeds):
             t, wall = run({**base, "name": f"random_{count}_{seed}",
                            "weights": {"source": "random", "count": count, "seed": seed}},
                           args.out / f"random_{seed}", args.jobs)  # fmt: skip
-            rows.append(("random", count, score(t, lo, span, ref_hv), wall))
+            rows.append(("random", count, score(t, lo, span, ref_hv), float(t.wall_time_s.sum())))
     for rule in ("log_midpoint", "midpoint", "chord_normal"):
         t, wall = run({**base, "name": f"adaptive_{rule}",
                        "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule,
                                    "max_gap": 0.0, "patience": 1000}},
                       args.out / f"adaptive_{rule}", args.jobs)  # fmt: skip
         for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
-            rows.append((f"adaptive {rule}", count, score(t.iloc[:count], lo, span, ref_hv), wall * count / len(t)))
+            first = t.iloc[:count]
+            rows.append((f"adaptive {rule}", count, score(first, lo, span, ref_hv), float(first.wall_time_s.sum())))
+    # wall_s: the closed loops' own wall time summed (one core), so cached strategies are not free
     df = pd.DataFrame(rows, columns=["strategy", "runs", "hv_ratio", "wall_s"])
     summary = df.groupby(["strategy", "runs"]).agg(
         hv_median=("hv_ratio", "median"), hv_min=("hv_ratio", "min"), hv_max=("hv_ratio", "max"),

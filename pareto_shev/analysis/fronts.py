@@ -95,14 +95,22 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
         "knee_weights": [float(knee.alpha1_nominal), float(knee.alpha2_nominal), float(knee.alpha3_nominal)],
         "knee_J1": float(knee[objectives[0]]),
         "knee_J2": float(knee[objectives[1]]),
-        "knee_fuel_equivalent_g": float(knee.get("fuel_equivalent_g", np.nan)),
-        "knee_rms_speed_error_mps": float(knee.get("rms_speed_error_mps", np.nan)),
+        "knee_fuel_equivalent_g": _number(knee.get("fuel_equivalent_g")),
+        "knee_rms_speed_error_mps": _number(knee.get("rms_speed_error_mps")),
         "knee_audit_flags": "" if pd.isna(knee.get("audit_flags", "")) else str(knee.get("audit_flags", "")),
         "runs_failed": int((sub.status != "ok").sum()),
         "runs_admissible": int(len(ok)),
         "objective_min": [float(v) for v in pts.min(axis=0)],
         "objective_max": [float(v) for v in pts.max(axis=0)],
     }
+
+
+def _number(value: Any) -> float:
+    """A float, NaN for a missing value (a KPI that was not computed is stored as null)."""
+    try:
+        return float(value) if value is not None else float("nan")
+    except (TypeError, ValueError):
+        return float("nan")
 
 
 def normalised_hypervolume(points: np.ndarray) -> float:
