@@ -132,11 +132,17 @@ def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
             if d_rms > 0
             else f"for {-d_rms:.3f} m/s less RMS speed error"
         )
-        parts.append(
-            f"The knee gains {y} by wasting energy: the audit flags it ({_flags(k)}), and it uses {extra:.1f} g "
-            f"({100 * extra / p.fuel_equivalent_g:.1f} %) more equivalent fuel than the pick {tracking}. "
-            "Do not take it as the answer."
-        )
+        if extra > 0:
+            parts.append(
+                f"The knee gains {y} by wasting energy: the audit flags it ({_flags(k)}), and it uses {extra:.1f} g "
+                f"({100 * extra / p.fuel_equivalent_g:.1f} %) more equivalent fuel than the pick {tracking}. "
+                "Do not take it as the answer."
+            )
+        else:
+            parts.append(
+                f"The audit flags the knee ({_flags(k)}), but it uses {-extra:.1f} g less equivalent fuel than the "
+                f"pick {tracking} with a DP gap of {k.dp_gap_pct:.2f} %: a trade of tracking for fuel, not waste."
+            )
     n_flagged = int((flags != "").sum())
     if n_flagged:
         worst = g.ok[flags != ""].sort_values("accel_reversals_per_km", ascending=False).head(5)
