@@ -25,6 +25,74 @@ from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 COUNTS = (10, 20, 40, 80)
+LIBRARY_RUNS = 40
+RMS_BOUND = 0.564
+"""The libraries get admissibility as a constraint RMS speed error <= 0.564 m/s (the reference's best + 0.5)."""
+
+
+def weights_of(x: np.ndarray):
+    from pareto_shev.studies.tune import weights_of as w
+
+    return w(float(x[0]), float(x[1]))
+
+
+def library_runs(method: str, seed: int, out: Path, jobs: int) -> pd.DataFrame:
+    """LIBRARY_RUNS closed loops proposed by an Optuna sampler or pymoo's NSGA-II, through our runner."""
+    from pareto_shev.config.scenario import default_scenario
+    from pareto_shev.studies.results_dir import ResultsDir
+    from pareto_shev.studies.runner import RunExecutor, make_spec
+
+    executor = RunExecutor(ResultsDir(out), jobs=jobs)
+    base = default_scenario()
+    batch = max(1, executor.workers)
+    rows: list[dict] = []
+
+    def evaluate(xs: list[np.ndarray]) -> list[dict]:
+        specs = [make_spec(0, base.replace(weights=weights_of(x)), weights_of(x), method, energy_kpi=False) for x in xs]
+        recs = executor.execute(specs)
+        rows.extend(recs)
+        return recs
+
+    def objectives(r: dict) -> tuple[list[float], float]:
+        if r.get("status") != "ok":
+            return [1e9, 1e9], 1e9
+        return [float(r["J1"]), float(r["J2"])], float(r["rms_speed_error_mps"]) - RMS_BOUND
+
+    if method.startswith("optuna"):
+        import warnings
+
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            kind = optuna.samplers.TPESampler if method == "optuna_tpe" else optuna.samplers.NSGAIISampler
+            extra = {"population_size": 10} if method == "optuna_nsga2" else {}
+            sampler = kind(seed=seed, constraints_func=lambda t: [t.user_attrs["g"]], **extra)
+        study = optuna.create_study(directions=["minimize", "minimize"], sampler=sampler)
+        dists = {"log10_a1": optuna.distributions.FloatDistribution(-3.0, 0.0),
+                 "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
+        while len(rows) < LIBRARY_RUNS:
+            trials = [study.ask(dists) for _ in range(min(batch, LIBRARY_RUNS - len(rows)))]
+            xs = [np.array([t.params["log10_a1"], t.params["fuel_share"]]) for t in trials]
+            for t, r in zip(trials, evaluate(xs)):
+                f, g = objectives(r)
+                t.set_user_attr("g", g)
+                study.tell(t, f)
+    else:
+        from pymoo.algorithms.moo.nsga2 import NSGA2
+        from pymoo.core.problem import Problem
+
+        problem = Problem(n_var=2, n_obj=2, n_ieq_constr=1, xl=np.array([-3.0, 0.0]), xu=np.array([0.0, 1.0]))
+        algorithm = NSGA2(pop_size=10)
+        algorithm.setup(problem, termination=("n_eval", LIBRARY_RUNS), seed=seed, verbose=False)
+        while algorithm.has_next() and len(rows) < LIBRARY_RUNS:
+            pop = algorithm.ask()
+            recs = evaluate(list(pop.get("X")))
+            scored = [objectives(r) for r in recs]
+            pop.set("F", np.array([f for f, _ in scored]), "G", np.array([[g] for _, g in scored]))
+            algorithm.tell(infills=pop)
+    return pd.DataFrame(rows[:LIBRARY_RUNS])
 
 
 def run(definition: dict, out: Path, jobs: int) -> tuple[pd.DataFrame, float]:
@@ -84,6 +152,12 @@ def main() -> None:
         for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
             first = t.iloc[:count]
             rows.append((f"adaptive {rule}", count, score(first, lo, span, ref_hv), float(first.wall_time_s.sum())))
+    for method in ("optuna_tpe", "optuna_nsga2", "pymoo_nsga2"):
+        for seed in range(args.seeds):
+            t = library_runs(method, seed, args.out / f"{method}_{seed}", args.jobs)
+            for count in (10, 20, 40):
+                first = t.iloc[:count]
+                rows.append((method, count, score(first, lo, span, ref_hv), float(first.wall_time_s.sum())))
     # wall_s: the closed loops' own wall time summed (one core), so cached strategies are not free
     df = pd.DataFrame(rows, columns=["strategy", "runs", "hv_ratio", "wall_s"])
     summary = df.groupby(["strategy", "runs"]).agg(
