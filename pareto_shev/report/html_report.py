@@ -275,7 +275,30 @@ def _tune_text(doc: dict[str, Any] | None) -> str:
         f"{', '.join(doc['cycles'])}) subject to {', '.join(doc['subject_to']) or 'admissibility only'}: weights "
         f"({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}), {per_cycle}. Binding constraint: {doc['binding_constraint']}. "
         f"{doc['runs_evaluated']} weightings evaluated, {doc['new_runs']} new closed loops; {doc['stopping_reason']}."
-    )
+    ) + _robustness_text(doc)
+
+
+def _robustness_text(doc: dict[str, Any]) -> str:
+    rob = doc.get("robustness")
+    if not rob:
+        return ""
+
+    def fmt(regret: dict[str, float | None]) -> str:
+        return ", ".join(f"{c} {'n/a' if v is None else f'{v:+.2f} %'}" for c, v in regret.items())
+
+    text = f" Regret of the tuned weights against each cycle's own best evaluated run: {fmt(rob['tuned_regret_pct'])}."
+    home = doc["cycles"][0]
+    only = rob.get(f"{home}_only")
+    if only:
+        w = only["weights"]
+        infeasible = [c for c, ok in only["feasible_on"].items() if not ok]
+        text += (
+            f" Tuned on {home} alone, the pick would be ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}): "
+            f"regret {fmt(only['regret_pct'])}"
+            + (f"; it breaks the constraints on {', '.join(infeasible)}" if infeasible else "")
+            + "."
+        )
+    return text
 
 
 def _schedule_text(schedule: dict[str, Any] | None) -> str:

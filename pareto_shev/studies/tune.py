@@ -204,7 +204,13 @@ class Tuner:
                     pools[c].append(pd.Series(recs[c]))
             obj, viol = score(recs)
             key_w = tuple(round(a, 12) for a in w.as_tuple())
-            evaluated[key_w] = {"weights": w, "records": recs, "objective": obj, "violation": viol}
+            feasible_on = {
+                c: recs[c].get("status") == "ok" and admissible(recs[c], c)
+                and all(con.violation(float(recs[c].get(con.kpi, math.nan))) <= 0 for con in self.constraints)
+                for c in cycles
+            }  # fmt: skip
+            evaluated[key_w] = {"weights": w, "records": recs, "objective": obj, "violation": viol,
+                                "feasible_on": feasible_on}  # fmt: skip
             if trial is None:
                 study.add_trial(optuna.trial.create_trial(params=params_of(w), distributions=dists, value=obj,
                                                           user_attrs={"violation": viol},
@@ -298,7 +304,48 @@ class Tuner:
                 for e in entries
             ],
         }
+        if len(cycles) > 1:
+            doc["robustness"] = self._robustness(entries, best, cycles)
         self.results.write_json("tune.json", doc)
+        return doc
+
+    def _robustness(self, entries: list[dict], best: dict, cycles: list[str]) -> dict[str, Any]:
+        """Each cycle's KPI for the tuned weights against that cycle's best evaluated run under the same
+        constraints (regret in %), and the same for the weights the search would pick on the first
+        cycle alone (among the same evaluated weightings): does a one-cycle tuning carry over?"""
+        kpi = self.minimise
+
+        def value(e: dict, c: str) -> float:
+            v = e["records"][c].get(kpi)
+            return float(v) if v is not None else math.nan
+
+        best_on = {}
+        for c in cycles:
+            pool = [value(e, c) for e in entries if e["feasible_on"][c] and math.isfinite(value(e, c))]
+            best_on[c] = min(pool) if pool else math.nan
+
+        def regret(e: dict) -> dict[str, float | None]:
+            out = {}
+            for c in cycles:
+                b = best_on[c]
+                out[c] = 100.0 * (value(e, c) - b) / abs(b) if math.isfinite(b) and b != 0 else None
+            return out
+
+        home = cycles[0]
+        home_pool = [e for e in entries if e["feasible_on"][home] and math.isfinite(value(e, home))]
+        home_best = min(home_pool, key=lambda e: value(e, home)) if home_pool else None
+        doc: dict[str, Any] = {
+            "cycle_best": best_on,
+            "tuned_regret_pct": regret(best),
+            "tuned_feasible_on": best["feasible_on"],
+        }
+        if home_best is not None:
+            doc[f"{home}_only"] = {
+                "weights": list(home_best["weights"].as_tuple()),
+                "kpi": {c: value(home_best, c) for c in cycles},
+                "regret_pct": regret(home_best),
+                "feasible_on": home_best["feasible_on"],
+            }
         return doc
 
 

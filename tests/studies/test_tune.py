@@ -77,3 +77,16 @@ def test_constraint_parse():
     assert (c.kpi, c.op, c.value) == ("fuel_g", ">=", 3.5) and c.violation(4.0) == -0.5
     with pytest.raises(ConfigError):
         Constraint.parse("fuel_g == 3")
+
+
+def test_tune_across_cycles_reports_regret(sweep_dir):
+    doc = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.5"],
+                cycles=["udds", "hwfet"], aggregate="mean", budget=6, jobs=1, seed=2).run()  # fmt: skip
+    assert set(doc["kpis"]) == {"udds", "hwfet"}
+    mean = (doc["kpis"]["udds"]["fuel_equivalent_g"] + doc["kpis"]["hwfet"]["fuel_equivalent_g"]) / 2
+    assert doc["objective"] == pytest.approx(mean)
+    rob = doc["robustness"]
+    for c in ("udds", "hwfet"):
+        assert rob["tuned_regret_pct"][c] >= -1e-9  # nothing evaluated and feasible beats a cycle's own best
+        assert doc["kpis"][c]["rms_speed_error_mps"] <= 0.5
+    assert rob["udds_only"]["regret_pct"]["udds"] == pytest.approx(0.0)
