@@ -261,6 +261,26 @@ def _baselines_table(base: pd.DataFrame) -> str:
     )
 
 
+def _exploration_text(meta: dict[str, Any], labels: dict[str, str]) -> str:
+    """How an adaptive sweep explored: hypervolume after each round and why each group stopped."""
+    adaptive = meta.get("adaptive")
+    if not adaptive:
+        return ""
+    parts = []
+    for key, reason in adaptive.get("stop_reason", {}).items():
+        hv = [r["hypervolume"].get(key) for r in adaptive.get("rounds", []) if r["hypervolume"].get(key) is not None]
+        runs = adaptive["rounds"][-1]["runs"].get(key) if adaptive.get("rounds") else None
+        trail = " -> ".join(f"{v:.3f}" for v in hv)
+        parts.append(
+            f"{labels.get(key, key)}: {runs} runs, front hypervolume after each round {trail}; stopped: {reason}"
+        )
+    return (
+        f"Explored adaptively ({adaptive.get('rule')} rule, budget {adaptive.get('budget')} runs per group). "
+        + "; ".join(parts)
+        + "."
+    )
+
+
 def _tune_text(doc: dict[str, Any] | None) -> str:
     if not doc:
         return ""
@@ -412,6 +432,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule),
         tune_text=_tune_text(results.read_json("tune.json")),
+        exploration_text=_exploration_text(meta, {g.key: g.label for g in groups}),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
         front_table=Markup(_front_table(groups, distance_m, schedule)),
         fuel_split_table=Markup(_fuel_split_table(groups, meta.get("cycle_energy", {}))),

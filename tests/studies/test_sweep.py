@@ -230,6 +230,10 @@ def test_adaptive_sweep_places_weights_in_rounds_and_resumes(tmp_path):
     assert meta["rounds"][-1]["runs"]["0:udds"] == len(t)
     again = SweepRunner(sweep_from_dict(ADAPTIVE), tmp_path, jobs=1).run()
     assert again.meta["runs_executed_this_call"] == 0 and again.table.run_id.tolist() == t.run_id.tolist()
+    from pareto_shev.report.html_report import build_report
+
+    page = build_report(tmp_path, tmp_path / "rep").read_text()
+    assert 'id="exploration"' in page and "stopped: " in page
 
 
 def test_adaptive_bad_input(tmp_path):
