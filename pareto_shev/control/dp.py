@@ -52,14 +52,36 @@ class DpSettings:
             raise ConfigError(f"dp.soc_final_tolerance: must be > 0, got {self.soc_final_tolerance!r}")
 
 
-def _stage(scenario: Scenario, soc: np.ndarray, demand: float, engine: np.ndarray, soc_grid, v_next):
+@dataclass(frozen=True)
+class _Bounds:
+    """The battery's power interval at every SOC of a grid, as its few distinct rows (the interval is
+    the same everywhere but within about 1e-3 of the SOC box), so that a stage evaluates the exact
+    current once per distinct interval instead of once per grid point."""
+
+    lo: np.ndarray  # (k,) distinct lower bounds [kW]
+    hi: np.ndarray  # (k,)
+    row: np.ndarray  # (n,) index of each grid point's interval
+
+    @classmethod
+    def of(cls, scenario: Scenario, soc: np.ndarray) -> _Bounds:
+        lo, hi = bat.power_bounds_kw_vec(scenario.battery, soc, scenario.controller.dt_s)
+        if soc.size == 1:
+            return cls(lo, hi, np.zeros(1, dtype=int))
+        pairs, row = np.unique(np.stack([lo, hi], axis=1), axis=0, return_inverse=True)
+        return cls(pairs[:, 0], pairs[:, 1], row.ravel())
+
+
+def _stage(
+    scenario: Scenario, soc: np.ndarray, demand: float, engine: np.ndarray, soc_grid, v_next,
+    bounds: _Bounds | None = None,
+):  # fmt: skip
     """Cost of every (soc, engine power) pair at one step: fuel + interpolated cost-to-go."""
-    lo, hi = bat.power_bounds_kw_vec(scenario.battery, soc, scenario.controller.dt_s)
+    b = bounds or _Bounds.of(scenario, soc)
     pb_raw = demand - engine[None, :]
-    pb = np.maximum(pb_raw, lo[:, None])  # a surplus goes to friction
-    feasible = pb_raw <= hi[:, None] + 1e-12
-    pb = np.minimum(pb, hi[:, None])
-    current = bat.current_a_vec(scenario.battery, pb)
+    pb_k = np.minimum(np.maximum(pb_raw, b.lo[:, None]), b.hi[:, None])  # a surplus goes to friction
+    feasible = (pb_raw <= b.hi[:, None] + 1e-12)[b.row]
+    pb = pb_k[b.row]
+    current = bat.current_a_vec(scenario.battery, pb_k)[b.row]
     soc_next = soc[:, None] - current * scenario.controller.dt_s / scenario.battery.capacity_c
     fuel = eng.fuel_rate_gps(scenario.engine, engine[None, :]) * scenario.controller.dt_s
     cost = fuel + np.interp(soc_next.ravel(), soc_grid, v_next).reshape(soc_next.shape)
@@ -128,7 +150,8 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
     n = len(demand_kw)
     ctg = np.empty((n + 1, grid.size))
     ctg[n] = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
+    bounds = _Bounds.of(scenario, grid)
     for t in range(n - 1, -1, -1):
-        cost, _ = _stage(scenario, grid, float(demand_kw[t]), engine, grid, ctg[t + 1])
+        cost, _ = _stage(scenario, grid, float(demand_kw[t]), engine, grid, ctg[t + 1], bounds)
         ctg[t] = np.minimum(cost.min(axis=1), INFEASIBLE_G)
     return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started)
