@@ -251,7 +251,9 @@ def tune(
     ] = None,
     cycles: Annotated[str | None, typer.Option(help="Comma-separated cycles to hold it on [the group's].")] = None,
     aggregate: Annotated[str, typer.Option(help="worst or mean of the KPI over the cycles.")] = "worst",
-    policy: Annotated[str, typer.Option(help="fixed (weights held through the run).")] = "fixed",
+    policy: Annotated[
+        str, typer.Option(help="fixed (weights held) or schedule (logistic, Shen et al. 2018).")
+    ] = "fixed",
     group: Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenario is tuned [the first].")] = None,
     budget: Annotated[int, typer.Option(help="Closed-loop runs the search may propose beyond the seeds.")] = 25,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")] = -1,

@@ -25,6 +25,7 @@ import pandas as pd
 
 from pareto_shev.analysis.admissible import admissible_mask
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError, ParetoShevError
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.summary import RESULT_KPIS
@@ -32,7 +33,9 @@ from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
 from pareto_shev.studies.runner import RunExecutor, check_jobs, make_spec
 
 AGGREGATES = ("worst", "mean")
-POLICIES = ("fixed",)
+POLICIES = ("fixed", "schedule")
+SCHEDULE_BOUNDS = {"steepness": (0.01, 20.0), "midpoint": (0.0, 10.0), "alpha1_low": (0.0, 1.0),
+                   "alpha1_high": (0.0, 1.0), "fuel_share": (0.0, 1.0)}  # fmt: skip
 A1_LOG10_MIN = -3.0
 _CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=)\s*([-+0-9.eE]+)\s*$")
 
@@ -91,7 +94,9 @@ class Tuner:
     subject_to : constraints "KPI<=VALUE" / "KPI>=VALUE".
     cycles : cycles to hold the constraints and aggregate the objective on (default: the group's).
     aggregate : "worst" or "mean" over cycles.
-    policy : "fixed" (weights held through the run).
+    policy : "fixed" (weights held through the run) or "schedule" (the logistic schedule of
+        ``control.weight_policies``: steepness, midpoint, a1 range and fuel share searched; the result
+        carries a control run at the schedule's mean weights held fixed).
     group : "GROUP:CYCLE" of the scenario to tune (default: the first).
     budget : closed-loop runs the sampler may propose beyond the seeds (a run on each cycle counts once);
         runs already stored are not run again, so a resumed search costs only what is missing.
@@ -130,9 +135,7 @@ class Tuner:
         if self.aggregate not in AGGREGATES:
             raise ConfigError(f"aggregate: must be one of {', '.join(AGGREGATES)}, got {self.aggregate!r}")
         if self.policy not in POLICIES:
-            raise ConfigError(
-                f"policy: must be one of {', '.join(POLICIES)} (schedules: fit-schedule), got {self.policy!r}"
-            )
+            raise ConfigError(f"policy: must be one of {', '.join(POLICIES)}, got {self.policy!r}")
         if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
             raise ConfigError(f"budget: must be an integer >= 1, got {self.budget!r}")
         check_jobs(self.jobs)
@@ -168,8 +171,25 @@ class Tuner:
         evaluated: dict[tuple, dict[str, Any]] = {}  # weights -> {cycle: record}
         new_runs = 0
 
-        def specs_for(w: Weights):
-            return [make_spec(g, base.replace(cycle=c, weights=w), w, "tune") for c in cycles]
+        schedule = self.policy == "schedule"
+        q = (base.controller.q_position_per_m2, base.controller.q_speed_per_mps2)
+
+        def specs_for(cand):
+            if schedule:  # the policy sets the weights at every step; the scenario's are not used
+                return [make_spec(g, base.replace(cycle=c), base.weights, "tune", policy=cand) for c in cycles]
+            return [make_spec(g, base.replace(cycle=c, weights=cand), cand, "tune") for c in cycles]
+
+        def key_of(cand) -> tuple:
+            values = cand.to_dict().values() if schedule else cand.as_tuple()
+            return tuple(round(float(a), 12) for a in values)
+
+        def candidate(params: dict[str, float]):
+            if schedule:
+                lo, hi = sorted((params["alpha1_low"], params["alpha1_high"]))
+                return LogisticSchedule(steepness=params["steepness"], midpoint=params["midpoint"], alpha1_low=lo,
+                                        alpha1_high=hi, fuel_share=params["fuel_share"], q_position_per_m2=q[0],
+                                        q_speed_per_mps2=q[1])  # fmt: skip
+            return weights_of(params["log10_a1"], params["fuel_share"])
 
         def score(recs: dict[str, dict[str, Any]]) -> tuple[float, list[float]]:
             vals = [float(recs[c].get(self.minimise, math.nan)) if recs[c].get("status") == "ok" else math.nan
@@ -195,22 +215,35 @@ class Tuner:
                                                  n_startup_trials=5)  # fmt: skip
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         study = optuna.create_study(direction="minimize", sampler=sampler)
-        dists = {"log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
-                 "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
+        if schedule:
+            dists = {name: optuna.distributions.FloatDistribution(lo, hi, log=name == "steepness")
+                     for name, (lo, hi) in SCHEDULE_BOUNDS.items()}  # fmt: skip
+        else:
+            dists = {"log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
+                     "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
 
-        def record(w: Weights, recs: dict[str, dict[str, Any]], trial=None) -> None:
+        def record(cand, recs: dict[str, dict[str, Any]], trial=None) -> None:
             for c in cycles:
                 if recs[c].get("status") == "ok" and c != home:
                     pools[c].append(pd.Series(recs[c]))
             obj, viol = score(recs)
-            key_w = tuple(round(a, 12) for a in w.as_tuple())
+            key_w = key_of(cand)
+            if schedule:  # a schedule's run records the mean weights in force
+                h = recs[cycles[0]]
+                w = (
+                    Weights(h.get("alpha1", 1.0), h.get("alpha2", 0.0), h.get("alpha3", 0.0))
+                    if h.get("status") == "ok"
+                    else base.weights
+                )
+            else:
+                w = cand
             feasible_on = {
                 c: recs[c].get("status") == "ok" and admissible(recs[c], c)
                 and all(con.violation(float(recs[c].get(con.kpi, math.nan))) <= 0 for con in self.constraints)
                 for c in cycles
             }  # fmt: skip
-            evaluated[key_w] = {"weights": w, "records": recs, "objective": obj, "violation": viol,
-                                "feasible_on": feasible_on}  # fmt: skip
+            evaluated[key_w] = {"weights": w, "candidate": cand, "records": recs, "objective": obj,
+                                "violation": viol, "feasible_on": feasible_on}  # fmt: skip
             if trial is None:
                 study.add_trial(optuna.trial.create_trial(params=params_of(w), distributions=dists, value=obj,
                                                           user_attrs={"violation": viol},
@@ -221,6 +254,8 @@ class Tuner:
 
         # seeds: the group's own runs (on its cycle); with other cycles, the best few are evaluated there too
         seeds = table[(table.group == g) & (table.cycle == home) & (table.status == "ok")]
+        if schedule:  # the static runs are another policy: the schedule's search starts from its own trials
+            seeds = seeds.iloc[0:0]
         seeds = seeds.sort_values(self.minimise)
         if len(cycles) > 1 or home not in cycles:
             seeds = seeds.head(3)
@@ -238,8 +273,8 @@ class Tuner:
             trials, specs = [], []
             while len(trials) < batch and proposed + len(cycles) * (len(trials) + 1) <= self.budget:
                 t = study.ask(dists)
-                w = weights_of(t.params["log10_a1"], t.params["fuel_share"])
-                if tuple(round(a, 12) for a in w.as_tuple()) in evaluated:
+                w = candidate(t.params)
+                if key_of(w) in evaluated:
                     study.tell(t, state=optuna.trial.TrialState.PRUNED)
                     continue
                 trials.append((t, w))
@@ -256,7 +291,8 @@ class Tuner:
             if self.progress is not None:
                 feasible = [e["objective"] for e in evaluated.values() if max(e["violation"], default=0) <= 0]
                 self.progress(new_runs, self.budget, min(feasible, default=math.nan))
-        return self._write(key, cycles, evaluated, new_runs, stop)
+        doc = self._write(key, cycles, evaluated, new_runs, stop, specs_for if schedule else None, executor)
+        return doc
 
     def _rule(self):
         from pareto_shev.analysis.admissible import AdmissibleRule
@@ -264,7 +300,9 @@ class Tuner:
         meta = self.results.meta().get("admissible") or {}
         return AdmissibleRule(**meta) if meta else AdmissibleRule()
 
-    def _write(self, key: str, cycles: list[str], evaluated: dict, new_runs: int, stop: str) -> dict[str, Any]:
+    def _write(
+        self, key: str, cycles: list[str], evaluated: dict, new_runs: int, stop: str, schedule_specs=None, executor=None
+    ) -> dict[str, Any]:
         entries = list(evaluated.values())
         feasible = [e for e in entries if max(e["violation"], default=0.0) <= 0 and math.isfinite(e["objective"])]
         if not feasible:
@@ -306,8 +344,29 @@ class Tuner:
         }
         if len(cycles) > 1:
             doc["robustness"] = self._robustness(entries, best, cycles)
+        if schedule_specs is not None:
+            doc["schedule"] = best["candidate"].to_dict()
+            doc["control_fixed_mean"] = self._fixed_mean_control(best, cycles, schedule_specs, executor)
         self.results.write_json("tune.json", doc)
         return doc
+
+    def _fixed_mean_control(self, best: dict, cycles: list[str], specs_for, executor) -> dict[str, Any]:
+        """The schedule's mean weights held fixed (a constant schedule): if it matches the schedule, the gain
+        came from the weights' level, not from varying them."""
+        w = best["weights"]
+        rest = w.alpha2 + w.alpha3
+        share = w.alpha2 / rest if rest > 0 else 0.5
+        c = best["candidate"]
+        fixed = LogisticSchedule(steepness=0.0, midpoint=0.0, alpha1_low=w.alpha1, alpha1_high=w.alpha1,
+                                 fuel_share=share, q_position_per_m2=c.q_position_per_m2,
+                                 q_speed_per_mps2=c.q_speed_per_mps2)  # fmt: skip
+        recs = executor.execute(specs_for(fixed))
+        values = [float(r.get(self.minimise, math.nan)) for r in recs]
+        return {
+            "weights": [w.alpha1, w.alpha2, w.alpha3],
+            "objective": max(values) if self.aggregate == "worst" else float(np.mean(values)),
+            "kpis": {r["cycle"]: {k: r.get(k) for k in RESULT_KPIS} for r in recs},
+        }
 
     def _robustness(self, entries: list[dict], best: dict, cycles: list[str]) -> dict[str, Any]:
         """Each cycle's KPI for the tuned weights against that cycle's best evaluated run under the same

@@ -90,3 +90,14 @@ def test_tune_across_cycles_reports_regret(sweep_dir):
         assert rob["tuned_regret_pct"][c] >= -1e-9  # nothing evaluated and feasible beats a cycle's own best
         assert doc["kpis"][c]["rms_speed_error_mps"] <= 0.5
     assert rob["udds_only"]["regret_pct"]["udds"] == pytest.approx(0.0)
+
+
+def test_tune_a_schedule_with_its_fixed_mean_control(sweep_dir):
+    doc = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.2"], policy="schedule",
+                budget=4, jobs=1, seed=0).run()  # fmt: skip
+    s = doc["schedule"]
+    assert doc["policy"] == "schedule" and 0 <= s["alpha1_low"] <= s["alpha1_high"] <= 1
+    assert doc["kpis"]["udds"]["rms_speed_error_mps"] <= 0.2
+    control = doc["control_fixed_mean"]
+    assert control["weights"] == pytest.approx(doc["weights"]) and "udds" in control["kpis"]
+    assert sum(doc["weights"]) == pytest.approx(1.0)
