@@ -30,12 +30,17 @@ def front_objectives(rows: pd.DataFrame) -> tuple[str, str]:
     return ENERGY_OBJECTIVES if sets == {"energy"} else PAPER_OBJECTIVES
 
 
-def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
-    """The runs that count: successful and, where the table says so, admissible."""
-    ok = table.status == "ok"
+def counted(table: pd.DataFrame) -> np.ndarray:
+    """True for the runs that count: successful and, where the table says so, admissible."""
+    ok = (table.status == "ok").to_numpy().copy()
     if "is_admissible" in table:
-        ok &= table["is_admissible"].fillna(False).astype(bool)
-    return table[ok]
+        ok &= table["is_admissible"].fillna(False).astype(bool).to_numpy()
+    return ok
+
+
+def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
+    """The runs that count (:func:`counted`)."""
+    return table[counted(table)]
 
 
 def knee_row(ok: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> pd.Series | None:
@@ -128,10 +133,7 @@ def pareto_front(table: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECT
     parts = []
     for _, sub in table.groupby(["group", "cycle"]):
         pts = np.array(sub[list(objectives)], dtype=float)
-        counted = (sub.status == "ok").to_numpy().copy()
-        if "is_admissible" in sub:
-            counted &= sub["is_admissible"].fillna(False).astype(bool).to_numpy()
-        pts[~counted] = np.nan
+        pts[~counted(sub)] = np.nan
         parts.append(sub[is_nondominated(pts)].sort_values(list(objectives)))
     if not parts:
         return table.iloc[0:0]

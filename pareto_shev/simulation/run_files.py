@@ -1,4 +1,5 @@
-"""Writing and reading one run's results: ``trajectory.csv`` and ``summary.json``."""
+"""Writing one run's results, ``trajectory.csv`` and ``summary.json`` (a results directory's runs are read
+through ``studies.results_dir``)."""
 
 from __future__ import annotations
 
@@ -6,8 +7,6 @@ import json
 import math
 from pathlib import Path
 from typing import Any
-
-import pandas as pd
 
 from pareto_shev.simulation.closed_loop import RunResult
 
@@ -39,8 +38,3 @@ def write_run(result: RunResult, out_dir: Path) -> dict[str, Path]:
     summary_path = out_dir / "summary.json"
     write_json(summary_path, result.summary)
     return {"trajectory": traj_path, "summary": summary_path}
-
-
-def read_trajectory(path: Path) -> pd.DataFrame:
-    """Read a trajectory table written by :func:`write_run`."""
-    return pd.read_csv(path, keep_default_na=True, dtype={"solver_status": str})

@@ -92,16 +92,23 @@ def propose(
     admissible: AdmissibleRule | None = None,
     per_group: int = 1,
     groups: set[int | tuple[int, str]] | None = None,
+    fronts: dict[tuple[int, str], dict[str, Any] | None] | None = None,
 ) -> list[tuple[float, RunSpec]]:
-    """(gap, spec) proposals, up to ``per_group`` per group (``groups``: only these), largest gaps first."""
+    """(gap, spec) proposals, up to ``per_group`` per group (``groups``: only these), largest gaps first.
+
+    ``fronts``: the groups' :func:`front_gaps` when the caller has them for these specs and records.
+    """
     admissible = admissible or AdmissibleRule()
     seen = {_key(s.group, s.cycle, s.nominal) for s in specs}
     out: list[tuple[float, RunSpec]] = []
     for g, sc in bases:
         if groups is not None and (g, sc.cycle) not in groups:
             continue
-        front = front_gaps([(s, records.get(s.run_id, {})) for s in specs if s.group == g and s.cycle == sc.cycle],
-                           admissible)  # fmt: skip
+        if fronts is not None and (g, sc.cycle) in fronts:
+            front = fronts[(g, sc.cycle)]
+        else:
+            rows = [(s, records.get(s.run_id, {})) for s in specs if s.group == g and s.cycle == sc.cycle]
+            front = front_gaps(rows, admissible)
         if front is None:
             continue
         taken = 0

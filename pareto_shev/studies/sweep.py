@@ -216,7 +216,8 @@ class SweepRunner:
             per_group = max(1, -(-self.executor.workers // len(active)))  # keep every worker busy
             new = []
             for _gap, spec in propose(bases, specs, self.records, make, rule=plan.rule,
-                                     admissible=self.sweep.admissible, per_group=per_group, groups=active):  # fmt: skip
+                                     admissible=self.sweep.admissible, per_group=per_group, groups=active,
+                                     fronts=stats):  # fmt: skip
                 k = (spec.group, spec.cycle)
                 if count[k] < plan.budget:
                     new.append(spec)

@@ -191,7 +191,7 @@ class Tuner:
                                         q_speed_per_mps2=q[1])  # fmt: skip
             return weights_of(params["log10_a1"], params["fuel_share"])
 
-        def score(recs: dict[str, dict[str, Any]]) -> tuple[float, list[float]]:
+        def score(recs: dict[str, dict[str, Any]], adm: dict[str, bool]) -> tuple[float, list[float]]:
             vals = [float(recs[c].get(self.minimise, math.nan)) if recs[c].get("status") == "ok" else math.nan
                     for c in cycles]  # fmt: skip
             obj = max(vals) if self.aggregate == "worst" else float(np.mean(vals))
@@ -199,7 +199,7 @@ class Tuner:
                 max(con.violation(float(recs[c].get(con.kpi, math.nan))) for c in cycles) for con in self.constraints
             ]
             # a run that does not drive its cycle is never a feasible answer
-            viol.append(0.0 if all(admissible(recs[c], c) for c in cycles) else 1.0)
+            viol.append(0.0 if all(adm.values()) else 1.0)
             return (obj if math.isfinite(obj) else math.inf), viol
 
         pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()] for c in cycles}
@@ -226,7 +226,8 @@ class Tuner:
             for c in cycles:
                 if recs[c].get("status") == "ok" and c != home:
                     pools[c].append(pd.Series(recs[c]))
-            obj, viol = score(recs)
+            adm = {c: recs[c].get("status") == "ok" and admissible(recs[c], c) for c in cycles}
+            obj, viol = score(recs, adm)
             key_w = key_of(cand)
             if schedule:  # a schedule's run records the mean weights in force
                 h = recs[cycles[0]]
@@ -238,7 +239,7 @@ class Tuner:
             else:
                 w = cand
             feasible_on = {
-                c: recs[c].get("status") == "ok" and admissible(recs[c], c)
+                c: adm[c]
                 and all(con.violation(float(recs[c].get(con.kpi, math.nan))) <= 0 for con in self.constraints)
                 for c in cycles
             }  # fmt: skip
