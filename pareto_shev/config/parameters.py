@@ -15,7 +15,7 @@ from pareto_shev.errors import ConfigError
 
 POWER_BALANCES = ("physical", "paper")
 WHEEL_POWER_SPEEDS = ("midpoint", "start")
-SOLVER_BACKENDS = ("fast", "cvxpy")
+SOLVER_BACKENDS = ("dense", "fast", "cvxpy")
 OBJECTIVE_SETS = ("paper", "energy")
 
 
@@ -262,8 +262,10 @@ class ControllerSettings:
         or "paper" (P_r = eta_m (P_e + P_b) in both directions: 108 % efficient regeneration).
     wheel_power_speed : speed at which wheel power is evaluated over a step: "midpoint"
         ((v(t)+v(t+1))/2, exact kinetic energy balance) or "start" (v(t), the paper's P = F v).
-    backend : "fast" (one affine map from parameters to solver data, one persistent Clarabel
-        solver updated in place) or "cvxpy" (``problem.solve`` every step; the reference).
+    backend : "dense" (the QP condensed onto accelerations and battery powers from the same
+        compiled data, solved by DAQP's active-set method warm-started step to step; the default),
+        "fast" (one affine map from parameters to solver data, one persistent Clarabel solver
+        updated in place) or "cvxpy" (``problem.solve`` every step; the reference).
     objectives : the controller's objective set: "paper" (P2: a1 J_m + a2 J_f + a3 J_b) or "energy"
         (a1 tracking + max(a1, effort_weight_min) effort + a2 equivalent fuel + a3 charge floor; README).
     energy_price_g_per_soc : "energy" set: price of charge at SOC_r [g per unit SOC]; 0 = the co-state
@@ -287,7 +289,7 @@ class ControllerSettings:
     sqp_tolerance_mps2: float = 0.5
     power_balance: str = "physical"
     wheel_power_speed: str = "midpoint"
-    backend: str = "fast"
+    backend: str = "dense"
     objectives: str = "paper"
     energy_price_g_per_soc: float = 0.0
     price_feedback_per_soc: float = 1.0

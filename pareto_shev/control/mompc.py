@@ -30,7 +30,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.charge_price import charge_price_g_per_soc, current_curvature_a_per_kw2
 from pareto_shev.control.horizon_problem import HorizonProblem, build_horizon_problem
 from pareto_shev.control.interface import Decision, Observation
-from pareto_shev.control.solvers import make_solver
+from pareto_shev.control.backends import make_solver
 from pareto_shev.model import battery as bat
 from pareto_shev.model.vehicle import resistance_force_n, speed_factor, wheel_power_and_gradient
 
@@ -41,7 +41,7 @@ FRICTION_MARGIN_KW = 0.05
 class MompcController:
     """Receding-horizon solver of the convexified P2 for one scenario.
 
-    The cvxpy problem is built once (and compiled once, for the fast backend); each call of
+    The cvxpy problem is built once (and compiled once, for the dense and fast backends); each call of
     :meth:`step` only sets parameter values and re-solves.
 
     Parameters
@@ -49,7 +49,7 @@ class MompcController:
     scenario
         Vehicle, powertrain and controller settings; ``scenario.weights`` are the initial weights.
     backend
-        "fast" or "cvxpy"; default ``scenario.controller.backend``.
+        "dense", "fast" or "cvxpy"; default ``scenario.controller.backend``.
     """
 
     def __init__(self, scenario: Scenario, backend: str | None = None) -> None:
@@ -174,7 +174,7 @@ class MompcController:
             if moved <= self.scenario.controller.sqp_tolerance_mps2:
                 break
         if solved is None:
-            return self._fallback(status, solve_time, iterations)
+            return self._fallback(status, solve_time, iterations, obs.speed_mps)
         self._plan_u = solved[sl["u"]].copy()
         self._plan_v = np.concatenate(([obs.speed_mps], solved[sl["ev"]] + obs.ref_speed_mps[1:]))
         self._plan_pb = solved[sl["pb"]].copy()
@@ -190,11 +190,12 @@ class MompcController:
             plan_battery_kw=self._plan_pb,
         )
 
-    def _fallback(self, status: str, solve_time: float, iterations: int) -> Decision:
+    def _fallback(self, status: str, solve_time: float, iterations: int, speed_mps: float) -> Decision:
         """Apply the previous plan shifted by one step (the paper's feasible u~)."""
-        if self._plan_u is None:
+        if self._plan_u is None:  # no plan yet: hold the speed, the battery idle
             u = np.zeros(self.n)
             pb = np.zeros(self.n)
+            self._plan_v = np.full(self.n + 1, speed_mps)
         else:
             u = np.concatenate((self._plan_u[1:], [0.0]))
             pb = np.concatenate((self._plan_pb[1:], self._plan_pb[-1:]))

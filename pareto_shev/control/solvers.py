@@ -82,6 +82,7 @@ class CompiledMap:
     cones: list
     n_z: int
     weight_columns: np.ndarray  # columns of theta that the weights occupy
+    n_eq: int  # the first n_eq rows of A are equalities (the zero cone), the rest A x <= b
 
 
 def _param_layout(hp: HorizonProblem) -> list[tuple[str, int, int]]:
@@ -167,7 +168,7 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
     if dims.soc or dims.exp or dims.psd or dims.p3d:
         raise SolverError("the horizon problem unexpectedly needs cones beyond zero and nonnegative")
     weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in WEIGHT_PARAMS])
-    cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, cones, n_x, weight_cols)
+    cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, cones, n_x, weight_cols, int(dims.zero))
 
     rng = np.random.default_rng(seed)
     theta = np.concatenate([rng.uniform(0.1, 1.0, n_theta), [1.0]])
@@ -243,12 +244,3 @@ class FastClarabelSolver:
         if status != "Solved":
             return SolveResult(False, status, None)
         return SolveResult(True, "optimal", np.asarray(sol.x, dtype=float))
-
-
-def make_solver(hp: HorizonProblem, backend: str) -> HorizonSolver:
-    """The solver for ``backend`` ("fast" or "cvxpy")."""
-    if backend == "fast":
-        return FastClarabelSolver(hp)
-    if backend == "cvxpy":
-        return CvxpySolver(hp)
-    raise SolverError(f"unknown backend {backend!r}")

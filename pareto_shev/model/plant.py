@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.model import battery as bat
 from pareto_shev.model import engine as eng
-from pareto_shev.model.vehicle import speed_factor, traction_force_n, wheel_power_w
+from pareto_shev.model.vehicle import resistance_scalar_n, speed_factor, traction_force_n, wheel_power_w
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,13 +115,31 @@ class Plant:
         veh = self.vehicle
         lo = -speed / self.dt
         hi = (veh.speed_max_mps - speed) / self.dt
+        resistance = resistance_scalar_n(veh, grade)
         if traction_force_n(veh, lo, speed, grade, self.kappa) < veh.force_min_n:
-            lo = -_largest_true(
-                lambda a: traction_force_n(veh, -a, speed, grade, self.kappa) >= veh.force_min_n, 0.0, -lo
-            )
+            lo = self._accel_at_force(veh.force_min_n, speed, grade, resistance, inside=1.0)
         if traction_force_n(veh, hi, speed, grade, self.kappa) > veh.force_max_n:
-            hi = _largest_true(lambda a: traction_force_n(veh, a, speed, grade, self.kappa) <= veh.force_max_n, lo, hi)
+            hi = self._accel_at_force(veh.force_max_n, speed, grade, resistance, inside=-1.0)
         return lo, hi
+
+    def _accel_at_force(self, force_n: float, speed: float, grade: float, resistance: float, inside: float) -> float:
+        """The acceleration whose traction force is ``force_n``, on the side ``inside`` of the box.
+
+        F(a) = m a + C_A (v + kappa a)^2 + R is increasing in a on the physical branch, so the
+        root is the larger one of the quadratic, in the form that stays accurate as kappa -> 0;
+        it is then moved by a few ulps until F(a) is inside the box (``inside`` = +1 for the lower
+        bound, -1 for the upper).
+        """
+        veh, k = self.vehicle, self.kappa
+        quad = veh.drag_coeff_n_per_mps2 * k * k
+        lin = veh.mass_kg + 2.0 * veh.drag_coeff_n_per_mps2 * speed * k
+        const = veh.drag_coeff_n_per_mps2 * speed * speed + resistance - force_n
+        accel = -2.0 * const / (lin + math.sqrt(max(lin * lin - 4.0 * quad * const, 0.0)))
+        for _ in range(8):
+            if inside * (traction_force_n(veh, accel, speed, grade, k) - force_n) >= 0.0:
+                break
+            accel = math.nextafter(accel, inside * math.inf)
+        return accel
 
     def step(
         self, state: PlantState, accel_cmd: float, battery_cmd_kw: float, grade: float

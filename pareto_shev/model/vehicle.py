@@ -26,6 +26,12 @@ def resistance_force_n(vehicle: Vehicle, grade: float | np.ndarray) -> float | n
     return vehicle.mass_kg * vehicle.gravity_mps2 * (vehicle.rolling_coeff * np.cos(theta) + np.sin(theta))
 
 
+def resistance_scalar_n(vehicle: Vehicle, grade: float) -> float:
+    """:func:`resistance_force_n` for one grade (scalar, fast)."""
+    theta = math.atan(grade)
+    return vehicle.mass_kg * vehicle.gravity_mps2 * (vehicle.rolling_coeff * math.cos(theta) + math.sin(theta))
+
+
 def traction_force_n(vehicle: Vehicle, accel: float, speed: float, grade: float, kappa: float) -> float:
     """F_t = m u + C_A v_p^2 + m g (f cos(theta) + sin(theta)) for one step [N] (scalar, fast)."""
     vp = speed + kappa * accel

@@ -1,0 +1,332 @@
+"""The dense backend: the horizon QP condensed onto its free decisions and solved by DAQP.
+
+The condensed problem is derived from cvxpy's own data, through the same compiled affine map
+(:func:`pareto_shev.control.solvers.compile_map`) the Clarabel fast path uses, so the two
+backends cannot drift apart: whatever the horizon problem says, both solve it.
+
+Structure (found once per compiled map, from the data, not assumed from the model's text):
+the equality rows E x = e determine the dependent decisions (the predicted states and the
+engine power) from the free ones z_f (accelerations, battery powers, the energy set's floor
+slack): with E = [E_f, E_d] by columns and E_d square and nonsingular,
+
+    x = T z_f + t,  T = [I; -E_d^-1 E_f],  t = [0; E_d^-1 e].
+
+The cost 0.5 x'P x + q'x becomes 0.5 z_f'(T'P T) z_f + (T'(P t + q))' z_f (P is diagonal in
+both objective sets, which the map checks) and the inequality rows G x <= g become
+(G T) z_f <= g - G t. Pairs of rows that bound the same expression from both sides are merged
+into one two-sided row, and rows that bound a single free decision by constants become DAQP's
+simple bounds. Each solve is a 4n x 4n linear solve plus a few small products, then one DAQP
+solve warm-started from the previous active set.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from scipy.linalg.lapack import dtrtrs
+
+from pareto_shev.control.horizon_problem import HorizonProblem
+from pareto_shev.control.solvers import (
+    _MAP_CACHE,
+    CompiledMap,
+    SolveResult,
+    _param_layout,
+    _theta,
+    compile_map,
+    problem_key,
+)
+from pareto_shev.errors import SolverError
+
+DAQP_INF = 1e30
+"""DAQP's 'no bound' (its DAQP_INF)."""
+
+DAQP_SETTINGS = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 1000}
+"""Tighter than DAQP's defaults (1e-6 primal): the closed loop compares against Clarabel at 1e-6."""
+
+_FREE_BLOCKS = ("u", "pb")
+
+
+@dataclass
+class CondensedLayout:
+    """Index sets of the condensing, found once from a compiled map (see module docstring)."""
+
+    free: np.ndarray  # columns of x that are free decisions (z_f)
+    dep: np.ndarray  # columns of x fixed by the equality rows
+    eq_rows: np.ndarray
+    upper_rows: np.ndarray  # inequality row r: G_r x <= g_r, two-sided with lower_rows (or -1)
+    lower_rows: np.ndarray  # row r' with G_r' = -G_r (its bound is -g_r'), -1 when one-sided
+    simple_upper: np.ndarray  # simple bounds of the free decisions (constant rows +-z_j <= g)
+    simple_lower: np.ndarray
+    diag_index: np.ndarray  # positions of P's diagonal in the pattern's value vector
+    n_x: int
+    triangular: tuple[np.ndarray, np.ndarray] | None  # (rows, cols) making E_d lower triangular
+
+
+def _dense(values: np.ndarray, pattern) -> np.ndarray:
+    out = np.zeros(pattern.shape)
+    rows = pattern.indices
+    cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+    out[rows, cols] = values
+    return out
+
+
+def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> CondensedLayout:
+    """Find the free/dependent split, the two-sided row pairs and the simple bounds of ``hp``."""
+    sl = hp.slices()
+    n_x = cmap.n_z
+    free = np.concatenate([np.arange(n_x)[sl[b]] for b in _FREE_BLOCKS] + [np.arange(6 * hp.horizon, n_x)])
+    dep = np.setdiff1d(np.arange(n_x), free)
+    n_eq = cmap.n_eq
+    eq_rows = np.arange(n_eq)
+    if eq_rows.size != dep.size:
+        raise SolverError(
+            f"the dense backend needs as many equality rows as dependent decisions ({eq_rows.size} vs {dep.size})"
+        )
+    rng = np.random.default_rng(seed)
+    n_theta = cmap.A.shape[1]
+    samples = []
+    for _ in range(2):
+        theta = np.concatenate([rng.uniform(0.1, 1.0, n_theta - 1), [1.0]])
+        samples.append((_dense(cmap.A @ theta, cmap.A_pattern), cmap.b @ theta))
+    for A, _ in samples:
+        if abs(np.linalg.det(A[np.ix_(eq_rows, dep)])) < 1e-12:
+            raise SolverError("the dense backend's dependent block is singular at a random parameter point")
+    P_samples = [_dense(cmap.P @ np.concatenate([rng.uniform(0.1, 1.0, n_theta - 1), [1.0]]), cmap.P_pattern)]
+    for P in P_samples:
+        if np.count_nonzero(P - np.diag(np.diag(P))):
+            raise SolverError("the dense backend assumes a diagonal cost Hessian; use controller.backend = 'fast'")
+    pattern = cmap.P_pattern
+    cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+    diag_index = np.full(n_x, -1)
+    diag_index[pattern.indices[pattern.indices == cols]] = np.flatnonzero(pattern.indices == cols)
+
+    ineq = np.arange(n_eq, samples[0][0].shape[0])
+    free_pos = {int(c): i for i, c in enumerate(free)}
+    varying = [np.any(samples[0][0][r] != samples[1][0][r]) or samples[0][1][r] != samples[1][1][r] for r in ineq]
+    bounds: dict[tuple[int, int], int] = {}
+    general: list[int] = []
+    for r, moves in zip(ineq, varying):
+        row = samples[0][0][r]
+        nz = np.flatnonzero(row)
+        if not moves and nz.size == 1 and int(nz[0]) in free_pos and abs(row[nz[0]]) == 1.0:
+            key = (free_pos[int(nz[0])], int(np.sign(row[nz[0]])))
+            if key not in bounds:
+                bounds[key] = int(r)
+                continue
+        general.append(int(r))
+    uppers, lowers, used = [], [], set()
+    for i, r in enumerate(general):
+        if r in used:
+            continue
+        partner = -1
+        for r2 in general[i + 1 :]:
+            if r2 not in used and all(np.allclose(A[r], -A[r2], rtol=0, atol=0) for A, _ in samples):
+                partner = r2
+                break
+        used.update({r, partner})
+        uppers.append(r)
+        lowers.append(partner)
+    n_f = free.size
+    simple_upper = np.full(n_f, DAQP_INF)
+    simple_lower = np.full(n_f, -DAQP_INF)
+    b0 = samples[0][1]
+    for (j, sign), r in bounds.items():
+        if sign > 0:
+            simple_upper[j] = b0[r]
+        else:
+            simple_lower[j] = -b0[r]
+    structure = np.zeros((eq_rows.size, dep.size), dtype=bool)
+    for A, _ in samples:
+        structure |= A[np.ix_(eq_rows, dep)] != 0.0
+    return CondensedLayout(
+        free, dep, eq_rows, np.array(uppers), np.array(lowers), simple_upper, simple_lower, diag_index, n_x,
+        triangular_order(structure),
+    )  # fmt: skip
+
+
+def triangular_order(structure: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Row and column orders that make a square sparsity ``structure`` lower triangular, or None.
+
+    Forward substitution order: repeatedly take a row with exactly one column not yet solved for.
+    """
+    n = structure.shape[0]
+    solved = np.zeros(n, dtype=bool)
+    row_done = np.zeros(n, dtype=bool)
+    rows, cols = [], []
+    for _ in range(n):
+        open_counts = (structure & ~solved).sum(axis=1)
+        candidates = np.flatnonzero((open_counts == 1) & ~row_done)
+        if candidates.size == 0:
+            return None
+        r = int(candidates[0])
+        c = int(np.flatnonzero(structure[r] & ~solved)[0])
+        rows.append(r)
+        cols.append(c)
+        row_done[r] = True
+        solved[c] = True
+    return np.array(rows), np.array(cols)
+
+
+@dataclass
+class CondensingMap:
+    """theta -> every dense block of the condensed QP, as one sparse product (views into its result)."""
+
+    M: sp.csr_matrix
+    blocks: dict[str, tuple[int, tuple[int, ...]]]  # name -> (offset, shape) in M @ theta
+
+
+def condensing_map(cmap: CompiledMap, lay: CondensedLayout) -> CondensingMap:
+    """Arrange the compiled map's rows so that ``M @ theta`` holds the blocks the condensing needs.
+
+    Blocks: ``L`` (the dependent equality block, rows and columns in triangular order), ``R``
+    ([E_f | e] in the same row order), ``G_f``, ``G_d`` (general inequality rows), ``upper``,
+    ``lower`` (their bounds: b of the row, minus b of its mirror row or -inf), ``q_f``, ``q_d``,
+    ``p_f``, ``p_d`` (linear cost and the cost Hessian's diagonal).
+    """
+    pattern = cmap.A_pattern
+    cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+    nnz_at = {(int(r), int(c)): k for k, (r, c) in enumerate(zip(pattern.indices, cols))}
+    n_theta = cmap.A.shape[1]
+    const = sp.csr_matrix(([1.0], ([0], [n_theta - 1])), shape=(1, n_theta))
+    empty = sp.csr_matrix((1, n_theta))
+    eq_rows, dep = lay.eq_rows, lay.dep
+    if lay.triangular is not None:
+        eq_rows, dep = lay.eq_rows[lay.triangular[0]], lay.dep[lay.triangular[1]]
+    two_sided = lay.lower_rows >= 0
+
+    def a_block(rows: np.ndarray, columns: np.ndarray) -> list:
+        return [cmap.A[nnz_at[(int(r), int(c))]] if (int(r), int(c)) in nnz_at else empty
+                for r in rows for c in columns]  # fmt: skip
+
+    p_pattern = cmap.P_pattern
+    p_cols = np.repeat(np.arange(p_pattern.shape[1]), np.diff(p_pattern.indptr))
+    diag_at = {int(c): k for k, (r, c) in enumerate(zip(p_pattern.indices, p_cols)) if r == c}
+
+    def p_block(columns: np.ndarray) -> list:
+        return [cmap.P[diag_at[int(c)]] if int(c) in diag_at else empty for c in columns]
+
+    pieces: dict[str, tuple[list, tuple[int, ...]]] = {
+        "L": (a_block(eq_rows, dep), (dep.size, dep.size)),
+        "R": ([row for r in eq_rows for row in a_block(np.array([r]), lay.free) + [cmap.b[int(r)]]],
+              (dep.size, lay.free.size + 1)),
+        "G_f": (a_block(lay.upper_rows, lay.free), (lay.upper_rows.size, lay.free.size)),
+        "G_d": (a_block(lay.upper_rows, dep), (lay.upper_rows.size, dep.size)),
+        "upper": ([cmap.b[int(r)] for r in lay.upper_rows], (lay.upper_rows.size,)),
+        "lower": ([-cmap.b[int(r)] if two else -DAQP_INF * const for r, two in zip(lay.lower_rows, two_sided)],
+                  (lay.upper_rows.size,)),
+        "q_f": ([cmap.q[int(c)] for c in lay.free], (lay.free.size,)),
+        "q_d": ([cmap.q[int(c)] for c in dep], (dep.size,)),
+        "p_f": (p_block(lay.free), (lay.free.size,)),
+        "p_d": (p_block(dep), (dep.size,)),
+    }  # fmt: skip
+    rows, blocks, offset = [], {}, 0
+    for name, (block_rows, shape) in pieces.items():
+        rows.extend(block_rows)
+        blocks[name] = (offset, shape)
+        offset += len(block_rows)
+    return CondensingMap(sp.csr_matrix(sp.vstack(rows)), blocks)
+
+
+class DenseDaqpSolver:
+    """The condensed horizon QP, one persistent DAQP workspace warm-started step to step."""
+
+    def __init__(self, hp: HorizonProblem) -> None:
+        self.hp = hp
+        key = problem_key(hp)
+        if key not in _MAP_CACHE:
+            _MAP_CACHE[key] = compile_map(hp)
+        cmap = _MAP_CACHE[key]
+        self.layout = _param_layout(hp)
+        if key not in _LAYOUT_CACHE:
+            lay = condensed_layout(hp, cmap)
+            _LAYOUT_CACHE[key] = (lay, condensing_map(cmap, lay))
+        self.lay, self.cond = _LAYOUT_CACHE[key]
+        lay = self.lay
+        self._dep = lay.dep if lay.triangular is None else lay.dep[lay.triangular[1]]
+        self._n_f = lay.free.size
+        m = lay.upper_rows.size
+        self._upper = np.concatenate([lay.simple_upper, np.zeros(m)])
+        self._lower = np.concatenate([lay.simple_lower, np.zeros(m)])
+        self._diag = np.diag_indices(self._n_f)
+        self._blocks = [
+            (name, o, o + int(np.prod(shape)), shape) for name, (o, shape) in self.cond.blocks.items()
+        ]
+        self._model: daqp.Model | None = None
+        self.last_qp_s = 0.0
+        self.last_iterations = 0
+
+    def reset(self) -> None:
+        """Forget the warm start: a run must not depend on the run before it."""
+        self._model = None
+
+    def condense(self, theta: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The condensed QP at the parameter vector ``theta``.
+
+        Returns ``(H, f, G, upper, lower, T_d, t_d)``: cost 0.5 z'H z + f'z over the free
+        decisions z, simple bounds then general rows ``lower <= [z; G z] <= upper``, and the
+        dependent decisions x[dep] = T_d z + t_d (``dep`` in the solver's triangular order).
+        """
+        y = self.cond.M @ theta
+        blk = {name: y[start:stop].reshape(shape) for name, start, stop, shape in self._blocks}
+        n_f = self._n_f
+        if self.lay.triangular is None:
+            sol = sla.solve(blk["L"], blk["R"], check_finite=False)
+        else:
+            sol, info = dtrtrs(blk["L"], blk["R"], lower=1)
+            if info != 0:
+                raise SolverError(f"the dense backend's dependent block is singular (LAPACK info {info})")
+        T_d = -sol[:, :n_f]
+        t_d = sol[:, n_f]
+        p_d = blk["p_d"]
+        H = T_d.T @ (p_d[:, None] * T_d)
+        H[self._diag] += blk["p_f"]
+        f = blk["q_f"] + T_d.T @ (p_d * t_d + blk["q_d"])
+        G_d = blk["G_d"]
+        G = blk["G_f"] + G_d @ T_d
+        Gt = G_d @ t_d
+        upper, lower = self._upper.copy(), self._lower.copy()
+        np.subtract(blk["upper"], Gt, out=upper[n_f:])
+        np.subtract(blk["lower"], Gt, out=lower[n_f:])
+        return H, f, G, upper, lower, T_d, t_d
+
+    def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+        theta = _theta(self.layout, values)
+        H, f, G, upper, lower, T_d, t_d = self.condense(theta)
+        # Jacobi scaling z = D y: the weights span many decades (a corner weight is 1e-4, the
+        # charge floor 1e4), and an active-set method's pivoting needs a unit diagonal to stay exact.
+        d = 1.0 / np.sqrt(np.diag(H))
+        H = H * d[:, None] * d[None, :]
+        f = f * d
+        G = G * d[None, :]
+        n_f = self._n_f
+        upper[:n_f] /= d
+        lower[:n_f] /= d
+        t0 = time.perf_counter()
+        if self._model is None:
+            self._model = daqp.Model()
+            self._model.settings = DAQP_SETTINGS
+            flag, _ = self._model.setup(H, f, G, upper, lower)
+            if flag < 0:
+                self._model = None
+                return SolveResult(False, f"daqp_setup_{flag}", None)
+        else:
+            self._model.update(H=H, f=f, A=G, bupper=upper, blower=lower)
+        z, _, exitflag, info = self._model.solve()
+        self.last_qp_s = time.perf_counter() - t0
+        self.last_iterations = int(info["iterations"])
+        if exitflag != 1:
+            self._model = None  # a failed workspace is no warm start
+            return SolveResult(False, f"daqp_exitflag_{exitflag}", None)
+        z = z * d
+        x = np.empty(self.lay.n_x)
+        x[self.lay.free] = z
+        x[self._dep] = T_d @ z + t_d
+        return SolveResult(True, "optimal", x)
+
+
+_LAYOUT_CACHE: dict[str, tuple[CondensedLayout, CondensingMap]] = {}
