@@ -253,9 +253,7 @@ class DenseDaqpSolver:
         self._upper = np.concatenate([lay.simple_upper, np.zeros(m)])
         self._lower = np.concatenate([lay.simple_lower, np.zeros(m)])
         self._diag = np.diag_indices(self._n_f)
-        self._blocks = [
-            (name, o, o + int(np.prod(shape)), shape) for name, (o, shape) in self.cond.blocks.items()
-        ]
+        self._blocks = [(name, o, o + int(np.prod(shape)), shape) for name, (o, shape) in self.cond.blocks.items()]
         self._model: daqp.Model | None = None
         self.last_qp_s = 0.0
         self.last_iterations = 0

@@ -27,10 +27,10 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.backends import make_solver
 from pareto_shev.control.charge_price import charge_price_g_per_soc, current_curvature_a_per_kw2
 from pareto_shev.control.horizon_problem import HorizonProblem, build_horizon_problem
 from pareto_shev.control.interface import Decision, Observation
-from pareto_shev.control.backends import make_solver
 from pareto_shev.model import battery as bat
 from pareto_shev.model.vehicle import resistance_force_n, speed_factor, wheel_power_and_gradient
 
