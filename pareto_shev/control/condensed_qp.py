@@ -34,6 +34,7 @@ from pareto_shev.control.horizon_problem import HorizonProblem
 from pareto_shev.control.solvers import (
     _MAP_CACHE,
     CompiledMap,
+    FastClarabelSolver,
     SolveResult,
     _param_layout,
     _theta,
@@ -44,6 +45,9 @@ from pareto_shev.errors import SolverError
 
 DAQP_INF = 1e30
 """DAQP's 'no bound' (its DAQP_INF)."""
+
+DAQP_NONCONVEX = -5
+"""DAQP's exit flag for a Hessian it cannot factor as positive definite."""
 
 DAQP_SETTINGS = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 1000}
 """Tighter than DAQP's defaults (1e-6 primal): the closed loop compares against Clarabel at 1e-6."""
@@ -255,12 +259,24 @@ class DenseDaqpSolver:
         self._diag = np.diag_indices(self._n_f)
         self._blocks = [(name, o, o + int(np.prod(shape)), shape) for name, (o, shape) in self.cond.blocks.items()]
         self._model: daqp.Model | None = None
+        self._clarabel: FastClarabelSolver | None = None
+        self.semidefinite_solves = 0
+        """Solves handed to Clarabel because the condensed Hessian was singular (a zero cost weight)."""
         self.last_qp_s = 0.0
         self.last_iterations = 0
 
     def reset(self) -> None:
         """Forget the warm start: a run must not depend on the run before it."""
         self._model = None
+        if self._clarabel is not None:
+            self._clarabel.reset()
+
+    def _semidefinite_solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+        """A solve whose condensed Hessian is singular, handed to Clarabel (counted)."""
+        if self._clarabel is None:
+            self._clarabel = FastClarabelSolver(self.hp)
+        self.semidefinite_solves += 1
+        return self._clarabel.solve(values)
 
     def condense(self, theta: np.ndarray) -> tuple[np.ndarray, ...]:
         """The condensed QP at the parameter vector ``theta``.
@@ -295,9 +311,12 @@ class DenseDaqpSolver:
     def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
         theta = _theta(self.layout, values)
         H, f, G, upper, lower, T_d, t_d = self.condense(theta)
+        diag = np.diag(H)
+        if not np.all(diag > 0.0):  # only positive semidefinite (a zero cost weight): interior point
+            return self._semidefinite_solve(values)
         # Jacobi scaling z = D y: the weights span many decades (a corner weight is 1e-4, the
         # charge floor 1e4), and an active-set method's pivoting needs a unit diagonal to stay exact.
-        d = 1.0 / np.sqrt(np.diag(H))
+        d = 1.0 / np.sqrt(diag)
         H = H * d[:, None] * d[None, :]
         f = f * d
         G = G * d[None, :]
@@ -317,6 +336,9 @@ class DenseDaqpSolver:
         z, _, exitflag, info = self._model.solve()
         self.last_qp_s = time.perf_counter() - t0
         self.last_iterations = int(info["iterations"])
+        if exitflag == DAQP_NONCONVEX:
+            self._model = None
+            return self._semidefinite_solve(values)
         if exitflag != 1:
             self._model = None  # a failed workspace is no warm start
             return SolveResult(False, f"daqp_exitflag_{exitflag}", None)

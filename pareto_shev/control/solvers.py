@@ -192,9 +192,12 @@ def problem_key(hp: HorizonProblem) -> str:
 
 
 class FastClarabelSolver:
-    """One persistent Clarabel solver fed by the compiled affine map."""
+    """One persistent Clarabel solver fed by the compiled affine map.
 
-    def __init__(self, hp: HorizonProblem) -> None:
+    ``settings`` override :data:`CLARABEL_SETTINGS` (the agreement tests tighten the tolerances).
+    """
+
+    def __init__(self, hp: HorizonProblem, **settings: object) -> None:
         self.hp = hp
         key = problem_key(hp)
         if key not in _MAP_CACHE:
@@ -205,7 +208,7 @@ class FastClarabelSolver:
         self._last_weights: np.ndarray | None = None
         self.last_clarabel_s = 0.0  # time of the last Clarabel solve alone (timed here, see module doc)
         self.settings = clarabel.DefaultSettings()
-        for name, value in CLARABEL_SETTINGS.items():
+        for name, value in {**CLARABEL_SETTINGS, **settings}.items():
             setattr(self.settings, name, value)
 
     def reset(self) -> None:
