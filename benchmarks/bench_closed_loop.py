@@ -1,9 +1,11 @@
-"""Closed-loop speed on the default scenario (paper, UDDS), pinned to one core.
+"""Closed-loop speed of the horizon-solver backends (paper set, default scenario), pinned to one core.
 
-Prints per-step medians and p95 split into the Clarabel solve, the rest of the solver call
-(parameter vector -> solver data, in-place update) and everything else (linearisation, plant,
-bookkeeping), the whole-UDDS closed-loop time, and ratios against cvxpy's ``problem.solve``
-path measured in the same run. Usage::
+For whole UDDS and US06 prints, per backend: the closed loop's wall time, the per-step median
+and p95 end to end, the solver call (for "dense": condensing + DAQP; for "fast": data update
++ Clarabel) and the QP solve alone, and the rest of the step split into the controller's
+linearisation, the plant and bookkeeping; then ratios against the Clarabel path and cvxpy's
+``problem.solve()`` (on a segment: it is slow), all measured in the same run; then the
+per-run start-up (controller build, compile cold and warm). Usage::
 
     python benchmarks/bench_closed_loop.py [--steps 300] [--repeats 3]
 """
@@ -18,8 +20,10 @@ import time
 import numpy as np
 
 from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control import condensed_qp, solvers
 from pareto_shev.control.mompc import MompcController
-from pareto_shev.control.solvers import FastClarabelSolver
+from pareto_shev.model.cycles import load_cycle
+from pareto_shev.model.plant import Plant
 from pareto_shev.simulation.closed_loop import simulate
 
 
@@ -29,106 +33,152 @@ def pin_one_core() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
 
-def timed_run(scenario, ctrl: MompcController) -> dict[str, float]:
-    solver = ctrl.solver
-    call_times: list[float] = []
-    clarabel_times: list[float] = []
-    inner = solver.solve
+class Timer:
+    """Wraps a method (of an instance, or of a class for every instance) and times every call."""
 
-    def wrapped(values):
-        t0 = time.perf_counter()
+    def __init__(self, owner, name: str) -> None:
+        self.owner, self.name, self.original = owner, name, owner.__dict__.get(name)
+        self.inner = getattr(owner, name)
+        self.times: list[float] = []
+        timer = self
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            out = timer.inner(*args, **kwargs)
+            timer.times.append(time.perf_counter() - t0)
+            return out
+
+        setattr(owner, name, timed)
+
+    def restore(self) -> None:
+        if self.original is None:
+            delattr(self.owner, self.name)
+        else:
+            setattr(self.owner, self.name, self.original)
+
+
+def per_step(times: list[float], marks: list[int]) -> np.ndarray:
+    arr = np.concatenate([[0.0], np.cumsum(times)])
+    return np.diff(arr[np.array([0] + marks)])
+
+
+def timed_run(sc, cycle, ctrl: MompcController) -> dict[str, float]:
+    solve = Timer(ctrl.solver, "solve")
+    qp_times: list[float] = []
+    inner = solve.inner
+
+    def solve_and_qp(values):
         out = inner(values)
-        call_times.append(time.perf_counter() - t0)
-        if isinstance(solver, FastClarabelSolver):
-            clarabel_times.append(solver.last_clarabel_s)
+        qp_times.append(getattr(ctrl.solver, "last_qp_s", getattr(ctrl.solver, "last_clarabel_s", np.nan)))
         return out
 
-    solver.solve = wrapped
-    step_marks: list[float] = []
-    step_calls: list[int] = []
+    solve.inner = solve_and_qp
+    lin = Timer(ctrl, "_set_linearisation")
+    plant = Timer(Plant, "step")  # class attribute: the plant is built inside simulate
+    marks_t: list[float] = []
+    marks_solve: list[int] = []
+    marks_lin: list[int] = []
+    marks_plant: list[int] = []
 
     def on_step(t, obs, decision, rec):
-        step_marks.append(time.perf_counter())
-        step_calls.append(len(call_times))
+        marks_t.append(time.perf_counter())
+        marks_solve.append(len(solve.times))
+        marks_lin.append(len(lin.times))
+        marks_plant.append(len(plant.times))
 
     t0 = time.perf_counter()
-    result = simulate(scenario, controller=ctrl, on_step=on_step)
+    result = simulate(sc, cycle=cycle, controller=ctrl, on_step=on_step, energy_kpi=False)
     total = time.perf_counter() - t0
-    solver.solve = inner
-    marks = np.diff(np.concatenate([[t0], step_marks]))
-    calls = np.diff(np.concatenate([[0], step_calls]))
-    call_arr = np.array(call_times)
-    per_step_call = np.array([call_arr[a:b].sum() for a, b in zip(np.concatenate([[0], step_calls[:-1]]), step_calls)])
-    out = {
+    for timer in (solve, lin, plant):
+        timer.restore()
+    step = np.diff(np.concatenate([[t0], marks_t]))
+    call = per_step(solve.times, marks_solve)
+    qp = per_step(qp_times, marks_solve)
+    lin_s = per_step(lin.times, marks_lin)
+    plant_s = per_step([t for t in plant.times], marks_plant)
+    ms = 1e3
+    return {
         "total_s": total,
-        "steps": len(marks),
-        "step_median_ms": 1e3 * np.median(marks),
-        "step_p95_ms": 1e3 * np.percentile(marks, 95),
-        "call_median_ms": 1e3 * np.median(per_step_call),
-        "call_p95_ms": 1e3 * np.percentile(per_step_call, 95),
-        "solves_per_step": float(np.mean(calls)),
-        "J_m": result.summary["J_m"],
+        "steps": len(step),
+        "step_median_ms": ms * np.median(step),
+        "step_p95_ms": ms * np.percentile(step, 95),
+        "call_median_ms": ms * np.median(call),
+        "qp_median_ms": ms * np.median(qp),
+        "lin_median_ms": ms * np.median(lin_s),
+        "plant_median_ms": ms * np.median(plant_s),
+        "other_median_ms": ms * np.median(step - call - lin_s - plant_s),
+        "solves_per_step": len(solve.times) / len(step),
+        "J1": result.summary["J1"],
         "J2": result.summary["J2"],
     }
-    if clarabel_times:
-        cl = np.array(clarabel_times)
-        per_step_cl = np.array([cl[a:b].sum() for a, b in zip(np.concatenate([[0], step_calls[:-1]]), step_calls)])
-        out["clarabel_median_ms"] = 1e3 * np.median(per_step_cl)
-        out["clarabel_p95_ms"] = 1e3 * np.percentile(per_step_cl, 95)
-        out["update_median_ms"] = out["call_median_ms"] - out["clarabel_median_ms"]
-    out["rest_median_ms"] = out["step_median_ms"] - out["call_median_ms"]
-    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=300, help="steps of the cvxpy reference run (it is slow)")
+    ap.add_argument("--steps", type=int, default=300, help="steps of the cvxpy reference segment (it is slow)")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     pin_one_core()
     base = default_scenario()
 
-    def variant(**changes):
-        return dataclasses.replace(base, controller=dataclasses.replace(base.controller, **changes))
+    def variant(sc, **changes):
+        return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, **changes))
 
-    t0 = time.perf_counter()
-    MompcController(variant(backend="fast", regularisation=base.controller.regularisation * 1.0000001))
-    compile_s = time.perf_counter() - t0
-    print(f"controller build + compile of the affine map (cold): {compile_s:.3f} s")
+    print("per-run start-up (controller build; the compiled map is cached per process):")
+    for backend in ("dense", "fast"):
+        solvers._MAP_CACHE.clear()
+        condensed_qp._LAYOUT_CACHE.clear()
+        t0 = time.perf_counter()
+        MompcController(base, backend=backend)
+        cold = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        MompcController(base, backend=backend)
+        print(f"  {backend}: cold (build + compile) {cold:.3f} s, warm (cache hit) {time.perf_counter() - t0:.4f} s")
 
-    rows = {}
-    for label, sc in (
-        ("fast, default SQP (<= 3 solves/step)", variant(backend="fast")),
-        ("fast, 1 solve/step", variant(backend="fast", sqp_iterations=1)),
-    ):
-        ctrl = MompcController(sc)
-        runs = [timed_run(sc, ctrl) for _ in range(args.repeats)]
-        rows[label] = min(runs, key=lambda r: r["total_s"])
-    seg = base.replace(duration_s=args.steps)
-    fast_seg_sc = dataclasses.replace(seg, controller=dataclasses.replace(seg.controller, backend="fast"))
-    cvx_seg_sc = dataclasses.replace(seg, controller=dataclasses.replace(seg.controller, backend="cvxpy"))
-    fast_seg = timed_run(fast_seg_sc, MompcController(fast_seg_sc))
-    cvx_seg = timed_run(cvx_seg_sc, MompcController(cvx_seg_sc))
-
-    print(f"\nwhole UDDS ({rows[next(iter(rows))]['steps']} steps), one core, best of {args.repeats}:")
-    for label, r in rows.items():
+    results: dict[tuple[str, str], dict] = {}
+    for cycle_name in ("udds", "us06"):
+        cycle = load_cycle(cycle_name)
+        for label, backend, extra in (
+            ("dense", "dense", {}),
+            ("dense, 1 solve/step", "dense", {"sqp_iterations": 1}),
+            ("fast (Clarabel)", "fast", {}),
+        ):
+            sc = variant(base, **extra)
+            ctrl = MompcController(sc, backend=backend)
+            runs = [timed_run(sc, cycle, ctrl) for _ in range(args.repeats)]
+            results[(cycle_name, label)] = min(runs, key=lambda r: r["total_s"])
+    for cycle_name in ("udds", "us06"):
+        print(f"\nwhole {cycle_name.upper()}, one core, best of {args.repeats} (times in ms per step, median):")
+        for (cyc, label), r in results.items():
+            if cyc != cycle_name:
+                continue
+            print(
+                f"  {label:20s} total {r['total_s']:.3f} s ({r['steps']} steps, {r['solves_per_step']:.2f} solves/step)"
+                f" | step {r['step_median_ms']:.3f} (p95 {r['step_p95_ms']:.3f})"
+                f" | solver call {r['call_median_ms']:.3f}"
+                f" of which QP {r['qp_median_ms']:.3f} | linearisation {r['lin_median_ms']:.3f}"
+                f" | plant {r['plant_median_ms']:.3f} | other {r['other_median_ms']:.3f}"
+            )
+        d, f = results[(cycle_name, "dense")], results[(cycle_name, "fast (Clarabel)")]
         print(
-            f"  {label}: total {r['total_s']:.3f} s | per step median {r['step_median_ms']:.3f} ms, "
-            f"p95 {r['step_p95_ms']:.3f} ms | solver call median {r['call_median_ms']:.3f} ms "
-            f"(Clarabel {r['clarabel_median_ms']:.3f}, data update {r['update_median_ms']:.3f}), "
-            f"p95 {r['call_p95_ms']:.3f} ms | rest {r['rest_median_ms']:.3f} ms | "
-            f"solves/step {r['solves_per_step']:.2f}"
+            f"  ratio fast/dense: per step {f['step_median_ms'] / d['step_median_ms']:.2f}x, whole cycle "
+            f"{f['total_s'] / d['total_s']:.2f}x, solver call {f['call_median_ms'] / d['call_median_ms']:.2f}x; "
+            f"|dJ1|/J1 = {abs(f['J1'] - d['J1']) / f['J1']:.1e}, |dJ2|/J2 = {abs(f['J2'] - d['J2']) / f['J2']:.1e} "
+            "(Clarabel at its default tolerances)"
         )
-    print(f"\nfirst {args.steps} s of UDDS, same settings, fast vs cvxpy problem.solve():")
+
+    seg = base.replace(duration_s=args.steps)
+    udds = load_cycle("udds")
+    seg_rows = {}
+    for backend in ("dense", "fast", "cvxpy"):
+        sc = variant(seg, backend=backend)
+        seg_rows[backend] = timed_run(sc, udds, MompcController(sc))
+    print(f"\nfirst {args.steps} s of UDDS, per step median: " + ", ".join(
+        f"{b} {r['step_median_ms']:.3f} ms" for b, r in seg_rows.items()))  # fmt: skip
     print(
-        f"  cvxpy: per step median {cvx_seg['step_median_ms']:.3f} ms (solver call {cvx_seg['call_median_ms']:.3f} ms)"
+        f"  ratio cvxpy/dense {seg_rows['cvxpy']['step_median_ms'] / seg_rows['dense']['step_median_ms']:.1f}x, "
+        f"fast/dense {seg_rows['fast']['step_median_ms'] / seg_rows['dense']['step_median_ms']:.2f}x"
     )
-    print(
-        f"  fast : per step median {fast_seg['step_median_ms']:.3f} ms "
-        f"(solver call {fast_seg['call_median_ms']:.3f} ms)"
-    )
-    print(f"  ratio cvxpy/fast per step: {cvx_seg['step_median_ms'] / fast_seg['step_median_ms']:.2f}x")
-    print(f"  same answer: |dJ_m|/J_m = {abs(cvx_seg['J_m'] - fast_seg['J_m']) / fast_seg['J_m']:.2e}")
 
 
 if __name__ == "__main__":

@@ -181,7 +181,27 @@ class CondensingMap:
     """theta -> every dense block of the condensed QP, as one sparse product (views into its result)."""
 
     M: sp.csr_matrix
-    blocks: dict[str, tuple[int, tuple[int, ...]]]  # name -> (offset, shape) in M @ theta
+    blocks: dict[str, tuple[int, tuple[int, ...]]]  # name -> (offset, shape) in M @ theta ("L", "R" column-major)
+
+    def evaluator(self) -> tuple[np.ndarray, dict[str, np.ndarray], object]:
+        """A buffer y, views of its blocks, and ``fill(theta)`` that writes M @ theta into y.
+
+        Rows of M that are empty stay zero, so ``fill`` computes only the others (one bincount).
+        """
+        y = np.zeros(self.M.shape[0])
+        views = {}
+        for name, (offset, shape) in self.blocks.items():
+            size = int(np.prod(shape))
+            order = "F" if name in ("L", "R") else "C"
+            views[name] = y[offset : offset + size].reshape(shape, order=order)
+        coo = self.M.tocoo()
+        live, row_id = np.unique(coo.row, return_inverse=True)
+        cols, coef, n_live = coo.col, coo.data, live.size
+
+        def fill(theta: np.ndarray) -> None:
+            y[live] = np.bincount(row_id, weights=coef * theta[cols], minlength=n_live)
+
+        return y, views, fill
 
 
 def condensing_map(cmap: CompiledMap, lay: CondensedLayout) -> CondensingMap:
@@ -214,9 +234,10 @@ def condensing_map(cmap: CompiledMap, lay: CondensedLayout) -> CondensingMap:
     def p_block(columns: np.ndarray) -> list:
         return [cmap.P[diag_at[int(c)]] if int(c) in diag_at else empty for c in columns]
 
+    # L and R column-major, so that LAPACK gets them without a copy
     pieces: dict[str, tuple[list, tuple[int, ...]]] = {
-        "L": (a_block(eq_rows, dep), (dep.size, dep.size)),
-        "R": ([row for r in eq_rows for row in a_block(np.array([r]), lay.free) + [cmap.b[int(r)]]],
+        "L": ([row for c in dep for row in a_block(eq_rows, np.array([c]))], (dep.size, dep.size)),
+        "R": ([row for c in lay.free for row in a_block(eq_rows, np.array([c]))] + [cmap.b[int(r)] for r in eq_rows],
               (dep.size, lay.free.size + 1)),
         "G_f": (a_block(lay.upper_rows, lay.free), (lay.upper_rows.size, lay.free.size)),
         "G_d": (a_block(lay.upper_rows, dep), (lay.upper_rows.size, dep.size)),
@@ -257,7 +278,7 @@ class DenseDaqpSolver:
         self._upper = np.concatenate([lay.simple_upper, np.zeros(m)])
         self._lower = np.concatenate([lay.simple_lower, np.zeros(m)])
         self._diag = np.diag_indices(self._n_f)
-        self._blocks = [(name, o, o + int(np.prod(shape)), shape) for name, (o, shape) in self.cond.blocks.items()]
+        _, self._blk, self._fill = self.cond.evaluator()
         self._model: daqp.Model | None = None
         self._clarabel: FastClarabelSolver | None = None
         self.semidefinite_solves = 0
@@ -285,8 +306,8 @@ class DenseDaqpSolver:
         decisions z, simple bounds then general rows ``lower <= [z; G z] <= upper``, and the
         dependent decisions x[dep] = T_d z + t_d (``dep`` in the solver's triangular order).
         """
-        y = self.cond.M @ theta
-        blk = {name: y[start:stop].reshape(shape) for name, start, stop, shape in self._blocks}
+        self._fill(theta)
+        blk = self._blk
         n_f = self._n_f
         if self.lay.triangular is None:
             sol = sla.solve(blk["L"], blk["R"], check_finite=False)
