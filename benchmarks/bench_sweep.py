@@ -1,9 +1,11 @@
-"""Sweep throughput on 2 cores vs 1, and hypervolume against runs: uniform grid vs refinement.
+"""Sweep throughput on 2 cores vs 1, the parent's memory on a 1,000-run sweep, and hypervolume against runs.
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--duration 0] [--skip-refine]
+    python benchmarks/bench_sweep.py [--duration 0] [--skip-refine] [--skip-memory]
 
+The throughput runs are the 66-run lattice of ``sweeps/paper_udds.toml`` (step 0.1), without
+the energy KPI (the closed loops alone) and with it (the default of a sweep).
 Parallel efficiency = t(1 job) / (2 t(2 jobs)) on the same runs (target >= 0.85). The
 hypervolume comparison normalises (J1, J2) by the min and max over every run of both methods
 (one common scale), reference (1.1, 1.1).
@@ -23,6 +25,12 @@ from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 
+def parent_rss_mib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def definition(step: float, duration: float) -> dict:
     return {"name": "bench", "cycles": ["udds"], "duration_s": duration, "weights": {"source": "lattice", "step": step}}
 
@@ -31,31 +39,43 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of UDDS per run (0: all)")
     ap.add_argument("--skip-refine", action="store_true")
+    ap.add_argument("--skip-memory", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        d = sweep_from_dict(definition(0.2, args.duration))  # 21 runs
+        d = sweep_from_dict(definition(0.1, args.duration))  # 66 runs, as sweeps/paper_udds.toml
         warm = sweep_from_dict({**definition(1.0, 20.0), "name": "warm"})  # 3 corner runs of 20 s
-        timings = {}
-        for jobs in (1, 2):
+        for kpi in (False, True):
+            timings = {}
+            for jobs in (1, 2):
+                t0 = time.perf_counter()
+                SweepRunner(d, tmp / f"cold{jobs}{kpi}", jobs=jobs, energy_kpi=kpi).run()
+                cold = time.perf_counter() - t0
+                # steady state: workers already started, imported and compiled (loky reuses its pool)
+                SweepRunner(warm, tmp / f"warm{jobs}{kpi}", jobs=jobs, energy_kpi=kpi).run()
+                t0 = time.perf_counter()
+                SweepRunner(d, tmp / f"steady{jobs}{kpi}", jobs=jobs, energy_kpi=kpi).run()
+                timings[jobs] = (cold, time.perf_counter() - t0)
+            (c1, s1), (c2, s2) = timings[1], timings[2]
+            label = "with the energy KPI" if kpi else "closed loops only (energy_kpi=False)"
+            print(f"66 runs of {args.duration:.0f} s of UDDS (0 = whole cycle), {label}:")
+            print(
+                f"  cold (pool start-up, imports, compile included): 1 job {c1:.2f} s, 2 jobs {c2:.2f} s, "
+                f"efficiency {c1 / (2 * c2):.2f}"
+            )
+            print(
+                f"  steady state (warm pool):                         1 job {s1:.2f} s, 2 jobs {s2:.2f} s, "
+                f"efficiency {s1 / (2 * s2):.2f}"
+            )
+        if not args.skip_memory:
+            big = sweep_from_dict({**definition(1 / 44, 20.0), "name": "memory"})  # 1,035 runs of 20 s
+            before = parent_rss_mib()
             t0 = time.perf_counter()
-            SweepRunner(d, tmp / f"cold{jobs}", jobs=jobs).run()
-            cold = time.perf_counter() - t0
-            # steady state: workers already started, imported and compiled (loky reuses its pool)
-            SweepRunner(warm, tmp / f"warm{jobs}", jobs=jobs).run()
-            t0 = time.perf_counter()
-            SweepRunner(d, tmp / f"steady{jobs}", jobs=jobs).run()
-            timings[jobs] = (cold, time.perf_counter() - t0)
-        (c1, s1), (c2, s2) = timings[1], timings[2]
-        print(f"21 runs of {args.duration:.0f} s of UDDS (0 = whole cycle):")
-        print(
-            f"  cold (pool start-up, imports, compile included): 1 job {c1:.2f} s, 2 jobs {c2:.2f} s, "
-            f"efficiency {c1 / (2 * c2):.2f}"
-        )
-        print(
-            f"  steady state (warm pool):                         1 job {s1:.2f} s, 2 jobs {s2:.2f} s, "
-            f"efficiency {s1 / (2 * s2):.2f}"
-        )
+            res = SweepRunner(big, tmp / "memory", jobs=2, energy_kpi=False).run()
+            print(
+                f"{len(res.table)} runs of 20 s in {time.perf_counter() - t0:.0f} s: the parent's peak RSS "
+                f"{parent_rss_mib():.0f} MiB (before the sweep {before:.0f} MiB)"
+            )
         if args.skip_refine:
             return
         grid_tables = {}

@@ -53,7 +53,6 @@ _API = {
     "ResultsDir": "pareto_shev.studies.results_dir",
     "load_results": "pareto_shev.studies.results_dir",
     "read_trajectory": "pareto_shev.studies.results_dir",
-    "ScheduleFitter": "pareto_shev.studies.schedule_fit",
     "run_baselines": "pareto_shev.studies.baseline_study",
     "Tuner": "pareto_shev.studies.tune",
     "tune": "pareto_shev.studies.tune",

@@ -271,48 +271,36 @@ def tune(
     typer.echo(f"weights ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}): {doc['minimise']} {doc['objective']:.5g} "
                f"({doc['aggregate']} over {', '.join(doc['cycles'])}); binding: {doc['binding_constraint']}; "
                f"{doc['new_runs']} new runs, {doc['runs_evaluated']} evaluated; {doc['stopping_reason']}")  # fmt: skip
-    typer.echo(f"wrote {results_dir / 'tune.json'}")
+    if "schedule" in doc:
+        p, m = doc["schedule"], doc["control_fixed_mean"]
+        typer.echo(
+            f"schedule: k {p['steepness']:.4g}, e0 {p['midpoint']:.4g}, a1 in [{p['alpha1_low']:.3f}, "
+            f"{p['alpha1_high']:.3f}], fuel share {p['fuel_share']:.3f} (the weights above are its mean); control "
+            f"at the mean weights held fixed: {doc['minimise']} {m['objective']:.5g}"
+        )
+    typer.echo(f"wrote {results_dir / doc['file']}")
 
 
 @app.command("fit-schedule")
 @domain_errors
 def fit_schedule(
-    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory (its static front).")],
-    criterion: Annotated[str, typer.Option(help="budget (min J2 s.t. J1 <= budget), utopia, or dominate.")] = "budget",
-    budget_j1: Annotated[float | None, typer.Option(help="J1 budget for 'budget' [the knee's J1].")] = None,
-    reference_run: Annotated[str | None, typer.Option(help="run_id of the point to dominate [the knee].")] = None,
-    evaluations: Annotated[int, typer.Option(help="Closed loops to spend.")] = 30,
-    seed: Annotated[int, typer.Option(help="Seed of the search.")] = 0,
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
+    minimise: Annotated[str, typer.Option(help="KPI to minimise.")] = "fuel_equivalent_g",
+    subject_to: Annotated[
+        list[str] | None, typer.Option(help='Constraint "KPI<=VALUE" [rms_speed_error_mps<=0.10].')
+    ] = None,
+    cycles: Annotated[str | None, typer.Option(help="Comma-separated cycles to hold it on [the group's].")] = None,
+    aggregate: Annotated[str, typer.Option(help="worst or mean of the KPI over the cycles.")] = "worst",
+    group: Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenario is tuned [the first].")] = None,
+    budget: Annotated[int, typer.Option(help="Closed-loop runs the search may propose.")] = 25,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")] = -1,
-    group: Annotated[str | None, typer.Option(help="Front to fit against, GROUP:CYCLE [the first].")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the sampler.")] = 0,
 ) -> None:
-    """Fit a logistic weight schedule (Shen et al. 2018) against a sweep's static front."""
-
-    with _progress("schedule fit", "evaluations") as update:
-        fitter = ps.ScheduleFitter(
-            criterion=criterion, budget_j1=budget_j1, reference_run=reference_run, evaluations=evaluations,
-            seed=seed, jobs=jobs, progress=lambda done, total, best: update(done, total, note=f"best {best:.5g}"),
-        )  # fmt: skip
-        fitter.fit(results_dir, group=group)
-    path = fitter.write()
-    s, c, r = fitter.schedule_, fitter.comparison_, fitter.record_
-    typer.echo(
-        f"schedule: k {s.steepness:.4g}, e0 {s.midpoint:.4g}, a1 in [{s.alpha1_low:.3f}, {s.alpha1_high:.3f}], "
-        f"fuel share {s.fuel_share:.3f}\nscheduled run: J1 {r['J1']:.5g}, J2 {r['J2']:.5g}, fuel {r['fuel_g']:.2f} g; "
-        f"knee J1 {fitter.knee_.J1:.5g}, J2 {fitter.knee_.J2:.5g}"
-    )
-    if c["dominates_static_runs"]:
-        typer.echo(f"dominates {len(c['dominates_static_runs'])} static runs")
-    if c["J2_offset_from_front"] is not None:
-        typer.echo(f"J2 offset from the static front at equal J1: {c['J2_offset_from_front']:+.5g}")
-    m = c["static_at_mean_weights"]
-    if m.get("status") == "ok":
-        w = m["weights"]
-        typer.echo(
-            f"control: fixed weights at the schedule's mean ({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) give "
-            f"J1 {m['J1']:.5g}, J2 {m['J2']:.5g}"
-        )
-    typer.echo(f"wrote {path}")
+    """Alias of `tune --policy schedule`: a logistic weight schedule (Shen et al. 2018); writes tune_schedule.json."""
+    tune(
+        results_dir, minimise=minimise, subject_to=subject_to or ["rms_speed_error_mps<=0.10"], cycles=cycles,
+        aggregate=aggregate, policy="schedule", group=group, budget=budget, jobs=jobs, seed=seed,
+    )  # fmt: skip
 
 
 @app.command()

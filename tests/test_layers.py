@@ -120,7 +120,7 @@ def test_importing_the_package_keeps_the_matplotlib_backend(tmp_path):
 
     code = (
         "import matplotlib; matplotlib.use('svg'); import pareto_shev as ps; "
-        "import pareto_shev.report.html_report, pareto_shev.report.run_figures, pareto_shev.studies.schedule_fit; "
+        "import pareto_shev.report.html_report, pareto_shev.report.run_figures, pareto_shev.studies.tune; "
         "print(matplotlib.get_backend())"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

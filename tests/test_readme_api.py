@@ -25,6 +25,6 @@ def test_readme_api_example_runs(tmp_path, monkeypatch):
     exec(compile(code, "README.md", "exec"), namespace)
     assert namespace["result"].ok and namespace["table"].shape[0] == 61
     assert len(namespace["front"]) >= 1
-    assert (tmp_path / "sweeps/out/smoke/schedule.json").is_file()
+    assert (tmp_path / "sweeps/out/smoke/tune_schedule.json").is_file() and namespace["tuned"]["weights"]
     assert (tmp_path / "sweeps/out/smoke/baselines.csv").is_file()
     assert namespace["page"].is_file()

@@ -88,6 +88,26 @@ def _stage(
     return np.where(feasible, cost, INFEASIBLE_G), pb
 
 
+def _backward_stage(
+    soc: np.ndarray, demand: float, engine: np.ndarray, fuel: np.ndarray, v_next: np.ndarray, b: _Bounds,
+    battery, dt: float, capacity: float,
+) -> np.ndarray:  # fmt: skip
+    """:func:`_stage`'s cost alone, with every per-interval quantity computed before the gather.
+
+    The same operations on the same numbers as :func:`_stage` (so the same cost to the last bit), without
+    the battery powers the backward pass does not need.
+    """
+    pb_raw = demand - engine[None, :]
+    pb_k = np.minimum(np.maximum(pb_raw, b.lo[:, None]), b.hi[:, None])
+    delta_k = bat.current_a_vec(battery, pb_k) * dt / capacity
+    soc_next = soc[:, None] - delta_k[b.row]
+    cost = fuel + np.interp(soc_next.ravel(), soc, v_next).reshape(soc_next.shape)
+    feasible_k = pb_raw <= b.hi[:, None] + 1e-12
+    if not feasible_k.all():
+        cost = np.where(feasible_k[b.row], cost, INFEASIBLE_G)
+    return cost
+
+
 @dataclass
 class DpPolicy:
     """The cost-to-go of one backward pass and the optimal battery command it implies."""
@@ -151,7 +171,9 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
     ctg = np.empty((n + 1, grid.size))
     ctg[n] = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
     bounds = _Bounds.of(scenario, grid)
+    fuel = eng.fuel_rate_gps(scenario.engine, engine[None, :]) * scenario.controller.dt_s
+    dt, capacity = scenario.controller.dt_s, b.capacity_c
     for t in range(n - 1, -1, -1):
-        cost, _ = _stage(scenario, grid, float(demand_kw[t]), engine, grid, ctg[t + 1], bounds)
+        cost = _backward_stage(grid, float(demand_kw[t]), engine, fuel, ctg[t + 1], bounds, b, dt, capacity)
         ctg[t] = np.minimum(cost.min(axis=1), INFEASIBLE_G)
     return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started)

@@ -225,12 +225,13 @@ def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule
         label = next((g.label for g in groups if g.key == schedule.get("group_key")), schedule.get("group_key"))
         rows.append(
             {
-                "front": f"{label}: fitted schedule",
+                "front": f"{label}: tuned schedule",
                 "a1": float("nan"), "a2": float("nan"), "a3": float("nan"),
                 "J1": schedule["J1"], "J2": schedule["J2"],
                 "fuel [g]": k["fuel_g"],
                 "fuel [L/100 km]": liters_per_100km(k["fuel_g"], distance_m.get(schedule["group_key"], float("nan"))),
                 "SOC-corrected fuel [g]": k["fuel_corrected_g"], "final SOC": k["soc_final"],
+                "equivalent fuel [g]": k.get("fuel_equivalent_g"), "DP gap [%]": k.get("dp_gap_pct"),
                 "max |I_b| [A]": k["max_abs_current_a"], "RMS speed error [m/s]": k["rms_speed_error_mps"],
                 "fallbacks": int(k["fallbacks"]), "run_id": "schedule",
             }
@@ -321,27 +322,46 @@ def _robustness_text(doc: dict[str, Any]) -> str:
     return text
 
 
-def _schedule_text(schedule: dict[str, Any] | None) -> str:
-    if not schedule:
+def _schedule_point(doc: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The tuned schedule's run on its group's own cycle, as the front table and figure mark it."""
+    if not doc:
+        return None
+    _, home = parse_group_key(doc["group_key"])
+    k = doc["kpis"].get(home) or next(iter(doc["kpis"].values()))
+    return {"group_key": doc["group_key"], "J1": k.get("J1"), "J2": k.get("J2"), "kpis": k}
+
+
+def _schedule_text(doc: dict[str, Any] | None, fixed: dict[str, Any] | None) -> str:
+    """The tuned schedule against its fixed-mean control and, when tuned alike, the best fixed weights."""
+    if not doc:
         return ""
-    p, c = schedule["schedule"], schedule["comparison"]
+    p, m, kpi = doc["schedule"], doc["control_fixed_mean"], doc["minimise"]
+    w = doc["weights"]
     text = (
-        f"A logistic weight schedule was fitted ({schedule['criterion']} criterion, "
-        f"{schedule['evaluations_used']} closed loops) on front {schedule['group_key']}: k = {p['steepness']:.4g}, "
-        f"e0 = {p['midpoint']:.4g}, a1 between {p['alpha1_low']:.3f} and {p['alpha1_high']:.3f}, fuel share "
-        f"{p['fuel_share']:.3f}. Its run has J1 {schedule['J1']:.5g} and J2 {schedule['J2']:.5g} "
-        f"(knee: J1 {schedule['knee']['J1']:.5g}, J2 {schedule['knee']['J2']:.5g}); it dominates "
-        f"{len(c['dominates_static_runs'])} static runs and is dominated by {len(c['dominated_by_static_runs'])}."
+        f"Logistic weight schedule (Shen et al. 2018; pareto-shev tune --policy schedule, group {doc['group_key']}): "
+        f"minimise {kpi} ({doc['aggregate']} over {', '.join(doc['cycles'])}) subject to "
+        f"{', '.join(doc['subject_to']) or 'admissibility only'}: k = {p['steepness']:.4g}, e0 = {p['midpoint']:.4g}, "
+        f"a1 between {p['alpha1_low']:.3f} and {p['alpha1_high']:.3f}, fuel share {p['fuel_share']:.3f}; "
+        f"{kpi} {doc['objective']:.5g} with mean weights ({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}), "
+        f"{doc['new_runs']} new closed loops. Control: those mean weights held fixed give {kpi} {m['objective']:.5g}"
     )
-    if c.get("J2_offset_from_front") is not None:
-        text += f" At equal J1 its J2 is {c['J2_offset_from_front']:+.4g} from the static front (interpolated)."
-    m = c.get("static_at_mean_weights", {})
-    if m.get("status") == "ok":
-        w = m["weights"]
+    diff = 100.0 * (doc["objective"] - m["objective"]) / abs(m["objective"]) if m["objective"] else float("nan")
+    text += f" ({diff:+.2f} % for varying the weights)."
+    same = (
+        fixed
+        and fixed.get("minimise") == kpi
+        and fixed.get("subject_to") == doc["subject_to"]
+        and fixed.get("cycles") == doc["cycles"]
+        and fixed.get("group_key") == doc["group_key"]
+    )
+    if same:
+        fw = fixed["weights"]
+        gain = 100.0 * (doc["objective"] - fixed["objective"]) / abs(fixed["objective"])
+        verdict = "the schedule helps" if gain < -0.1 else "the schedule does not help" if gain > 0.1 else "a tie"
         text += (
-            f" Control: the schedule's mean weights ({w[0]:.3f}, {w[1]:.3f}, {w[2]:.3f}) held fixed give J1 "
-            f"{m['J1']:.5g}, J2 {m['J2']:.5g}; where these match the schedule's, its gain comes from the level of "
-            f"the weights, which the lattice did not sample, rather than from varying them."
+            f" The best fixed weights under the same criterion (pareto-shev tune, {fixed['new_runs']} new closed "
+            f"loops) are ({fw[0]:.4g}, {fw[1]:.4g}, {fw[2]:.4g}) with {kpi} {fixed['objective']:.5g}: "
+            f"the schedule is {gain:+.2f} % against them ({verdict})."
         )
     return text
 
@@ -357,7 +377,8 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
     out_dir = Path(out_dir)
     table = results.load_results()
     meta = results.meta()
-    schedule = results.read_json("schedule.json")
+    schedule_doc = results.read_json("tune_schedule.json")
+    schedule = _schedule_point(schedule_doc)
     baselines = results.read_csv("baselines.csv")
     if baselines is not None and "fuel_g" in baselines.columns:
         baselines = baselines[pd.to_numeric(baselines.fuel_g, errors="coerce").notna()]
@@ -430,7 +451,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         physical_png=physical_png,
         interactive=Markup("".join(interactive)),
         failures_text=_failures_text(table),
-        schedule_text=_schedule_text(schedule),
+        schedule_text=_schedule_text(schedule_doc, results.read_json("tune.json")),
         tune_text=_tune_text(results.read_json("tune.json")),
         exploration_text=_exploration_text(meta, {g.key: g.label for g in groups}),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",

@@ -56,7 +56,7 @@ def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> N
     if g.knee is not None:
         ax.plot([g.knee[x]], [g.knee[y]], "*", color="C3", ms=16, label="knee")
     if schedule and schedule.get("J1") is not None and (x, y) == ("J1", "J2"):
-        ax.plot([schedule["J1"]], [schedule["J2"]], "D", color="C2", ms=10, label="fitted schedule")
+        ax.plot([schedule["J1"]], [schedule["J2"]], "D", color="C2", ms=10, label="tuned schedule")
     if _log_if_wide(g.ok[x].to_numpy()):
         ax.set_xscale("log")
     if _log_if_wide(g.ok[y].to_numpy()):

@@ -38,6 +38,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.engine import fuel_rate_gps
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
 
@@ -108,9 +109,25 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     if abs(drawn) > 0.01:
         price = (fuel_cs - fuel_own) / drawn
     else:
-        step = 0.01
-        price = float((policy.fuel_to_go_g(0, tau - step) - policy.fuel_to_go_g(0, tau + step)) / (2 * step))
+        price = _local_price(
+            policy, tau, len(demand) * dt * float(fuel_rate_gps(scenario.engine, scenario.engine.power_max_kw))
+        )
     return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
+
+
+def _local_price(policy, tau: float, fuel_bound_g: float) -> float:
+    """The cost-to-go's slope at (0, tau) [g per unit SOC], by central differences.
+
+    The widest step (0.01, then narrower) at which both ends are reachable: a value above the most
+    fuel the trace could burn (``fuel_bound_g``) holds the terminal penalty, and a slope through it
+    is the penalty's, not the co-state (a 40 s segment cannot move its SOC by 0.01). None reachable:
+    0, no correction (the window is +-0.002 SOC wide).
+    """
+    for step in (0.01, 0.005, 0.002, 0.001):
+        lo, hi = policy.fuel_to_go_g(0, tau - step), policy.fuel_to_go_g(0, tau + step)
+        if max(lo, hi) <= fuel_bound_g:
+            return float((lo - hi) / (2 * step))
+    return 0.0
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,8 @@ from pareto_shev.studies.runner import RunExecutor, check_jobs, make_spec
 
 AGGREGATES = ("worst", "mean")
 POLICIES = ("fixed", "schedule")
+TUNE_FILES = {"fixed": "tune.json", "schedule": "tune_schedule.json"}
+"""The document each policy writes, so a fixed-weight tuning and a schedule tuning sit side by side."""
 SCHEDULE_BOUNDS = {"steepness": (0.01, 20.0), "midpoint": (0.0, 10.0), "alpha1_low": (0.0, 1.0),
                    "alpha1_high": (0.0, 1.0), "fuel_share": (0.0, 1.0)}  # fmt: skip
 A1_LOG10_MIN = -3.0
@@ -150,7 +152,7 @@ class Tuner:
                 raise ConfigError(f"cycles[{i}]: {exc}") from None
 
     def run(self) -> dict[str, Any]:
-        """Search, then write and return ``tune.json``'s document."""
+        """Search, then write and return the document (``tune.json``, or ``tune_schedule.json`` for a schedule)."""
         try:
             import optuna
         except ImportError:  # pragma: no cover - depends on the environment
@@ -348,7 +350,9 @@ class Tuner:
         if schedule_specs is not None:
             doc["schedule"] = best["candidate"].to_dict()
             doc["control_fixed_mean"] = self._fixed_mean_control(best, cycles, schedule_specs, executor)
-        self.results.write_json("tune.json", doc)
+            doc["new_runs"] += doc["control_fixed_mean"]["new_runs"]  # the control is a closed loop too
+        doc["file"] = TUNE_FILES[self.policy]
+        self.results.write_json(doc["file"], doc)
         return doc
 
     def _fixed_mean_control(self, best: dict, cycles: list[str], specs_for, executor) -> dict[str, Any]:
@@ -361,9 +365,12 @@ class Tuner:
         fixed = LogisticSchedule(steepness=0.0, midpoint=0.0, alpha1_low=w.alpha1, alpha1_high=w.alpha1,
                                  fuel_share=share, q_position_per_m2=c.q_position_per_m2,
                                  q_speed_per_mps2=c.q_speed_per_mps2)  # fmt: skip
-        recs = executor.execute(specs_for(fixed))
+        specs = specs_for(fixed)
+        missing = sum(1 for s in specs if executor.results.load_record(s.run_id) is None)
+        recs = executor.execute(specs)
         values = [float(r.get(self.minimise, math.nan)) for r in recs]
         return {
+            "new_runs": missing,
             "weights": [w.alpha1, w.alpha2, w.alpha3],
             "objective": max(values) if self.aggregate == "worst" else float(np.mean(values)),
             "kpis": {r["cycle"]: {k: r.get(k) for k in RESULT_KPIS} for r in recs},

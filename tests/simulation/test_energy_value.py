@@ -56,3 +56,16 @@ def test_cycle_price_is_the_slope_between_dp_runs(udds_tracking_run):
     sc, _ = udds_tracking_run
     price = cycle_energy_price_g_per_soc(sc.replace(duration_s=600))
     assert 500 < price < 2000  # g per unit SOC: about alpha x Q_b V_oc = 1141, less the engine's idle share
+
+
+def test_short_segment_keeps_the_co_state_out_of_the_terminal_penalty():
+    # 40 s of UDDS cannot move the SOC by 0.01: a slope through unreachable SOCs is the DP's penalty
+    # (it once made fuel_equivalent_g -34 g); the charge the run drew must cost fuel instead.
+    sc = default_scenario().replace(duration_s=40, weights=Weights(1.0, 0.0, 0.0))
+    s = simulate(sc).summary
+    drawn = s["soc_initial"] - s["soc_final"]
+    assert drawn > 0.002  # the run drew charge
+    assert s["dp_fuel_g"] <= s["fuel_g"] + 1e-6 < s["fuel_equivalent_g"]
+    assert 0 < s["dp_fuel_charge_sustaining_g"] <= s["fuel_equivalent_g"]
+    price = (s["fuel_equivalent_g"] - s["fuel_g"]) / drawn
+    assert 200 < price < 3000  # g per unit SOC; whole UDDS: 1110

@@ -14,7 +14,6 @@ from pareto_shev.control.horizon_problem import build_horizon_problem
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.closed_loop import simulate
-from pareto_shev.studies.schedule_fit import ScheduleFitter, minimise_bounded
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
@@ -67,43 +66,30 @@ def test_schedule_raises_a1_when_behind():
     assert build_horizon_problem(sc).problem.is_dpp()  # weights are Parameters: no recompilation
 
 
-def test_search_finds_known_optimum_and_is_reproducible():
-    target = np.array([3.0, 1.5, 0.2, 0.7, 0.4])
-    bounds = [(0, 10), (0, 5), (0, 1), (0, 1), (0, 1)]
-    calls = []
-
-    def f(points):
-        calls.append(len(points))
-        return [float(np.sum(((p - target) / np.array([10, 5, 1, 1, 1])) ** 2)) for p in points]
-
-    x0 = np.array([1.0, 0.0, 0.5, 0.5, 0.5])
-    grid = [np.array([k, e, 0.5, 0.5, 0.5]) for k in (1, 5) for e in (0, 2)]
-    best, val, hist = minimise_bounded(f, x0, bounds, grid=grid, budget=300, batch=4, seed=1)
-    assert val < 1e-4 and len(hist) == 300
-    assert np.all(np.abs(best - target) <= 0.05 * np.array([10, 5, 1, 1, 1])), best
-    best2, val2, _ = minimise_bounded(f, x0, bounds, grid=grid, budget=300, batch=4, seed=1)
-    np.testing.assert_array_equal(best, best2)
-
-
-def test_fit_on_a_sweep_writes_outputs_and_is_reproducible(tmp_path):
+def test_fit_schedule_is_tune_with_the_schedule_policy(tmp_path):
     SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1).run()
-    fitter = ScheduleFitter(criterion="utopia", evaluations=12, seed=3, jobs=1).fit(tmp_path)
-    assert len(fitter.evaluations_) == 12
-    assert set(fitter.comparison_) >= {"dominates_static_runs", "J2_offset_from_front"}
-    path = fitter.write()
-    doc = json.loads(path.read_text())
-    assert doc["evaluations_used"] == 12 and doc["group_key"] == "0:udds"
-    assert (tmp_path / "schedule_alpha1_vs_error.png").exists() and (tmp_path / "schedule_trajectory.csv").exists()
-    assert doc["comparison"]["static_at_mean_weights"]["status"] == "ok"
+    args = ["--budget", "6", "--seed", "3", "--jobs", "1", "--subject-to", "rms_speed_error_mps<=0.5"]
+    res = CliRunner().invoke(app, ["fit-schedule", str(tmp_path), *args])
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "tune_schedule.json").read_text())
+    assert doc["policy"] == "schedule" and doc["minimise"] == "fuel_equivalent_g"
+    assert doc["new_runs"] == 7  # 6 proposals + the fixed-mean control
+    assert set(doc["schedule"]) >= {"steepness", "midpoint", "alpha1_low", "alpha1_high", "fuel_share"}
+    assert doc["control_fixed_mean"]["objective"] > 0
+    # the alias and tune --policy schedule are the same call: the same document, nothing re-run
+    again = CliRunner().invoke(app, ["tune", str(tmp_path), "--minimise", "fuel_equivalent_g", "--policy", "schedule",
+                                     *args])  # fmt: skip
+    assert again.exit_code == 0, again.output
+    redo = json.loads((tmp_path / "tune_schedule.json").read_text())
+    assert redo["new_runs"] == 0 and redo["schedule"] == doc["schedule"] and redo["objective"] == doc["objective"]
+    # a fixed-weight tuning under the same criterion sits beside it, and the report compares the two
+    fixed = CliRunner().invoke(app, ["tune", str(tmp_path), "--minimise", "fuel_equivalent_g", *args])
+    assert fixed.exit_code == 0, fixed.output
+    assert (tmp_path / "tune.json").exists() and (tmp_path / "tune_schedule.json").exists()
     from pareto_shev.report.html_report import build_report
 
     page = build_report(tmp_path, tmp_path / "rep").read_text()
-    assert 'id="schedule"' in page and "fitted schedule" in page
-    assert "udds, paper objective set: fitted schedule" in page
-    again = ScheduleFitter(criterion="utopia", evaluations=12, seed=3, jobs=1).fit(tmp_path)
-    assert again.schedule_ == fitter.schedule_
-    res = CliRunner().invoke(app, ["fit-schedule", str(tmp_path), "--evaluations", "12", "--seed", "3", "--jobs", "1",
-                                   "--criterion", "utopia"])  # fmt: skip
-    assert res.exit_code == 0, res.output
-    bad = CliRunner().invoke(app, ["fit-schedule", str(tmp_path), "--criterion", "magic"])
-    assert bad.exit_code == 2
+    assert 'id="schedule"' in page and "tuned schedule" in page
+    assert "The best fixed weights under the same criterion" in page and "held fixed give fuel_equivalent_g" in page
+    bad = CliRunner().invoke(app, ["fit-schedule", str(tmp_path), "--minimise", "magic"])
+    assert bad.exit_code == 2 and "magic" in bad.output
