@@ -21,8 +21,12 @@ solve warm-started from the previous active set.
 
 from __future__ import annotations
 
+import os
+import pickle
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import daqp
 import numpy as np
@@ -30,9 +34,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.linalg.lapack import dtrtrs
 
-from pareto_shev.control.horizon_problem import HorizonProblem
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.horizon_problem import HorizonProblem, structure_key
 from pareto_shev.control.solvers import (
-    _MAP_CACHE,
     CompiledMap,
     FastClarabelSolver,
     SolveResult,
@@ -260,17 +264,23 @@ def condensing_map(cmap: CompiledMap, lay: CondensedLayout) -> CondensingMap:
 class DenseDaqpSolver:
     """The condensed horizon QP, one persistent DAQP workspace warm-started step to step."""
 
-    def __init__(self, hp: HorizonProblem) -> None:
-        self.hp = hp
-        key = problem_key(hp)
-        if key not in _MAP_CACHE:
-            _MAP_CACHE[key] = compile_map(hp)
-        cmap = _MAP_CACHE[key]
-        self.layout = _param_layout(hp)
-        if key not in _LAYOUT_CACHE:
-            lay = condensed_layout(hp, cmap)
-            _LAYOUT_CACHE[key] = (lay, condensing_map(cmap, lay))
-        self.lay, self.cond = _LAYOUT_CACHE[key]
+    def __init__(
+        self,
+        hp: HorizonProblem | None = None,
+        *,
+        structure: DenseStructure | None = None,
+    ) -> None:
+        if structure is None:
+            if hp is None:
+                raise SolverError("DenseDaqpSolver needs a horizon problem or its dense structure")
+            structure = _structure_of(hp)
+        self.structure = structure
+        self.cmap, self.layout, self.lay, self.cond = (
+            structure.cmap,
+            structure.param_layout,
+            structure.lay,
+            structure.cond,
+        )
         lay = self.lay
         self._dep = lay.dep if lay.triangular is None else lay.dep[lay.triangular[1]]
         self._n_f = lay.free.size
@@ -295,7 +305,7 @@ class DenseDaqpSolver:
     def _semidefinite_solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
         """A solve whose condensed Hessian is singular, handed to Clarabel (counted)."""
         if self._clarabel is None:
-            self._clarabel = FastClarabelSolver(self.hp)
+            self._clarabel = FastClarabelSolver(compiled=(self.cmap, self.layout))
         self.semidefinite_solves += 1
         return self._clarabel.solve(values)
 
@@ -370,4 +380,73 @@ class DenseDaqpSolver:
         return SolveResult(True, "optimal", x)
 
 
-_LAYOUT_CACHE: dict[str, tuple[CondensedLayout, CondensingMap]] = {}
+@dataclass
+class DenseStructure:
+    """Everything the dense backend needs of one scenario's horizon problem (picklable)."""
+
+    cmap: CompiledMap
+    param_layout: list[tuple[str, int, int]]
+    lay: CondensedLayout
+    cond: CondensingMap
+
+
+def _compile_structure(hp: HorizonProblem) -> DenseStructure:
+    cmap = compile_map(hp)
+    lay = condensed_layout(hp, cmap)
+    return DenseStructure(cmap, _param_layout(hp), lay, condensing_map(cmap, lay))
+
+
+_BY_PROBLEM: dict[str, DenseStructure] = {}
+_BY_SCENARIO: dict[str, DenseStructure] = {}
+
+
+def _structure_of(hp: HorizonProblem) -> DenseStructure:
+    key = problem_key(hp)
+    if key not in _BY_PROBLEM:
+        _BY_PROBLEM[key] = _compile_structure(hp)
+    return _BY_PROBLEM[key]
+
+
+def cache_dir() -> Path | None:
+    """Where compiled structures are kept between processes: ``$PARETO_SHEV_CACHE_DIR`` (empty: none),
+    else ``~/.cache/pareto-shev``."""
+    env = os.environ.get("PARETO_SHEV_CACHE_DIR")
+    if env is not None:
+        return Path(env) if env else None
+    return Path.home() / ".cache" / "pareto-shev"
+
+
+def dense_structure(scenario: Scenario, build: Callable[[], HorizonProblem]) -> DenseStructure:
+    """The scenario's dense structure: from this process, else from the disk cache, else compiled.
+
+    Keyed by :func:`structure_key` (no cvxpy needed to find it), so a worker process that finds it on
+    disk never imports cvxpy or probes it: the start-up of a parallel sweep. ``build`` makes the cvxpy
+    problem when it must be compiled. An unreadable cache file is compiled again and replaced.
+    """
+    key = structure_key(scenario)
+    if key in _BY_SCENARIO:
+        return _BY_SCENARIO[key]
+    folder = cache_dir()
+    path = folder / f"dense-{key}.pkl" if folder else None
+    structure = None
+    if path is not None and path.is_file():
+        try:
+            with path.open("rb") as fh:
+                loaded = pickle.load(fh)
+            if isinstance(loaded, DenseStructure):
+                structure = loaded
+        except Exception:  # noqa: BLE001 - a damaged or foreign cache file is compiled again
+            structure = None
+    if structure is None:
+        structure = _compile_structure(build())
+        if path is not None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                with tmp.open("wb") as fh:
+                    pickle.dump(structure, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                os.replace(tmp, path)
+            except OSError:  # a read-only home: compile per process, as before
+                pass
+    _BY_SCENARIO[key] = structure
+    return structure

@@ -23,12 +23,21 @@ Two objective sets (``controller.objectives``):
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass
+from importlib.metadata import version
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
 
+from pareto_shev._version import __version__
 from pareto_shev.config.scenario import Scenario
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 PARAM_NAMES = (
     "ev0", "es0", "soc0", "dvd", "vd_next",
@@ -42,6 +51,44 @@ WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq")
 """Parameters that enter the quadratic part of the cost (the solver's P)."""
 
 
+BLOCKS = ("u", "pb", "pe", "ev", "es", "soc")
+"""The decision vector's blocks of N entries each, in order (the energy set adds the floor's slack)."""
+
+
+def param_shapes(scenario: Scenario) -> dict[str, tuple[int, ...]]:
+    """Name -> shape of every Parameter of the scenario's horizon problem, in the compiled order (no cvxpy)."""
+    n = scenario.controller.horizon_steps
+    names = ENERGY_PARAM_NAMES if scenario.controller.objectives == "energy" else PARAM_NAMES
+    return {name: (() if name in _SCALARS else (n,)) for name in names}
+
+
+def block_slices(horizon: int) -> dict[str, slice]:
+    """Where each block of the decision vector lies."""
+    return {name: slice(i * horizon, (i + 1) * horizon) for i, name in enumerate(BLOCKS)}
+
+
+def structure_key(scenario: Scenario) -> str:
+    """A key for the compiled structure of the scenario's horizon problem, without building it.
+
+    It covers every parameter the problem's constants come from (vehicle, engine, battery and the
+    controller, its backend excepted), the versions of the package and of cvxpy (whose
+    canonicalisation the compiled map records) and the source of the modules that build and
+    compile the problem, so a change to any of them is a new key.
+    """
+    here = Path(__file__).resolve().parent
+    sources = [(here / name).read_bytes() for name in ("horizon_problem.py", "solvers.py", "condensed_qp.py")]
+    controller = {k: v for k, v in dataclasses.asdict(scenario.controller).items() if k != "backend"}
+    doc = {
+        "controller": controller,
+        "vehicle": dataclasses.asdict(scenario.vehicle),
+        "engine": dataclasses.asdict(scenario.engine),
+        "battery": dataclasses.asdict(scenario.battery),
+        "versions": [__version__, version("cvxpy")],
+        "sources": [hashlib.sha256(src).hexdigest() for src in sources],
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
 @dataclass
 class HorizonProblem:
     """The cvxpy problem and its Parameters (see module docstring)."""
@@ -53,9 +100,7 @@ class HorizonProblem:
     names: tuple[str, ...] = PARAM_NAMES
 
     def slices(self) -> dict[str, slice]:
-        n = self.horizon
-        names = ("u", "pb", "pe", "ev", "es", "soc")
-        return {name: slice(i * n, (i + 1) * n) for i, name in enumerate(names)}
+        return block_slices(self.horizon)
 
     @property
     def param_order(self) -> list[cp.Parameter]:
@@ -65,14 +110,16 @@ class HorizonProblem:
 
 def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     """Build the parametrised convex horizon problem for ``scenario`` (DPP-compliant)."""
+    import cvxpy as cp  # here, not at import: the dense backend's cached structure needs no cvxpy
+
     c = scenario.controller
     veh, eng, batt = scenario.vehicle, scenario.engine, scenario.battery
     n, dt = c.horizon_steps, c.dt_s
     energy = c.objectives == "energy"
     names = ENERGY_PARAM_NAMES if energy else PARAM_NAMES
     p: dict[str, cp.Parameter] = {}
-    for name in names:
-        p[name] = cp.Parameter(() if name in _SCALARS else (n,), name=name, nonneg=name in _NONNEG)
+    for name, shape in param_shapes(scenario).items():
+        p[name] = cp.Parameter(shape, name=name, nonneg=name in _NONNEG)
 
     size = 6 * n + (1 if energy else 0)
     z = cp.Variable(size, name="z")
@@ -132,6 +179,8 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
 
 def _quadratic(z: cp.Variable, size: int, terms: list[tuple[np.ndarray, float, float, float]]) -> cp.Expression:
     """sum over terms of weight * sum_k (scale z[i_k] + offset)^2, without the constant part."""
+    import cvxpy as cp
+
     h = np.zeros((size, size))
     g = np.zeros(size)
     for index, weight, scale, offset in terms:

@@ -29,7 +29,8 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.backends import make_solver
 from pareto_shev.control.charge_price import charge_price_g_per_soc, current_curvature_a_per_kw2
-from pareto_shev.control.horizon_problem import HorizonProblem, build_horizon_problem
+from pareto_shev.control.condensed_qp import DenseDaqpSolver, dense_structure
+from pareto_shev.control.horizon_problem import HorizonProblem, block_slices, build_horizon_problem, param_shapes
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.model import battery as bat
 from pareto_shev.model.vehicle import resistance_force_n, speed_factor, wheel_power_and_gradient
@@ -69,16 +70,25 @@ class MompcController:
         if self.energy:
             charge_price_g_per_soc(c, c.soc_ref)  # fails early, naming the field, when there is no price
             self._curvature = current_curvature_a_per_kw2(scenario.battery)
-        self.hp: HorizonProblem = build_horizon_problem(scenario)
-        self.solver = make_solver(self.hp, backend or c.backend)
-        self.slices = self.hp.slices()
-        self._values = {
-            name: np.zeros(() if param.shape == () else param.shape) for name, param in self.hp.params.items()
-        }
+        self._hp: HorizonProblem | None = None
+        backend = backend or c.backend
+        if backend == "dense":  # its compiled structure is cached on disk: no cvxpy problem needed
+            self.solver = DenseDaqpSolver(structure=dense_structure(scenario, lambda: self.hp))
+        else:
+            self.solver = make_solver(self.hp, backend)
+        self.slices = block_slices(self.n)
+        self._values = {name: np.zeros(shape) for name, shape in param_shapes(scenario).items()}
         self.set_weights(scenario.weights)
         self._plan_u: np.ndarray | None = None
         self._plan_v: np.ndarray | None = None  # predicted speed at k = 0..N
         self._plan_pb: np.ndarray | None = None
+
+    @property
+    def hp(self) -> HorizonProblem:
+        """The cvxpy horizon problem (built on first use)."""
+        if self._hp is None:
+            self._hp = build_horizon_problem(self.scenario)
+        return self._hp
 
     # --- parameters -------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:

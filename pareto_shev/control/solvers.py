@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import clarabel
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
@@ -57,6 +56,8 @@ class CvxpySolver:
         """Nothing to forget: every call re-solves from scratch."""
 
     def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+        import cvxpy as cp
+
         for name, param in self.hp.params.items():
             param.value = values[name]
         try:
@@ -79,10 +80,15 @@ class CompiledMap:
     b: sp.csr_matrix
     P_pattern: sp.csc_matrix
     A_pattern: sp.csc_matrix
-    cones: list
     n_z: int
     weight_columns: np.ndarray  # columns of theta that the weights occupy
     n_eq: int  # the first n_eq rows of A are equalities (the zero cone), the rest A x <= b
+
+    @property
+    def cones(self) -> list:
+        """Clarabel's cones (built on demand: the map is cached on disk, cones do not pickle)."""
+        n_ineq = self.A_pattern.shape[0] - self.n_eq
+        return [cone(n) for n, cone in ((self.n_eq, clarabel.ZeroConeT), (n_ineq, clarabel.NonnegativeConeT)) if n]
 
 
 def _param_layout(hp: HorizonProblem) -> list[tuple[str, int, int]]:
@@ -106,6 +112,8 @@ def _theta(layout: list[tuple[str, int, int]], values: dict[str, np.ndarray | fl
 def _data_at(
     hp: HorizonProblem, layout, theta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, object]:
+    import cvxpy as cp
+
     for (_, offset, size), param in zip(layout, hp.param_order):
         val = theta[offset : offset + size]
         param.value = val[0] if param.shape == () else val.reshape(param.shape)
@@ -160,15 +168,10 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
     Tq, _ = tensor(probes["q"], None)
     TA, A_pattern = tensor(probes["A"], A0.shape)
     Tb, _ = tensor(probes["b"], None)
-    cones = []
-    if dims.zero:
-        cones.append(clarabel.ZeroConeT(dims.zero))
-    if dims.nonneg:
-        cones.append(clarabel.NonnegativeConeT(dims.nonneg))
     if dims.soc or dims.exp or dims.psd or dims.p3d:
         raise SolverError("the horizon problem unexpectedly needs cones beyond zero and nonnegative")
     weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in WEIGHT_PARAMS])
-    cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, cones, n_x, weight_cols, int(dims.zero))
+    cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, n_x, weight_cols, int(dims.zero))
 
     rng = np.random.default_rng(seed)
     theta = np.concatenate([rng.uniform(0.1, 1.0, n_theta), [1.0]])
@@ -197,13 +200,21 @@ class FastClarabelSolver:
     ``settings`` override :data:`CLARABEL_SETTINGS` (the agreement tests tighten the tolerances).
     """
 
-    def __init__(self, hp: HorizonProblem, **settings: object) -> None:
-        self.hp = hp
-        key = problem_key(hp)
-        if key not in _MAP_CACHE:
-            _MAP_CACHE[key] = compile_map(hp)
-        self.cmap = _MAP_CACHE[key]
-        self.layout = _param_layout(hp)
+    def __init__(
+        self,
+        hp: HorizonProblem | None = None,
+        *,
+        compiled: tuple[CompiledMap, list[tuple[str, int, int]]] | None = None,
+        **settings: object,
+    ) -> None:
+        if compiled is None:
+            if hp is None:
+                raise SolverError("FastClarabelSolver needs a horizon problem or its compiled map")
+            key = problem_key(hp)
+            if key not in _MAP_CACHE:
+                _MAP_CACHE[key] = compile_map(hp)
+            compiled = (_MAP_CACHE[key], _param_layout(hp))
+        self.cmap, self.layout = compiled
         self._solver: clarabel.DefaultSolver | None = None
         self._last_weights: np.ndarray | None = None
         self.last_clarabel_s = 0.0  # time of the last Clarabel solve alone (timed here, see module doc)

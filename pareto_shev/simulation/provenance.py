@@ -11,15 +11,22 @@ from pareto_shev._version import __version__
 
 
 def versions() -> dict[str, str]:
-    """Versions of the package, Python and the numerical stack."""
-    import clarabel
-    import cvxpy
-
+    """Versions of the package, Python and the numerical stack (from the installed metadata: no imports)."""
     return {
         "pareto_shev": __version__,
         "python": platform.python_version(),
-        "cvxpy": cvxpy.__version__,
-        "clarabel": getattr(clarabel, "__version__", "unknown"),
+        "cvxpy": _installed("cvxpy"),
+        "clarabel": _installed("clarabel"),
+        "daqp": _installed("daqp"),
         "numpy": np.__version__,
         "pandas": pd.__version__,
     }
+
+
+def _installed(name: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(name)
+    except PackageNotFoundError:  # pragma: no cover - a core dependency is always installed
+        return "unknown"

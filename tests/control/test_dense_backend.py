@@ -190,3 +190,56 @@ def test_infeasible_step_falls_back_and_says_why():
     assert decision.fallback and decision.status.startswith("daqp_exitflag_")
     again = ctrl.step(obs)  # the fallback leaves a usable plan behind
     assert again.fallback
+
+
+def same_run(a, b) -> bool:
+    return a.trajectory.drop(columns="solve_time_s").equals(b.trajectory.drop(columns="solve_time_s"))
+
+
+def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_path, monkeypatch):
+    import pickle
+
+    from pareto_shev.control import condensed_qp
+
+    monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
+    sc = default_scenario().replace(duration_s=60)
+    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})
+    first = simulate(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
+    files = list(tmp_path.glob("dense-*.pkl"))
+    assert len(files) == 1
+    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})  # as a new process would
+
+    ctrl = MompcController(sc, backend="dense")
+    monkeypatch.setattr(ctrl, "_hp", None)
+    again = simulate(sc, controller=ctrl, energy_kpi=False)
+    assert ctrl._hp is None  # loaded from disk: no cvxpy problem was built
+    assert same_run(again, first)
+    files[0].write_bytes(b"not a pickle")
+    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})
+    third = simulate(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
+    assert same_run(third, first)
+    assert isinstance(pickle.loads(files[0].read_bytes()), condensed_qp.DenseStructure)  # rewritten
+
+    # a different structure (another horizon) is another file
+    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})
+    MompcController(with_controller(sc, horizon_steps=8), backend="dense")
+    assert len(list(tmp_path.glob("dense-*.pkl"))) == 2
+
+
+def test_a_run_with_the_structure_on_disk_never_imports_cvxpy(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from pareto_shev.config.scenario import default_scenario\n"
+        "from pareto_shev.simulation.closed_loop import simulate\n"
+        "r = simulate(default_scenario().replace(duration_s=20), energy_kpi=False)\n"
+        "print(r.ok, 'cvxpy' in sys.modules)\n"
+    )
+    env = {**os.environ, "PARETO_SHEV_CACHE_DIR": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            for _ in range(2)]  # fmt: skip
+    assert runs[0].stdout.split() == ["True", "True"]  # compiled (and cached) through cvxpy
+    assert runs[1].stdout.split() == ["True", "False"]  # loaded from disk
