@@ -71,9 +71,9 @@ def structure_key(scenario: Scenario) -> str:
     """A key for the compiled structure of the scenario's horizon problem, without building it.
 
     It covers every parameter the problem's constants come from (vehicle, engine, battery and the
-    controller, its backend excepted), the versions of the package and of cvxpy (whose
-    canonicalisation the compiled map records) and the source of the modules that build and
-    compile the problem, so a change to any of them is a new key.
+    controller, its backend excepted), the versions of the package, of cvxpy (whose canonicalisation
+    the compiled map records) and of numpy, scipy and DAQP (whose objects are pickled), and the source
+    of the modules that build and compile the problem, so a change to any of them is a new key.
     """
     here = Path(__file__).resolve().parent
     sources = [(here / name).read_bytes() for name in ("horizon_problem.py", "solvers.py", "condensed_qp.py")]
@@ -83,7 +83,7 @@ def structure_key(scenario: Scenario) -> str:
         "vehicle": dataclasses.asdict(scenario.vehicle),
         "engine": dataclasses.asdict(scenario.engine),
         "battery": dataclasses.asdict(scenario.battery),
-        "versions": [__version__, version("cvxpy")],
+        "versions": [__version__, *(version(name) for name in ("cvxpy", "numpy", "scipy", "daqp"))],
         "sources": [hashlib.sha256(src).hexdigest() for src in sources],
     }
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
