@@ -1,12 +1,17 @@
-"""Exploration strategies: hypervolume of the admissible front of P1 against the number of closed loops.
+"""Exploration strategies: hypervolume of the admissible front against the number of closed loops.
 
-On the paper's UDDS scenario (whole cycle), every strategy runs through the project's own runner
-(same cost per run; the energy KPI is off, it does not enter (J1, J2)). The dense reference is its
-own set of >= 200 runs (the 0.05 lattice plus 40 log-spaced triples along a2 = 0), never a seed of
-any strategy. As in the issue: runs with RMS speed error <= 0.5 m/s, (J1, J2) scaled by the
-reference front's range, reference point (1.1, 1.1); a strategy scores HV(its front) / HV(reference).
+On the UDDS scenario (whole cycle) with the objective set ``--objectives`` (paper or energy), every
+strategy runs through the project's own runner (same cost per run, the energy KPI on for every
+run) and is scored on the pair ``--pair``: ``J`` = (J1, J2) of P1, ``physical`` = (RMS speed
+error, fuel_equivalent_g). The dense reference is its own set of >= 200 runs (the 0.05 lattice
+plus 40 log-spaced triples along a2 = 0), never a seed of any strategy. As in the issue: runs with
+RMS speed error <= 0.5 m/s, the pair scaled by the reference front's range, reference point
+(1.1, 1.1); a strategy scores HV(its front) / HV(reference). The lattice, random and adaptive
+sweeps are the same runs for both pairs (the adaptive rule refines the objective set's own front:
+(J1, J2) for paper, (J1, fuel_equivalent_g) for energy); Optuna and pymoo optimise the scored pair.
 
-    python benchmarks/bench_explore.py [--out DIR] [--jobs N] [--seeds 5]
+    python benchmarks/bench_explore.py [--objectives paper|energy] [--pair J|physical] [--out DIR]
+                                       [--jobs N] [--seeds 5]
 
 Results are cached in DIR (default benchmarks/out/explore), so a second call only prints.
 """
@@ -36,19 +41,28 @@ def weights_of(x: np.ndarray):
     return w(float(x[0]), float(x[1]))
 
 
-def library_runs(method: str, seed: int, out: Path, jobs: int) -> pd.DataFrame:
+PAIRS = {"J": ("J1", "J2"), "physical": ("rms_speed_error_mps", "fuel_equivalent_g")}
+
+
+def library_runs(method: str, seed: int, out: Path, jobs: int, objectives: str, pair: tuple[str, str]) -> pd.DataFrame:
     """LIBRARY_RUNS closed loops proposed by an Optuna sampler or pymoo's NSGA-II, through our runner."""
+    import dataclasses
+
     from pareto_shev.config.scenario import default_scenario
     from pareto_shev.studies.results_dir import ResultsDir
     from pareto_shev.studies.runner import RunExecutor, make_spec
 
     executor = RunExecutor(ResultsDir(out), jobs=jobs)
     base = default_scenario()
+    base = dataclasses.replace(base, controller=dataclasses.replace(base.controller, objectives=objectives))
+    from pareto_shev.simulation.energy_value import with_energy_price
+
+    base = with_energy_price(base, None)
     batch = max(1, executor.workers)
     rows: list[dict] = []
 
     def evaluate(xs: list[np.ndarray]) -> list[dict]:
-        specs = [make_spec(0, base.replace(weights=weights_of(x)), weights_of(x), method, energy_kpi=False) for x in xs]
+        specs = [make_spec(0, base.replace(weights=weights_of(x)), weights_of(x), method) for x in xs]
         recs = executor.execute(specs)
         rows.extend(recs)
         return recs
@@ -56,7 +70,7 @@ def library_runs(method: str, seed: int, out: Path, jobs: int) -> pd.DataFrame:
     def objectives(r: dict) -> tuple[list[float], float]:
         if r.get("status") != "ok":
             return [1e9, 1e9], 1e9
-        return [float(r["J1"]), float(r["J2"])], float(r["rms_speed_error_mps"]) - RMS_BOUND
+        return [float(r[pair[0]]), float(r[pair[1]])], float(r["rms_speed_error_mps"]) - RMS_BOUND
 
     if method.startswith("optuna"):
         import warnings
@@ -96,18 +110,18 @@ def library_runs(method: str, seed: int, out: Path, jobs: int) -> pd.DataFrame:
 
 
 def run(definition: dict, out: Path, jobs: int) -> tuple[pd.DataFrame, float]:
-    t0 = time.perf_counter()  # noqa: F841 - kept for the reference's timing line
-    res = SweepRunner(sweep_from_dict(definition), out, jobs=jobs, energy_kpi=False).run()
+    t0 = time.perf_counter()
+    res = SweepRunner(sweep_from_dict(definition), out, jobs=jobs).run()
     return res.table, time.perf_counter() - t0
 
 
-def scaled_points(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray) -> np.ndarray:
+def scaled_points(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, pair: tuple[str, str]) -> np.ndarray:
     ok = table[(table.status == "ok") & (table.rms_speed_error_mps <= 0.5)]
-    return (ok[["J1", "J2"]].to_numpy(float) - lo) / span
+    return (ok[list(pair)].to_numpy(float) - lo) / span
 
 
-def score(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, ref_hv: float) -> float:
-    z = scaled_points(table, lo, span)
+def score(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, ref_hv: float, pair: tuple[str, str]) -> float:
+    z = scaled_points(table, lo, span, pair)
     if len(z) == 0:
         return 0.0
     return hypervolume(z, np.array([1.1, 1.1])) / ref_hv
@@ -118,46 +132,52 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("benchmarks/out/explore"))
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--objectives", choices=("paper", "energy"), default="paper")
+    ap.add_argument("--pair", choices=tuple(PAIRS), default="J")
     args = ap.parse_args()
-    base = {"cycles": ["udds"]}
+    pair = PAIRS[args.pair]
+    out = args.out / args.objectives
+    base = {"cycles": ["udds"], "scenario": {"controller": {"objectives": args.objectives}}}
     edge = [[float(a), 0.0, float(1 - a)] for a in np.logspace(-2.5, 0, 40)]
     reference, t_ref = run({**base, "name": "reference", "weights": {"source": "lattice", "step": 0.05}},
-                           args.out / "reference", args.jobs)  # fmt: skip
+                           out / "reference", args.jobs)  # fmt: skip
     edge_t, t_edge = run({**base, "name": "reference_edge", "weights": {"source": "list", "triples": edge}},
-                         args.out / "reference", args.jobs)  # fmt: skip
+                         out / "reference", args.jobs)  # fmt: skip
     dense = pd.concat([reference, edge_t], ignore_index=True).drop_duplicates("run_id")
     ok = dense[(dense.status == "ok") & (dense.rms_speed_error_mps <= 0.5)]
-    pts = ok[["J1", "J2"]].to_numpy(float)
+    pts = ok[list(pair)].to_numpy(float)
     front = pts[is_nondominated(pts)]
     lo, span = front.min(axis=0), np.ptp(front, axis=0)
     ref_hv = hypervolume((pts - lo) / span, np.array([1.1, 1.1]))
+    print(f"{args.objectives} objective set, scored on {pair}")
     print(f"dense reference: {len(dense)} runs ({t_ref + t_edge:.0f} s), {len(front)} on the admissible front")
 
     rows = []
     for step, n in ((0.25, 15), (0.2, 21), (0.125, 45), (0.1, 66)):
         t, wall = run({**base, "name": f"lattice_{step}", "weights": {"source": "lattice", "step": step}},
-                      args.out / "lattice", args.jobs)  # fmt: skip
-        rows.append(("lattice", n, score(t, lo, span, ref_hv), float(t.wall_time_s.sum())))
+                      out / "lattice", args.jobs)  # fmt: skip
+        rows.append(("lattice", n, score(t, lo, span, ref_hv, pair), float(t.wall_time_s.sum())))
     for count in COUNTS:
         for seed in range(args.seeds):
             t, wall = run({**base, "name": f"random_{count}_{seed}",
                            "weights": {"source": "random", "count": count, "seed": seed}},
-                          args.out / f"random_{seed}", args.jobs)  # fmt: skip
-            rows.append(("random", count, score(t, lo, span, ref_hv), float(t.wall_time_s.sum())))
+                          out / f"random_{seed}", args.jobs)  # fmt: skip
+            rows.append(("random", count, score(t, lo, span, ref_hv, pair), float(t.wall_time_s.sum())))
     for rule in ("log_midpoint", "midpoint", "chord_normal"):
         t, wall = run({**base, "name": f"adaptive_{rule}",
                        "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule,
                                    "max_gap": 0.0, "patience": 1000}},
-                      args.out / f"adaptive_{rule}", args.jobs)  # fmt: skip
+                      out / f"adaptive_{rule}", args.jobs)  # fmt: skip
         for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
             first = t.iloc[:count]
-            rows.append((f"adaptive {rule}", count, score(first, lo, span, ref_hv), float(first.wall_time_s.sum())))
+            rows.append((f"adaptive {rule}", count, score(first, lo, span, ref_hv, pair),
+                         float(first.wall_time_s.sum())))  # fmt: skip
     for method in ("optuna_tpe", "optuna_nsga2", "pymoo_nsga2"):
         for seed in range(args.seeds):
-            t = library_runs(method, seed, args.out / f"{method}_{seed}", args.jobs)
+            t = library_runs(method, seed, out / f"{method}_{args.pair}_{seed}", args.jobs, args.objectives, pair)
             for count in (10, 20, 40):
                 first = t.iloc[:count]
-                rows.append((method, count, score(first, lo, span, ref_hv), float(first.wall_time_s.sum())))
+                rows.append((method, count, score(first, lo, span, ref_hv, pair), float(first.wall_time_s.sum())))
     # wall_s: the closed loops' own wall time summed (one core), so cached strategies are not free
     df = pd.DataFrame(rows, columns=["strategy", "runs", "hv_ratio", "wall_s"])
     summary = df.groupby(["strategy", "runs"]).agg(
@@ -165,6 +185,7 @@ def main() -> None:
         wall_median_s=("wall_s", "median"),
     )  # fmt: skip
     print(summary.to_string(float_format=lambda x: f"{x:.3f}"))
+    summary.to_csv(out / f"summary_{args.pair}.csv")
 
 
 if __name__ == "__main__":
