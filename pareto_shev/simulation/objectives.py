@@ -107,6 +107,7 @@ def closed_loop_summary(
     )
     out.update(audit(traj, scenario))
     out.update(NAN_KPI)
+    out["energy_kpi_message"] = "" if energy_kpi else "energy KPI off"
     if energy_kpi:
         try:
             out.update(energy_kpi_of(scenario, traj).as_dict())

@@ -51,6 +51,7 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("dp_fuel_g", "g", "DP-optimal fuel on the run's own speed trace at its own final SOC"),
     SummaryField("dp_fuel_charge_sustaining_g", "g", "DP-optimal fuel on the run's own speed trace, no net charge"),
     SummaryField("dp_gap_pct", "%", "fuel lost by the run's energy management: 100 (fuel - dp_fuel) / dp_fuel"),
+    SummaryField("energy_kpi_message", "-", "'' when the energy KPI was computed, else why not (it is NaN)"),
     # the behaviour audit (simulation.audit)
     SummaryField("engine_energy_kj", "kJ", "engine output energy"),
     SummaryField("wheel_work_kj", "kJ", "net work at the wheels"),
@@ -69,7 +70,7 @@ RESULT_KPIS = (
     "J_m", "J_m_tracking", "J_m_effort", "J_f", "J_b", "J1", "J2", "fuel_g", "fuel_corrected_g", "soc_initial",
     "soc_final", "max_abs_current_a", "rms_speed_error_mps", "max_abs_position_error_m", "final_position_error_m",
     "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps", "steps", "distance_m",
-    "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct",
+    "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct", "energy_kpi_message",
     "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
     "audit_flags",

@@ -75,6 +75,14 @@ class Constraint:
         return f"{self.kpi}{self.op}{self.value:g}"
 
 
+def _number(value: Any) -> float:
+    """A record's KPI as a float: NaN when it is missing or null (a KPI that could not be computed)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def weights_of(log10_a1: float, fuel_share: float) -> Weights:
     a1 = 10.0**log10_a1
     return Weights(a1, (1 - a1) * fuel_share, (1 - a1) * (1 - fuel_share))
@@ -194,11 +202,11 @@ class Tuner:
             return weights_of(params["log10_a1"], params["fuel_share"])
 
         def score(recs: dict[str, dict[str, Any]], adm: dict[str, bool]) -> tuple[float, list[float]]:
-            vals = [float(recs[c].get(self.minimise, math.nan)) if recs[c].get("status") == "ok" else math.nan
+            vals = [_number(recs[c].get(self.minimise)) if recs[c].get("status") == "ok" else math.nan
                     for c in cycles]  # fmt: skip
             obj = max(vals) if self.aggregate == "worst" else float(np.mean(vals))
             viol = [
-                max(con.violation(float(recs[c].get(con.kpi, math.nan))) for c in cycles) for con in self.constraints
+                max(con.violation(_number(recs[c].get(con.kpi))) for c in cycles) for con in self.constraints
             ]
             # a run that does not drive its cycle is never a feasible answer
             viol.append(0.0 if all(adm.values()) else 1.0)
@@ -242,7 +250,7 @@ class Tuner:
                 w = cand
             feasible_on = {
                 c: adm[c]
-                and all(con.violation(float(recs[c].get(con.kpi, math.nan))) <= 0 for con in self.constraints)
+                and all(con.violation(_number(recs[c].get(con.kpi))) <= 0 for con in self.constraints)
                 for c in cycles
             }  # fmt: skip
             evaluated[key_w] = {"weights": w, "candidate": cand, "records": recs, "objective": obj,
@@ -368,7 +376,7 @@ class Tuner:
         specs = specs_for(fixed)
         missing = sum(1 for s in specs if executor.results.load_record(s.run_id) is None)
         recs = executor.execute(specs)
-        values = [float(r.get(self.minimise, math.nan)) for r in recs]
+        values = [_number(r.get(self.minimise)) for r in recs]
         return {
             "new_runs": missing,
             "weights": [w.alpha1, w.alpha2, w.alpha3],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 from typer.testing import CliRunner
@@ -101,3 +102,12 @@ def test_tune_a_schedule_with_its_fixed_mean_control(sweep_dir):
     control = doc["control_fixed_mean"]
     assert control["weights"] == pytest.approx(doc["weights"]) and "udds" in control["kpis"]
     assert sum(doc["weights"]) == pytest.approx(1.0)
+
+
+def test_a_kpi_that_could_not_be_computed_counts_as_missing():
+    # a run on a trace that cannot be driven charge-sustaining has fuel_equivalent_g null in its record
+    from pareto_shev.studies.tune import _number
+
+    assert math.isnan(_number(None)) and math.isnan(_number("n/a")) and _number("1.5") == 1.5
+    c = Constraint.parse("fuel_equivalent_g<=300")
+    assert c.violation(_number(None)) == math.inf  # never feasible
