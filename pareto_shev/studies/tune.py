@@ -36,8 +36,11 @@ AGGREGATES = ("worst", "mean")
 POLICIES = ("fixed", "schedule")
 TUNE_FILES = {"fixed": "tune.json", "schedule": "tune_schedule.json"}
 """The document each policy writes, so a fixed-weight tuning and a schedule tuning sit side by side."""
-SCHEDULE_BOUNDS = {"steepness": (0.01, 20.0), "midpoint": (0.0, 10.0), "alpha1_low": (0.0, 1.0),
-                   "alpha1_high": (0.0, 1.0), "fuel_share": (0.0, 1.0)}  # fmt: skip
+SCHEDULE_BOUNDS = {"steepness": (0.01, 20.0), "midpoint": (0.0, 10.0), "alpha1_low": (1e-3, 1.0),
+                   "alpha1_high": (1e-3, 1.0), "fuel_share": (0.0, 1.0)}  # fmt: skip
+SCHEDULE_LOG = ("steepness", "alpha1_low", "alpha1_high")
+"""Searched on a log scale: the a1 range as the fixed weights' log10(a1) in [-3, 0], so that the schedule
+reaches the small tracking weights the best fixed weights use (0.001 to 0.005 on US06 and WLTC 3b)."""
 A1_LOG10_MIN = -3.0
 _CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=)\s*([-+0-9.eE]+)\s*$")
 
@@ -226,7 +229,7 @@ class Tuner:
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         study = optuna.create_study(direction="minimize", sampler=sampler)
         if schedule:
-            dists = {name: optuna.distributions.FloatDistribution(lo, hi, log=name == "steepness")
+            dists = {name: optuna.distributions.FloatDistribution(lo, hi, log=name in SCHEDULE_LOG)
                      for name, (lo, hi) in SCHEDULE_BOUNDS.items()}  # fmt: skip
         else:
             dists = {"log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
