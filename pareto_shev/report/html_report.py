@@ -363,7 +363,10 @@ def _schedule_text(doc: dict[str, Any] | None, fixed: dict[str, Any] | None) -> 
             f"loops) are ({fw[0]:.4g}, {fw[1]:.4g}, {fw[2]:.4g}) with {kpi} {fixed['objective']:.5g}: "
             f"the schedule is {gain:+.2f} % against them ({verdict})."
         )
-    return text
+    return text + (
+        " On the shipped cycles, with both objective sets, a schedule tuned this way has not beaten the best"
+        " fixed weights beyond search noise (README, \"Does scheduling help?\")."
+    )
 
 
 def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
