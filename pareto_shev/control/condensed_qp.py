@@ -15,8 +15,9 @@ The cost 0.5 x'P x + q'x becomes 0.5 z_f'(T'P T) z_f + (T'(P t + q))' z_f (P is 
 both objective sets, which the map checks) and the inequality rows G x <= g become
 (G T) z_f <= g - G t. Pairs of rows that bound the same expression from both sides are merged
 into one two-sided row, and rows that bound a single free decision by constants become DAQP's
-simple bounds. Each solve is a 4n x 4n linear solve plus a few small products, then one DAQP
-solve warm-started from the previous active set.
+simple bounds. E_d is lower triangular once its rows and columns are put in forward-substitution
+order (found from its sparsity), so each solve is one triangular solve with n_f + 1 right-hand
+sides plus a few small products, then one DAQP solve warm-started from the previous active set.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ DAQP_NONCONVEX = -5
 """DAQP's exit flag for a Hessian it cannot factor as positive definite."""
 
 DAQP_SETTINGS = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 1000}
-"""Tighter than DAQP's defaults (1e-6 primal): the closed loop compares against Clarabel at 1e-6."""
+"""Tighter than DAQP's defaults (1e-6 primal): the backends must agree to 1e-6 over whole closed loops."""
 
 _FREE_BLOCKS = ("u", "pb")
 
@@ -70,7 +71,6 @@ class CondensedLayout:
     lower_rows: np.ndarray  # row r' with G_r' = -G_r (its bound is -g_r'), -1 when one-sided
     simple_upper: np.ndarray  # simple bounds of the free decisions (constant rows +-z_j <= g)
     simple_lower: np.ndarray
-    diag_index: np.ndarray  # positions of P's diagonal in the pattern's value vector
     n_x: int
     triangular: tuple[np.ndarray, np.ndarray] | None  # (rows, cols) making E_d lower triangular
 
@@ -108,10 +108,6 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
     for P in P_samples:
         if np.count_nonzero(P - np.diag(np.diag(P))):
             raise SolverError("the dense backend assumes a diagonal cost Hessian; use controller.backend = 'fast'")
-    pattern = cmap.P_pattern
-    cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
-    diag_index = np.full(n_x, -1)
-    diag_index[pattern.indices[pattern.indices == cols]] = np.flatnonzero(pattern.indices == cols)
 
     ineq = np.arange(n_eq, samples[0][0].shape[0])
     free_pos = {int(c): i for i, c in enumerate(free)}
@@ -152,7 +148,7 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
     for A, _ in samples:
         structure |= A[np.ix_(eq_rows, dep)] != 0.0
     return CondensedLayout(
-        free, dep, eq_rows, np.array(uppers), np.array(lowers), simple_upper, simple_lower, diag_index, n_x,
+        free, dep, eq_rows, np.array(uppers), np.array(lowers), simple_upper, simple_lower, n_x,
         triangular_order(structure),
     )  # fmt: skip
 
