@@ -61,12 +61,17 @@ class AdaptivePlan:
 
 
 def log_edge_design() -> list[Weights]:
-    """11 start triples: the tracking vertex, a1 in {0.3, 0.1, 0.03, 0.01} on the a2 = 0 and a3 = 0
-    edges, and a1 in {0.3, 0.03} with a2 = a3 (log-spaced, since fronts of P2 crowd at small a1)."""
+    """13 start triples: the tracking vertex, a1 in {0.3, 0.1, 0.03, 0.01} on the a2 = 0 and a3 = 0
+    edges, and a1 in {0.3, 0.03} with the fuel share a2 / (a2 + a3) in {0.05, 0.5}.
+
+    Log-spaced in a1, since fronts of P2 crowd at small a1; the fuel share 0.05 puts an interior
+    point near the a2 = 0 edge, because the front lies just off that edge (on UDDS its best points
+    have a2 / (a2 + a3) between 0.005 and 0.1, which refinement between edge points alone never reaches).
+    """
     out = [Weights(1.0, 0.0, 0.0)]
     for a1 in (0.3, 0.1, 0.03, 0.01):
         out += [Weights(a1, 0.0, 1.0 - a1), Weights(a1, 1.0 - a1, 0.0)]
-    out += [Weights(a1, (1.0 - a1) / 2, (1.0 - a1) / 2) for a1 in (0.3, 0.03)]
+    out += [Weights(a1, r * (1.0 - a1), (1.0 - r) * (1.0 - a1)) for a1 in (0.3, 0.03) for r in (0.05, 0.5)]
     return out
 _KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description", "admissible"}
 _TUPLE_FIELDS = {"operating_line_power_kw", "operating_line_speed_radps"}

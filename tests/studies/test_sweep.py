@@ -217,16 +217,16 @@ def test_admissible_table_in_a_sweep_definition(tmp_path):
     assert not (t.is_nondominated & ~t.is_admissible).any()
 
 
-ADAPTIVE = {"name": "adaptive", "cycles": ["udds"], "duration_s": 60, "weights": {"source": "adaptive", "budget": 14}}
+ADAPTIVE = {"name": "adaptive", "cycles": ["udds"], "duration_s": 60, "weights": {"source": "adaptive", "budget": 16}}
 
 
 def test_adaptive_sweep_places_weights_in_rounds_and_resumes(tmp_path):
     res = SweepRunner(sweep_from_dict(ADAPTIVE), tmp_path, jobs=1).run()
     t = res.table
-    assert len(t) <= 14 and (t.source == "adaptive").sum() == len(t) - 11
+    assert len(t) <= 16 and (t.source == "adaptive").sum() == len(t) - 13
     assert len({(a, b, c) for a, b, c in zip(t.alpha1_nominal, t.alpha2_nominal, t.alpha3_nominal)}) == len(t)
     meta = res.meta["adaptive"]
-    assert meta["rounds"][0]["runs"]["0:udds"] == 11 and meta["stop_reason"]["0:udds"]
+    assert meta["rounds"][0]["runs"]["0:udds"] == 13 and meta["stop_reason"]["0:udds"]
     assert meta["rounds"][-1]["runs"]["0:udds"] == len(t)
     again = SweepRunner(sweep_from_dict(ADAPTIVE), tmp_path, jobs=1).run()
     assert again.meta["runs_executed_this_call"] == 0 and again.table.run_id.tolist() == t.run_id.tolist()
@@ -237,7 +237,7 @@ def test_adaptive_sweep_places_weights_in_rounds_and_resumes(tmp_path):
 
 
 def test_adaptive_bad_input(tmp_path):
-    with pytest.raises(ConfigError, match="sweep.weights.budget: must be an integer >= the start design's 11 runs"):
+    with pytest.raises(ConfigError, match="sweep.weights.budget: must be an integer >= the start design's 13 runs"):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "budget": 5}})
     with pytest.raises(ConfigError, match="sweep.weights.rule: must be one of"):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "rule": "guess"}})
