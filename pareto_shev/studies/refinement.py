@@ -31,6 +31,10 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.studies.runner import RunSpec
 
 LOG_FLOOR = 1e-3
+SAME_WEIGHTS_REL = 0.01
+"""Neighbours whose weights agree within 1 % in every coordinate bound a jump of the front, not a gap:
+the front is discontinuous in the weights there (two behaviours meet), and splitting it again only
+repeats the jump (the energy set on UDDS spent 30 of 80 runs bisecting one), so such a gap is skipped."""
 
 
 def _key(group: int, cycle: str, w: Weights) -> tuple:
@@ -52,6 +56,11 @@ def _between(rule: str, a: Weights, b: Weights, za: np.ndarray, zb: np.ndarray, 
     rest = x[1:] + y[1:]
     share = rest / rest.sum() if rest.sum() > 0 else np.array([0.5, 0.5])
     return Weights(a1, (1 - a1) * share[0], (1 - a1) * share[1])
+
+
+def _same_weights(a: Weights, b: Weights) -> bool:
+    x, y = np.array(a.as_tuple()), np.array(b.as_tuple())
+    return bool(np.all(np.abs(x - y) <= SAME_WEIGHTS_REL * np.maximum(np.maximum(x, y), LOG_FLOOR)))
 
 
 def front_gaps(rows: list[tuple[RunSpec, dict[str, Any]]], rule: AdmissibleRule) -> dict[str, Any] | None:
@@ -116,6 +125,8 @@ def propose(
             if taken >= per_group or not math.isfinite(front["gaps"][i]):
                 break
             a, b = front["specs"][i].nominal, front["specs"][i + 1].nominal
+            if _same_weights(a, b):
+                continue
             w = _between(rule, a, b, front["z"][i], front["z"][i + 1], front["span"])
             key = _key(g, sc.cycle, w)
             if key in seen:

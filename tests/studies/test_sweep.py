@@ -243,3 +243,27 @@ def test_adaptive_bad_input(tmp_path):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "rule": "guess"}})
     with pytest.raises(ConfigError, match="sweep.weights.step: not a field of source 'adaptive'"):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "step": 0.1}})
+
+
+def test_refinement_skips_a_jump_of_the_front_between_equal_weights():
+    import numpy as np
+
+    from pareto_shev.config.scenario import default_scenario
+    from pareto_shev.config.weights import Weights
+    from pareto_shev.studies.refinement import propose
+    from pareto_shev.studies.runner import make_spec
+
+    sc = default_scenario()
+
+    def make(g, scenario, w):
+        return make_spec(g, scenario.replace(weights=w), w, "adaptive")
+
+    ws = [Weights(0.164382, 0.594713, 0.240905), Weights(0.164383, 0.594715, 0.240902), Weights(0.03, 0.0, 0.97)]
+    specs = [make(0, sc, w) for w in ws]
+    z = np.array([[0.0, 1.0], [0.5, 0.5], [1.0, 0.0]])
+    # the largest gap (0.9) lies between the two nearly equal triples: a jump, skipped; the next one is split
+    front = {"specs": specs, "z": z, "span": np.ones(2), "gaps": np.array([0.9, 0.7])}
+    out = propose([(0, sc)], specs, {}, make, rule="log_midpoint", fronts={(0, sc.cycle): front}, per_group=2)
+    assert len(out) == 1 and out[0][0] == 0.7
+    w = out[0][1].nominal
+    assert 0.03 < w.alpha1 < 0.164 and w.alpha3 > 0.24
