@@ -2,18 +2,26 @@
 
 from __future__ import annotations
 
-from pareto_shev.control.condensed_qp import DenseDaqpSolver
+from collections.abc import Callable
+
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.condensed_qp import DenseDaqpSolver, dense_structure
 from pareto_shev.control.horizon_problem import HorizonProblem
 from pareto_shev.control.solvers import CvxpySolver, FastClarabelSolver, HorizonSolver
 from pareto_shev.errors import SolverError
 
-SOLVERS = {"dense": DenseDaqpSolver, "fast": FastClarabelSolver, "cvxpy": CvxpySolver}
-"""Backend name -> solver class (``config.parameters.SOLVER_BACKENDS`` lists the same names)."""
 
+def make_solver(scenario: Scenario, problem: Callable[[], HorizonProblem], backend: str) -> HorizonSolver:
+    """The solver for ``backend`` (``config.parameters.SOLVER_BACKENDS``).
 
-def make_solver(hp: HorizonProblem, backend: str) -> HorizonSolver:
-    """The solver for ``backend``: "dense" (condensed QP, DAQP), "fast" (Clarabel) or "cvxpy"."""
-    try:
-        return SOLVERS[backend](hp)
-    except KeyError:
-        raise SolverError(f"unknown backend {backend!r}") from None
+    "dense" (condensed QP, DAQP) finds its compiled structure by the scenario, in this process or on
+    disk, and calls ``problem`` (which builds the cvxpy problem) only when it must compile; "fast"
+    (Clarabel) and "cvxpy" always need the problem.
+    """
+    if backend == "dense":
+        return DenseDaqpSolver(structure=dense_structure(scenario, problem))
+    if backend == "fast":
+        return FastClarabelSolver(problem())
+    if backend == "cvxpy":
+        return CvxpySolver(problem())
+    raise SolverError(f"unknown backend {backend!r}")

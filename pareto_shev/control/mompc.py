@@ -29,7 +29,6 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.backends import make_solver
 from pareto_shev.control.charge_price import charge_price_g_per_soc, current_curvature_a_per_kw2
-from pareto_shev.control.condensed_qp import DenseDaqpSolver, dense_structure
 from pareto_shev.control.horizon_problem import HorizonProblem, block_slices, build_horizon_problem, param_shapes
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.model import battery as bat
@@ -42,7 +41,8 @@ FRICTION_MARGIN_KW = 0.05
 class MompcController:
     """Receding-horizon solver of the convexified P2 for one scenario.
 
-    The cvxpy problem is built once (and compiled once, for the dense and fast backends); each call of
+    The cvxpy problem is built on first use and compiled once per scenario (the dense backend finds
+    its compiled structure by the scenario, on disk too, and may never build it); each call of
     :meth:`step` only sets parameter values and re-solves.
 
     Parameters
@@ -71,11 +71,7 @@ class MompcController:
             charge_price_g_per_soc(c, c.soc_ref)  # fails early, naming the field, when there is no price
             self._curvature = current_curvature_a_per_kw2(scenario.battery)
         self._hp: HorizonProblem | None = None
-        backend = backend or c.backend
-        if backend == "dense":  # its compiled structure is cached on disk: no cvxpy problem needed
-            self.solver = DenseDaqpSolver(structure=dense_structure(scenario, lambda: self.hp))
-        else:
-            self.solver = make_solver(self.hp, backend)
+        self.solver = make_solver(scenario, lambda: self.hp, backend or c.backend)
         self.slices = block_slices(self.n)
         self._values = {name: np.zeros(shape) for name, shape in param_shapes(scenario).items()}
         self.set_weights(scenario.weights)
