@@ -43,7 +43,7 @@ from pareto_shev.control.solvers import (
     SolveResult,
     _param_layout,
     _theta,
-    compile_map,
+    compiled_map,
     problem_key,
 )
 from pareto_shev.errors import SolverError
@@ -387,7 +387,7 @@ class DenseStructure:
 
 
 def _compile_structure(hp: HorizonProblem) -> DenseStructure:
-    cmap = compile_map(hp)
+    cmap = compiled_map(hp)  # shared with the Clarabel path in this process
     lay = condensed_layout(hp, cmap)
     return DenseStructure(cmap, _param_layout(hp), lay, condensing_map(cmap, lay))
 

@@ -188,6 +188,14 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
 _MAP_CACHE: dict[str, CompiledMap] = {}
 
 
+def compiled_map(hp: HorizonProblem) -> CompiledMap:
+    """:func:`compile_map` of ``hp``, once per process and problem structure (every backend shares it)."""
+    key = problem_key(hp)
+    if key not in _MAP_CACHE:
+        _MAP_CACHE[key] = compile_map(hp)
+    return _MAP_CACHE[key]
+
+
 def problem_key(hp: HorizonProblem) -> str:
     """A key that identifies the compiled structure (the problem's text with its constants)."""
     text = json.dumps([str(hp.problem.objective), [str(c) for c in hp.problem.constraints]])
@@ -210,10 +218,7 @@ class FastClarabelSolver:
         if compiled is None:
             if hp is None:
                 raise SolverError("FastClarabelSolver needs a horizon problem or its compiled map")
-            key = problem_key(hp)
-            if key not in _MAP_CACHE:
-                _MAP_CACHE[key] = compile_map(hp)
-            compiled = (_MAP_CACHE[key], _param_layout(hp))
+            compiled = (compiled_map(hp), _param_layout(hp))
         self.cmap, self.layout = compiled
         self._solver: clarabel.DefaultSolver | None = None
         self._last_weights: np.ndarray | None = None
