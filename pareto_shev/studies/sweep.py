@@ -24,7 +24,7 @@ from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
-from pareto_shev.studies.refinement import front_gaps, midpoint_candidates, propose
+from pareto_shev.studies.refinement import group_fronts, midpoint_candidates, propose
 from pareto_shev.studies.results_dir import ResultsDir, group_key
 from pareto_shev.studies.runner import ProgressFn, RunExecutor, RunSpec, make_spec
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
@@ -170,7 +170,7 @@ class SweepRunner:
         make = lambda g, sc, w: self._spec(g, sc, w, "adaptive")  # noqa: E731
         keys = [(g, sc.cycle) for g, sc in bases]
         count = {k: sum(1 for s in specs if (s.group, s.cycle) == k) for k in keys}
-        last_hv: dict[tuple[int, str], float] = {}
+        last_hv: dict[tuple[int, str], list[float]] = {}
         stale = dict.fromkeys(keys, 0)
         self.stop_reason: dict[str, str] = {}
         self.rounds: list[dict[str, Any]] = []
@@ -180,17 +180,19 @@ class SweepRunner:
             stats = {}
             for g, sc in bases:
                 k = (g, sc.cycle)
-                front = front_gaps([(s, self.records.get(s.run_id, {})) for s in specs if (s.group, s.cycle) == k],
-                                   self.sweep.admissible)  # fmt: skip
-                stats[k] = front
+                rows = [(s, self.records.get(s.run_id, {})) for s in specs if (s.group, s.cycle) == k]
+                fronts = group_fronts(rows, self.sweep.admissible, plan.refine_on)
+                stats[k] = fronts
                 if k not in active:
                     continue
-                if front is None:
+                if not fronts:
                     active.discard(k)
                     self.stop_reason[group_key(*k)] = "fewer than 2 admissible non-dominated runs"
                     continue
-                hv, gap = front["hypervolume"], float(front["gaps"].max())
-                if k in last_hv and hv - last_hv[k] < plan.min_hv_gain:
+                hv, gap = [f["hypervolume"] for f in fronts], max(float(f["gaps"].max()) for f in fronts)
+                if k in last_hv and len(last_hv[k]) == len(hv) and all(
+                    h - h0 < plan.min_hv_gain for h, h0 in zip(hv, last_hv[k])
+                ):
                     stale[k] += 1
                 else:
                     stale[k] = 0
@@ -208,8 +210,9 @@ class SweepRunner:
             self.rounds.append({
                 "round": round_no,
                 "runs": {group_key(*k): count[k] for k in keys},
-                "hypervolume": {group_key(*k): (f["hypervolume"] if f else None) for k, f in stats.items()},
-                "largest_gap": {group_key(*k): (float(f["gaps"].max()) if f else None) for k, f in stats.items()},
+                "hypervolume": {group_key(*k): (f[0]["hypervolume"] if f else None) for k, f in stats.items()},
+                "largest_gap": {group_key(*k): (max(float(x["gaps"].max()) for x in f) if f else None)
+                                for k, f in stats.items()},
             })  # fmt: skip
             if not active:
                 break
@@ -217,7 +220,7 @@ class SweepRunner:
             new = []
             for _gap, spec in propose(bases, specs, self.records, make, rule=plan.rule,
                                      admissible=self.sweep.admissible, per_group=per_group, groups=active,
-                                     fronts=stats):  # fmt: skip
+                                     fronts=stats, refine_on=plan.refine_on, extend=plan.extend):  # fmt: skip
                 k = (spec.group, spec.cycle)
                 if count[k] < plan.budget:
                     new.append(spec)

@@ -7,7 +7,8 @@ A definition is TOML::
     normalisation = "none"            # or "corners" (see below)
     [weights]
     source = "lattice"                # lattice (step), list (triples), random (count, seed),
-                                      # adaptive (budget, rule, max_gap, min_hv_gain, patience)
+                                      # adaptive (budget, rule, refine_on, extend, max_gap,
+                                      #           min_hv_gain, patience)
     step = 0.1
     [scenario]                        # overrides as in `pareto-shev run`; a list varies the field
     soc_initial = [0.6, 0.66]
@@ -40,6 +41,7 @@ from pareto_shev.errors import ConfigError
 NORMALISATIONS = ("none", "corners")
 WEIGHT_SOURCES = ("lattice", "list", "random", "adaptive")
 REFINE_RULES = ("log_midpoint", "midpoint", "chord_normal")
+REFINE_PLANES = ("P1", "physical", "both")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -47,11 +49,14 @@ class AdaptivePlan:
     """An adaptive sweep: a start design of log-spaced weights, then rounds of new weights where each
     group's admissible front has its largest normalised gaps, until ``budget`` runs per group, or the
     largest gap is below ``max_gap``, or ``patience`` rounds in a row gain less than ``min_hv_gain``
-    of normalised hypervolume.
+    of normalised hypervolume. ``refine_on``: the plane whose gaps are split (``P1``, ``physical``
+    or ``both``, see ``studies.refinement``); ``extend``: also extend the front's economical end.
     """
 
     budget: int = 40
     rule: str = "log_midpoint"
+    refine_on: str = "both"
+    extend: bool = True
     max_gap: float = 0.02
     min_hv_gain: float = 0.0005
     patience: int = 2
@@ -240,7 +245,8 @@ def _parse_weights(w: Any) -> tuple[list[Weights], AdaptivePlan | None]:
         raise ConfigError(f"sweep.weights: must be a table with a 'source', got {w!r}")
     source = w.get("source", "lattice")
     allowed = {"lattice": {"source", "step"}, "list": {"source", "triples"}, "random": {"source", "count", "seed"},
-               "adaptive": {"source", "budget", "rule", "max_gap", "min_hv_gain", "patience"}}  # fmt: skip
+               "adaptive": {"source", "budget", "rule", "refine_on", "extend", "max_gap", "min_hv_gain",
+                            "patience"}}  # fmt: skip
     if source not in allowed:
         raise ConfigError(f"sweep.weights.source: must be one of {', '.join(WEIGHT_SOURCES)}, got {source!r}")
     for key in w:
@@ -279,6 +285,14 @@ def _parse_adaptive(w: Mapping[str, Any]) -> AdaptivePlan:
     rule = w.get("rule", plan.rule)
     if rule not in REFINE_RULES:
         raise ConfigError(f"sweep.weights.rule: must be one of {', '.join(REFINE_RULES)}, got {rule!r}")
+    refine_on = w.get("refine_on", plan.refine_on)
+    if refine_on not in REFINE_PLANES:
+        raise ConfigError(
+            f"sweep.weights.refine_on: must be one of {', '.join(REFINE_PLANES)}, got {refine_on!r}"
+        )
+    extend = w.get("extend", plan.extend)
+    if not isinstance(extend, bool):
+        raise ConfigError(f"sweep.weights.extend: must be true or false, got {extend!r}")
     for name in ("max_gap", "min_hv_gain"):
         v = w.get(name, getattr(plan, name))
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
@@ -286,7 +300,8 @@ def _parse_adaptive(w: Mapping[str, Any]) -> AdaptivePlan:
     patience = w.get("patience", plan.patience)
     if isinstance(patience, bool) or not isinstance(patience, int) or patience < 1:
         raise ConfigError(f"sweep.weights.patience: must be an integer >= 1, got {patience!r}")
-    return AdaptivePlan(budget=budget, rule=rule, max_gap=float(w.get("max_gap", plan.max_gap)),
+    return AdaptivePlan(budget=budget, rule=rule, refine_on=refine_on, extend=extend,
+                        max_gap=float(w.get("max_gap", plan.max_gap)),
                         min_hv_gain=float(w.get("min_hv_gain", plan.min_hv_gain)), patience=patience)  # fmt: skip
 
 

@@ -228,6 +228,7 @@ def test_adaptive_sweep_places_weights_in_rounds_and_resumes(tmp_path):
     meta = res.meta["adaptive"]
     assert meta["rounds"][0]["runs"]["0:udds"] == 13 and meta["stop_reason"]["0:udds"]
     assert meta["rounds"][-1]["runs"]["0:udds"] == len(t)
+    assert meta["refine_on"] == "both" and meta["extend"] is True
     again = SweepRunner(sweep_from_dict(ADAPTIVE), tmp_path, jobs=1).run()
     assert again.meta["runs_executed_this_call"] == 0 and again.table.run_id.tolist() == t.run_id.tolist()
     from pareto_shev.report.html_report import build_report
@@ -241,6 +242,10 @@ def test_adaptive_bad_input(tmp_path):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "budget": 5}})
     with pytest.raises(ConfigError, match="sweep.weights.rule: must be one of"):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "rule": "guess"}})
+    with pytest.raises(ConfigError, match="sweep.weights.refine_on: must be one of P1, physical, both, got 'J3'"):
+        sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "refine_on": "J3"}})
+    with pytest.raises(ConfigError, match="sweep.weights.extend: must be true or false, got 'yes'"):
+        sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "extend": "yes"}})
     with pytest.raises(ConfigError, match="sweep.weights.step: not a field of source 'adaptive'"):
         sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "step": 0.1}})
 
@@ -263,7 +268,7 @@ def test_refinement_skips_a_jump_of_the_front_between_equal_weights():
     z = np.array([[0.0, 1.0], [0.5, 0.5], [1.0, 0.0]])
     # the largest gap (0.9) lies between the two nearly equal triples: a jump, skipped; the next one is split
     front = {"specs": specs, "z": z, "span": np.ones(2), "gaps": np.array([0.9, 0.7])}
-    out = propose([(0, sc)], specs, {}, make, rule="log_midpoint", fronts={(0, sc.cycle): front}, per_group=2)
+    out = propose([(0, sc)], specs, {}, make, rule="log_midpoint", fronts={(0, sc.cycle): [front]}, per_group=2)
     assert len(out) == 1 and out[0][0] == 0.7
     w = out[0][1].nominal
     assert 0.03 < w.alpha1 < 0.164 and w.alpha3 > 0.24
