@@ -7,8 +7,9 @@ error, fuel_equivalent_g). The dense reference is its own set of >= 200 runs (th
 plus 40 log-spaced triples along a2 = 0), never a seed of any strategy. As in the issue: runs with
 RMS speed error <= 0.5 m/s, the pair scaled by the reference front's range, reference point
 (1.1, 1.1); a strategy scores HV(its front) / HV(reference). The lattice, random and adaptive
-sweeps are the same runs for both pairs (the adaptive rule refines the objective set's own front:
-(J1, J2) for paper, (J1, fuel_equivalent_g) for energy); Optuna and pymoo optimise the scored pair.
+sweeps are the same runs for both pairs (the adaptive sweep refines the planes its ``refine_on``
+names: by default both the objective set's P1 and the physical pair); Optuna and pymoo optimise
+the scored pair.
 
     python benchmarks/bench_explore.py [--objectives paper|energy] [--pair J|physical] [--out DIR]
                                        [--jobs N] [--seeds 5]
@@ -42,6 +43,14 @@ def weights_of(x: np.ndarray):
 
 
 PAIRS = {"J": ("J1", "J2"), "physical": ("rms_speed_error_mps", "fuel_equivalent_g")}
+ADAPTIVE_VARIANTS = (
+    ("log_midpoint", "both"),  # the default
+    ("midpoint", "both"),
+    ("chord_normal", "both"),
+    ("log_midpoint", "P1"),
+    ("log_midpoint", "physical"),
+)
+"""(rule, refine_on) of the adaptive sweeps benchmarked (all extend the front's economical end)."""
 
 
 def library_runs(method: str, seed: int, out: Path, jobs: int, objectives: str, pair: tuple[str, str]) -> pd.DataFrame:
@@ -163,14 +172,14 @@ def main() -> None:
                            "weights": {"source": "random", "count": count, "seed": seed}},
                           out / f"random_{seed}", args.jobs)  # fmt: skip
             rows.append(("random", count, score(t, lo, span, ref_hv, pair), float(t.wall_time_s.sum())))
-    for rule in ("log_midpoint", "midpoint", "chord_normal"):
-        t, wall = run({**base, "name": f"adaptive_{rule}",
-                       "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule,
+    for rule, plane in ADAPTIVE_VARIANTS:
+        t, wall = run({**base, "name": f"adaptive_{rule}_{plane}",
+                       "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule, "refine_on": plane,
                                    "max_gap": 0.0, "patience": 1000}},
-                      out / f"adaptive_{rule}", args.jobs)  # fmt: skip
+                      out / f"adaptive_{rule}_{plane}", args.jobs)  # fmt: skip
         for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
             first = t.iloc[:count]
-            rows.append((f"adaptive {rule}", count, score(first, lo, span, ref_hv, pair),
+            rows.append((f"adaptive {rule} ({plane})", count, score(first, lo, span, ref_hv, pair),
                          float(first.wall_time_s.sum())))  # fmt: skip
     for method in ("optuna_tpe", "optuna_nsga2", "pymoo_nsga2"):
         for seed in range(args.seeds):

@@ -275,8 +275,14 @@ def _exploration_text(meta: dict[str, Any], labels: dict[str, str]) -> str:
         parts.append(
             f"{labels.get(key, key)}: {runs} runs, front hypervolume after each round {trail}; stopped: {reason}"
         )
+    plane = {"P1": "each group's P1", "physical": "the physical pair (RMS speed error, equivalent fuel)",
+             "both": "each group's P1 and the physical pair (RMS speed error, equivalent fuel)"}  # fmt: skip
+    where = plane.get(adaptive.get("refine_on", "P1"), "each group's P1")
+    end = ", extending the front's economical end" if adaptive.get("extend") else ""
+    scored = "physical" if adaptive.get("refine_on") == "physical" else "P1"
     return (
-        f"Explored adaptively ({adaptive.get('rule')} rule, budget {adaptive.get('budget')} runs per group). "
+        f"Explored adaptively ({adaptive.get('rule')} rule, budget {adaptive.get('budget')} runs per group, "
+        f"new weights in the largest gaps of {where}{end}; hypervolumes are of the normalised {scored} front). "
         + "; ".join(parts)
         + "."
     )

@@ -272,3 +272,23 @@ def test_refinement_skips_a_jump_of_the_front_between_equal_weights():
     assert len(out) == 1 and out[0][0] == 0.7
     w = out[0][1].nominal
     assert 0.03 < w.alpha1 < 0.164 and w.alpha3 > 0.24
+
+
+def test_adaptive_sweep_resumes_from_any_subset_of_its_runs(tmp_path):
+    """As after kill -9 (runs are stored one file each, as they finish): whatever subset survived, the
+    resumed adaptive sweep replays its deterministic rounds, runs only what is missing, same table."""
+    import shutil
+
+    d = sweep_from_dict({**ADAPTIVE, "weights": {"source": "adaptive", "budget": 18}})
+    full = SweepRunner(d, tmp_path / "full", jobs=2).run().table
+    assert len(full) == 18
+    killed = tmp_path / "killed"
+    shutil.copytree(tmp_path / "full" / "runs", killed / "runs")
+    lost = [full.run_id.iloc[i] for i in (2, 14, 16)]  # one start run, two refined ones, out of order
+    for f in (killed / "runs").iterdir():
+        if f.name.split(".")[0] in lost:
+            f.unlink()
+    res = SweepRunner(d, killed, jobs=2).run()
+    assert res.meta["runs_executed_this_call"] == 3
+    cols = ["run_id", "source", "alpha1_nominal", "J1", "J2", "is_nondominated", "front_rank"]
+    pd.testing.assert_frame_equal(res.table[cols], full[cols])
