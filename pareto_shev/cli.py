@@ -12,6 +12,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 import pareto_shev as ps
+from pareto_shev.config.weights import format_weights
 from pareto_shev.errors import ConfigError, ParetoShevError
 
 app = typer.Typer(
@@ -202,7 +203,7 @@ def sweep(
         if f.get("front_size"):
             w = f["knee_weights"]
             typer.echo(
-                f"front {key}: {f['front_size']} non-dominated, knee at weights ({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) "
+                f"front {key}: {f['front_size']} non-dominated, knee at weights {format_weights(*w)} "
                 f"{f['objectives'][0]} {f['knee_J1']:.4g} {f['objectives'][1]} {f['knee_J2']:.4g} (RMS speed error "
                 f"{f['knee_rms_speed_error_mps']:.3f} m/s, equivalent fuel {f['knee_fuel_equivalent_g']:.1f} g"
                 f"{', audit: ' + f['knee_audit_flags'] if f['knee_audit_flags'] else ''}), "
@@ -211,7 +212,7 @@ def sweep(
     failed = result.table[result.table.status == "failed"]
     for _, row in failed.head(5).iterrows():
         typer.echo(
-            f"failed {row.run_id} ({row.alpha1:.2f}, {row.alpha2:.2f}, {row.alpha3:.2f}): {row.message}", err=True
+            f"failed {row.run_id} {format_weights(row.alpha1, row.alpha2, row.alpha3)}: {row.message}", err=True
         )
     typer.echo(f"wrote {out_dir / 'results.csv'}")
 

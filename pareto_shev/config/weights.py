@@ -57,3 +57,16 @@ class Weights:
 
     def to_dict(self) -> dict[str, float]:
         return {"alpha1": self.alpha1, "alpha2": self.alpha2, "alpha3": self.alpha3}
+
+
+def format_weights(a1: float, a2: float, a3: float) -> str:
+    """A triple as text: two decimals, but two significant digits below 0.1.
+
+    Small tracking weights matter (the fronts crowd at a1 = 0.001 to 0.03), and two decimals would
+    print a1 = 0.0033 as 0.00, which reads as "no tracking at all".
+    """
+
+    def one(v: float) -> str:
+        return f"{v:.2f}" if v == 0 or v >= 0.1 else f"{v:.2g}"
+
+    return f"({one(a1)}, {one(a2)}, {one(a3)})"

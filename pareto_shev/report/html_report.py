@@ -25,6 +25,7 @@ from pareto_shev.analysis.fronts import (
     ok_runs,
 )
 from pareto_shev.config.scenario import default_scenario
+from pareto_shev.config.weights import format_weights
 from pareto_shev.errors import ConfigError
 from pareto_shev.report.interactive import front_div, run_page, write_plotlyjs
 from pareto_shev.report.run_figures import write_run_figures
@@ -83,7 +84,7 @@ PICK_RMS_MAX_MPS = 0.10
 
 
 def _w(r: pd.Series) -> str:
-    return f"({r.alpha1_nominal:.2f}, {r.alpha2_nominal:.2f}, {r.alpha3_nominal:.2f})"
+    return format_weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal)
 
 
 def _flags(r: pd.Series) -> str:
@@ -434,7 +435,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
                 except ConfigError:
                     continue
                 distance_m.setdefault(g.key, float(traj.ref_position_m.iloc[-1]))
-                w = f"({row.alpha1_nominal:.2f}, {row.alpha2_nominal:.2f}, {row.alpha3_nominal:.2f})"
+                w = _w(row)
                 paths = write_run_figures(traj, scenario, out_dir, prefix=f"g{i}_r{j}_", title=f"{title}, weights {w}")
                 runs.append({"title": f"{title}, weights {w}", "images": [p.name for p in paths]})
         views.append(

@@ -38,8 +38,8 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.analysis.admissible import AdmissibleRule, admissible_mask
-from pareto_shev.analysis.fronts import PHYSICAL_OBJECTIVES, front_objectives, normalised_hypervolume
-from pareto_shev.analysis.pareto import is_nondominated, normalise
+from pareto_shev.analysis.fronts import HV_REFERENCE, PHYSICAL_OBJECTIVES, front_objectives, normalised_hypervolume
+from pareto_shev.analysis.pareto import hypervolume, is_nondominated, normalise
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.studies.runner import RunSpec
@@ -120,7 +120,22 @@ def front_gaps(
         "span": span,
         "gaps": np.linalg.norm(np.diff(z, axis=0), axis=1),
         "hypervolume": normalised_hypervolume(pts[order]),
+        "points": pts[order],
+        "plane": (x, y),
     }
+
+
+def hypervolume_gain(previous: np.ndarray, current: np.ndarray) -> float:
+    """What a round added: the hypervolume of the ``current`` front minus that of the ``previous``
+    one, both normalised by the current front's extremes (reference 1.1).
+
+    Each front normalised by its own extremes is not comparable across rounds: a run that extends
+    the front's end rescales it and can lower its hypervolume although nothing was lost. Under one
+    normalisation the gain is >= 0 whenever ``current`` contains ``previous``'s runs.
+    """
+    lo, hi = current.min(axis=0), current.max(axis=0)
+    ref = np.full(current.shape[1], HV_REFERENCE)
+    return float(hypervolume(normalise(current, lo, hi), ref) - hypervolume(normalise(previous, lo, hi), ref))
 
 
 def planes(refine_on: str) -> tuple[tuple[str, str] | None, ...]:

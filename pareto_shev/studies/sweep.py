@@ -8,6 +8,7 @@ the results table and ``sweep.json``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
-from pareto_shev.studies.refinement import group_fronts, midpoint_candidates, propose
+from pareto_shev.studies.refinement import group_fronts, hypervolume_gain, midpoint_candidates, propose
 from pareto_shev.studies.results_dir import ResultsDir, group_key
 from pareto_shev.studies.runner import ProgressFn, RunExecutor, RunSpec, make_spec
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
@@ -170,7 +171,9 @@ class SweepRunner:
         make = lambda g, sc, w: self._spec(g, sc, w, "adaptive")  # noqa: E731
         keys = [(g, sc.cycle) for g, sc in bases]
         count = {k: sum(1 for s in specs if (s.group, s.cycle) == k) for k in keys}
-        last_hv: dict[tuple[int, str], list[float]] = {}
+        last_points: dict[tuple[int, str], dict[tuple[str, str], np.ndarray]] = {}
+        gain: dict[tuple[int, str], float | None] = {}
+        extending: set[tuple[int, str]] = set()  # groups whose last round only extended the front's end
         stale = dict.fromkeys(keys, 0)
         self.stop_reason: dict[str, str] = {}
         self.rounds: list[dict[str, Any]] = []
@@ -189,14 +192,18 @@ class SweepRunner:
                     active.discard(k)
                     self.stop_reason[group_key(*k)] = "fewer than 2 admissible non-dominated runs"
                     continue
-                hv, gap = [f["hypervolume"] for f in fronts], max(float(f["gaps"].max()) for f in fronts)
-                if k in last_hv and len(last_hv[k]) == len(hv) and all(
-                    h - h0 < plan.min_hv_gain for h, h0 in zip(hv, last_hv[k])
-                ):
+                gap = max(float(f["gaps"].max()) for f in fronts)
+                now = {f["plane"]: f["points"] for f in fronts}
+                before = last_points.get(k, {})
+                gains = [hypervolume_gain(before[p], pts) for p, pts in now.items() if p in before]
+                gain[k] = max(gains) if gains else None
+                if k in extending:
+                    pass  # the last round only extended the end: a dominated extension says nothing of the gaps
+                elif gains and max(gains) < plan.min_hv_gain:
                     stale[k] += 1
                 else:
                     stale[k] = 0
-                last_hv[k] = hv
+                last_points[k] = now
                 if count[k] >= plan.budget:
                     reason = f"budget of {plan.budget} runs"
                 elif gap < plan.max_gap:
@@ -213,18 +220,22 @@ class SweepRunner:
                 "hypervolume": {group_key(*k): (f[0]["hypervolume"] if f else None) for k, f in stats.items()},
                 "largest_gap": {group_key(*k): (max(float(x["gaps"].max()) for x in f) if f else None)
                                 for k, f in stats.items()},
+                "hypervolume_gain": {group_key(*k): gain.get(k) for k in keys},
             })  # fmt: skip
             if not active:
                 break
             per_group = max(1, -(-self.executor.workers // len(active)))  # keep every worker busy
             new = []
-            for _gap, spec in propose(bases, specs, self.records, make, rule=plan.rule,
-                                     admissible=self.sweep.admissible, per_group=per_group, groups=active,
-                                     fronts=stats, refine_on=plan.refine_on, extend=plan.extend):  # fmt: skip
+            kinds: dict[tuple[int, str], set[bool]] = {}
+            for priority, spec in propose(bases, specs, self.records, make, rule=plan.rule,
+                                          admissible=self.sweep.admissible, per_group=per_group, groups=active,
+                                          fronts=stats, refine_on=plan.refine_on, extend=plan.extend):  # fmt: skip
                 k = (spec.group, spec.cycle)
                 if count[k] < plan.budget:
                     new.append(spec)
                     count[k] += 1
+                    kinds.setdefault(k, set()).add(math.isinf(priority))
+            extending = {k for k, v in kinds.items() if v == {True}}
             if not new:
                 for k in list(active):
                     self.stop_reason[group_key(*k)] = "no new weights between front neighbours"

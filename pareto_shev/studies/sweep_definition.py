@@ -49,8 +49,11 @@ class AdaptivePlan:
     """An adaptive sweep: a start design of log-spaced weights, then rounds of new weights where each
     group's admissible front has its largest normalised gaps, until ``budget`` runs per group, or the
     largest gap is below ``max_gap``, or ``patience`` rounds in a row gain less than ``min_hv_gain``
-    of normalised hypervolume. ``refine_on``: the plane whose gaps are split (``P1``, ``physical``
-    or ``both``, see ``studies.refinement``); ``extend``: also extend the front's economical end.
+    of normalised hypervolume (``studies.refinement.hypervolume_gain``; a round that only extended
+    the front's end does not count). Fronts with jumps gain nothing for several rounds and then a
+    lot (the paper set on UDDS: three rounds of zero, then 0.05), hence the patience of 5.
+    ``refine_on``: the plane whose gaps are split (``P1``, ``physical`` or ``both``, see
+    ``studies.refinement``); ``extend``: also extend the front's economical end.
     """
 
     budget: int = 40
@@ -59,7 +62,7 @@ class AdaptivePlan:
     extend: bool = True
     max_gap: float = 0.02
     min_hv_gain: float = 0.0005
-    patience: int = 2
+    patience: int = 5
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

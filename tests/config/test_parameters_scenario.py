@@ -82,3 +82,11 @@ def test_scenario_toml_round_trip(tmp_path):
     assert load_scenario(p) == sc
     res = CliRunner().invoke(app, ["scenario", "--cycle", "hwfet"])
     assert res.exit_code == 0 and 'cycle = "hwfet"' in res.output and "[battery]" in res.output
+
+
+def test_small_weights_print_with_significant_digits():
+    from pareto_shev.config.weights import format_weights
+
+    assert format_weights(0.90, 0.0, 0.10) == "(0.90, 0.00, 0.10)"
+    assert format_weights(0.0033333, 0.99666, 0.0) == "(0.0033, 1.00, 0.00)"
+    assert format_weights(0.0173, 0.2457, 0.737) == "(0.017, 0.25, 0.74)"

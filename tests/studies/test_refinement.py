@@ -104,3 +104,29 @@ def test_no_extension_below_the_log_floor():
     out = propose([(0, SC)], [s for s, _ in rows], {s.run_id: r for s, r in rows}, make,
                   rule="log_midpoint", extend=True, per_group=3, refine_on="P1")  # fmt: skip
     assert out and all(math.isfinite(p) for p, _ in out)
+
+
+pts = st.lists(st.tuples(st.floats(0, 10), st.floats(0, 10)), min_size=1, max_size=12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(pts, pts)
+def test_hypervolume_gain_is_never_negative_when_runs_are_added(old, added):
+    from pareto_shev.analysis.pareto import is_nondominated
+    from pareto_shev.studies.refinement import hypervolume_gain
+
+    before = np.array(old, dtype=float)
+    union = np.vstack([before, np.array(added, dtype=float)])
+    before_front, now_front = before[is_nondominated(before)], union[is_nondominated(union)]
+    assert hypervolume_gain(before_front, now_front) >= -1e-12
+    assert hypervolume_gain(now_front, now_front) == 0.0
+
+
+def test_extending_the_front_is_a_gain_although_its_own_normalisation_shrinks_it():
+    from pareto_shev.analysis.fronts import normalised_hypervolume
+    from pareto_shev.studies.refinement import hypervolume_gain
+
+    before = np.array([[0.0, 1.0], [0.1, 0.1], [1.0, 0.0]])
+    after = np.vstack([before, [[1.1, -1.0]]])  # a new end, far out: the old front crowds to one side
+    assert normalised_hypervolume(after) < normalised_hypervolume(before)
+    assert hypervolume_gain(before, after) > 0
