@@ -31,7 +31,7 @@ from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 COUNTS = (10, 20, 40, 80)
-LIBRARY_RUNS = 40
+LIBRARY_RUNS = 80
 RMS_BOUND = 0.564
 """The libraries get admissibility as a constraint RMS speed error <= 0.564 m/s (the reference's best + 0.5)."""
 
@@ -184,7 +184,7 @@ def main() -> None:
     for method in ("optuna_tpe", "optuna_nsga2", "pymoo_nsga2"):
         for seed in range(args.seeds):
             t = library_runs(method, seed, out / f"{method}_{args.pair}_{seed}", args.jobs, args.objectives, pair)
-            for count in (10, 20, 40):
+            for count in COUNTS:
                 first = t.iloc[:count]
                 rows.append((method, count, score(first, lo, span, ref_hv, pair), float(first.wall_time_s.sum())))
     # wall_s: the closed loops' own wall time summed (one core), so cached strategies are not free

@@ -283,7 +283,8 @@ def _exploration_text(meta: dict[str, Any], labels: dict[str, str]) -> str:
     scored = "physical" if adaptive.get("refine_on") == "physical" else "P1"
     return (
         f"Explored adaptively ({adaptive.get('rule')} rule, budget {adaptive.get('budget')} runs per group, "
-        f"new weights in the largest gaps of {where}{end}; hypervolumes are of the normalised {scored} front). "
+        f"new weights in the largest gaps of {where}{end}; hypervolumes are of the {scored} front normalised by "
+        "its own extremes, so a round that extends the front can lower them). "
         + "; ".join(parts)
         + "."
     )
