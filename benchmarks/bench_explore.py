@@ -12,7 +12,7 @@ names: by default both the objective set's P1 and the physical pair); Optuna and
 the scored pair.
 
     python benchmarks/bench_explore.py [--objectives paper|energy] [--pair J|physical] [--out DIR]
-                                       [--jobs N] [--seeds 5]
+                                       [--jobs N] [--seeds 5] [--cycle udds]
 
 Results are cached in DIR (default benchmarks/out/explore), so a second call only prints.
 """
@@ -33,7 +33,10 @@ from pareto_shev.studies.sweep_definition import sweep_from_dict
 COUNTS = (10, 20, 40, 80)
 LIBRARY_RUNS = 80
 RMS_BOUND = 0.564
-"""The libraries get admissibility as a constraint RMS speed error <= 0.564 m/s (the reference's best + 0.5)."""
+"""The libraries get admissibility as a constraint RMS speed error <= 0.564 m/s (UDDS reference's best + 0.5)."""
+SCORE_RMS = 0.5
+"""Runs scored on UDDS: RMS speed error <= 0.5 m/s (as in the issue). On another cycle (``--cycle``)
+both bounds are the reference's best-tracking run + 0.5 m/s (HWFET's paper set cannot track to 0.5)."""
 
 
 def weights_of(x: np.ndarray):
@@ -53,7 +56,9 @@ ADAPTIVE_VARIANTS = (
 """(rule, refine_on) of the adaptive sweeps benchmarked (all extend the front's economical end)."""
 
 
-def library_runs(method: str, seed: int, out: Path, jobs: int, objectives: str, pair: tuple[str, str]) -> pd.DataFrame:
+def library_runs(
+    method: str, seed: int, out: Path, jobs: int, objectives: str, pair: tuple[str, str], cycle: str, rms_bound: float
+) -> pd.DataFrame:
     """LIBRARY_RUNS closed loops proposed by an Optuna sampler or pymoo's NSGA-II, through our runner."""
     import dataclasses
 
@@ -63,7 +68,8 @@ def library_runs(method: str, seed: int, out: Path, jobs: int, objectives: str, 
 
     executor = RunExecutor(ResultsDir(out), jobs=jobs)
     base = default_scenario()
-    base = dataclasses.replace(base, controller=dataclasses.replace(base.controller, objectives=objectives))
+    base = dataclasses.replace(base, cycle=cycle,
+                               controller=dataclasses.replace(base.controller, objectives=objectives))  # fmt: skip
     from pareto_shev.simulation.energy_value import with_energy_price
 
     base = with_energy_price(base, None)
@@ -79,7 +85,7 @@ def library_runs(method: str, seed: int, out: Path, jobs: int, objectives: str, 
     def objectives(r: dict) -> tuple[list[float], float]:
         if r.get("status") != "ok":
             return [1e9, 1e9], 1e9
-        return [float(r[pair[0]]), float(r[pair[1]])], float(r["rms_speed_error_mps"]) - RMS_BOUND
+        return [float(r[pair[0]]), float(r[pair[1]])], float(r["rms_speed_error_mps"]) - rms_bound
 
     if method.startswith("optuna"):
         import warnings
@@ -124,13 +130,18 @@ def run(definition: dict, out: Path, jobs: int) -> tuple[pd.DataFrame, float]:
     return res.table, time.perf_counter() - t0
 
 
-def scaled_points(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, pair: tuple[str, str]) -> np.ndarray:
-    ok = table[(table.status == "ok") & (table.rms_speed_error_mps <= 0.5)]
+def scaled_points(
+    table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, pair: tuple[str, str], rms_max: float = SCORE_RMS
+) -> np.ndarray:
+    ok = table[(table.status == "ok") & (table.rms_speed_error_mps <= rms_max)]
     return (ok[list(pair)].to_numpy(float) - lo) / span
 
 
-def score(table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, ref_hv: float, pair: tuple[str, str]) -> float:
-    z = scaled_points(table, lo, span, pair)
+def score(
+    table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, ref_hv: float, pair: tuple[str, str],
+    rms_max: float = SCORE_RMS,
+) -> float:
+    z = scaled_points(table, lo, span, pair, rms_max)
     if len(z) == 0:
         return 0.0
     return hypervolume(z, np.array([1.1, 1.1])) / ref_hv
@@ -143,35 +154,42 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--objectives", choices=("paper", "energy"), default="paper")
     ap.add_argument("--pair", choices=tuple(PAIRS), default="J")
+    ap.add_argument("--cycle", default="udds")
     args = ap.parse_args()
     pair = PAIRS[args.pair]
-    out = args.out / args.objectives
-    base = {"cycles": ["udds"], "scenario": {"controller": {"objectives": args.objectives}}}
+    out = args.out / args.objectives if args.cycle == "udds" else args.out / args.cycle / args.objectives
+    base = {"cycles": [args.cycle], "scenario": {"controller": {"objectives": args.objectives}}}
     edge = [[float(a), 0.0, float(1 - a)] for a in np.logspace(-2.5, 0, 40)]
     reference, t_ref = run({**base, "name": "reference", "weights": {"source": "lattice", "step": 0.05}},
                            out / "reference", args.jobs)  # fmt: skip
     edge_t, t_edge = run({**base, "name": "reference_edge", "weights": {"source": "list", "triples": edge}},
                          out / "reference", args.jobs)  # fmt: skip
     dense = pd.concat([reference, edge_t], ignore_index=True).drop_duplicates("run_id")
-    ok = dense[(dense.status == "ok") & (dense.rms_speed_error_mps <= 0.5)]
+    best = float(dense.loc[dense.status == "ok", "rms_speed_error_mps"].min())
+    rms_max, rms_bound = (SCORE_RMS, RMS_BOUND) if args.cycle == "udds" else (best + 0.5, best + 0.5)
+    ok = dense[(dense.status == "ok") & (dense.rms_speed_error_mps <= rms_max)]
     pts = ok[list(pair)].to_numpy(float)
     front = pts[is_nondominated(pts)]
     lo, span = front.min(axis=0), np.ptp(front, axis=0)
     ref_hv = hypervolume((pts - lo) / span, np.array([1.1, 1.1]))
-    print(f"{args.objectives} objective set, scored on {pair}")
+    print(f"{args.cycle}, {args.objectives} objective set, scored on {pair} (runs with RMS <= {rms_max:.3f} m/s)")
+
+    def sc(t: pd.DataFrame) -> float:
+        return score(t, lo, span, ref_hv, pair, rms_max)
+
     print(f"dense reference: {len(dense)} runs ({t_ref + t_edge:.0f} s), {len(front)} on the admissible front")
 
     rows = []
     for step, n in ((0.25, 15), (0.2, 21), (0.125, 45), (0.1, 66)):
         t, wall = run({**base, "name": f"lattice_{step}", "weights": {"source": "lattice", "step": step}},
                       out / "lattice", args.jobs)  # fmt: skip
-        rows.append(("lattice", n, score(t, lo, span, ref_hv, pair), float(t.wall_time_s.sum())))
+        rows.append(("lattice", n, sc(t), float(t.wall_time_s.sum())))
     for count in COUNTS:
         for seed in range(args.seeds):
             t, wall = run({**base, "name": f"random_{count}_{seed}",
                            "weights": {"source": "random", "count": count, "seed": seed}},
                           out / f"random_{seed}", args.jobs)  # fmt: skip
-            rows.append(("random", count, score(t, lo, span, ref_hv, pair), float(t.wall_time_s.sum())))
+            rows.append(("random", count, sc(t), float(t.wall_time_s.sum())))
     for rule, plane in ADAPTIVE_VARIANTS:
         t, wall = run({**base, "name": f"adaptive_{rule}_{plane}",
                        "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule, "refine_on": plane,
@@ -179,14 +197,15 @@ def main() -> None:
                       out / f"adaptive_{rule}_{plane}", args.jobs)  # fmt: skip
         for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
             first = t.iloc[:count]
-            rows.append((f"adaptive {rule} ({plane})", count, score(first, lo, span, ref_hv, pair),
+            rows.append((f"adaptive {rule} ({plane})", count, sc(first),
                          float(first.wall_time_s.sum())))  # fmt: skip
     for method in ("optuna_tpe", "optuna_nsga2", "pymoo_nsga2"):
         for seed in range(args.seeds):
-            t = library_runs(method, seed, out / f"{method}_{args.pair}_{seed}", args.jobs, args.objectives, pair)
+            t = library_runs(method, seed, out / f"{method}_{args.pair}_{seed}", args.jobs, args.objectives, pair,
+                             args.cycle, rms_bound)  # fmt: skip
             for count in COUNTS:
                 first = t.iloc[:count]
-                rows.append((method, count, score(first, lo, span, ref_hv, pair), float(first.wall_time_s.sum())))
+                rows.append((method, count, sc(first), float(first.wall_time_s.sum())))
     # wall_s: the closed loops' own wall time summed (one core), so cached strategies are not free
     df = pd.DataFrame(rows, columns=["strategy", "runs", "hv_ratio", "wall_s"])
     summary = df.groupby(["strategy", "runs"]).agg(
