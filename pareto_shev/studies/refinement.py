@@ -26,6 +26,11 @@ weight divided by ``EXTEND_FACTOR`` (fuel and SOC weights in the end's proportio
 ``LOG_FLOOR``, ranked before every gap. An extension that comes back inadmissible or dominated
 leaves the end where it is, so the same triple is proposed again, found already run, and the
 extension stops by itself.
+
+A midpoint between two points of one edge (a2 = 0 or a3 = 0) stays on that edge, and the fronts
+lie just off the edges, so such a gap is first split off the edge (fuel share ``OFF_EDGE_SHARE``
+from it, same tracking weight); if that run does not join the front, the gap stays, its off-edge
+triple is found already run, and the on-edge midpoint follows (as with the extension).
 """
 
 from __future__ import annotations
@@ -47,6 +52,9 @@ from pareto_shev.studies.sweep_definition import REFINE_PLANES
 
 LOG_FLOOR = 1e-3
 EXTEND_FACTOR = 3.0
+OFF_EDGE_SHARE = 0.1
+"""Fuel share (or 1 - share) of the triple proposed off an edge; fronts lie just off the edges (UDDS,
+paper set: shares 0.005-0.1; HWFET, energy set: 0.05-0.15), so 0.1 (0.05 measured slightly worse)."""
 SAME_WEIGHTS_REL = 0.01
 """Neighbours whose weights agree within 1 % in every coordinate bound a jump of the front, not a gap:
 the front is discontinuous in the weights there (two behaviours meet), and splitting it again only
@@ -153,8 +161,24 @@ def group_fronts(
     return [f for f in fronts if f is not None]
 
 
+def _share(w: Weights) -> float | None:
+    rest = w.alpha2 + w.alpha3
+    return w.alpha2 / rest if rest > 0 else None
+
+
+def _off_edge(a: Weights, b: Weights, w: Weights) -> Weights | None:
+    """``w`` moved OFF_EDGE_SHARE into the simplex when both neighbours lie on the same edge a2 = 0
+    or a3 = 0 (None otherwise): a midpoint of two edge points never leaves the edge."""
+    r = _share(a)
+    if r is None or r not in (0.0, 1.0) or _share(b) != r or w.alpha1 >= 1.0:
+        return None
+    r = OFF_EDGE_SHARE if r == 0.0 else 1.0 - OFF_EDGE_SHARE
+    return Weights(w.alpha1, (1 - w.alpha1) * r, (1 - w.alpha1) * (1 - r))
+
+
 def _candidates(front: dict[str, Any], rule: str, extend: bool) -> list[tuple[float, Weights]]:
-    """(priority, weights) of one front: its extension first (priority inf), then its gaps."""
+    """(priority, weights) of one front: its extension first (priority inf), then its gaps, a gap
+    between two points of one edge off that edge first (once run, the on-edge midpoint follows)."""
     out: list[tuple[float, Weights]] = []
     if extend:
         w = _extension(front["specs"][-1].nominal)
@@ -166,7 +190,12 @@ def _candidates(front: dict[str, Any], rule: str, extend: bool) -> list[tuple[fl
         a, b = front["specs"][i].nominal, front["specs"][i + 1].nominal
         if _same_weights(a, b):
             continue
-        out.append((float(front["gaps"][i]), _between(rule, a, b, front["z"][i], front["z"][i + 1], front["span"])))
+        gap = float(front["gaps"][i])
+        w = _between(rule, a, b, front["z"][i], front["z"][i + 1], front["span"])
+        off = _off_edge(a, b, w)
+        if off is not None:
+            out.append((math.nextafter(gap, math.inf), off))
+        out.append((gap, w))
     return out
 
 

@@ -130,3 +130,28 @@ def test_extending_the_front_is_a_gain_although_its_own_normalisation_shrinks_it
     after = np.vstack([before, [[1.1, -1.0]]])  # a new end, far out: the old front crowds to one side
     assert normalised_hypervolume(after) < normalised_hypervolume(before)
     assert hypervolume_gain(before, after) > 0
+
+
+def test_a_gap_between_two_edge_points_is_split_off_the_edge_first():
+    from pareto_shev.studies.refinement import OFF_EDGE_SHARE
+
+    edge = [
+        (Weights(0.1, 0.0, 0.9), 1.0, 10.0, 0.10, 310.0),
+        (Weights(0.01, 0.0, 0.99), 4.0, 1.0, 0.30, 300.0),
+    ]
+    rows = rows_of(edge)
+    specs, records = [s for s, _ in rows], {s.run_id: r for s, r in rows}
+    (p_off, off), (p_on, on) = propose([(0, SC)], specs, records, make, rule="log_midpoint", per_group=2,
+                                       refine_on="P1")  # fmt: skip
+    assert p_off > p_on and math.isclose(off.nominal.alpha1, on.nominal.alpha1)
+    assert math.isclose(share(off.nominal), OFF_EDGE_SHARE) and on.nominal.alpha2 == 0.0
+    # the off-edge run came back dominated: the same gap now gives the on-edge midpoint
+    done = rows_of(edge + [(off.nominal, 9.0, 9.0, 0.5, 320.0)])
+    (_, nxt), = propose([(0, SC)], [s for s, _ in done], {s.run_id: r for s, r in done}, make,
+                        rule="log_midpoint", refine_on="P1")  # fmt: skip
+    assert nxt.nominal == on.nominal
+    # neighbours with different shares: no off-edge candidate
+    mixed = rows_of([edge[0], (Weights(0.01, 0.5, 0.49), 4.0, 1.0, 0.3, 300.0)])
+    out = propose([(0, SC)], [s for s, _ in mixed], {s.run_id: r for s, r in mixed}, make,
+                  rule="log_midpoint", per_group=3, refine_on="P1")  # fmt: skip
+    assert len(out) == 1
