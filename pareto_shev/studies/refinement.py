@@ -65,13 +65,19 @@ def _key(group: int, cycle: str, w: Weights) -> tuple:
     return (group, cycle, tuple(round(a, 9) for a in w.as_tuple()))
 
 
+def _share(w: Weights) -> float | None:
+    """The fuel share a2 / (a2 + a3) of a triple (None at the tracking vertex)."""
+    rest = w.alpha2 + w.alpha3
+    return w.alpha2 / rest if rest > 0 else None
+
+
 def _between(rule: str, a: Weights, b: Weights, za: np.ndarray, zb: np.ndarray, span: np.ndarray) -> Weights:
     x, y = np.array(a.as_tuple()), np.array(b.as_tuple())
     if rule == "midpoint":
         return Weights(*((x + y) / 2))
     if rule == "log_midpoint":
         a1 = math.sqrt(max(x[0], LOG_FLOOR) * max(y[0], LOG_FLOOR)) if x[0] + y[0] > 0 else 0.0
-        shares = [v[1] / (v[1] + v[2]) for v in (x, y) if v[1] + v[2] > 0]
+        shares = [r for r in (_share(a), _share(b)) if r is not None]
         r = sum(shares) / len(shares) if shares else 0.5
         return Weights(a1, (1 - a1) * r, (1 - a1) * (1 - r))
     d1, d2 = abs(zb[0] - za[0]), abs(zb[1] - za[1])
@@ -159,11 +165,6 @@ def group_fronts(
     """:func:`front_gaps` of one group in every plane of ``refine_on`` (planes without a front left out)."""
     fronts = [front_gaps(rows, rule, plane) for plane in planes(refine_on)]
     return [f for f in fronts if f is not None]
-
-
-def _share(w: Weights) -> float | None:
-    rest = w.alpha2 + w.alpha3
-    return w.alpha2 / rest if rest > 0 else None
 
 
 def _off_edge(a: Weights, b: Weights, w: Weights) -> Weights | None:
