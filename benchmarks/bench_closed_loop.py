@@ -126,8 +126,8 @@ def main() -> None:
 
     print("per-run start-up (controller build; the compiled map is cached per process):")
     for backend in ("dense", "fast"):
-        solvers._MAP_CACHE.clear()
-        condensed_qp._BY_SCENARIO.clear()
+        solvers.COMPILED_MAPS.clear()
+        condensed_qp.STRUCTURES.clear()
         os.environ["PARETO_SHEV_CACHE_DIR"] = ""  # cold: no disk cache either
         t0 = time.perf_counter()
         MompcController(base, backend=backend)
@@ -138,9 +138,9 @@ def main() -> None:
         line = f"  {backend}: cold (build + compile) {cold:.3f} s, warm (this process's cache) {warm:.4f} s"
         del os.environ["PARETO_SHEV_CACHE_DIR"]
         if backend == "dense":  # a new process that finds the structure on disk
-            condensed_qp._BY_SCENARIO.clear()
+            condensed_qp.STRUCTURES.clear()
             MompcController(base, backend=backend)  # writes it, if it was not there
-            condensed_qp._BY_SCENARIO.clear()
+            condensed_qp.STRUCTURES.clear()
             t0 = time.perf_counter()
             MompcController(base, backend=backend)
             line += f", from the disk cache {time.perf_counter() - t0:.4f} s"

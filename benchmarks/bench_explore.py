@@ -63,8 +63,9 @@ def library_runs(
     import dataclasses
 
     from pareto_shev.config.scenario import default_scenario
+    from pareto_shev.studies.executor import RunExecutor
     from pareto_shev.studies.results_dir import ResultsDir
-    from pareto_shev.studies.runner import RunExecutor, make_spec
+    from pareto_shev.studies.runner import make_spec
 
     executor = RunExecutor(ResultsDir(out), jobs=jobs)
     base = default_scenario()

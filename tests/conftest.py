@@ -1,9 +1,15 @@
 from __future__ import annotations
 
+import os
+import tempfile
+
 import matplotlib
 import pytest
 
 matplotlib.use("Agg")
+# The suite never reads or writes the user's cache: compiled structures go to a fresh folder
+# (subprocesses of tests inherit it).
+os.environ["PARETO_SHEV_CACHE_DIR"] = tempfile.mkdtemp(prefix="pareto-shev-test-cache-")
 
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.simulation.closed_loop import simulate  # noqa: E402

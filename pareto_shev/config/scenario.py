@@ -75,6 +75,11 @@ class Scenario:
         """Return a copy with top-level fields replaced (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
+    def parts(self, *, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+        """Every top-level field but ``exclude``, by name: what a cache key of a structure built from the
+        scenario covers (``pareto_shev.cache.content_key``)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in exclude}
+
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON and TOML friendly), the inverse of ``scenario_from_dict``."""
         out = dataclasses.asdict(self)

@@ -22,12 +22,9 @@ sides plus a few small products, then one DAQP solve warm-started from the previ
 
 from __future__ import annotations
 
-import os
-import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import daqp
 import numpy as np
@@ -35,6 +32,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.linalg.lapack import dtrtrs
 
+from pareto_shev.cache import MemoryCache, load_arrays, save_arrays
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.horizon_problem import HorizonProblem, structure_key
 from pareto_shev.control.solvers import (
@@ -44,7 +42,6 @@ from pareto_shev.control.solvers import (
     _param_layout,
     _theta,
     compiled_map,
-    problem_key,
 )
 from pareto_shev.errors import SolverError
 
@@ -378,12 +375,60 @@ class DenseDaqpSolver:
 
 @dataclass
 class DenseStructure:
-    """Everything the dense backend needs of one scenario's horizon problem (picklable)."""
+    """Everything the dense backend needs of one scenario's horizon problem (stored as plain arrays)."""
 
     cmap: CompiledMap
     param_layout: list[tuple[str, int, int]]
     lay: CondensedLayout
     cond: CondensingMap
+
+    def to_arrays(self) -> tuple[dict[str, np.ndarray], dict]:
+        """Arrays (sparse matrices as their CSR/CSC parts) and JSON metadata: the disk form, no pickle."""
+        arrays: dict[str, np.ndarray] = {}
+
+        def sparse(name: str, m: sp.spmatrix) -> None:
+            arrays[f"{name}.data"], arrays[f"{name}.indices"], arrays[f"{name}.indptr"] = m.data, m.indices, m.indptr
+            arrays[f"{name}.shape"] = np.array(m.shape)
+
+        c, lay = self.cmap, self.lay
+        for name in ("P", "q", "A", "b"):
+            sparse(f"cmap.{name}", getattr(c, name))
+        sparse("cmap.P_pattern", c.P_pattern)
+        sparse("cmap.A_pattern", c.A_pattern)
+        sparse("cond.M", self.cond.M)
+        arrays["cmap.weight_columns"] = c.weight_columns
+        for name in ("free", "dep", "eq_rows", "upper_rows", "lower_rows", "simple_upper", "simple_lower"):
+            arrays[f"lay.{name}"] = getattr(lay, name)
+        if lay.triangular is not None:
+            arrays["lay.triangular_rows"], arrays["lay.triangular_cols"] = lay.triangular
+        meta = {
+            "n_z": c.n_z, "n_eq": c.n_eq, "n_x": lay.n_x,
+            "param_layout": [list(x) for x in self.param_layout],
+            "blocks": {k: [o, list(shape)] for k, (o, shape) in self.cond.blocks.items()},
+        }  # fmt: skip
+        return arrays, meta
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], meta: dict) -> DenseStructure:
+        """The inverse of :meth:`to_arrays`."""
+
+        def sparse(name: str, kind):
+            parts = (arrays[f"{name}.data"], arrays[f"{name}.indices"], arrays[f"{name}.indptr"])
+            return kind(parts, shape=tuple(int(x) for x in arrays[f"{name}.shape"]))
+
+        cmap = CompiledMap(
+            *(sparse(f"cmap.{n}", sp.csr_matrix) for n in ("P", "q", "A", "b")),
+            sparse("cmap.P_pattern", sp.csc_matrix), sparse("cmap.A_pattern", sp.csc_matrix),
+            int(meta["n_z"]), arrays["cmap.weight_columns"], int(meta["n_eq"]),
+        )  # fmt: skip
+        triangular = None
+        if "lay.triangular_rows" in arrays:
+            triangular = (arrays["lay.triangular_rows"], arrays["lay.triangular_cols"])
+        names = ("free", "dep", "eq_rows", "upper_rows", "lower_rows", "simple_upper", "simple_lower")
+        lay = CondensedLayout(*(arrays[f"lay.{n}"] for n in names), int(meta["n_x"]), triangular)
+        blocks = {k: (int(o), tuple(int(x) for x in shape)) for k, (o, shape) in meta["blocks"].items()}
+        layout = [(str(n), int(o), int(z)) for n, o, z in meta["param_layout"]]
+        return cls(cmap, layout, lay, CondensingMap(sparse("cond.M", sp.csr_matrix), blocks))
 
 
 def _compile_structure(hp: HorizonProblem) -> DenseStructure:
@@ -392,24 +437,12 @@ def _compile_structure(hp: HorizonProblem) -> DenseStructure:
     return DenseStructure(cmap, _param_layout(hp), lay, condensing_map(cmap, lay))
 
 
-_BY_PROBLEM: dict[str, DenseStructure] = {}
-_BY_SCENARIO: dict[str, DenseStructure] = {}
+STRUCTURES: MemoryCache[DenseStructure] = MemoryCache("dense-structure", size=16)
+"""Dense structures of this process, by :func:`~pareto_shev.control.horizon_problem.structure_key`."""
 
 
 def _structure_of(hp: HorizonProblem) -> DenseStructure:
-    key = problem_key(hp)
-    if key not in _BY_PROBLEM:
-        _BY_PROBLEM[key] = _compile_structure(hp)
-    return _BY_PROBLEM[key]
-
-
-def cache_dir() -> Path | None:
-    """Where compiled structures are kept between processes: ``$PARETO_SHEV_CACHE_DIR`` (empty: none),
-    else ``~/.cache/pareto-shev``."""
-    env = os.environ.get("PARETO_SHEV_CACHE_DIR")
-    if env is not None:
-        return Path(env) if env else None
-    return Path.home() / ".cache" / "pareto-shev"
+    return STRUCTURES.get_or_build(hp.key, lambda: _compile_structure(hp))
 
 
 def dense_structure(scenario: Scenario, build: Callable[[], HorizonProblem]) -> DenseStructure:
@@ -417,32 +450,25 @@ def dense_structure(scenario: Scenario, build: Callable[[], HorizonProblem]) -> 
 
     Keyed by :func:`structure_key` (no cvxpy needed to find it), so a worker process that finds it on
     disk never imports cvxpy or probes it: the start-up of a parallel sweep. ``build`` makes the cvxpy
-    problem when it must be compiled. An unreadable cache file is compiled again and replaced.
+    problem when it must be compiled. The disk form is ``.npz`` + JSON (``pareto_shev.cache``); an
+    unreadable entry is compiled again and replaced.
     """
     key = structure_key(scenario)
-    if key in _BY_SCENARIO:
-        return _BY_SCENARIO[key]
-    folder = cache_dir()
-    path = folder / f"dense-{key}.pkl" if folder else None
+    found = STRUCTURES.get(key)
+    if found is not None:
+        return found
+    name = f"dense-{key[:40]}"
     structure = None
-    if path is not None and path.is_file():
+    stored = load_arrays(name)
+    if stored is not None:
         try:
-            with path.open("rb") as fh:
-                loaded = pickle.load(fh)
-            if isinstance(loaded, DenseStructure):
-                structure = loaded
-        except Exception:  # noqa: BLE001 - a damaged or foreign cache file is compiled again
+            structure = DenseStructure.from_arrays(*stored)
+        except (KeyError, ValueError, TypeError, IndexError):  # a damaged or foreign entry: compile again
             structure = None
     if structure is None:
-        structure = _compile_structure(build())
-        if path is not None:
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                with tmp.open("wb") as fh:
-                    pickle.dump(structure, fh, protocol=pickle.HIGHEST_PROTOCOL)
-                os.replace(tmp, path)
-            except OSError:  # a read-only home: compile per process, as before
-                pass
-    _BY_SCENARIO[key] = structure
-    return structure
+        hp = build()
+        if hp.key != key:
+            raise SolverError("the horizon problem was built from another scenario than the one asked for")
+        structure = _compile_structure(hp)
+        save_arrays(name, *structure.to_arrays())
+    return STRUCTURES.put(key, structure)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.charge_price import charge_price_g_per_soc
@@ -157,17 +158,18 @@ class ExactHorizonProblem:
         return NlpSolution(best[0], best[1][: self.n], best[1][self.n :], best[2], total)
 
 
+EXACT_PROBLEMS: MemoryCache[ExactHorizonProblem] = MemoryCache("exact-problem", size=4)
+"""Built exact problems, keyed by every scenario field but the weights, the cycle and the initial state."""
+
+
 class ExactHorizonNlp:
     """The exact horizon problem at one observation (a thin view on :class:`ExactHorizonProblem`)."""
 
-    _cache: dict[int, ExactHorizonProblem] = {}
-
     def __init__(self, scenario: Scenario, obs: Observation, weights: Weights) -> None:
-        key = id(scenario)
-        if key not in self._cache or self._cache[key].scenario is not scenario:
-            self._cache.clear()
-            self._cache[key] = ExactHorizonProblem(scenario)
-        self.problem = self._cache[key]
+        parts = scenario.parts(exclude=("weights", "cycle", "soc_initial", "position_initial_m", "speed_initial_mps",
+                                        "duration_s"))  # fmt: skip
+        key = EXACT_PROBLEMS.key(parts)
+        self.problem = EXACT_PROBLEMS.get_or_build(key, lambda: ExactHorizonProblem(scenario))
         self.n = self.problem.n
         self.par = self.problem.parameters(obs, weights)
 

@@ -24,16 +24,13 @@ Two objective sets (``controller.objectives``):
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 from dataclasses import dataclass
 from importlib.metadata import version
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pareto_shev._version import __version__
+from pareto_shev.cache import content_key
 from pareto_shev.config.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -68,25 +65,16 @@ def block_slices(horizon: int) -> dict[str, slice]:
 
 
 def structure_key(scenario: Scenario) -> str:
-    """A key for the compiled structure of the scenario's horizon problem, without building it.
+    """The key of the compiled structure of the scenario's horizon problem, without building it.
 
-    It covers every parameter the problem's constants come from (vehicle, engine, battery and the
-    controller, its backend excepted), the versions of the package, of cvxpy (whose canonicalisation
-    the compiled map records) and of numpy, scipy and DAQP (whose objects are pickled), and the source
-    of the modules that build and compile the problem, so a change to any of them is a new key.
+    :func:`pareto_shev.cache.content_key` of every parameter the problem's constants come from (vehicle,
+    engine, battery and the controller, whose backend does not change the problem), so any change of
+    any of their values, and any change of the package's code, is a new key; plus the versions of cvxpy
+    (whose canonicalisation the compiled map records) and of numpy, scipy and DAQP.
     """
-    here = Path(__file__).resolve().parent
-    sources = [(here / name).read_bytes() for name in ("horizon_problem.py", "solvers.py", "condensed_qp.py")]
-    controller = {k: v for k, v in dataclasses.asdict(scenario.controller).items() if k != "backend"}
-    doc = {
-        "controller": controller,
-        "vehicle": dataclasses.asdict(scenario.vehicle),
-        "engine": dataclasses.asdict(scenario.engine),
-        "battery": dataclasses.asdict(scenario.battery),
-        "versions": [__version__, *(version(name) for name in ("cvxpy", "numpy", "scipy", "daqp"))],
-        "sources": [hashlib.sha256(src).hexdigest() for src in sources],
-    }
-    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+    controller = dataclasses.replace(scenario.controller, backend="dense")
+    libraries = [version(name) for name in ("cvxpy", "numpy", "scipy", "daqp")]
+    return content_key("horizon-structure", scenario.vehicle, scenario.engine, scenario.battery, controller, libraries)
 
 
 @dataclass
@@ -97,6 +85,8 @@ class HorizonProblem:
     z: cp.Variable
     params: dict[str, cp.Parameter]
     horizon: int
+    key: str
+    """:func:`structure_key` of the scenario it was built from: every compiled form of it is found by this."""
     names: tuple[str, ...] = PARAM_NAMES
 
     def slices(self) -> dict[str, slice]:
@@ -160,7 +150,7 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
         charge = p["ql"] @ pb + p["wq"] * _quadratic(z, size, [(idx["pb"], 1.0, 1.0, 0.0)])
         floor = _quadratic(z, size, [(np.array([6 * n]), c.soc_floor_weight, 1.0, 0.0)])
         objective = cp.Minimize(p["w1"] * track + p["we"] * effort + p["w2"] * fuel_g + charge + p["w3"] * floor)
-        return HorizonProblem(cp.Problem(objective, constraints), z, p, n, names)
+        return HorizonProblem(cp.Problem(objective, constraints), z, p, n, structure_key(scenario), names)
     j_m = _quadratic(
         z,
         6 * n,
@@ -174,7 +164,7 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     j_f = _quadratic(z, 6 * n, [(idx["pe"], c.r_fuel_per_g2, dt * eng.fuel_alpha_gps_per_kw, dt * eng.fuel_beta_gps)])
     j_b = _quadratic(z, 6 * n, [(idx["soc"], c.p_soc, 1.0, -c.soc_ref)])
     objective = cp.Minimize(p["w1"] * j_m + p["w2"] * j_f + p["w3"] * j_b)
-    return HorizonProblem(cp.Problem(objective, constraints), z, p, n)
+    return HorizonProblem(cp.Problem(objective, constraints), z, p, n, structure_key(scenario))
 
 
 def _quadratic(z: cp.Variable, size: int, terms: list[tuple[np.ndarray, float, float, float]]) -> cp.Expression:

@@ -11,8 +11,6 @@ weights alone.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from dataclasses import dataclass
 from typing import Protocol
@@ -21,6 +19,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from pareto_shev.cache import MemoryCache
 from pareto_shev.control.horizon_problem import WEIGHT_PARAMS, HorizonProblem
 from pareto_shev.errors import SolverError
 
@@ -185,21 +184,12 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
     return cmap
 
 
-_MAP_CACHE: dict[str, CompiledMap] = {}
+COMPILED_MAPS: MemoryCache[CompiledMap] = MemoryCache("compiled-map", size=16)
 
 
 def compiled_map(hp: HorizonProblem) -> CompiledMap:
-    """:func:`compile_map` of ``hp``, once per process and problem structure (every backend shares it)."""
-    key = problem_key(hp)
-    if key not in _MAP_CACHE:
-        _MAP_CACHE[key] = compile_map(hp)
-    return _MAP_CACHE[key]
-
-
-def problem_key(hp: HorizonProblem) -> str:
-    """A key that identifies the compiled structure (the problem's text with its constants)."""
-    text = json.dumps([str(hp.problem.objective), [str(c) for c in hp.problem.constraints]])
-    return hashlib.sha256(text.encode()).hexdigest()
+    """:func:`compile_map` of ``hp``, once per process and structure (``hp.key``; every backend shares it)."""
+    return COMPILED_MAPS.get_or_build(hp.key, lambda: compile_map(hp))
 
 
 class FastClarabelSolver:

@@ -27,13 +27,13 @@ charge-sustaining optimum on the cycle made drivable (:func:`cycle_energy_price_
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
 from pareto_shev.errors import ConfigError
@@ -149,7 +149,7 @@ class CycleEnergy:
         return dataclasses.asdict(self)
 
 
-_CYCLE_ENERGY: dict[str, CycleEnergy] = {}
+CYCLE_ENERGIES: MemoryCache[CycleEnergy] = MemoryCache("cycle-energy", size=32)
 
 
 def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
@@ -157,13 +157,15 @@ def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
 
     The co-state is -dF/d(s0 - sT) at s0 = sT, by a central difference of the DP optimum driven from
     mid -+ 0.02 to mid (mid the middle of the SOC box); where the cycle is too short to move the
-    charge that much, the J1711 value alpha Q_b V_oc. Cached per process.
+    charge that much, the J1711 value alpha Q_b V_oc. Cached per process, keyed by the scenario's content
+    and the cycle's samples (``pareto_shev.cache``).
     """
     cyc = prepare_cycle(scenario, cycle)
-    key = json.dumps({k: v for k, v in scenario.to_dict().items() if k not in ("weights", "soc_initial")},
-                     sort_keys=True, default=str)  # fmt: skip
-    if cycle is None and key in _CYCLE_ENERGY:
-        return _CYCLE_ENERGY[key]
+    key = CYCLE_ENERGIES.key(scenario.parts(exclude=("weights", "soc_initial", "cycle")), cyc)
+    return CYCLE_ENERGIES.get_or_build(key, lambda: _cycle_energy(scenario, cyc))
+
+
+def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
     trace = drivable_trace(scenario, cyc)
     b = scenario.battery
     mid = 0.5 * (b.soc_min + b.soc_max)  # F depends on the charge drawn only: evaluate it mid-box
@@ -181,10 +183,7 @@ def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
         pass
     if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
         price = scenario.engine.fuel_alpha_gps_per_kw * b.capacity_c * b.open_circuit_voltage_v / 1000.0
-    result = CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name)
-    if cycle is None:
-        _CYCLE_ENERGY[key] = result
-    return result
+    return CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name)
 
 
 def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:

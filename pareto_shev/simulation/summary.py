@@ -77,6 +77,11 @@ RESULT_KPIS = (
 )  # fmt: skip
 """The summary fields a results table carries per run, in column order."""
 
+TEXT_KPIS = ("energy_kpi_message", "audit_flags")
+"""The summary fields of a results table that are words, not numbers."""
+NUMERIC_KPIS = tuple(k for k in RESULT_KPIS if k not in TEXT_KPIS)
+"""The summary fields a run can be tuned on or judged by: numbers (NaN where not computed)."""
+
 RUN_OUTCOME = ("status", "message", "wall_time_s")
 """How a run ended: "ok" or "failed", the message, and its wall time [s]."""
 

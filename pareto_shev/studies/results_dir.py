@@ -3,25 +3,60 @@
 Layout::
 
     results.csv          one row per run (objectives, KPIs, weights, status, front membership)
-    sweep.json           the definition as run, normalisation scales, timings, versions
-    runs/<run_id>.json   one record per finished run (written the moment it finishes)
+    sweep.json           the definition as run, its run ids, normalisation scales, timings, versions
+    runs/<run_id>.json   one record per finished run (written the moment it finishes): the truth
     runs/<run_id>.trajectory.csv.gz   its trajectory (compact)
+    .lock                held by the sweep or tuning that is writing into the directory
 
 Every writer goes through a temporary file and a rename, so a killed process leaves either the
-old file or the new one, never a torn one.
+old file or the new one, never a torn one. Every reader validates what it reads: a damaged
+``results.csv`` (unreadable, columns missing, rows missing against ``sweep.json``) is rebuilt from
+the records with a one-line warning; a damaged record reads as absent (the run is run again, and
+counted); a damaged or missing trajectory is a :class:`ResultsError` naming the file.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gzip
+import io
 import json
+import os
+import time
+import warnings
+import zlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
+from pareto_shev.analysis.admissible import AdmissibleRule
+from pareto_shev.analysis.fronts import add_front_columns
+from pareto_shev.cache import code_fingerprint
 from pareto_shev.config.scenario import Scenario, scenario_from_dict
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.run_files import write_json
+from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
+
+RUN_IDENTITY = (
+    "run_id", "group", "cycle", "objective_set", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
+    "alpha1", "alpha2", "alpha3",
+)  # fmt: skip
+RESULT_COLUMNS = RUN_IDENTITY + RESULT_KPIS + RUN_OUTCOME
+"""The leading columns of ``results.csv``; the varied scenario fields and the front columns follow."""
+REQUIRED_COLUMNS = ("run_id", "group", "cycle", "status")
+RUN_STATUSES = ("ok", "failed")
+TRAJECTORY_REQUIRED = ("time_s", "speed_mps", "ref_speed_mps", "soc")
+
+
+class ResultsError(ConfigError):
+    """A file of a results directory is missing or damaged (the message names it)."""
+
+
+class ResultsWarning(UserWarning):
+    """Something of a results directory was repaired (the message says what)."""
 
 
 def group_key(group: int, cycle: str) -> str:
@@ -38,12 +73,53 @@ def parse_group_key(key: str) -> tuple[int, str]:
         raise ConfigError(f"group: expected GROUP:CYCLE such as 0:udds, got {key!r}") from None
 
 
+def record_problem(rec: Any, run_id: str) -> str | None:
+    """Why ``rec`` is not a complete record of run ``run_id`` (None when it is one)."""
+    if not isinstance(rec, dict):
+        return "not a JSON object"
+    if rec.get("run_id") != run_id:
+        return f"its run_id is {rec.get('run_id')!r}"
+    status = rec.get("status")
+    if status not in RUN_STATUSES:
+        return f"no valid status ({status!r})"
+    if status == "ok":
+        missing = [k for k in RESULT_KPIS if k not in rec]
+        if missing:
+            return f"fields missing ({', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''})"
+    return None
+
+
+def results_table(records: list[dict[str, Any]], groups: list[dict[str, Any]], rule: AdmissibleRule) -> pd.DataFrame:
+    """The results table of ``records`` (one row each, in order): the columns of ``RESULT_COLUMNS``, then the
+    varied scenario fields of each run's group, then the front columns (``analysis.fronts``)."""
+    rows = []
+    for rec in records:
+        row = dict(rec)
+        g = row.get("group")
+        if isinstance(g, (int, np.integer)) and 0 <= int(g) < len(groups):
+            row.update(groups[int(g)])
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    for col in RESULT_COLUMNS:
+        if col not in table.columns:
+            table[col] = np.nan
+    extra = [c for c in table.columns if c not in RESULT_COLUMNS]
+    table = table[list(RESULT_COLUMNS) + extra]
+    return add_front_columns(table, rule=rule)
+
+
 class ResultsDir:
-    """One results directory (it need not exist yet; readers say so clearly when a file is missing)."""
+    """One results directory (it need not exist yet; readers say so clearly when a file is missing).
+
+    Attributes
+    ----------
+    damaged : run id -> why its stored record was not taken (it is run again).
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.runs = self.path / "runs"
+        self.damaged: dict[str, str] = {}
 
     # --- runs -------------------------------------------------------------------------------
     def record_path(self, run_id: str) -> Path:
@@ -53,50 +129,146 @@ class ResultsDir:
         return self.runs / f"{run_id}.trajectory.csv.gz"
 
     def load_record(self, run_id: str) -> dict[str, Any] | None:
-        """The stored record of a run, or None when it is missing or torn (then it runs again)."""
+        """The stored record of a run, or None when it is missing or damaged (then it runs again).
+
+        A record is damaged when it is not JSON, lacks a field a finished run has, or (for a successful
+        run) its trajectory is missing or unreadable; why is kept in :attr:`damaged`.
+        """
         p = self.record_path(run_id)
         if not p.exists():
             return None
         try:
-            return json.loads(p.read_text())
-        except json.JSONDecodeError:
+            rec = json.loads(p.read_bytes())
+        except (ValueError, OSError) as exc:
+            self.damaged[run_id] = f"unreadable ({type(exc).__name__})"
             return None
+        problem = record_problem(rec, run_id)
+        if problem is None and rec["status"] == "ok":
+            problem = self._trajectory_problem(run_id)
+        if problem is not None:
+            self.damaged[run_id] = problem
+            return None
+        self.damaged.pop(run_id, None)
+        return rec
 
     def store(self, record: dict[str, Any], trajectory_gz: bytes | None) -> None:
         """Store one finished run: its compressed trajectory first, then the record that marks it done."""
         self.runs.mkdir(parents=True, exist_ok=True)
         if trajectory_gz is not None:
             tp = self.trajectory_path(record["run_id"])
-            tmp = tp.with_suffix(".tmp")
+            tmp = tp.with_suffix(f".{os.getpid()}.tmp")
             tmp.write_bytes(trajectory_gz)
             tmp.replace(tp)
         write_json(self.record_path(record["run_id"]), record)
+        self.damaged.pop(record["run_id"], None)
 
-    def read_trajectory(self, run_id: str) -> pd.DataFrame:
-        """The compact trajectory of one run."""
+    def _trajectory_problem(self, run_id: str) -> str | None:
         p = self.trajectory_path(run_id)
         if not p.is_file():
-            raise ConfigError(f"run_id: no trajectory for {run_id!r} in {str(self.path)!r}")
-        return pd.read_csv(p, dtype={"solver_status": str})
+            return f"its trajectory {p.name} is missing"
+        try:
+            gzip.decompress(p.read_bytes())
+        except (OSError, EOFError, zlib.error) as exc:
+            return f"its trajectory {p.name} is damaged ({type(exc).__name__})"
+        return None
+
+    def read_trajectory(self, run_id: str) -> pd.DataFrame:
+        """The compact trajectory of one run.
+
+        Raises
+        ------
+        ResultsError
+            Naming the file, when it is missing or damaged (``pareto-shev sweep`` on the same definition
+            runs such a run again).
+        """
+        p = self.trajectory_path(run_id)
+        hint = "run the sweep again to recompute it"
+        if not p.is_file():
+            raise ResultsError(f"{p}: the trajectory of run {run_id} is missing; {hint}")
+        try:
+            frame = pd.read_csv(io.BytesIO(gzip.decompress(p.read_bytes())), dtype={"solver_status": str})
+        except (OSError, EOFError, zlib.error, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+            raise ResultsError(f"{p}: damaged trajectory ({type(exc).__name__}); {hint}") from None
+        missing = [c for c in TRAJECTORY_REQUIRED if c not in frame.columns]
+        if missing or frame.empty:
+            raise ResultsError(f"{p}: damaged trajectory (columns {', '.join(missing) or 'present'}, "
+                               f"{len(frame)} rows); {hint}")  # fmt: skip
+        return frame
+
+    def stored_records(self) -> Iterator[dict[str, Any]]:
+        """Every readable record in ``runs/`` (damaged ones are skipped)."""
+        if not self.runs.is_dir():
+            return
+        for p in sorted(self.runs.glob("*.json")):
+            try:
+                rec = json.loads(p.read_bytes())
+            except (ValueError, OSError):
+                continue
+            if isinstance(rec, dict):
+                yield rec
+
+    def prune(self) -> int:
+        """Delete the records (and trajectories) of runs made by other code than this; returns how many."""
+        mine = code_fingerprint()
+        removed = 0
+        for rec in list(self.stored_records()):
+            run_id = rec.get("run_id")
+            if not isinstance(run_id, str) or rec.get("code") == mine:
+                continue
+            for p in (self.record_path(run_id), self.trajectory_path(run_id)):
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+            removed += 1
+        return removed
 
     # --- the table and the metadata ---------------------------------------------------------
     def load_results(self) -> pd.DataFrame:
-        """``results.csv`` as a table."""
+        """``results.csv`` as a table, checked against ``sweep.json``; rebuilt from the records when damaged.
+
+        Raises
+        ------
+        ResultsError
+            When there is no table, or it is damaged and ``sweep.json`` does not list the runs to rebuild it from.
+        """
         p = self.path / "results.csv"
         if not p.is_file():
-            raise ConfigError(f"results: no results.csv in {str(self.path)!r} (run `pareto-shev sweep` first)")
-        return pd.read_csv(p, dtype={"run_id": str, "message": str}, keep_default_na=True)
+            raise ResultsError(f"results: no results.csv in {str(self.path)!r} (run `pareto-shev sweep` first)")
+        meta = self.meta()
+        table, problem = _read_table(p)
+        if problem is None:
+            problem = _table_mismatch(table, meta)
+        if problem is None:
+            return table
+        ids = meta.get("run_ids")
+        if not isinstance(ids, list) or not ids:
+            raise ResultsError(f"{p}: {problem}, and sweep.json lists no runs to rebuild it from; run the sweep again")
+        table = self.rebuild_results(ids, meta)
+        missing = int((table.status == "missing").sum())
+        note = f"; {missing} runs have no valid record: run the sweep again to recompute them" if missing else ""
+        warnings.warn(f"{p}: {problem}; rebuilt from runs/ ({len(table) - missing} records){note}", ResultsWarning,
+                      stacklevel=2)  # fmt: skip
+        return table
+
+    def rebuild_results(self, run_ids: list[str], meta: dict[str, Any] | None = None) -> pd.DataFrame:
+        """The results table from the records of ``run_ids`` (the truth), written to ``results.csv``."""
+        meta = self.meta() if meta is None else meta
+        records = [self.load_record(r) or {"run_id": r, "status": "missing"} for r in run_ids]
+        rule = AdmissibleRule.from_dict(meta.get("admissible") or {})
+        table = results_table(records, meta.get("groups") or [{}], rule)
+        with contextlib.suppress(OSError):
+            self.write_results(table)
+        return table
 
     def write_results(self, table: pd.DataFrame) -> Path:
         self.path.mkdir(parents=True, exist_ok=True)
-        tmp = self.path / "results.csv.tmp"
+        tmp = self.path / f"results.csv.{os.getpid()}.tmp"
         table.to_csv(tmp, index=False, float_format="%.10g")
         out = self.path / "results.csv"
         tmp.replace(out)
         return out
 
     def meta(self) -> dict[str, Any]:
-        """``sweep.json`` ({} when absent)."""
+        """``sweep.json`` ({} when absent; a damaged one is a :class:`ResultsError`)."""
         return self.read_json("sweep.json") or {}
 
     def write_meta(self, meta: dict[str, Any]) -> None:
@@ -104,7 +276,13 @@ class ResultsDir:
 
     def group_scenarios(self) -> dict[str, Scenario]:
         """The scenario of every front, by "GROUP:CYCLE" key."""
-        return {key: scenario_from_dict(d) for key, d in self.meta().get("group_scenarios", {}).items()}
+        out = {}
+        for key, d in self.meta().get("group_scenarios", {}).items():
+            try:
+                out[key] = scenario_from_dict(d)
+            except (ConfigError, AttributeError, TypeError) as exc:
+                raise ResultsError(f"{self.path / 'sweep.json'}: group_scenarios.{key}: {exc}") from None
+        return out
 
     def group_labels(self) -> dict[str, str]:
         """A readable label per front: the cycle and the scenario values that define its group."""
@@ -117,10 +295,63 @@ class ResultsDir:
             labels[key] = cycle + (f" ({extra})" if extra else "")
         return labels
 
+    # --- writing safely ---------------------------------------------------------------------
+    def check_writable(self) -> None:
+        """Fail now, naming the directory, when results cannot be written there (before any closed loop runs)."""
+        probe = self.path / f".write-test.{os.getpid()}"
+        try:
+            self.runs.mkdir(parents=True, exist_ok=True)
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as exc:
+            why = exc.strerror or type(exc).__name__
+            raise ConfigError(f"out: cannot write to {str(self.path)!r} ({why})") from None
+
+    @contextlib.contextmanager
+    def lock(self, waiting: Callable[[str], None] | None = None) -> Iterator[None]:
+        """Hold the directory's lock file while writing into it; a second writer waits for the first.
+
+        ``waiting(message)`` is called once when another process holds the lock.
+        """
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no coordination
+            yield
+            return
+        self.path.mkdir(parents=True, exist_ok=True)
+        with (self.path / ".lock").open("a+") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                fh.seek(0)
+                holder = fh.read().strip() or "another process"
+                if waiting is not None:
+                    waiting(f"waiting for {holder} to finish writing into {self.path}")
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"pid {os.getpid()} since {time.strftime('%H:%M:%S')}")
+            fh.flush()
+            try:
+                yield
+            finally:
+                fh.seek(0)
+                fh.truncate()
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
     # --- other documents --------------------------------------------------------------------
     def read_json(self, name: str) -> dict[str, Any] | None:
+        """A JSON document of the directory (None when absent; damaged: a :class:`ResultsError`)."""
         p = self.path / name
-        return json.loads(p.read_text()) if p.is_file() else None
+        if not p.is_file():
+            return None
+        try:
+            doc = json.loads(p.read_bytes())
+        except (ValueError, OSError) as exc:
+            raise ResultsError(f"{p}: damaged ({type(exc).__name__}); delete it and run again") from None
+        if not isinstance(doc, dict):
+            raise ResultsError(f"{p}: damaged (not a JSON object); delete it and run again")
+        return doc
 
     def write_json(self, name: str, doc: dict[str, Any]) -> Path:
         self.path.mkdir(parents=True, exist_ok=True)
@@ -129,19 +360,54 @@ class ResultsDir:
 
     def read_csv(self, name: str) -> pd.DataFrame | None:
         p = self.path / name
-        return pd.read_csv(p) if p.is_file() else None
+        if not p.is_file():
+            return None
+        frame, problem = _read_table(p, required=())
+        if problem is not None:
+            raise ResultsError(f"{p}: {problem}; delete it and run again")
+        return frame
 
     def write_csv(self, name: str, table: pd.DataFrame, float_format: str = "%.10g") -> Path:
         p = self.path / name
         p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(p.suffix + ".tmp")
+        tmp = p.with_suffix(p.suffix + f".{os.getpid()}.tmp")
         table.to_csv(tmp, index=False, float_format=float_format)
         tmp.replace(p)
         return p
 
 
+def _read_table(p: Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> tuple[pd.DataFrame, str | None]:
+    """The CSV at ``p`` and why it is damaged (None when it reads as a table with the ``required`` columns)."""
+    try:
+        table = pd.read_csv(p, dtype={"run_id": str, "message": str, "audit_flags": str,
+                                      "energy_kpi_message": str}, keep_default_na=True)  # fmt: skip
+    except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError, OSError) as exc:
+        return pd.DataFrame(), f"damaged ({type(exc).__name__})"
+    missing = [c for c in required if c not in table.columns]
+    if missing:
+        return table, f"damaged (columns missing: {', '.join(missing)})"
+    if "group" in required and not pd.api.types.is_integer_dtype(table["group"]):
+        return table, "damaged (column group is not whole numbers)"
+    return table, None
+
+
+def _table_mismatch(table: pd.DataFrame, meta: dict[str, Any]) -> str | None:
+    """Why ``table`` is not the whole table ``meta`` describes (None when it is)."""
+    ids = meta.get("run_ids")
+    if isinstance(ids, list):
+        have = table["run_id"].astype(str).tolist()
+        if sorted(have) != sorted(map(str, ids)):
+            return f"incomplete ({len(have)} of {len(ids)} runs of sweep.json)"
+    elif isinstance(meta.get("runs_total"), int) and len(table) != meta["runs_total"]:
+        return f"incomplete ({len(table)} of {meta['runs_total']} runs of sweep.json)"
+    bad = ~table["status"].isin(RUN_STATUSES + ("missing",))
+    if bad.any():
+        return f"damaged (row {int(np.flatnonzero(bad.to_numpy())[0]) + 2} has status {table['status'][bad].iloc[0]!r})"
+    return None
+
+
 def load_results(results_dir: str | Path) -> pd.DataFrame:
-    """Read ``results.csv`` from a sweep's results directory."""
+    """Read ``results.csv`` from a sweep's results directory (validated; see :meth:`ResultsDir.load_results`)."""
     return ResultsDir(results_dir).load_results()
 
 

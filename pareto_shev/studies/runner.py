@@ -1,11 +1,12 @@
 """Running many closed loops: run ids, the worker, and the parallel, resumable executor.
 
-A run's id is a hash of its scenario as run (cycle and weights included), its weight policy when it
-has one, and the package version, so re-running the same study runs only what is missing and a
-killed study loses only the runs in flight. Workers get small picklable specs, build (and cache)
+A run's *case* is its scenario as run (cycle and weights included) and its weight policy when it has
+one; its id is a hash of the case and of the fingerprint of the package's code
+(``pareto_shev.cache.code_fingerprint``), so re-running the same study runs only what is missing, a
+killed study loses only the runs in flight, and a run stored by other code is never taken as this
+code's (it is counted as ignored). Workers get small picklable specs, build (and cache)
 the controller themselves, and return the record and the compressed trajectory; only the parent
-process writes files (through :class:`~pareto_shev.studies.results_dir.ResultsDir`), so a Dask
-cluster needs no shared file system. Sweeps, schedule fits and tuning all run through here.
+process writes files (``studies.executor``), so a Dask cluster needs no shared file system.
 """
 
 from __future__ import annotations
@@ -14,23 +15,18 @@ import gzip
 import hashlib
 import io
 import json
-import os
 import time
-from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from pareto_shev._version import __version__
+from pareto_shev.cache import MemoryCache, canonical, code_fingerprint
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
-from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.summary import RESULT_KPIS
-from pareto_shev.studies.results_dir import ResultsDir
 
-BACKENDS = ("loky", "dask")
 COMPACT_COLUMNS = (
     "time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "accel_mps2",
     "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
@@ -38,9 +34,6 @@ COMPACT_COLUMNS = (
     "solver_status", "fallback",
 )  # fmt: skip
 """Trajectory columns stored per run of a study."""
-
-ProgressFn = Callable[[int, int, float], None]
-"""Called as ``progress(done, total, eta_s)``."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +44,7 @@ class RunSpec:
     """
 
     run_id: str
+    case_id: str
     group: int
     cycle: str
     nominal: Weights
@@ -64,16 +58,26 @@ class RunSpec:
         return self.scenario.weights
 
 
-def run_id_for(scenario: Scenario, policy: LogisticSchedule | None = None, energy_kpi: bool = True) -> str:
-    """Hash of the scenario as run (cycle and weights included), the policy if any, and the package version
-    (and of ``energy_kpi`` when it is off, so that a run without the KPI is never taken for one with it)."""
-    doc: dict[str, Any] = {"scenario": scenario.to_dict(), "version": __version__}
+def case_id_for(scenario: Scenario, policy: LogisticSchedule | None = None, energy_kpi: bool = True) -> str:
+    """Hash of what a run computes whatever the code: the scenario as run (cycle and weights included), the
+    policy if any (and ``energy_kpi`` when it is off, so that a run without the KPI is never taken for one
+    with it)."""
+    doc: dict[str, Any] = {"scenario": canonical(scenario)}
     if policy is not None:
-        doc["policy"] = policy.to_dict()
+        doc["policy"] = canonical(policy)
     if not energy_kpi:
         doc["energy_kpi"] = False
-    text = json.dumps(doc, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def run_id_of_case(case_id: str) -> str:
+    """Hash of a run's case (:func:`case_id_for`) and of this code's fingerprint."""
+    return hashlib.sha256(f"{case_id}:{code_fingerprint()}".encode()).hexdigest()[:16]
+
+
+def run_id_for(scenario: Scenario, policy: LogisticSchedule | None = None, energy_kpi: bool = True) -> str:
+    """The id of a run of ``scenario`` by this code."""
+    return run_id_of_case(case_id_for(scenario, policy, energy_kpi))
 
 
 def make_spec(
@@ -85,22 +89,19 @@ def make_spec(
     energy_kpi: bool = True,
 ) -> RunSpec:
     """The spec of a run of ``scenario`` (whose weights are the effective ones)."""
-    run_id = run_id_for(scenario, policy, energy_kpi)
-    return RunSpec(run_id, group, scenario.cycle, nominal, source, scenario, policy, energy_kpi)
+    case = case_id_for(scenario, policy, energy_kpi)
+    return RunSpec(run_id_of_case(case), case, group, scenario.cycle, nominal, source, scenario, policy, energy_kpi)
 
 
 # --- the worker ---------------------------------------------------------------------------------
-_CONTROLLERS: dict[str, MompcController] = {}
+CONTROLLERS: MemoryCache[MompcController] = MemoryCache("controller", size=8)
+"""Controllers of this worker process, keyed by every scenario field but the weights and the cycle."""
 
 
 def cached_controller(scenario: Scenario) -> MompcController:
     """A controller for ``scenario`` from this process's cache (built and compiled once per structure)."""
-    key = json.dumps({k: v for k, v in scenario.to_dict().items() if k not in ("weights", "cycle")}, sort_keys=True)
-    if key not in _CONTROLLERS:
-        if len(_CONTROLLERS) >= 8:
-            _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
-        _CONTROLLERS[key] = MompcController(scenario)
-    ctrl = _CONTROLLERS[key]
+    key = CONTROLLERS.key(scenario.parts(exclude=("weights", "cycle")))
+    ctrl = CONTROLLERS.get_or_build(key, lambda: MompcController(scenario))
     ctrl.set_weights(scenario.weights)
     return ctrl
 
@@ -110,6 +111,8 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     started = time.perf_counter()
     base: dict[str, Any] = {
         "run_id": spec.run_id,
+        "case_id": spec.case_id,
+        "code": code_fingerprint(),
         "group": spec.group,
         "cycle": spec.cycle,
         "source": spec.source,
@@ -147,111 +150,3 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0) as gz:
         gz.write(result.trajectory[list(COMPACT_COLUMNS)].to_csv(index=False, float_format="%.7g").encode())
     return record, buf.getvalue()
-
-
-# --- the parent -----------------------------------------------------------------------------------
-def check_jobs(jobs: int) -> int:
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs == 0 or jobs < -1:
-        raise ConfigError(f"jobs: must be a positive integer or -1 (all cores), got {jobs!r}")
-    return jobs
-
-
-def workers(jobs: int) -> int:
-    """Parallel workers that ``jobs`` means on this machine."""
-    return (os.cpu_count() or 1) if jobs == -1 else jobs
-
-
-class RunExecutor:
-    """Runs specs not yet stored in a results directory, in parallel, and stores each as it finishes.
-
-    Parameters
-    ----------
-    results : the results directory.
-    jobs : parallel workers (joblib; -1 = all cores).
-    backend : "loky" (local processes) or "dask" (``scheduler`` address, or a local cluster).
-    progress : called as ``progress(done, total, eta_s)`` after each run of a batch.
-    retry_failed : run again the runs recorded as failed.
-    """
-
-    def __init__(
-        self,
-        results: ResultsDir,
-        *,
-        jobs: int = -1,
-        backend: str = "loky",
-        scheduler: str | None = None,
-        progress: ProgressFn | None = None,
-        retry_failed: bool = False,
-    ) -> None:
-        if backend not in BACKENDS:
-            raise ConfigError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-        if backend == "loky" and scheduler:
-            raise ConfigError("scheduler: only used with --backend dask")
-        self.results = results
-        self.jobs = check_jobs(jobs)
-        self.backend = backend
-        self.scheduler = scheduler
-        self.progress = progress
-        self.retry_failed = retry_failed
-        self.records: dict[str, dict[str, Any]] = {}
-        self.ran = 0
-
-    @property
-    def workers(self) -> int:
-        return workers(self.jobs)
-
-    def _done(self, run_id: str) -> dict[str, Any] | None:
-        rec = self.results.load_record(run_id)
-        if rec is not None and rec.get("status") == "failed" and self.retry_failed:
-            return None
-        return rec
-
-    def execute(self, specs: Iterable[RunSpec]) -> list[dict[str, Any]]:
-        """Run what is missing of ``specs``; returns the records of all of them, in order."""
-        specs = list(specs)
-        todo: list[RunSpec] = []
-        queued: set[str] = set()
-        for spec in specs:
-            if spec.run_id in self.records or spec.run_id in queued:
-                continue
-            done = self._done(spec.run_id)
-            if done is not None:
-                self.records[spec.run_id] = done
-            else:
-                queued.add(spec.run_id)
-                todo.append(spec)
-        if todo:
-            started = time.perf_counter()
-            total = len(todo)
-            for i, (record, traj) in enumerate(self._map(todo), start=1):
-                self.results.store(record, traj)
-                self.records[record["run_id"]] = record
-                self.ran += 1
-                if self.progress is not None:
-                    elapsed = time.perf_counter() - started
-                    self.progress(i, total, elapsed / i * (total - i))
-        return [self.records[s.run_id] for s in specs]
-
-    def _map(self, specs: list[RunSpec]) -> Iterable[tuple[dict[str, Any], bytes | None]]:
-        if self.backend == "loky" and self.jobs == 1:
-            return (execute_run(s) for s in specs)
-        from joblib import Parallel, delayed, parallel_config
-
-        if self.backend == "dask":
-            return self._map_dask(specs)
-        with parallel_config(backend="loky", n_jobs=self.jobs):
-            return Parallel(return_as="generator_unordered")(delayed(execute_run)(s) for s in specs)
-
-    def _map_dask(self, specs: list[RunSpec]):
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise ConfigError("backend dask needs the extra: pip install 'pareto-shev[dask]'") from None
-        from joblib import Parallel, delayed, parallel_config
-
-        client = Client(self.scheduler) if self.scheduler else Client(processes=True, n_workers=max(self.jobs, 1))
-        try:
-            with parallel_config(backend="dask", n_jobs=-1):
-                yield from Parallel(return_as="generator_unordered")(delayed(execute_run)(s) for s in specs)
-        finally:
-            client.close()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,24 +19,19 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.analysis.admissible import admissible_mask
-from pareto_shev.analysis.fronts import add_front_columns, front_objectives, front_stats
+from pareto_shev.analysis.fronts import front_objectives, front_stats
+from pareto_shev.cache import code_fingerprint
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
-from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
+from pareto_shev.studies.executor import ProgressFn, RunExecutor
 from pareto_shev.studies.refinement import group_fronts, hypervolume_gain, midpoint_candidates, propose
-from pareto_shev.studies.results_dir import ResultsDir, group_key
-from pareto_shev.studies.runner import ProgressFn, RunExecutor, RunSpec, make_spec
+from pareto_shev.studies.results_dir import ResultsDir, group_key, results_table
+from pareto_shev.studies.runner import RunSpec, make_spec
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
 
-RUN_IDENTITY = (
-    "run_id", "group", "cycle", "objective_set", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
-    "alpha1", "alpha2", "alpha3",
-)  # fmt: skip
-RESULT_COLUMNS = RUN_IDENTITY + RESULT_KPIS + RUN_OUTCOME
-"""The leading columns of ``results.csv``; the varied scenario fields and the front columns follow."""
 OBJECTIVE_KEYS = ("J_m", "J_f", "J_b")
 
 
@@ -60,6 +56,7 @@ class SweepRunner:
     progress : called as ``progress(done, total, eta_s)``.
     retry_failed : run again the runs recorded as failed.
     energy_kpi : compute the DP-based energy KPI of every run (False: NaN, for fast exploration studies).
+    waiting : called with a message when another process is writing into ``out_dir`` (this one waits for it).
     """
 
     def __init__(
@@ -73,8 +70,10 @@ class SweepRunner:
         progress: ProgressFn | None = None,
         retry_failed: bool = False,
         energy_kpi: bool = True,
+        waiting: Callable[[str], None] | None = None,
     ) -> None:
         self.sweep = sweep
+        self.waiting = waiting
         self.energy_kpi = energy_kpi
         self.out_dir = Path(out_dir)
         self.results = ResultsDir(self.out_dir)
@@ -136,8 +135,12 @@ class SweepRunner:
         """Run everything missing, then ``refine`` more triples where the fronts have gaps."""
         if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
             raise ConfigError(f"refine: must be an integer >= 0, got {refine!r}")
+        self.results.check_writable()  # before any closed loop runs
+        with self.results.lock(self.waiting):
+            return self._run(refine)
+
+    def _run(self, refine: int) -> SweepResult:
         started = time.perf_counter()
-        self.results.runs.mkdir(parents=True, exist_ok=True)
         bases = self._bases()
         if self.sweep.normalisation == "corners":
             self._normalise_by_corners(bases)
@@ -252,21 +255,9 @@ class SweepRunner:
         return [self._spec(g, sc, w, "corner") for g, sc in bases for w in corner_weights()]
 
     def _table(self, specs: list[RunSpec]) -> pd.DataFrame:
-        unique = {s.run_id: s for s in specs}
-        groups = self.sweep.groups()
-        rows = []
-        for spec in unique.values():
-            rec = dict(self.records.get(spec.run_id, {"run_id": spec.run_id, "status": "missing"}))
-            for dotted, value in groups[spec.group].items():
-                rec[dotted] = value
-            rows.append(rec)
-        table = pd.DataFrame(rows)
-        for col in RESULT_COLUMNS:
-            if col not in table.columns:
-                table[col] = np.nan
-        extra = [c for c in table.columns if c not in RESULT_COLUMNS]
-        table = table[list(RESULT_COLUMNS) + extra]
-        return add_front_columns(table, rule=self.sweep.admissible)
+        unique = list({s.run_id: s for s in specs})
+        records = [self.records.get(r, {"run_id": r, "status": "missing"}) for r in unique]
+        return results_table(records, self.sweep.groups(), self.sweep.admissible)
 
     def _meta(self, table: pd.DataFrame, elapsed: float, refine: int) -> dict[str, Any]:
         fronts = {}
@@ -295,6 +286,11 @@ class SweepRunner:
             "runs_ok": int((table.status == "ok").sum()),
             "runs_failed": int((table.status == "failed").sum()),
             "runs_executed_this_call": self.executor.ran,
+            "runs_reused": self.executor.reused,
+            "runs_ignored_other_code": self.executor.ignored_other_code,
+            "runs_rerun_damaged": self.executor.rerun_damaged,
+            "code": code_fingerprint(),
+            "run_ids": [str(r) for r in table.run_id],
             "refine_budget": refine,
             "elapsed_s": elapsed,
             "jobs": self.jobs,

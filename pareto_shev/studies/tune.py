@@ -29,8 +29,9 @@ from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError, ParetoShevError
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.summary import RESULT_KPIS
+from pareto_shev.studies.executor import RunExecutor, check_jobs
 from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
-from pareto_shev.studies.runner import RunExecutor, check_jobs, make_spec
+from pareto_shev.studies.runner import make_spec
 
 AGGREGATES = ("worst", "mean")
 POLICIES = ("fixed", "schedule")

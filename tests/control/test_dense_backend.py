@@ -197,33 +197,33 @@ def same_run(a, b) -> bool:
 
 
 def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_path, monkeypatch):
-    import pickle
-
     from pareto_shev.control import condensed_qp
 
     monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
     sc = default_scenario().replace(duration_s=60)
-    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})
+    condensed_qp.STRUCTURES.clear()
     first = simulate(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
-    files = list(tmp_path.glob("dense-*.pkl"))
-    assert len(files) == 1
-    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})  # as a new process would
+    files = list(tmp_path.glob("dense-*.npz"))
+    assert len(files) == 1 and files[0].with_suffix(".json").is_file()
+    assert not list(tmp_path.glob("*.pkl"))  # open formats only
+    condensed_qp.STRUCTURES.clear()  # as a new process would
 
     ctrl = MompcController(sc, backend="dense")
     monkeypatch.setattr(ctrl, "_hp", None)
     again = simulate(sc, controller=ctrl, energy_kpi=False)
     assert ctrl._hp is None  # loaded from disk: no cvxpy problem was built
     assert same_run(again, first)
-    files[0].write_bytes(b"not a pickle")
-    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})
+    files[0].write_bytes(b"not an npz")
+    condensed_qp.STRUCTURES.clear()
     third = simulate(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
     assert same_run(third, first)
-    assert isinstance(pickle.loads(files[0].read_bytes()), condensed_qp.DenseStructure)  # rewritten
+    with np.load(files[0], allow_pickle=False) as data:  # rewritten, readable without pickle
+        assert "cond.M.data" in data.files
 
     # a different structure (another horizon) is another file
-    monkeypatch.setattr(condensed_qp, "_BY_SCENARIO", {})
+    condensed_qp.STRUCTURES.clear()
     MompcController(with_controller(sc, horizon_steps=8), backend="dense")
-    assert len(list(tmp_path.glob("dense-*.pkl"))) == 2
+    assert len(list(tmp_path.glob("dense-*.npz"))) == 2
 
 
 def test_a_run_with_the_structure_on_disk_never_imports_cvxpy(tmp_path):

@@ -8,7 +8,7 @@ import pytest
 
 from pareto_shev.control.interface import Decision
 from pareto_shev.simulation.summary import RESULT_KPIS, SUMMARY_NAMES, unit_of
-from pareto_shev.studies.sweep import RESULT_COLUMNS
+from pareto_shev.studies.results_dir import RESULT_COLUMNS
 
 NON_SCALAR = {"cycle", "weights", "scenario", "status", "message", "wall_time_s", "versions"}
 

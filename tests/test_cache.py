@@ -1,0 +1,201 @@
+"""The one cache scheme: keys from content, runs tied to the code that made them.
+
+The truth for a cached structure is the same scenario run alone in a fresh process with no disk
+cache: a sweep whose groups differ only in a constant of the cost (Q, S, R, P) or of the model (the
+mass) must give those numbers in one worker, whatever ran before.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pareto_shev.cache import MemoryCache, canonical, code_fingerprint, content_key, load_arrays, save_arrays
+from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control.horizon_problem import structure_key
+from pareto_shev.studies.runner import CONTROLLERS, cached_controller
+from pareto_shev.studies.sweep import SweepRunner
+from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+PARTS = {"vehicle": Vehicle, "engine": Engine, "battery": Battery, "controller": ControllerSettings}
+
+
+def numeric_fields():
+    out = []
+    for part, cls in PARTS.items():
+        for f in dataclasses.fields(cls):
+            value = getattr(getattr(default_scenario(), part), f.name)
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                out.append((part, f.name))
+    return out
+
+
+def perturbed(part: str, name: str, factor: float):
+    sc = default_scenario()
+    obj = getattr(sc, part)
+    value = getattr(obj, name)
+    if isinstance(value, int):
+        new = value + 1
+    elif value == 0:
+        new = 1e-12 * max(factor, 1.0)
+    else:
+        new = math.nextafter(value, math.inf) if factor == 0 else value * (1 + 1e-12 * factor)
+    try:
+        return sc.replace(**{part: dataclasses.replace(obj, **{name: new})})
+    except ValueError:  # at a bound of its validity (a fraction of exactly 1): perturb downwards
+        new = math.nextafter(value, -math.inf)
+        return sc.replace(**{part: dataclasses.replace(obj, **{name: new})})
+
+
+@pytest.mark.parametrize(("part", "name"), numeric_fields())
+@settings(max_examples=5, deadline=None)
+@given(factor=st.sampled_from([0.0, 1.0, 1e3, 1e6]))
+def test_perturbing_any_numeric_field_changes_every_structure_key(part, name, factor):
+    base, moved = default_scenario(), perturbed(part, name, factor)
+    assert getattr(getattr(moved, part), name) != getattr(getattr(base, part), name)
+    assert structure_key(moved) != structure_key(base)
+    exclude = ("weights", "cycle")
+    assert CONTROLLERS.key(moved.parts(exclude=exclude)) != CONTROLLERS.key(base.parts(exclude=exclude))
+
+
+def test_keys_see_every_bit_and_the_code():
+    assert content_key("k", 0.1) != content_key("k", math.nextafter(0.1, 1))
+    big = np.zeros((200, 200))
+    other = big.copy()
+    other[137, 59] = 1e-300  # invisible in any printed form of the matrix
+    assert content_key("k", big) != content_key("k", other)
+    assert content_key("k", {"a": 1, "b": 2}) == content_key("k", {"b": 2, "a": 1})
+    assert content_key("a", 1) != content_key("b", 1)
+    with pytest.raises(TypeError):
+        canonical(object())
+    assert len(code_fingerprint()) == 16 and code_fingerprint() == code_fingerprint()
+
+
+def test_memory_cache_is_bounded_and_least_recently_used_goes_first():
+    cache: MemoryCache[int] = MemoryCache("t", size=2)
+    cache.put("a", 1)
+    cache.put("b", 2)
+    assert cache.get("a") == 1  # a is now the most recent
+    cache.put("c", 3)
+    assert cache.get("b") is None and cache.get("a") == 1 and cache.get("c") == 3 and len(cache) == 2
+
+
+def test_disk_store_is_open_format_and_a_damaged_entry_reads_as_absent(tmp_path, monkeypatch):
+    monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
+    save_arrays("x", {"a": np.arange(3.0)}, {"n": 3})
+    arrays, meta = load_arrays("x")
+    assert meta == {"n": 3} and arrays["a"].tolist() == [0.0, 1.0, 2.0]
+    (tmp_path / "x.npz").write_bytes(b"garbage")
+    assert load_arrays("x") is None
+    monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", "")
+    assert save_arrays("y", {"a": np.zeros(1)}, {}) is None and load_arrays("y") is None
+
+
+def test_disk_store_is_bounded(tmp_path):
+    from pareto_shev.cache import trim_disk
+
+    for i in range(5):
+        p = tmp_path / f"f{i}"
+        p.write_bytes(b"0" * 1000)
+        os.utime(p, (i, i))
+    trim_disk(tmp_path, limit_bytes=2500)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f3", "f4"]
+
+
+def test_the_controller_cache_gives_each_cost_its_own_controller():
+    sc = default_scenario()
+    a = cached_controller(sc)
+    b = cached_controller(sc.replace(controller=dataclasses.replace(sc.controller, q_speed_per_mps2=7.0)))
+    assert a is not b and a.solver.structure is not b.solver.structure
+    assert cached_controller(sc) is a
+
+
+FRESH = """
+import json, sys
+import numpy as np
+from pareto_shev.config.scenario import scenario_from_dict
+from pareto_shev.simulation.closed_loop import simulate
+sc = scenario_from_dict(json.loads(sys.argv[1]))
+s = simulate(sc, energy_kpi=False).summary
+print(json.dumps({k: s[k] for k in sys.argv[2].split(",")}))
+"""
+COMPARED = ("J_m", "J_f", "J_b", "fuel_g", "rms_speed_error_mps", "soc_final", "final_position_error_m")
+
+
+def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alone(tmp_path):
+    """The issue's case (Q on speed and position varied together, a sweep run in one process) plus S, R,
+    P and the mass, each varied in a sweep of its own, all in this process after one another."""
+    definitions = [
+        {"scenario": {"controller": {"q_speed_per_mps2": [1.0, 7.0], "q_position_per_m2": [1.0, 3.0]}}},
+        {"scenario": {"controller": {"s_accel": [1.0, 4.0]}}},
+        {"scenario": {"controller": {"r_fuel_per_g2": [5.0, 50.0]}}},
+        {"scenario": {"controller": {"p_soc": [300.0, 30.0]}}},
+        {"scenario": {"vehicle": {"mass_kg": [1405.0, 1700.0]}}},
+    ]
+    records = {}
+    for i, extra in enumerate(definitions):
+        d = sweep_from_dict({"name": f"k{i}", "cycles": ["udds"], "duration_s": 60,
+                             "weights": {"source": "list", "triples": [[0.5, 0.25, 0.25]]}, **extra})  # fmt: skip
+        result = SweepRunner(d, tmp_path / f"k{i}", jobs=1, energy_kpi=False).run()
+        scenarios = result.meta["group_scenarios"]
+        for _, row in result.table.iterrows():
+            sc = dict(scenarios[f"{row.group}:udds"], weights=[row.alpha1, row.alpha2, row.alpha3])
+            records[json.dumps(sc, sort_keys=True)] = row
+    assert len(records) == 8  # distinct scenarios (the default one recurs)
+    env = {**os.environ, "PARETO_SHEV_CACHE_DIR": ""}  # fresh: no disk cache either
+    procs = {}
+    pending = list(records)
+    while pending or procs:
+        while pending and len(procs) < 2:
+            key = pending.pop()
+            procs[key] = subprocess.Popen([sys.executable, "-c", FRESH, key, ",".join(COMPARED)], env=env,
+                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+        key, proc = next(iter(procs.items()))
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        alone = json.loads(out)
+        row = records[key]
+        for k in COMPARED:
+            assert row[k] == pytest.approx(alone[k], rel=1e-9, abs=1e-9), (key, k)
+        del procs[key]
+
+
+def test_a_source_edit_makes_stored_runs_not_reused(tmp_path):
+    copy = tmp_path / "pkg"
+    shutil.copytree(ROOT / "pareto_shev", copy / "pareto_shev", ignore=shutil.ignore_patterns("__pycache__"))
+    out = tmp_path / "out"
+    code = (
+        "import json, sys\n"
+        "from pareto_shev.studies.sweep import SweepRunner\n"
+        "from pareto_shev.studies.sweep_definition import sweep_from_dict\n"
+        "d = sweep_from_dict({'name': 't', 'cycles': ['udds'], 'duration_s': 8,"
+        " 'weights': {'source': 'lattice', 'step': 1.0}})\n"
+        "m = SweepRunner(d, sys.argv[1], jobs=1, energy_kpi=False).run().meta\n"
+        "print(json.dumps({k: m[k] for k in ('runs_executed_this_call', 'runs_reused', 'runs_ignored_other_code')}))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(copy)}
+
+    def sweep() -> dict:
+        done = subprocess.run([sys.executable, "-c", code, str(out)], env=env, capture_output=True, text=True,
+                              check=True, cwd=tmp_path)  # fmt: skip
+        return json.loads(done.stdout)
+
+    assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 0}
+    assert sweep() == {"runs_executed_this_call": 0, "runs_reused": 3, "runs_ignored_other_code": 0}
+    mod = copy / "pareto_shev" / "model" / "vehicle.py"
+    mod.write_text(mod.read_text() + "\n# one line more\n")
+    assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 3}
+    assert len(list((out / "runs").glob("*.json"))) == 6  # the old records stay until pruned
