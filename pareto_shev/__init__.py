@@ -36,6 +36,7 @@ _API = {
     "RunResult": "pareto_shev.simulation.closed_loop",
     "build_scenario": "pareto_shev.simulation.inputs",
     "write_run": "pareto_shev.simulation.run_files",
+    "check_writable": "pareto_shev.simulation.run_files",
     # analysis
     "pareto_front": "pareto_shev.analysis.fronts",
     "is_nondominated": "pareto_shev.analysis.pareto",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import warnings
 from collections.abc import Callable, Iterator
 from enum import StrEnum
 from pathlib import Path
@@ -28,6 +29,12 @@ F = TypeVar("F", bound=Callable[..., Any])
 @app.callback()
 def _root() -> None:
     """Pareto front exploration and weight tuning of a multi-objective MPC for a series HEV."""
+    warnings.showwarning = _one_line_warning
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """Warnings (a repaired results table, a one-thread cluster) as one line on stderr."""
+    typer.echo(f"warning: {message}", err=True)
 
 
 def _fail(message: str, code: int) -> None:
@@ -48,6 +55,9 @@ def domain_errors(func: F) -> F:
             _fail(str(exc), 1)
         except KeyboardInterrupt:
             _fail("interrupted", 130)
+        except OSError as exc:  # a file system refused: name the file, no traceback
+            where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+            _fail(f"{exc.strerror or type(exc).__name__}:{where}", 1)
 
     return wrapper  # type: ignore[return-value]
 
@@ -87,13 +97,21 @@ def _progress(label: str, unit: str) -> Iterator[Callable[..., None]]:
         TextColumn(f"{label}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit), TaskProgressColumn(),
         TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), TextColumn("{task.fields[extra]}"),
     )  # fmt: skip
-    with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
-        task = bar.add_task(label, total=None, extra="")
+    bar = Progress(*columns, console=Console(stderr=True), transient=False)
+    task = None
 
-        def update(done: int, total: int, *extra: Any, note: str = "") -> None:
-            bar.update(task, completed=done, total=total, extra=note)
+    def update(done: int, total: int, *extra: Any, note: str = "") -> None:
+        nonlocal task
+        if task is None:  # started with the first unit of work, so that an early error is one line alone
+            bar.start()
+            task = bar.add_task(label, total=None, extra="")
+        bar.update(task, completed=done, total=total, extra=note)
 
+    try:
         yield update
+    finally:
+        if task is not None:
+            bar.stop()
 
 
 @app.command()
@@ -112,6 +130,7 @@ def run(
     """Run the closed loop once (one weight triple) and write trajectory.csv, summary.json and figures."""
 
     sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    ps.check_writable(out)  # before the closed loop
     w = sc.weights
     typer.echo(
         f"running {sc.cycle} with weights ({w.alpha1:.3f}, {w.alpha2:.3f}, {w.alpha3:.3f}), "
@@ -172,6 +191,9 @@ def sweep(
         str | None, typer.Option(help="Dask scheduler address tcp://HOST:PORT (with --backend dask).")
     ] = None,
     retry_failed: Annotated[bool, typer.Option(help="Run again the runs recorded as failed.")] = False,
+    prune: Annotated[
+        bool, typer.Option(help="Afterwards, delete the stored runs that other code (an older version) made.")
+    ] = False,
 ) -> None:
     """Run one closed loop per weight triple (and cycle, and scenario variant); resumable."""
 
@@ -191,14 +213,18 @@ def sweep(
     with _progress("sweep", "runs") as update:
         runner = ps.SweepRunner(
             sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler, progress=update,
-            retry_failed=retry_failed,
+            retry_failed=retry_failed, waiting=lambda message: typer.echo(message, err=True),
         )  # fmt: skip
         result = runner.run(refine=refine)
     meta = result.meta
     typer.echo(
         f"{meta['runs_ok']} ok, {meta['runs_failed']} failed of {meta['runs_total']} runs "
-        f"({meta['runs_executed_this_call']} run now) in {meta['elapsed_s']:.1f} s"
+        f"({meta['runs_executed_this_call']} run now, {meta['runs_reused']} stored runs reused, "
+        f"{meta['runs_ignored_other_code']} ignored as made by other code, {meta['runs_rerun_damaged']} re-run "
+        f"because their files were damaged) in {meta['elapsed_s']:.1f} s"
     )
+    if prune:
+        typer.echo(f"pruned {ps.ResultsDir(out_dir).prune()} runs made by other code")
     for key, f in meta["fronts"].items():
         if f.get("front_size"):
             w = f["knee_weights"]
@@ -261,7 +287,7 @@ def tune(
     seed: Annotated[int, typer.Option(help="Seed of the sampler.")] = 0,
 ) -> None:
     """Weights that minimise a KPI subject to KPI bounds (Optuna TPE through the sweep's runner); writes tune.json."""
-    names = [c.strip() for c in cycles.split(",") if c.strip()] if cycles else None
+    names = [c.strip() for c in cycles.split(",")] if cycles is not None else None
     with _progress("tune", "runs") as update:
         doc = ps.tune(
             results_dir, minimise=minimise, subject_to=subject_to or [], cycles=names, aggregate=aggregate,

@@ -42,6 +42,8 @@ class Scenario:
     soc_initial : SOC(0) [-].
     position_initial_m, speed_initial_mps : x(0) = [s(0), v(0)].
     duration_s : simulate only the first ``duration_s`` seconds of the cycle (0: all of it).
+    drive_overspeed_cycle : drive a cycle that asks more than ``vehicle.speed_max_mps`` anyway (the
+        vehicle lags it; the audit flags ``overspeed_cycle``); False: such a cycle is an error naming its row.
     """
 
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -54,6 +56,7 @@ class Scenario:
     position_initial_m: float = 0.0
     speed_initial_mps: float = 0.0
     duration_s: float = 0.0
+    drive_overspeed_cycle: bool = False
 
     def __post_init__(self) -> None:
         check_finite(self, "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
@@ -68,6 +71,8 @@ class Scenario:
             )
         if self.duration_s < 0:
             raise ConfigError(f"duration_s: must be >= 0, got {self.duration_s!r}")
+        if not isinstance(self.drive_overspeed_cycle, bool):
+            raise ConfigError(f"drive_overspeed_cycle: must be true or false, got {self.drive_overspeed_cycle!r}")
         if not isinstance(self.cycle, str) or not self.cycle:
             raise ConfigError(f"cycle: must be a cycle name or a CSV path, got {self.cycle!r}")
 
@@ -97,6 +102,10 @@ def default_scenario() -> Scenario:
 
 def _coerce(path: str, value: Any, annotation: Any) -> Any:
     kind = typing.get_origin(annotation) or annotation
+    if annotation in (bool, "bool"):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: must be true or false, got {value!r}")
+        return value
     if annotation in (float, "float"):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: must be a number, got {value!r}")

@@ -14,6 +14,10 @@ import pandas as pd
 from pareto_shev.errors import CycleError
 
 SHIPPED_CYCLES = ("udds", "hwfet", "us06", "wltc3b")
+MAX_CYCLE_FILE_BYTES = 20 * 1024 * 1024
+"""A cycle file larger than this is refused before it is read (a 1 Hz trace of a day is 2 MB)."""
+MAX_CYCLE_COLUMNS = 64
+"""A cycle file whose header has more columns than this is refused before its rows are read."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,6 +120,40 @@ def _validate_frame(df: pd.DataFrame, source: str) -> tuple[float, np.ndarray, n
     return dt, v, grade
 
 
+def _check_size(path: Path) -> None:
+    """Refuse a file too large, or with too wide a header, before pandas reads it."""
+    size = path.stat().st_size
+    if size > MAX_CYCLE_FILE_BYTES:
+        raise CycleError(f"cycle {path}: {size} bytes, more than the {MAX_CYCLE_FILE_BYTES} a cycle file may have")
+    with path.open("rb") as fh:
+        header = fh.readline(64 * 1024)
+    complete = header.endswith(b"\n") or len(header) < 64 * 1024
+    columns = header.count(b",") + 1
+    if columns > MAX_CYCLE_COLUMNS:
+        least = "" if complete else "at least "
+        raise CycleError(f"cycle {path}: row 1: {least}{columns} columns, more than the {MAX_CYCLE_COLUMNS} allowed")
+    if not complete:
+        raise CycleError(f"cycle {path}: row 1: the header is longer than 64 KiB")
+
+
+def check_speed_limit(cycle: Cycle, speed_max_mps: float) -> None:
+    """Refuse a cycle that asks more speed than the vehicle may drive, naming the first such row.
+
+    Raises
+    ------
+    CycleError
+        ``row`` counts as in the file (row 1 is the first sample, after the header).
+    """
+    over = np.flatnonzero(cycle.speed_mps > speed_max_mps)
+    if over.size:
+        i = int(over[0])
+        raise CycleError(
+            f"cycle {cycle.name}: row {i + 1}: speed_mps {cycle.speed_mps[i]:g} exceeds vehicle.speed_max_mps "
+            f"{speed_max_mps:g} ({over.size} samples do); set drive_overspeed_cycle = true to drive it anyway "
+            "(the vehicle then lags, and the audit flags it)"
+        )
+
+
 def cycle_from_frame(df: pd.DataFrame, name: str) -> Cycle:
     """Validate a frame with ``time_s``, ``speed_mps`` and optional ``grade`` and make a Cycle."""
     dt, v, grade = _validate_frame(df, name)
@@ -140,6 +178,7 @@ def load_cycle(name_or_path: str | Path) -> Cycle:
         raise CycleError(
             f"cycle: {key!r} is neither a shipped cycle ({', '.join(SHIPPED_CYCLES)}) nor an existing CSV file"
         )
+    _check_size(path)
     try:
         df = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

@@ -26,7 +26,6 @@ from pareto_shev.analysis.fronts import (
 )
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import format_weights
-from pareto_shev.errors import ConfigError
 from pareto_shev.report.interactive import front_div, run_page, write_plotlyjs
 from pareto_shev.report.run_figures import write_run_figures
 from pareto_shev.report.sweep_figures import (
@@ -37,6 +36,7 @@ from pareto_shev.report.sweep_figures import (
     physical_figure,
     ternary_figure,
 )
+from pareto_shev.simulation.run_files import check_writable
 from pareto_shev.studies.results_dir import ResultsDir, group_key, parse_group_key
 
 FUEL_DENSITY_KG_PER_L = 0.745
@@ -371,10 +371,7 @@ def _schedule_text(doc: dict[str, Any] | None, fixed: dict[str, Any] | None) -> 
             f"loops) are ({fw[0]:.4g}, {fw[1]:.4g}, {fw[2]:.4g}) with {kpi} {fixed['objective']:.5g}: "
             f"the schedule is {gain:+.2f} % against them ({verdict})."
         )
-    return text + (
-        " On the shipped cycles, with both objective sets, a schedule tuned this way has not beaten the best"
-        " fixed weights beyond search noise (README, \"Does scheduling help?\")."
-    )
+    return text
 
 
 def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
@@ -387,6 +384,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
     results = ResultsDir(results_dir)
     out_dir = Path(out_dir)
     table = results.load_results()
+    check_writable(out_dir)
     meta = results.meta()
     schedule_doc = results.read_json("tune_schedule.json")
     schedule = _schedule_point(schedule_doc)
@@ -403,10 +401,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
             continue
         interactive.append(front_div(g, f"interactive_{i}"))
         for _, r in g.rows[g.rows.status == "ok"].iterrows():
-            try:
-                traj = results.read_trajectory(r.run_id)
-            except ConfigError:
-                continue
+            traj = results.read_trajectory(r.run_id)  # missing or damaged: an error naming the file
             run_page(traj, f"{g.label}: run {r.run_id}, weights {_w(r)}", out_dir / "runs" / f"{r.run_id}.html")
     scenarios = results.group_scenarios()
     distance_m: dict[str, float] = {}
@@ -428,13 +423,11 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         runs = []
         if g.knee is not None:
             scenario = scenarios.get(g.key, default_scenario())
-            picks = [("knee", g.knee), ("lowest J1 (tracking end)", g.front.iloc[0])]
-            picks.append(("lowest J2 (energy end)", g.front.sort_values("J2").iloc[0]))
+            x, y = g.objectives
+            picks = [("knee", g.knee), (f"lowest {x} (tracking end)", g.front.sort_values(x).iloc[0])]
+            picks.append((f"lowest {y} (energy end)", g.front.sort_values(y).iloc[0]))
             for j, (title, row) in enumerate(picks):
-                try:
-                    traj = results.read_trajectory(row.run_id)
-                except ConfigError:
-                    continue
+                traj = results.read_trajectory(row.run_id)
                 distance_m.setdefault(g.key, float(traj.ref_position_m.iloc[-1]))
                 w = _w(row)
                 paths = write_run_figures(traj, scenario, out_dir, prefix=f"g{i}_r{j}_", title=f"{title}, weights {w}")

@@ -24,7 +24,8 @@ Gaming indicators:
   cycle's own accelerations and decelerations does not count), per km driven: the
   accelerate-then-brake cycles that burn charge in losses.
 * ``audit_flags``: "" when clean, else comma-separated words: ``reversals`` (>= 1 per km),
-  ``avoidable_friction`` (>= 1 kJ).
+  ``avoidable_friction`` (>= 1 kJ), ``overspeed_cycle`` (the cycle asked more than ``vehicle.speed_max_mps``,
+  driven only because the scenario set ``drive_overspeed_cycle``).
 """
 
 from __future__ import annotations
@@ -87,6 +88,8 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
         flags.append("reversals")
     if avoidable >= FLAG_AVOIDABLE_FRICTION_KJ:
         flags.append("avoidable_friction")
+    if np.any(v_ref > scenario.vehicle.speed_max_mps):
+        flags.append("overspeed_cycle")
     return {
         "engine_energy_kj": float(np.sum(pe) * dt),
         "wheel_work_kj": float(np.sum(pw) * dt),

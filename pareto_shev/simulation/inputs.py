@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pareto_shev.config.scenario import Scenario, load_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.model.cycles import Cycle, load_cycle
+from pareto_shev.model.cycles import Cycle, check_speed_limit, load_cycle
 
 
 def build_scenario(
@@ -29,11 +29,21 @@ def build_scenario(
     if duration_s is not None:
         changes["duration_s"] = float(duration_s)
     sc = sc.replace(**changes) if changes else sc
-    load_cycle(sc.cycle)
+    prepare_cycle(sc)
     return sc
 
 
 def prepare_cycle(scenario: Scenario, cycle: Cycle | None = None) -> Cycle:
-    """The scenario's cycle (or ``cycle``), resampled to dt and truncated to ``duration_s``."""
+    """The scenario's cycle (or ``cycle``), resampled to dt and truncated to ``duration_s``.
+
+    Raises
+    ------
+    CycleError
+        When the cycle asks more than ``vehicle.speed_max_mps`` (naming the row), unless the scenario's
+        ``drive_overspeed_cycle`` is set.
+    """
     cyc = cycle if cycle is not None else load_cycle(scenario.cycle)
-    return cyc.resampled(scenario.controller.dt_s).truncated(scenario.duration_s)
+    cyc = cyc.resampled(scenario.controller.dt_s).truncated(scenario.duration_s)
+    if not scenario.drive_overspeed_cycle:
+        check_speed_limit(cyc, scenario.vehicle.speed_max_mps)
+    return cyc

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
+from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.closed_loop import RunResult
 
 
@@ -26,6 +28,19 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(_json_safe(data), indent=2, sort_keys=False) + "\n")
     tmp.replace(path)
+
+
+def check_writable(folder: str | Path, field: str = "out") -> None:
+    """Create ``folder`` and write a file into it, or raise a :class:`ConfigError` naming ``field`` and the folder."""
+    folder = Path(folder)
+    probe = folder / f".write-test.{os.getpid()}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ConfigError(f"{field}: cannot write to {str(folder)!r} ({why})") from None
 
 
 def write_run(result: RunResult, out_dir: Path) -> dict[str, Path]:

@@ -133,7 +133,10 @@ def _dask_map(specs: list[RunSpec], scheduler: str | None, jobs: int) -> Iterato
         pending = {client.submit(execute_run, s, pure=False, key=f"run-{s.run_id}-{time.time_ns()}") for s in specs}
         no_worker_since: float | None = None
         while pending:
-            done, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+            try:
+                done, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # Dask raises, rather than returning nothing done
+                done = set()
             for fut in done:
                 try:
                     yield fut.result()

@@ -37,7 +37,7 @@ from pareto_shev.analysis.fronts import add_front_columns
 from pareto_shev.cache import code_fingerprint
 from pareto_shev.config.scenario import Scenario, scenario_from_dict
 from pareto_shev.errors import ConfigError
-from pareto_shev.simulation.run_files import write_json
+from pareto_shev.simulation.run_files import check_writable, write_json
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
 
 RUN_IDENTITY = (
@@ -298,14 +298,7 @@ class ResultsDir:
     # --- writing safely ---------------------------------------------------------------------
     def check_writable(self) -> None:
         """Fail now, naming the directory, when results cannot be written there (before any closed loop runs)."""
-        probe = self.path / f".write-test.{os.getpid()}"
-        try:
-            self.runs.mkdir(parents=True, exist_ok=True)
-            probe.write_bytes(b"")
-            probe.unlink()
-        except OSError as exc:
-            why = exc.strerror or type(exc).__name__
-            raise ConfigError(f"out: cannot write to {str(self.path)!r} ({why})") from None
+        check_writable(self.runs)
 
     @contextlib.contextmanager
     def lock(self, waiting: Callable[[str], None] | None = None) -> Iterator[None]:

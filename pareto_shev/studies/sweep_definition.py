@@ -37,6 +37,7 @@ from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.config.scenario import Scenario, read_toml, scenario_from_dict
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
+from pareto_shev.simulation.inputs import prepare_cycle
 
 NORMALISATIONS = ("none", "corners")
 WEIGHT_SOURCES = ("lattice", "list", "random", "adaptive")
@@ -235,11 +236,15 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
         name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data), admissible, adaptive
     )
     for group in sweep.groups():  # fail now, naming the field, rather than in a worker
-        for cycle in sweep.cycles:
+        for i, cycle in enumerate(sweep.cycles):
             try:
-                sweep.scenario_for(group, cycle)
+                scenario = sweep.scenario_for(group, cycle)
             except ConfigError as exc:
                 raise ConfigError(f"sweep.scenario: {exc}") from None
+            try:
+                prepare_cycle(scenario)
+            except ConfigError as exc:
+                raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
     return sweep
 
 

@@ -28,7 +28,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError, ParetoShevError
 from pareto_shev.model.cycles import load_cycle
-from pareto_shev.simulation.summary import RESULT_KPIS
+from pareto_shev.simulation.summary import NUMERIC_KPIS, RESULT_KPIS
 from pareto_shev.studies.executor import RunExecutor, check_jobs
 from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
 from pareto_shev.studies.runner import make_spec
@@ -87,6 +87,14 @@ def _number(value: Any) -> float:
         return math.nan
 
 
+def aggregate_kpi(values: Sequence[float], how: str) -> float:
+    """The worst (largest) or the mean of a KPI over cycles; NaN when any cycle's value is missing (a failed
+    run or a KPI that could not be computed), so that a candidate is never judged on part of its cycles."""
+    if not values or not all(math.isfinite(v) for v in values):
+        return math.nan
+    return max(values) if how == "worst" else float(np.mean(values))
+
+
 def weights_of(log10_a1: float, fuel_share: float) -> Weights:
     a1 = 10.0**log10_a1
     return Weights(a1, (1 - a1) * fuel_share, (1 - a1) * (1 - fuel_share))
@@ -136,7 +144,7 @@ class Tuner:
         self.results = ResultsDir(results_dir)
         self.minimise = minimise
         self.constraints = [Constraint.parse(c) for c in subject_to]
-        self.cycles = list(cycles) if cycles else None
+        self.cycles = list(cycles) if cycles is not None else None
         self.aggregate = aggregate
         self.policy = policy
         self.group = group
@@ -153,11 +161,15 @@ class Tuner:
         if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
             raise ConfigError(f"budget: must be an integer >= 1, got {self.budget!r}")
         check_jobs(self.jobs)
-        numeric = [c for c in RESULT_KPIS if c in table and pd.api.types.is_numeric_dtype(table[c])]
         for kpi in [self.minimise] + [c.kpi for c in self.constraints]:
-            if kpi not in numeric:
-                raise ConfigError(f"KPI: unknown or non-numeric column {kpi!r} (numeric KPIs: {', '.join(numeric)})")
+            if kpi not in NUMERIC_KPIS:
+                kind = "not a number" if kpi in RESULT_KPIS else "unknown"
+                raise ConfigError(f"KPI: {kpi!r} is {kind} (numeric KPIs: {', '.join(NUMERIC_KPIS)})")
+        if self.cycles is not None and not any(isinstance(c, str) and c.strip() for c in self.cycles):
+            raise ConfigError("cycles: give at least one cycle name")
         for i, name in enumerate(self.cycles or []):
+            if not isinstance(name, str) or not name.strip():
+                raise ConfigError(f"cycles[{i}]: empty cycle name in {self.cycles!r}")
             try:
                 load_cycle(name)
             except ConfigError as exc:
@@ -172,6 +184,11 @@ class Tuner:
 
         table = self.results.load_results()
         self._validate(table)
+        self.results.check_writable()  # before any closed loop runs
+        with self.results.lock():
+            return self._search(table, optuna)
+
+    def _search(self, table: pd.DataFrame, optuna) -> dict[str, Any]:
         scenarios = self.results.group_scenarios()
         keys = sorted(scenarios)
         key = self.group or (keys[0] if keys else None)
@@ -208,12 +225,12 @@ class Tuner:
         def score(recs: dict[str, dict[str, Any]], adm: dict[str, bool]) -> tuple[float, list[float]]:
             vals = [_number(recs[c].get(self.minimise)) if recs[c].get("status") == "ok" else math.nan
                     for c in cycles]  # fmt: skip
-            obj = max(vals) if self.aggregate == "worst" else float(np.mean(vals))
+            obj = aggregate_kpi(vals, self.aggregate)
             viol = [
                 max(con.violation(_number(recs[c].get(con.kpi))) for c in cycles) for con in self.constraints
             ]
-            # a run that does not drive its cycle is never a feasible answer
-            viol.append(0.0 if all(adm.values()) else 1.0)
+            # a run that does not drive its cycle, or whose KPI is missing on any cycle, is never an answer
+            viol.append(0.0 if all(adm.values()) and math.isfinite(obj) else 1.0)
             return (obj if math.isfinite(obj) else math.inf), viol
 
         pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()] for c in cycles}
@@ -324,10 +341,13 @@ class Tuner:
             closest = min(entries, key=lambda e: sum(max(v, 0) for v in e["violation"] if math.isfinite(v)) if all(
                 math.isfinite(v) for v in e["violation"]) else math.inf)  # fmt: skip
             w = closest["weights"]
+            recs = closest["records"]
+            values = "; ".join(f"{c}: {con.kpi} {_number(recs[c].get(con.kpi)):.5g}"
+                               for c in cycles for con in self.constraints)  # fmt: skip
             raise InfeasibleError(
                 f"subject_to: no run satisfies {', '.join(map(str, self.constraints)) or 'admissibility'} on "
-                f"{', '.join(cycles)}; closest: weights ({w.alpha1:.4g}, {w.alpha2:.4g}, {w.alpha3:.4g}) with "
-                + ", ".join(f"{c.kpi} {closest['records'][cycles[0]].get(c.kpi)}" for c in self.constraints)
+                f"{', '.join(cycles)}; closest: weights ({w.alpha1:.4g}, {w.alpha2:.4g}, {w.alpha3:.4g})"
+                + (f" with {values}" if values else " (not admissible: it does not drive the cycle)")
             )
         best = min(feasible, key=lambda e: e["objective"])
         w = best["weights"]
@@ -384,7 +404,7 @@ class Tuner:
         return {
             "new_runs": missing,
             "weights": [w.alpha1, w.alpha2, w.alpha3],
-            "objective": max(values) if self.aggregate == "worst" else float(np.mean(values)),
+            "objective": aggregate_kpi(values, self.aggregate),
             "kpis": {r["cycle"]: {k: r.get(k) for k in RESULT_KPIS} for r in recs},
         }
 

@@ -58,7 +58,7 @@ def test_tuned_weights_reproduce_with_run(sweep_dir, tmp_path):
 @pytest.mark.parametrize(
     ("args", "needle", "code"),
     [
-        (["--minimise", "nonsense"], "KPI: unknown or non-numeric column 'nonsense'", 2),
+        (["--minimise", "nonsense"], "KPI: 'nonsense' is unknown", 2),
         (["--minimise", "fuel_g", "--subject-to", "rms<0.1"], "subject_to: expected KPI<=VALUE", 2),
         (["--minimise", "fuel_g", "--subject-to", "x<=abc"], "subject_to: expected KPI<=VALUE", 2),
         (["--minimise", "fuel_g", "--cycles", "nowhere"], "cycles[0]", 2),
