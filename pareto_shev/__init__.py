@@ -35,6 +35,7 @@ _API = {
     "simulate": "pareto_shev.simulation.closed_loop",
     "RunResult": "pareto_shev.simulation.closed_loop",
     "build_scenario": "pareto_shev.simulation.inputs",
+    "prepare_cycle": "pareto_shev.simulation.inputs",
     "write_run": "pareto_shev.simulation.run_files",
     "check_writable": "pareto_shev.simulation.run_files",
     # analysis

@@ -352,27 +352,33 @@ def nlp_check(
     scenario: ScenarioOpt = None,
     cycle: CycleOpt = None,
     weights: WeightsOpt = None,
-    count: Annotated[int, typer.Option(help="Evenly spaced states to check (launches are added).")] = 20,
-    until: Annotated[int, typer.Option(help="Check within the first UNTIL seconds.")] = 400,
+    duration: DurationOpt = None,
+    count: Annotated[int, typer.Option(help="Evenly spaced states of the run to check (launches are added).")] = 25,
+    until: Annotated[
+        int | None, typer.Option(help="Check only states within the first UNTIL seconds of the run [all of it].")
+    ] = None,
 ) -> None:
     """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp])."""
     import numpy as np
 
-    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights)
-    times = ps.check_times(ps.load_cycle(sc.cycle).speed_mps, count, until)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    times = ps.check_times(ps.prepare_cycle(sc).speed_mps, count, until)
     typer.echo(f"checking {len(times)} states along {sc.cycle}", err=True)
     gaps = ps.gap_study(sc, times)
     timing = ps.warm_ipopt_times(sc, times)
     for g in gaps:
-        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  gap {g.relative_gap:9.2e}  u {g.accel_applied:+.3f} "
-                   f"(IPOPT {g.accel_optimal:+.3f}) m/s^2  P_b {g.battery_applied_kw:+.3f} (IPOPT "
-                   f"{g.battery_optimal_kw:+.3f}) kW")  # fmt: skip
+        grams = "" if np.isnan(g.gap_g) else f" ({g.gap_g:.2e} g)"
+        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  gap {g.relative_gap:9.2e}{grams}  "
+                   f"u {g.accel_applied:+.3f} (IPOPT {g.accel_optimal:+.3f}) m/s^2  "
+                   f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW")  # fmt: skip
     ours = np.median([t[1] for t in timing])
     ipopt = np.median([t[2] for t in timing])
     worst = max(g.relative_gap for g in gaps)
+    grams = [g.gap_g for g in gaps if not np.isnan(g.gap_g)]
+    in_g = f" (max {max(grams):.2e} g of fuel)" if grams else ""
     typer.echo(
-        f"max relative cost gap {worst:.2e}; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
-        f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
+        f"max relative cost gap {worst:.2e}{in_g} at {len(gaps)} states; step time median ours {1e3 * ours:.3f} ms, "
+        f"warm-started IPOPT {1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
     )
 
 

@@ -54,8 +54,6 @@ DAQP_NONCONVEX = -5
 DAQP_SETTINGS = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 1000}
 """Tighter than DAQP's defaults (1e-6 primal): the backends must agree to 1e-6 over whole closed loops."""
 
-_FREE_BLOCKS = ("u", "pb")
-
 
 @dataclass
 class CondensedLayout:
@@ -84,7 +82,7 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
     """Find the free/dependent split, the two-sided row pairs and the simple bounds of ``hp``."""
     sl = hp.slices()
     n_x = cmap.n_z
-    free = np.concatenate([np.arange(n_x)[sl[b]] for b in _FREE_BLOCKS] + [np.arange(6 * hp.horizon, n_x)])
+    free = np.concatenate([np.arange(n_x)[sl[b]] for b in hp.free_blocks] + [np.arange(6 * hp.horizon, n_x)])
     dep = np.setdiff1d(np.arange(n_x), free)
     n_eq = cmap.n_eq
     eq_rows = np.arange(n_eq)

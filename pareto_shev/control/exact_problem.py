@@ -66,24 +66,32 @@ class ExactHorizonProblem:
             if c.power_balance == "paper"
             else veh.driveline_efficiency * veh.motor_efficiency
         )
-        x = ca.SX.sym("x", 2 * n)
         energy = c.objectives == "energy"
         self.energy = energy
+        # the energy set decides the engine power too: P_e + P_b >= the drivetrain's need (friction takes any
+        # surplus), which its cost never rewards, so the epigraph is exact and the NLP stays smooth
+        x = ca.SX.sym("x", (3 if energy else 2) * n)
         par = ca.SX.sym("p", 3 + (n + 1) + n + 3 + (2 if energy else 0))
         v, es, soc = par[0], par[1], par[2]
         vd = par[3 : 3 + n + 1]
         res = par[4 + n : 4 + 2 * n]
         w1, w2, w3 = par[4 + 2 * n], par[5 + 2 * n], par[6 + 2 * n]
-        u, pb = x[:n], x[n:]
-        g, lbg, ubg = [], [], []
+        u, pb = x[:n], x[n : 2 * n]
+        g, lbg, ubg, least_pe = [], [], [], []
         cost = 0
         voc, rb = batt.open_circuit_voltage_v, batt.resistance_ohm
         for k in range(n):
             vp = v + kappa * u[k]
             force = veh.mass_kg * u[k] + veh.drag_coeff_n_per_mps2 * vp**2 + res[k]
             pw = force * vp / 1000.0
-            elec = ca.fmax(ca.fmax(sig_t * pw, sig_r * pw), batt.power_min_kw)
-            pe = elec - pb[k]
+            if energy:
+                pe = x[2 * n + k]
+                least_pe.append(ca.fmax(ca.fmax(sig_t * pw, sig_r * pw) - pb[k], 0.0))
+                g += [pe + pb[k] - sig_t * pw, pe + pb[k] - sig_r * pw]
+                lbg += [0.0, 0.0]
+                ubg += [ca.inf, ca.inf]
+            else:
+                pe = ca.fmax(ca.fmax(sig_t * pw, sig_r * pw), batt.power_min_kw) - pb[k]
             current = 2000.0 * pb[k] / (voc + ca.sqrt(voc**2 - 4000.0 * rb * pb[k]))
             es = es + dt * (v - vd[k])
             v = v + dt * u[k]
@@ -103,12 +111,15 @@ class ExactHorizonProblem:
         if energy:
             cost += w3 * c.soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc) ** 2
         self._cost_fn = ca.Function("cost", [x, par], [cost])
+        self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if energy else None
         self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes"}
-        self._solver = ca.nlpsol("exact_p2", "ipopt", {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}, opts)
-        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, batt.power_min_kw)])
-        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, batt.power_max_kw)])
+        nlp = {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}
+        self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
+        engine_box = ([np.zeros(n)], [np.full(n, eng.power_max_kw)]) if energy else ([], [])
+        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, batt.power_min_kw), *engine_box[0]])
+        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, batt.power_max_kw), *engine_box[1]])
 
     def parameters(self, obs: Observation, weights: Weights) -> np.ndarray:
         """The parameter vector of one solve."""
@@ -123,13 +134,24 @@ class ExactHorizonProblem:
             [a + eps for a in weights.as_tuple()], extra,
         ])  # fmt: skip
 
+    def _decisions(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> np.ndarray:
+        """The NLP's decision vector of a plan (the energy set's engine power: the least that meets the need)."""
+        x = np.concatenate([accel, battery_kw])
+        if self._least_pe is None:
+            return x
+        pe = np.asarray(self._least_pe(np.concatenate([x, np.zeros(self.n)]), par)).ravel()
+        return np.concatenate([x, pe])
+
     def cost(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> float:
         """Exact cost of a plan (k = 1..N terms, as the convex problem)."""
-        return float(self._cost_fn(np.concatenate([accel, battery_kw]), par))
+        return float(self._cost_fn(self._decisions(par, accel, battery_kw), par))
 
     def max_violation(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> float:
         """Largest constraint violation of a plan."""
-        g = np.asarray(self._g_fn(np.concatenate([accel, battery_kw]), par)).ravel()
+        return self._violation(par, self._decisions(par, accel, battery_kw))
+
+    def _violation(self, par: np.ndarray, x: np.ndarray) -> float:
+        g = np.asarray(self._g_fn(x, par)).ravel()
         return float(max(np.max(self.lbg - g), np.max(g - self.ubg), 0.0))
 
     def solve(
@@ -143,19 +165,19 @@ class ExactHorizonProblem:
         best: tuple[float, np.ndarray, bool] | None = None
         total = 0.0
         for accel, battery in starts:
-            x0 = np.clip(np.concatenate([accel, battery]), lbx, ubx)
+            x0 = np.clip(self._decisions(par, accel, battery), lbx, ubx)
             t0 = time.perf_counter()
             sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             total += time.perf_counter() - t0
             ok = bool(self._solver.stats()["success"])
             xs = np.asarray(sol["x"]).ravel()
-            if not ok and self.max_violation(par, xs[: self.n], xs[self.n :]) > 1e-6:
+            if not ok and self._violation(par, xs) > 1e-6:
                 continue
             if best is None or float(sol["f"]) < best[0]:
                 best = (float(sol["f"]), xs, ok)
         if best is None:
             return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total)
-        return NlpSolution(best[0], best[1][: self.n], best[1][self.n :], best[2], total)
+        return NlpSolution(best[0], best[1][: self.n], best[1][self.n : 2 * self.n], best[2], total)
 
 
 EXACT_PROBLEMS: MemoryCache[ExactHorizonProblem] = MemoryCache("exact-problem", size=4)

@@ -41,13 +41,18 @@ PARAM_NAMES = (
     "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
     "w1", "w2", "w3",
 )  # fmt: skip
-ENERGY_PARAM_NAMES = PARAM_NAMES + ("we", "ql", "wq")
-_SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we", "wq"}
+ENERGY_PARAM_NAMES = PARAM_NAMES + ("we", "ql", "wq", "b0", "bu", "bv")
+_SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we"}
 _NONNEG = {"w1", "w2", "w3", "we", "wq"}
 WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq")
 """Parameters that enter the quadratic part of the cost (the solver's P)."""
 
 
+ENGINE_CURVATURE = 1e-5
+"""[g/kW^2] added to the energy set's fuel per step: a linear fuel map leaves the engine power without curvature,
+which an active-set QP cannot factor, and the split between engine and battery so flat that two exact solvers
+disagree by 0.4 kW on US06 (1e-6 was measured too small for that); at 20 kW it adds 4e-3 g to a step's 1.2 g.
+The exact problem (``control.exact_problem``) has no such term; the measured gaps against it stay below 1e-4."""
 BLOCKS = ("u", "pb", "pe", "ev", "es", "soc")
 """The decision vector's blocks of N entries each, in order (the energy set adds the floor's slack)."""
 
@@ -88,6 +93,8 @@ class HorizonProblem:
     key: str
     """:func:`structure_key` of the scenario it was built from: every compiled form of it is found by this."""
     names: tuple[str, ...] = PARAM_NAMES
+    free_blocks: tuple[str, ...] = ("u", "pb")
+    """The blocks the equality rows do not determine (the energy set's engine power is free: P_e + P_b >= need)."""
 
     def slices(self) -> dict[str, slice]:
         return block_slices(self.horizon)
@@ -124,7 +131,6 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
         ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
         es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
         soc == shift @ soc + p["soc0"] * e0 - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb)),
-        pe + pb == p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k),
         ev >= -p["vd_next"],
         ev <= veh.speed_max_mps - p["vd_next"],
         p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k) <= veh.force_max_n / 1000.0,
@@ -142,15 +148,21 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     if energy:
         slack = z[6 * n]
         constraints += [slack >= 0.0, slack >= c.soc_ref - soc[n - 1]]
+        constraints += [pe + pb >= p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k),
+                        pe + pb >= p["b0"] + cp.multiply(p["bu"], u) + cp.multiply(p["bv"], ev_at_k)]
         track = _quadratic(
             z, size, [(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0)]
         )
         effort = _quadratic(z, size, [(idx["u"], c.s_accel, 1.0, 0.0)])
-        fuel_g = dt * eng.fuel_alpha_gps_per_kw * cp.sum(pe)  # the idle fuel beta is a constant
-        charge = p["ql"] @ pb + p["wq"] * _quadratic(z, size, [(idx["pb"], 1.0, 1.0, 0.0)])
+        # fuel mass (the idle fuel beta is a constant); the tiny curvature keeps the condensed Hessian definite
+        curvature = _quadratic(z, size, [(idx["pe"], ENGINE_CURVATURE, 1.0, 0.0)])
+        fuel_g = dt * eng.fuel_alpha_gps_per_kw * cp.sum(pe) + curvature
+        charge = p["ql"] @ pb + p["wq"] @ cp.square(z)[n : 2 * n]
         floor = _quadratic(z, size, [(np.array([6 * n]), c.soc_floor_weight, 1.0, 0.0)])
         objective = cp.Minimize(p["w1"] * track + p["we"] * effort + p["w2"] * fuel_g + charge + p["w3"] * floor)
-        return HorizonProblem(cp.Problem(objective, constraints), z, p, n, structure_key(scenario), names)
+        return HorizonProblem(cp.Problem(objective, constraints), z, p, n, structure_key(scenario), names,
+                              ("u", "pb", "pe"))  # fmt: skip
+    constraints.append(pe + pb == p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k))
     j_m = _quadratic(
         z,
         6 * n,

@@ -123,14 +123,18 @@ class MompcController:
         # The speed enters as v = ev + v_d at k >= 1 and is the measured speed at k = 0.
         v_ref = vd[: self.n].copy()
         v_ref[0] = obs.speed_mps
-        sigma = np.where(power >= 0.0, self.sigma_traction, self.sigma_regen)
-        friction = sigma * power / 1000.0 < self.pb_min + FRICTION_MARGIN_KW
-        sigma = np.where(friction, 0.0, sigma) / 1000.0
-        vals["a0"] = sigma * (power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref) + np.where(
-            friction, self.pb_min, 0.0
-        )
-        vals["au"] = sigma * dp_du
-        vals["av"] = sigma * dp_dv
+        wheel0 = power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref  # P_w = wheel0 + dp_du u + dp_dv ev [W]
+        if self.energy:  # P_e + P_b >= both lines of the drivetrain map: its exact convex epigraph in P_w
+            for names, s in ((("a0", "au", "av"), self.sigma_traction), (("b0", "bu", "bv"), self.sigma_regen)):
+                for name, x in zip(names, (wheel0, dp_du, dp_dv)):
+                    vals[name] = s / 1000.0 * x
+        else:  # the branch the linearisation point lies on, as an equality
+            sigma = np.where(power >= 0.0, self.sigma_traction, self.sigma_regen)
+            friction = sigma * power / 1000.0 < self.pb_min + FRICTION_MARGIN_KW
+            sigma = np.where(friction, 0.0, sigma) / 1000.0
+            vals["a0"] = sigma * wheel0 + np.where(friction, self.pb_min, 0.0)
+            vals["au"] = sigma * dp_du
+            vals["av"] = sigma * dp_dv
         vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
         vals["fu"] = df_du / 1000.0
         vals["fv"] = df_dv / 1000.0
@@ -141,8 +145,10 @@ class MompcController:
         if self.energy:
             c = self.scenario.controller
             scale = vals["w2"] * charge_price_g_per_soc(c, obs.soc) * self.dt / self.scenario.battery.capacity_c
-            vals["ql"] = scale * (i1 - 2.0 * self._curvature * pb_bar)
-            vals["wq"] = scale * self._curvature
+            b = self.scenario.battery
+            curv = 1e6 * b.resistance_ohm / (b.open_circuit_voltage_v**2 - 4000.0 * b.resistance_ohm * pb_bar) ** 1.5
+            vals["ql"] = scale * (i1 - 2.0 * curv * pb_bar)
+            vals["wq"] = scale * curv
 
     def _set_observation(self, obs: Observation) -> None:
         vals, vd = self._values, obs.ref_speed_mps

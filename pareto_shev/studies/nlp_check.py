@@ -5,6 +5,7 @@ solve against warm-started IPOPT. Needs the ``[nlp]`` extra (casadi).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,13 +20,21 @@ from pareto_shev.simulation.energy_value import with_energy_price
 
 @dataclass(frozen=True)
 class GapRecord:
-    """The convex controller's applied move against the exact problem at one state."""
+    """The convex controller's applied move against the exact problem at one state.
+
+    ``absolute_gap`` is in the cost's own units; ``gap_g`` is it divided by the fuel weight (alpha2 plus the
+    regularisation), i.e. in grams of fuel for the energy objective set, whose cost is fuel mass plus the
+    charge at its price, and NaN for the paper set (whose J_f is squared grams). A relative gap means little
+    when the optimal cost is near zero (the energy set's cost crosses zero while regenerating).
+    """
 
     t: int
     speed_mps: float
     cost_optimal: float
     cost_applied: float
     relative_gap: float
+    absolute_gap: float
+    gap_g: float
     accel_applied: float
     accel_optimal: float
     battery_applied_kw: float
@@ -43,16 +52,25 @@ def applied_move_gap(
     ref_accel = np.diff(obs.ref_speed_mps) / scenario.controller.dt_s
     starts = [plan, (ref_accel, np.zeros(n)), (np.zeros(n), np.zeros(n)), (ref_accel, np.full(n, 5.0))]
     free = nlp.solve(starts)
+    if np.all(np.isfinite(free.accel)):  # the free optimum's tail is the natural start of the pinned problem
+        starts = [*starts, (free.accel, free.battery_kw)]
     fixed_starts = [(np.concatenate([[applied[0]], a[1:]]), np.concatenate([[applied[1]], b[1:]])) for a, b in starts]
     fixed = nlp.solve(fixed_starts, fix_first=applied)
-    j_star = min(free.cost, fixed.cost)
-    gap = (fixed.cost - j_star) / abs(j_star)
+    fixed_cost = fixed.cost
+    pinned = abs(plan[0][0] - applied[0]) < 1e-12 and abs(plan[1][0] - applied[1]) < 1e-12
+    if pinned and nlp.max_violation(*plan) < 1e-6:
+        fixed_cost = min(fixed_cost, nlp.cost(*plan))  # the applied plan is itself a point of the pinned problem
+    j_star = min(free.cost, fixed_cost)
+    gap = (fixed_cost - j_star) / abs(j_star)
+    c = scenario.controller
     return GapRecord(
         t=t,
         speed_mps=obs.speed_mps,
         cost_optimal=j_star,
-        cost_applied=fixed.cost,
+        cost_applied=fixed_cost,
         relative_gap=gap,
+        absolute_gap=fixed_cost - j_star,
+        gap_g=(fixed_cost - j_star) / (weights.alpha2 + c.regularisation) if c.objectives == "energy" else math.nan,
         accel_applied=applied[0],
         accel_optimal=float(free.accel[0]),
         battery_applied_kw=applied[1],
@@ -62,7 +80,8 @@ def applied_move_gap(
 
 
 def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
-    """Run the closed loop of ``scenario`` and measure the applied-move gap at steps ``times``."""
+    """Run the closed loop of ``scenario`` as a user runs it (its whole cycle, or its ``duration_s``) and measure
+    the applied-move gap at the states of steps ``times`` of that run (steps past its end are left out)."""
     scenario = with_energy_price(scenario)
     wanted = set(times)
     captured: list[tuple[int, Observation, object, object]] = []
@@ -71,7 +90,7 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
         if t in wanted:
             captured.append((t, obs, decision, rec))
 
-    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab, energy_kpi=False)
+    simulate(scenario, on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision, rec in captured:
         applied = (rec.accel_mps2, rec.battery_power_kw)
@@ -89,7 +108,7 @@ def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None) -
 
 
 def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, float, float, float]]:
-    """(t, our step time, warm-started IPOPT time, relative cost gap of our plan) at ``times``.
+    """(t, our step time, warm-started IPOPT time, relative cost gap of our plan) at ``times`` of the whole run.
 
     IPOPT solves the exact problem once from our own plan (a warm start as good as the previous
     solution shifted); our time is the controller's whole step (all its SQP solves).
@@ -101,7 +120,7 @@ def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, fl
         if t in wanted:
             captured.append((t, obs, decision))
 
-    simulate(scenario.replace(duration_s=max(times) + 1), on_step=grab, energy_kpi=False)
+    simulate(scenario, on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision in captured:
         nlp = ExactHorizonNlp(scenario, obs, scenario.weights)

@@ -12,7 +12,7 @@ from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.dp import PENALTY_G_PER_SOC, DpSettings
 from pareto_shev.errors import ConfigError
 from pareto_shev.model import battery as bat
-from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.cycles import Cycle, load_cycle
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
 from pareto_shev.simulation.closed_loop import simulate
 from tests.helpers import assert_plant_limits
@@ -91,8 +91,19 @@ def test_dp_converges_with_the_grid(segment_results):
 
 
 def test_undrivable_trace_is_a_clear_error():
-    with pytest.raises(ConfigError, match=r"t = 193 s"):
-        check_drivable(default_scenario(), trace_from_cycle(default_scenario()))
+    """The error names the first step whose demand, computed here from the paper's formulas, exceeds the
+    engine's plus the battery's most power (UDDS at t = 193 s asks 31.3 kW of this 28.6 kW powertrain)."""
+    sc = default_scenario()
+    veh, v = sc.vehicle, load_cycle("udds").speed_mps
+    a = np.diff(v)
+    vp = v[:-1] + 0.5 * a
+    force = veh.mass_kg * a + veh.drag_coeff_n_per_mps2 * vp**2 + veh.mass_kg * veh.gravity_mps2 * veh.rolling_coeff
+    pw = force * vp / 1000.0
+    demand = np.where(pw >= 0, pw / (veh.driveline_efficiency * veh.motor_efficiency), 0.0)
+    most = sc.engine.power_max_kw + sc.battery.power_max_kw
+    first = int(np.flatnonzero(demand > most * 1.001)[0])
+    with pytest.raises(ConfigError, match=rf"at t = {first} s the speed trace asks {demand[first]:.1f} kW"):
+        check_drivable(sc, trace_from_cycle(sc))
 
 
 def test_baselines_command_and_report_section(tmp_path):

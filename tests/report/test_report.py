@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from pareto_shev.analysis.fronts import pareto_front
 from pareto_shev.cli import app
+from pareto_shev.config.weights import format_weights
 from pareto_shev.report.html_report import build_report
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
@@ -205,7 +206,14 @@ def test_report_says_when_the_knee_games_its_objective(tmp_path):
     text = build_report(out, tmp_path / "rep").read_text()
     assert 'id="fuel_split"' in text
     assert "The knee gains J2 by wasting energy" in text
-    assert "the run to pick is weights (0.90, 0.00, 0.10)" in text
+    # the pick, found here from the table by the report's stated rule: least equivalent fuel among the
+    # runs with RMS speed error <= 0.10 m/s and no audit flag
+    table = pd.read_csv(out / "results.csv")
+    pool = table[(table.status == "ok") & table.is_admissible & (table.rms_speed_error_mps <= 0.10)
+                 & table.audit_flags.isna()]  # fmt: skip
+    pick = pool.sort_values("fuel_equivalent_g").iloc[0]
+    expected = format_weights(pick.alpha1_nominal, pick.alpha2_nominal, pick.alpha3_nominal)
+    assert f"the run to pick is weights {expected}" in text
 
 
 def test_interactive_front_renders_one_marker_per_run(sweep_dir, tmp_path):

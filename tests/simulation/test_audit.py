@@ -22,13 +22,38 @@ def knee_and_tracking():
     return knee, tracking
 
 
-def test_energy_balances(knee_and_tracking):
+def independent_losses_kj(traj, sc) -> dict[str, float]:
+    """Each loss computed from its own physics, step by step (not as the residual of a balance)."""
+    veh, bat, dt = sc.vehicle, sc.battery, sc.controller.dt_s
+    inp = traj.iloc[:-1]
+    pw, motor = inp.wheel_power_kw.to_numpy(), inp.motor_power_kw.to_numpy()
+    eta, eta_m = veh.driveline_efficiency, veh.motor_efficiency
+    driveline = np.where(pw >= 0, pw / eta - pw, pw * eta - pw)  # power in minus power out, >= 0 either way
+    motor_loss = np.where(motor >= 0, motor / eta_m - motor, motor * eta_m - motor)
+    current = inp.battery_current_a.to_numpy()
+    return {
+        "driveline": float(np.sum(driveline) * dt),
+        "motor": float(np.sum(motor_loss) * dt),
+        "battery": float(np.sum(bat.resistance_ohm * current**2) * dt / 1000.0),
+        "friction": float(-np.sum(inp.brake_power_kw.to_numpy()) * dt),
+        "chemical": float(np.sum(bat.open_circuit_voltage_v * current) * dt / 1000.0),
+        "engine": float(np.sum(inp.engine_power_kw.to_numpy()) * dt),
+        "wheel": float(np.sum(pw) * dt),
+    }
+
+
+def test_energy_balances_with_losses_computed_separately(knee_and_tracking):
     for run in knee_and_tracking:
-        s = run.summary
-        supplied = s["engine_energy_kj"] + s["battery_energy_used_kj"]
-        used = s["wheel_work_kj"] + s["drivetrain_loss_kj"] + s["friction_energy_kj"] + s["battery_loss_kj"]
-        assert supplied == pytest.approx(used, rel=1e-6, abs=1e-6)
-        assert s["battery_throughput_kj"] >= abs(s["battery_energy_used_kj"]) - s["battery_loss_kj"]
+        s, loss = run.summary, independent_losses_kj(run.trajectory, SEGMENT)
+        assert min(loss["driveline"], loss["motor"], loss["battery"]) > 0 and loss["friction"] >= 0
+        supplied = loss["engine"] + loss["chemical"]
+        used = loss["wheel"] + loss["driveline"] + loss["motor"] + loss["battery"] + loss["friction"]
+        assert supplied == pytest.approx(used, rel=1e-6)  # the plant conserves energy
+        # the summary's figures are these
+        assert s["battery_energy_used_kj"] == pytest.approx(loss["chemical"], rel=1e-9)
+        assert s["drivetrain_loss_kj"] == pytest.approx(loss["driveline"] + loss["motor"], rel=1e-6)
+        assert s["battery_loss_kj"] == pytest.approx(loss["battery"], rel=1e-9)
+        assert s["friction_energy_kj"] == pytest.approx(loss["friction"], rel=1e-9)
 
 
 def test_knee_is_flagged_and_tracking_run_is_not(knee_and_tracking):

@@ -119,13 +119,22 @@ def test_corner_weights_solve(w):
     assert_plant_limits(res.trajectory, sc)
 
 
-def test_weights_change_without_rebuilding():
+def test_weights_change_without_rebuilding(monkeypatch):
+    from pareto_shev.control import condensed_qp
+
     sc = default_scenario().replace(duration_s=30)
+    other = sc.replace(weights=Weights(0.8, 0.1, 0.1))
+    fresh = simulate(other, controller=MompcController(other), energy_kpi=False)
     ctrl = MompcController(sc)
-    solver = ctrl.solver
-    simulate(sc, controller=ctrl)
-    simulate(sc.replace(weights=Weights(0.8, 0.1, 0.1)), controller=ctrl)
-    assert ctrl.solver is solver
+    simulate(sc, controller=ctrl, energy_kpi=False)
+
+    def no_compiling(*args, **kwargs):
+        raise AssertionError("a change of weights compiled the problem again")
+
+    monkeypatch.setattr(condensed_qp, "_compile_structure", no_compiling)
+    reused = simulate(other, controller=ctrl, energy_kpi=False)
+    cols = [c for c in reused.trajectory.columns if c != "solve_time_s"]
+    assert reused.trajectory[cols].equals(fresh.trajectory[cols])  # the same as a controller built for them
 
 
 def test_user_cycle_with_grade(tmp_path):

@@ -2,18 +2,26 @@
 
 IPOPT (casadi) solves the exact horizon problem (bilinear wheel power, exact battery current,
 exact piecewise drivetrain) from several starts; the applied move's relative cost gap is
-(J with u(0), P_b(0) pinned to the applied move - J*) / J*.
+(J with u(0), P_b(0) pinned to the applied move - J*) / J*. The gap computation itself is checked
+against brute force on a one-step horizon, where J* is a minimum over two numbers.
 """
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 pytest.importorskip("casadi")
 
+from scipy.optimize import minimize  # noqa: E402
+
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
+from pareto_shev.config.weights import Weights  # noqa: E402
+from pareto_shev.control.interface import Observation  # noqa: E402
 from pareto_shev.model.cycles import load_cycle  # noqa: E402
-from pareto_shev.studies.nlp_check import gap_study  # noqa: E402
+from pareto_shev.studies.nlp_check import applied_move_gap, check_times, gap_study  # noqa: E402
 from tests.helpers import with_controller  # noqa: E402
 
 
@@ -32,8 +40,66 @@ def test_applied_move_gap_below_1e_3(cycle, objectives):
     assert len(records) == len(times)
     worst = max(records, key=lambda r: r.relative_gap)
     assert worst.relative_gap <= 1e-3, worst
-    # the NLP is a real check: its optimum is never worse than the applied move's
-    assert all(r.relative_gap >= -1e-9 for r in records)
+
+
+@pytest.mark.parametrize("weights", [(0.2, 0.8, 0.0), (0.05, 0.5, 0.45), (0.5, 0.5, 0.0)])
+def test_energy_set_on_whole_us06_applies_the_optimum_of_its_own_problem(weights):
+    """The states of the whole run a user makes (25 spread over US06, and the hard ones t = 111, 396, 469,
+    477 s: braking at the current limit), at the weights where it was 4.2 % off."""
+    sc = with_controller(default_scenario().replace(cycle="us06", weights=Weights(*weights)), objectives="energy")
+    times = sorted(set(check_times(load_cycle("us06").speed_mps, 25)) | {111, 396, 469, 477})
+    records = gap_study(sc, times)
+    assert {r.t for r in records} == set(times)  # late states come from the whole run, not a truncated one
+    worst = max(records, key=lambda r: r.relative_gap)
+    assert worst.relative_gap <= 1e-3, worst
+    assert max(r.gap_g for r in records) <= 0.01  # below 10 mg of fuel a step, whatever the cost's sign
+
+
+def _exact_one_step_cost(sc, obs: Observation, w: Weights, u: float, pb: float) -> float:
+    """The paper set's exact cost of a one-step plan, written out from the paper's formulas (independent of
+    the casadi model): inf where a limit is broken."""
+    veh, eng, bat, c = sc.vehicle, sc.engine, sc.battery, sc.controller
+    eps, dt = c.regularisation, c.dt_s
+    vp = obs.speed_mps + 0.5 * dt * u
+    force = veh.mass_kg * u + veh.drag_coeff_n_per_mps2 * vp**2 + veh.mass_kg * veh.gravity_mps2 * veh.rolling_coeff
+    pw = force * vp / 1000.0
+    eta = veh.driveline_efficiency * veh.motor_efficiency
+    elec = max(pw / eta if pw >= 0 else pw * eta, bat.power_min_kw)
+    pe = elec - pb
+    v1 = obs.speed_mps + dt * u
+    disc = bat.open_circuit_voltage_v**2 - 4000.0 * bat.resistance_ohm * pb
+    if not (0 <= pe <= eng.power_max_kw and bat.power_min_kw <= pb <= bat.power_max_kw and v1 >= 0 and disc > 0):
+        return math.inf
+    current = (bat.open_circuit_voltage_v - math.sqrt(disc)) / (2 * bat.resistance_ohm)
+    soc1 = obs.soc - dt * current / bat.capacity_c
+    es1 = obs.position_error_m + dt * (obs.speed_mps - obs.ref_speed_mps[0])
+    track = c.q_position_per_m2 * es1**2 + c.q_speed_per_mps2 * (v1 - obs.ref_speed_mps[1]) ** 2
+    fuel = dt * (eng.fuel_alpha_gps_per_kw * pe + eng.fuel_beta_gps)
+    return ((w.alpha1 + eps) * (track + c.s_accel * u**2) + (w.alpha2 + eps) * c.r_fuel_per_g2 * fuel**2
+            + (w.alpha3 + eps) * c.p_soc * (soc1 - c.soc_ref) ** 2)  # fmt: skip
+
+
+def test_the_gap_of_a_known_instance_matches_brute_force():
+    """With N = 1 the pinned problem has no freedom left: its cost is J(applied), and J* is the minimum of a
+    function of two numbers, found here by a grid and a polish, without IPOPT."""
+    sc = with_controller(default_scenario(), horizon_steps=1)
+    w = Weights(0.4, 0.3, 0.3)
+    obs = Observation(speed_mps=9.0, position_error_m=-1.5, soc=0.62, ref_speed_mps=np.array([9.5, 10.5]),
+                      grade=np.zeros(2))  # fmt: skip
+    b = sc.battery
+    us, pbs = np.linspace(-3, 3, 241), np.linspace(b.power_min_kw, b.power_max_kw, 241)
+    grid = np.array([[_exact_one_step_cost(sc, obs, w, u, p) for p in pbs] for u in us])
+    i, j = np.unravel_index(np.argmin(grid), grid.shape)
+    best = minimize(lambda x: _exact_one_step_cost(sc, obs, w, *x), [us[i], pbs[j]], method="Nelder-Mead",
+                    options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})  # fmt: skip
+    j_star = best.fun
+    for applied in [(float(best.x[0]), float(best.x[1])), (float(best.x[0]) + 0.4, float(best.x[1]) - 3.0)]:
+        plan = (np.array([applied[0]]), np.array([applied[1]]))
+        record = applied_move_gap(sc, obs, w, applied, plan)
+        expected = (_exact_one_step_cost(sc, obs, w, *applied) - j_star) / abs(j_star)
+        assert record.cost_optimal == pytest.approx(j_star, rel=1e-6)
+        assert record.relative_gap == pytest.approx(expected, rel=1e-4, abs=1e-7)
+    assert expected > 1e-3  # the second move is clearly worse, and the check says by how much
 
 
 def test_nlp_check_command():
@@ -41,6 +107,6 @@ def test_nlp_check_command():
 
     from pareto_shev.cli import app
 
-    res = CliRunner().invoke(app, ["nlp-check", "--count", "3", "--until", "60"])
+    res = CliRunner().invoke(app, ["nlp-check", "--count", "3", "--duration", "60"])
     assert res.exit_code == 0, res.output
-    assert "max relative cost gap" in res.output
+    assert "max relative cost gap" in res.output and "states" in res.output

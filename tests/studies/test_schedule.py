@@ -75,7 +75,11 @@ def test_fit_schedule_is_tune_with_the_schedule_policy(tmp_path):
     assert doc["policy"] == "schedule" and doc["minimise"] == "fuel_equivalent_g"
     assert doc["new_runs"] == 7  # 6 proposals + the fixed-mean control
     assert set(doc["schedule"]) >= {"steepness", "midpoint", "alpha1_low", "alpha1_high", "fuel_share"}
-    assert doc["control_fixed_mean"]["objective"] > 0
+    control = doc["control_fixed_mean"]
+    stored = [json.loads(p.read_text()) for p in (tmp_path / "runs").glob("*.json")]
+    same = [r for r in stored if r.get("policy") and abs(r["alpha1"] - control["weights"][0]) < 1e-12
+            and json.loads(r["policy"])["steepness"] == 0.0]  # fmt: skip
+    assert len(same) == 1 and control["objective"] == same[0]["fuel_equivalent_g"]  # the control is that run
     # the alias and tune --policy schedule are the same call: the same document, nothing re-run
     again = CliRunner().invoke(app, ["tune", str(tmp_path), "--minimise", "fuel_equivalent_g", "--policy", "schedule",
                                      *args])  # fmt: skip

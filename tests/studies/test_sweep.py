@@ -33,7 +33,9 @@ TINY = {"name": "tiny", "cycles": ["udds"], "duration_s": 40, "weights": {"sourc
 def test_lattice_and_random_weights():
     lat = simplex_lattice(0.1)
     assert len(lat) == 66
-    assert all(abs(sum(w.as_tuple()) - 1) < 1e-12 for w in lat)
+    # every point of the 0.1 lattice, each once: the k_i of a_i = k_i / 10 are the 66 ways to split 10
+    ks = {tuple(round(10 * a) for a in w.as_tuple()) for w in lat}
+    assert ks == {(i, j, 10 - i - j) for i in range(11) for j in range(11 - i)}
     assert {w.as_tuple() for w in lat} >= {(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.5, 0.5, 0.0)}
     r1, r2 = simplex_random(30, seed=3), simplex_random(30, seed=3)
     assert r1 == r2 and len({w.as_tuple() for w in r1}) == 30
