@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pareto_shev.baselines.drive import SpeedTrace, drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
-from pareto_shev.model import battery as bat
+from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.closed_loop import RunResult
+from pareto_shev.simulation.energy_value import marginal_fuel_g_per_kj
 
 
 # --- thermostat ---------------------------------------------------------------------------------
@@ -17,8 +19,8 @@ class Thermostat:
     """ADVISOR-style series thermostat: the engine runs at ``engine_power_kw`` from when SOC falls
     below ``soc_low`` until it rises above ``soc_high``, and idles otherwise.
 
-    The default engine power is the maximum, the engine's most efficient point for a linear fuel
-    map (efficiency P / (alpha P + beta) rises with P).
+    The default engine power is the genset's most efficient point (least fuel per kJ): the maximum
+    for a linear fuel map (efficiency P / (alpha P + beta) rises with P).
     """
 
     soc_low: float = 0.45
@@ -30,7 +32,8 @@ class Thermostat:
             raise ConfigError(f"thermostat.soc_low: must satisfy 0 <= soc_low < soc_high <= 1, got {self.soc_low!r}")
 
     def run(self, scenario: Scenario, trace: SpeedTrace) -> RunResult:
-        p_on = scenario.engine.power_max_kw if self.engine_power_kw is None else self.engine_power_kw
+        genset = powertrain_of(scenario).genset
+        p_on = genset.most_efficient_kw() if self.engine_power_kw is None else self.engine_power_kw
         state = {"on": scenario.soc_initial < self.soc_low}
 
         def decide(t: int, soc: float, demand: float) -> float:
@@ -45,21 +48,39 @@ class Thermostat:
 
 # --- ECMS ---------------------------------------------------------------------------------------
 def ecms_battery_power_kw(scenario: Scenario, s: float, demand: float, soc: float) -> float:
-    """Instantaneous ECMS split: minimise alpha P_e + s alpha V_oc I_b(P_b) / 1000 with P_e + P_b = demand.
+    """Instantaneous ECMS split: minimise fuel(P_e) + s m V_oc I_b(P_b) / 1000 with P_e + P_b = demand, m the
+    genset's marginal fuel at its most efficient power (alpha for a linear map).
 
-    The battery's chemical power V_oc I_b(P_b) is convex, so the optimum is where its slope
-    V_oc / sqrt(V_oc^2 - 4000 R_b P_b) equals 1 / s: P_b* = V_oc^2 (1 - s^2) / (4000 R_b) (kW), clipped
-    to the engine and battery limits. s < 1 values battery energy below engine energy (discharge),
-    s > 1 above it (charge from the engine).
+    The battery's chemical power V_oc I_b(P_b) is convex. For a linear fuel map the optimum is where its
+    slope V_oc / sqrt(V_oc^2 - 4000 R_b P_b) equals 1 / s: P_b* = V_oc^2 (1 - s^2) / (4000 R_b) (kW), clipped
+    to the engine and battery limits; for a convex fuel curve it is found by golden section on P_b. s < 1
+    values battery energy below engine energy (discharge), s > 1 above it (charge from the engine).
     """
-    b, e = scenario.battery, scenario.engine
-    v, r = b.open_circuit_voltage_v, b.resistance_ohm
-    lo, hi = bat.power_bounds_kw(b, soc, scenario.controller.dt_s)
+    pt = powertrain_of(scenario)
+    b, genset = pt.battery, pt.genset
+    lo, hi = b.power_bounds_kw(soc, scenario.controller.dt_s)
     if demand <= 0:  # braking: regenerate as much as the battery takes; the engine idles
         return max(demand, lo)
-    pb_star = v * v * (1.0 - s * s) / (4000.0 * r)
-    pb = min(max(pb_star, demand - e.power_max_kw, lo), min(hi, demand))
-    return pb
+    left, right = max(demand - genset.power_max_kw, lo), min(hi, demand)
+    if genset.affine() is not None:
+        v, r = float(b.ocv_v(soc)), float(b.resistance_ohm(soc, 1.0))
+        pb_star = v * v * (1.0 - s * s) / (4000.0 * r)
+        return min(max(pb_star, left), right)
+    m = marginal_fuel_g_per_kj(pt)
+    v = float(b.ocv_v(soc))
+
+    def cost(pb: float) -> float:
+        return float(genset.fuel_gps(demand - pb)) + s * m * v * b.current_a(pb, soc) / 1000.0
+
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    a, c = left, right
+    for _ in range(60):
+        x1, x2 = c - golden * (c - a), a + golden * (c - a)
+        if cost(x1) <= cost(x2):
+            c = x2
+        else:
+            a = x1
+    return 0.5 * (a + c)
 
 
 @dataclass(frozen=True, kw_only=True)

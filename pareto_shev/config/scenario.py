@@ -38,6 +38,8 @@ class Scenario:
 
     Attributes
     ----------
+    powertrain : "paper" (the ``vehicle``, ``engine`` and ``battery`` tables: the paper's Table 1 by default),
+        a shipped powertrain ("ddp_shev") or the path of a powertrain file (``model.powertrain_file``).
     cycle : a shipped cycle name (udds, hwfet, us06, wltc3b) or a path to a CSV file.
     soc_initial : SOC(0) [-].
     position_initial_m, speed_initial_mps : x(0) = [s(0), v(0)].
@@ -51,6 +53,7 @@ class Scenario:
     battery: Battery = field(default_factory=Battery)
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     weights: Weights = field(default_factory=lambda: Weights(0.33, 0.33, 0.33))
+    powertrain: str = "paper"
     cycle: str = "udds"
     soc_initial: float = 0.66
     position_initial_m: float = 0.0
@@ -60,15 +63,18 @@ class Scenario:
 
     def __post_init__(self) -> None:
         check_finite(self, "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
-        if not self.battery.soc_min <= self.soc_initial <= self.battery.soc_max:
-            raise ConfigError(
-                f"soc_initial: must lie within the battery SOC limits [{self.battery.soc_min}, "
-                f"{self.battery.soc_max}], got {self.soc_initial!r}"
-            )
-        if not 0 <= self.speed_initial_mps <= self.vehicle.speed_max_mps:
-            raise ConfigError(
-                f"speed_initial_mps: must lie in [0, vehicle.speed_max_mps], got {self.speed_initial_mps!r}"
-            )
+        if not isinstance(self.powertrain, str) or not self.powertrain:
+            raise ConfigError(f"powertrain: must be a powertrain name or a TOML path, got {self.powertrain!r}")
+        if self.powertrain == "paper":  # another powertrain's limits are checked when it is loaded
+            if not self.battery.soc_min <= self.soc_initial <= self.battery.soc_max:
+                raise ConfigError(
+                    f"soc_initial: must lie within the battery SOC limits [{self.battery.soc_min}, "
+                    f"{self.battery.soc_max}], got {self.soc_initial!r}"
+                )
+            if not 0 <= self.speed_initial_mps <= self.vehicle.speed_max_mps:
+                raise ConfigError(
+                    f"speed_initial_mps: must lie in [0, vehicle.speed_max_mps], got {self.speed_initial_mps!r}"
+                )
         if self.duration_s < 0:
             raise ConfigError(f"duration_s: must be >= 0, got {self.duration_s!r}")
         if not isinstance(self.drive_overspeed_cycle, bool):
@@ -173,9 +179,17 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
     top_known = {f.name for f in dataclasses.fields(Scenario)}
     hints = typing.get_type_hints(Scenario)
     top: dict[str, Any] = {}
-    for key, value in overrides.items():
+    for key in overrides:
         if key not in top_known:
             raise ConfigError(f"{key}: unknown scenario field (known: {', '.join(sorted(top_known))})")
+    chosen = overrides.get("powertrain", scenario.powertrain)
+    tables = [k for k in ("vehicle", "engine", "battery") if k in overrides and overrides[k]]
+    if chosen != "paper" and tables:
+        raise ConfigError(
+            f"{tables[0]}: the [vehicle], [engine] and [battery] tables describe the paper powertrain; with "
+            f"powertrain = {chosen!r} change its file instead"
+        )
+    for key, value in overrides.items():
         if key in _NESTED:
             top[key] = _override_dataclass(getattr(scenario, key), value, key + ".")
         elif key == "weights":

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pareto_shev.config.parameters import Battery, ControllerSettings
+from pareto_shev.config.parameters import ControllerSettings
 from pareto_shev.errors import ConfigError
 
 PRICE_FLOOR_FRACTION = 0.25
@@ -18,8 +18,3 @@ def charge_price_g_per_soc(settings: ControllerSettings, soc: float) -> float:
         )
     factor = 1.0 - settings.price_feedback_per_soc * (soc - settings.soc_ref)
     return settings.energy_price_g_per_soc * max(PRICE_FLOOR_FRACTION, factor)
-
-
-def current_curvature_a_per_kw2(battery: Battery) -> float:
-    """Half the second derivative of I_b(P_b) at P_b = 0: 1e6 R_b / V_oc^3 [A/kW^2]."""
-    return 1e6 * battery.resistance_ohm / battery.open_circuit_voltage_v**3

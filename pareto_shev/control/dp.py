@@ -1,8 +1,9 @@
 """Dynamic programming over SOC for a known sequence of electric demands: the fuel-optimal split.
 
 The backward pass over a SOC grid (linear interpolation of the cost-to-go) and an engine power grid
-minimises total fuel sum (alpha P_e + beta) dt on the exact battery and engine (exact current,
-current and SOC limits, friction for any braking surplus), with a terminal SOC window
+minimises total fuel sum fuel(P_e) dt on the powertrain's exact battery and genset (exact current at
+each grid SOC, with OCV(SOC) and R(SOC) where the battery has them, current and SOC limits, friction
+for any braking surplus), with a terminal SOC window
 |SOC(T) - target| <= tolerance enforced by a steep penalty outside it. :class:`DpPolicy` then gives
 the optimal battery command at any (t, SOC), re-evaluated at the actual SOC. Driving a speed trace
 with it is ``baselines.dp.solve_dp``; the value of stored energy is ``simulation.energy_value``.
@@ -17,8 +18,9 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
-from pareto_shev.model import battery as bat
-from pareto_shev.model import engine as eng
+from pareto_shev.model.battery import BatteryModel
+from pareto_shev.model.powertrain import Powertrain
+from pareto_shev.model.scenario_powertrain import powertrain_of
 
 PENALTY_G_PER_SOC = 1e5
 """Cost-to-go slope outside the terminal window [g per unit SOC]."""
@@ -63,8 +65,10 @@ class _Bounds:
     row: np.ndarray  # (n,) index of each grid point's interval
 
     @classmethod
-    def of(cls, scenario: Scenario, soc: np.ndarray) -> _Bounds:
-        lo, hi = bat.power_bounds_kw_vec(scenario.battery, soc, scenario.controller.dt_s)
+    def of(cls, battery: BatteryModel, soc: np.ndarray, dt_s: float) -> _Bounds:
+        lo, hi = battery.power_bounds_kw_vec(soc, dt_s)
+        if not battery.soc_independent:  # the interval's powers move with the OCV: one row per grid point
+            return cls(lo, hi, np.arange(soc.size))
         if soc.size == 1:
             return cls(lo, hi, np.zeros(1, dtype=int))
         pairs, row = np.unique(np.stack([lo, hi], axis=1), axis=0, return_inverse=True)
@@ -72,25 +76,31 @@ class _Bounds:
 
 
 def _stage(
-    scenario: Scenario, soc: np.ndarray, demand: float, engine: np.ndarray, soc_grid, v_next,
+    pt: Powertrain, dt: float, soc: np.ndarray, demand: float, engine: np.ndarray, soc_grid, v_next,
     bounds: _Bounds | None = None,
 ):  # fmt: skip
     """Cost of every (soc, engine power) pair at one step: fuel + interpolated cost-to-go."""
-    b = bounds or _Bounds.of(scenario, soc)
+    battery = pt.battery
+    b = bounds or _Bounds.of(battery, soc, dt)
     pb_raw = demand - engine[None, :]
     pb_k = np.minimum(np.maximum(pb_raw, b.lo[:, None]), b.hi[:, None])  # a surplus goes to friction
     feasible = (pb_raw <= b.hi[:, None] + 1e-12)[b.row]
     pb = pb_k[b.row]
-    current = bat.current_a_vec(scenario.battery, pb_k)[b.row]
-    soc_next = soc[:, None] - current * scenario.controller.dt_s / scenario.battery.capacity_c
-    fuel = eng.fuel_rate_gps(scenario.engine, engine[None, :]) * scenario.controller.dt_s
+    current = battery.current_a(pb_k, _row_soc(battery, soc, b))[b.row]
+    soc_next = soc[:, None] - current * dt / battery.capacity_c
+    fuel = pt.genset.fuel_gps(engine[None, :]) * dt
     cost = fuel + np.interp(soc_next.ravel(), soc_grid, v_next).reshape(soc_next.shape)
     return np.where(feasible, cost, INFEASIBLE_G), pb
 
 
+def _row_soc(battery: BatteryModel, soc: np.ndarray, b: _Bounds) -> np.ndarray | None:
+    """The SOC of each distinct interval row (a column vector), where the battery's current depends on it."""
+    return None if battery.soc_independent else soc[:, None]
+
+
 def _backward_stage(
     soc: np.ndarray, demand: float, engine: np.ndarray, fuel: np.ndarray, v_next: np.ndarray, b: _Bounds,
-    battery, dt: float, capacity: float,
+    battery: BatteryModel, dt: float, capacity: float,
 ) -> np.ndarray:  # fmt: skip
     """:func:`_stage`'s cost alone, with every per-interval quantity computed before the gather.
 
@@ -99,7 +109,7 @@ def _backward_stage(
     """
     pb_raw = demand - engine[None, :]
     pb_k = np.minimum(np.maximum(pb_raw, b.lo[:, None]), b.hi[:, None])
-    delta_k = bat.current_a_vec(battery, pb_k) * dt / capacity
+    delta_k = battery.current_a(pb_k, _row_soc(battery, soc, b)) * dt / capacity
     soc_next = soc[:, None] - delta_k[b.row]
     cost = fuel + np.interp(soc_next.ravel(), soc, v_next).reshape(soc_next.shape)
     feasible_k = pb_raw <= b.hi[:, None] + 1e-12
@@ -118,6 +128,7 @@ class DpPolicy:
     engine_grid: np.ndarray
     target_soc: float
     solve_time_s: float
+    pt: Powertrain
 
     def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
         """Optimal fuel from (t, SOC) to the end within the terminal window [g] (penalty outside it)."""
@@ -125,9 +136,10 @@ class DpPolicy:
 
     def split_kw(self, t: int, soc: float, demand_kw: float) -> tuple[float, float]:
         """The optimal (battery power, engine power) at step t and this SOC for electric demand ``demand_kw``."""
-        most = self.scenario.engine.power_max_kw + self.scenario.battery.power_max_kw
-        cost, pb = _stage(self.scenario, np.array([soc]), min(demand_kw, most), self.engine_grid, self.soc_grid,
-                          self.cost_to_go[t + 1])  # fmt: skip
+        pt = self.pt
+        most = pt.genset.power_max_kw + pt.battery.power_at_current_kw(pt.battery.current_max_a, soc)
+        cost, pb = _stage(pt, self.scenario.controller.dt_s, np.array([soc]), min(demand_kw, most), self.engine_grid,
+                          self.soc_grid, self.cost_to_go[t + 1])  # fmt: skip
         k = int(np.argmin(cost[0]))
         if cost[0, k] >= INFEASIBLE_G / 10:
             raise ConfigError(
@@ -147,13 +159,13 @@ class DpPolicy:
         exact battery current; the cost-to-go's interpolation error near the edge of the reachable set
         (where the backward pass's value is unreliable) does not enter the result.
         """
-        sc = self.scenario
-        dt, q = sc.controller.dt_s, sc.battery.capacity_c
+        pt = self.pt
+        dt, q = self.scenario.controller.dt_s, pt.battery.capacity_c
         soc, fuel = soc_start, 0.0
         for t, demand in enumerate(demand_kw):
             pb, pe = self.split_kw(t, soc, float(demand))
-            fuel += float(eng.fuel_rate_gps(sc.engine, pe)) * dt
-            soc -= bat.current_a(sc.battery, pb) * dt / q
+            fuel += float(pt.genset.fuel_gps(pe)) * dt
+            soc -= pt.battery.current_a(pb, soc) * dt / q
         return fuel, soc
 
 
@@ -161,19 +173,20 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
     """The backward pass for the electric demands of steps 0..T-1 (see module docstring)."""
     settings = settings or DpSettings()
     started = time.perf_counter()
-    b = scenario.battery
+    pt = powertrain_of(scenario)
+    b = pt.battery
     target = scenario.soc_initial if settings.soc_final is None else settings.soc_final
     if not b.soc_min <= target <= b.soc_max:
         raise ConfigError(f"dp.soc_final: must lie within the SOC limits, got {target!r}")
     grid = np.linspace(b.soc_min, b.soc_max, settings.soc_points)
-    engine = np.linspace(0.0, scenario.engine.power_max_kw, settings.engine_points)
+    engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)
     n = len(demand_kw)
     ctg = np.empty((n + 1, grid.size))
     ctg[n] = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
-    bounds = _Bounds.of(scenario, grid)
-    fuel = eng.fuel_rate_gps(scenario.engine, engine[None, :]) * scenario.controller.dt_s
+    bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
+    fuel = pt.genset.fuel_gps(engine[None, :]) * scenario.controller.dt_s
     dt, capacity = scenario.controller.dt_s, b.capacity_c
     for t in range(n - 1, -1, -1):
         cost = _backward_stage(grid, float(demand_kw[t]), engine, fuel, ctg[t + 1], bounds, b, dt, capacity)
         ctg[t] = np.minimum(cost.min(axis=1), INFEASIBLE_G)
-    return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started)
+    return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt)

@@ -1,8 +1,9 @@
 """The ORIGINAL nonconvex horizon problem of P2, solved by IPOPT through casadi (optional extra).
 
-Exact bilinear wheel power, exact battery current I_b(P_b), the exact piecewise drivetrain
-map, same cost and limits as the convexified controller (including its regularisation), so
-that the relative cost gap of the convex controller's applied move can be measured::
+Exact bilinear wheel power, exact battery current I_b(P_b, SOC), the exact drivetrain map of the
+powertrain, the same cost (from the objective set's object) and limits as the convexified controller
+(including its regularisation), so that the relative cost gap of the convex controller's applied move
+can be measured::
 
     gap = (J(best plan whose first move is the applied one) - J*) / J*
 
@@ -12,18 +13,18 @@ Requires ``pip install 'pareto-shev[nlp]'`` (casadi ships IPOPT).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.charge_price import charge_price_g_per_soc
 from pareto_shev.control.interface import Observation
+from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.engine import fuel_rate_gps
-from pareto_shev.model.vehicle import resistance_force_n, speed_factor
+from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
+from pareto_shev.model.vehicle import speed_factor
 
 
 def _casadi():
@@ -49,88 +50,89 @@ class ExactHorizonProblem:
     """The exact horizon problem of ``scenario``, built once with casadi parameters.
 
     Parameters of one solve: the measured speed, distance error and SOC, the reference speeds
-    v_d(0..N), the grade resistance at k = 0..N-1, and the weights (with the controller's
-    regularisation added, as in the convex problem).
+    v_d(0..N), the road load's constant part c0 at k = 0..N-1, the weights (with the controller's
+    regularisation added, as in the convex problem) and the objective set's extra numbers.
+
+    The powertrain is exact: the road load, the motor's map (the same interpolation the plant uses),
+    the brake blending, the battery's OCV(SOC) and R(SOC) at the predicted SOC, the genset's fuel curve.
+    An objective set that decides the engine power (the energy set) has it as a decision with
+    P_e + P_b >= the drivetrain's need on each branch (friction takes any surplus; smooth for IPOPT);
+    otherwise P_e = max(need, the charge limit) - P_b (friction only where regeneration saturates).
     """
 
     def __init__(self, scenario: Scenario) -> None:
         ca = _casadi()
         self.scenario = scenario
-        c, veh, eng, batt = scenario.controller, scenario.vehicle, scenario.engine, scenario.battery
+        c = scenario.controller
+        pt = powertrain_of(scenario)
+        self.pt = pt
+        rl, batt, gen = pt.road_load, pt.battery, pt.genset
+        objectives = objective_set(c.objectives)
+        self.objectives = objectives
         n, dt = c.horizon_steps, c.dt_s
         self.n = n
         kappa = speed_factor(c.wheel_power_speed, dt)
-        sig_t = 1.0 / (veh.driveline_efficiency * veh.motor_efficiency)
-        sig_r = (
-            veh.driveline_efficiency / veh.motor_efficiency
-            if c.power_balance == "paper"
-            else veh.driveline_efficiency * veh.motor_efficiency
-        )
-        energy = c.objectives == "energy"
-        self.energy = energy
-        # the energy set decides the engine power too: P_e + P_b >= the drivetrain's need (friction takes any
-        # surplus), which its cost never rewards, so the epigraph is exact and the NLP stays smooth
-        x = ca.SX.sym("x", (3 if energy else 2) * n)
-        par = ca.SX.sym("p", 3 + (n + 1) + n + 3 + (2 if energy else 0))
+        decides = objectives.decides_engine_power
+        self.energy = decides
+        x = ca.SX.sym("x", (3 if decides else 2) * n)
+        n_extra = len(objectives.exact_extra(scenario.replace(controller=replace(c, energy_price_g_per_soc=1.0)),
+                                             scenario.weights, c.soc_ref))  # fmt: skip
+        par = ca.SX.sym("p", 3 + (n + 1) + n + 3 + n_extra)
         v, es, soc = par[0], par[1], par[2]
         vd = par[3 : 3 + n + 1]
-        res = par[4 + n : 4 + 2 * n]
-        w1, w2, w3 = par[4 + 2 * n], par[5 + 2 * n], par[6 + 2 * n]
+        c0 = par[4 + n : 4 + 2 * n]
+        w = (par[4 + 2 * n], par[5 + 2 * n], par[6 + 2 * n])
+        extra = par[7 + 2 * n :]
         u, pb = x[:n], x[n : 2 * n]
         g, lbg, ubg, least_pe = [], [], [], []
         cost = 0
-        voc, rb = batt.open_circuit_voltage_v, batt.resistance_ohm
+        pb_lo, pb_hi = batt.qp_power_box_kw()
+        eta_d, share = pt.driveline_efficiency, pt.motor_brake_share
         for k in range(n):
             vp = v + kappa * u[k]
-            force = veh.mass_kg * u[k] + veh.drag_coeff_n_per_mps2 * vp**2 + res[k]
+            force = rl.mass_kg * u[k] + rl.quadratic_n_per_mps2 * vp**2 + rl.linear_n_per_mps * vp + c0[k]
             pw = force * vp / 1000.0
-            if energy:
+            w_motor = vp * pt.final_drive_ratio / pt.wheel_radius_m
+            need_t, _ = pt.motor.casadi_electric(ca, pw / eta_d, w_motor)
+            _, need_r = pt.motor.casadi_electric(ca, share * eta_d * pw, w_motor)
+            if decides:
                 pe = x[2 * n + k]
-                least_pe.append(ca.fmax(ca.fmax(sig_t * pw, sig_r * pw) - pb[k], 0.0))
-                g += [pe + pb[k] - sig_t * pw, pe + pb[k] - sig_r * pw]
+                least_pe.append(ca.fmax(ca.fmax(need_t, need_r) - pb[k], 0.0))
+                g += [pe + pb[k] - need_t, pe + pb[k] - need_r]
                 lbg += [0.0, 0.0]
                 ubg += [ca.inf, ca.inf]
             else:
-                pe = ca.fmax(ca.fmax(sig_t * pw, sig_r * pw), batt.power_min_kw) - pb[k]
-            current = 2000.0 * pb[k] / (voc + ca.sqrt(voc**2 - 4000.0 * rb * pb[k]))
+                pe = ca.fmax(ca.fmax(need_t, need_r), pb_lo) - pb[k]
+            current = batt.casadi_current(ca, pb[k], soc)
             es = es + dt * (v - vd[k])
             v = v + dt * u[k]
             soc = soc - dt * current / batt.capacity_c
             g += [pe, force / 1000.0, v, soc]
-            lbg += [0.0, veh.force_min_n / 1000.0, 0.0, batt.soc_min]
-            ubg += [eng.power_max_kw, veh.force_max_n / 1000.0, veh.speed_max_mps, batt.soc_max]
-            fuel = dt * fuel_rate_gps(eng, pe)
+            lbg += [0.0, pt.force_min_n / 1000.0, 0.0, batt.soc_min]
+            ubg += [gen.power_max_kw, pt.qp_force_max_n / 1000.0, pt.speed_limit_mps, batt.soc_max]
             track = c.q_position_per_m2 * es**2 + c.q_speed_per_mps2 * (v - vd[k + 1]) ** 2
-            if energy:  # the energy set: fuel mass (less the constant idle) + charge at its price
-                we, price = par[7 + 2 * n], par[8 + 2 * n]
-                cost += w1 * track + we * c.s_accel * u[k] ** 2
-                cost += w2 * (dt * eng.fuel_alpha_gps_per_kw * pe + price * dt * current / batt.capacity_c)
-            else:
-                cost += w1 * (track + c.s_accel * u[k] ** 2)
-                cost += w2 * c.r_fuel_per_g2 * fuel**2 + w3 * c.p_soc * (soc - c.soc_ref) ** 2
-        if energy:
-            cost += w3 * c.soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc) ** 2
+            step = {"u": u[k], "pe": pe, "current": current, "soc": soc, "track": track}
+            cost += objectives.exact_cost(ca, scenario, pt, w, extra, step)
+        cost += objectives.exact_terminal(ca, scenario, w, soc)
         self._cost_fn = ca.Function("cost", [x, par], [cost])
-        self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if energy else None
+        self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if decides else None
         self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes"}
         nlp = {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}
         self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
-        engine_box = ([np.zeros(n)], [np.full(n, eng.power_max_kw)]) if energy else ([], [])
-        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, batt.power_min_kw), *engine_box[0]])
-        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, batt.power_max_kw), *engine_box[1]])
+        engine_box = ([np.zeros(n)], [np.full(n, gen.power_max_kw)]) if decides else ([], [])
+        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, pb_lo), *engine_box[0]])
+        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, pb_hi), *engine_box[1]])
 
     def parameters(self, obs: Observation, weights: Weights) -> np.ndarray:
         """The parameter vector of one solve."""
         c = self.scenario.controller
         eps = c.regularisation
-        res = resistance_force_n(self.scenario.vehicle, obs.grade[: self.n])
-        extra = (
-            [max(weights.alpha1, c.effort_weight_min) + eps, charge_price_g_per_soc(c, obs.soc)] if self.energy else []
-        )
+        c0 = self.pt.road_load.constant_n(obs.grade[: self.n])
+        extra = self.objectives.exact_extra(self.scenario, weights, obs.soc)
         return np.concatenate([
-            [obs.speed_mps, obs.position_error_m, obs.soc], obs.ref_speed_mps, res,
+            [obs.speed_mps, obs.position_error_m, obs.soc], obs.ref_speed_mps, c0,
             [a + eps for a in weights.as_tuple()], extra,
         ])  # fmt: skip
 
@@ -188,8 +190,8 @@ class ExactHorizonNlp:
     """The exact horizon problem at one observation (a thin view on :class:`ExactHorizonProblem`)."""
 
     def __init__(self, scenario: Scenario, obs: Observation, weights: Weights) -> None:
-        parts = scenario.parts(exclude=("weights", "cycle", "soc_initial", "position_initial_m", "speed_initial_mps",
-                                        "duration_s"))  # fmt: skip
+        parts = content_parts(scenario, exclude=("weights", "cycle", "soc_initial", "position_initial_m",
+                                                 "speed_initial_mps", "duration_s"))  # fmt: skip
         key = EXACT_PROBLEMS.key(parts)
         self.problem = EXACT_PROBLEMS.get_or_build(key, lambda: ExactHorizonProblem(scenario))
         self.n = self.problem.n

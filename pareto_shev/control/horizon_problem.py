@@ -4,21 +4,18 @@ Decision vector z (one cvxpy Variable, so that the solver's x is z itself), for 
 ``u`` acceleration [m/s^2], ``pb`` battery power [kW], ``pe`` engine power [kW]; and for the
 predicted states at k = 1..N: ``ev`` speed error v - v_d [m/s], ``es`` distance error
 s - s_d [m] (positions relative to the reference, so values stay near unit scale), ``soc``.
+An objective set may add decisions after these six blocks (the energy set's floor slack).
 
 Everything that changes from step to step is a Parameter: the measured state (as errors), the
-reference window, the linearisation of the bilinear wheel power and of the battery current
-around the previous plan, and the weights. Terms at k = 0 are constants and are left out.
+reference window, the linearisation along the previous plan of the wheel power, of the drivetrain
+map (``a*`` and ``b*``: its motoring and generating lines in the wheel power), of the battery current
+(``i0``, ``i1``: at the plan's battery power and predicted SOC) and, for a genset that is not affine,
+of its fuel curve (``fl``, ``fq``: the objective set's fuel term to second order at the plan's engine
+power, the weight folded in); and the weights. Terms at k = 0 are constants and are left out.
 
-Two objective sets (``controller.objectives``):
-
-* "paper": w1 J_m + w2 J_f + w3 J_b, the paper's P2.
-* "energy": w1 tracking + we S sum u^2 + w2 [sum dt alpha P_e + price (dt / Q_b) sum I_b(P_b)]
-  + w3 P_floor max(0, SOC_r - SOC(N))^2: fuel mass plus the charge drawn at a positive price (so
-  energy thrown away always costs), and a one-sided charge floor (it pays for keeping charge, never
-  for losing it). The charge term is I_b to second order around the linearisation point, as the
-  parameters ``ql`` (linear, with w2 and the price folded in, exact at the linearisation point) and
-  ``wq`` (the quadratic's scalar weight: w2 price dt / Q_b times I_b's curvature at P_b = 0, an
-  approximate Hessian that SQP corrects); the floor's slack is one more decision after the six blocks.
+What the powertrain contributes comes from its component objects (``model.powertrain``); what the
+objective set contributes (its drivetrain balance, its cost, its extra parameters) from its object
+(``control.objective_sets``).
 """
 
 from __future__ import annotations
@@ -32,36 +29,37 @@ import numpy as np
 
 from pareto_shev.cache import content_key
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.objective_sets import objective_set
+from pareto_shev.control.problem_parts import BLOCKS, ProblemParts
+from pareto_shev.model.powertrain import Powertrain
+from pareto_shev.model.scenario_powertrain import powertrain_of
 
 if TYPE_CHECKING:
     import cvxpy as cp
 
-PARAM_NAMES = (
+COMMON_PARAMS = (
     "ev0", "es0", "soc0", "dvd", "vd_next",
     "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
     "w1", "w2", "w3",
 )  # fmt: skip
-ENERGY_PARAM_NAMES = PARAM_NAMES + ("we", "ql", "wq", "b0", "bu", "bv")
-_SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we"}
-_NONNEG = {"w1", "w2", "w3", "we", "wq"}
-WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq")
+FUEL_PARAMS = ("fl", "fq")
+"""The fuel curve's per-step Taylor terms (a genset that is not affine only)."""
+SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we"}
+NONNEG = {"w1", "w2", "w3", "we", "wq", "fq"}
+WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq", "fq")
 """Parameters that enter the quadratic part of the cost (the solver's P)."""
 
-
-ENGINE_CURVATURE = 1e-5
-"""[g/kW^2] added to the energy set's fuel per step: a linear fuel map leaves the engine power without curvature,
-which an active-set QP cannot factor, and the split between engine and battery so flat that two exact solvers
-disagree by 0.4 kW on US06 (1e-6 was measured too small for that); at 20 kW it adds 4e-3 g to a step's 1.2 g.
-The exact problem (``control.exact_problem``) has no such term; the measured gaps against it stay below 1e-4."""
-BLOCKS = ("u", "pb", "pe", "ev", "es", "soc")
-"""The decision vector's blocks of N entries each, in order (the energy set adds the floor's slack)."""
+def param_names(scenario: Scenario, pt: Powertrain | None = None) -> tuple[str, ...]:
+    """Every Parameter's name, in the compiled order."""
+    pt = pt or powertrain_of(scenario)
+    fuel = FUEL_PARAMS if pt.genset.affine() is None else ()
+    return COMMON_PARAMS + objective_set(scenario.controller.objectives).params + fuel
 
 
-def param_shapes(scenario: Scenario) -> dict[str, tuple[int, ...]]:
+def param_shapes(scenario: Scenario, pt: Powertrain | None = None) -> dict[str, tuple[int, ...]]:
     """Name -> shape of every Parameter of the scenario's horizon problem, in the compiled order (no cvxpy)."""
     n = scenario.controller.horizon_steps
-    names = ENERGY_PARAM_NAMES if scenario.controller.objectives == "energy" else PARAM_NAMES
-    return {name: (() if name in _SCALARS else (n,)) for name in names}
+    return {name: (() if name in SCALARS else (n,)) for name in param_names(scenario, pt)}
 
 
 def block_slices(horizon: int) -> dict[str, slice]:
@@ -72,14 +70,14 @@ def block_slices(horizon: int) -> dict[str, slice]:
 def structure_key(scenario: Scenario) -> str:
     """The key of the compiled structure of the scenario's horizon problem, without building it.
 
-    :func:`pareto_shev.cache.content_key` of every parameter the problem's constants come from (vehicle,
-    engine, battery and the controller, whose backend does not change the problem), so any change of
-    any of their values, and any change of the package's code, is a new key; plus the versions of cvxpy
-    (whose canonicalisation the compiled map records) and of numpy, scipy and DAQP.
+    :func:`pareto_shev.cache.content_key` of the powertrain (every component's numbers and tables) and
+    the controller settings (whose backend does not change the problem), so any change of any of their
+    values, and any change of the package's code, is a new key; plus the versions of cvxpy (whose
+    canonicalisation the compiled map records) and of numpy, scipy and DAQP.
     """
     controller = dataclasses.replace(scenario.controller, backend="dense")
     libraries = [version(name) for name in ("cvxpy", "numpy", "scipy", "daqp")]
-    return content_key("horizon-structure", scenario.vehicle, scenario.engine, scenario.battery, controller, libraries)
+    return content_key("horizon-structure", powertrain_of(scenario), controller, libraries)
 
 
 @dataclass
@@ -92,7 +90,7 @@ class HorizonProblem:
     horizon: int
     key: str
     """:func:`structure_key` of the scenario it was built from: every compiled form of it is found by this."""
-    names: tuple[str, ...] = PARAM_NAMES
+    names: tuple[str, ...]
     free_blocks: tuple[str, ...] = ("u", "pb")
     """The blocks the equality rows do not determine (the energy set's engine power is free: P_e + P_b >= need)."""
 
@@ -110,82 +108,44 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     import cvxpy as cp  # here, not at import: the dense backend's cached structure needs no cvxpy
 
     c = scenario.controller
-    veh, eng, batt = scenario.vehicle, scenario.engine, scenario.battery
+    pt = powertrain_of(scenario)
+    objectives = objective_set(c.objectives)
     n, dt = c.horizon_steps, c.dt_s
-    energy = c.objectives == "energy"
-    names = ENERGY_PARAM_NAMES if energy else PARAM_NAMES
+    names = param_names(scenario, pt)
     p: dict[str, cp.Parameter] = {}
-    for name, shape in param_shapes(scenario).items():
-        p[name] = cp.Parameter(shape, name=name, nonneg=name in _NONNEG)
+    for name, shape in param_shapes(scenario, pt).items():
+        p[name] = cp.Parameter(shape, name=name, nonneg=name in NONNEG)
 
-    size = 6 * n + (1 if energy else 0)
+    size = 6 * n + objectives.extra_decisions
     z = cp.Variable(size, name="z")
     u, pb, pe, ev, es, soc = (z[i * n : (i + 1) * n] for i in range(6))
     shift = np.eye(n, k=-1)  # (shift @ x)[k] = x[k-1], 0 at k = 0
     e0 = np.zeros(n)
     e0[0] = 1.0
     ev_at_k = shift @ ev  # speed error at the start of step k (k = 0 enters through a0)
-    soc_coeff = dt / batt.capacity_c
+    soc_coeff = dt / pt.battery.capacity_c
+    pb_min, pb_max = pt.battery.qp_power_box_kw()
+    force = p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k)
 
     constraints = [
         ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
         es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
         soc == shift @ soc + p["soc0"] * e0 - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb)),
         ev >= -p["vd_next"],
-        ev <= veh.speed_max_mps - p["vd_next"],
-        p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k) <= veh.force_max_n / 1000.0,
-        p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k) >= veh.force_min_n / 1000.0,
-        pb >= batt.power_min_kw,
-        pb <= batt.power_max_kw,
+        ev <= pt.speed_limit_mps - p["vd_next"],
+        force <= pt.qp_force_max_n / 1000.0,
+        force >= pt.force_min_n / 1000.0,
+        pb >= pb_min,
+        pb <= pb_max,
         pe >= 0.0,
-        pe <= eng.power_max_kw,
-        soc >= batt.soc_min,
-        soc <= batt.soc_max,
+        pe <= pt.genset.power_max_kw,
+        soc >= pt.battery.soc_min,
+        soc <= pt.battery.soc_max,
     ]
-    # Each objective as z' H z + g' z with constant H, g: quad_form of the bare Variable keeps
-    # cvxpy from adding auxiliary variables, so the solver's x is z itself (the fast backend needs it).
-    idx = {name: np.arange(i * n, (i + 1) * n) for i, name in enumerate(("u", "pb", "pe", "ev", "es", "soc"))}
-    if energy:
-        slack = z[6 * n]
-        constraints += [slack >= 0.0, slack >= c.soc_ref - soc[n - 1]]
-        constraints += [pe + pb >= p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k),
-                        pe + pb >= p["b0"] + cp.multiply(p["bu"], u) + cp.multiply(p["bv"], ev_at_k)]
-        track = _quadratic(
-            z, size, [(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0)]
-        )
-        effort = _quadratic(z, size, [(idx["u"], c.s_accel, 1.0, 0.0)])
-        # fuel mass (the idle fuel beta is a constant); the tiny curvature keeps the condensed Hessian definite
-        curvature = _quadratic(z, size, [(idx["pe"], ENGINE_CURVATURE, 1.0, 0.0)])
-        fuel_g = dt * eng.fuel_alpha_gps_per_kw * cp.sum(pe) + curvature
-        charge = p["ql"] @ pb + p["wq"] @ cp.square(z)[n : 2 * n]
-        floor = _quadratic(z, size, [(np.array([6 * n]), c.soc_floor_weight, 1.0, 0.0)])
-        objective = cp.Minimize(p["w1"] * track + p["we"] * effort + p["w2"] * fuel_g + charge + p["w3"] * floor)
-        return HorizonProblem(cp.Problem(objective, constraints), z, p, n, structure_key(scenario), names,
-                              ("u", "pb", "pe"))  # fmt: skip
-    constraints.append(pe + pb == p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k))
-    j_m = _quadratic(
-        z,
-        6 * n,
-        [
-            (idx["es"], c.q_position_per_m2, 1.0, 0.0),
-            (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0),
-            (idx["u"], c.s_accel, 1.0, 0.0),
-        ],
-    )
-    # fuel per step dt (alpha P_e + beta) [g]
-    j_f = _quadratic(z, 6 * n, [(idx["pe"], c.r_fuel_per_g2, dt * eng.fuel_alpha_gps_per_kw, dt * eng.fuel_beta_gps)])
-    j_b = _quadratic(z, 6 * n, [(idx["soc"], c.p_soc, 1.0, -c.soc_ref)])
-    objective = cp.Minimize(p["w1"] * j_m + p["w2"] * j_f + p["w3"] * j_b)
-    return HorizonProblem(cp.Problem(objective, constraints), z, p, n, structure_key(scenario))
-
-
-def _quadratic(z: cp.Variable, size: int, terms: list[tuple[np.ndarray, float, float, float]]) -> cp.Expression:
-    """sum over terms of weight * sum_k (scale z[i_k] + offset)^2, without the constant part."""
-    import cvxpy as cp
-
-    h = np.zeros((size, size))
-    g = np.zeros(size)
-    for index, weight, scale, offset in terms:
-        h[index, index] += weight * scale * scale
-        g[index] += 2.0 * weight * scale * offset
-    return cp.quad_form(z, h, assume_PSD=True) + g @ z
+    idx = {name: np.arange(i * n, (i + 1) * n) for i, name in enumerate(BLOCKS)}
+    parts = ProblemParts(z, size, n, idx, dict(zip(BLOCKS, (u, pb, pe, ev, es, soc))), p, scenario, pt,
+                         p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k))  # fmt: skip
+    objective, extra = objectives.build(parts, ev_at_k)
+    constraints[3:3] = extra  # the balance after the dynamics, as it always stood (row order shapes the data)
+    return HorizonProblem(cp.Problem(cp.Minimize(objective), constraints), z, p, n, structure_key(scenario), names,
+                          objectives.free_blocks)  # fmt: skip

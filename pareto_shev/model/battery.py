@@ -1,64 +1,256 @@
-"""Battery: open-circuit voltage behind an internal resistance (the paper's model, exact)."""
+"""The battery: an open-circuit voltage behind an internal resistance, in two forms.
+
+* :class:`ConstantBattery` (the paper): V_oc and R_b constant;
+* :class:`TabulatedBattery`: V_oc(SOC) and R(SOC) by linear interpolation (R may differ for charge and
+  discharge), from pack values or from cells in series and parallel.
+
+Both give the exact current I_b = (V_oc - sqrt(V_oc^2 - 4 R P_b)) / (2 R) at the SOC at the start of
+the step (explicit Euler in SOC, as the paper and fmiretti/ddp-shev), positive when discharging, and
+SOC+ = SOC - I_b dt / Q_b. The controller's convex model is I_b to second order at the plan's battery
+power and predicted SOC (:meth:`current_derivative_a_per_kw`, :meth:`current_curvature_a_per_kw2`); its
+battery power box is the current box at the SOC window's least favourable voltage (:meth:`qp_power_box_kw`,
+exact for a constant battery; the plant applies the exact box at the actual SOC).
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from pareto_shev.config.parameters import Battery
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.tables import Table1D
 
 
-def current_a(battery: Battery, power_kw: float) -> float:
-    """I_b = (V_oc - sqrt(V_oc^2 - 4 R_b P_b)) / (2 R_b), P_b in kW, positive when discharging [A]."""
-    v, r = battery.open_circuit_voltage_v, battery.resistance_ohm
-    disc = v * v - 4.0 * r * power_kw * 1000.0
-    if disc < 0:
-        raise ValueError(f"battery power {power_kw!r} kW exceeds the maximum V_oc^2/(4 R_b)")
-    # Rationalised form of the same root: no cancellation when P_b is small.
-    return 2.0 * power_kw * 1000.0 / (v + math.sqrt(disc))
+@dataclass(frozen=True, kw_only=True)
+class ConstantBattery:
+    """V_oc and R_b constant (the paper's battery; ``config.parameters.Battery`` holds its numbers)."""
+
+    params: Battery
+
+    soc_independent = True
+    """Nothing of it depends on the SOC level, so the fuel to move the charge depends on the charge alone."""
+
+    @property
+    def soc_min(self) -> float:
+        return self.params.soc_min
+
+    @property
+    def soc_max(self) -> float:
+        return self.params.soc_max
+
+    @property
+    def current_min_a(self) -> float:
+        return self.params.current_min_a
+
+    @property
+    def current_max_a(self) -> float:
+        return self.params.current_max_a
+
+    @property
+    def capacity_c(self) -> float:
+        return self.params.capacity_c
+
+    def ocv_v(self, soc: Any) -> Any:
+        v = self.params.open_circuit_voltage_v
+        return v if np.ndim(soc) == 0 else np.full(np.shape(soc), v)
+
+    def resistance_ohm(self, soc: Any, power_kw: Any) -> Any:
+        r = self.params.resistance_ohm
+        shape = np.broadcast_shapes(np.shape(soc), np.shape(power_kw))
+        return r if not shape else np.full(shape, r)
+
+    def current_a(self, power_kw: Any, soc: Any = None) -> Any:
+        """I_b [A] for terminal power ``power_kw`` (rationalised root: no cancellation at small P_b)."""
+        v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
+        if np.ndim(power_kw) == 0:
+            disc = v * v - 4.0 * r * power_kw * 1000.0
+            if disc < 0:
+                raise ValueError(f"battery power {power_kw!r} kW exceeds the maximum V_oc^2/(4 R_b)")
+            return 2.0 * power_kw * 1000.0 / (v + math.sqrt(disc))
+        p = np.asarray(power_kw, dtype=float) * 1000.0
+        return 2.0 * p / (v + np.sqrt(v * v - 4.0 * r * p))
+
+    def current_derivative_a_per_kw(self, power_kw: Any, soc: Any = None) -> Any:
+        """dI_b/dP_b = 1000 / sqrt(V_oc^2 - 4 R_b P_b) [A/kW]."""
+        v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
+        return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
+
+    def current_curvature_a_per_kw2(self, power_kw: Any, soc: Any = None) -> Any:
+        """Half of d^2 I_b / dP_b^2: 1e6 R_b / (V_oc^2 - 4000 R_b P_b)^1.5 [A/kW^2]."""
+        v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
+        return 1e6 * r / (v**2 - 4000.0 * r * np.asarray(power_kw, dtype=float)) ** 1.5
+
+    def power_at_current_kw(self, current_a: Any, soc: Any = None) -> Any:
+        """P_b = V_oc I - R_b I^2 [kW]."""
+        return self.params.power_at_current_kw(current_a)
+
+    def current_bounds_a(self, soc: float, dt_s: float) -> tuple[float, float]:
+        """The current box, narrowed so that SOC+ stays inside the SOC box."""
+        q = self.capacity_c / dt_s
+        b = self.params
+        lo = max(b.current_min_a, (soc - b.soc_max) * q)
+        hi = min(b.current_max_a, (soc - b.soc_min) * q)
+        return min(lo, 0.0), max(hi, 0.0)
+
+    def power_bounds_kw(self, soc: float, dt_s: float) -> tuple[float, float]:
+        """Battery power interval for one step (P_b is increasing in I below V_oc/(2 R_b))."""
+        lo, hi = self.current_bounds_a(soc, dt_s)
+        return self.params.power_at_current_kw(lo), self.params.power_at_current_kw(hi)
+
+    def power_bounds_kw_vec(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        q = self.capacity_c / dt_s
+        b = self.params
+        lo = np.minimum(np.maximum(b.current_min_a, (soc - b.soc_max) * q), 0.0)
+        hi = np.maximum(np.minimum(b.current_max_a, (soc - b.soc_min) * q), 0.0)
+        return b.power_at_current_kw(lo), b.power_at_current_kw(hi)
+
+    def qp_power_box_kw(self) -> tuple[float, float]:
+        """The controller's constant battery power box: the current box (exact here)."""
+        return self.params.power_min_kw, self.params.power_max_kw
+
+    def chemical_energy_kj(self, soc: np.ndarray, current: np.ndarray, dt_s: float) -> float:
+        """Energy drawn from the cell chemistry: (SOC(0) - SOC(T)) Q_b V_oc [kJ]."""
+        return (float(soc[0]) - float(soc[-1])) * self.capacity_c * self.params.open_circuit_voltage_v / 1000.0
+
+    def loss_kj(self, current_a: np.ndarray, soc: np.ndarray, dt_s: float) -> float:
+        """Internal loss over a run, sum R_b I^2 dt [kJ]."""
+        return float(np.sum(self.params.resistance_ohm * np.asarray(current_a, dtype=float) ** 2) * dt_s / 1000.0)
+
+    def casadi_current(self, ca: Any, power_kw: Any, soc: Any) -> Any:
+        v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
+        return 2000.0 * power_kw / (v + ca.sqrt(v**2 - 4000.0 * r * power_kw))
 
 
-def current_a_vec(battery: Battery, power_kw: np.ndarray) -> np.ndarray:
-    """Vectorised :func:`current_a`."""
-    v, r = battery.open_circuit_voltage_v, battery.resistance_ohm
-    p = np.asarray(power_kw, dtype=float) * 1000.0
-    return 2.0 * p / (v + np.sqrt(v * v - 4.0 * r * p))
+@dataclass(frozen=True, kw_only=True)
+class TabulatedBattery:
+    """V_oc(SOC), R(SOC) for discharge and for charge, pack values (see module docstring).
+
+    Attributes
+    ----------
+    ocv : pack open-circuit voltage [V] against SOC.
+    resistance_discharge, resistance_charge : pack resistance [ohm] against SOC.
+    capacity_ah : Q_b [A h].
+    current_min_a, current_max_a : current box [A] (negative charges).
+    soc_min, soc_max : SOC window [-].
+    """
+
+    ocv: Table1D
+    resistance_discharge: Table1D
+    resistance_charge: Table1D
+    capacity_ah: float
+    current_min_a: float
+    current_max_a: float
+    soc_min: float
+    soc_max: float
+
+    soc_independent = False
+
+    def __post_init__(self) -> None:
+        for name in ("capacity_ah",):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"battery.{name}: must be a finite number > 0, got {v!r}")
+        if not 0 <= self.soc_min < self.soc_max <= 1:
+            raise ConfigError(f"battery.soc_min: must satisfy 0 <= soc_min < soc_max <= 1, got {self.soc_min!r}, "
+                              f"{self.soc_max!r}")  # fmt: skip
+        if not self.current_min_a < 0 < self.current_max_a:
+            raise ConfigError(f"battery.current_min_a: must satisfy current_min_a < 0 < current_max_a, got "
+                              f"{self.current_min_a!r}, {self.current_max_a!r}")  # fmt: skip
+        for name, table, positive in (("ocv_v", self.ocv, True), ("resistance_discharge_ohm",
+                                      self.resistance_discharge, True), ("resistance_charge_ohm",
+                                      self.resistance_charge, True)):  # fmt: skip
+            for i, y in enumerate(table.y):
+                if not (math.isfinite(y) and (y > 0 if positive else True)):
+                    raise ConfigError(f"battery.{name}: row {i + 1}: must be a finite number > 0, got {y!r}")
+        soc = np.linspace(self.soc_min, self.soc_max, 201)
+        limit = float(np.min(self.ocv(soc) / (2.0 * self.resistance_discharge(soc))))
+        if self.current_max_a > limit:
+            raise ConfigError(f"battery.current_max_a: {self.current_max_a!r} A exceeds the maximum-power current "
+                              f"V_oc/(2 R) = {limit:.1f} A somewhere in the SOC window")  # fmt: skip
+
+    @property
+    def capacity_c(self) -> float:
+        return self.capacity_ah * 3600.0
+
+    def ocv_v(self, soc: Any) -> Any:
+        return self.ocv(soc)
+
+    def resistance_ohm(self, soc: Any, power_kw: Any) -> Any:
+        out = np.where(np.asarray(power_kw) >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
+        return float(out) if np.ndim(out) == 0 else out
+
+    def current_a(self, power_kw: Any, soc: Any) -> Any:
+        v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
+        if np.ndim(power_kw) == 0 and np.ndim(soc) == 0:
+            disc = v * v - 4.0 * r * power_kw * 1000.0
+            if disc < 0:
+                raise ValueError(f"battery power {power_kw!r} kW exceeds the maximum V_oc^2/(4 R_b) at SOC {soc!r}")
+            return 2.0 * power_kw * 1000.0 / (v + math.sqrt(disc))
+        p = np.asarray(power_kw, dtype=float) * 1000.0
+        return 2.0 * p / (v + np.sqrt(v * v - 4.0 * r * p))
+
+    def current_derivative_a_per_kw(self, power_kw: Any, soc: Any) -> Any:
+        v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
+        return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
+
+    def current_curvature_a_per_kw2(self, power_kw: Any, soc: Any) -> Any:
+        v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
+        return 1e6 * r / (v**2 - 4000.0 * r * np.asarray(power_kw, dtype=float)) ** 1.5
+
+    def power_at_current_kw(self, current_a: Any, soc: Any) -> Any:
+        i = np.asarray(current_a, dtype=float)
+        v = self.ocv_v(soc)
+        r = np.where(i >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
+        out = (v * i - r * i * i) / 1000.0
+        return float(out) if np.ndim(out) == 0 else out
+
+    def current_bounds_a(self, soc: float, dt_s: float) -> tuple[float, float]:
+        q = self.capacity_c / dt_s
+        lo = max(self.current_min_a, (soc - self.soc_max) * q)
+        hi = min(self.current_max_a, (soc - self.soc_min) * q)
+        return min(lo, 0.0), max(hi, 0.0)
+
+    def power_bounds_kw(self, soc: float, dt_s: float) -> tuple[float, float]:
+        lo, hi = self.current_bounds_a(soc, dt_s)
+        return self.power_at_current_kw(lo, soc), self.power_at_current_kw(hi, soc)
+
+    def power_bounds_kw_vec(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        q = self.capacity_c / dt_s
+        lo = np.minimum(np.maximum(self.current_min_a, (soc - self.soc_max) * q), 0.0)
+        hi = np.maximum(np.minimum(self.current_max_a, (soc - self.soc_min) * q), 0.0)
+        return self.power_at_current_kw(lo, soc), self.power_at_current_kw(hi, soc)
+
+    def qp_power_box_kw(self) -> tuple[float, float]:
+        """The current box at the SOC window's least favourable voltage: inside the exact box everywhere."""
+        soc = np.linspace(self.soc_min, self.soc_max, 201)
+        lo = self.power_at_current_kw(np.full_like(soc, self.current_min_a), soc)
+        hi = self.power_at_current_kw(np.full_like(soc, self.current_max_a), soc)
+        return float(np.max(lo)), float(np.min(hi))
+
+    def chemical_energy_kj(self, soc: np.ndarray, current: np.ndarray, dt_s: float) -> float:
+        """sum V_oc(SOC(t)) I_b(t) dt [kJ] (``soc`` has one sample more than ``current``)."""
+        return float(np.sum(self.ocv_v(np.asarray(soc[: len(current)])) * current) * dt_s / 1000.0)
+
+    def loss_kj(self, current_a: np.ndarray, soc: np.ndarray, dt_s: float) -> float:
+        """Internal loss over a run, sum R(SOC, sign I) I^2 dt [kJ] (``soc`` at the start of each step)."""
+        i = np.asarray(current_a, dtype=float)
+        r = np.where(i >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
+        return float(np.sum(r * i * i) * dt_s / 1000.0)
+
+    def casadi_current(self, ca: Any, power_kw: Any, soc: Any) -> Any:
+        v = self.ocv.casadi(ca, "ocv")(soc)
+        r = ca.if_else(power_kw >= 0, self.resistance_discharge.casadi(ca, "r_dis")(soc),
+                       self.resistance_charge.casadi(ca, "r_chg")(soc))  # fmt: skip
+        return 2000.0 * power_kw / (v + ca.sqrt(v**2 - 4000.0 * r * power_kw))
 
 
-def current_derivative_a_per_kw(battery: Battery, power_kw: np.ndarray) -> np.ndarray:
-    """dI_b/dP_b = 1000 / sqrt(V_oc^2 - 4 R_b P_b) [A/kW]."""
-    v, r = battery.open_circuit_voltage_v, battery.resistance_ohm
-    return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
+BatteryModel = ConstantBattery | TabulatedBattery
 
 
-def power_kw(battery: Battery, current: float) -> float:
-    """P_b = V_oc I - R_b I^2 (terminal power at current I) [kW]."""
-    return battery.power_at_current_kw(current)
-
-
-def next_soc(battery: Battery, soc: float, current: float, dt_s: float) -> float:
+def next_soc(battery: BatteryModel, soc: float, current: float, dt_s: float) -> float:
     """SOC+ = SOC - I_b dt / Q_b."""
     return soc - current * dt_s / battery.capacity_c
-
-
-def current_bounds_a(battery: Battery, soc: float, dt_s: float) -> tuple[float, float]:
-    """Current interval that respects the current box and keeps SOC+ inside the SOC box."""
-    q = battery.capacity_c / dt_s
-    lo = max(battery.current_min_a, (soc - battery.soc_max) * q)
-    hi = min(battery.current_max_a, (soc - battery.soc_min) * q)
-    return min(lo, 0.0), max(hi, 0.0)
-
-
-def power_bounds_kw(battery: Battery, soc: float, dt_s: float) -> tuple[float, float]:
-    """Battery power interval for one step (P_b is increasing in I below V_oc/(2 R_b))."""
-    lo, hi = current_bounds_a(battery, soc, dt_s)
-    return battery.power_at_current_kw(lo), battery.power_at_current_kw(hi)
-
-
-def power_bounds_kw_vec(battery: Battery, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :func:`power_bounds_kw` over an array of SOC values."""
-    q = battery.capacity_c / dt_s
-    lo = np.minimum(np.maximum(battery.current_min_a, (soc - battery.soc_max) * q), 0.0)
-    hi = np.maximum(np.minimum(battery.current_max_a, (soc - battery.soc_min) * q), 0.0)
-    return battery.power_at_current_kw(lo), battery.power_at_current_kw(hi)

@@ -1,18 +1,10 @@
-"""The exact plant: drivetrain power flow and the low-level power manager.
-
-Power flow for one step (all powers in kW, positive towards the wheels):
-
-* requested power P_r = P_w / eta when P_w >= 0, P_w eta when braking;
-* the motor delivers P_mot = P_r - P_fric, where friction P_fric <= 0 takes only the braking
-  power that the electric side cannot absorb;
-* electric power P_e + P_b = P_mot / eta_m in traction and P_mot eta_m when regenerating
-  ("physical" balance), or P_mot / eta_m in both directions (the paper's literal
-  P_r = eta_m (P_e + P_b), "paper" balance).
+"""The exact plant: the powertrain's power flow (``model.powertrain``) and the low-level power manager.
 
 The power manager takes the controller's acceleration and battery power: the engine takes the
 balance within its limits, the battery the rest within its current and SOC limits, friction the
-braking surplus; if traction power is still short, the acceleration is reduced (and recorded).
-No limit is ever violated.
+braking surplus (the brake blending's share always, and whatever the battery cannot absorb); if
+traction power is still short, or the motor's torque envelope or the tyres are exceeded, the
+acceleration is reduced (and recorded). No limit is ever violated.
 """
 
 from __future__ import annotations
@@ -21,9 +13,10 @@ import math
 from dataclasses import dataclass
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.model import battery as bat
-from pareto_shev.model import engine as eng
-from pareto_shev.model.vehicle import resistance_scalar_n, speed_factor, traction_force_n, wheel_power_w
+from pareto_shev.model.battery import next_soc
+from pareto_shev.model.powertrain import Powertrain
+from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.vehicle import speed_factor, traction_force_n
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,25 +46,6 @@ class StepRecord:
     accel_cut: bool
 
 
-def electric_power_kw(request_kw: float, eta_m: float, balance: str) -> float:
-    """P_e + P_b needed for a motor power ``request_kw`` (no friction)."""
-    if request_kw >= 0 or balance == "paper":
-        return request_kw / eta_m
-    return request_kw * eta_m
-
-
-def motor_power_from_electric_kw(electric_kw: float, eta_m: float, balance: str) -> float:
-    """Inverse of :func:`electric_power_kw`."""
-    if electric_kw >= 0 or balance == "paper":
-        return electric_kw * eta_m
-    return electric_kw / eta_m
-
-
-def request_power_kw(wheel_kw: float, eta: float) -> float:
-    """P_r = P_w / eta in traction, P_w eta when braking."""
-    return wheel_kw / eta if wheel_kw >= 0 else wheel_kw * eta
-
-
 def _largest_true(pred, lo: float, hi: float, iters: int = 60) -> float:
     """Largest x in [lo, hi] with pred(x), for pred true at lo and monotone (true then false)."""
     for _ in range(iters):
@@ -89,54 +63,57 @@ class Plant:
     Parameters
     ----------
     scenario
-        Vehicle, engine, battery, and the controller's ``dt_s``, ``power_balance`` and
-        ``wheel_power_speed`` choices.
+        Its powertrain (``Scenario.powertrain``), and the controller's ``dt_s`` and ``wheel_power_speed``.
     """
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, powertrain: Powertrain | None = None) -> None:
         self.scenario = scenario
-        self.vehicle = scenario.vehicle
-        self.engine = scenario.engine
-        self.battery = scenario.battery
+        self.pt = powertrain or powertrain_of(scenario)
+        self.battery = self.pt.battery
+        self.genset = self.pt.genset
         c = scenario.controller
         self.dt = c.dt_s
-        self.balance = c.power_balance
         self.kappa = speed_factor(c.wheel_power_speed, c.dt_s)
-        self.pe_max = self.engine.power_max_kw
+        self.pe_max = self.genset.power_max_kw
+
+    def wheel_power_kw(self, accel: float, speed: float, grade: float) -> float:
+        """P_w = F_t v_p over the step [kW]."""
+        vp = speed + self.kappa * accel
+        return traction_force_n(self.pt.road_load, accel, speed, grade, self.kappa) * vp / 1000.0
 
     def electric_demand_kw(self, accel: float, speed: float, grade: float) -> float:
-        """P_e + P_b needed for ``accel`` without friction [kW]."""
-        wheel = wheel_power_w(self.vehicle, accel, speed, grade, self.kappa) / 1000.0
-        req = request_power_kw(wheel, self.vehicle.driveline_efficiency)
-        return electric_power_kw(req, self.vehicle.motor_efficiency, self.balance)
+        """P_e + P_b needed for ``accel`` without battery-limited friction [kW]."""
+        vp = speed + self.kappa * accel
+        return self.pt.electric_kw(self.wheel_power_kw(accel, speed, grade), vp)
 
     def accel_bounds(self, speed: float, grade: float) -> tuple[float, float]:
         """Accelerations that keep 0 <= v+ <= v_max and the traction force inside its box."""
-        veh = self.vehicle
+        pt = self.pt
         lo = -speed / self.dt
-        hi = (veh.speed_max_mps - speed) / self.dt
-        resistance = resistance_scalar_n(veh, grade)
-        if traction_force_n(veh, lo, speed, grade, self.kappa) < veh.force_min_n:
-            lo = self._accel_at_force(veh.force_min_n, speed, grade, resistance, inside=1.0)
-        if traction_force_n(veh, hi, speed, grade, self.kappa) > veh.force_max_n:
-            hi = self._accel_at_force(veh.force_max_n, speed, grade, resistance, inside=-1.0)
+        hi = (pt.speed_limit_mps - speed) / self.dt
+        f_min, f_max = pt.force_min_n, pt.traction_force_limit_n(speed)
+        if traction_force_n(pt.road_load, lo, speed, grade, self.kappa) < f_min:
+            lo = self._accel_at_force(f_min, speed, grade, inside=1.0)
+        if traction_force_n(pt.road_load, hi, speed, grade, self.kappa) > f_max:
+            hi = self._accel_at_force(f_max, speed, grade, inside=-1.0)
         return lo, hi
 
-    def _accel_at_force(self, force_n: float, speed: float, grade: float, resistance: float, inside: float) -> float:
+    def _accel_at_force(self, force_n: float, speed: float, grade: float, inside: float) -> float:
         """The acceleration whose traction force is ``force_n``, on the side ``inside`` of the box.
 
-        F(a) = m a + C_A (v + kappa a)^2 + R is increasing in a on the physical branch, so the
-        root is the larger one of the quadratic, in the form that stays accurate as kappa -> 0;
+        F(a) = m a + c2 (v + kappa a)^2 + c1 (v + kappa a) + c0 is increasing in a on the physical branch,
+        so the root is the larger one of the quadratic, in the form that stays accurate as kappa -> 0;
         it is then moved by a few ulps until F(a) is inside the box (``inside`` = +1 for the lower
         bound, -1 for the upper).
         """
-        veh, k = self.vehicle, self.kappa
-        quad = veh.drag_coeff_n_per_mps2 * k * k
-        lin = veh.mass_kg + 2.0 * veh.drag_coeff_n_per_mps2 * speed * k
-        const = veh.drag_coeff_n_per_mps2 * speed * speed + resistance - force_n
+        rl, k = self.pt.road_load, self.kappa
+        c2, c1, c0 = rl.quadratic_n_per_mps2, rl.linear_n_per_mps, rl.constant_n(grade)
+        quad = c2 * k * k
+        lin = rl.mass_kg + 2.0 * c2 * speed * k + c1 * k
+        const = c2 * speed * speed + c1 * speed + c0 - force_n
         accel = -2.0 * const / (lin + math.sqrt(max(lin * lin - 4.0 * quad * const, 0.0)))
         for _ in range(8):
-            if inside * (traction_force_n(veh, accel, speed, grade, k) - force_n) >= 0.0:
+            if inside * (traction_force_n(rl, accel, speed, grade, k) - force_n) >= 0.0:
                 break
             accel = math.nextafter(accel, inside * math.inf)
         return accel
@@ -148,10 +125,10 @@ class Plant:
 
         Returns the next state and the record of what was applied.
         """
-        v = state.speed_mps
+        v, pt = state.speed_mps, self.pt
         lo, hi = self.accel_bounds(v, grade)
         accel = min(max(accel_cmd, lo), hi)
-        pb_lo, pb_hi = bat.power_bounds_kw(self.battery, state.soc, self.dt)
+        pb_lo, pb_hi = self.battery.power_bounds_kw(state.soc, self.dt)
         supply_max = self.pe_max + pb_hi
         demand = self.electric_demand_kw(accel, v, grade)
         cut = False
@@ -167,18 +144,16 @@ class Plant:
         elif pb < pb_lo:
             pe = max(0.0, demand - pb_lo)
             pb = demand - pe
-        wheel = wheel_power_w(self.vehicle, accel, v, grade, self.kappa) / 1000.0
-        request = request_power_kw(wheel, self.vehicle.driveline_efficiency)
-        eta_m = self.vehicle.motor_efficiency
+        wheel = self.wheel_power_kw(accel, v, grade)
+        request = pt.shaft_request_kw(wheel)
+        motor = pt.motor_mechanical_kw(wheel)  # the brake blending's friction share is already off
         if pb < pb_lo:  # braking beyond what the battery can take: friction absorbs the rest
             pb = pb_lo
-            motor = motor_power_from_electric_kw(pe + pb, eta_m, self.balance)
-        else:
-            motor = request
+            motor = pt.motor.mechanical_kw(pe + pb, pt.motor_speed_radps(v + self.kappa * accel))
         pb = min(max(pb, pb_lo), pb_hi)
         brake = request - motor
-        current = bat.current_a(self.battery, pb)
-        w_e, tau_e = eng.operating_point(self.engine, pe)
+        current = self.battery.current_a(pb, state.soc)
+        w_e, tau_e = self.genset.operating_point(pe)
         record = StepRecord(
             accel_mps2=accel,
             wheel_power_kw=wheel,
@@ -188,7 +163,7 @@ class Plant:
             battery_power_kw=pb,
             brake_power_kw=min(brake, 0.0),
             battery_current_a=current,
-            fuel_rate_gps=float(eng.fuel_rate_gps(self.engine, pe)),
+            fuel_rate_gps=float(self.genset.fuel_gps(pe)),
             engine_speed_radps=w_e,
             engine_torque_nm=tau_e,
             accel_cut=cut,
@@ -196,11 +171,12 @@ class Plant:
         nxt = PlantState(
             position_m=state.position_m + self.dt * v,
             speed_mps=max(0.0, v + self.dt * accel),
-            soc=bat.next_soc(self.battery, state.soc, current, self.dt),
+            soc=next_soc(self.battery, state.soc, current, self.dt),
         )
         return nxt, record
 
 
 def is_finite_record(record: StepRecord) -> bool:
-    """True when every number in the record is finite (a sanity guard for the loop)."""
-    return all(math.isfinite(getattr(record, f)) for f in record.__slots__ if f != "accel_cut")
+    """True when every number in the record is finite (engine speed and torque may be unknown: NaN)."""
+    skip = ("accel_cut", "engine_speed_radps", "engine_torque_nm")
+    return all(math.isfinite(getattr(record, f)) for f in record.__slots__ if f not in skip)

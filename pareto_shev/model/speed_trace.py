@@ -15,6 +15,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.model.scenario_powertrain import powertrain_of
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,8 @@ def check_drivable(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
     the limit) is clipped to the maximum; more is an error.
     """
     demand = electric_demands_kw(scenario, trace)
-    most = scenario.engine.power_max_kw + scenario.battery.power_max_kw
+    pt = powertrain_of(scenario)
+    most = pt.genset.power_max_kw + pt.battery.power_at_current_kw(pt.battery.current_max_a, pt.battery.soc_max)
     over = np.flatnonzero(demand > most * 1.001)
     if over.size:
         t = int(over[0])
@@ -61,7 +63,7 @@ def check_drivable(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
 def drivable_trace(scenario: Scenario, cycle: Cycle) -> SpeedTrace:
     """The cycle as closely as the powertrain can follow it at full charge (see module docstring)."""
     plant = Plant(scenario)
-    soc = 0.5 * (scenario.battery.soc_min + scenario.battery.soc_max)  # far from the SOC box
+    soc = 0.5 * (plant.battery.soc_min + plant.battery.soc_max)  # far from the SOC box
     state = PlantState(0.0, float(cycle.speed_mps[0]), soc)
     speeds = [state.speed_mps]
     for t in range(cycle.steps):

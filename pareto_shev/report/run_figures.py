@@ -11,6 +11,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.model.scenario_powertrain import powertrain_of
 
 
 def figure_states(traj: pd.DataFrame, title: str = "") -> Figure:
@@ -56,7 +57,7 @@ def figure_powers(traj: pd.DataFrame, title: str = "") -> Figure:
 
 def figure_battery_fuel(traj: pd.DataFrame, scenario: Scenario, title: str = "") -> Figure:
     """Figure 5: SOC, battery current with its limits, fuel rate."""
-    b = scenario.battery
+    b = powertrain_of(scenario).battery
     fig = Figure(figsize=(8, 6.5))
     axes = fig.subplots(3, 1, sharex=True)
     t = traj.time_s

@@ -34,8 +34,8 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.model import battery as bat
 from pareto_shev.model.plant import Plant
+from pareto_shev.model.scenario_powertrain import powertrain_of
 
 REVERSAL_ACCEL_MPS2 = 0.3
 REVERSAL_MIN_REF_SPEED_MPS = 2.0
@@ -53,7 +53,8 @@ def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVE
 
 def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     """Energy flows and gaming indicators of a trajectory (see module docstring)."""
-    c, b = scenario.controller, scenario.battery
+    pt = powertrain_of(scenario)
+    c, b = scenario.controller, pt.battery
     dt = c.dt_s
     inp = traj.iloc[:-1]
     pw = inp["wheel_power_kw"].to_numpy(float)
@@ -67,8 +68,8 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     grade = np.nan_to_num(grade)
     friction = -np.minimum(brake, 0.0)
 
-    pb_lo = np.array([bat.power_bounds_kw(b, s, dt)[0] for s in soc])
-    plant = Plant(scenario)
+    pb_lo = np.array([b.power_bounds_kw(s, dt)[0] for s in soc])
+    plant = Plant(scenario, pt)
     a_ref = np.diff(v_ref) / dt
     ref_demand = np.array(
         [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
@@ -88,14 +89,14 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
         flags.append("reversals")
     if avoidable >= FLAG_AVOIDABLE_FRICTION_KJ:
         flags.append("avoidable_friction")
-    if np.any(v_ref > scenario.vehicle.speed_max_mps):
+    if np.any(v_ref > pt.speed_limit_mps):
         flags.append("overspeed_cycle")
     return {
         "engine_energy_kj": float(np.sum(pe) * dt),
         "wheel_work_kj": float(np.sum(pw) * dt),
         "wheel_traction_kj": float(np.sum(np.maximum(pw, 0.0)) * dt),
         "drivetrain_loss_kj": float(np.sum(pe + pb - pw + np.minimum(brake, 0.0)) * dt),
-        "battery_loss_kj": float(np.sum(b.resistance_ohm * current**2) * dt / 1000.0),
+        "battery_loss_kj": b.loss_kj(current, soc, dt),
         "battery_throughput_kj": float(np.sum(np.abs(pb)) * dt),
         "friction_avoidable_kj": avoidable,
         "accel_reversals": rev,

@@ -36,9 +36,10 @@ import pandas as pd
 from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.engine import fuel_rate_gps
+from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
 
@@ -87,11 +88,15 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     soc0, soc_t = float(trajectory["soc"].iloc[0]), float(trajectory["soc"].iloc[-1])
     fuel = float(np.sum(trajectory["fuel_rate_gps"].to_numpy()[:-1]) * dt)
     demand = check_drivable(scenario, trace)
+    pt = powertrain_of(scenario)
+    fuel_bound = len(demand) * dt * float(pt.genset.fuel_gps(pt.genset.power_max_kw))
+    if not pt.battery.soc_independent:
+        return _kpi_at_levels(scenario, demand, soc0, soc_t, fuel, fuel_bound, settings)
     # F depends on s0 - sT only, so evaluate it centred in the SOC box, as far from its limits as
     # possible: from mid + d/2 to mid - d/2, and charge-sustaining at mid - d/2 (a run that ended near
     # the box's floor could not sustain charge there).
     d = soc0 - soc_t
-    mid = 0.5 * (scenario.battery.soc_min + scenario.battery.soc_max)
+    mid = 0.5 * (pt.battery.soc_min + pt.battery.soc_max)
     tau = mid - d / 2
     policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=tau))
     fuel_own, end_own = policy.forward(demand, tau + d)
@@ -109,10 +114,26 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     if abs(drawn) > 0.01:
         price = (fuel_cs - fuel_own) / drawn
     else:
-        price = _local_price(
-            policy, tau, len(demand) * dt * float(fuel_rate_gps(scenario.engine, scenario.engine.power_max_kw))
-        )
+        price = _local_price(policy, tau, fuel_bound)
     return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
+
+
+def _kpi_at_levels(scenario: Scenario, demand: np.ndarray, soc0: float, soc_t: float, fuel: float,
+                   fuel_bound: float, settings: DpSettings) -> EnergyKpi:  # fmt: skip
+    """The KPI where the battery depends on the SOC level (OCV(SOC), R(SOC)): the cost to go depends on the
+    level, not only on the charge drawn, so both optima start at the run's own SOC(0): F(SOC(0) -> SOC(T))
+    and F(SOC(0) -> SOC(0)). Every optimal run from SOC(0) then has the same ``fuel_equivalent_g``, whatever
+    it ends at (a test holds DP runs ending at different SOC within 0.5 %)."""
+    own = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc_t))
+    fuel_own, end_own = own.forward(demand, soc0)
+    try:
+        cs = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc0))
+        fuel_cs, end_cs = cs.forward(demand, soc0)
+    except ConfigError:  # SOC(0) cannot be sustained on this trace (a window edge): the own optimum is all
+        return EnergyKpi(fuel, fuel_own, math.nan)
+    # each optimum ends inside its terminal window; bring it to exactly its target with the local co-state
+    price = _local_price(cs, soc0, fuel_bound)
+    return EnergyKpi(fuel, fuel_own + price * (soc_t - end_own), fuel_cs + price * (soc0 - end_cs))
 
 
 def _local_price(policy, tau: float, fuel_bound_g: float) -> float:
@@ -156,19 +177,23 @@ def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
     """DP on the scenario's cycle made drivable, charge-sustaining: its fuel and its co-state.
 
     The co-state is -dF/d(s0 - sT) at s0 = sT, by a central difference of the DP optimum driven from
-    mid -+ 0.02 to mid (mid the middle of the SOC box); where the cycle is too short to move the
-    charge that much, the J1711 value alpha Q_b V_oc. Cached per process, keyed by the scenario's content
-    and the cycle's samples (``pareto_shev.cache``).
+    mid -+ 0.02 to mid (mid the middle of the SOC box; SOC_r for a battery whose OCV depends on the SOC);
+    where the cycle is too short to move the charge that much, the J1711 value alpha Q_b V_oc. Cached per
+    process, keyed by the scenario's content and the cycle's samples (``pareto_shev.cache``).
     """
     cyc = prepare_cycle(scenario, cycle)
-    key = CYCLE_ENERGIES.key(scenario.parts(exclude=("weights", "soc_initial", "cycle")), cyc)
+    key = CYCLE_ENERGIES.key(content_parts(scenario, exclude=("weights", "soc_initial", "cycle")), cyc)
     return CYCLE_ENERGIES.get_or_build(key, lambda: _cycle_energy(scenario, cyc))
 
 
 def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
     trace = drivable_trace(scenario, cyc)
-    b = scenario.battery
-    mid = 0.5 * (b.soc_min + b.soc_max)  # F depends on the charge drawn only: evaluate it mid-box
+    pt = powertrain_of(scenario)
+    b = pt.battery
+    if b.soc_independent:  # F depends on the charge drawn only: evaluate it mid-box
+        mid = 0.5 * (b.soc_min + b.soc_max)
+    else:  # F depends on the level: evaluate it where the controller holds the charge
+        mid = min(max(scenario.controller.soc_ref, b.soc_min + 0.03), b.soc_max - 0.03)
     demand = check_drivable(scenario, trace)
     step = 0.02
     policy = dp_backward(scenario, demand, dataclasses.replace(KPI_DP, soc_final=mid))
@@ -182,8 +207,13 @@ def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
     except ConfigError:
         pass
     if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
-        price = scenario.engine.fuel_alpha_gps_per_kw * b.capacity_c * b.open_circuit_voltage_v / 1000.0
+        price = marginal_fuel_g_per_kj(pt) * b.capacity_c * float(b.ocv_v(mid)) / 1000.0
     return CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name)
+
+
+def marginal_fuel_g_per_kj(pt) -> float:
+    """The genset's marginal fuel at its most efficient power [g/kJ]: alpha for the paper's affine map."""
+    return float(pt.genset.derivatives(pt.genset.most_efficient_kw())[0])
 
 
 def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:
@@ -194,10 +224,9 @@ def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None)
 def with_energy_price(scenario: Scenario, cycle: Cycle | None = None) -> Scenario:
     """``scenario`` with its energy objective set's price of charge calibrated, when it needs one.
 
-    Unchanged for the paper set or when ``controller.energy_price_g_per_soc`` is already > 0.
+    The objective set decides (``control.objective_sets``): the paper set needs nothing, the energy set a price
+    when ``controller.energy_price_g_per_soc`` is 0.
     """
-    c = scenario.controller
-    if c.objectives != "energy" or c.energy_price_g_per_soc > 0:
-        return scenario
-    price = cycle_energy_price_g_per_soc(scenario, cycle)
-    return scenario.replace(controller=dataclasses.replace(c, energy_price_g_per_soc=price))
+    return objective_set(scenario.controller.objectives).calibrate(
+        scenario, lambda: cycle_energy_price_g_per_soc(scenario, cycle)
+    )

@@ -15,8 +15,9 @@ import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.audit import audit
-from pareto_shev.simulation.energy_value import NAN_KPI
+from pareto_shev.simulation.energy_value import NAN_KPI, marginal_fuel_g_per_kj
 from pareto_shev.simulation.energy_value import energy_kpi as energy_kpi_of
 
 CURRENT_LIMIT_FRACTION = 0.999
@@ -47,20 +48,15 @@ def objectives(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     }
 
 
-def battery_energy_used_kj(scenario: Scenario, soc_start: float, soc_end: float) -> float:
-    """Net electric energy drawn from the battery, at open-circuit voltage: (SOC0 - SOC_T) Q_b V_oc [kJ]."""
-    b = scenario.battery
-    return (soc_start - soc_end) * b.capacity_c * b.open_circuit_voltage_v / 1000.0
-
-
 def soc_correction_factor_g_per_kj(scenario: Scenario) -> float:
-    """Fuel that replaces one kJ of battery energy: the engine's marginal fuel alpha [g/kJ].
+    """Fuel that replaces one kJ of battery energy: the genset's marginal fuel at its most efficient power
+    (alpha for the paper's linear map) [g/kJ].
 
     SAE J1711-style net-energy-change correction: a run that ends with less charge is charged
-    the fuel the engine would burn (at its marginal rate alpha, charging losses ignored) to put
+    the fuel the engine would burn (at that marginal rate, charging losses ignored) to put
     that energy back, so runs ending at different SOC compare fairly.
     """
-    return scenario.engine.fuel_alpha_gps_per_kw
+    return marginal_fuel_g_per_kj(powertrain_of(scenario))
 
 
 def closed_loop_summary(
@@ -71,7 +67,7 @@ def closed_loop_summary(
     ``energy_kpi`` False leaves the DP-based energy KPI (``simulation.energy_value``) as NaN: it costs
     one DP pass over the run's own speed trace.
     """
-    c, batt = scenario.controller, scenario.battery
+    c, batt = scenario.controller, powertrain_of(scenario).battery
     inputs = traj.iloc[:-1]
     current = inputs["battery_current_a"].to_numpy()
     limit = np.where(current >= 0, batt.current_max_a, -batt.current_min_a)
@@ -82,7 +78,7 @@ def closed_loop_summary(
     out.update(objectives(traj, scenario))
     distance_m = float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0])
     fuel_g = float(np.sum(inputs["fuel_rate_gps"]) * c.dt_s)
-    battery_kj = battery_energy_used_kj(scenario, float(traj["soc"].iloc[0]), float(traj["soc"].iloc[-1]))
+    battery_kj = batt.chemical_energy_kj(traj["soc"].to_numpy(float), current, c.dt_s)
     out.update(
         {
             "fuel_g": fuel_g,

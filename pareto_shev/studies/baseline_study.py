@@ -18,6 +18,7 @@ from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms, Thermostat
 from pareto_shev.control.dp import DpSettings
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.studies.results_dir import ResultsDir, group_key
 
 BASELINE_COLUMNS = (
@@ -49,7 +50,7 @@ def run_baselines(
         trace = trace_from_trajectory(scenario, results.read_trajectory(knee.run_id))
         soc_ref = scenario.controller.soc_ref
         thermo = thermostat or Thermostat(
-            soc_low=max(scenario.battery.soc_min, soc_ref - 0.05), soc_high=soc_ref + 0.05
+            soc_low=max(powertrain_of(scenario).battery.soc_min, soc_ref - 0.05), soc_high=soc_ref + 0.05
         )
         at_knee = dataclasses.replace(dp_settings or DpSettings(), soc_final=float(knee.soc_final))
         jobs = [

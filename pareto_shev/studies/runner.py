@@ -24,6 +24,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
+from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
 from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.summary import RESULT_KPIS
 
@@ -62,7 +63,7 @@ def case_id_for(scenario: Scenario, policy: LogisticSchedule | None = None, ener
     """Hash of what a run computes whatever the code: the scenario as run (cycle and weights included), the
     policy if any (and ``energy_kpi`` when it is off, so that a run without the KPI is never taken for one
     with it)."""
-    doc: dict[str, Any] = {"scenario": canonical(scenario)}
+    doc: dict[str, Any] = {"scenario": canonical(scenario), "powertrain": canonical(powertrain_of(scenario))}
     if policy is not None:
         doc["policy"] = canonical(policy)
     if not energy_kpi:
@@ -100,7 +101,7 @@ CONTROLLERS: MemoryCache[MompcController] = MemoryCache("controller", size=8)
 
 def cached_controller(scenario: Scenario) -> MompcController:
     """A controller for ``scenario`` from this process's cache (built and compiled once per structure)."""
-    key = CONTROLLERS.key(scenario.parts(exclude=("weights", "cycle")))
+    key = CONTROLLERS.key(content_parts(scenario, exclude=("weights", "cycle")))
     ctrl = CONTROLLERS.get_or_build(key, lambda: MompcController(scenario))
     ctrl.set_weights(scenario.weights)
     return ctrl

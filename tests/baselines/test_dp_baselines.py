@@ -11,8 +11,8 @@ from pareto_shev.baselines.rules import Ecms, Thermostat
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.dp import PENALTY_G_PER_SOC, DpSettings
 from pareto_shev.errors import ConfigError
-from pareto_shev.model import battery as bat
 from pareto_shev.model.cycles import Cycle, load_cycle
+from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
 from pareto_shev.simulation.closed_loop import simulate
 from tests.helpers import assert_plant_limits
@@ -20,34 +20,37 @@ from tests.helpers import assert_plant_limits
 SEG = default_scenario().replace(duration_s=180)  # the first 180 s of UDDS are drivable as the cycle
 
 
-def tiny_trace() -> SpeedTrace:
-    v = np.array([0.0, 1.0, 2.5, 3.5, 2.0])
+def tiny_trace(scale: float = 1.0) -> SpeedTrace:
+    v = np.array([0.0, 1.0, 2.5, 3.5, 2.0]) * scale
     cyc = Cycle("tiny", 1.0, v, np.zeros_like(v))
     return SpeedTrace("tiny", 1.0, v, np.zeros_like(v), cyc)
 
 
-def test_dp_equals_brute_force_on_a_tiny_problem():
-    sc = default_scenario().replace(soc_initial=0.5)
-    trace = tiny_trace()
+@pytest.mark.parametrize("powertrain", ["paper", "ddp_shev"])
+def test_dp_equals_brute_force_on_a_tiny_problem(powertrain):
+    """Every sequence of 5 engine powers over the steps, on the exact battery (OCV(SOC) for ddp_shev)."""
+    sc = default_scenario().replace(powertrain=powertrain, soc_initial=0.6)
+    pt = powertrain_of(sc)
+    trace = tiny_trace(scale=1.0 if powertrain == "paper" else 2.0)
     demand = check_drivable(sc, trace)
-    settings = DpSettings(soc_points=4001, engine_points=5, soc_final=0.5, soc_final_tolerance=1e-3)
+    settings = DpSettings(soc_points=4001, engine_points=5, soc_final=0.6, soc_final_tolerance=1e-3)
     res = solve_dp(sc, trace, settings)
-    engine = np.linspace(0, sc.engine.power_max_kw, 5)
-    b, dt = sc.battery, 1.0
+    engine = np.linspace(0, pt.genset.power_max_kw, 5)
+    b, dt = pt.battery, 1.0
     best = np.inf
     for seq in itertools.product(engine, repeat=len(demand)):
-        soc, fuel, ok = 0.5, 0.0, True
+        soc, fuel, ok = 0.6, 0.0, True
         for d, e in zip(demand, seq):
-            lo, hi = bat.power_bounds_kw(b, soc, dt)
+            lo, hi = b.power_bounds_kw(soc, dt)
             pb = d - e
             if pb > hi + 1e-12:
                 ok = False
                 break
             pb = min(max(pb, lo), hi)
-            soc = bat.next_soc(b, soc, bat.current_a(b, pb), dt)
-            fuel += (0.0614 * e + 0.0583) * dt
+            soc = soc - b.current_a(pb, soc) * dt / b.capacity_c
+            fuel += float(pt.genset.fuel_gps(e)) * dt
         if ok:
-            best = min(best, fuel + PENALTY_G_PER_SOC * max(0.0, abs(soc - 0.5) - 1e-3))
+            best = min(best, fuel + PENALTY_G_PER_SOC * max(0.0, abs(soc - 0.6) - 1e-3))
     assert res.summary["dp_predicted_fuel_g"] == pytest.approx(best, rel=1e-4)
 
 

@@ -8,9 +8,8 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.horizon_problem import build_horizon_problem
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers import compile_map
-from pareto_shev.model import battery as bat
+from pareto_shev.model.battery import ConstantBattery
 from pareto_shev.model.cycles import load_cycle
-from pareto_shev.model.plant import electric_power_kw
 from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.objectives import objectives
 from pareto_shev.simulation.recording import TRAJECTORY_COLUMNS
@@ -30,10 +29,10 @@ def assert_recursions(traj, sc):
     np.testing.assert_allclose(traj.soc.to_numpy()[1:], soc_next, atol=1e-13)
     np.testing.assert_allclose(np.diff(traj.position_m), traj.speed_mps.to_numpy()[:-1] * dt, atol=1e-9)
     np.testing.assert_allclose(np.diff(traj.speed_mps), inp.accel_mps2 * dt, atol=1e-9)
-    cur = [bat.current_a(sc.battery, p) for p in inp.battery_power_kw]
+    cur = [2000 * p / (220.64 + np.sqrt(220.64**2 - 4000 * 0.3757 * p)) for p in inp.battery_power_kw]
     np.testing.assert_allclose(inp.battery_current_a, cur, atol=1e-9)
     np.testing.assert_allclose(inp.fuel_rate_gps, 0.0614 * inp.engine_power_kw + 0.0583, atol=1e-12)
-    elec = [electric_power_kw(m, sc.vehicle.motor_efficiency, "physical") for m in inp.motor_power_kw]
+    elec = [m / 0.96 if m >= 0 else m * 0.96 for m in inp.motor_power_kw]
     np.testing.assert_allclose(inp.engine_power_kw + inp.battery_power_kw, elec, atol=1e-9)
 
 
@@ -85,7 +84,7 @@ def test_us06_limits_final_position_and_friction(us06_run):
     inp = traj.iloc[:-1]
     fric = inp[inp.brake_power_kw < -1e-9]
     # friction only where regeneration is saturated: battery at its charge limit
-    lo = np.array([bat.power_bounds_kw(sc.battery, soc, 1.0)[0] for soc in fric.soc])
+    lo = np.array([ConstantBattery(params=sc.battery).power_bounds_kw(soc, 1.0)[0] for soc in fric.soc])
     np.testing.assert_allclose(fric.battery_power_kw, lo, atol=1e-9)
     assert s["steps_at_current_limit"] > 50
 

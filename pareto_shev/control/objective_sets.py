@@ -1,0 +1,227 @@
+"""The controller's objective sets, one object each, behind one interface (``controller.objectives``).
+
+An objective set owns everything that makes it what it is: the terms of its cost and its drivetrain
+balance in the horizon QP (:meth:`build`), its extra parameters and how they are set every step
+(:meth:`set_weights`, :meth:`set_terms`), the same cost on the exact problem that IPOPT solves
+(:meth:`exact_cost`), its P1 pair (:attr:`p1`), and what it must know before a run (:meth:`calibrate`).
+Adding a third set is one class here and an entry in :data:`OBJECTIVE_SETS`.
+
+* :class:`PaperObjectives` ("paper"): w1 J_m + w2 J_f + w3 J_b, the paper's P2; the drivetrain as the
+  equality of the branch the linearisation point lies on, so that J_b (which pays for getting rid of
+  charge) cannot dump charge into friction.
+* :class:`EnergyObjectives` ("energy"): w1 tracking + we S sum u^2 + w2 [sum dt fuel(P_e)
+  + price (dt / Q_b) sum I_b(P_b)] + w3 P_floor max(0, SOC_r - SOC(N))^2: fuel mass plus the charge drawn at
+  a positive price, and a one-sided charge floor; energy thrown away only ever costs, so the drivetrain can
+  be the exact convex epigraph P_e + P_b >= both lines of its map (friction takes any surplus) and the
+  engine power is a decision. The charge term is I_b to second order at the plan (``ql``, ``wq``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from pareto_shev.config.parameters import OBJECTIVE_SETS as SET_NAMES
+from pareto_shev.config.scenario import Scenario
+from pareto_shev.config.weights import Weights
+from pareto_shev.control.charge_price import charge_price_g_per_soc
+from pareto_shev.control.problem_parts import ProblemParts
+from pareto_shev.errors import ConfigError
+
+ENGINE_CURVATURE = 1e-5
+"""[g/kW^2] added to the energy set's fuel per step: a linear fuel map leaves the engine power without curvature,
+which an active-set QP cannot factor, and the split between engine and battery so flat that two exact solvers
+disagree by 0.4 kW on US06 (1e-6 was measured too small for that); at 20 kW it adds 4e-3 g to a step's 1.2 g.
+The exact problem (``control.exact_problem``) has no such term; the measured gaps against it stay below 1e-4."""
+
+
+class PaperObjectives:
+    """The paper's P2 (see module docstring)."""
+
+    name = "paper"
+    p1 = ("J1", "J2")
+    params: tuple[str, ...] = ()
+    extra_decisions = 0
+    free_blocks = ("u", "pb")
+
+    def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
+        """(the cost, the constraints it adds: the drivetrain balance on the plan's branch)."""
+        c, idx, p = parts.scenario.controller, parts.idx, parts.p
+        b = parts.blocks
+        balance = [b["pe"] + b["pb"] == parts.wheel_line]
+        j_m = parts.quadratic([(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0),
+                               (idx["u"], c.s_accel, 1.0, 0.0)])  # fmt: skip
+        affine = parts.pt.genset.affine()
+        if affine is not None:  # R (dt (alpha P_e + beta))^2 [g^2]
+            alpha, beta = affine
+            dt = c.dt_s
+            j_f = parts.quadratic([(idx["pe"], c.r_fuel_per_g2, dt * alpha, dt * beta)])
+            fuel_term = p["w2"] * j_f
+        else:  # its second-order model at the plan, w2 folded in (set_terms)
+            fuel_term = p["fl"] @ b["pe"] + parts.per_step_square(p["fq"], "pe")
+        j_b = parts.quadratic([(idx["soc"], c.p_soc, 1.0, -c.soc_ref)])
+        return p["w1"] * j_m + fuel_term + p["w3"] * j_b, balance
+
+    def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
+        eps = scenario.controller.regularisation
+        values["w1"] = weights.alpha1 + eps
+        values["w2"] = weights.alpha2 + eps
+        values["w3"] = weights.alpha3 + eps
+
+    def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
+                    margin_kw: float) -> None:  # fmt: skip
+        """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
+        where generating would exceed the battery's charge limit (the electric side then absorbs exactly that)."""
+        slope_t, icpt_t, slope_r, icpt_r = lines
+        wheel0, dp_du, dp_dv = wheel
+        traction = power >= 0.0
+        sigma = np.where(traction, slope_t, slope_r)
+        icpt = np.where(traction, icpt_t, icpt_r)
+        friction = sigma * power / 1000.0 + icpt < pb_min + margin_kw
+        sigma = np.where(friction, 0.0, sigma) / 1000.0
+        values["a0"] = sigma * wheel0 + np.where(friction, pb_min, icpt)
+        values["au"] = sigma * dp_du
+        values["av"] = sigma * dp_dv
+
+    def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
+                  soc_bar: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
+        """The per-step fuel terms of a genset that is not affine: R (dt f(P_e))^2 to second order at the plan."""
+        if pt.genset.affine() is not None:
+            return
+        c = scenario.controller
+        dt, r = c.dt_s, c.r_fuel_per_g2
+        f = pt.genset.fuel_gps(pe_bar)
+        d1, d2 = pt.genset.derivatives(pe_bar)
+        g1 = 2.0 * r * dt * dt * f * d1
+        g2 = 2.0 * r * dt * dt * (d1 * d1 + f * d2)
+        values["fl"] = values["w2"] * (g1 - g2 * pe_bar)
+        values["fq"] = values["w2"] * 0.5 * g2
+
+    def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
+        """The stage cost of step k on the exact problem (``control.exact_problem``)."""
+        c = scenario.controller
+        fuel = c.dt_s * pt.genset.casadi_fuel(ca, step["pe"])
+        return (w[0] * (step["track"] + c.s_accel * step["u"] ** 2) + w[1] * c.r_fuel_per_g2 * fuel**2
+                + w[2] * c.p_soc * (step["soc"] - c.soc_ref) ** 2)  # fmt: skip
+
+    def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
+        return 0
+
+    def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]:
+        return []
+
+    decides_engine_power = False
+
+    def check(self, scenario: Scenario) -> None:
+        """Nothing to know before a run."""
+
+    def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario:
+        return scenario
+
+
+class EnergyObjectives:
+    """Fuel mass plus charge at its price, and a charge floor (see module docstring)."""
+
+    name = "energy"
+    p1 = ("J1", "fuel_equivalent_g")
+    params = ("we", "ql", "wq", "b0", "bu", "bv")
+    extra_decisions = 1  # the floor's slack
+    free_blocks = ("u", "pb", "pe")
+    decides_engine_power = True
+
+    def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
+        import cvxpy as cp
+
+        c, idx, p, b, n = parts.scenario.controller, parts.idx, parts.p, parts.blocks, parts.n
+        slack = parts.z[6 * n]
+        regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
+        extra = [slack >= 0.0, slack >= c.soc_ref - b["soc"][n - 1],
+                 b["pe"] + b["pb"] >= parts.wheel_line, b["pe"] + b["pb"] >= regen_line]  # fmt: skip
+        track = parts.quadratic([(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0)])
+        effort = parts.quadratic([(idx["u"], c.s_accel, 1.0, 0.0)])
+        curvature = parts.quadratic([(idx["pe"], ENGINE_CURVATURE, 1.0, 0.0)])
+        affine = parts.pt.genset.affine()
+        if affine is not None:  # fuel mass; the idle fuel beta is a constant
+            fuel_term = p["w2"] * (c.dt_s * affine[0] * cp.sum(b["pe"]) + curvature)
+        else:  # dt fuel(P_e) to second order at the plan, w2 folded in (set_terms)
+            fuel_term = p["fl"] @ b["pe"] + parts.per_step_square(p["fq"], "pe") + p["w2"] * curvature
+        charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb")
+        floor = parts.quadratic([(np.array([6 * n]), c.soc_floor_weight, 1.0, 0.0)])
+        objective = p["w1"] * track + p["we"] * effort + fuel_term + charge + p["w3"] * floor
+        return objective, extra
+
+    def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
+        c = scenario.controller
+        eps = c.regularisation
+        values["w1"] = weights.alpha1 + eps
+        values["w2"] = weights.alpha2 + eps
+        values["w3"] = weights.alpha3 + eps
+        values["we"] = max(weights.alpha1, c.effort_weight_min) + eps
+
+    def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
+                    margin_kw: float) -> None:  # fmt: skip
+        """P_e + P_b >= both lines of the drivetrain map: its exact convex epigraph in P_w (constant
+        efficiencies); for a map, the tangents at the plan on each branch."""
+        slope_t, icpt_t, slope_r, icpt_r = lines
+        wheel0, dp_du, dp_dv = wheel
+        for names, s, icpt in ((("a0", "au", "av"), slope_t, icpt_t), (("b0", "bu", "bv"), slope_r, icpt_r)):
+            values[names[0]] = s / 1000.0 * wheel0 + icpt
+            values[names[1]] = s / 1000.0 * dp_du
+            values[names[2]] = s / 1000.0 * dp_dv
+
+    def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
+                  soc_bar: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
+        """The charge at its price (I_b to second order at the plan's battery power and SOC) and, for a genset that
+        is not affine, dt fuel(P_e) to second order at the plan's engine power; w2 folded into both."""
+        c, b = scenario.controller, pt.battery
+        scale = values["w2"] * charge_price_g_per_soc(c, soc) * c.dt_s / b.capacity_c
+        i1 = values["i1"]
+        curv = b.current_curvature_a_per_kw2(pb_bar, soc_bar)
+        values["ql"] = scale * (i1 - 2.0 * curv * pb_bar)
+        values["wq"] = scale * curv
+        if pt.genset.affine() is None:
+            d1, d2 = pt.genset.derivatives(pe_bar)
+            values["fl"] = values["w2"] * c.dt_s * (d1 - d2 * pe_bar)
+            values["fq"] = values["w2"] * c.dt_s * 0.5 * np.maximum(d2, 0.0)
+
+    def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
+        c = scenario.controller
+        we, price = extra[0], extra[1]
+        fuel = c.dt_s * (pt.genset.casadi_fuel(ca, step["pe"]) - pt.genset.fuel_gps(0.0))  # idle fuel: a constant
+        return (w[0] * step["track"] + we * c.s_accel * step["u"] ** 2
+                + w[1] * (fuel + price * c.dt_s * step["current"] / pt.battery.capacity_c))  # fmt: skip
+
+    def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
+        c = scenario.controller
+        return w[2] * c.soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc_end) ** 2
+
+    def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]:
+        c = scenario.controller
+        return [max(weights.alpha1, c.effort_weight_min) + c.regularisation, charge_price_g_per_soc(c, soc)]
+
+    def check(self, scenario: Scenario) -> None:
+        """Fails, naming the field, when there is no price of charge yet."""
+        charge_price_g_per_soc(scenario.controller, scenario.controller.soc_ref)
+
+    def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario:
+        """The scenario with its price of charge, from ``price()`` when the settings leave it at 0."""
+        c = scenario.controller
+        if c.energy_price_g_per_soc > 0:
+            return scenario
+        value = price()
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"controller.energy_price_g_per_soc: the calibrated price is not positive ({value!r})")
+        return scenario.replace(controller=replace(c, energy_price_g_per_soc=value))
+
+
+OBJECTIVE_SETS = {"paper": PaperObjectives(), "energy": EnergyObjectives()}
+assert tuple(OBJECTIVE_SETS) == SET_NAMES, "config.parameters.OBJECTIVE_SETS names the sets defined here"
+
+
+def objective_set(name: str) -> PaperObjectives | EnergyObjectives:
+    """The objective set called ``name`` (validated by ``ControllerSettings``)."""
+    return OBJECTIVE_SETS[name]

@@ -1,0 +1,183 @@
+"""The traction motor (with its inverter): electric power from mechanical power and speed.
+
+Two forms behind one interface (``electric_kw``, ``lines``, ``casadi_electric``, the torque envelope):
+
+* :class:`ConstantEfficiencyMotor` (the paper): P_el = P_m / eta when motoring, P_m eta when
+  generating ("physical" balance), or P_m / eta in both directions (the paper's literal
+  P_r = eta_m (P_e + P_b), "paper" balance: 108 % efficient regeneration);
+* :class:`MappedMotor`: eta(speed, torque) by bilinear interpolation of a table over speed and
+  torque (a table of non-negative torques is mirrored for generating), with its torque envelope
+  |T| <= min(T_max, P_max / w) and its speed limit; P_el = P_m / eta when motoring, P_m eta when
+  generating.
+
+The controller's convex model of a motor is :meth:`lines`: the tangents of P_el(P_m) on the motoring
+and the generating branch at the plan's operating point (the paper's two lines through the origin
+for a constant efficiency, exact). Their maximum is the exact map near the plan; SQP re-linearises
+along the plan. A mapped motor's P_el(P_m) need not be convex (eta rises steeply at low torque), so
+far from the plan the lines are only first order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.tables import Table2D
+
+TANGENT_STEP_KW = 0.05
+"""Half step of the central differences that give a mapped motor's tangent slopes [kW]."""
+MIN_SPEED_RADPS = 1e-3
+"""Below this motor speed a mapped motor's torque is taken at this speed (no division by zero)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConstantEfficiencyMotor:
+    """One efficiency in both directions (see module docstring).
+
+    Attributes
+    ----------
+    efficiency : eta_m, machine and inverter [-].
+    paper_balance : True: P_el = P_m / eta_m also when generating (the paper's literal balance).
+    """
+
+    efficiency: float
+    paper_balance: bool = False
+
+    def __post_init__(self) -> None:
+        e = self.efficiency
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e) or not 0 < e <= 1:
+            raise ConfigError(f"motor.efficiency: must lie in (0, 1], got {e!r}")
+
+    speed_max_radps: float = field(default=math.inf, init=False)
+    has_envelope: bool = field(default=False, init=False)
+
+    def electric_kw(self, mech_kw: Any, speed_radps: Any = None) -> Any:
+        """Electric power for mechanical power ``mech_kw`` [kW] (the speed does not matter)."""
+        eta = self.efficiency
+        if np.ndim(mech_kw) == 0:
+            if mech_kw >= 0 or self.paper_balance:
+                return mech_kw / eta
+            return mech_kw * eta
+        m = np.asarray(mech_kw, dtype=float)
+        return np.where((m >= 0) | self.paper_balance, m / eta, m * eta)
+
+    def mechanical_kw(self, electric_kw: float, speed_radps: float = 0.0) -> float:
+        """The inverse of :meth:`electric_kw` (scalar)."""
+        if electric_kw >= 0 or self.paper_balance:
+            return electric_kw * self.efficiency
+        return electric_kw / self.efficiency
+
+    def torque_limit_nm(self, speed_radps: float) -> float:
+        """No torque envelope: the adhesion limit of the tyres is the only force bound [N m]."""
+        return math.inf
+
+    def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any = None,
+              speed_radps: Any = None) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+        """(traction slope, intercept, regeneration slope, intercept) of P_el against wheel power P_w [kW/kW, kW].
+
+        Exact: P_el = P_w / (eta_d eta_m) motoring, P_w eta_d eta_m generating (eta_d / eta_m for the paper's
+        balance), both through the origin.
+        """
+        eta, eta_d = self.efficiency, driveline_efficiency
+        regen = eta_d / eta if self.paper_balance else eta_d * eta
+        return 1.0 / (eta_d * eta), 0.0, brake_share * regen, 0.0
+
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
+        """(motoring, generating) branch expressions of P_el: each the exact map on its own side and below it on
+        the other, so that their maximum is the map."""
+        eta = self.efficiency
+        return mech_kw / eta, (mech_kw / eta if self.paper_balance else mech_kw * eta)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MappedMotor:
+    """Efficiency map over speed and torque with a torque envelope (see module docstring).
+
+    Attributes
+    ----------
+    efficiency : eta(speed [rad/s], torque [N m]) in (0, 1]; a table whose torques are all >= 0 is
+        mirrored for negative torque.
+    torque_max_nm : largest torque [N m].
+    power_max_kw : largest mechanical power [kW] (the envelope above the knee speed P_max / T_max).
+    speed_max_radps : largest speed [rad/s].
+    """
+
+    efficiency: Table2D
+    torque_max_nm: float
+    power_max_kw: float
+    speed_max_radps: float
+    has_envelope: bool = field(default=True, init=False)
+
+    def __post_init__(self) -> None:
+        for name in ("torque_max_nm", "power_max_kw", "speed_max_radps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"motor.{name}: must be a finite number > 0, got {v!r}")
+        for i, row in enumerate(self.efficiency.z):
+            for j, e in enumerate(row):
+                if not (math.isfinite(e) and 0 < e <= 1):
+                    raise ConfigError(f"motor.efficiency: row {i + 1}, column {j + 1}: {e!r} is outside (0, 1]")
+
+    def eta(self, speed_radps: Any, torque_nm: Any) -> Any:
+        t = self.efficiency
+        return t(speed_radps, np.abs(torque_nm) if t.y[0] >= 0 else torque_nm)
+
+    def electric_kw(self, mech_kw: Any, speed_radps: Any) -> Any:
+        """P_m / eta (motoring) or P_m eta (generating) at the torque P_m / w [kW]."""
+        w = np.maximum(np.asarray(speed_radps, dtype=float), MIN_SPEED_RADPS)
+        m = np.asarray(mech_kw, dtype=float)
+        eta = self.eta(w, m * 1000.0 / w)
+        out = np.where(m >= 0, m / eta, m * eta)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def mechanical_kw(self, electric_kw: float, speed_radps: float) -> float:
+        """The inverse of :meth:`electric_kw` (bisection: P_el is increasing in P_m)."""
+        if electric_kw == 0:
+            return 0.0
+        lo, hi = (0.0, electric_kw) if electric_kw > 0 else (electric_kw, 0.0)
+        if electric_kw < 0:
+            lo = electric_kw * 2.0  # generating: |P_m| > |P_el|
+            while self.electric_kw(lo, speed_radps) > electric_kw:
+                lo *= 2.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if self.electric_kw(mid, speed_radps) < electric_kw:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    def torque_limit_nm(self, speed_radps: float) -> float:
+        """The envelope min(T_max, P_max / w) [N m]."""
+        w = max(speed_radps, MIN_SPEED_RADPS)
+        return min(self.torque_max_nm, self.power_max_kw * 1000.0 / w)
+
+    def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
+              speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+        """Tangents of P_el against wheel power at the plan's point, on each branch (see module docstring)."""
+        eta_d, h = driveline_efficiency, TANGENT_STEP_KW
+        m = np.asarray(mech_bar_kw, dtype=float)
+        w = np.asarray(speed_radps, dtype=float)
+        on_t = np.maximum(m, 2 * h)
+        on_r = np.minimum(m, -2 * h)
+        slope_t = (self.electric_kw(on_t + h, w) - self.electric_kw(on_t - h, w)) / (2 * h)
+        slope_r = (self.electric_kw(on_r + h, w) - self.electric_kw(on_r - h, w)) / (2 * h)
+        icpt_t = self.electric_kw(on_t, w) - slope_t * on_t
+        icpt_r = self.electric_kw(on_r, w) - slope_r * on_r
+        # in wheel power: motoring P_m = P_w / eta_d, generating P_m = share eta_d P_w
+        return slope_t / eta_d, icpt_t, slope_r * brake_share * eta_d, icpt_r
+
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
+        eta = self.efficiency.casadi(ca, "motor_eta")
+        w = ca.fmax(speed_radps, MIN_SPEED_RADPS)
+        torque = mech_kw * 1000.0 / w
+        mirrored = self.efficiency.y[0] >= 0
+        e = eta(w, ca.fabs(torque) if mirrored else torque)
+        return mech_kw / e, mech_kw * e
+
+
+Motor = ConstantEfficiencyMotor | MappedMotor

@@ -1,0 +1,153 @@
+"""A series HEV's powertrain as one object of components: road load, driveline with brake blending, motor,
+genset and battery (``model.road_load``, ``model.motor``, ``model.genset``, ``model.battery``).
+
+The plant, the controller's horizon problem, the exact (IPOPT) problem, the DP and the audit all read
+the same :class:`Powertrain`, so they cannot drift. The power flow of one step (powers in kW):
+
+* wheel power P_w = F_t v_p, F_t = m u + road load(v_p);
+* motoring: the motor gives P_m = P_w / eta_d; braking: it may take P_m = s eta_d P_w of it (``s`` the
+  share of the braking wheel torque the motor takes, ``motor_brake_share``; the rest is friction, and
+  so is whatever the battery cannot absorb);
+* electric power P_e + P_b = P_el(P_m, w) (``model.motor``), w the motor speed at v_p.
+
+Friction is counted on the driveline's motor side (s eta_d P_w against eta_d P_w), as the paper's
+plant counts the saturated-regeneration friction.
+
+``Scenario.powertrain`` names it: "paper" is built from the scenario's ``vehicle``, ``engine`` and
+``battery`` tables (the paper's Table 1, every number as before); any other name or path is a powertrain
+file (``model.powertrain_file``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pareto_shev.config.parameters import Battery, Engine, Vehicle
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.battery import BatteryModel, ConstantBattery
+from pareto_shev.model.genset import AffineGenset, Genset
+from pareto_shev.model.motor import ConstantEfficiencyMotor, Motor
+from pareto_shev.model.road_load import PhysicalRoadLoad, RoadLoad
+
+
+@dataclass(frozen=True, kw_only=True)
+class Powertrain:
+    """Every component of one series HEV (see module docstring).
+
+    Attributes
+    ----------
+    name : its name (a shipped powertrain's, or the file's stem).
+    road_load : ``model.road_load``.
+    wheel_radius_m, final_drive_ratio : motor speed w = v g / R_w [m, -].
+    driveline_efficiency : eta_d, wheel to motor shaft, both directions [-].
+    motor_brake_share : s, the share of the braking wheel torque the motor may take [-].
+    motor, genset, battery : the components.
+    speed_max_mps : the vehicle's top speed (the motor's speed limit lowers it) [m/s].
+    adhesion_coeff : mu: |F_t| <= mu m g [-].
+    """
+
+    name: str
+    road_load: RoadLoad
+    wheel_radius_m: float
+    final_drive_ratio: float
+    driveline_efficiency: float
+    motor_brake_share: float
+    motor: Motor
+    genset: Genset
+    battery: BatteryModel
+    speed_max_mps: float
+    adhesion_coeff: float
+
+    def __post_init__(self) -> None:
+        for name in ("wheel_radius_m", "final_drive_ratio", "speed_max_mps", "adhesion_coeff"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"{name}: must be a finite number > 0, got {v!r}")
+        for name in ("driveline_efficiency", "motor_brake_share"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0 < v <= 1:
+                raise ConfigError(f"{name}: must lie in (0, 1], got {v!r}")
+
+    @property
+    def speed_limit_mps(self) -> float:
+        """The top speed: the vehicle's, or the motor's speed limit if lower [m/s]."""
+        return min(self.speed_max_mps, self.motor.speed_max_radps * self.wheel_radius_m / self.final_drive_ratio)
+
+    # --- the vehicle ------------------------------------------------------------------------
+    @property
+    def mass_kg(self) -> float:
+        return self.road_load.mass_kg
+
+    @property
+    def force_max_n(self) -> float:
+        """Largest traction force the tyres take, mu m g [N]."""
+        return self.adhesion_coeff * self.road_load.mass_kg * self.road_load.gravity_mps2
+
+    @property
+    def force_min_n(self) -> float:
+        """Largest braking force (negative), -mu m g [N]."""
+        return -self.force_max_n
+
+    def motor_speed_radps(self, speed_mps: Any) -> Any:
+        return np.asarray(speed_mps) * self.final_drive_ratio / self.wheel_radius_m if np.ndim(speed_mps) else (
+            speed_mps * self.final_drive_ratio / self.wheel_radius_m)  # fmt: skip
+
+    def traction_force_limit_n(self, speed_mps: float) -> float:
+        """The largest traction force: adhesion, and the motor's torque envelope at this speed [N]."""
+        torque = self.motor.torque_limit_nm(self.motor_speed_radps(speed_mps))
+        if math.isinf(torque):
+            return self.force_max_n
+        return min(self.force_max_n, torque * self.final_drive_ratio * self.driveline_efficiency / self.wheel_radius_m)
+
+    @property
+    def qp_force_max_n(self) -> float:
+        """The controller's constant traction force bound: adhesion and the motor's low-speed torque [N]."""
+        return self.traction_force_limit_n(0.0)
+
+    # --- power flow -------------------------------------------------------------------------
+    def shaft_request_kw(self, wheel_kw: float) -> float:
+        """The power at the motor's side of the driveline with no friction: P_w / eta_d, or P_w eta_d braking."""
+        eta = self.driveline_efficiency
+        return wheel_kw / eta if wheel_kw >= 0 else wheel_kw * eta
+
+    def motor_mechanical_kw(self, wheel_kw: float) -> float:
+        """What the motor gives (> 0) or takes (< 0) by the brake blending, before any battery limit [kW]."""
+        request = self.shaft_request_kw(wheel_kw)
+        return request if request >= 0 else self.motor_brake_share * request
+
+    def electric_kw(self, wheel_kw: float, speed_mps: float) -> float:
+        """P_e + P_b for wheel power ``wheel_kw`` at speed ``speed_mps`` (brake blending, no battery limit) [kW]."""
+        return self.motor.electric_kw(self.motor_mechanical_kw(wheel_kw), self.motor_speed_radps(speed_mps))
+
+    @property
+    def electric_max_kw(self) -> float:
+        """Engine plus battery at the qp box's battery maximum [kW]."""
+        return self.genset.power_max_kw + self.battery.qp_power_box_kw()[1]
+
+
+def paper_powertrain(vehicle: Vehicle, engine: Engine, battery: Battery, power_balance: str = "physical") -> Powertrain:
+    """The paper's Table 1 (a physical road load, constant efficiencies, an affine genset, a constant battery),
+    from the scenario's ``vehicle``, ``engine`` and ``battery`` tables."""
+    return Powertrain(
+        name="paper",
+        road_load=PhysicalRoadLoad(mass_kg=vehicle.mass_kg, drag_coeff_n_per_mps2=vehicle.drag_coeff_n_per_mps2,
+                                   rolling_coeff=vehicle.rolling_coeff, gravity_mps2=vehicle.gravity_mps2),
+        wheel_radius_m=vehicle.wheel_radius_m,
+        final_drive_ratio=1.0,
+        driveline_efficiency=vehicle.driveline_efficiency,
+        motor_brake_share=1.0,
+        motor=ConstantEfficiencyMotor(efficiency=vehicle.motor_efficiency, paper_balance=power_balance == "paper"),
+        genset=AffineGenset(alpha_gps_per_kw=engine.fuel_alpha_gps_per_kw, beta_gps=engine.fuel_beta_gps,
+                            power_max_kw=engine.power_max_kw, speed_min_radps=engine.speed_min_radps,
+                            speed_max_radps=engine.speed_max_radps, torque_min_nm=engine.torque_min_nm,
+                            torque_max_nm=engine.torque_max_nm,
+                            line_power_kw=engine.operating_line_power_kw,
+                            line_speed_radps=engine.operating_line_speed_radps),
+        battery=ConstantBattery(params=battery),
+        speed_max_mps=vehicle.speed_max_mps,
+        adhesion_coeff=vehicle.adhesion_coeff,
+    )  # fmt: skip

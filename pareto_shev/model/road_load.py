@@ -1,0 +1,116 @@
+"""Road load: the force that resists the vehicle, as c0(grade) + c1 v + c2 v^2, in two forms.
+
+Both forms give the plant, the controller's linearisation, the exact problem and the DP the same
+three coefficients, so they cannot drift apart:
+
+* :class:`PhysicalRoadLoad` (the paper): m g (f cos(theta) + sin(theta)) + C_A v^2;
+* :class:`CoastDownRoadLoad`: f0 + f1 v + f2 v^2 from a coast-down test, plus m g sin(theta).
+
+The traction force at the wheels is F_t = m u + road load at v_p, the speed the power of the step is
+evaluated at (``model.vehicle.speed_factor``). Wheel power F_t v_p vanishes at v_p = 0, so the
+coast-down's "applied while moving" needs no switch: a vehicle at rest does no work against it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pareto_shev.errors import ConfigError
+
+
+def _nonneg(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ConfigError(f"{name}: must be a finite number >= 0, got {value!r}")
+
+
+def _positive(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"{name}: must be a finite number > 0, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PhysicalRoadLoad:
+    """m g (f cos(theta) + sin(theta)) + C_A v^2 (the paper's longitudinal model).
+
+    Attributes
+    ----------
+    mass_kg : vehicle mass m [kg].
+    drag_coeff_n_per_mps2 : C_A [N/(m/s)^2].
+    rolling_coeff : f [-].
+    gravity_mps2 : g [m/s^2].
+    """
+
+    mass_kg: float
+    drag_coeff_n_per_mps2: float
+    rolling_coeff: float
+    gravity_mps2: float = 9.81
+
+    def __post_init__(self) -> None:
+        _positive("road_load.mass_kg", self.mass_kg)
+        _positive("road_load.gravity_mps2", self.gravity_mps2)
+        _nonneg("road_load.drag_coeff_n_per_mps2", self.drag_coeff_n_per_mps2)
+        _nonneg("road_load.rolling_coeff", self.rolling_coeff)
+
+    def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray:
+        """c0: the part that does not depend on speed [N]."""
+        if np.ndim(grade) == 0:
+            theta = math.atan(grade)
+            return self.mass_kg * self.gravity_mps2 * (self.rolling_coeff * math.cos(theta) + math.sin(theta))
+        theta = np.arctan(grade)
+        return self.mass_kg * self.gravity_mps2 * (self.rolling_coeff * np.cos(theta) + np.sin(theta))
+
+    @property
+    def linear_n_per_mps(self) -> float:
+        """c1 [N/(m/s)]."""
+        return 0.0
+
+    @property
+    def quadratic_n_per_mps2(self) -> float:
+        """c2 [N/(m/s)^2]."""
+        return self.drag_coeff_n_per_mps2
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoastDownRoadLoad:
+    """f0 + f1 v + f2 v^2 (a coast-down fit) plus the grade force m g sin(theta).
+
+    Attributes
+    ----------
+    mass_kg : vehicle mass [kg].
+    f0_n, f1_n_per_mps, f2_n_per_mps2 : the coast-down coefficients [N, N/(m/s), N/(m/s)^2].
+    gravity_mps2 : g [m/s^2].
+    """
+
+    mass_kg: float
+    f0_n: float
+    f1_n_per_mps: float
+    f2_n_per_mps2: float
+    gravity_mps2: float = 9.81
+
+    def __post_init__(self) -> None:
+        _positive("road_load.mass_kg", self.mass_kg)
+        _positive("road_load.gravity_mps2", self.gravity_mps2)
+        for name in ("f0_n", "f1_n_per_mps", "f2_n_per_mps2"):
+            _nonneg(f"road_load.{name}", getattr(self, name))
+
+    def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray:
+        """c0 [N]."""
+        if np.ndim(grade) == 0:
+            return self.f0_n + self.mass_kg * self.gravity_mps2 * math.sin(math.atan(grade))
+        return self.f0_n + self.mass_kg * self.gravity_mps2 * np.sin(np.arctan(grade))
+
+    @property
+    def linear_n_per_mps(self) -> float:
+        return self.f1_n_per_mps
+
+    @property
+    def quadratic_n_per_mps2(self) -> float:
+        return self.f2_n_per_mps2
+
+
+RoadLoad = PhysicalRoadLoad | CoastDownRoadLoad
+ROAD_LOADS = {"physical": PhysicalRoadLoad, "coast_down": CoastDownRoadLoad}
+"""The road-load forms a powertrain file may name (``[road_load] model = ...``)."""

@@ -1,0 +1,96 @@
+"""Tables of component maps and the one interpolation the plant, the DP and the exact problem share.
+
+A :class:`Table1D` or :class:`Table2D` is linear (bilinear) interpolation on a grid whose axes
+increase strictly, held constant beyond the grid's ends. The numpy evaluation (the plant, the
+DP, the audit) and the casadi evaluation (the IPOPT problem) are the same function: casadi's
+``linear`` interpolant on the same grid with its inputs clamped to the grid, so the exact problem
+sees the maps the plant drives on (a test holds them equal to 1e-12).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pareto_shev.errors import ConfigError
+
+
+def check_axis(values: tuple[float, ...], where: str, *, minimum: int = 2) -> None:
+    """Finite and strictly increasing, with at least ``minimum`` points, or a ConfigError naming the row."""
+    if len(values) < minimum:
+        raise ConfigError(f"{where}: needs at least {minimum} points, got {len(values)}")
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ConfigError(f"{where}: row {i + 1}: must be a finite number, got {v!r}")
+        if i and not v > values[i - 1]:
+            raise ConfigError(f"{where}: row {i + 1}: the axis must increase strictly ({v!r} after {values[i - 1]!r})")
+
+
+def check_values(values: tuple[float, ...], where: str, *, low: float = -math.inf, high: float = math.inf,
+                 open_low: bool = False) -> None:  # fmt: skip
+    """Finite values within [low, high] (or (low, high] with ``open_low``), or a ConfigError naming the row."""
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ConfigError(f"{where}: row {i + 1}: must be a finite number, got {v!r}")
+        if v < low or (open_low and v == low) or v > high:
+            bracket = "(" if open_low else "["
+            raise ConfigError(f"{where}: row {i + 1}: {v!r} is outside {bracket}{low:g}, {high:g}]")
+
+
+@dataclass(frozen=True)
+class Table1D:
+    """y(x) by linear interpolation, constant beyond the ends."""
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+
+    def __call__(self, x: Any) -> Any:
+        out = np.interp(x, self.x, self.y)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def casadi(self, ca: Any, name: str) -> Any:
+        """A casadi function of one symbol, equal to :meth:`__call__`."""
+        f = ca.interpolant(name, "linear", [list(self.x)], list(self.y))
+        lo, hi = self.x[0], self.x[-1]
+        return lambda s: f(ca.fmin(ca.fmax(s, lo), hi))
+
+    @property
+    def constant(self) -> bool:
+        return len(set(self.y)) == 1
+
+
+@dataclass(frozen=True)
+class Table2D:
+    """z(x, y) by bilinear interpolation on the grid ``x`` by ``y`` (``z[i][j]`` at ``(x[i], y[j])``), constant
+    beyond the grid's edges."""
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    z: tuple[tuple[float, ...], ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_xa", np.asarray(self.x, dtype=float))
+        object.__setattr__(self, "_ya", np.asarray(self.y, dtype=float))
+        object.__setattr__(self, "_za", np.asarray(self.z, dtype=float))
+
+    def __call__(self, x: Any, y: Any) -> Any:
+        xa, ya, za = self._xa, self._ya, self._za  # type: ignore[attr-defined]
+        xs = np.clip(np.asarray(x, dtype=float), xa[0], xa[-1])
+        ys = np.clip(np.asarray(y, dtype=float), ya[0], ya[-1])
+        i = np.clip(np.searchsorted(xa, xs, side="right") - 1, 0, xa.size - 2)
+        j = np.clip(np.searchsorted(ya, ys, side="right") - 1, 0, ya.size - 2)
+        tx = (xs - xa[i]) / (xa[i + 1] - xa[i])
+        ty = (ys - ya[j]) / (ya[j + 1] - ya[j])
+        out = (za[i, j] * (1 - tx) * (1 - ty) + za[i + 1, j] * tx * (1 - ty) + za[i, j + 1] * (1 - tx) * ty
+               + za[i + 1, j + 1] * tx * ty)  # fmt: skip
+        return float(out) if np.ndim(out) == 0 else out
+
+    def casadi(self, ca: Any, name: str) -> Any:
+        """A casadi function of two symbols, equal to :meth:`__call__`."""
+        values = np.asarray(self.z, dtype=float).ravel(order="F")  # casadi: the first axis varies fastest
+        f = ca.interpolant(name, "linear", [list(self.x), list(self.y)], list(values))
+        (x0, x1), (y0, y1) = (self.x[0], self.x[-1]), (self.y[0], self.y[-1])
+        return lambda a, b: f(ca.vertcat(ca.fmin(ca.fmax(a, x0), x1), ca.fmin(ca.fmax(b, y0), y1)))
