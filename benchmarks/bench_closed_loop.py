@@ -24,7 +24,7 @@ from pareto_shev.control import condensed_qp, solvers
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.model.plant import Plant
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 
 
 def pin_one_core() -> None:
@@ -87,7 +87,7 @@ def timed_run(sc, cycle, ctrl: MompcController) -> dict[str, float]:
         marks_plant.append(len(plant.times))
 
     t0 = time.perf_counter()
-    result = simulate(sc, cycle=cycle, controller=ctrl, on_step=on_step, energy_kpi=False)
+    result = run_loop(sc, cycle=cycle, controller=ctrl, on_step=on_step, energy_kpi=False)
     total = time.perf_counter() - t0
     for timer in (solve, lin, plant):
         timer.restore()

@@ -14,14 +14,14 @@ from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.dp import DpSettings
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 
 
 def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     sc = default_scenario()
-    trace = trace_from_trajectory(sc, simulate(sc).trajectory)
+    trace = trace_from_trajectory(sc, run_loop(sc).trajectory)
     ecms = Ecms().run(sc, trace).summary
     print(f"ECMS (charge-sustaining): fuel {ecms['fuel_g']:.2f} g, SOC-corrected {ecms['fuel_corrected_g']:.2f} g")
     previous = None

@@ -14,7 +14,7 @@ import numpy as np
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 
 
 def main() -> None:
@@ -26,10 +26,10 @@ def main() -> None:
     fixed_t, sched_t, changes = [], [], 0
     for _ in range(5):
         t0 = time.perf_counter()
-        simulate(sc, controller=ctrl)
+        run_loop(sc, controller=ctrl)
         fixed_t.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        res = simulate(sc, controller=ctrl, policy=schedule)
+        res = run_loop(sc, controller=ctrl, policy=schedule)
         sched_t.append(time.perf_counter() - t0)
         changes = int((res.trajectory.alpha1.diff().abs() > 0).sum())
     steps = len(res.trajectory) - 1

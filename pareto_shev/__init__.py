@@ -33,6 +33,8 @@ _API = {
     "FixedWeights": "pareto_shev.control.weight_policies",
     # simulation
     "simulate": "pareto_shev.simulation.closed_loop",
+    "run": "pareto_shev.simulation.evaluation",
+    "evaluate": "pareto_shev.simulation.evaluation",
     "RunResult": "pareto_shev.simulation.closed_loop",
     "build_scenario": "pareto_shev.simulation.inputs",
     "prepare_cycle": "pareto_shev.simulation.inputs",

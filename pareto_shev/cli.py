@@ -141,7 +141,7 @@ def run(
     if controller == ControllerKind.nmpc:
         ctrl = ps.ExactNmpcController(sc)
     with _progress("closed loop", "steps") as update:
-        result = ps.simulate(sc, controller=ctrl, progress=update)
+        result = ps.run(sc, controller=ctrl, progress=update)
     paths = ps.write_run(result, out)
     if figures:
         ps.write_run_figures(result.trajectory, sc, out)

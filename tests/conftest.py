@@ -12,19 +12,19 @@ matplotlib.use("Agg")
 os.environ["PARETO_SHEV_CACHE_DIR"] = tempfile.mkdtemp(prefix="pareto-shev-test-cache-")
 
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
-from pareto_shev.simulation.closed_loop import simulate  # noqa: E402
+from pareto_shev.simulation.evaluation import run as run_loop  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def udds_segment_run():
     """The default scenario over the first 300 s of UDDS (two launches, hard accelerations)."""
-    return simulate(default_scenario().replace(duration_s=300))
+    return run_loop(default_scenario().replace(duration_s=300))
 
 
 @pytest.fixture(scope="session")
 def us06_run():
     """The default scenario over all of US06 (more power asked than the powertrain has)."""
-    return simulate(default_scenario().replace(cycle="us06"))
+    return run_loop(default_scenario().replace(cycle="us06"))
 
 
 @pytest.fixture(autouse=True)

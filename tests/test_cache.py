@@ -127,9 +127,9 @@ FRESH = """
 import json, sys
 import numpy as np
 from pareto_shev.config.scenario import scenario_from_dict
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 sc = scenario_from_dict(json.loads(sys.argv[1]))
-s = simulate(sc, energy_kpi=False).summary
+s = run_loop(sc, energy_kpi=False).summary
 print(json.dumps({k: s[k] for k in sys.argv[2].split(",")}))
 """
 COMPARED = ("J_m", "J_f", "J_b", "fuel_g", "rms_speed_error_mps", "soc_final", "final_position_error_m")

@@ -20,6 +20,7 @@ from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
 from pareto_shev.model.speed_trace import SpeedTrace
 from pareto_shev.simulation.closed_loop import RunResult
+from pareto_shev.simulation.evaluation import evaluate
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.recording import TrajectoryRecorder
@@ -60,6 +61,7 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
         state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]))
         recorder.step(t, rec, accel_cmd_mps2=accel[t], status=label)
     traj = recorder.frame()
-    summary = closed_loop_summary(traj, scenario, cycle_name=trace.name, energy_kpi=False)
-    summary["controller"] = label
-    return RunResult(traj, summary)
+    result = evaluate(scenario, RunResult(traj, closed_loop_summary(traj, scenario, cycle_name=trace.name)),
+                      energy_kpi_on=False)  # fmt: skip
+    result.summary["controller"] = label
+    return result

@@ -2,7 +2,10 @@
 
 :func:`simulate` runs one weight triple (or a weight schedule) over a cycle with the exact plant
 in the loop and returns a :class:`RunResult`: the trajectory table (one row per sample
-t = 0..T, the input applied over [t, t + dt), NaN inputs on the last row) and the summary.
+t = 0..T, the input applied over [t, t + dt), NaN inputs on the last row) and the summary of
+what the trajectory shows. It runs the closed loop only: the price of charge an objective set
+needs before it runs, the behaviour audit and the energy KPI are ``simulation.evaluation``'s
+(``run`` composes them).
 """
 
 from __future__ import annotations
@@ -20,7 +23,6 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
-from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.provenance import versions
@@ -51,9 +53,8 @@ def simulate(
     controller: Controller | None = None,
     progress: Callable[[int, int], None] | None = None,
     on_step: Callable[[int, Any, Any, Any], None] | None = None,
-    energy_kpi: bool = True,
 ) -> RunResult:
-    """Run the closed loop of ``scenario`` over its cycle.
+    """Run the closed loop of ``scenario`` over its cycle (the closed loop only; see module docstring).
 
     Parameters
     ----------
@@ -70,18 +71,18 @@ def simulate(
         Called as ``progress(t, T)`` after every step.
     on_step
         Called as ``on_step(t, observation, decision, plant_record)`` after every step.
-    energy_kpi
-        Compute the DP-based energy KPI (``fuel_equivalent_g``, ``dp_gap_pct``, ...; one DP pass over
-        the run's own speed trace, about 1.5 s for all of UDDS); False leaves it NaN.
 
     Returns
     -------
     RunResult
         The trajectory (``simulation.recording.TRAJECTORY_COLUMNS``) and the summary (objectives, KPIs, provenance).
+
+    Raises
+    ------
+    ConfigError
+        For an objective set that needs something first (the energy set's price of charge: ``run`` calibrates it).
     """
     started = time.perf_counter()
-    if controller is None:
-        scenario = with_energy_price(scenario, cycle)
     cyc = prepare_cycle(scenario, cycle)
     policy = policy or FixedWeights(scenario.weights)
     ctrl = controller or MompcController(scenario)
@@ -118,7 +119,7 @@ def simulate(
         if progress is not None:
             progress(t + 1, n_steps)
     traj = recorder.frame()
-    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name, energy_kpi=energy_kpi)
+    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
     summary["status"] = "ok" if error is None else "failed"
     summary["message"] = error or ""
     summary["wall_time_s"] = time.perf_counter() - started

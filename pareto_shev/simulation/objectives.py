@@ -14,11 +14,8 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import powertrain_of
-from pareto_shev.simulation.audit import audit
-from pareto_shev.simulation.energy_value import NAN_KPI, marginal_fuel_g_per_kj
-from pareto_shev.simulation.energy_value import energy_kpi as energy_kpi_of
+from pareto_shev.simulation.energy_value import marginal_fuel_g_per_kj
 
 CURRENT_LIMIT_FRACTION = 0.999
 """A step counts as 'at the current limit' when |I_b| >= this fraction of the limit."""
@@ -59,14 +56,9 @@ def soc_correction_factor_g_per_kj(scenario: Scenario) -> float:
     return marginal_fuel_g_per_kj(powertrain_of(scenario))
 
 
-def closed_loop_summary(
-    traj: pd.DataFrame, scenario: Scenario, *, cycle_name: str, energy_kpi: bool = True
-) -> dict[str, Any]:
-    """Objectives, KPIs, the behaviour audit and the scenario as run.
-
-    ``energy_kpi`` False leaves the DP-based energy KPI (``simulation.energy_value``) as NaN: it costs
-    one DP pass over the run's own speed trace.
-    """
+def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: str) -> dict[str, Any]:
+    """Objectives, the KPIs read off the trajectory, and the scenario as run (the behaviour audit and the energy
+    KPI are the evaluation step's: ``simulation.evaluation``)."""
     c, batt = scenario.controller, powertrain_of(scenario).battery
     inputs = traj.iloc[:-1]
     current = inputs["battery_current_a"].to_numpy()
@@ -101,14 +93,6 @@ def closed_loop_summary(
             "sqp_iterations_mean": float(inputs["sqp_iterations"].astype(float).mean()) if len(inputs) else 0.0,
         }
     )
-    out.update(audit(traj, scenario))
-    out.update(NAN_KPI)
-    out["energy_kpi_message"] = "" if energy_kpi else "energy KPI off"
-    if energy_kpi:
-        try:
-            out.update(energy_kpi_of(scenario, traj).as_dict())
-        except (ConfigError, ValueError, ArithmeticError) as exc:  # recorded: the KPI stays NaN
-            out["energy_kpi_message"] = f"energy KPI not computed: {exc}"
     out["weights"] = scenario.weights.to_dict()
     out["scenario"] = scenario.to_dict()
     return out

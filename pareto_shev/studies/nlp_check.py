@@ -14,8 +14,8 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.exact_problem import ExactHorizonNlp
 from pareto_shev.control.interface import Observation
-from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.energy_value import with_energy_price
+from pareto_shev.simulation.evaluation import run
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
         if t in wanted:
             captured.append((t, obs, decision, rec))
 
-    simulate(scenario, on_step=grab, energy_kpi=False)
+    run(scenario, on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision, rec in captured:
         applied = (rec.accel_mps2, rec.battery_power_kw)
@@ -120,7 +120,7 @@ def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, fl
         if t in wanted:
             captured.append((t, obs, decision))
 
-    simulate(scenario, on_step=grab, energy_kpi=False)
+    run(scenario, on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision in captured:
         nlp = ExactHorizonNlp(scenario, obs, scenario.weights)

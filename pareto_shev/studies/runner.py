@@ -25,7 +25,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run
 from pareto_shev.simulation.summary import RESULT_KPIS
 
 COMPACT_COLUMNS = (
@@ -129,7 +129,7 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     if spec.policy is not None:
         base["policy"] = json.dumps(spec.policy.to_dict(), sort_keys=True)
     try:
-        result = simulate(
+        result = run(
             spec.scenario, policy=spec.policy, controller=cached_controller(spec.scenario), energy_kpi=spec.energy_kpi
         )
     except Exception as exc:  # noqa: BLE001 - any failure of one run is recorded, the study goes on

@@ -14,7 +14,7 @@ from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle, load_cycle
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 from tests.helpers import assert_plant_limits
 
 SEG = default_scenario().replace(duration_s=180)  # the first 180 s of UDDS are drivable as the cycle
@@ -59,7 +59,7 @@ def segment_results():
     trace = trace_from_cycle(SEG)
     thermo = Thermostat(soc_low=0.655, soc_high=0.665).run(SEG, trace)
     ecms = Ecms().run(SEG, trace)
-    mpc = simulate(SEG)
+    mpc = run_loop(SEG)
     return trace, thermo, ecms, mpc
 
 

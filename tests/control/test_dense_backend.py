@@ -15,8 +15,8 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers import FastClarabelSolver, _theta
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.model.cycles import load_cycle
-from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.energy_value import with_energy_price
+from pareto_shev.simulation.evaluation import run as run_loop
 from tests.helpers import with_controller
 
 TIGHT = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-12, "max_iter": 500}
@@ -103,7 +103,7 @@ def test_daqp_answer_is_feasible_and_no_worse_than_tight_clarabel(objectives, we
         return out
 
     ctrl.solver.solve = both
-    simulate(sc, controller=ctrl, energy_kpi=False)
+    run_loop(sc, controller=ctrl, energy_kpi=False)
     assert len(checked) > 100
     assert np.median(checked) < 1e-6
 
@@ -112,7 +112,7 @@ def closed_loop(sc, backend, policy=None):
     ctrl = MompcController(sc, backend=backend)
     if backend == "fast":
         ctrl.solver = FastClarabelSolver(ctrl.hp, **TIGHT)
-    return simulate(sc, controller=ctrl, policy=policy, energy_kpi=False)
+    return run_loop(sc, controller=ctrl, policy=policy, energy_kpi=False)
 
 
 def assert_agree(a, b, moves: float = 1e-4):
@@ -129,10 +129,10 @@ def assert_agree(a, b, moves: float = 1e-4):
 def test_whole_cycle_closed_loop_agrees_with_clarabel(objectives, cycle):
     sc = scenario(objectives, cycle)
     cyc = load_cycle(cycle)
-    dense = simulate(sc, cycle=cyc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
+    dense = run_loop(sc, cycle=cyc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
     ref_ctrl = MompcController(sc, backend="fast")
     ref_ctrl.solver = FastClarabelSolver(ref_ctrl.hp, **TIGHT)
-    ref = simulate(sc, cycle=cyc, controller=ref_ctrl, energy_kpi=False)
+    ref = run_loop(sc, cycle=cyc, controller=ref_ctrl, energy_kpi=False)
     assert_agree(dense, ref)
 
 
@@ -161,7 +161,7 @@ def test_friction_branch_and_time_varying_weights_agree():
         ctrl = MompcController(sc, backend=backend)
         if backend == "fast":
             ctrl.solver = FastClarabelSolver(ctrl.hp, **TIGHT)
-        runs.append(simulate(sc.replace(duration_s=250), cycle=cyc, controller=ctrl, policy=policy, energy_kpi=False))
+        runs.append(run_loop(sc.replace(duration_s=250), cycle=cyc, controller=ctrl, policy=policy, energy_kpi=False))
     assert (runs[0].trajectory.brake_power_kw < -1.0).sum() > 5
     assert runs[0].trajectory.alpha1.iloc[:-1].nunique() > 20
     assert_agree(*runs)
@@ -170,7 +170,7 @@ def test_friction_branch_and_time_varying_weights_agree():
 def test_semidefinite_hessian_is_handed_to_clarabel_and_counted():
     sc = with_controller(default_scenario().replace(duration_s=60), r_fuel_per_g2=0.0, p_soc=0.0)
     ctrl = MompcController(sc, backend="dense")
-    run = simulate(sc, controller=ctrl, energy_kpi=False)
+    run = run_loop(sc, controller=ctrl, energy_kpi=False)
     assert ctrl.solver.semidefinite_solves > 0
     assert np.isfinite(run.summary["J1"]) and run.trajectory.fallback.sum() == 0
     ref = closed_loop(sc, "fast")
@@ -202,7 +202,7 @@ def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_pa
     monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
     sc = default_scenario().replace(duration_s=60)
     condensed_qp.STRUCTURES.clear()
-    first = simulate(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
+    first = run_loop(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
     files = list(tmp_path.glob("dense-*.npz"))
     assert len(files) == 1 and files[0].with_suffix(".json").is_file()
     assert not list(tmp_path.glob("*.pkl"))  # open formats only
@@ -210,12 +210,12 @@ def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_pa
 
     ctrl = MompcController(sc, backend="dense")
     monkeypatch.setattr(ctrl, "_hp", None)
-    again = simulate(sc, controller=ctrl, energy_kpi=False)
+    again = run_loop(sc, controller=ctrl, energy_kpi=False)
     assert ctrl._hp is None  # loaded from disk: no cvxpy problem was built
     assert same_run(again, first)
     files[0].write_bytes(b"not an npz")
     condensed_qp.STRUCTURES.clear()
-    third = simulate(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
+    third = run_loop(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
     assert same_run(third, first)
     with np.load(files[0], allow_pickle=False) as data:  # rewritten, readable without pickle
         assert "cond.M.data" in data.files
@@ -234,8 +234,8 @@ def test_a_run_with_the_structure_on_disk_never_imports_cvxpy(tmp_path):
     code = (
         "import sys\n"
         "from pareto_shev.config.scenario import default_scenario\n"
-        "from pareto_shev.simulation.closed_loop import simulate\n"
-        "r = simulate(default_scenario().replace(duration_s=20), energy_kpi=False)\n"
+        "from pareto_shev.simulation.evaluation import run as run_loop\n"
+        "r = run_loop(default_scenario().replace(duration_s=20), energy_kpi=False)\n"
         "print(r.ok, 'cvxpy' in sys.modules)\n"
     )
     env = {**os.environ, "PARETO_SHEV_CACHE_DIR": str(tmp_path)}

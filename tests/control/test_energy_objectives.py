@@ -10,7 +10,7 @@ from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.horizon_problem import build_horizon_problem
 from pareto_shev.errors import ConfigError
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 from tests.helpers import assert_plant_limits, with_controller
 
 ENERGY = with_controller(default_scenario().replace(duration_s=300), objectives="energy")
@@ -28,7 +28,7 @@ def test_energy_problem_is_dpp_and_needs_a_price():
 
 @pytest.mark.parametrize("weights", [(0.1, 0.0, 0.9), (0.05, 0.9, 0.05), (0.8, 0.2, 0.0)])
 def test_energy_set_does_not_game_where_the_paper_set_does(weights):
-    run = simulate(ENERGY.replace(weights=Weights(*weights)))
+    run = run_loop(ENERGY.replace(weights=Weights(*weights)))
     s = run.summary
     assert_plant_limits(run.trajectory, ENERGY)
     assert s["audit_flags"] == "" and s["friction_avoidable_kj"] < 1.0 and s["accel_reversals_per_km"] < 1.0
@@ -38,8 +38,8 @@ def test_energy_set_does_not_game_where_the_paper_set_does(weights):
 
 def test_fast_backend_matches_cvxpy_for_the_energy_set():
     sc = with_controller(ENERGY.replace(duration_s=80, weights=Weights(0.5, 0.4, 0.1)), energy_price_g_per_soc=1100.0)
-    fast = simulate(sc, energy_kpi=False).trajectory
-    ref = simulate(with_controller(sc, backend="cvxpy"), energy_kpi=False).trajectory
+    fast = run_loop(sc, energy_kpi=False).trajectory
+    ref = run_loop(with_controller(sc, backend="cvxpy"), energy_kpi=False).trajectory
     assert fast.accel_mps2.iloc[:-1].to_numpy() == pytest.approx(ref.accel_mps2.iloc[:-1].to_numpy(), abs=1e-5)
     assert fast.battery_power_kw.iloc[:-1].to_numpy() == pytest.approx(
         ref.battery_power_kw.iloc[:-1].to_numpy(), abs=1e-4

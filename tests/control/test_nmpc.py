@@ -8,8 +8,8 @@ pytest.importorskip("casadi")
 
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.control.nmpc import ExactNmpcController  # noqa: E402
-from pareto_shev.simulation.closed_loop import simulate  # noqa: E402
 from pareto_shev.simulation.energy_value import with_energy_price  # noqa: E402
+from pareto_shev.simulation.evaluation import run as run_loop  # noqa: E402
 from tests.helpers import assert_plant_limits, with_controller  # noqa: E402
 
 
@@ -18,8 +18,8 @@ from tests.helpers import assert_plant_limits, with_controller  # noqa: E402
 def test_convex_closed_loop_matches_exact_nmpc(cycle, tol, objectives):
     sc = with_controller(default_scenario().replace(cycle=cycle, duration_s=300), objectives=objectives)
     sc = with_energy_price(sc)
-    ours = simulate(sc).summary
-    exact = simulate(sc, controller=ExactNmpcController(sc))
+    ours = run_loop(sc).summary
+    exact = run_loop(sc, controller=ExactNmpcController(sc))
     assert_plant_limits(exact.trajectory, sc)
     assert exact.summary["fallbacks"] == 0
     for key in ("J1", "J2", "fuel_g", "fuel_equivalent_g"):

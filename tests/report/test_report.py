@@ -70,14 +70,14 @@ def test_report_with_failed_runs(tmp_path, monkeypatch):
     import pareto_shev.studies.runner as cl
     from pareto_shev.errors import SolverError
 
-    real = cl.simulate
+    real = cl.run
 
     def flaky(scenario, **kwargs):
         if scenario.weights.alpha3 == 1.0:
             raise SolverError("synthetic failure")
         return real(scenario, **kwargs)
 
-    monkeypatch.setattr(cl, "simulate", flaky)
+    monkeypatch.setattr(cl, "run", flaky)
     SweepRunner(sweep_from_dict(TINY), tmp_path / "s", jobs=1).run()
     index = build_report(tmp_path / "s", tmp_path / "rep")
     text = index.read_text()
@@ -162,14 +162,14 @@ def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
     cycle = tmp_path / f"c{HOSTILE}.csv"
     udds = pd.read_csv(Path(__file__).resolve().parents[2] / "pareto_shev/model/cycle_data/udds.csv")
     udds.iloc[:41].to_csv(cycle, index=False)
-    real = runner.simulate
+    real = runner.run
 
     def flaky(scenario, **kwargs):
         if scenario.weights.as_tuple() == (0.5, 0.5, 0.0):
             raise SolverError(f"synthetic {HOSTILE} failure")
         return real(scenario, **kwargs)
 
-    monkeypatch.setattr(runner, "simulate", flaky)
+    monkeypatch.setattr(runner, "run", flaky)
     definition = {**TINY, "name": "n<b>bold<i>", "cycles": [str(cycle)]}  # names have no spaces or slashes
     out = tmp_path / "sweep"
     SweepRunner(sweep_from_dict(definition), out, jobs=1).run()

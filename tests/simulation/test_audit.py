@@ -10,15 +10,15 @@ from hypothesis import strategies as st
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.simulation.audit import reversals
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 
 SEGMENT = default_scenario().replace(duration_s=300)  # holds t = 236..262 s of UDDS
 
 
 @pytest.fixture(scope="module")
 def knee_and_tracking():
-    knee = simulate(SEGMENT.replace(weights=Weights(0.1, 0.0, 0.9)), energy_kpi=False)
-    tracking = simulate(SEGMENT.replace(weights=Weights(0.9, 0.0, 0.1)), energy_kpi=False)
+    knee = run_loop(SEGMENT.replace(weights=Weights(0.1, 0.0, 0.9)), energy_kpi=False)
+    tracking = run_loop(SEGMENT.replace(weights=Weights(0.9, 0.0, 0.1)), energy_kpi=False)
     return knee, tracking
 
 

@@ -10,7 +10,7 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers import compile_map
 from pareto_shev.model.battery import ConstantBattery
 from pareto_shev.model.cycles import load_cycle
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 from pareto_shev.simulation.objectives import objectives
 from pareto_shev.simulation.recording import TRAJECTORY_COLUMNS
 from tests.helpers import assert_plant_limits, with_controller
@@ -96,8 +96,8 @@ def test_problem_is_dpp():
 
 def test_fast_backend_equals_cvxpy_solve():
     sc = default_scenario().replace(duration_s=80, cycle="us06")
-    fast = simulate(with_controller(sc, backend="fast")).trajectory
-    ref = simulate(with_controller(sc, backend="cvxpy")).trajectory
+    fast = run_loop(with_controller(sc, backend="fast")).trajectory
+    ref = run_loop(with_controller(sc, backend="cvxpy")).trajectory
     for col in ("accel_mps2", "battery_power_kw", "engine_power_kw", "soc", "position_m"):
         np.testing.assert_allclose(fast[col].iloc[:-1], ref[col].iloc[:-1], atol=1e-5, rtol=1e-6)
 
@@ -113,7 +113,7 @@ def test_compiled_map_reproduces_problem_data_at_random_parameters():
 @pytest.mark.parametrize("w", [(1, 0, 0), (0, 1, 0), (0, 0, 1)])
 def test_corner_weights_solve(w):
     sc = default_scenario().replace(duration_s=120, weights=Weights(*w))
-    res = simulate(sc)
+    res = run_loop(sc)
     assert res.summary["fallbacks"] == 0
     assert_plant_limits(res.trajectory, sc)
 
@@ -123,15 +123,15 @@ def test_weights_change_without_rebuilding(monkeypatch):
 
     sc = default_scenario().replace(duration_s=30)
     other = sc.replace(weights=Weights(0.8, 0.1, 0.1))
-    fresh = simulate(other, controller=MompcController(other), energy_kpi=False)
+    fresh = run_loop(other, controller=MompcController(other), energy_kpi=False)
     ctrl = MompcController(sc)
-    simulate(sc, controller=ctrl, energy_kpi=False)
+    run_loop(sc, controller=ctrl, energy_kpi=False)
 
     def no_compiling(*args, **kwargs):
         raise AssertionError("a change of weights compiled the problem again")
 
     monkeypatch.setattr(condensed_qp, "_compile_structure", no_compiling)
-    reused = simulate(other, controller=ctrl, energy_kpi=False)
+    reused = run_loop(other, controller=ctrl, energy_kpi=False)
     cols = [c for c in reused.trajectory.columns if c != "solve_time_s"]
     assert reused.trajectory[cols].equals(fresh.trajectory[cols])  # the same as a controller built for them
 
@@ -143,7 +143,7 @@ def test_user_cycle_with_grade(tmp_path):
     pd_text = "time_s,speed_mps,grade\n" + "".join(f"{ti},{vi},0.05\n" for ti, vi in zip(t, v))
     p.write_text(pd_text)
     sc = default_scenario().replace(cycle=str(p))
-    res = simulate(sc)
+    res = run_loop(sc)
     assert_plant_limits(res.trajectory, sc)
     assert res.summary["cycle"] == "hill"
     assert load_cycle(p).grade[5] == 0.05
@@ -152,7 +152,7 @@ def test_user_cycle_with_grade(tmp_path):
 def test_whole_udds_default_quality():
     """The paper's default scenario over all of UDDS: every limit on the plant, tracking, current limit binding."""
     sc = default_scenario()
-    res = simulate(sc)
+    res = run_loop(sc)
     assert_plant_limits(res.trajectory, sc)
     s = res.summary
     assert s["rms_speed_error_mps"] < 0.5 and s["fallbacks"] == 0 and s["accel_cut_steps"] == 0
@@ -162,20 +162,20 @@ def test_whole_udds_default_quality():
 def test_paper_setting_is_reachable_and_physical_limits_still_hold():
     """The paper's literal balance and P = F v(t): the loop runs, limits hold, regeneration gains energy."""
     sc = with_controller(default_scenario().replace(duration_s=150), power_balance="paper", wheel_power_speed="start")
-    res = simulate(sc)
+    res = run_loop(sc)
     assert res.summary["fallbacks"] == 0
     assert_plant_limits(res.trajectory, sc)
     inp = res.trajectory.iloc[:-1]
     regen = inp[inp.motor_power_kw < -1.0]
     assert len(regen) > 5
     np.testing.assert_allclose(regen.engine_power_kw + regen.battery_power_kw, regen.motor_power_kw / 0.96, rtol=1e-9)
-    physical = simulate(default_scenario().replace(duration_s=150)).summary
+    physical = run_loop(default_scenario().replace(duration_s=150)).summary
     assert res.summary["soc_final"] > physical["soc_final"]  # 108 % regeneration recovers more charge
 
 
 def test_schedule_run_summary_names_the_policy():
     from pareto_shev.control.weight_policies import LogisticSchedule
 
-    res = simulate(default_scenario().replace(duration_s=20), policy=LogisticSchedule.shen(1.0))
+    res = run_loop(default_scenario().replace(duration_s=20), policy=LogisticSchedule.shen(1.0))
     assert res.summary["weights"] is None and res.summary["weight_policy"]["steepness"] == 1.0
     assert res.summary["weights_mean"]["alpha1"] >= 0.5

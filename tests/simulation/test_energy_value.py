@@ -10,14 +10,14 @@ from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.dp import DpSettings
-from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.energy_value import cycle_energy_price_g_per_soc, energy_kpi
+from pareto_shev.simulation.evaluation import run as run_loop
 
 
 @pytest.fixture(scope="module")
 def udds_tracking_run():
     sc = default_scenario().replace(weights=Weights(0.9, 0.0, 0.1))
-    return sc, simulate(sc)
+    return sc, run_loop(sc)
 
 
 def test_dp_runs_ending_anywhere_have_the_same_equivalent_fuel(udds_tracking_run):
@@ -46,8 +46,8 @@ def test_closed_loop_kpi_is_bounded_by_the_optimum(udds_tracking_run):
 
 def test_the_knee_of_the_paper_front_pays_for_its_waste():
     sc = default_scenario().replace(duration_s=300)
-    knee = simulate(sc.replace(weights=Weights(0.1, 0.0, 0.9))).summary
-    tracking = simulate(sc.replace(weights=Weights(0.9, 0.0, 0.1))).summary
+    knee = run_loop(sc.replace(weights=Weights(0.1, 0.0, 0.9))).summary
+    tracking = run_loop(sc.replace(weights=Weights(0.9, 0.0, 0.1))).summary
     assert knee["J2"] < tracking["J2"]  # the paper's objective prefers the knee ...
     assert knee["fuel_equivalent_g"] > tracking["fuel_equivalent_g"] + 1.0  # ... which uses more energy
 
@@ -62,7 +62,7 @@ def test_short_segment_keeps_the_co_state_out_of_the_terminal_penalty():
     # 40 s of UDDS cannot move the SOC by 0.01: a slope through unreachable SOCs is the DP's penalty
     # (it once made fuel_equivalent_g -34 g); the charge the run drew must cost fuel instead.
     sc = default_scenario().replace(duration_s=40, weights=Weights(1.0, 0.0, 0.0))
-    s = simulate(sc).summary
+    s = run_loop(sc).summary
     drawn = s["soc_initial"] - s["soc_final"]
     assert drawn > 0.002  # the run drew charge
     assert s["dp_fuel_g"] <= s["fuel_g"] + 1e-6 < s["fuel_equivalent_g"]

@@ -219,7 +219,7 @@ import sys
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 d = sweep_from_dict({"name": "k", "cycles": ["udds"], "duration_s": float(sys.argv[2]),
-                     "weights": {"source": "lattice", "step": 0.25}})
+                     "weights": {"source": "lattice", "step": float(sys.argv[4]) if len(sys.argv) > 4 else 0.25}})
 m = SweepRunner(d, sys.argv[1], jobs=int(sys.argv[3]), energy_kpi=False,
                 waiting=lambda msg: print("WAIT", msg, file=sys.stderr, flush=True)).run().meta
 print(m["runs_executed_this_call"], m["runs_reused"])
@@ -267,17 +267,17 @@ def test_workers_do_not_outlive_a_killed_sweep(tmp_path):
 
 def test_two_sweeps_on_one_directory_do_the_work_once(tmp_path):
     out = tmp_path / "k"
-    first = subprocess.Popen([sys.executable, "-c", SWEEP_SCRIPT, str(out), "60", "1"], stdout=subprocess.PIPE,
+    first = subprocess.Popen([sys.executable, "-c", SWEEP_SCRIPT, str(out), "300", "1", "0.1"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)  # fmt: skip
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not ((out / ".lock").is_file() and (out / ".lock").read_text()):
         time.sleep(0.05)
-    second = subprocess.run([sys.executable, "-c", SWEEP_SCRIPT, str(out), "60", "1"], capture_output=True, text=True,
-                            timeout=300)  # fmt: skip
+    second = subprocess.run([sys.executable, "-c", SWEEP_SCRIPT, str(out), "300", "1", "0.1"], capture_output=True,
+                            text=True, timeout=300)  # fmt: skip
     first_out, _ = first.communicate(timeout=300)
     assert first.returncode == 0 and second.returncode == 0, second.stderr
-    assert first_out.split() == ["15", "0"]
-    assert second.stdout.split() == ["0", "15"] and "WAIT waiting for pid" in second.stderr
+    assert first_out.split() == ["66", "0"]
+    assert second.stdout.split() == ["0", "66"] and "WAIT waiting for pid" in second.stderr
 
 
 def test_dask_scheduler_errors_are_one_line_and_quick(tmp_path, monkeypatch):

@@ -13,7 +13,7 @@ from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.horizon_problem import build_horizon_problem
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError
-from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.evaluation import run as run_loop
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
@@ -57,7 +57,7 @@ def test_bad_schedule_parameters(kwargs, needle):
 
 def test_schedule_raises_a1_when_behind():
     sc = default_scenario().replace(duration_s=60, position_initial_m=-15.0)
-    res = simulate(sc, policy=LogisticSchedule.shen(1.0))
+    res = run_loop(sc, policy=LogisticSchedule.shen(1.0))
     traj = res.trajectory
     assert traj.alpha1.iloc[0] > 0.99  # 15 m behind: tracking takes over
     assert traj.alpha1.iloc[40:59].max() < traj.alpha1.iloc[0]

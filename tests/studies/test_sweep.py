@@ -134,14 +134,14 @@ def test_failed_run_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
     import pareto_shev.studies.runner as cl
     from pareto_shev.errors import SolverError
 
-    real = cl.simulate
+    real = cl.run
 
     def flaky(scenario, **kwargs):
         if scenario.weights.as_tuple() == (0.5, 0.5, 0.0):
             raise SolverError("synthetic failure")
         return real(scenario, **kwargs)
 
-    monkeypatch.setattr(cl, "simulate", flaky)
+    monkeypatch.setattr(cl, "run", flaky)
     res = SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1).run()
     failed = res.table[res.table.status == "failed"]
     assert len(failed) == 1 and "synthetic failure" in failed.message.iloc[0]
@@ -149,7 +149,7 @@ def test_failed_run_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
     assert (res.table.status == "ok").sum() == 5
     assert res.meta["runs_failed"] == 1
     # the failure is recorded on disk: a re-run does not repeat it unless asked
-    monkeypatch.setattr(cl, "simulate", real)
+    monkeypatch.setattr(cl, "run", real)
     assert SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1).run().meta["runs_executed_this_call"] == 0
     retry = SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1, retry_failed=True).run()
     assert retry.meta["runs_executed_this_call"] == 1 and retry.meta["runs_failed"] == 0
