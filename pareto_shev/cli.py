@@ -69,6 +69,9 @@ CycleOpt = Annotated[
     str | None, typer.Option("--cycle", "-c", help="Shipped cycle (udds, hwfet, us06, wltc3b) or a CSV path.")
 ]
 WeightsOpt = Annotated[str | None, typer.Option("--weights", "-w", help="Weights a1,a2,a3 (normalised to sum 1).")]
+PowertrainOpt = Annotated[
+    str | None, typer.Option("--powertrain", "-p", help="Shipped powertrain (paper, ddp_shev) or a powertrain TOML.")
+]
 DurationOpt = Annotated[
     float | None, typer.Option("--duration", help="Simulate only the first DURATION seconds of the cycle.")
 ]
@@ -118,6 +121,7 @@ def _progress(label: str, unit: str) -> Iterator[Callable[..., None]]:
 @domain_errors
 def run(
     scenario: ScenarioOpt = None,
+    powertrain: PowertrainOpt = None,
     cycle: CycleOpt = None,
     weights: WeightsOpt = None,
     duration: DurationOpt = None,
@@ -129,7 +133,7 @@ def run(
 ) -> None:
     """Run the closed loop once (one weight triple) and write trajectory.csv, summary.json and figures."""
 
-    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration, powertrain=powertrain)
     ps.check_writable(out)  # before the closed loop
     w = sc.weights
     typer.echo(
@@ -161,13 +165,14 @@ def run(
 @domain_errors
 def show_scenario(
     scenario: ScenarioOpt = None,
+    powertrain: PowertrainOpt = None,
     cycle: CycleOpt = None,
     weights: WeightsOpt = None,
     duration: DurationOpt = None,
 ) -> None:
     """Print the scenario as run (defaults, then the file, then the options) as a TOML scenario file."""
 
-    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration, powertrain=powertrain)
     typer.echo(ps.scenario_to_toml(sc), nl=False)
 
 
@@ -350,6 +355,7 @@ def baselines(
 @domain_errors
 def nlp_check(
     scenario: ScenarioOpt = None,
+    powertrain: PowertrainOpt = None,
     cycle: CycleOpt = None,
     weights: WeightsOpt = None,
     duration: DurationOpt = None,
@@ -361,7 +367,7 @@ def nlp_check(
     """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp])."""
     import numpy as np
 
-    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration)
+    sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration, powertrain=powertrain)
     times = ps.check_times(ps.prepare_cycle(sc).speed_mps, count, until)
     typer.echo(f"checking {len(times)} states along {sc.cycle}", err=True)
     gaps = ps.gap_study(sc, times)
@@ -376,9 +382,12 @@ def nlp_check(
     worst = max(g.relative_gap for g in gaps)
     grams = [g.gap_g for g in gaps if not np.isnan(g.gap_g)]
     in_g = f" (max {max(grams):.2e} g of fuel)" if grams else ""
+    unconverged = sum(not g.converged for g in gaps)
+    note = f" (IPOPT stopped short of its tolerance at {unconverged}: there the optimum is the best found)" if (
+        unconverged) else ""  # fmt: skip
     typer.echo(
-        f"max relative cost gap {worst:.2e}{in_g} at {len(gaps)} states; step time median ours {1e3 * ours:.3f} ms, "
-        f"warm-started IPOPT {1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
+        f"max relative cost gap {worst:.2e}{in_g} at {len(gaps)} states{note}; step time median ours "
+        f"{1e3 * ours:.3f} ms, warm-started IPOPT {1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
     )
 
 

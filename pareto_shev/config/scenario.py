@@ -183,8 +183,9 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
         if key not in top_known:
             raise ConfigError(f"{key}: unknown scenario field (known: {', '.join(sorted(top_known))})")
     chosen = overrides.get("powertrain", scenario.powertrain)
-    tables = [k for k in ("vehicle", "engine", "battery") if k in overrides and overrides[k]]
-    if chosen != "paper" and tables:
+    tables = [k for k in _NESTED[:3] if k in overrides
+              and _override_dataclass(getattr(scenario, k), overrides[k], k + ".") != getattr(scenario, k)]  # fmt: skip
+    if chosen != "paper" and tables:  # they would be ignored: say so
         raise ConfigError(
             f"{tables[0]}: the [vehicle], [engine] and [battery] tables describe the paper powertrain; with "
             f"powertrain = {chosen!r} change its file instead"

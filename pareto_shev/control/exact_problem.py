@@ -118,7 +118,8 @@ class ExactHorizonProblem:
         self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if decides else None
         self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
-        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes"}
+        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes",
+                "ipopt.acceptable_tol": 1e-8, "ipopt.acceptable_iter": 10}  # a map's kinks stall the last digits
         nlp = {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}
         self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
         engine_box = ([np.zeros(n)], [np.full(n, gen.power_max_kw)]) if decides else ([], [])

@@ -148,8 +148,9 @@ def check_speed_limit(cycle: Cycle, speed_max_mps: float) -> None:
     if over.size:
         i = int(over[0])
         raise CycleError(
-            f"cycle {cycle.name}: row {i + 1}: speed_mps {cycle.speed_mps[i]:g} exceeds vehicle.speed_max_mps "
-            f"{speed_max_mps:g} ({over.size} samples do); set drive_overspeed_cycle = true to drive it anyway "
+            f"cycle {cycle.name}: row {i + 1}: speed_mps {cycle.speed_mps[i]:g} exceeds the powertrain's top speed "
+            f"(vehicle.speed_max_mps) {speed_max_mps:g} ({over.size} samples do); set drive_overspeed_cycle = true "
+            "to drive it anyway "
             "(the vehicle then lags, and the audit flags it)"
         )
 

@@ -18,7 +18,8 @@ Gaming indicators:
   (P_b above its charge limit by more than 0.05 kW), or where the cycle itself did not ask for
   friction (the reference's own braking at that step was within what regeneration can take):
   braking that the vehicle chose, not the cycle. The brake blending's share (the friction part of
-  every braking, ``motor_brake_share`` < 1) is the powertrain's where the cycle brakes, and not counted.
+  every braking, ``motor_brake_share`` < 1) is the powertrain's law and is not counted; braking more
+  often than the cycle shows in the reversals.
 * ``accel_reversals_per_km``: sign changes of the acceleration the reference does not ask for,
   u - a_ref, at cruise: counted between successive steps where |u - a_ref| > 0.3 m/s^2 while the
   reference moves faster than 2 m/s and changes speed by less than 0.5 m/s^2 (so lag behind the
@@ -77,12 +78,12 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     ) if len(inp) else np.zeros(0)  # fmt: skip
     room = pb > pb_lo + ROOM_MARGIN_KW
     not_asked = ref_demand >= pb_lo
-    # the brake blending's share is the powertrain's, not a choice, where the cycle itself brakes
+    # the brake blending's share of every braking is the powertrain's law, not a choice (braking at all is
+    # judged by the reversals below)
     request = inp["power_request_kw"].to_numpy(float)
-    ref_brakes = ref_demand < 0
-    blend = np.where(ref_brakes, (1.0 - pt.motor_brake_share) * np.maximum(-request, 0.0), 0.0)
-    chosen = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
-    avoidable = float(np.sum(chosen[(chosen > 0) & (room | not_asked | ~ref_brakes)]) * dt)
+    blend = (1.0 - pt.motor_brake_share) * np.maximum(-request, 0.0)
+    beyond = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
+    avoidable = float(np.sum(beyond[(beyond > 1e-9) & (room | not_asked)]) * dt)
 
     u = inp["accel_mps2"].to_numpy(float)
     distance_km = max(float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0]) / 1000.0, 1e-9)

@@ -44,10 +44,20 @@ from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_t
 from pareto_shev.simulation.inputs import prepare_cycle
 
 KPI_DP = DpSettings(soc_points=1001, engine_points=31, soc_final_tolerance=0.002)
-"""The DP grid of the energy KPI: SOC step 5e-4 over the SOC box, engine step 0.39 kW, terminal window +-2e-3.
+"""The DP grid of the energy KPI for an affine genset: SOC step 5e-4 over the paper's SOC box, engine step 0.39 kW,
+terminal window +-2e-3.
 
 Measured on a whole-UDDS run: 1001 x 31 gives the same KPI as 1001 x 61 (317.44 g) in half the time
 (1.1 s); 501 SOC points move it by 1.4 g and spread DP runs ending at SOC 0.45 .. 0.66 over 0.65 %."""
+KPI_DP_CURVED = DpSettings(soc_points=1001, engine_points=61, soc_final_tolerance=0.002)
+"""The KPI's grid for a convex genset, where the engine grid matters (the DP can only mix neighbouring grid
+powers): measured on ddp_shev, whole UDDS, energy set, against 4001 x 481: 1001 x 31 gives dp_fuel_g +0.15 %,
+1001 x 61 +0.03 % (fuel_equivalent_g -0.007 %), 1001 x 121 +0.01 %."""
+
+
+def kpi_settings(scenario: Scenario) -> DpSettings:
+    """The KPI's DP grid for the scenario's genset (``KPI_DP`` or ``KPI_DP_CURVED``)."""
+    return KPI_DP if powertrain_of(scenario).genset.affine() is not None else KPI_DP_CURVED
 
 
 @dataclass(frozen=True)
@@ -79,8 +89,10 @@ NAN_KPI = {"fuel_equivalent_g": math.nan, "dp_fuel_g": math.nan, "dp_fuel_charge
            "dp_gap_pct": math.nan}  # fmt: skip
 
 
-def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSettings = KPI_DP) -> EnergyKpi:
-    """The energy KPI of a run from its trajectory (speeds, grade, SOC and fuel columns)."""
+def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSettings | None = None) -> EnergyKpi:
+    """The energy KPI of a run from its trajectory (speeds, grade, SOC and fuel columns); ``settings`` default
+    :func:`kpi_settings`."""
+    settings = settings or kpi_settings(scenario)
     dt = scenario.controller.dt_s
     speeds = trajectory["speed_mps"].to_numpy(float)
     grade = trajectory["grade"].to_numpy(float) if "grade" in trajectory else np.zeros(len(speeds))
@@ -196,7 +208,7 @@ def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
         mid = min(max(scenario.controller.soc_ref, b.soc_min + 0.03), b.soc_max - 0.03)
     demand = check_drivable(scenario, trace)
     step = 0.02
-    policy = dp_backward(scenario, demand, dataclasses.replace(KPI_DP, soc_final=mid))
+    policy = dp_backward(scenario, demand, dataclasses.replace(kpi_settings(scenario), soc_final=mid))
     fuel_cs, end_cs = policy.forward(demand, mid)
     price = float("nan")
     try:

@@ -7,6 +7,7 @@ from pathlib import Path
 from pareto_shev.config.scenario import Scenario, load_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.model.cycles import Cycle, check_speed_limit, load_cycle
+from pareto_shev.model.scenario_powertrain import powertrain_of
 
 
 def build_scenario(
@@ -15,13 +16,16 @@ def build_scenario(
     cycle: str | None = None,
     weights: str | Weights | None = None,
     duration_s: float | None = None,
+    powertrain: str | None = None,
 ) -> Scenario:
     """The paper's scenario, overridden by a TOML file and then by explicit arguments.
 
-    The cycle is loaded once here so that a bad name or file fails before any work starts.
+    The powertrain and the cycle are loaded once here so that a bad name or file fails before any work starts.
     """
     sc = load_scenario(scenario_file)
     changes: dict = {}
+    if powertrain is not None:
+        changes["powertrain"] = powertrain
     if cycle is not None:
         changes["cycle"] = cycle
     if weights is not None:
@@ -29,6 +33,7 @@ def build_scenario(
     if duration_s is not None:
         changes["duration_s"] = float(duration_s)
     sc = sc.replace(**changes) if changes else sc
+    powertrain_of(sc)
     prepare_cycle(sc)
     return sc
 
@@ -39,11 +44,11 @@ def prepare_cycle(scenario: Scenario, cycle: Cycle | None = None) -> Cycle:
     Raises
     ------
     CycleError
-        When the cycle asks more than ``vehicle.speed_max_mps`` (naming the row), unless the scenario's
+        When the cycle asks more than the powertrain's top speed (naming the row), unless the scenario's
         ``drive_overspeed_cycle`` is set.
     """
     cyc = cycle if cycle is not None else load_cycle(scenario.cycle)
     cyc = cyc.resampled(scenario.controller.dt_s).truncated(scenario.duration_s)
     if not scenario.drive_overspeed_cycle:
-        check_speed_limit(cyc, scenario.vehicle.speed_max_mps)
+        check_speed_limit(cyc, powertrain_of(scenario).speed_limit_mps)
     return cyc

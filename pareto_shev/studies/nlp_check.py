@@ -40,6 +40,9 @@ class GapRecord:
     battery_applied_kw: float
     battery_optimal_kw: float
     nlp_time_s: float
+    converged: bool = True
+    """IPOPT converged (to its tolerance) on both the free and the pinned problem; when not, the optimum is the
+    best of what it found and the controller's own plan, and the gap an upper bound's complement."""
 
 
 def applied_move_gap(
@@ -56,11 +59,12 @@ def applied_move_gap(
         starts = [*starts, (free.accel, free.battery_kw)]
     fixed_starts = [(np.concatenate([[applied[0]], a[1:]]), np.concatenate([[applied[1]], b[1:]])) for a, b in starts]
     fixed = nlp.solve(fixed_starts, fix_first=applied)
-    fixed_cost = fixed.cost
+    pinned_costs = [fixed.cost]
     pinned = abs(plan[0][0] - applied[0]) < 1e-12 and abs(plan[1][0] - applied[1]) < 1e-12
     if pinned and nlp.max_violation(*plan) < 1e-6:
-        fixed_cost = min(fixed_cost, nlp.cost(*plan))  # the applied plan is itself a point of the pinned problem
-    j_star = min(free.cost, fixed_cost)
+        pinned_costs.append(nlp.cost(*plan))  # the applied plan is itself a point of the pinned problem
+    fixed_cost = min((x for x in pinned_costs if math.isfinite(x)), default=math.nan)
+    j_star = min((x for x in (free.cost, fixed_cost) if math.isfinite(x)), default=math.nan)
     gap = (fixed_cost - j_star) / abs(j_star)
     c = scenario.controller
     return GapRecord(
@@ -76,6 +80,7 @@ def applied_move_gap(
         battery_applied_kw=applied[1],
         battery_optimal_kw=float(free.battery_kw[0]),
         nlp_time_s=free.solve_time_s,
+        converged=free.success and fixed.success,
     )
 
 
