@@ -104,8 +104,8 @@ class Section:
             raise ConfigError(f"{self.where(field)}: must be one of {', '.join(allowed)}, got {v!r}")
         return str(v)
 
-    def table_file(self, field: str) -> pd.DataFrame:
-        """The CSV a field names, relative to the powertrain file."""
+    def table_file(self, field: str, *, raw: bool = False) -> pd.DataFrame:
+        """The CSV a field names, relative to the powertrain file (``raw``: no header row, cells as text)."""
         self.read.add(field)
         rel = self.data.get(field)
         if not isinstance(rel, str) or not rel:
@@ -116,7 +116,7 @@ class Section:
         if path.stat().st_size > MAX_TABLE_FILE_BYTES:
             raise ConfigError(f"{self.where(field)}: {path.name} is larger than {MAX_TABLE_FILE_BYTES} bytes")
         try:
-            return pd.read_csv(path)
+            return pd.read_csv(path, header=None, dtype=str) if raw else pd.read_csv(path)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             why = type(exc).__name__
             raise ConfigError(f"{self.where(field)}: {path.name} cannot be read as CSV ({why})") from None
@@ -131,16 +131,13 @@ def _map_2d(sec: Section, field: str, row_axis: str, col_axis: str, file_field: 
     """A 2-D map inline (row axis, column axis, rows) or from a CSV (first column the row axis, header the
     column axis)."""
     if sec.has(file_field):
-        frame = sec.table_file(file_field)
+        frame = sec.table_file(file_field, raw=True)
         where = sec.where(file_field)
-        try:
-            cols = tuple(float(c) for c in frame.columns[1:])
-        except ValueError:
-            raise ConfigError(f"{where}: row 1: the header after the first column must be the {col_axis}") from None
-        rows = tuple(float(x) for x in pd.to_numeric(frame.iloc[:, 0], errors="coerce"))
-        values = frame.iloc[:, 1:].apply(pd.to_numeric, errors="coerce").to_numpy(float)
-        check_axis(rows, f"{where}: {row_axis} (first column)")
-        check_axis(cols, f"{where}: {col_axis} (header)")
+        cols = tuple(pd.to_numeric(frame.iloc[0, 1:], errors="coerce").tolist())
+        rows = tuple(pd.to_numeric(frame.iloc[1:, 0], errors="coerce").tolist())
+        values = frame.iloc[1:, 1:].apply(pd.to_numeric, errors="coerce").to_numpy(float)
+        check_axis(rows, f"{where}: {row_axis} (first column)", first=2)
+        check_axis(cols, f"{where}: {col_axis} (header, row 1)", first=2, unit="column")
         bad = np.argwhere(~np.isfinite(values))
         if bad.size:
             i, j = bad[0]
@@ -316,6 +313,17 @@ def _table_battery(sec: Section) -> BatteryModel:
 BATTERIES: dict[str, Callable[[Section], BatteryModel]] = {"constant": _constant_battery, "table": _table_battery}
 
 
+def _build(sec: Section, make: Callable[[Section], Any]) -> Any:
+    """``make(sec)``, its errors naming the file and the table (a component's own check names only its field)."""
+    try:
+        return make(sec)
+    except ConfigError as exc:
+        text = str(exc)
+        if text.startswith("powertrain "):
+            raise
+        raise ConfigError(f"powertrain {sec.source}: [{sec.name}] {text.removeprefix(sec.name + '.')}") from None
+
+
 # --- the file ----------------------------------------------------------------------------------------
 def shipped_path(name: str) -> Path:
     ref = resources.files("pareto_shev.model") / "powertrain_data" / f"{name}.toml"
@@ -365,10 +373,10 @@ def _load(path_text: str, digest: str) -> Powertrain:
             raise ConfigError(f"powertrain {path}: [{key}]: missing")
     vehicle = Section(data["vehicle"], "vehicle", path)
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
-    road_load = road_load_of(sections["road_load"])
-    motor = MOTORS[sections["motor"].word("model", MOTORS)](sections["motor"])
-    genset = GENSETS[sections["genset"].word("model", GENSETS)](sections["genset"])
-    battery = BATTERIES[sections["battery"].word("model", BATTERIES)](sections["battery"])
+    road_load = _build(sections["road_load"], road_load_of)
+    motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
+    genset = _build(sections["genset"], GENSETS[sections["genset"].word("model", GENSETS)])
+    battery = _build(sections["battery"], BATTERIES[sections["battery"].word("model", BATTERIES)])
     try:
         pt = Powertrain(
             name=str(data.get("name", path.stem)),

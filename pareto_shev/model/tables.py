@@ -18,15 +18,17 @@ import numpy as np
 from pareto_shev.errors import ConfigError
 
 
-def check_axis(values: tuple[float, ...], where: str, *, minimum: int = 2) -> None:
-    """Finite and strictly increasing, with at least ``minimum`` points, or a ConfigError naming the row."""
+def check_axis(values: tuple[float, ...], where: str, *, minimum: int = 2, first: int = 1, unit: str = "row") -> None:
+    """Finite and strictly increasing, with at least ``minimum`` points, or a ConfigError naming the row (the
+    first value is ``unit`` ``first``: a CSV's first column starts at row 2, its header's axis at column 2)."""
     if len(values) < minimum:
         raise ConfigError(f"{where}: needs at least {minimum} points, got {len(values)}")
     for i, v in enumerate(values):
+        at = f"{unit} {i + first}"
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f"{where}: row {i + 1}: must be a finite number, got {v!r}")
+            raise ConfigError(f"{where}: {at}: must be a finite number, got {v!r}")
         if i and not v > values[i - 1]:
-            raise ConfigError(f"{where}: row {i + 1}: the axis must increase strictly ({v!r} after {values[i - 1]!r})")
+            raise ConfigError(f"{where}: {at}: the axis must increase strictly ({v!r} after {values[i - 1]!r})")
 
 
 def check_values(values: tuple[float, ...], where: str, *, low: float = -math.inf, high: float = math.inf,

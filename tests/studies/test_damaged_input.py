@@ -145,7 +145,8 @@ def test_cycles_above_the_speed_limit_are_an_error_naming_the_row(tmp_path):
     pd.DataFrame({"time_s": t, "speed_mps": v}).to_csv(spike, index=False)
     for path, row in ((whole, 1), (spike, 18)):
         r = cli("run", "--cycle", path, "--out", tmp_path / "o", "--no-figures")
-        assert r.exit_code == 2 and f"row {row}: speed_mps 200 exceeds the powertrain's top speed (vehicle.speed_max_mps) 40" in one_line(r)
+        needle = f"row {row}: speed_mps 200 exceeds the powertrain's top speed (vehicle.speed_max_mps) 40"
+        assert r.exit_code == 2 and needle in one_line(r)
     sweep = tmp_path / "s.toml"
     sweep.write_text(f'cycles = ["{spike}"]\n[weights]\nsource = "list"\ntriples = [[1, 0, 0]]\n')
     r = cli("sweep", sweep, "--out", tmp_path / "so")

@@ -1,0 +1,93 @@
+"""Powertrain files: the shipped ones load, and bad input is one line naming the file, the table and the
+row or field, exit 2."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from pareto_shev.cli import app
+from pareto_shev.config.scenario import scenario_from_dict
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.powertrain_file import load_powertrain, shipped_path
+from pareto_shev.model.scenario_powertrain import powertrain_of
+
+runner = CliRunner()
+DDP = shipped_path("ddp_shev")
+CSV = DDP.parent / "ddp_shev_motor_efficiency.csv"
+
+
+@pytest.fixture
+def copy(tmp_path) -> Path:
+    shutil.copy(DDP, tmp_path / "car.toml")
+    shutil.copy(CSV, tmp_path)
+    return tmp_path / "car.toml"
+
+
+def edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new))
+
+
+def error_of(path: Path) -> str:
+    r = runner.invoke(app, ["run", "--powertrain", str(path), "--duration", "5", "--no-figures", "--out",
+                            str(path.parent / "out")])  # fmt: skip
+    assert r.exit_code == 2, r.output
+    lines = [x for x in r.stderr.splitlines() if x.startswith("error: ")]
+    assert len(lines) == 1 and "Traceback" not in r.output
+    return lines[0]
+
+
+def test_the_shipped_ddp_shev_is_the_source_data():
+    pt = load_powertrain("ddp_shev")
+    assert pt.mass_kg == 1200 and pt.road_load.f2_n_per_mps2 == 0.3664 and pt.motor_brake_share == 0.7
+    assert pt.wheel_radius_m == 0.3 and pt.final_drive_ratio == 4.2
+    assert pt.motor.torque_max_nm == 300 and pt.motor.power_max_kw == 85
+    assert len(pt.motor.efficiency.x) == 14 and len(pt.motor.efficiency.y) == 11
+    assert pt.genset.power_max_kw == pytest.approx(54.74358974) and pt.battery.capacity_ah == 21.6
+    assert (DDP.parent / "LICENSE-ddp-shev.txt").read_text().startswith("MIT License")
+
+
+def test_a_file_powertrain_in_a_scenario_and_its_limits(copy):
+    sc = scenario_from_dict({"powertrain": str(copy), "soc_initial": 0.6})
+    assert powertrain_of(sc).name == "ddp_shev"
+    with pytest.raises(ConfigError, match=r"soc_initial: must lie within ddp_shev's SOC window \[0.4, 0.8\]"):
+        powertrain_of(scenario_from_dict({"powertrain": str(copy), "soc_initial": 0.35}))
+    with pytest.raises(ConfigError, match="vehicle: the .vehicle., .engine. and .battery. tables describe the paper"):
+        scenario_from_dict({"powertrain": "ddp_shev", "vehicle": {"mass_kg": 1500.0}})
+    with pytest.raises(ConfigError, match="neither a shipped powertrain"):
+        powertrain_of(scenario_from_dict({"powertrain": "no_such_car"}))
+
+
+CASES = {
+    "axis not increasing": (lambda p: edit(p.parent / CSV.name, "0.0,0.52", "999.0,0.52"),
+                            "[motor] efficiency_file", "row 3: the axis must increase strictly"),
+    "torque axis not increasing": (lambda p: edit(p.parent / CSV.name, "speed_radps,0,30,", "speed_radps,0,0,"),
+                                   "[motor] efficiency_file", "column 3: the axis must increase strictly"),
+    "nan in a table": (lambda p: edit(p, "3.23740854764228,", "nan,"), "[battery] cell_ocv_v", "row 1"),
+    "efficiency above 1": (lambda p: edit(p.parent / CSV.name, "0.0,0.52,0.78", "0.0,1.52,0.78"),
+                           "[motor] efficiency", "row 1, column 1: efficiency 1.52 is outside (0, 1]"),
+    "fuel curve not convex": (lambda p: edit(p, "[0.17999602, 1.685491, 3.17499209]", "[0.18, 3.0, -1.0]"),
+                              "[genset] coefficients_gps", "not convex on its range"),
+    "missing table file": (lambda p: (p.parent / CSV.name).unlink(), "[motor] efficiency_file",
+                           "table file not found"),
+    "negative capacity": (lambda p: edit(p, "capacity_ah = 21.6", "capacity_ah = -21.6"), "[battery] capacity_ah",
+                          "-21.6 is outside (0, inf]"),
+    "unknown field": (lambda p: edit(p, "f0_n = 76.11", "f0_n = 76.11\nf3 = 1.0"), "[road_load] f3", "unknown field"),
+    "unknown model": (lambda p: edit(p, 'model = "polynomial"', 'model = "rotary"'), "[genset] model",
+                      "must be one of affine, polynomial, table, engine_map"),
+    "missing table": (lambda p: edit(p, "[road_load]", "[road_loadx]"), "", "unknown table"),
+    "bad TOML": (lambda p: edit(p, "mass_kg = 1200.0", "mass_kg = = 1200.0"), "", "invalid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bad_powertrain_files_are_one_line_naming_file_table_and_row(copy, case):
+    damage, where, what = CASES[case]
+    damage(copy)
+    line = error_of(copy)
+    assert str(copy) in line and where in line and what in line, line
