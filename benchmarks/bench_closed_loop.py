@@ -24,6 +24,7 @@ from pareto_shev.control import condensed_qp, solvers
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.model.plant import Plant
+from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.evaluation import run as run_loop
 
 
@@ -177,6 +178,22 @@ def main() -> None:
             f"|dJ1|/J1 = {abs(f['J1'] - d['J1']) / f['J1']:.1e}, |dJ2|/J2 = {abs(f['J2'] - d['J2']) / f['J2']:.1e} "
             "(Clarabel at its default tolerances)"
         )
+
+    print(f"\nddp_shev (mapped motor, quadratic genset, OCV(SOC) battery), whole UDDS and WLTC 3b, dense, best of "
+          f"{args.repeats} (ms per step, median):")
+    ddp = base.replace(powertrain="ddp_shev", soc_initial=0.6)
+    for objectives in ("paper", "energy"):
+        sc = with_energy_price(variant(ddp, objectives=objectives, soc_ref=0.6))
+        for cycle_name in ("udds", "wltc3b"):
+            ctrl = MompcController(sc)
+            r = min((timed_run(sc, load_cycle(cycle_name), ctrl) for _ in range(args.repeats)),
+                    key=lambda x: x["total_s"])  # fmt: skip
+            paper = results.get((cycle_name, "dense"))
+            against = f" ({r['step_median_ms'] / paper['step_median_ms']:.2f}x the paper powertrain)" if paper else ""
+            print(f"  {objectives:6s} {cycle_name:6s} total {r['total_s']:.3f} s | step {r['step_median_ms']:.3f} "
+                  f"(p95 {r['step_p95_ms']:.3f}){against} | solver call {r['call_median_ms']:.3f} | linearisation "
+                  f"{r['lin_median_ms']:.3f} | plant {r['plant_median_ms']:.3f} | "
+                  f"{r['solves_per_step']:.2f} solves/step")  # fmt: skip
 
     seg = base.replace(duration_s=args.steps)
     udds = load_cycle("udds")

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control import dp_kernels as kernels
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel
 from pareto_shev.model.powertrain import Powertrain
@@ -118,6 +119,25 @@ def _backward_stage(
     return cost
 
 
+def battery_rows(battery: BatteryModel, grid: np.ndarray, b: _Bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Open-circuit voltage, discharge and charge resistance of each row of ``b`` (for the compiled stage)."""
+    soc = np.zeros(b.lo.size) if battery.soc_independent else grid
+    v = np.asarray(battery.ocv_v(soc), dtype=float) * np.ones(b.lo.size)
+    r_dis = np.asarray(battery.resistance_ohm(soc, np.ones(b.lo.size)), dtype=float) * np.ones(b.lo.size)
+    r_chg = np.asarray(battery.resistance_ohm(soc, -np.ones(b.lo.size)), dtype=float) * np.ones(b.lo.size)
+    return v, r_dis, r_chg
+
+
+def battery_tables(battery: BatteryModel) -> tuple[np.ndarray, ...]:
+    """The battery's V_oc, R_discharge, R_charge against SOC as (x, y) arrays (one point when constant)."""
+    if battery.soc_independent:
+        v = battery.ocv_v(0.5)
+        r_dis, r_chg = battery.resistance_ohm(0.5, 1.0), battery.resistance_ohm(0.5, -1.0)
+        return tuple(np.array([x], dtype=float) for x in (0.0, v, 0.0, r_dis, 0.0, r_chg))
+    tables = (battery.ocv, battery.resistance_discharge, battery.resistance_charge)
+    return tuple(np.asarray(a, dtype=float) for t in tables for a in (t.x, t.y))
+
+
 @dataclass
 class DpPolicy:
     """The cost-to-go of one backward pass and the optimal battery command it implies."""
@@ -152,6 +172,21 @@ class DpPolicy:
         return self.split_kw(t, soc, demand_kw)[0]
 
     def forward(self, demand_kw: np.ndarray, soc_start: float) -> tuple[float, float]:
+        """Apply the policy from ``soc_start`` over the demands: (fuel [g], final SOC) (compiled; see
+        :meth:`forward_numpy`, its reference)."""
+        pt = self.pt
+        b = pt.battery
+        step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
+        fuel, soc, failed = kernels.forward(
+            self.cost_to_go, self.soc_grid, step, self.engine_grid, np.asarray(pt.genset.fuel_gps(self.engine_grid)),
+            np.asarray(demand_kw, dtype=float), float(soc_start), self.scenario.controller.dt_s, b.capacity_c,
+            battery_tables(b), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max), pt.genset.power_max_kw,
+        )  # fmt: skip
+        if failed >= 0:
+            self.split_kw(int(failed), soc, float(demand_kw[failed]))  # raises, naming the step and the SOC
+        return float(fuel), float(soc)
+
+    def forward_numpy(self, demand_kw: np.ndarray, soc_start: float) -> tuple[float, float]:
         """Apply the policy from ``soc_start`` over the demands: (fuel [g], final SOC).
 
         The same split the plant's power manager would apply (engine from the grid, battery the rest
@@ -186,7 +221,9 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
     bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
     fuel = pt.genset.fuel_gps(engine[None, :]) * scenario.controller.dt_s
     dt, capacity = scenario.controller.dt_s, b.capacity_c
+    rows = battery_rows(b, grid, bounds)
+    step = float(grid[1] - grid[0])
     for t in range(n - 1, -1, -1):
-        cost = _backward_stage(grid, float(demand_kw[t]), engine, fuel, ctg[t + 1], bounds, b, dt, capacity)
-        ctg[t] = np.minimum(cost.min(axis=1), INFEASIBLE_G)
+        kernels.backward_stage(grid, step, float(demand_kw[t]), engine, fuel[0], ctg[t + 1], bounds.lo, bounds.hi,
+                               *rows, bounds.row, (dt, capacity), ctg[t])  # fmt: skip
     return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt)

@@ -205,7 +205,7 @@ class TabulatedBattery:
         i = np.asarray(current_a, dtype=float)
         v = self.ocv_v(soc)
         r = np.where(i >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
-        out = (v * i - r * i * i) / 1000.0
+        out = (v * i - r * (i * i)) / 1000.0  # I squared first, as the constant battery's V I - R I^2
         return float(out) if np.ndim(out) == 0 else out
 
     def current_bounds_a(self, soc: float, dt_s: float) -> tuple[float, float]:
