@@ -23,6 +23,7 @@ from pareto_shev.analysis.fronts import (
     knee_row,
     normalised_hypervolume,
     ok_runs,
+    physical_tradeoff,
 )
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import format_weights
@@ -143,6 +144,14 @@ def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
             parts.append(
                 f"The audit flags the knee ({_flags(k)}), but it uses {-extra:.1f} g less equivalent fuel than the "
                 f"pick {tracking} with a DP gap of {k.dp_gap_pct:.2f} %: a trade of tracking for fuel, not waste."
+            )
+    for label, trade in (("", physical_tradeoff(g.ok)), (f" within {PICK_RMS_MAX_MPS} m/s RMS of the best tracking",
+                                                          physical_tradeoff(g.ok, PICK_RMS_MAX_MPS))):  # fmt: skip
+        if trade is not None:
+            parts.append(
+                f"Tracking costs{label}: from the best-tracking run ({trade['tracking_rms_mps']:.3f} m/s RMS, "
+                f"{trade['tracking_fuel_g']:.1f} g equivalent) to the cheapest ({trade['cheapest_rms_mps']:.3f} m/s, "
+                f"{trade['cheapest_fuel_g']:.1f} g) the fuel falls {trade['span_g']:.1f} g ({trade['span_pct']:.2f} %)."
             )
     n_flagged = int((flags != "").sum())
     if n_flagged:
