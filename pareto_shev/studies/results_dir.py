@@ -5,7 +5,8 @@ Layout::
     results.csv          one row per run (objectives, KPIs, weights, status, front membership)
     sweep.json           the definition as run, its run ids, normalisation scales, timings, versions
     runs/<run_id>.json   one record per finished run (written the moment it finishes): the truth
-    runs/<run_id>.trajectory.csv.gz   its trajectory (compact)
+    runs/<run_id>.trajectory.npz      its trajectory (``simulation.trajectory_files``; directories
+                                      written before hold ``.trajectory.csv.gz``, still read)
     .lock                held by the sweep or tuning that is writing into the directory
 
 Every writer goes through a temporary file and a rename, so a killed process leaves either the
@@ -24,6 +25,7 @@ import json
 import os
 import time
 import warnings
+import zipfile
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -39,6 +41,7 @@ from pareto_shev.config.scenario import Scenario, scenario_from_dict
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.run_files import check_writable, write_json
 from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
+from pareto_shev.simulation.trajectory_files import check_npz_bytes, from_npz_bytes
 
 RUN_IDENTITY = (
     "run_id", "group", "cycle", "objective_set", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
@@ -126,7 +129,10 @@ class ResultsDir:
         return self.runs / f"{run_id}.json"
 
     def trajectory_path(self, run_id: str) -> Path:
-        return self.runs / f"{run_id}.trajectory.csv.gz"
+        """Where the run's trajectory is: the npz, or an older directory's csv.gz when only that exists."""
+        npz = self.runs / f"{run_id}.trajectory.npz"
+        legacy = self.runs / f"{run_id}.trajectory.csv.gz"
+        return legacy if legacy.is_file() and not npz.is_file() else npz
 
     def load_record(self, run_id: str) -> dict[str, Any] | None:
         """The stored record of a run, or None when it is missing or damaged (then it runs again).
@@ -155,7 +161,7 @@ class ResultsDir:
         """Store one finished run: its compressed trajectory first, then the record that marks it done."""
         self.runs.mkdir(parents=True, exist_ok=True)
         if trajectory_gz is not None:
-            tp = self.trajectory_path(record["run_id"])
+            tp = self.runs / f"{record['run_id']}.trajectory.npz"
             tmp = tp.with_suffix(f".{os.getpid()}.tmp")
             tmp.write_bytes(trajectory_gz)
             tmp.replace(tp)
@@ -166,6 +172,9 @@ class ResultsDir:
         p = self.trajectory_path(run_id)
         if not p.is_file():
             return f"its trajectory {p.name} is missing"
+        if p.suffix == ".npz":
+            why = check_npz_bytes(p.read_bytes())
+            return None if why is None else f"its trajectory {p.name} is damaged ({why})"
         try:
             gzip.decompress(p.read_bytes())
         except (OSError, EOFError, zlib.error) as exc:
@@ -186,8 +195,12 @@ class ResultsDir:
         if not p.is_file():
             raise ResultsError(f"{p}: the trajectory of run {run_id} is missing; {hint}")
         try:
-            frame = pd.read_csv(io.BytesIO(gzip.decompress(p.read_bytes())), dtype={"solver_status": str})
-        except (OSError, EOFError, zlib.error, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+            if p.suffix == ".npz":
+                frame = from_npz_bytes(p.read_bytes())
+            else:
+                frame = pd.read_csv(io.BytesIO(gzip.decompress(p.read_bytes())), dtype={"solver_status": str})
+        except (OSError, EOFError, zlib.error, ValueError, UnicodeDecodeError, pd.errors.ParserError,
+                zipfile.BadZipFile, KeyError) as exc:  # fmt: skip
             raise ResultsError(f"{p}: damaged trajectory ({type(exc).__name__}); {hint}") from None
         missing = [c for c in TRAJECTORY_REQUIRED if c not in frame.columns]
         if missing or frame.empty:
@@ -215,7 +228,8 @@ class ResultsDir:
             run_id = rec.get("run_id")
             if not isinstance(run_id, str) or rec.get("code") == mine:
                 continue
-            for p in (self.record_path(run_id), self.trajectory_path(run_id)):
+            for p in (self.record_path(run_id), self.runs / f"{run_id}.trajectory.npz",
+                      self.runs / f"{run_id}.trajectory.csv.gz"):  # fmt: skip
                 with contextlib.suppress(FileNotFoundError):
                     p.unlink()
             removed += 1

@@ -11,9 +11,7 @@ process writes files (``studies.executor``), so a Dask cluster needs no shared f
 
 from __future__ import annotations
 
-import gzip
 import hashlib
-import io
 import json
 import time
 from dataclasses import dataclass
@@ -27,6 +25,7 @@ from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
 from pareto_shev.simulation.evaluation import run
 from pareto_shev.simulation.summary import RESULT_KPIS
+from pareto_shev.simulation.trajectory_files import to_npz_bytes
 
 COMPACT_COLUMNS = (
     "time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "accel_mps2",
@@ -147,7 +146,4 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     if s["fallbacks"]:
         record["message"] = (record["message"] + "; " if record["message"] else "") + f"{s['fallbacks']} fallback steps"
     record["wall_time_s"] = time.perf_counter() - started
-    buf = io.BytesIO()
-    with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0) as gz:
-        gz.write(result.trajectory[list(COMPACT_COLUMNS)].to_csv(index=False, float_format="%.7g").encode())
-    return record, buf.getvalue()
+    return record, to_npz_bytes(result.trajectory, COMPACT_COLUMNS)

@@ -8,7 +8,6 @@ it with a one-line warning.
 from __future__ import annotations
 
 import gzip
-import io
 import json
 import shutil
 import signal
@@ -23,6 +22,7 @@ import pytest
 from typer.testing import CliRunner
 
 from pareto_shev.cli import app
+from pareto_shev.simulation.trajectory_files import from_npz_bytes
 from pareto_shev.studies.results_dir import ResultsDir
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
@@ -119,9 +119,9 @@ def test_a_damaged_record_is_run_again_and_counted(sweep_dir, damage):
 def test_a_damaged_or_missing_trajectory_is_named_by_the_report_and_run_again_by_the_sweep(sweep_dir, tmp_path):
     table = pd.read_csv(sweep_dir / "results.csv")
     knee = table[table.is_nondominated].run_id.iloc[0]
-    path = sweep_dir / "runs" / f"{knee}.trajectory.csv.gz"
+    path = sweep_dir / "runs" / f"{knee}.trajectory.npz"
     whole = path.read_bytes()
-    path.write_bytes(whole[: len(whole) // 2])  # truncated: gzip's EOFError must not read as "Aborted!"
+    path.write_bytes(whole[: len(whole) // 2])  # truncated (a gzip's EOFError once read as "Aborted!")
     r = cli("report", sweep_dir, "--out", tmp_path / "rep")
     assert r.exit_code == 2 and path.name in one_line(r) and "Aborted" not in r.output
     path.unlink()
@@ -129,10 +129,32 @@ def test_a_damaged_or_missing_trajectory_is_named_by_the_report_and_run_again_by
     assert r.exit_code == 2 and "missing" in one_line(r) and path.name in one_line(r)
     meta = SweepRunner(sweep_from_dict(TINY), sweep_dir, jobs=1, energy_kpi=False).run().meta
     assert meta["runs_rerun_damaged"] == 1
-    again, before = (pd.read_csv(io.BytesIO(gzip.decompress(b))).drop(columns="solve_time_s")
-                     for b in (path.read_bytes(), whole))  # fmt: skip
+    again, before = (from_npz_bytes(b).drop(columns="solve_time_s") for b in (path.read_bytes(), whole))
     pd.testing.assert_frame_equal(again, before)
     assert cli("report", sweep_dir, "--out", tmp_path / "rep").exit_code == 0
+
+
+def test_an_older_directory_with_csv_gz_trajectories_is_still_read(sweep_dir, tmp_path):
+    rd = ResultsDir(sweep_dir)
+    run_id = pd.read_csv(sweep_dir / "results.csv").run_id.iloc[0]
+    frame = rd.read_trajectory(run_id)
+    (sweep_dir / "runs" / f"{run_id}.trajectory.npz").unlink()
+    legacy = sweep_dir / "runs" / f"{run_id}.trajectory.csv.gz"
+    legacy.write_bytes(gzip.compress(frame.to_csv(index=False, float_format="%.7g").encode()))
+    old = rd.read_trajectory(run_id)
+    assert list(old.columns) == list(frame.columns)
+    np.testing.assert_allclose(old.speed_mps, frame.speed_mps, rtol=1e-6)
+    assert rd.load_record(run_id) is not None  # a legacy trajectory counts as present
+    assert cli("report", sweep_dir, "--out", tmp_path / "rep").exit_code == 0
+
+
+def test_trajectories_are_stored_in_full_precision(sweep_dir):
+    rd = ResultsDir(sweep_dir)
+    run_id = pd.read_csv(sweep_dir / "results.csv").run_id.iloc[0]
+    rec = rd.load_record(run_id)
+    traj = rd.read_trajectory(run_id)
+    fuel = float(np.sum(traj.fuel_rate_gps.iloc[:-1]) * 1.0)
+    assert fuel == rec["fuel_g"]  # to the bit: no text formatting in between
 
 
 def test_cycles_above_the_speed_limit_are_an_error_naming_the_row(tmp_path):

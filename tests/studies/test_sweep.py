@@ -97,7 +97,7 @@ def test_sweep_end_to_end_resume_and_jobs(tmp_path):
     res = again.run()
     assert res.meta["runs_executed_this_call"] == 0
     for rid in a.table.run_id:
-        assert (tmp_path / "a" / "runs" / f"{rid}.trajectory.csv.gz").exists()
+        assert (tmp_path / "a" / "runs" / f"{rid}.trajectory.npz").exists()
     meta = json.loads((tmp_path / "a" / "sweep.json").read_text())
     assert meta["fronts"]["0:udds"]["front_size"] >= 1
 
