@@ -25,6 +25,9 @@ Gaming indicators:
   reference moves faster than 2 m/s and changes speed by less than 0.5 m/s^2 (so lag behind the
   cycle's own accelerations and decelerations does not count), per km driven: the
   accelerate-then-brake cycles that burn charge in losses.
+* steps in a recovery window (:func:`recovery_window`: catching up distance after the powertrain gave all
+  it had and still fell behind) are the powertrain's, not the controller's: their friction and reversals
+  are reported apart (``friction_forced_kj``, ``accel_reversals_forced``, ``recovery_steps``) and not flagged.
 * ``audit_flags``: "" when clean, else comma-separated words: ``reversals`` (>= 1 per km),
   ``avoidable_friction`` (>= 1 kJ), ``overspeed_cycle`` (the cycle asked more than ``vehicle.speed_max_mps``,
   driven only because the scenario set ``drive_overspeed_cycle``).
@@ -45,6 +48,28 @@ CRUISE_MAX_REF_ACCEL_MPS2 = 0.5
 ROOM_MARGIN_KW = 0.05
 FLAG_REVERSALS_PER_KM = 1.0
 FLAG_AVOIDABLE_FRICTION_KJ = 1.0
+LAG_M = 1.0
+"""A recovery window (see :func:`recovery_window`) lasts while the vehicle is more than this off the reference."""
+SATURATION_MARGIN_KW = 0.05
+
+
+def recovery_window(position_error_m: np.ndarray, saturated: np.ndarray, lag_m: float = LAG_M) -> np.ndarray:
+    """Steps spent recovering distance the powertrain could not keep: a window opens at a step where the
+    powertrain gives all it has (``saturated``) while the vehicle falls more than ``lag_m`` behind, and closes
+    when the vehicle is back within ``lag_m`` of the reference (overshoot included) and no longer saturated.
+
+    Braking harder and correcting more to regain that distance is the powertrain's limit, not waste: the audit
+    counts reversals and friction outside these windows only (and reports those inside as forced).
+    """
+    out = np.zeros(len(saturated), dtype=bool)
+    active = False
+    for t, (err, sat) in enumerate(zip(position_error_m, saturated)):
+        if sat and err < -lag_m:
+            active = True
+        elif active and abs(err) <= lag_m and not sat:
+            active = False
+        out[t] = active
+    return out
 
 
 def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVERSAL_ACCEL_MPS2) -> int:
@@ -76,6 +101,12 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     ref_demand = np.array(
         [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
     ) if len(inp) else np.zeros(0)  # fmt: skip
+    # the powertrain at its limit: the acceleration cut, or engine and battery giving all they have
+    pb_hi = np.array([b.power_bounds_kw(s, dt)[1] for s in soc])
+    cut = inp["accel_cut"].fillna(False).to_numpy(bool) if "accel_cut" in inp else np.zeros(len(inp), bool)
+    saturated = cut | (pe + pb >= pt.genset.power_max_kw + pb_hi - SATURATION_MARGIN_KW)
+    es = (traj["position_m"] - traj["ref_position_m"]).to_numpy(float)[:-1]
+    forced = recovery_window(es, saturated)
     room = pb > pb_lo + ROOM_MARGIN_KW
     not_asked = ref_demand >= pb_lo
     # the brake blending's share of every braking is the powertrain's law, not a choice (braking at all is
@@ -83,13 +114,16 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     request = inp["power_request_kw"].to_numpy(float)
     blend = (1.0 - pt.motor_brake_share) * np.maximum(-request, 0.0)
     beyond = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
-    avoidable = float(np.sum(beyond[(beyond > 1e-9) & (room | not_asked)]) * dt)
+    chosen = (beyond > 1e-9) & (room | not_asked)
+    avoidable = float(np.sum(beyond[chosen & ~forced]) * dt)
+    friction_forced = float(np.sum(beyond[chosen & forced]) * dt)
 
     u = inp["accel_mps2"].to_numpy(float)
     distance_km = max(float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0]) / 1000.0, 1e-9)
     cruise = (v_ref[:-1] > REVERSAL_MIN_REF_SPEED_MPS) & (np.abs(a_ref) < CRUISE_MAX_REF_ACCEL_MPS2)
-    rev = reversals(u - a_ref, cruise)
+    rev = reversals(u - a_ref, cruise & ~forced)
     per_km = rev / distance_km
+    rev_forced = reversals(u - a_ref, cruise) - rev
 
     flags = []
     if per_km >= FLAG_REVERSALS_PER_KM:
@@ -106,7 +140,10 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
         "battery_loss_kj": b.loss_kj(current, soc, dt),
         "battery_throughput_kj": float(np.sum(np.abs(pb)) * dt),
         "friction_avoidable_kj": avoidable,
+        "friction_forced_kj": friction_forced,
         "accel_reversals": rev,
         "accel_reversals_per_km": per_km,
+        "accel_reversals_forced": rev_forced,
+        "recovery_steps": int(np.sum(forced)),
         "audit_flags": ",".join(flags),
     }

@@ -60,8 +60,11 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("battery_loss_kj", "kJ", "battery internal loss R I^2"),
     SummaryField("battery_throughput_kj", "kJ", "sum |P_b| dt"),
     SummaryField("friction_avoidable_kj", "kJ", "friction the battery could have absorbed or the cycle did not ask"),
+    SummaryField("friction_forced_kj", "kJ", "friction while recovering distance the powertrain could not keep"),
     SummaryField("accel_reversals", "-", "sign changes of u - a_ref beyond 0.3 m/s^2 while the reference moves"),
     SummaryField("accel_reversals_per_km", "1/km", "accel_reversals per km driven"),
+    SummaryField("accel_reversals_forced", "-", "reversals while recovering distance the powertrain could not keep"),
+    SummaryField("recovery_steps", "-", "steps recovering distance after the powertrain gave all it had"),
     SummaryField("audit_flags", "-", "'' when clean, else reversals and/or avoidable_friction"),
 )
 SUMMARY_NAMES = tuple(f.name for f in SUMMARY_FIELDS)
@@ -71,7 +74,8 @@ RESULT_KPIS = (
     "soc_final", "max_abs_current_a", "rms_speed_error_mps", "max_abs_position_error_m", "final_position_error_m",
     "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps", "steps", "distance_m",
     "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct", "energy_kpi_message",
-    "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "battery_throughput_kj",
+    "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "friction_forced_kj",
+    "accel_reversals_forced", "recovery_steps", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
     "audit_flags",
 )  # fmt: skip
