@@ -396,10 +396,13 @@ def nlp_check(
 def report(
     results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Report directory [reports/NAME].")] = None,
+    all_runs: Annotated[
+        bool, typer.Option(help="Carry every run's Figures 3-5 (default: the front, the pick and the knee).")
+    ] = False,
 ) -> None:
     """Write index.html and PNG figures for a sweep (works offline from file://)."""
 
-    index = ps.build_report(results_dir, out or Path("reports") / results_dir.name)
+    index = ps.build_report(results_dir, out or Path("reports") / results_dir.name, all_runs=all_runs)
     typer.echo(str(index.resolve()))
 
 

@@ -17,21 +17,30 @@ from jinja2 import Environment, PackageLoader
 from markupsafe import Markup
 
 from pareto_shev.analysis.fronts import (
-    HV_REFERENCE,
     front_objectives,
     front_rows,
     knee_row,
-    normalised_hypervolume,
     ok_runs,
-    physical_tradeoff,
 )
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.config.weights import format_weights
-from pareto_shev.report.interactive import front_div, run_page, write_plotlyjs
+from pareto_shev.report.answer import (
+    PICK_RMS_ABOVE_BEST_MPS,
+    answer_sentences,
+    answer_table,
+    flagged_table,
+    flags_of,
+    pick_row,
+    roles,
+    tracking_bound_mps,
+    weights_text,
+)
+from pareto_shev.report.interactive import front_div, write_plotlyjs
 from pareto_shev.report.run_figures import write_run_figures
+from pareto_shev.report.run_viewer import write_run_data, write_viewer
 from pareto_shev.report.sweep_figures import (
     FrontView,
     baselines_figure,
+    exploration_figure,
     front_figure,
     pairs_figure,
     physical_figure,
@@ -80,99 +89,6 @@ def _drivers_text(g: FrontView) -> str:
     )
 
 
-PICK_RMS_MAX_MPS = 0.10
-"""The run a user would pick: least equivalent fuel among clean runs with at most this RMS speed error."""
-
-
-def _w(r: pd.Series) -> str:
-    return format_weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal)
-
-
-def _flags(r: pd.Series) -> str:
-    v = r.get("audit_flags", "")
-    return "" if pd.isna(v) else str(v)
-
-
-def _kpis(r: pd.Series) -> str:
-    text = f"RMS speed error {r.rms_speed_error_mps:.3f} m/s, fuel {r.fuel_g:.1f} g"
-    if pd.notna(r.get("fuel_equivalent_g", np.nan)):
-        text += (f", equivalent fuel {r.fuel_equivalent_g:.1f} g (DP gap {r.dp_gap_pct:.2f} %: fuel lost by the "
-                 f"energy management on its own speed trace)")  # fmt: skip
-    text += f", final SOC {r.soc_final:.3f}"
-    if _flags(r):
-        text += (
-            f"; AUDIT: {_flags(r)} ({r.accel_reversals_per_km:.1f} reversals/km, "
-            f"{r.friction_avoidable_kj:.0f} kJ avoidable friction)"
-        )
-    return text
-
-
-def _answer_text(g: FrontView, distance_m: dict[str, float]) -> str:
-    if g.knee is None or g.front.empty:
-        return "No successful run, so no front: see the failures below."
-    k, (x, y) = g.knee, g.objectives
-    dist = distance_m.get(g.key, float("nan"))
-    hv = normalised_hypervolume(np.array(g.ok[[x, y]], dtype=float))
-    flags = g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str)
-    p = _pick(g)
-    parts = []
-    if p is not None:
-        n_pool = int(((flags == "") & (g.ok.rms_speed_error_mps <= PICK_RMS_MAX_MPS)).sum())
-        parts.append(
-            f"Judged on physical KPIs, the run to pick is weights {_w(p)}: the least equivalent fuel among the "
-            f"{n_pool} runs that track within {PICK_RMS_MAX_MPS} m/s RMS and pass the behaviour audit: "
-            f"{_kpis(p)} ({liters_per_100km(p.fuel_equivalent_g, dist):.2f} L/100 km equivalent)."
-        )
-    else:
-        parts.append(f"No run tracks within {PICK_RMS_MAX_MPS} m/s RMS, passes the audit and has the energy KPI.")
-    parts.append(f"The knee of P1 ({x}, {y}) is at weights {_w(k)}: {_kpis(k)}.")
-    if _flags(k) and p is not None:
-        extra = k.fuel_equivalent_g - p.fuel_equivalent_g
-        d_rms = k.rms_speed_error_mps - p.rms_speed_error_mps
-        tracking = (
-            f"while tracking worse (+{d_rms:.3f} m/s RMS)"
-            if d_rms > 0
-            else f"for {-d_rms:.3f} m/s less RMS speed error"
-        )
-        if extra > 0:
-            parts.append(
-                f"The knee gains {y} by wasting energy: the audit flags it ({_flags(k)}), and it uses {extra:.1f} g "
-                f"({100 * extra / p.fuel_equivalent_g:.1f} %) more equivalent fuel than the pick {tracking}. "
-                "Do not take it as the answer."
-            )
-        else:
-            parts.append(
-                f"The audit flags the knee ({_flags(k)}), but it uses {-extra:.1f} g less equivalent fuel than the "
-                f"pick {tracking} with a DP gap of {k.dp_gap_pct:.2f} %: a trade of tracking for fuel, not waste."
-            )
-    for label, trade in (("", physical_tradeoff(g.ok)), (f" within {PICK_RMS_MAX_MPS} m/s RMS of the best tracking",
-                                                          physical_tradeoff(g.ok, PICK_RMS_MAX_MPS))):  # fmt: skip
-        if trade is not None:
-            parts.append(
-                f"Tracking costs{label}: from the best-tracking run ({trade['tracking_rms_mps']:.3f} m/s RMS, "
-                f"{trade['tracking_fuel_g']:.1f} g equivalent) to the cheapest ({trade['cheapest_rms_mps']:.3f} m/s, "
-                f"{trade['cheapest_fuel_g']:.1f} g) the fuel falls {trade['span_g']:.1f} g ({trade['span_pct']:.2f} %)."
-            )
-    n_flagged = int((flags != "").sum())
-    if n_flagged:
-        worst = g.ok[flags != ""].sort_values("accel_reversals_per_km", ascending=False).head(5)
-        listed = "; ".join(f"{_w(r)}: {_flags(r)}" for _, r in worst.iterrows())
-        parts.append(f"The audit flags {n_flagged} of {len(g.ok)} runs (the worst: {listed}).")
-    parts.append(
-        f"{len(g.front)} of {len(g.ok)} successful runs are non-dominated in ({x}, {y}); normalised hypervolume "
-        f"{hv:.4f} (objectives scaled to [0, 1] by this group's runs, reference ({HV_REFERENCE}, {HV_REFERENCE}))."
-    )
-    return " ".join(parts)
-
-
-def _pick(g: FrontView) -> pd.Series | None:
-    """The run a user would pick (see ``PICK_RMS_MAX_MPS``), or None."""
-    flags = g.ok.get("audit_flags", pd.Series("", index=g.ok.index)).fillna("").astype(str)
-    has_kpi = g.ok.get("fuel_equivalent_g", pd.Series(np.nan, index=g.ok.index)).notna()
-    pool = g.ok[(flags == "") & has_kpi & (g.ok.rms_speed_error_mps <= PICK_RMS_MAX_MPS)]
-    return None if pool.empty else pool.sort_values("fuel_equivalent_g").iloc[0]
-
-
 def _fuel_split_table(groups: list[FrontView], cycle_energy: dict[str, Any]) -> str:
     """Every front run (and the pick) split into fuel for the cycle, for its driving style, and lost by EM."""
     rows = []
@@ -180,7 +96,7 @@ def _fuel_split_table(groups: list[FrontView], cycle_energy: dict[str, Any]) -> 
         ref = cycle_energy.get(g.key, {}).get("fuel_charge_sustaining_g")
         if ref is None or "fuel_equivalent_g" not in g.ok:
             continue
-        picked = _pick(g)
+        picked = pick_row(g)
         chosen = g.front if picked is None else pd.concat([g.front, picked.to_frame().T])
         for _, r in chosen.drop_duplicates("run_id").iterrows():
             if pd.isna(r.fuel_equivalent_g):
@@ -196,7 +112,7 @@ def _fuel_split_table(groups: list[FrontView], cycle_energy: dict[str, Any]) -> 
                     "+ driving style [g]": r.dp_fuel_charge_sustaining_g - ref,
                     "+ energy management [g]": r.fuel_equivalent_g - r.dp_fuel_charge_sustaining_g,
                     "DP gap [%]": r.dp_gap_pct,
-                    "audit flags": _flags(r),
+                    "audit flags": flags_of(r),
                     "run_id": r.run_id,
                 }
             )  # fmt: skip
@@ -222,7 +138,7 @@ def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule
                     "SOC-corrected fuel [g]": r.fuel_corrected_g,
                     "equivalent fuel [g]": r.get("fuel_equivalent_g", np.nan),
                     "DP gap [%]": r.get("dp_gap_pct", np.nan),
-                    "audit flags": _flags(r),
+                    "audit flags": flags_of(r),
                     "final SOC": r.soc_final,
                     "max |I_b| [A]": r.max_abs_current_a,
                     "RMS speed error [m/s]": r.rms_speed_error_mps,
@@ -273,30 +189,15 @@ def _baselines_table(base: pd.DataFrame) -> str:
 
 
 def _exploration_text(meta: dict[str, Any], labels: dict[str, str]) -> str:
-    """How an adaptive sweep explored: hypervolume after each round and why each group stopped."""
+    """How an adaptive sweep explored: its rule and budget, and why each group stopped (the trail is a figure)."""
     adaptive = meta.get("adaptive")
     if not adaptive:
         return ""
-    parts = []
-    for key, reason in adaptive.get("stop_reason", {}).items():
-        hv = [r["hypervolume"].get(key) for r in adaptive.get("rounds", []) if r["hypervolume"].get(key) is not None]
-        runs = adaptive["rounds"][-1]["runs"].get(key) if adaptive.get("rounds") else None
-        trail = " -> ".join(f"{v:.3f}" for v in hv)
-        parts.append(
-            f"{labels.get(key, key)}: {runs} runs, front hypervolume after each round {trail}; stopped: {reason}"
-        )
-    plane = {"P1": "each group's P1", "physical": "the physical pair (RMS speed error, equivalent fuel)",
-             "both": "each group's P1 and the physical pair (RMS speed error, equivalent fuel)"}  # fmt: skip
-    where = plane.get(adaptive.get("refine_on", "P1"), "each group's P1")
-    end = ", extending the front's economical end" if adaptive.get("extend") else ""
-    scored = "physical" if adaptive.get("refine_on") == "physical" else "P1"
-    return (
-        f"Explored adaptively ({adaptive.get('rule')} rule, budget {adaptive.get('budget')} runs per group, "
-        f"new weights in the largest gaps of {where}{end}; hypervolumes are of the {scored} front normalised by "
-        "its own extremes, so a round that extends the front can lower them). "
-        + "; ".join(parts)
-        + "."
-    )
+    last = (adaptive.get("rounds") or [{}])[-1].get("runs", {})
+    stops = "; ".join(f"{labels.get(k, k)}: {last.get(k, '?')} runs, {reason}"
+                      for k, reason in adaptive.get("stop_reason", {}).items())  # fmt: skip
+    return (f"Explored adaptively ({adaptive.get('rule')} rule, up to {adaptive.get('budget')} runs per group, new "
+            f"weights in the largest gaps of the front ({adaptive.get('refine_on')})). Stopped: {stops}.")  # fmt: skip
 
 
 def _tune_text(doc: dict[str, Any] | None) -> str:
@@ -383,92 +284,114 @@ def _schedule_text(doc: dict[str, Any] | None, fixed: dict[str, Any] | None) -> 
     return text
 
 
-def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
-    """Write ``index.html`` and its PNGs for the sweep in ``results_dir``; returns the page's path.
+def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool = False) -> Path:
+    """Write ``index.html``, its PNGs and the run viewer for the sweep in ``results_dir``; returns the page's path.
 
-    Every template is autoescaped: text from the results (sweep and cycle names, messages, scenario
-    values) reaches the page as text; only HTML the package built itself (its tables, whose cells
-    pandas escapes) is marked safe.
+    The page opens with the answer per group as a table (``report.answer``). Run data for the viewer is written
+    for the runs that matter (the front, the pick, the knee), or for every run with ``all_runs``. Every template
+    is autoescaped: text from the results reaches the page as text; only HTML the package built itself (its
+    tables, whose cells pandas escapes) is marked safe.
     """
     results = ResultsDir(results_dir)
     out_dir = Path(out_dir)
     table = results.load_results()
     check_writable(out_dir)
     meta = results.meta()
+    groups = _views(table, results.group_labels())
+    labels = {g.key: g.label for g in groups}
+    write_plotlyjs(out_dir)
+    write_viewer(out_dir)
+    _write_run_data(results, groups, out_dir, all_runs)
     schedule_doc = results.read_json("tune_schedule.json")
-    schedule = _schedule_point(schedule_doc)
+    views = [_group_view(results, g, i, out_dir, _schedule_point(schedule_doc)) for i, g in enumerate(groups)]
+    picks = {g.key: (pick_row(g), tracking_bound_mps(g)) for g in groups}
+    page = _render(results, table, meta, groups, views, out_dir, {
+        "physical_png": "physical.png" if physical_figure(groups, out_dir / "physical.png", picks) else None,
+        "exploration_png": "exploration.png" if exploration_figure(meta.get("adaptive") or {}, labels,
+                                                                  out_dir / "exploration.png") else None,
+        "schedule_doc": schedule_doc,
+    })  # fmt: skip
+    index = out_dir / "index.html"
+    index.write_text(page)
+    return index
+
+
+def _write_run_data(results: ResultsDir, groups: list[FrontView], out_dir: Path, all_runs: bool) -> None:
+    """``runs/RUN_ID.js`` of every run the report carries (a missing or damaged trajectory is an error naming it)."""
+    for g in groups:
+        if g.ok.empty:
+            continue
+        carried = g.rows[g.rows.status == "ok"] if all_runs else pd.concat([g.front, *[r.to_frame().T for _, r in
+                                                                                        roles(g)]])  # fmt: skip
+        for _, r in carried.drop_duplicates("run_id").iterrows():
+            traj = results.read_trajectory(r.run_id)
+            write_run_data(traj, r.run_id, f"{g.label}: run {r.run_id}, weights {weights_text(r)}", out_dir)
+
+
+def _group_view(results: ResultsDir, g: FrontView, i: int, out_dir: Path, schedule: dict[str, Any] | None) -> dict:
+    """One group's part of the page: its answer, its figures and the Figures 3-5 of its pick and knee."""
+    sched = schedule if schedule and schedule.get("group_key") == g.key else None
+    pngs = {"front_png": f"front_{i}.png", "ternary_png": f"weights_{i}.png", "pairs_png": f"objectives_{i}.png"}
+    if not g.ok.empty:
+        front_figure(g, out_dir / pngs["front_png"], sched)
+        ternary_figure(g, out_dir / pngs["ternary_png"])
+        pairs_figure(g, out_dir / pngs["pairs_png"])
+    baselines = results.read_csv("baselines.csv")
+    base_png = None
+    if baselines is not None and "fuel_g" in baselines.columns and not g.ok.empty:
+        group, cycle = parse_group_key(g.key)
+        mine = baselines[(baselines.group == group) & (baselines.cycle == cycle)]
+        mine = mine[pd.to_numeric(mine.fuel_g, errors="coerce").notna()]
+        if not mine.empty:
+            base_png = f"baselines_{i}.png"
+            baselines_figure(g, mine, out_dir / base_png)
+    scenario = results.group_scenarios().get(g.key, default_scenario())
+    runs = []
+    for j, (role, row) in enumerate((role, row) for role, row in roles(g) if role == "pick" or role.startswith("knee")):
+        title = f"{role}, weights {weights_text(row)}"
+        paths = write_run_figures(results.read_trajectory(row.run_id), scenario, out_dir, prefix=f"g{i}_r{j}_",
+                                  title=title)  # fmt: skip
+        runs.append({"title": title, "images": [p.name for p in paths]})
+    answer = answer_table(g)
+    flagged = flagged_table(g)
+    return {
+        "key": g.key, "label": g.label, "answer_sentences": answer_sentences(g), **pngs,
+        "answer_table": Markup(_html_table(answer, f"answer_{i}")) if not answer.empty else "",
+        "flagged_table": Markup(_html_table(flagged, f"flagged_{i}")) if not flagged.empty else "",
+        "n_flagged": len(flagged), "n_ok": len(g.ok), "drivers": _drivers_text(g), "runs": runs,
+        "has_schedule": sched is not None, "baselines_png": base_png,
+    }  # fmt: skip
+
+
+def _html_table(df: pd.DataFrame, table_id: str) -> str:
+    return df.to_html(index=False, classes="sortable", float_format=lambda x: f"{x:.4g}", border=0, table_id=table_id,
+                      na_rep="")  # fmt: skip
+
+
+def _render(results: ResultsDir, table: pd.DataFrame, meta: dict[str, Any], groups: list[FrontView], views: list,
+            out_dir: Path, extra: dict[str, Any]) -> str:  # fmt: skip
+    schedule_doc = extra["schedule_doc"]
     baselines = results.read_csv("baselines.csv")
     if baselines is not None and "fuel_g" in baselines.columns:
         baselines = baselines[pd.to_numeric(baselines.fuel_g, errors="coerce").notna()]
-    out_dir.mkdir(parents=True, exist_ok=True)
-    groups = _views(table, results.group_labels())
-    physical_png = "physical.png" if physical_figure(groups, out_dir / "physical.png") else None
-    write_plotlyjs(out_dir)
-    interactive = []
-    for i, g in enumerate(groups):
-        if g.ok.empty:
-            continue
-        interactive.append(front_div(g, f"interactive_{i}"))
-        for _, r in g.rows[g.rows.status == "ok"].iterrows():
-            traj = results.read_trajectory(r.run_id)  # missing or damaged: an error naming the file
-            run_page(traj, f"{g.label}: run {r.run_id}, weights {_w(r)}", out_dir / "runs" / f"{r.run_id}.html")
-    scenarios = results.group_scenarios()
-    distance_m: dict[str, float] = {}
-    views = []
-    for i, g in enumerate(groups):
-        front_png, ternary_png, pairs_png = f"front_{i}.png", f"weights_{i}.png", f"objectives_{i}.png"
-        sched = schedule if schedule and schedule.get("group_key") == g.key else None
-        if not g.ok.empty:
-            front_figure(g, out_dir / front_png, sched)
-            ternary_figure(g, out_dir / ternary_png)
-            pairs_figure(g, out_dir / pairs_png)
-        base_png = None
-        if baselines is not None and not g.ok.empty:
-            group, cycle = parse_group_key(g.key)
-            mine = baselines[(baselines.group == group) & (baselines.cycle == cycle)]
-            if not mine.empty:
-                base_png = f"baselines_{i}.png"
-                baselines_figure(g, mine, out_dir / base_png)
-        runs = []
-        if g.knee is not None:
-            scenario = scenarios.get(g.key, default_scenario())
-            x, y = g.objectives
-            picks = [("knee", g.knee), (f"lowest {x} (tracking end)", g.front.sort_values(x).iloc[0])]
-            picks.append((f"lowest {y} (energy end)", g.front.sort_values(y).iloc[0]))
-            for j, (title, row) in enumerate(picks):
-                traj = results.read_trajectory(row.run_id)
-                distance_m.setdefault(g.key, float(traj.ref_position_m.iloc[-1]))
-                w = _w(row)
-                paths = write_run_figures(traj, scenario, out_dir, prefix=f"g{i}_r{j}_", title=f"{title}, weights {w}")
-                runs.append({"title": f"{title}, weights {w}", "images": [p.name for p in paths]})
-        views.append(
-            {
-                "label": g.label,
-                "answer": _answer_text(g, distance_m),
-                "front_png": front_png,
-                "ternary_png": ternary_png,
-                "pairs_png": pairs_png,
-                "drivers": _drivers_text(g),
-                "runs": runs,
-                "has_schedule": sched is not None,
-                "baselines_png": base_png,
-            }
-        )
+    distance_m = {g.key: float(g.ok.distance_m.iloc[0]) if "distance_m" in g.ok and len(g.ok) else float("nan")
+                  for g in groups}  # fmt: skip
     env = Environment(loader=PackageLoader("pareto_shev.report", "templates"), autoescape=True)
     first_scenario = next(iter(meta.get("group_scenarios", {}).values()), {})
-    page = env.get_template("report.html.j2").render(
+    return env.get_template("report.html.j2").render(
         name=meta.get("name", results.path.name),
         generated=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         results_dir=str(results.path),
         groups=views,
-        physical_png=physical_png,
-        interactive=Markup("".join(interactive)),
+        physical_png=extra["physical_png"],
+        exploration_png=extra["exploration_png"],
+        interactive=Markup("".join(front_div(g, f"interactive_{i}") for i, g in enumerate(groups) if not g.ok.empty)),
         failures_text=_failures_text(table),
         schedule_text=_schedule_text(schedule_doc, results.read_json("tune.json")),
         tune_text=_tune_text(results.read_json("tune.json")),
         exploration_text=_exploration_text(meta, {g.key: g.label for g in groups}),
         baselines_table=Markup(_baselines_table(baselines)) if baselines is not None and len(baselines) else "",
-        front_table=Markup(_front_table(groups, distance_m, schedule)),
+        front_table=Markup(_front_table(groups, distance_m, _schedule_point(schedule_doc))),
         fuel_split_table=Markup(_fuel_split_table(groups, meta.get("cycle_energy", {}))),
         fuel_density=FUEL_DENSITY_KG_PER_L,
         versions=", ".join(f"{k} {v}" for k, v in meta.get("versions", {}).items()),
@@ -476,7 +399,5 @@ def build_report(results_dir: str | Path, out_dir: str | Path) -> Path:
         normalisation=meta.get("normalisation_note", meta.get("normalisation", "unknown")),
         definition=json.dumps(meta.get("definition", {}), indent=2),
         scenario=json.dumps(first_scenario, indent=2),
+        pick_rms_above_best=PICK_RMS_ABOVE_BEST_MPS,
     )
-    index = out_dir / "index.html"
-    index.write_text(page)
-    return index

@@ -1,5 +1,5 @@
 """The interactive front (plotly, offline): hover a run for its weights and KPIs, click it for its
-Figures 3 to 5. The page loads ``plotly.min.js`` from beside it (the bundle plotly ships), so it
+Figures 3 to 5 (``report.run_viewer``). The page loads ``plotly.min.js`` from beside it (the bundle plotly ships), so it
 works from ``file://`` with nothing fetched; the PNG figures stay for print.
 """
 
@@ -13,7 +13,6 @@ import pandas as pd
 import plotly.graph_objects as go
 import plotly.io as pio
 from plotly.offline import get_plotlyjs
-from plotly.subplots import make_subplots
 
 from pareto_shev.report.sweep_figures import AXIS_LABELS, FrontView
 
@@ -29,7 +28,7 @@ CUSTOM = ("run_id", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal", "J1", 
           "fuel_g", "fuel_equivalent_g", "soc_final", "audit_flags")  # fmt: skip
 CLICK = (
     "var plot = document.getElementById('{plot_id}');"
-    "plot.on('plotly_click', function (e) {{ window.location.href = 'runs/' + e.points[0].customdata[0] + '.html'; }});"
+    "plot.on('plotly_click', function (e) {{ window.location.href = 'run.html?run=' + e.points[0].customdata[0]; }});"
 )
 
 
@@ -77,23 +76,3 @@ def front_div(g: FrontView, div_id: str) -> str:
     )  # fmt: skip
     return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id,
                        post_script=CLICK.format(plot_id=div_id))  # fmt: skip
-
-
-def run_page(traj: pd.DataFrame, title: str, path: Path) -> None:
-    """A run's Figures 3 to 5 (distance and speed, power split, SOC and current and fuel) as one page."""
-    titles = ("distance [km]", "speed [m/s]", "power [kW]", "SOC [-]", "fuel rate [g/s]")
-    fig = make_subplots(rows=5, cols=1, shared_xaxes=True, vertical_spacing=0.03, subplot_titles=titles)
-    t = traj.time_s
-    lines = [
-        (1, traj.ref_position_m / 1000, "reference distance"), (1, traj.position_m / 1000, "distance"),
-        (2, traj.ref_speed_mps, "reference speed"), (2, traj.speed_mps, "speed"),
-        (3, traj.power_request_kw, "P_r"), (3, traj.battery_power_kw, "P_b"), (3, traj.engine_power_kw, "P_e"),
-        (3, traj.brake_power_kw, "friction"), (4, traj.soc, "SOC"), (5, traj.fuel_rate_gps, "fuel rate"),
-    ]  # fmt: skip
-    for row, series, name in lines:
-        fig.add_trace(go.Scatter(x=t, y=series, mode="lines", name=name, line={"width": 1}), row=row, col=1)
-    fig.update_layout(title=html.escape(title), height=1100)
-    fig.update_xaxes(title_text="time [s]", row=5, col=1)
-    body = pio.to_html(fig, include_plotlyjs="../plotly.min.js", full_html=True)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(body.replace("<head>", '<head><meta charset="utf-8">', 1))

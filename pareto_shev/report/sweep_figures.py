@@ -70,34 +70,60 @@ def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> N
     fig.savefig(path, dpi=100)
 
 
-def physical_figure(groups: list[FrontView], path: Path, rms_max_mps: float = 0.5) -> bool:
-    """Every group's runs in the physical plane (RMS speed error, equivalent fuel), side by side.
-
-    Runs with an RMS speed error above ``rms_max_mps`` (they hardly drive the cycle) are left out of
-    the view. Returns False when no run has the energy KPI.
-    """
+def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
+    """Every group's admissible runs in the physical plane (RMS speed error, equivalent fuel), side by side, with
+    the pick and its tracking bound (``picks``: group key -> (pick, bound)). False when no run has the KPI."""
     shown = [g for g in groups if "fuel_equivalent_g" in g.ok and g.ok.fuel_equivalent_g.notna().any()]
     if not shown:
         return False
-    fig = Figure(figsize=(7.5 * len(shown), 5))
-    axes = np.atleast_1d(fig.subplots(1, len(shown), sharey=True))
+    fig = Figure(figsize=(5.5 * len(shown), 4.2))
+    axes = np.atleast_1d(fig.subplots(1, len(shown)))
     for ax, g in zip(axes, shown):
-        ok = g.ok[(g.ok.rms_speed_error_mps <= rms_max_mps) & g.ok.fuel_equivalent_g.notna()]
+        ok = g.ok[g.ok.fuel_equivalent_g.notna()]
         flags = ok.get("audit_flags", pd.Series("", index=ok.index)).fillna("").astype(str) != ""
         ax.scatter(ok.rms_speed_error_mps[~flags], ok.fuel_equivalent_g[~flags], s=22, c="C0", label="clean runs")
         ax.scatter(ok.rms_speed_error_mps[flags], ok.fuel_equivalent_g[flags], s=36, marker="x", c="C1",
                    label="audit flags")  # fmt: skip
-        if g.knee is not None and g.knee.rms_speed_error_mps <= rms_max_mps:
+        if g.knee is not None:
             ax.plot([g.knee.rms_speed_error_mps], [g.knee.fuel_equivalent_g], "*", color="C3", ms=16,
                     label=f"knee of P1 ({g.objectives[0]}, {g.objectives[1]})")  # fmt: skip
+        pick, bound = picks.get(g.key, (None, float("nan")))
+        if np.isfinite(bound):
+            ax.axvline(bound, color="C2", ls="--", lw=1, label=f"pick's tracking bound {bound:.3f} m/s")
+        if pick is not None:
+            ax.plot([pick.rms_speed_error_mps], [pick.fuel_equivalent_g], "D", color="C2", ms=9, label="pick")
+        if _log_if_wide(ok.rms_speed_error_mps.to_numpy()):
+            ax.set_xscale("log")
         ax.set_xlabel(AXIS_LABELS["rms_speed_error_mps"])
-        ax.set_title(g.label)
+        ax.set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
+        ax.set_title(g.label, fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[0].set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
-    fig.suptitle(f"Tracking against equivalent fuel (runs with RMS speed error <= {rms_max_mps} m/s)")
+        ax.legend(fontsize=7)
+    fig.suptitle("Tracking against equivalent fuel: every admissible run")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
+    return True
+
+
+def exploration_figure(adaptive: dict[str, Any], labels: dict[str, str], path: Path) -> bool:
+    """The adaptive sweep's trail: each group's front hypervolume (normalised by its own extremes) after each
+    round against the runs so far. False when the sweep was not adaptive."""
+    rounds = adaptive.get("rounds") or []
+    if not rounds:
+        return False
+    fig = Figure(figsize=(6, 3))
+    ax = fig.subplots()
+    for key in adaptive.get("stop_reason", {}) or rounds[-1]["runs"]:
+        pts = [(r["runs"].get(key), r["hypervolume"].get(key)) for r in rounds]
+        pts = [(n, hv) for n, hv in pts if n is not None and hv is not None]
+        if pts:
+            ax.plot(*zip(*pts), "o-", ms=3, label=labels.get(key, key))
+    ax.set_xlabel("closed loops run in the group")
+    ax.set_ylabel("front hypervolume (self-normalised)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
     return True
 
 

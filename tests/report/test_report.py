@@ -18,7 +18,7 @@ from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 TINY = {"name": "tiny", "cycles": ["udds"], "duration_s": 40, "weights": {"source": "lattice", "step": 0.5}}
-SECTIONS = ("answer", "front", "weights", "objectives", "runs", "table", "provenance")
+SECTIONS = ("answer", "flagged", "study", "front", "weights", "objectives", "runs", "table", "provenance")
 
 
 class _Collect(HTMLParser):
@@ -62,8 +62,10 @@ def test_report_sections_images_and_table(sweep_dir, tmp_path):
     table = pd.read_csv(sweep_dir / "results.csv")
     assert parser.rows - 1 == len(pareto_front(table))
     text = index.read_text()
-    assert "The knee of P1 (J1, J2) is at weights" in text and "All 6 runs succeeded" in text
-    assert "Judged on physical KPIs" in text or "No run tracks within" in text
+    assert 'id="answer_0"' in text and "knee of P1 (J1, J2)" in text and "All 6 runs succeeded" in text
+    assert "Pick (" in text or "there is no pick" in text
+    # the answer table comes first: before the interactive front, the figures and the front table
+    assert text.index('id="answer_0"') < text.index('id="interactive"') < text.index('id="front"')
 
 
 def test_report_with_failed_runs(tmp_path, monkeypatch):
@@ -205,15 +207,16 @@ def test_report_says_when_the_knee_games_its_objective(tmp_path):
     assert (ok.dp_fuel_charge_sustaining_g > 0.98 * reference["fuel_charge_sustaining_g"]).all()
     text = build_report(out, tmp_path / "rep").read_text()
     assert 'id="fuel_split"' in text
-    assert "The knee gains J2 by wasting energy" in text
+    assert "The knee is flagged (" in text and "do not take it" in text
     # the pick, found here from the table by the report's stated rule: least equivalent fuel among the
-    # runs with RMS speed error <= 0.10 m/s and no audit flag
+    # admissible runs with no audit flag that track within 0.1 m/s RMS of the group's best
     table = pd.read_csv(out / "results.csv")
-    pool = table[(table.status == "ok") & table.is_admissible & (table.rms_speed_error_mps <= 0.10)
-                 & table.audit_flags.isna()]  # fmt: skip
+    admissible = table[(table.status == "ok") & table.is_admissible]
+    bound = admissible.rms_speed_error_mps.min() + 0.10
+    pool = admissible[(admissible.rms_speed_error_mps <= bound) & admissible.audit_flags.isna()]
     pick = pool.sort_values("fuel_equivalent_g").iloc[0]
     expected = format_weights(pick.alpha1_nominal, pick.alpha2_nominal, pick.alpha3_nominal)
-    assert f"the run to pick is weights {expected}" in text
+    assert f"Pick {expected}:" in text and f"(RMS &lt;= {bound:.3f} m/s)" in text
 
 
 def test_interactive_front_renders_one_marker_per_run(sweep_dir, tmp_path):
@@ -223,9 +226,9 @@ def test_interactive_front_renders_one_marker_per_run(sweep_dir, tmp_path):
     ok = table[table.status == "ok"]
     page = index.read_text()
     assert 'src="plotly.min.js"' in page and "cdn.plot.ly" not in page and "https://" not in page.split("<body")[0]
-    for run_id in ok.run_id:  # every run has its page of Figures 3-5
-        run_page = (index.parent / "runs" / f"{run_id}.html").read_text()
-        assert 'src="../plotly.min.js"' in run_page
+    carried = set(table[table.is_nondominated].run_id)  # the front's runs (and the pick and knee) are carried
+    assert carried and all((index.parent / "runs" / f"{r}.js").is_file() for r in carried)
+    assert 'src="plotly.min.js"' in (index.parent / "run.html").read_text()
     if browser is None:
         pytest.skip("SKIPPED: Chromium is not installed; the page's files were checked, not its rendering")
     dom = _dump_dom(browser, index, tmp_path / "p", 10000)

@@ -1,0 +1,126 @@
+"""The report's answer for one front: which run to pick and why, as a table first and a few sentences.
+
+The pick is the least ``fuel_equivalent_g`` among the admissible runs the audit passes whose RMS speed
+error is within ``PICK_RMS_ABOVE_BEST_MPS`` of the best the group's admissible runs achieve: the bound
+is relative to what the powertrain can do on that cycle (on UDDS the paper powertrain tracks to about
+0.06 m/s, on US06 to 1.15 m/s), so every cycle has an answer, and the answer says the bound it used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from pareto_shev.analysis.fronts import physical_tradeoff
+from pareto_shev.config.weights import format_weights
+from pareto_shev.report.sweep_figures import FrontView
+
+PICK_RMS_ABOVE_BEST_MPS = 0.10
+"""The pick tracks within this of the group's best admissible RMS speed error [m/s]."""
+
+
+def weights_text(r: pd.Series) -> str:
+    return format_weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal)
+
+
+def flags_of(r: pd.Series) -> str:
+    v = r.get("audit_flags", "")
+    return "" if pd.isna(v) else str(v)
+
+
+def _flags(rows: pd.DataFrame) -> pd.Series:
+    return rows.get("audit_flags", pd.Series("", index=rows.index)).fillna("").astype(str)
+
+
+def tracking_bound_mps(g: FrontView) -> float:
+    """The pick's tracking bound: the group's best admissible RMS speed error plus ``PICK_RMS_ABOVE_BEST_MPS``."""
+    rms = pd.to_numeric(g.ok.get("rms_speed_error_mps", pd.Series(dtype=float)), errors="coerce")
+    return float(rms.min()) + PICK_RMS_ABOVE_BEST_MPS if rms.notna().any() else math.nan
+
+
+def pick_pool(g: FrontView) -> pd.DataFrame:
+    """The runs the pick is chosen from: clean, with the energy KPI, within the tracking bound."""
+    has_kpi = g.ok.get("fuel_equivalent_g", pd.Series(np.nan, index=g.ok.index)).notna()
+    return g.ok[(_flags(g.ok) == "") & has_kpi & (g.ok.rms_speed_error_mps <= tracking_bound_mps(g) + 1e-12)]
+
+
+def pick_row(g: FrontView) -> pd.Series | None:
+    """The run a user would pick (see module docstring), or None."""
+    pool = pick_pool(g)
+    return None if pool.empty else pool.sort_values("fuel_equivalent_g").iloc[0]
+
+
+def roles(g: FrontView) -> list[tuple[str, pd.Series]]:
+    """(role, run) for the pick, the knee of P1 and the front's two ends (a run may hold several roles)."""
+    out: list[tuple[str, pd.Series]] = []
+    p = pick_row(g)
+    if p is not None:
+        out.append(("pick", p))
+    if g.knee is not None:
+        out.append((f"knee of P1 ({g.objectives[0]}, {g.objectives[1]})", g.knee))
+    if not g.front.empty:
+        x, y = g.objectives
+        out.append((f"tracking end (least {x})", g.front.sort_values(x).iloc[0]))
+        out.append((f"economical end (least {y})", g.front.sort_values(y).iloc[0]))
+    return out
+
+
+def answer_table(g: FrontView) -> pd.DataFrame:
+    """The answer as a table: one row per role."""
+    rows = []
+    for role, r in roles(g):
+        rows.append({
+            "run": role,
+            "weights (a1, a2, a3)": weights_text(r),
+            "RMS speed error [m/s]": r.rms_speed_error_mps,
+            "fuel_equivalent_g [g]": r.get("fuel_equivalent_g", np.nan),
+            "DP gap [%]": r.get("dp_gap_pct", np.nan),
+            "final SOC": r.soc_final,
+            "audit flags": flags_of(r) or "clean",
+            "run_id": r.run_id,
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def answer_sentences(g: FrontView) -> str:
+    """Two or three sentences: what the pick is and under which bound, whether the knee is to be trusted, and
+    what tracking costs in fuel."""
+    if g.knee is None or g.front.empty:
+        return "No admissible run, so no front: see the failures below."
+    bound, p, k = tracking_bound_mps(g), pick_row(g), g.knee
+    n_pool = len(pick_pool(g))
+    if p is not None:
+        text = (f"Pick {weights_text(p)}: the least equivalent fuel among the {n_pool} audit-clean runs that track "
+                f"within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best this powertrain achieves here "
+                f"(RMS <= {bound:.3f} m/s).")  # fmt: skip
+    else:
+        text = (f"No audit-clean run with the energy KPI tracks within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best "
+                f"(RMS <= {bound:.3f} m/s): there is no pick.")  # fmt: skip
+    if flags_of(k) and p is not None and k.run_id != p.run_id:
+        extra = k.get("fuel_equivalent_g", np.nan) - p.fuel_equivalent_g
+        verdict = (f"uses {extra:.1f} g more equivalent fuel than the pick: do not take it" if extra > 0 else
+                   f"saves {-extra:.1f} g against the pick by tracking worse, not by waste")  # fmt: skip
+        text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
+    trade = physical_tradeoff(g.ok, PICK_RMS_ABOVE_BEST_MPS)
+    if trade is not None:
+        text += (f" Within that band, tracking costs {trade['span_g']:.1f} g ({trade['span_pct']:.2f} %) of equivalent "
+                 f"fuel from the best-tracking run to the cheapest.")  # fmt: skip
+    return text
+
+
+def flagged_table(g: FrontView) -> pd.DataFrame:
+    """The admissible runs the audit flags, worst reversals first, with what the audit counted apart as forced."""
+    flagged = g.ok[_flags(g.ok) != ""]
+    if flagged.empty:
+        return pd.DataFrame()
+    cols = {"accel_reversals_per_km": "reversals/km", "friction_avoidable_kj": "avoidable friction [kJ]",
+            "accel_reversals_forced": "forced reversals", "friction_forced_kj": "forced friction [kJ]",
+            "rms_speed_error_mps": "RMS speed error [m/s]", "fuel_equivalent_g": "fuel_equivalent_g [g]"}  # fmt: skip
+    out = pd.DataFrame({"weights (a1, a2, a3)": [weights_text(r) for _, r in flagged.iterrows()],
+                        "audit flags": _flags(flagged).to_numpy()})  # fmt: skip
+    for c, name in cols.items():
+        out[name] = pd.to_numeric(flagged.get(c, pd.Series(np.nan, index=flagged.index)), errors="coerce").to_numpy()
+    out["run_id"] = flagged.run_id.to_numpy()
+    return out.sort_values("reversals/km", ascending=False)
