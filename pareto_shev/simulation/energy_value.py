@@ -133,19 +133,19 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
 def _kpi_at_levels(scenario: Scenario, demand: np.ndarray, soc0: float, soc_t: float, fuel: float,
                    fuel_bound: float, settings: DpSettings) -> EnergyKpi:  # fmt: skip
     """The KPI where the battery depends on the SOC level (OCV(SOC), R(SOC)): the cost to go depends on the
-    level, not only on the charge drawn, so both optima start at the run's own SOC(0): F(SOC(0) -> SOC(T))
-    and F(SOC(0) -> SOC(0)). Every optimal run from SOC(0) then has the same ``fuel_equivalent_g``, whatever
-    it ends at (a test holds DP runs ending at different SOC within 0.5 %)."""
-    own = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc_t))
-    fuel_own, end_own = own.forward(demand, soc0)
+    level, not only on the charge drawn. One backward pass to the run's own SOC(T) gives F(s -> SOC(T)) for
+    every start s: at SOC(0) the optimum at the run's own final SOC, at SOC(T) the charge-sustaining optimum at
+    the level the run ended at. DP runs ending at different SOC then differ by how the charge-sustaining fuel
+    varies with the level (the OCV's few percent): a test holds them within 0.5 %."""
+    policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc_t))
+    fuel_own, end_own = policy.forward(demand, soc0)
     try:
-        cs = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc0))
-        fuel_cs, end_cs = cs.forward(demand, soc0)
-    except ConfigError:  # SOC(0) cannot be sustained on this trace (a window edge): the own optimum is all
+        fuel_cs, end_cs = policy.forward(demand, soc_t)
+    except ConfigError:  # SOC(T) cannot be sustained on this trace (a window edge): the own optimum is all
         return EnergyKpi(fuel, fuel_own, math.nan)
-    # each optimum ends inside its terminal window; bring it to exactly its target with the local co-state
-    price = _local_price(cs, soc0, fuel_bound)
-    return EnergyKpi(fuel, fuel_own + price * (soc_t - end_own), fuel_cs + price * (soc0 - end_cs))
+    # each optimum ends inside the terminal window; bring it to exactly SOC(T) with the local co-state
+    price = _local_price(policy, soc_t, fuel_bound)
+    return EnergyKpi(fuel, fuel_own + price * (soc_t - end_own), fuel_cs + price * (soc_t - end_cs))
 
 
 def _local_price(policy, tau: float, fuel_bound_g: float) -> float:

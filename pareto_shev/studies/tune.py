@@ -177,10 +177,7 @@ class Tuner:
 
     def run(self) -> dict[str, Any]:
         """Search, then write and return the document (``tune.json``, or ``tune_schedule.json`` for a schedule)."""
-        try:
-            import optuna
-        except ImportError:  # pragma: no cover - depends on the environment
-            raise ConfigError("tune needs Optuna: pip install 'pareto-shev[tune]'") from None
+        import optuna  # a core dependency (the toolkit's own weight tuning)
 
         table = self.results.load_results()
         self._validate(table)

@@ -23,8 +23,19 @@ def udds_tracking_run():
 def test_dp_runs_ending_anywhere_have_the_same_equivalent_fuel(udds_tracking_run):
     sc, run = udds_tracking_run
     trace = trace_from_trajectory(sc, run.trajectory)
+    check_consistency(sc, trace, (0.45, 0.50, 0.55, 0.60, sc.soc_initial))
+
+
+def test_with_an_ocv_that_depends_on_the_soc_too():
+    """ddp_shev (OCV(SOC), whole UDDS): the cost to go depends on the level, and the KPI stays consistent."""
+    sc = default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6, weights=Weights(0.9, 0.0, 0.1))
+    run = run_loop(sc, energy_kpi=False)
+    check_consistency(sc, trace_from_trajectory(sc, run.trajectory), (0.45, 0.52, 0.6, 0.68, 0.75))
+
+
+def check_consistency(sc, trace, targets):
     equivalent, corrected = [], []
-    for target in (0.45, 0.50, 0.55, 0.60, sc.soc_initial):
+    for target in targets:
         dp = solve_dp(sc, trace, DpSettings(soc_final=target))
         assert abs(dp.summary["soc_final"] - target) < 0.003
         equivalent.append(energy_kpi(sc, dp.trajectory).fuel_equivalent_g)

@@ -236,7 +236,7 @@ def test_adaptive_sweep_places_weights_in_rounds_and_resumes(tmp_path):
     from pareto_shev.report.html_report import build_report
 
     page = build_report(tmp_path, tmp_path / "rep").read_text()
-    assert 'id="exploration"' in page and "stopped: " in page
+    assert 'id="exploration"' in page and "Stopped: " in page and 'src="exploration.png"' in page
 
 
 def test_adaptive_bad_input(tmp_path):
