@@ -17,11 +17,11 @@ demo: setup
 	$(BIN)/pareto-shev sweep sweeps/default.toml --out sweeps/out/default
 	$(BIN)/pareto-shev report sweeps/out/default --out reports/default
 
-test: setup
-	$(BIN)/python -m pytest -q
+test: setup  # two test processes, one per core (tests/conftest.py keeps each to one thread)
+	$(BIN)/python -m pytest -q -n 2
 
 test-all: setup  # the slow tests too (whole cycles that other tests already cover in part)
-	$(BIN)/python -m pytest -q -m "slow or not slow"
+	$(BIN)/python -m pytest -q -n 2 -m "slow or not slow"
 
 lint: setup
 	$(BIN)/ruff check pareto_shev tests benchmarks

@@ -3,7 +3,12 @@ from __future__ import annotations
 import os
 import tempfile
 
-import matplotlib
+# One thread per test process: the suite runs on both cores as two processes (pytest -n 2), and BLAS
+# threads inside each would only fight over the same two cores.
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import matplotlib  # noqa: E402
 import pytest
 
 matplotlib.use("Agg")

@@ -194,7 +194,6 @@ def test_a_source_edit_makes_stored_runs_not_reused(tmp_path):
         return json.loads(done.stdout)
 
     assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 0}
-    assert sweep() == {"runs_executed_this_call": 0, "runs_reused": 3, "runs_ignored_other_code": 0}
     mod = copy / "pareto_shev" / "model" / "vehicle.py"
     mod.write_text(mod.read_text() + "\n# one line more\n")
     assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 3}

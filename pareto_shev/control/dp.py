@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.control import dp_kernels as kernels
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel
 from pareto_shev.model.powertrain import Powertrain
@@ -174,6 +173,8 @@ class DpPolicy:
     def forward(self, demand_kw: np.ndarray, soc_start: float) -> tuple[float, float]:
         """Apply the policy from ``soc_start`` over the demands: (fuel [g], final SOC) (compiled; see
         :meth:`forward_numpy`, its reference)."""
+        from pareto_shev.control import dp_kernels as kernels  # numba: imported when a DP runs, not at start-up
+
         pt = self.pt
         b = pt.battery
         step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
@@ -221,6 +222,8 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
     bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
     fuel = pt.genset.fuel_gps(engine[None, :]) * scenario.controller.dt_s
     dt, capacity = scenario.controller.dt_s, b.capacity_c
+    from pareto_shev.control import dp_kernels as kernels  # numba: imported when a DP runs, not at start-up
+
     rows = battery_rows(b, grid, bounds)
     step = float(grid[1] - grid[0])
     for t in range(n - 1, -1, -1):

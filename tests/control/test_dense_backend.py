@@ -124,9 +124,12 @@ def assert_agree(a, b, moves: float = 1e-4):
     assert a.trajectory.fallback.sum() == b.trajectory.fallback.sum() == 0
 
 
-@pytest.mark.parametrize("objectives", ["paper", "energy"])
-@pytest.mark.parametrize("cycle", ["udds", "us06"])
-def test_whole_cycle_closed_loop_agrees_with_clarabel(objectives, cycle):
+@pytest.mark.parametrize(("cycle", "objectives"), [
+    ("us06", "energy"),  # the hardest (braking at the current limit); the others run with make test-all
+    pytest.param("udds", "paper", marks=pytest.mark.slow), pytest.param("udds", "energy", marks=pytest.mark.slow),
+    pytest.param("us06", "paper", marks=pytest.mark.slow),
+])  # fmt: skip
+def test_whole_cycle_closed_loop_agrees_with_clarabel(cycle, objectives):
     sc = scenario(objectives, cycle)
     cyc = load_cycle(cycle)
     dense = run_loop(sc, cycle=cyc, controller=MompcController(sc, backend="dense"), energy_kpi=False)

@@ -16,7 +16,7 @@ from pareto_shev.simulation.evaluation import run as run_loop
 from tests.helpers import with_controller
 
 
-@pytest.mark.parametrize("cycle", ["udds", "wltc3b"])
+@pytest.mark.parametrize("cycle", ["udds", pytest.param("wltc3b", marks=pytest.mark.slow)])
 def test_the_plant_with_maps_conserves_energy(cycle):
     sc = with_controller(default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6, cycle=cycle,
                                                     weights=Weights(0.5, 0.5, 0.0)), objectives="energy", soc_ref=0.6)

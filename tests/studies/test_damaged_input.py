@@ -290,12 +290,12 @@ def test_workers_do_not_outlive_a_killed_sweep(tmp_path):
 
 def test_two_sweeps_on_one_directory_do_the_work_once(tmp_path):
     out = tmp_path / "k"
-    first = subprocess.Popen([sys.executable, "-c", SWEEP_SCRIPT, str(out), "300", "1", "0.1"], stdout=subprocess.PIPE,
+    first = subprocess.Popen([sys.executable, "-c", SWEEP_SCRIPT, str(out), "120", "1", "0.1"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)  # fmt: skip
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not ((out / ".lock").is_file() and (out / ".lock").read_text()):
         time.sleep(0.05)
-    second = subprocess.run([sys.executable, "-c", SWEEP_SCRIPT, str(out), "300", "1", "0.1"], capture_output=True,
+    second = subprocess.run([sys.executable, "-c", SWEEP_SCRIPT, str(out), "120", "1", "0.1"], capture_output=True,
                             text=True, timeout=300)  # fmt: skip
     first_out, _ = first.communicate(timeout=300)
     assert first.returncode == 0 and second.returncode == 0, second.stderr

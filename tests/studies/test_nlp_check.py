@@ -42,7 +42,8 @@ def test_applied_move_gap_below_1e_3(cycle, objectives):
     assert worst.relative_gap <= 1e-3, worst
 
 
-@pytest.mark.parametrize("weights", [(0.2, 0.8, 0.0), (0.05, 0.5, 0.45), (0.5, 0.5, 0.0)])
+@pytest.mark.parametrize("weights", [(0.2, 0.8, 0.0), pytest.param((0.05, 0.5, 0.45), marks=pytest.mark.slow),
+                                     pytest.param((0.5, 0.5, 0.0), marks=pytest.mark.slow)])  # fmt: skip
 def test_energy_set_on_whole_us06_applies_the_optimum_of_its_own_problem(weights):
     """The states of the whole run a user makes (25 spread over US06, and the hard ones t = 111, 396, 469,
     477 s: braking at the current limit), at the weights where it was 4.2 % off."""
