@@ -113,21 +113,24 @@ class MompcController:
         v_ref = vd[: self.n].copy()
         v_ref[0] = obs.speed_mps
         wheel0 = power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref  # P_w = wheel0 + dp_du u + dp_dv ev [W]
-        vp_bar = v_bar + self.kappa * u_bar
-        mech = np.where(power >= 0, power / 1000.0 / pt.driveline_efficiency,
-                        pt.motor_brake_share * pt.driveline_efficiency * power / 1000.0)  # fmt: skip
-        lines = pt.motor.lines(pt.driveline_efficiency, pt.motor_brake_share, mech, pt.motor_speed_radps(vp_bar))
+        if pt.motor.has_envelope:  # a mapped motor's lines are tangents at the plan's point
+            mech = np.where(power >= 0, power / 1000.0 / pt.driveline_efficiency,
+                            pt.motor_brake_share * pt.driveline_efficiency * power / 1000.0)  # fmt: skip
+            speed = pt.motor_speed_radps(v_bar + self.kappa * u_bar)
+        else:
+            mech = speed = None
+        lines = pt.motor.lines(pt.driveline_efficiency, pt.motor_brake_share, mech, speed)
         self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), power, self.pb_min, FRICTION_MARGIN_KW)
         vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
         vals["fu"] = df_du / 1000.0
         vals["fv"] = df_dv / 1000.0
         pb_bar = np.clip(bar["pb"], self.pb_min, self.pb_max)
         soc_bar = bar["soc"]
-        i1 = pt.battery.current_derivative_a_per_kw(pb_bar, soc_bar)
+        current, i1, curvature = pt.battery.current_terms(pb_bar, soc_bar)
         vals["i1"] = i1
-        vals["i0"] = pt.battery.current_a(pb_bar, soc_bar) - i1 * pb_bar
+        vals["i0"] = current - i1 * pb_bar
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
-        self.objectives.set_terms(vals, self.scenario, pt, obs.soc, pb_bar, soc_bar, pe_bar)
+        self.objectives.set_terms(vals, self.scenario, pt, obs.soc, pb_bar, curvature, pe_bar)
 
     def _set_observation(self, obs: Observation) -> None:
         vals, vd = self._values, obs.ref_speed_mps

@@ -88,7 +88,7 @@ class PaperObjectives:
         values["av"] = sigma * dp_dv
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
-                  soc_bar: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
+                  curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
         """The per-step fuel terms of a genset that is not affine: R (dt f(P_e))^2 to second order at the plan."""
         if pt.genset.affine() is not None:
             return
@@ -174,15 +174,14 @@ class EnergyObjectives:
             values[names[2]] = s / 1000.0 * dp_dv
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
-                  soc_bar: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
+                  curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
         """The charge at its price (I_b to second order at the plan's battery power and SOC) and, for a genset that
         is not affine, dt fuel(P_e) to second order at the plan's engine power; w2 folded into both."""
         c, b = scenario.controller, pt.battery
         scale = values["w2"] * charge_price_g_per_soc(c, soc) * c.dt_s / b.capacity_c
-        i1 = values["i1"]
-        curv = b.current_curvature_a_per_kw2(pb_bar, soc_bar)
-        values["ql"] = scale * (i1 - 2.0 * curv * pb_bar)
-        values["wq"] = scale * curv
+        i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
+        values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
+        values["wq"] = scale * curvature
         if pt.genset.affine() is None:
             d1, d2 = pt.genset.derivatives(pe_bar)
             values["fl"] = values["w2"] * c.dt_s * (d1 - d2 * pe_bar)

@@ -84,6 +84,11 @@ class ConstantBattery:
         v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
         return 1e6 * r / (v**2 - 4000.0 * r * np.asarray(power_kw, dtype=float)) ** 1.5
 
+    def current_terms(self, power_kw: np.ndarray, soc: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(current, its derivative, half its second derivative) at each P_b (the three methods, to the bit)."""
+        return (self.current_a(power_kw), self.current_derivative_a_per_kw(power_kw),
+                self.current_curvature_a_per_kw2(power_kw))  # fmt: skip
+
     def power_at_current_kw(self, current_a: Any, soc: Any = None) -> Any:
         """P_b = V_oc I - R_b I^2 [kW]."""
         return self.params.power_at_current_kw(current_a)
@@ -180,6 +185,8 @@ class TabulatedBattery:
         return self.ocv(soc)
 
     def resistance_ohm(self, soc: Any, power_kw: Any) -> Any:
+        if isinstance(soc, float) and isinstance(power_kw, float):
+            return self.resistance_discharge(soc) if power_kw >= 0 else self.resistance_charge(soc)
         out = np.where(np.asarray(power_kw) >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
         return float(out) if np.ndim(out) == 0 else out
 
@@ -197,11 +204,24 @@ class TabulatedBattery:
         v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
         return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
 
+    def current_terms(self, power_kw: np.ndarray, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(current, its derivative, half its second derivative) at each (P_b, SOC): the three methods' values,
+        the OCV and resistance looked up once (the controller's linearisation, every solve)."""
+        p = np.asarray(power_kw, dtype=float)
+        v = self.ocv(soc)
+        r = np.where(p >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
+        disc = v * v - 4.0 * r * p * 1000.0
+        current = 2.0 * (p * 1000.0) / (v + np.sqrt(v * v - 4.0 * r * (p * 1000.0)))
+        return current, 1000.0 / np.sqrt(disc), 1e6 * r / (v**2 - 4000.0 * r * p) ** 1.5
+
     def current_curvature_a_per_kw2(self, power_kw: Any, soc: Any) -> Any:
         v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
         return 1e6 * r / (v**2 - 4000.0 * r * np.asarray(power_kw, dtype=float)) ** 1.5
 
     def power_at_current_kw(self, current_a: Any, soc: Any) -> Any:
+        if isinstance(current_a, float) and isinstance(soc, float):
+            r = self.resistance_discharge(soc) if current_a >= 0 else self.resistance_charge(soc)
+            return (self.ocv(soc) * current_a - r * (current_a * current_a)) / 1000.0
         i = np.asarray(current_a, dtype=float)
         v = self.ocv_v(soc)
         r = np.where(i >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))

@@ -117,6 +117,9 @@ class PolynomialGenset:
         if not self.coefficients_gps:
             raise ConfigError("genset.coefficients_gps: give at least one coefficient")
         check_values(self.coefficients_gps, "genset.coefficients_gps")
+        d1 = np.polynomial.polynomial.polyder(self.coefficients_gps)
+        object.__setattr__(self, "_d1", d1)
+        object.__setattr__(self, "_d2", np.polynomial.polynomial.polyder(d1))
         p = np.linspace(0.0, self.power_max_kw, 201)
         fuel = self.fuel_gps(p)
         if np.any(fuel < 0):
@@ -124,16 +127,21 @@ class PolynomialGenset:
         check_convex(p, fuel, "genset.coefficients_gps")
 
     def fuel_gps(self, power_kw: Any) -> Any:
+        if isinstance(power_kw, float):  # Horner, as numpy's polyval
+            x = power_kw / self.power_scale_kw
+            out = 0.0
+            for c in reversed(self.coefficients_gps):
+                out = out * x + c
+            return out
         x = np.asarray(power_kw, dtype=float) / self.power_scale_kw
         out = np.polynomial.polynomial.polyval(x, self.coefficients_gps)
         return float(out) if np.ndim(out) == 0 else out
 
     def derivatives(self, power_kw: Any) -> tuple[Any, Any]:
-        c = np.polynomial.polynomial.polyder(self.coefficients_gps)
-        cc = np.polynomial.polynomial.polyder(c)
         x = np.asarray(power_kw, dtype=float) / self.power_scale_kw
         s = self.power_scale_kw
-        return (np.polynomial.polynomial.polyval(x, c) / s, np.polynomial.polynomial.polyval(x, cc) / s**2)
+        return (np.polynomial.polynomial.polyval(x, self._d1) / s,  # type: ignore[attr-defined]
+                np.polynomial.polynomial.polyval(x, self._d2) / s**2)  # type: ignore[attr-defined]
 
     def affine(self) -> tuple[float, float] | None:
         return None

@@ -58,7 +58,7 @@ class ConstantEfficiencyMotor:
     def electric_kw(self, mech_kw: Any, speed_radps: Any = None) -> Any:
         """Electric power for mechanical power ``mech_kw`` [kW] (the speed does not matter)."""
         eta = self.efficiency
-        if np.ndim(mech_kw) == 0:
+        if isinstance(mech_kw, float) or np.ndim(mech_kw) == 0:
             if mech_kw >= 0 or self.paper_balance:
                 return mech_kw / eta
             return mech_kw * eta
@@ -128,6 +128,11 @@ class MappedMotor:
 
     def electric_kw(self, mech_kw: Any, speed_radps: Any) -> Any:
         """P_m / eta (motoring) or P_m eta (generating) at the torque P_m / w [kW]."""
+        if isinstance(mech_kw, float) and isinstance(speed_radps, float):  # the plant's every step: plain Python
+            w = max(speed_radps, MIN_SPEED_RADPS)
+            torque = mech_kw * 1000.0 / w
+            eta = self.efficiency(w, abs(torque) if self.efficiency.y[0] >= 0 else torque)
+            return mech_kw / eta if mech_kw >= 0 else mech_kw * eta
         w = np.maximum(np.asarray(speed_radps, dtype=float), MIN_SPEED_RADPS)
         m = np.asarray(mech_kw, dtype=float)
         eta = self.eta(w, m * 1000.0 / w)
@@ -164,10 +169,12 @@ class MappedMotor:
         w = np.asarray(speed_radps, dtype=float)
         on_t = np.maximum(m, 2 * h)
         on_r = np.minimum(m, -2 * h)
-        slope_t = (self.electric_kw(on_t + h, w) - self.electric_kw(on_t - h, w)) / (2 * h)
-        slope_r = (self.electric_kw(on_r + h, w) - self.electric_kw(on_r - h, w)) / (2 * h)
-        icpt_t = self.electric_kw(on_t, w) - slope_t * on_t
-        icpt_r = self.electric_kw(on_r, w) - slope_r * on_r
+        points = np.concatenate([on_t + h, on_t - h, on_t, on_r + h, on_r - h, on_r])  # one evaluation of the map
+        e = self.electric_kw(points, np.tile(w, 6)).reshape(6, -1)
+        slope_t = (e[0] - e[1]) / (2 * h)
+        slope_r = (e[3] - e[4]) / (2 * h)
+        icpt_t = e[2] - slope_t * on_t
+        icpt_r = e[5] - slope_r * on_r
         # in wheel power: motoring P_m = P_w / eta_d, generating P_m = share eta_d P_w
         return slope_t / eta_d, icpt_t, slope_r * brake_share * eta_d, icpt_r
 

@@ -93,14 +93,16 @@ class Powertrain:
         return -self.force_max_n
 
     def motor_speed_radps(self, speed_mps: Any) -> Any:
-        return np.asarray(speed_mps) * self.final_drive_ratio / self.wheel_radius_m if np.ndim(speed_mps) else (
-            speed_mps * self.final_drive_ratio / self.wheel_radius_m)  # fmt: skip
+        """w = v g / R_w [rad/s]."""
+        if isinstance(speed_mps, float):
+            return speed_mps * self.final_drive_ratio / self.wheel_radius_m
+        return np.asarray(speed_mps) * self.final_drive_ratio / self.wheel_radius_m
 
     def traction_force_limit_n(self, speed_mps: float) -> float:
         """The largest traction force: adhesion, and the motor's torque envelope at this speed [N]."""
-        torque = self.motor.torque_limit_nm(self.motor_speed_radps(speed_mps))
-        if math.isinf(torque):
+        if not self.motor.has_envelope:
             return self.force_max_n
+        torque = self.motor.torque_limit_nm(self.motor_speed_radps(speed_mps))
         return min(self.force_max_n, torque * self.final_drive_ratio * self.driveline_efficiency / self.wheel_radius_m)
 
     @property

@@ -56,7 +56,7 @@ class PhysicalRoadLoad:
 
     def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray:
         """c0: the part that does not depend on speed [N]."""
-        if np.ndim(grade) == 0:
+        if isinstance(grade, float) or np.ndim(grade) == 0:
             theta = math.atan(grade)
             return self.mass_kg * self.gravity_mps2 * (self.rolling_coeff * math.cos(theta) + math.sin(theta))
         theta = np.arctan(grade)
@@ -98,7 +98,7 @@ class CoastDownRoadLoad:
 
     def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray:
         """c0 [N]."""
-        if np.ndim(grade) == 0:
+        if isinstance(grade, float) or np.ndim(grade) == 0:
             return self.f0_n + self.mass_kg * self.gravity_mps2 * math.sin(math.atan(grade))
         return self.f0_n + self.mass_kg * self.gravity_mps2 * np.sin(np.arctan(grade))
 

@@ -9,6 +9,7 @@ sees the maps the plant drives on (a test holds them equal to 1e-12).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -50,6 +51,16 @@ class Table1D:
     y: tuple[float, ...]
 
     def __call__(self, x: Any) -> Any:
+        if isinstance(x, float):  # one point: plain Python, np.interp's arithmetic
+            xs, ys = self.x, self.y
+            if len(xs) == 1 or x <= xs[0]:
+                return float(ys[0])
+            if x >= xs[-1]:
+                return float(ys[-1])
+            j = bisect.bisect_right(xs, x) - 1
+            if xs[j] == x:
+                return float(ys[j])
+            return (ys[j + 1] - ys[j]) / (xs[j + 1] - xs[j]) * (x - xs[j]) + ys[j]
         out = np.interp(x, self.x, self.y)
         return float(out) if np.ndim(out) == 0 else out
 
@@ -79,6 +90,8 @@ class Table2D:
         object.__setattr__(self, "_za", np.asarray(self.z, dtype=float))
 
     def __call__(self, x: Any, y: Any) -> Any:
+        if isinstance(x, float) and isinstance(y, float):  # one point (the plant's every step): no array overhead
+            return self._at(x, y)
         xa, ya, za = self._xa, self._ya, self._za  # type: ignore[attr-defined]
         xs = np.clip(np.asarray(x, dtype=float), xa[0], xa[-1])
         ys = np.clip(np.asarray(y, dtype=float), ya[0], ya[-1])
@@ -89,6 +102,18 @@ class Table2D:
         out = (za[i, j] * (1 - tx) * (1 - ty) + za[i + 1, j] * tx * (1 - ty) + za[i, j + 1] * (1 - tx) * ty
                + za[i + 1, j + 1] * tx * ty)  # fmt: skip
         return float(out) if np.ndim(out) == 0 else out
+
+    def _at(self, x: float, y: float) -> float:
+        """:meth:`__call__` at one point, in plain Python (the same arithmetic as the array path)."""
+        xs, ys, z = self.x, self.y, self.z
+        x = min(max(x, xs[0]), xs[-1])
+        y = min(max(y, ys[0]), ys[-1])
+        i = min(max(bisect.bisect_right(xs, x) - 1, 0), len(xs) - 2)
+        j = min(max(bisect.bisect_right(ys, y) - 1, 0), len(ys) - 2)
+        tx = (x - xs[i]) / (xs[i + 1] - xs[i])
+        ty = (y - ys[j]) / (ys[j + 1] - ys[j])
+        return (z[i][j] * (1 - tx) * (1 - ty) + z[i + 1][j] * tx * (1 - ty) + z[i][j + 1] * (1 - tx) * ty
+                + z[i + 1][j + 1] * tx * ty)  # fmt: skip
 
     def casadi(self, ca: Any, name: str) -> Any:
         """A casadi function of two symbols, equal to :meth:`__call__`."""
