@@ -36,7 +36,7 @@ from pareto_shev.report.answer import (
 )
 from pareto_shev.report.interactive import front_div, write_plotlyjs
 from pareto_shev.report.run_figures import write_run_figures
-from pareto_shev.report.run_viewer import write_run_data, write_viewer
+from pareto_shev.report.run_viewer import write_reference, write_run_data, write_viewer
 from pareto_shev.report.sweep_figures import (
     FrontView,
     baselines_figure,
@@ -318,14 +318,17 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
 
 def _write_run_data(results: ResultsDir, groups: list[FrontView], out_dir: Path, all_runs: bool) -> None:
     """``runs/RUN_ID.js`` of every run the report carries (a missing or damaged trajectory is an error naming it)."""
-    for g in groups:
+    for i, g in enumerate(groups):
         if g.ok.empty:
             continue
         carried = g.rows[g.rows.status == "ok"] if all_runs else pd.concat([g.front, *[r.to_frame().T for _, r in
                                                                                         roles(g)]])  # fmt: skip
-        for _, r in carried.drop_duplicates("run_id").iterrows():
+        for j, (_, r) in enumerate(carried.drop_duplicates("run_id").iterrows()):
             traj = results.read_trajectory(r.run_id)
-            write_run_data(traj, r.run_id, f"{g.label}: run {r.run_id}, weights {weights_text(r)}", out_dir)
+            if j == 0:
+                write_reference(traj, f"reference_{i}", out_dir)
+            write_run_data(traj, r.run_id, f"{g.label}: run {r.run_id}, weights {weights_text(r)}", out_dir,
+                           f"reference_{i}")  # fmt: skip
 
 
 def _group_view(results: ResultsDir, g: FrontView, i: int, out_dir: Path, schedule: dict[str, Any] | None) -> dict:

@@ -90,6 +90,6 @@ def write_run_figures(
     paths = []
     for name, fig in figs.items():
         path = out_dir / f"{prefix}{name}.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=80)
         paths.append(path)
     return paths

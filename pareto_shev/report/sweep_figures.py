@@ -67,7 +67,7 @@ def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> N
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=80)
 
 
 def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
@@ -153,7 +153,7 @@ def ternary_figure(g: FrontView, path: Path) -> None:
     axes[0].legend(loc="upper left", fontsize=8)
     fig.suptitle(f"Weights, {g.label}")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=80)
 
 
 def pairs_figure(g: FrontView, path: Path) -> None:
@@ -174,7 +174,7 @@ def pairs_figure(g: FrontView, path: Path) -> None:
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Objectives, {g.label}")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=80)
 
 
 def baselines_figure(g: FrontView, base: pd.DataFrame, path: Path) -> None:
@@ -199,4 +199,4 @@ def baselines_figure(g: FrontView, base: pd.DataFrame, path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=80)

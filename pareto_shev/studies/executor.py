@@ -80,8 +80,9 @@ def _loky_map(specs: list[RunSpec], jobs: int) -> Iterator[tuple[dict[str, Any],
     # as joblib does: each worker's BLAS and numba get the cores left per worker (without this, two workers of
     # two BLAS threads each fight over two cores and a closed loop takes 3 to 10 times as long)
     threads = str(max(1, (os.cpu_count() or 1) // jobs))
-    env = {name: threads for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-                                      "NUMBA_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")}  # fmt: skip
+    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS",
+             "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+    env = dict.fromkeys(names, threads)
     pool = get_reusable_executor(max_workers=jobs, timeout=60, initializer=_watch_parent, initargs=(os.getpid(),),
                                  env=env)  # fmt: skip
     if not any(p is pool for p in _POOLS):
