@@ -9,7 +9,7 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
     os.environ.setdefault(_name, "1")
 
 import matplotlib  # noqa: E402
-import pytest
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
 # The suite never reads or writes the user's cache: compiled structures go to a fresh folder
