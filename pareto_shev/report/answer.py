@@ -103,10 +103,13 @@ def answer_sentences(g: FrontView) -> str:
         verdict = (f"uses {extra:.1f} g more equivalent fuel than the pick: do not take it" if extra > 0 else
                    f"saves {-extra:.1f} g against the pick by tracking worse, not by waste")  # fmt: skip
         text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
-    trade = physical_tradeoff(g.ok, PICK_RMS_ABOVE_BEST_MPS)
-    if trade is not None:
-        text += (f" Within that band, tracking costs {trade['span_g']:.1f} g ({trade['span_pct']:.2f} %) of equivalent "
-                 f"fuel from the best-tracking run to the cheapest.")  # fmt: skip
+    trade = physical_tradeoff(pick_pool(g))  # among the clean runs: what tracking costs, not what waste costs
+    if trade is not None and trade["span_g"] > 0:
+        text += (f" Among those clean runs, tracking costs {trade['span_g']:.1f} g ({trade['span_pct']:.2f} %) of "
+                 f"equivalent fuel from the best-tracking one (RMS {trade['tracking_rms_mps']:.3f} m/s) to the "
+                 f"cheapest (RMS {trade['cheapest_rms_mps']:.3f} m/s).")  # fmt: skip
+    elif trade is not None:
+        text += " Among those clean runs the best-tracking one is also the cheapest: tracking costs nothing there."
     return text
 
 

@@ -111,34 +111,79 @@ def _chromium() -> str | None:
     return None
 
 
+_PROBE_HEAD = (
+    "<script>window.__errors = [];"
+    "window.addEventListener('error', function (e) { window.__errors.push(String(e.message || e.type)); }, true);"
+    "window.addEventListener('unhandledrejection', function (e) { window.__errors.push('rejection'); });"
+    "(function () { var orig = console.error; console.error = function () {"
+    " window.__errors.push(Array.from(arguments).join(' ')); orig.apply(console, arguments); }; })();</script>"
+)
+_PROBE_BODY = (
+    "<script>window.addEventListener('load', function () { setTimeout(function () {"
+    "var imgs = Array.from(document.images);"
+    "var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); }).length;"
+    "var t = document.getElementById('answer_0');"
+    "var row = t ? Array.from(t.querySelectorAll('tbody tr')[0].cells).map(function (c) {"
+    " return c.textContent.trim(); }).join('|') : 'NONE';"
+    "var top = t ? Math.round(t.getBoundingClientRect().top) : -1;"
+    "document.title = 'IMAGES ' + imgs.length + ' BAD ' + bad + ' ERRORS ' + window.__errors.length"
+    " + ' TOP ' + top + ' HEIGHT ' + window.innerHeight + ' ROW ' + row + ' END';"
+    "}, 500); });</script>"
+)
+_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+          "--disable-background-networking", "--disable-component-update", "--disable-sync",
+          "--window-size=1280,800", "--enable-logging=stderr", "--v=0"]  # fmt: skip
+
+
+def _probe(browser: str, page: Path, profile: Path, query: str = "") -> tuple[re.Match, str]:
+    """Load ``page`` (a copy with the probe scripts) in headless Chromium; the probe's title and the log."""
+    probe = page.parent / ("probe_" + page.name)
+    html = page.read_text().replace("<head>", "<head>" + _PROBE_HEAD, 1).replace("</body>", _PROBE_BODY + "</body>")
+    probe.write_text(html)
+    dom = subprocess.run(
+        [browser, *_FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=8000", "--dump-dom",
+         probe.as_uri() + query],
+        capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    m = re.search(r"<title>IMAGES (\d+) BAD (\d+) ERRORS (\d+) TOP (-?\d+) HEIGHT (\d+) ROW (.*?) END</title>",
+                  dom.stdout, re.S)  # fmt: skip
+    assert m, dom.stderr[-2000:]
+    return m, dom.stderr
+
+
+def _console_errors(log: str) -> list[str]:
+    """Chromium's log lines for the page's console errors and uncaught exceptions."""
+    return [line for line in log.splitlines() if "CONSOLE" in line and ("Uncaught" in line or "Error" in line)]
+
+
 def test_report_renders_in_headless_chromium(sweep_dir, tmp_path):
+    """The page opens in headless Chromium with no console error, every image decodes, and the answer
+    table is on the first screen and holds the pick the results table gives by the report's rule."""
     browser = _chromium()
     if browser is None:
         pytest.skip("SKIPPED: Chromium is not installed (apt-get install chromium); the browser check did not run")
     index = build_report(sweep_dir, tmp_path / "rep")
-    probe = index.parent / "probe.html"
-    # the page itself, plus a check that every <img> decoded (naturalWidth > 0), written into the title
-    html = index.read_text().replace(
-        "</body>",
-        "<script>window.addEventListener('load', function () {"
-        "var imgs = Array.from(document.images);"
-        "var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); }).length;"
-        "document.title = 'IMAGES ' + imgs.length + ' BAD ' + bad; });</script></body>",
-    )
-    probe.write_text(html)
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={tmp_path / 'profile'}"]  # fmt: skip
-    dom = subprocess.run(
-        [browser, *flags, "--virtual-time-budget=5000", "--dump-dom", probe.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    m = re.search(r"<title>IMAGES (\d+) BAD (\d+)</title>", dom.stdout)
-    assert m, dom.stderr[-2000:]
-    assert int(m.group(1)) > 5 and int(m.group(2)) == 0
+    m, log = _probe(browser, index, tmp_path / "profile")
+    images, bad, errors, top, height, row = int(m[1]), int(m[2]), int(m[3]), int(m[4]), int(m[5]), m[6]
+    assert images > 5 and bad == 0
+    assert errors == 0 and not _console_errors(log), _console_errors(log)
+    assert 0 <= top < height, f"the answer table starts at {top} px, below the first screen ({height} px)"
+    table = pd.read_csv(sweep_dir / "results.csv")
+    ok = table[(table.status == "ok") & table.is_admissible]
+    pool = ok[(ok.rms_speed_error_mps <= ok.rms_speed_error_mps.min() + 0.10) & ok.audit_flags.isna()]
+    pick = pool.sort_values("fuel_equivalent_g").iloc[0]
+    cells = row.split("|")
+    assert cells[0] == "pick" and cells[-1] == pick.run_id
+    assert cells[1] == format_weights(pick.alpha1_nominal, pick.alpha2_nominal, pick.alpha3_nominal)
+    assert float(cells[2]) == pytest.approx(pick.rms_speed_error_mps, rel=1e-3)
+    # the run viewer draws the pick from its compact data, also without a console error
+    viewer = index.parent / "run.html"
+    m, log = _probe(browser, viewer, tmp_path / "profile2", f"?run={pick.run_id}")
+    assert int(m[3]) == 0 and not _console_errors(log), _console_errors(log)
     shot = tmp_path / "shot.png"
     subprocess.run(
-        [browser, *flags, "--window-size=1200,2400", f"--screenshot={shot}", index.as_uri()],
+        [browser, *_FLAGS, f"--user-data-dir={tmp_path / 'profile3'}", "--window-size=1200,2400",
+         f"--screenshot={shot}", index.as_uri()],
         capture_output=True, timeout=120,
     )  # fmt: skip
     from matplotlib.image import imread
