@@ -13,7 +13,6 @@ import math
 import numpy as np
 import pandas as pd
 
-from pareto_shev.analysis.fronts import physical_tradeoff
 from pareto_shev.config.weights import format_weights
 from pareto_shev.report.sweep_figures import FrontView
 
@@ -101,16 +100,29 @@ def answer_sentences(g: FrontView) -> str:
     if flags_of(k) and p is not None and k.run_id != p.run_id:
         extra = k.get("fuel_equivalent_g", np.nan) - p.fuel_equivalent_g
         verdict = (f"uses {extra:.1f} g more equivalent fuel than the pick: do not take it" if extra > 0 else
-                   f"saves {-extra:.1f} g against the pick by tracking worse, not by waste")  # fmt: skip
+                   f"saves {-extra:.1f} g against the pick by tracking worse (RMS {k.rms_speed_error_mps:.3f} "
+                   f"m/s)")  # fmt: skip
         text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
-    trade = physical_tradeoff(pick_pool(g))  # among the clean runs: what tracking costs, not what waste costs
-    if trade is not None and trade["span_g"] > 0:
-        text += (f" Among those clean runs, tracking costs {trade['span_g']:.1f} g ({trade['span_pct']:.2f} %) of "
-                 f"equivalent fuel from the best-tracking one (RMS {trade['tracking_rms_mps']:.3f} m/s) to the "
-                 f"cheapest (RMS {trade['cheapest_rms_mps']:.3f} m/s).")  # fmt: skip
-    elif trade is not None:
-        text += " Among those clean runs the best-tracking one is also the cheapest: tracking costs nothing there."
+    if p is not None:
+        text += _tracking_sentence(pick_pool(g), p)
     return text
+
+
+def _tracking_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
+    """What the best-tracking clean run costs against the pick, split into its trace (the DP optimum on each
+    run's own trace, charge-sustaining) and its energy management (the rest), so that a loss of energy
+    management is never read as the price of tracking."""
+    t = pool.sort_values(["rms_speed_error_mps", "fuel_equivalent_g"]).iloc[0]
+    if t.run_id == p.run_id:
+        return " The pick is also the best-tracking of those runs: tracking closer costs nothing here."
+    extra = t.fuel_equivalent_g - p.fuel_equivalent_g
+    trace = t.get("dp_fuel_charge_sustaining_g", np.nan) - p.get("dp_fuel_charge_sustaining_g", np.nan)
+    text = (f" The best-tracking of those runs, {weights_text(t)} at RMS {t.rms_speed_error_mps:.3f} m/s, uses "
+            f"{extra:.1f} g ({100 * extra / p.fuel_equivalent_g:.2f} %) more")  # fmt: skip
+    if np.isfinite(trace):
+        text += f": {trace:.1f} g for its closer driving (the DP optimum on each trace) and {extra - trace:.1f} g " \
+                "more energy-management loss"
+    return text + "."
 
 
 def flagged_table(g: FrontView) -> pd.DataFrame:
