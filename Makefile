@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test test-all lint bench clean
+.PHONY: setup demo test test-all lint bench screenshot clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ lint: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_closed_loop.py
+
+screenshot: setup  # docs/report_first_screen.png from the default sweep's report (needs Chromium)
+	test -f reports/default/index.html || $(MAKE) demo
+	$(BIN)/python docs/screenshot.py
 
 clean:
 	rm -rf $(VENV) reports/demo .pytest_cache
