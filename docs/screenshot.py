@@ -19,7 +19,8 @@ WINDOW = (1280, 900)
 
 
 def main() -> int:
-    browser = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
+    names = ("chromium", "chromium-browser", "google-chrome")
+    browser = next((shutil.which(n) for n in names if shutil.which(n)), None)
     if browser is None:
         print("error: screenshot: Chromium is not installed (apt-get install chromium)", file=sys.stderr)
         return 2

@@ -28,3 +28,22 @@ def test_readme_api_example_runs(tmp_path, monkeypatch):
     assert (tmp_path / "sweeps/out/smoke/tune_schedule.json").is_file() and namespace["tuned"]["weights"]
     assert (tmp_path / "sweeps/out/smoke/baselines.csv").is_file()
     assert namespace["page"].is_file()
+    assert namespace["realistic"].ok and namespace["realistic"].summary["fuel_equivalent_g"] > 0
+
+
+def test_readme_is_a_short_guide_linking_every_docs_page():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 300
+    links = set(re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text))
+    for page in (ROOT / "docs").glob("*.md"):
+        assert f"docs/{page.name}" in links, f"README does not link docs/{page.name}"
+    for link in links:
+        if not link.startswith("http"):
+            assert (ROOT / link).exists(), f"README links {link}, which does not exist"
+
+
+def test_docs_pages_link_only_to_what_exists():
+    for page in (ROOT / "docs").glob("*.md"):
+        for link in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+            if not link.startswith("http"):
+                assert (page.parent / link).exists(), f"{page.name} links {link}, which does not exist"
