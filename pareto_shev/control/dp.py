@@ -226,7 +226,6 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
 
     rows = battery_rows(b, grid, bounds)
     step = float(grid[1] - grid[0])
-    for t in range(n - 1, -1, -1):
-        kernels.backward_stage(grid, step, float(demand_kw[t]), engine, fuel[0], ctg[t + 1], bounds.lo, bounds.hi,
-                               *rows, bounds.row, (dt, capacity), ctg[t])  # fmt: skip
+    kernels.backward_pass(grid, step, np.asarray(demand_kw, dtype=float), engine, fuel[0], bounds.lo, bounds.hi,
+                          *rows, bounds.row, dt, capacity, ctg)  # fmt: skip
     return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt)

@@ -1,8 +1,9 @@
 """The DP's inner loops, compiled (numba): the backward stage and the forward pass of ``control.dp``.
 
-They do the same floating-point operations, in the same order, as the numpy formulation they replace
-(``np.interp``'s exact semantics included), so the cost-to-go and every figure built on it are the
-same to the last bit (a test holds the compiled and the numpy stage equal). The battery enters as
+The backward pass interpolates the cost-to-go on the uniform SOC grid with one weight per battery row
+and engine power (the numpy reference, ``control.dp._backward_stage``, calls ``np.interp`` per point):
+the two agree to rounding (a test holds them within 1e-9 g). The forward pass does ``np.interp``'s
+arithmetic exactly, the same to the last bit as ``DpPolicy.forward_numpy``. The battery enters as
 per-row open-circuit voltage and resistances (one row per distinct power interval for a battery that
 does not depend on the SOC, one per grid point for one that does) and, for the forward pass, as its
 tables (a constant battery is a one-point table).
@@ -40,58 +41,94 @@ def interp(x: float, xp: np.ndarray, fp: np.ndarray, step: float) -> float:
 
 
 @njit(cache=True)
-def backward_stage(grid: np.ndarray, step: float, demand: float, engine: np.ndarray, fuel_dt: np.ndarray,
-                   v_next: np.ndarray, lo: np.ndarray, hi: np.ndarray, ocv: np.ndarray, r_dis: np.ndarray,
-                   r_chg: np.ndarray, row: np.ndarray, dt_over_capacity: tuple, out: np.ndarray) -> None:  # fmt: skip
-    """``out[i]`` = min over engine powers of fuel + cost-to-go at the next SOC (see ``control.dp._stage``).
+def backward_pass(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
+                  lo: np.ndarray, hi: np.ndarray, ocv: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray,
+                  row: np.ndarray, dt: float, capacity: float, ctg: np.ndarray) -> None:  # fmt: skip
+    """Fill ``ctg[t]`` for t = T-1..0 from ``ctg[T]``: the min over engine powers of fuel + the cost-to-go at
+    the next SOC, linearly interpolated on the uniform grid (see ``control.dp._stage``, its numpy reference).
 
-    ``np.interp``'s arithmetic exactly, with its slopes computed once per stage (as numpy does) and the grid
-    interval of each point found from a guess: the shift of the SOC by one engine power is the same for every
-    grid point of a row, so its index offset is known up to one.
+    Per stage, the SOC shift of every (battery row, engine power) pair first (one row per distinct power
+    interval, or per grid point for a battery that depends on the SOC), then, per engine power, one
+    branch-free pass over the grid: the shift's whole grid steps and remainder give the two neighbours and
+    the weight, clamped at the grid's ends (where both neighbours are the end point).
     """
-    dt, capacity = dt_over_capacity
-    n_rows, n_e, n = lo.size, engine.size, grid.size
-    delta = np.empty((n_rows, n_e))
-    offset = np.empty((n_rows, n_e), dtype=np.int64)
-    feasible = np.empty((n_rows, n_e), dtype=np.bool_)
-    for k in range(n_rows):
-        for j in range(n_e):
-            pb_raw = demand - engine[j]
-            pb = min(max(pb_raw, lo[k]), hi[k])
-            r = r_dis[k] if pb >= 0 else r_chg[k]
-            v = ocv[k]
-            p = pb * 1000.0
-            current = 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))
-            delta[k, j] = current * dt / capacity
-            offset[k, j] = int(math.floor(delta[k, j] / step))
-            feasible[k, j] = pb_raw <= hi[k] + 1e-12
-    slopes = np.empty(n - 1)
-    for m in range(n - 1):
-        slopes[m] = (v_next[m + 1] - v_next[m]) / (grid[m + 1] - grid[m])
-    x0, x_last = grid[0], grid[n - 1]
+    n_t, n = demand.size, grid.size
+    n_rows, n_e = lo.size, engine.size
+    delta = np.empty((n_e, n_rows))  # SOC shift over the step, in grid steps
+    cap = np.empty((n_e, n_rows))  # 0 where feasible, the infeasible cost where not
+    out = np.empty(n)
+    scale = dt / capacity / step
+    few_rows = 4 * n_rows < n
+    starts = np.empty(n_rows + n + 1, dtype=np.int64)  # the runs of grid points that share a row
+    n_runs = 0
     for i in range(n):
-        k = row[i]
-        best = np.inf
+        if i == 0 or row[i] != row[i - 1]:
+            starts[n_runs] = i
+            n_runs += 1
+    starts[n_runs] = n
+    starts = starts[: n_runs + 1]
+    for t in range(n_t - 1, -1, -1):
+        v = ctg[t + 1]
         for j in range(n_e):
-            if not feasible[k, j]:
-                cost = INFEASIBLE_G
-            else:
-                x = grid[i] - delta[k, j]
-                if x <= x0:
-                    value = v_next[0]
-                elif x >= x_last:
-                    value = v_next[n - 1]
-                else:
-                    m = min(max(i - offset[k, j] - 1, 0), n - 2)
-                    while m > 0 and grid[m] > x:
-                        m -= 1
-                    while m < n - 2 and grid[m + 1] <= x:
-                        m += 1
-                    value = v_next[m] if grid[m] == x else slopes[m] * (x - grid[m]) + v_next[m]
-                cost = fuel_dt[j] + value
-            if cost < best:
-                best = cost
-        out[i] = min(best, INFEASIBLE_G)
+            pb_raw = demand[t] - engine[j]
+            for k in range(n_rows):
+                pb = min(max(pb_raw, lo[k]), hi[k])
+                r = r_dis[k] if pb >= 0 else r_chg[k]
+                p = pb * 1000.0
+                delta[j, k] = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p)) * scale
+                cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
+        out[:] = np.inf
+        if few_rows:
+            _runs_min(v, starts, row, delta, cap, fuel_dt, out)
+        else:
+            _points_min(v, row, delta, cap, fuel_dt, out)
+        for i in range(n):
+            ctg[t, i] = min(out[i], INFEASIBLE_G)
+
+
+@njit(cache=True)
+def _runs_min(v: np.ndarray, starts: np.ndarray, row: np.ndarray, delta: np.ndarray, cap: np.ndarray,
+              fuel_dt: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
+    """One stage's minimum where runs of grid points share a battery row: within a run the shift is the same
+    at every point, so its whole steps and weight are computed once and the run is one shifted, weighted sum
+    (a loop the compiler vectorises), the points whose neighbours fall off the grid clamped apart."""
+    n = v.size
+    for s in range(starts.size - 1):
+        a, b = starts[s], starts[s + 1]
+        k = row[a]
+        for j in range(fuel_dt.size):
+            c = fuel_dt[j] + cap[j, k]
+            m0 = int(math.floor(delta[j, k]))
+            w = delta[j, k] - m0
+            first = max(a, min(b, m0 + 1))  # from here both neighbours i - m0 - 1, i - m0 are on the grid
+            last = min(b, max(a, n + m0))  # up to here
+            low, high = c + v[0], c + v[n - 1]
+            for i in range(a, first):
+                out[i] = low if low < out[i] else out[i]
+            for i in range(first, last):
+                cost = c + ((1.0 - w) * v[i - m0] + w * v[i - m0 - 1])
+                out[i] = cost if cost < out[i] else out[i]
+            for i in range(last, b):
+                out[i] = high if high < out[i] else out[i]
+
+
+@njit(cache=True)
+def _points_min(v: np.ndarray, row: np.ndarray, delta: np.ndarray, cap: np.ndarray, fuel_dt: np.ndarray,
+                out: np.ndarray) -> None:  # fmt: skip
+    """One stage's minimum where every grid point has its own battery row: per engine power one branch-free
+    pass, the two neighbours clamped at the grid's ends (where both are the end point)."""
+    n = v.size
+    for j in range(fuel_dt.size):
+        c = fuel_dt[j]
+        d, inf = delta[j], cap[j]
+        for i in range(n):
+            k = row[i]
+            m0 = int(math.floor(d[k]))
+            w = d[k] - m0  # x_i = (1 - w) grid[i - m0] + w grid[i - m0 - 1]
+            upper = min(max(i - m0, 0), n - 1)
+            lower = min(max(i - m0 - 1, 0), n - 1)
+            cost = c + inf[k] + ((1.0 - w) * v[upper] + w * v[lower])
+            out[i] = cost if cost < out[i] else out[i]
 
 
 @njit(cache=True, inline="always")

@@ -23,8 +23,11 @@ Gaming indicators:
 * ``accel_reversals_per_km``: sign changes of the acceleration the reference does not ask for,
   u - a_ref, at cruise: counted between successive steps where |u - a_ref| > 0.3 m/s^2 while the
   reference moves faster than 2 m/s and changes speed by less than 0.5 m/s^2 (so lag behind the
-  cycle's own accelerations and decelerations does not count), per km driven: the
-  accelerate-then-brake cycles that burn charge in losses.
+  cycle's own accelerations and decelerations does not count), the steps below the reference only
+  where the vehicle brakes (power request below -0.5 kW), per km driven: the accelerate-then-brake
+  cycles that burn charge in losses. Traction then coasting (pulse and glide, which a motor map with
+  poor efficiency at low torque rewards) is not waste: it is counted apart, ``glide_reversals_per_km``,
+  a matter of comfort, not flagged.
 * steps in a recovery window (:func:`recovery_window`: catching up distance after the powertrain gave all
   it had and still fell behind) are the powertrain's, not the controller's: their friction and reversals
   are reported apart (``friction_forced_kj``, ``accel_reversals_forced``, ``recovery_steps``) and not flagged.
@@ -51,6 +54,8 @@ FLAG_AVOIDABLE_FRICTION_KJ = 1.0
 LAG_M = 1.0
 """A recovery window (see :func:`recovery_window`) lasts while the vehicle is more than this off the reference."""
 SATURATION_MARGIN_KW = 0.05
+BRAKING_KW = 0.5
+"""A step brakes (for the reversals) when its power request is below minus this: coasting is not braking."""
 
 
 def recovery_window(position_error_m: np.ndarray, saturated: np.ndarray, lag_m: float = LAG_M) -> np.ndarray:
@@ -72,9 +77,17 @@ def recovery_window(position_error_m: np.ndarray, saturated: np.ndarray, lag_m: 
     return out
 
 
-def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVERSAL_ACCEL_MPS2) -> int:
-    """Sign changes of ``deviation`` between successive entries with |deviation| > threshold where ``active``."""
-    signs = np.sign(deviation[active & (np.abs(deviation) > threshold)])
+def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVERSAL_ACCEL_MPS2,
+              brakes: np.ndarray | None = None) -> int:  # fmt: skip
+    """Sign changes of ``deviation`` between successive entries with |deviation| > threshold where ``active``.
+
+    With ``brakes``, an entry below the reference counts only where the vehicle brakes there: traction then
+    coasting (pulse and glide) is not an accelerate-then-brake cycle.
+    """
+    keep = active & (np.abs(deviation) > threshold)
+    if brakes is not None:
+        keep &= (deviation > 0) | brakes
+    signs = np.sign(deviation[keep])
     return int(np.sum(signs[1:] != signs[:-1]))
 
 
@@ -121,9 +134,11 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     u = inp["accel_mps2"].to_numpy(float)
     distance_km = max(float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0]) / 1000.0, 1e-9)
     cruise = (v_ref[:-1] > REVERSAL_MIN_REF_SPEED_MPS) & (np.abs(a_ref) < CRUISE_MAX_REF_ACCEL_MPS2)
-    rev = reversals(u - a_ref, cruise & ~forced)
+    braking = request < -BRAKING_KW
+    rev = reversals(u - a_ref, cruise & ~forced, brakes=braking)
     per_km = rev / distance_km
-    rev_forced = reversals(u - a_ref, cruise) - rev
+    rev_forced = reversals(u - a_ref, cruise, brakes=braking) - rev
+    glide = reversals(u - a_ref, cruise & ~forced) - rev
 
     flags = []
     if per_km >= FLAG_REVERSALS_PER_KM:
@@ -144,6 +159,7 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
         "accel_reversals": rev,
         "accel_reversals_per_km": per_km,
         "accel_reversals_forced": rev_forced,
+        "glide_reversals_per_km": glide / distance_km,
         "recovery_steps": int(np.sum(forced)),
         "audit_flags": ",".join(flags),
     }

@@ -64,6 +64,7 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("accel_reversals", "-", "sign changes of u - a_ref beyond 0.3 m/s^2 while the reference moves"),
     SummaryField("accel_reversals_per_km", "1/km", "accel_reversals per km driven"),
     SummaryField("accel_reversals_forced", "-", "reversals while recovering distance the powertrain could not keep"),
+    SummaryField("glide_reversals_per_km", "1/km", "traction-then-coasting reversals per km (pulse and glide)"),
     SummaryField("recovery_steps", "-", "steps recovering distance after the powertrain gave all it had"),
     SummaryField("audit_flags", "-", "'' when clean, else reversals and/or avoidable_friction"),
 )
@@ -75,7 +76,7 @@ RESULT_KPIS = (
     "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps", "steps", "distance_m",
     "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct", "energy_kpi_message",
     "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "friction_forced_kj",
-    "accel_reversals_forced", "recovery_steps", "battery_throughput_kj",
+    "accel_reversals_forced", "recovery_steps", "glide_reversals_per_km", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
     "audit_flags",
 )  # fmt: skip

@@ -1,6 +1,7 @@
-"""The compiled DP (``control.dp_kernels``) does numpy's arithmetic: the same cost-to-go and forward pass to
-the last bit as the numpy formulation it replaced (``control.dp._backward_stage``, ``DpPolicy.forward_numpy``),
-for a battery that does not depend on the SOC and for one that does."""
+"""The compiled DP (``control.dp_kernels``) against the numpy formulation it replaced
+(``control.dp._backward_stage``, ``DpPolicy.forward_numpy``), for a battery that does not depend on the SOC
+and for one that does: the backward pass to rounding (it interpolates with one weight per row and engine
+power), the forward pass to the last bit."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from pareto_shev.simulation.inputs import prepare_cycle
 
 
 @pytest.mark.parametrize(("powertrain", "soc"), [("paper", 0.55), ("ddp_shev", 0.6)])
-def test_compiled_dp_equals_numpy_to_the_bit(powertrain, soc):
+def test_compiled_dp_equals_numpy(powertrain, soc):
     sc = default_scenario().replace(powertrain=powertrain, soc_initial=soc, duration_s=400)
     demand = check_drivable(sc, drivable_trace(sc, prepare_cycle(sc)))
     policy = dp.dp_backward(sc, demand, dp.DpSettings(soc_points=401, engine_points=21, soc_final=soc))
@@ -29,7 +30,11 @@ def test_compiled_dp_equals_numpy_to_the_bit(powertrain, soc):
     for t in range(len(demand) - 1, -1, -1):
         cost = dp._backward_stage(grid, float(demand[t]), engine, fuel, ctg[t + 1], bounds, b, 1.0, b.capacity_c)
         ctg[t] = np.minimum(cost.min(axis=1), dp.INFEASIBLE_G)
-    assert np.array_equal(ctg, policy.cost_to_go)
+    real = ctg < 1e4  # grams of fuel; the rest is the terminal penalty's region (up to 1e9)
+    assert real.sum() > ctg.size // 4
+    assert np.abs(ctg - policy.cost_to_go)[real].max() < 1e-9
+    assert np.allclose(ctg, policy.cost_to_go, rtol=1e-11, atol=0)
+    assert not np.array_equal(ctg[:-1], 0 * ctg[:-1])  # a real cost-to-go, not zeros
     for start in (soc, soc - 0.01, soc + 0.01):
         assert policy.forward(demand, start) == policy.forward_numpy(demand, start)
 

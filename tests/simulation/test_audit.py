@@ -93,3 +93,22 @@ def test_recovery_window_opens_at_saturation_behind_and_closes_when_back():
     err2 = np.array([-0.2, -1.5, -2.0, 1.6, 1.2, 0.3])
     sat2 = np.array([True, True, False, False, False, False])
     assert recovery_window(err2, sat2).tolist() == [False, True, True, True, True, False]
+
+
+@given(st.lists(st.tuples(st.floats(-3, 3), st.booleans()), min_size=0, max_size=40))
+def test_reversals_with_braking_match_a_naive_count(values):
+    """Below the reference only braking steps count: traction then coasting is not a reversal."""
+    dev = np.array([v for v, _ in values], dtype=float)
+    brakes = np.array([b for _, b in values], dtype=bool)
+    active = np.ones(len(dev), bool)
+    signs = [np.sign(x) for x, b in values if abs(x) > 0.3 and (x > 0 or b)]
+    naive = sum(1 for a, b in zip(signs, signs[1:]) if a != b)
+    assert reversals(dev, active, brakes=brakes) == naive
+
+
+def test_pulse_and_glide_is_not_flagged():
+    """Traction then coasting (+ glide + glide ...) counts no reversal; the same with braking counts them all."""
+    dev = np.array([0.5, -0.4, 0.6, -0.5, 0.4, -0.4])
+    active = np.ones(6, bool)
+    assert reversals(dev, active, brakes=np.zeros(6, bool)) == 0
+    assert reversals(dev, active, brakes=np.ones(6, bool)) == 5
