@@ -5,7 +5,9 @@ and p95 end to end, the solver call (for "dense": condensing + DAQP; for "fast":
 + Clarabel) and the QP solve alone, and the rest of the step split into the controller's
 linearisation, the plant and bookkeeping; then ratios against the Clarabel path and cvxpy's
 ``problem.solve()`` (on a segment: it is slow), all measured in the same run; then the
-per-run start-up (controller build, compile cold and warm). Usage::
+per-run start-up (controller build, compile cold and warm); the same for ``ddp_shev``; and a whole
+run as a sweep worker does it (closed loop, energy KPI, audit, record and trajectory bytes, written)
+against the closed loop alone, for both powertrains. Usage::
 
     python benchmarks/bench_closed_loop.py [--steps 300] [--repeats 3]
 """
@@ -14,8 +16,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -114,6 +119,37 @@ def timed_run(sc, cycle, ctrl: MompcController) -> dict[str, float]:
     }
 
 
+def run_parts(sc) -> dict[str, float]:
+    """One whole run the way ``studies.runner.execute_run`` does it, and each of its parts alone."""
+    from pareto_shev.simulation.audit import audit
+    from pareto_shev.simulation.energy_value import energy_kpi
+    from pareto_shev.simulation.evaluation import simulate
+    from pareto_shev.studies.runner import RunSpec, cached_controller, execute_run
+
+    sc = with_energy_price(sc)
+    ctrl = cached_controller(sc)
+    t0 = time.perf_counter()
+    result = simulate(sc, controller=ctrl)
+    loop = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    energy_kpi(sc, result.trajectory)
+    kpi = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    audit(result.trajectory, sc)
+    aud = time.perf_counter() - t0
+    spec = RunSpec(run_id="bench", case_id="bench", group=0, cycle=sc.cycle, nominal=sc.weights, source="bench",
+                   scenario=sc)  # fmt: skip
+    t0 = time.perf_counter()
+    record, blob = execute_run(spec)
+    whole = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as d:  # what the parent then writes
+        t0 = time.perf_counter()
+        (Path(d) / "r.trajectory.npz").write_bytes(blob)
+        (Path(d) / "r.json").write_text(json.dumps(record))
+        files = time.perf_counter() - t0
+    return {"loop_s": loop, "kpi_s": kpi, "audit_s": aud, "files_s": files, "run_s": whole + files}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=300, help="steps of the cvxpy reference segment (it is slow)")
@@ -194,6 +230,15 @@ def main() -> None:
                   f"(p95 {r['step_p95_ms']:.3f}){against} | solver call {r['call_median_ms']:.3f} | linearisation "
                   f"{r['lin_median_ms']:.3f} | plant {r['plant_median_ms']:.3f} | "
                   f"{r['solves_per_step']:.2f} solves/step")  # fmt: skip
+
+    print(f"\nwhole UDDS run as a sweep worker does it (closed loop, energy KPI, audit, record and npz), one core, "
+          f"best of {args.repeats}:")
+    for label, sc in (("paper", base), ("ddp_shev", variant(ddp, soc_ref=0.6))):
+        parts = min((run_parts(sc) for _ in range(args.repeats)), key=lambda x: x["run_s"])
+        print(f"  {label:8s} closed loop {parts['loop_s']:.3f} s | energy KPI {parts['kpi_s']:.3f} s | audit "
+              f"{parts['audit_s']:.3f} s | files {parts['files_s']:.3f} s | whole run {parts['run_s']:.3f} s = "
+              f"{parts['run_s'] / parts['loop_s']:.2f}x the closed loop (target 1.4x; KPI target "
+              f"{'0.1' if label == 'paper' else '0.2'} s)")  # fmt: skip
 
     seg = base.replace(duration_s=args.steps)
     udds = load_cycle("udds")

@@ -105,6 +105,10 @@ def answer_sentences(g: FrontView) -> str:
         text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
     if p is not None:
         text += _tracking_sentence(pick_pool(g), p)
+        glide = float(p.get("glide_reversals_per_km", 0.0) or 0.0)
+        if glide >= 1.0:
+            text += (f" The pick pulses and glides at cruise ({glide:.1f} times per km, traction then coasting): not "
+                     f"waste on this powertrain, but judge its comfort.")  # fmt: skip
     return text
 
 

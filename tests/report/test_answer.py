@@ -23,3 +23,18 @@ def test_tracking_cost_is_split_into_trace_and_energy_management():
 def test_tracking_cost_when_the_pick_tracks_best():
     pool = pd.DataFrame([_run("a", 0.9, 0.06, 300.0, 299.0), _run("b", 0.05, 0.12, 302.0, 300.0)])
     assert "tracking closer costs nothing here" in _tracking_sentence(pool, pool.iloc[0])
+
+
+def test_answer_says_when_the_pick_pulses_and_glides():
+    from types import SimpleNamespace
+
+    from pareto_shev.report.answer import answer_sentences
+
+    rows = pd.DataFrame([_run("a", 0.9, 0.06, 310.0, 301.0), _run("b", 0.05, 0.12, 302.0, 300.0)])
+    rows["soc_final"], rows["audit_flags"] = 0.5, None
+    rows["glide_reversals_per_km"] = [0.0, 4.2]
+    g = SimpleNamespace(ok=rows, front=rows, knee=rows.iloc[0], objectives=("J1", "fuel_equivalent_g"))
+    text = answer_sentences(g)
+    assert text.startswith("Pick (0.05, 0.95, 0.00):") and "pulses and glides at cruise (4.2 times per km" in text
+    rows["glide_reversals_per_km"] = [0.0, 0.5]
+    assert "glides" not in answer_sentences(g)
