@@ -27,6 +27,7 @@ header; a 2-D map's first column is the row axis and its header the column axis.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import math
@@ -349,10 +350,25 @@ def load_powertrain(name_or_path: str) -> Powertrain:
 
 
 def _digest(path: Path) -> str:
-    h = hashlib.sha256(path.read_bytes())
-    for csv in sorted(path.parent.glob("*.csv")):
-        h.update(csv.name.encode())
-        h.update(csv.read_bytes())
+    """Hash of the file and of every table file it names (``*_file`` fields, wherever they are), so that an
+    edit of any of them is read again. A file that cannot be parsed or read hashes as it is: loading it then
+    raises the error that names it."""
+    raw = path.read_bytes()
+    h = hashlib.sha256(raw)
+    try:
+        data = tomllib.loads(raw.decode())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return h.hexdigest()
+    for table in data.values():
+        if not isinstance(table, dict):
+            continue
+        for key, rel in sorted(table.items()):
+            if key.endswith("_file") and isinstance(rel, str) and rel:
+                h.update(f"{key}={rel}".encode())
+                table_path = (path.parent / rel).resolve()
+                with contextlib.suppress(OSError):
+                    if table_path.stat().st_size <= MAX_TABLE_FILE_BYTES:
+                        h.update(table_path.read_bytes())
     return h.hexdigest()
 
 

@@ -91,3 +91,25 @@ def test_bad_powertrain_files_are_one_line_naming_file_table_and_row(copy, case)
     damage(copy)
     line = error_of(copy)
     assert str(copy) in line and where in line and what in line, line
+
+
+def test_an_edited_table_file_is_read_again_and_changes_the_run_id(tmp_path):
+    """A table in a folder of its own, edited between two loads in one process: the second load has the new
+    numbers, and a run of the scenario gets another id (the cached first load is never reused)."""
+    from pareto_shev.studies.runner import run_id_for
+
+    (tmp_path / "maps").mkdir()
+    shutil.copy(DDP, tmp_path / "car.toml")
+    shutil.copy(CSV, tmp_path / "maps" / "eff.csv")
+    edit(tmp_path / "car.toml", 'efficiency_file = "ddp_shev_motor_efficiency.csv"', 'efficiency_file = "maps/eff.csv"')
+    sc = scenario_from_dict({"powertrain": str(tmp_path / "car.toml"), "soc_initial": 0.6,
+                             "controller": {"soc_ref": 0.6}})  # fmt: skip
+    before, id_before = load_powertrain(str(tmp_path / "car.toml")), run_id_for(sc)
+    lines = (tmp_path / "maps" / "eff.csv").read_text().splitlines()
+    cells = lines[5].split(",")
+    cells[5] = str(float(cells[5]) * 0.9)  # one efficiency, 10 % lower
+    lines[5] = ",".join(cells)
+    (tmp_path / "maps" / "eff.csv").write_text("\n".join(lines) + "\n")
+    after, id_after = load_powertrain(str(tmp_path / "car.toml")), run_id_for(sc)
+    assert after is not before and after != before
+    assert id_after != id_before
