@@ -110,33 +110,6 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
     }
 
 
-def physical_tradeoff(ok: pd.DataFrame, rms_band_mps: float | None = None) -> dict[str, float] | None:
-    """How much fuel tracking costs among the runs that count: from the best-tracking run to the cheapest one
-    (least ``fuel_equivalent_g``), over all of them or, with ``rms_band_mps``, over those within that much RMS
-    speed error of the best. None when fewer than two runs have the energy KPI.
-
-    Returns
-    -------
-    dict
-        ``tracking_rms_mps``, ``tracking_fuel_g`` (the best-tracking run), ``cheapest_rms_mps``, ``cheapest_fuel_g``,
-        ``span_g`` and ``span_pct`` (tracking minus cheapest, in g and in % of the tracking run's fuel).
-    """
-    if ok.empty or "fuel_equivalent_g" not in ok:
-        return None
-    rms = pd.to_numeric(ok["rms_speed_error_mps"], errors="coerce")
-    fuel = pd.to_numeric(ok["fuel_equivalent_g"], errors="coerce")
-    keep = rms.notna() & fuel.notna()
-    if rms_band_mps is not None and keep.any():
-        keep &= rms <= rms[keep].min() + rms_band_mps + 1e-12
-    if keep.sum() < 2:
-        return None
-    rms, fuel = rms[keep], fuel[keep]
-    t, c = rms.idxmin(), fuel.idxmin()
-    span = float(fuel[t] - fuel[c])
-    return {"tracking_rms_mps": float(rms[t]), "tracking_fuel_g": float(fuel[t]), "cheapest_rms_mps": float(rms[c]),
-            "cheapest_fuel_g": float(fuel[c]), "span_g": span, "span_pct": 100.0 * span / float(fuel[t])}  # fmt: skip
-
-
 def _number(value: Any) -> float:
     """A float, NaN for a missing value (a KPI that was not computed is stored as null)."""
     try:

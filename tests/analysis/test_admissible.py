@@ -78,15 +78,3 @@ def test_rule_validation_names_the_field():
     assert admissible_mask(table, AdmissibleRule()).tolist() == [True, False]
     assert np.array_equal(admissible_mask(table.iloc[:0], AdmissibleRule()), np.zeros(0, bool))
 
-
-def test_physical_tradeoff_spans_best_tracking_to_cheapest():
-    from pareto_shev.analysis.fronts import physical_tradeoff
-
-    ok = pd.DataFrame({"rms_speed_error_mps": [0.05, 0.08, 0.2, 0.12], "fuel_equivalent_g": [400.0, 396.0, 380.0,
-                                                                                           390.0]})  # fmt: skip
-    whole = physical_tradeoff(ok)
-    assert whole == {"tracking_rms_mps": 0.05, "tracking_fuel_g": 400.0, "cheapest_rms_mps": 0.2,
-                     "cheapest_fuel_g": 380.0, "span_g": 20.0, "span_pct": 5.0}  # fmt: skip
-    band = physical_tradeoff(ok, 0.1)  # 0.2 m/s is beyond the best tracking + 0.1
-    assert band["cheapest_fuel_g"] == 390.0 and band["span_g"] == 10.0
-    assert physical_tradeoff(ok.iloc[:1]) is None
