@@ -18,6 +18,8 @@ from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.model.vehicle import speed_factor, traction_force_n
 
+ACCEL_CUT_REPORTED_MPS2 = 1e-9
+"""A reduction of the commanded acceleration counts as ``accel_cut`` above this [m/s^2]."""
 
 @dataclass(frozen=True, slots=True)
 class PlantState:
@@ -133,9 +135,11 @@ class Plant:
         demand = self.electric_demand_kw(accel, v, grade)
         cut = False
         if demand > supply_max:
+            asked = accel
             accel = _largest_true(lambda a: self.electric_demand_kw(a, v, grade) <= supply_max, lo, accel)
             demand = self.electric_demand_kw(accel, v, grade)
-            cut = True
+            # a plan at the supply's edge overshoots it by rounding: that is not a cut the controller sees
+            cut = asked - accel > ACCEL_CUT_REPORTED_MPS2
         pe = min(max(demand - battery_cmd_kw, 0.0), self.pe_max)
         pb = demand - pe
         if pb > pb_hi:

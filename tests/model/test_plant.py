@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import math
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -100,3 +102,22 @@ def test_paper_balance_regenerates_above_unity():
     _, rec = plant.step(PlantState(0.0, 10.0, 0.6), -0.5, -100.0, 0.0)
     assert rec.brake_power_kw == 0.0
     assert rec.engine_power_kw + rec.battery_power_kw == pytest.approx(rec.motor_power_kw / 0.96)
+
+
+def test_a_command_at_the_supply_edge_is_not_reported_as_a_cut():
+    """A plan exactly at engine + battery maximum overshoots it by rounding: the plant trims it by ulps
+    without calling it a cut; a command well beyond is cut and reported."""
+    plant = Plant(SC)
+    state = PlantState(0.0, 15.0, 0.6)
+    _, hi = plant.battery.power_bounds_kw(0.6, 1.0)
+    supply = plant.pe_max + hi
+    lo_a, hi_a = plant.accel_bounds(15.0, 0.0)
+    for _ in range(200):  # bisection for the acceleration that asks exactly the supply
+        mid = (lo_a + hi_a) / 2
+        lo_a, hi_a = (mid, hi_a) if plant.electric_demand_kw(mid, 15.0, 0.0) <= supply else (lo_a, mid)
+    edge = math.nextafter(lo_a, math.inf)  # one ulp beyond: asks more than the supply by rounding only
+    assert plant.electric_demand_kw(edge, 15.0, 0.0) > supply
+    _, rec = plant.step(state, edge, hi, 0.0)
+    assert not rec.accel_cut and rec.accel_mps2 == pytest.approx(edge, abs=1e-12)
+    _, rec = plant.step(state, edge + 0.5, hi, 0.0)
+    assert rec.accel_cut and rec.accel_mps2 < edge + 0.5 - 0.4
