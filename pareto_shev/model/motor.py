@@ -163,7 +163,19 @@ class MappedMotor:
 
     def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
               speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
-        """Tangents of P_el against wheel power at the plan's point, on each branch (see module docstring)."""
+        """Tangents of P_el against wheel power at the plan's point, on each branch (see module docstring);
+        compiled (``model.motor_kernels``), equal to :meth:`lines_numpy` to the last bit."""
+        from pareto_shev.model import motor_kernels  # numba: imported when a mapped motor is linearised
+
+        t = self.efficiency
+        m = np.ascontiguousarray(mech_bar_kw, dtype=float).reshape(-1)
+        w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float), m.shape))
+        return motor_kernels.lines(t._xa, t._ya, t._za, t.y[0] >= 0, m, w, TANGENT_STEP_KW,  # type: ignore[attr-defined]
+                                   driveline_efficiency, brake_share, MIN_SPEED_RADPS)  # fmt: skip
+
+    def lines_numpy(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
+                    speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+        """:meth:`lines` in numpy (the reference of the compiled path)."""
         eta_d, h = driveline_efficiency, TANGENT_STEP_KW
         m = np.asarray(mech_bar_kw, dtype=float)
         w = np.asarray(speed_radps, dtype=float)

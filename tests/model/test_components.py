@@ -208,3 +208,16 @@ def test_gradient_matches_finite_difference(rl):
 
 def test_the_paper_file_is_the_paper_tables():
     assert load_powertrain(str(shipped_path("paper"))) == powertrain_of(default_scenario())
+
+
+def test_compiled_motor_lines_equal_numpy_to_the_bit():
+    from pareto_shev.model.powertrain_file import load_powertrain
+
+    motor = load_powertrain("ddp_shev").motor
+    rng = np.random.default_rng(3)
+    mech = np.concatenate([rng.uniform(-90, 90, 200), [0.0, 0.05, -0.05, 0.1, -0.1, 85.0, -85.0]])
+    speed = np.concatenate([rng.uniform(0, 900, 200), [0.0, 1e-4, 50.0, 400.0, 838.0, 2000.0, 10.0]])
+    compiled = motor.lines(0.95, 0.7, mech, speed)
+    reference = motor.lines_numpy(0.95, 0.7, mech, speed)
+    for a, b in zip(compiled, reference):
+        assert np.array_equal(a, b)

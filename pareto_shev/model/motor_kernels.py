@@ -1,0 +1,57 @@
+"""A mapped motor's tangent lines along the horizon, compiled (numba): :meth:`MappedMotor.lines` without
+numpy's per-call overhead (some 20 array calls for 10 points), the same operations in the same order as
+its array path (``MappedMotor.lines_numpy``, which a test holds equal to the last bit).
+
+Imported when a mapped motor is linearised, not at start-up.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _bilinear(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, x: float, y: float) -> float:
+    """``Table2D.__call__`` at one point: clamped to the grid, bilinear (the array path's arithmetic)."""
+    x = min(max(x, xa[0]), xa[-1])
+    y = min(max(y, ya[0]), ya[-1])
+    i = min(max(np.searchsorted(xa, x, side="right") - 1, 0), xa.size - 2)
+    j = min(max(np.searchsorted(ya, y, side="right") - 1, 0), ya.size - 2)
+    tx = (x - xa[i]) / (xa[i + 1] - xa[i])
+    ty = (y - ya[j]) / (ya[j + 1] - ya[j])
+    return (za[i, j] * (1 - tx) * (1 - ty) + za[i + 1, j] * tx * (1 - ty) + za[i, j + 1] * (1 - tx) * ty
+            + za[i + 1, j + 1] * tx * ty)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _electric(xa, ya, za, mirrored: bool, m: float, w: float, min_speed: float) -> float:
+    w = max(w, min_speed)
+    torque = m * 1000.0 / w
+    eta = _bilinear(xa, ya, za, w, abs(torque) if mirrored else torque)
+    return m / eta if m >= 0 else m * eta
+
+
+@njit(cache=True)
+def lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, mech_bar: np.ndarray, speed: np.ndarray,
+          h: float, eta_d: float, share: float, min_speed: float) -> tuple:  # fmt: skip
+    """(motoring slope, intercept, generating slope, intercept) per horizon point, in wheel power."""
+    n = mech_bar.size
+    st, it, sr, ir = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        w = speed[k]
+        on_t = max(mech_bar[k], 2 * h)
+        on_r = min(mech_bar[k], -2 * h)
+        e0 = _electric(xa, ya, za, mirrored, on_t + h, w, min_speed)
+        e1 = _electric(xa, ya, za, mirrored, on_t - h, w, min_speed)
+        e2 = _electric(xa, ya, za, mirrored, on_t, w, min_speed)
+        e3 = _electric(xa, ya, za, mirrored, on_r + h, w, min_speed)
+        e4 = _electric(xa, ya, za, mirrored, on_r - h, w, min_speed)
+        e5 = _electric(xa, ya, za, mirrored, on_r, w, min_speed)
+        slope_t = (e0 - e1) / (2 * h)
+        slope_r = (e3 - e4) / (2 * h)
+        st[k] = slope_t / eta_d
+        it[k] = e2 - slope_t * on_t
+        sr[k] = slope_r * share * eta_d
+        ir[k] = e5 - slope_r * on_r
+    return st, it, sr, ir
