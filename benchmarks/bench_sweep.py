@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_sweep.py [--duration 0] [--skip-refine] [--skip-memory]
+    python benchmarks/bench_sweep.py --default   # make demo's sweep, fresh processes, 1 and 2 jobs
 
 The throughput runs are the 66-run lattice of ``sweeps/paper_udds.toml`` (step 0.1), without
 the energy KPI (the closed loops alone) and with it (the default of a sweep).
@@ -35,12 +36,37 @@ def definition(step: float, duration: float) -> dict:
     return {"name": "bench", "cycles": ["udds"], "duration_s": duration, "weights": {"source": "lattice", "step": step}}
 
 
+def default_sweep_in_fresh_processes() -> None:
+    """``make demo``'s sweep (sweeps/default.toml) as a user runs it: a fresh ``pareto-shev sweep`` process each
+    time, into an empty directory, with the user's disk cache (the dense structure) as it is after a first run."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [str(Path(sys.executable).parent / "pareto-shev")]
+    times = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, jobs in (("warm-up (fills the disk cache)", 2), ("1 job", 1), ("2 jobs", 2)):
+            out = Path(tmp) / label.replace(" ", "_")
+            t0 = time.perf_counter()
+            subprocess.run([*cmd, "sweep", str(root / "sweeps" / "default.toml"), "--out", str(out), "--jobs",
+                            str(jobs)], check=True, capture_output=True)  # fmt: skip
+            times[label] = time.perf_counter() - t0
+            print(f"  {label}: {times[label]:.1f} s")
+    t1, t2 = times["1 job"], times["2 jobs"]
+    print(f"default sweep (80 runs): 2 jobs {t2:.1f} s (target 25 s), efficiency {t1 / (2 * t2):.2f} (target 0.85)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--default", action="store_true", help="only make demo's sweep, 1 vs 2 jobs, fresh processes")
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of UDDS per run (0: all)")
     ap.add_argument("--skip-refine", action="store_true")
     ap.add_argument("--skip-memory", action="store_true")
     args = ap.parse_args()
+    if args.default:
+        default_sweep_in_fresh_processes()
+        return
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         d = sweep_from_dict(definition(0.1, args.duration))  # 66 runs, as sweeps/paper_udds.toml

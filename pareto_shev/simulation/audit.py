@@ -108,14 +108,13 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     grade = np.nan_to_num(grade)
     friction = -np.minimum(brake, 0.0)
 
-    pb_lo = np.array([b.power_bounds_kw(s, dt)[0] for s in soc])
+    pb_lo, pb_hi = (np.asarray(x, dtype=float) for x in b.power_bounds_kw_vec(soc, dt))
     plant = Plant(scenario, pt)
     a_ref = np.diff(v_ref) / dt
     ref_demand = np.array(
         [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
     ) if len(inp) else np.zeros(0)  # fmt: skip
     # the powertrain at its limit: the acceleration cut, or engine and battery giving all they have
-    pb_hi = np.array([b.power_bounds_kw(s, dt)[1] for s in soc])
     cut = inp["accel_cut"].fillna(False).to_numpy(bool) if "accel_cut" in inp else np.zeros(len(inp), bool)
     saturated = cut | (pe + pb >= pt.genset.power_max_kw + pb_hi - SATURATION_MARGIN_KW)
     es = (traj["position_m"] - traj["ref_position_m"]).to_numpy(float)[:-1]
