@@ -43,16 +43,20 @@ from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
 
-KPI_DP = DpSettings(soc_points=1001, engine_points=31, soc_final_tolerance=0.002)
-"""The DP grid of the energy KPI for an affine genset: SOC step 5e-4 over the paper's SOC box, engine step 0.39 kW,
-terminal window +-2e-3.
+KPI_DP = DpSettings(soc_points=1501, engine_points=41, soc_final_tolerance=0.002)
+"""The DP grid of the energy KPI for an affine genset: SOC step 3.3e-4 over the paper's SOC box, engine step
+0.29 kW, terminal window +-2e-3.
 
-Measured on a whole-UDDS run: 1001 x 31 gives the same KPI as 1001 x 61 (317.44 g) in half the time
-(1.1 s); 501 SOC points move it by 1.4 g and spread DP runs ending at SOC 0.45 .. 0.66 over 0.65 %."""
-KPI_DP_CURVED = DpSettings(soc_points=1001, engine_points=61, soc_final_tolerance=0.002)
+Measured against a fine DP (2001 x 61) on whole UDDS, US06 and WLTC 3b runs of both objective sets (the
+worst of fuel_equivalent_g, dp_fuel_g and dp_fuel_charge_sustaining_g): 1501 x 41 within 0.044 % (0.11 to
+0.18 s); the earlier 1001 x 31 was 0.12 % off on US06 with the energy set (0.05 to 0.12 s), 1001 x 61
+0.066 %, 2001 x 31 0.13 % (the engine grid matters where the battery limits bind); 501 x 61 0.44 %."""
+KPI_DP_CURVED = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.002)
 """The KPI's grid for a convex genset, where the engine grid matters (the DP can only mix neighbouring grid
-powers): measured on ddp_shev, whole UDDS, energy set, against 4001 x 481: 1001 x 31 gives dp_fuel_g +0.15 %,
-1001 x 61 +0.03 % (fuel_equivalent_g -0.007 %), 1001 x 121 +0.01 %."""
+powers): measured on ddp_shev against 2001 x 61 on the same six kinds of run, 501 x 61 is within 0.013 %
+(1001 x 61: 0.007 %, 1001 x 41: 0.049 %, 1001 x 31: 0.18 %); its SOC window (0.4 wide) moves more per
+step than the paper's, so half the SOC points do. Against 4001 x 481 on whole UDDS (energy set): 1001 x 61
+gave dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
 
 
 def kpi_settings(scenario: Scenario) -> DpSettings:

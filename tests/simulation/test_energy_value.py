@@ -82,3 +82,41 @@ def test_short_segment_keeps_the_co_state_out_of_the_terminal_penalty():
     assert 0 < s["dp_fuel_charge_sustaining_g"] <= s["fuel_equivalent_g"]
     price = (s["fuel_equivalent_g"] - s["fuel_g"]) / drawn
     assert 200 < price < 3000  # g per unit SOC; whole UDDS: 1110
+
+
+KPI_COLUMNS = ("fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g")
+
+
+def _fine_agreement(powertrain: str, cycle: str, objectives: str, weights: tuple, duration: float = 0.0) -> float:
+    """The worst relative difference of the KPI at its own grid against a fine DP (2001 SOC x 61 engine points)."""
+    import dataclasses
+
+    from pareto_shev.simulation.energy_value import kpi_settings
+
+    sc = default_scenario().replace(cycle=cycle, weights=Weights(*weights), duration_s=duration)
+    extra = {}
+    if powertrain != "paper":
+        sc, extra = sc.replace(powertrain=powertrain, soc_initial=0.6), {"soc_ref": 0.6}
+    sc = sc.replace(controller=dataclasses.replace(sc.controller, objectives=objectives, **extra))
+    traj = run_loop(sc, energy_kpi=False).trajectory
+    ours = energy_kpi(sc, traj).as_dict()
+    fine = energy_kpi(sc, traj, dataclasses.replace(kpi_settings(sc), soc_points=2001, engine_points=61)).as_dict()
+    return max(abs(ours[k] / fine[k] - 1) for k in KPI_COLUMNS)
+
+
+@pytest.mark.parametrize(("powertrain", "objectives", "weights"),
+                         [("paper", "paper", (0.33, 0.33, 0.33)), ("paper", "energy", (0.2, 0.8, 0.0)),
+                          ("ddp_shev", "energy", (0.2, 0.8, 0.0))])  # fmt: skip
+def test_the_kpi_grid_agrees_with_a_fine_dp_on_a_segment(powertrain, objectives, weights):
+    """The quick version of the whole-cycle test below: 400 s burn about a third of UDDS's fuel for about the
+    same absolute grid error, so the bound is 0.1 % here (measured 0.054 % for the paper set)."""
+    assert _fine_agreement(powertrain, "udds", objectives, weights, duration=400) < 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cycle", ["udds", "us06", "wltc3b"])
+@pytest.mark.parametrize("powertrain", ["paper", "ddp_shev"])
+@pytest.mark.parametrize(("objectives", "weights"), [("paper", (0.33, 0.33, 0.33)), ("energy", (0.2, 0.8, 0.0))])
+def test_the_kpi_grid_agrees_with_a_fine_dp_on_whole_cycles(cycle, powertrain, objectives, weights):
+    """Issue #20's bound: within 0.05 % of 2001 x 61 on UDDS, US06 and WLTC 3b runs of both objective sets."""
+    assert _fine_agreement(powertrain, cycle, objectives, weights) < 5e-4
