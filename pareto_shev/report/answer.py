@@ -88,8 +88,8 @@ def answer_sentences(g: FrontView) -> str:
     what tracking costs in fuel."""
     if g.knee is None or g.front.empty:
         return "No admissible run, so no front: see the failures below."
-    bound, p, k = tracking_bound_mps(g), pick_row(g), g.knee
-    n_pool = len(pick_pool(g))
+    bound, p, k, pool = tracking_bound_mps(g), pick_row(g), g.knee, pick_pool(g)
+    n_pool = len(pool)
     if p is not None:
         text = (f"Pick {weights_text(p)}: the least equivalent fuel among the {n_pool} audit-clean runs that track "
                 f"within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best this powertrain achieves here "
@@ -104,7 +104,7 @@ def answer_sentences(g: FrontView) -> str:
                    f"m/s)")  # fmt: skip
         text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
     if p is not None:
-        text += _tracking_sentence(pick_pool(g), p)
+        text += _tracking_sentence(pool, p)
         glide = float(p.get("glide_reversals_per_km", 0.0) or 0.0)
         if glide >= 1.0:
             text += (f" The pick pulses and glides at cruise ({glide:.1f} times per km, traction then coasting): not "
