@@ -9,19 +9,25 @@ the package's own source and data (:func:`code_fingerprint`). Nothing is keyed b
 :class:`MemoryCache` is a bounded LRU store per process; :func:`disk_dir` is where structures
 that are worth keeping between processes live (the platform's user cache directory, or
 ``$PARETO_SHEV_CACHE_DIR``; empty disables it). On disk only open formats are written (``.npz``
-read with ``allow_pickle=False``, JSON), and :func:`trim_disk` keeps the folder under a size bound.
+read with ``allow_pickle=False``, JSON) into the cache's own marked subfolder (:func:`entries_dir`), an
+entry's metadata carries its arrays' digest (a damaged entry is discarded with a warning and rebuilt),
+and :func:`trim_disk` keeps the entries under a size bound, deleting nothing that is not one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import functools
 import hashlib
+import io
 import json
 import math
 import os
+import re
 import sys
+import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from pathlib import Path
@@ -30,13 +36,24 @@ from typing import Any, Generic, TypeVar
 import numpy as np
 
 from pareto_shev._version import __version__
+from pareto_shev.files import TEMP_PATTERN, write_bytes, write_text
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 FINGERPRINT_SUFFIXES = (".py", ".csv", ".toml", ".j2", ".json", ".npz", ".md", ".txt")
 """The files whose content makes the code fingerprint: source, shipped data and templates."""
 
 DISK_LIMIT_BYTES = 256 * 1024 * 1024
-"""Size bound of the on-disk cache folder; the least recently used files go first."""
+"""Size bound of the cache's entries on disk; the least recently used entries go first."""
+ENTRIES_FOLDER = "pareto-shev-cache-v1"
+"""The cache's own subfolder of :func:`disk_dir`: the only folder it writes into or deletes from."""
+ENTRY_NAME = re.compile(r"^[a-z]+-[0-9a-f]{16,64}$")
+"""The name of a cache entry (``KIND-HEXKEY``), the stem of its ``.npz`` and ``.json``."""
+ENTRY_FILE = re.compile(r"^[a-z]+-[0-9a-f]{16,64}\.(npz|json)$")
+CACHEDIR_TAG = (
+    "Signature: 8a477f597d28d172789f06886806bc55\n"
+    "# This file is a cache directory tag created by pareto-shev (its compiled controller structures).\n"
+    "# For information about cache directory tags, see https://bford.info/cachedir/\n"
+)
 
 T = TypeVar("T")
 
@@ -137,9 +154,13 @@ class MemoryCache(Generic[T]):
 
 
 def disk_dir() -> Path | None:
-    """Where structures are kept between processes: ``$PARETO_SHEV_CACHE_DIR`` (empty: nowhere), else the
-    platform's user cache directory (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on
-    macOS, ``%LOCALAPPDATA%`` on Windows) under ``pareto-shev``."""
+    """The root under which structures are kept between processes: ``$PARETO_SHEV_CACHE_DIR`` (empty:
+    nowhere), else the platform's user cache directory (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux,
+    ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows) under ``pareto-shev``.
+
+    The entries themselves live in :func:`entries_dir`, a marked subfolder of it: the root may be a
+    folder of the user's, and nothing of the user's is ever touched.
+    """
     env = os.environ.get("PARETO_SHEV_CACHE_DIR")
     if env is not None:
         return Path(env) if env else None
@@ -152,24 +173,59 @@ def disk_dir() -> Path | None:
     return base / "pareto-shev"
 
 
-def save_arrays(name: str, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> Path | None:
-    """Write ``name.npz`` (arrays) and ``name.json`` (metadata) into :func:`disk_dir`, atomically.
+def entries_dir() -> Path | None:
+    """The cache's own folder, ``<disk_dir>/{ENTRIES_FOLDER}`` with a ``CACHEDIR.TAG`` (the Cache Directory
+    Tagging convention, so backup tools skip it); None when there is no disk cache."""
+    root = disk_dir()
+    return None if root is None else root / ENTRIES_FOLDER
 
-    Returns the path of the ``.npz``, or None when there is no disk cache or it cannot be written
-    (a read-only home: the caller simply compiles per process).
-    """
-    folder = disk_dir()
+
+def _ensure_entries_dir() -> Path | None:
+    folder = entries_dir()
     if folder is None:
         return None
+    folder.mkdir(parents=True, exist_ok=True)
+    tag = folder / "CACHEDIR.TAG"
+    if not tag.is_file():
+        write_text(tag, CACHEDIR_TAG)
+    return folder
+
+
+def is_entry_file(name: str) -> bool:
+    """Whether a file of that name is one this cache writes (an entry's ``.npz``/``.json`` or a temporary of one)."""
+    if ENTRY_FILE.match(name):
+        return True
+    return bool(TEMP_PATTERN.match(name)) and bool(ENTRY_FILE.match(name[1:].rsplit(".", 3)[0]))
+
+
+class CacheWarning(UserWarning):
+    """A damaged cache entry was discarded (it is rebuilt)."""
+
+
+def save_arrays(name: str, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> Path | None:
+    """Write ``name.npz`` (arrays) and ``name.json`` (metadata and the npz's SHA-256) into :func:`entries_dir`,
+    atomically.
+
+    Returns the path of the ``.npz``, or None when there is no disk cache or it cannot be written
+    (a read-only home, a full disk: the caller simply compiles per process).
+
+    Raises
+    ------
+    ValueError
+        When ``name`` is not an entry name (``KIND-HEX``, see ``ENTRY_NAME``).
+    """
+    if not ENTRY_NAME.match(name):
+        raise ValueError(f"cache entry name must match {ENTRY_NAME.pattern}, got {name!r}")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        npz, doc = folder / f"{name}.npz", folder / f"{name}.json"
-        tmp_npz = folder / f"{name}.{os.getpid()}.tmp.npz"
-        tmp_doc = folder / f"{name}.{os.getpid()}.tmp.json"
-        np.savez(tmp_npz, **arrays)
-        tmp_doc.write_text(json.dumps(meta))
-        os.replace(tmp_npz, npz)
-        os.replace(tmp_doc, doc)  # the metadata last: it marks the entry complete
+        folder = _ensure_entries_dir()
+        if folder is None:
+            return None
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        data = buf.getvalue()
+        doc = {"meta": meta, "npz_sha256": hashlib.sha256(data).hexdigest()}
+        npz = write_bytes(folder / f"{name}.npz", data)
+        write_text(folder / f"{name}.json", json.dumps(doc))  # the metadata last: it marks the entry complete
         trim_disk(folder)
         return npz
     except OSError:
@@ -177,29 +233,53 @@ def save_arrays(name: str, arrays: dict[str, np.ndarray], meta: dict[str, Any]) 
 
 
 def load_arrays(name: str) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
-    """The arrays and metadata :func:`save_arrays` wrote under ``name``, or None when absent or damaged."""
-    folder = disk_dir()
-    if folder is None:
+    """The arrays and metadata :func:`save_arrays` wrote under ``name``, or None when absent.
+
+    A damaged entry (unreadable, its npz not the one its metadata names by digest, a bad zip member) is
+    deleted with a one-line :class:`CacheWarning` and reads as absent, so the caller rebuilds and replaces it.
+    """
+    folder = entries_dir()
+    if folder is None or not ENTRY_NAME.match(name):
         return None
     npz, doc = folder / f"{name}.npz", folder / f"{name}.json"
     if not (npz.is_file() and doc.is_file()):
         return None
     try:
-        meta = json.loads(doc.read_text())
-        with np.load(npz, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
+        data = npz.read_bytes()
+        entry = json.loads(doc.read_text(encoding="utf-8"))
+        if not isinstance(entry, dict) or not isinstance(entry.get("meta"), dict):
+            raise ValueError("its metadata is not an entry's")
+        if entry.get("npz_sha256") != hashlib.sha256(data).hexdigest():
+            raise ValueError("its arrays do not match their digest")
+        with np.load(io.BytesIO(data), allow_pickle=False) as stored:
+            arrays = {k: stored[k] for k in stored.files}
+    except OSError:
+        return None  # unreadable now (permissions, a race with another process): compile, leave it alone
+    except Exception as exc:  # noqa: BLE001 - any damage of our own file: discard it and rebuild
+        discard_entry(name, f"{type(exc).__name__}: {exc}")
+        return None
+    with contextlib.suppress(OSError):
         os.utime(npz)  # recently used: trimmed last
-    except (OSError, ValueError, EOFError, json.JSONDecodeError, KeyError):
-        return None
-    if not isinstance(meta, dict):
-        return None
-    return arrays, meta
+    return arrays, entry["meta"]
+
+
+def discard_entry(name: str, why: str) -> None:
+    """Delete a damaged entry's files, with a one-line :class:`CacheWarning` saying which and why."""
+    folder = entries_dir()
+    if folder is None or not ENTRY_NAME.match(name):
+        return
+    warnings.warn(f"cache: discarded damaged entry {folder / name}.npz ({why}); it is rebuilt", CacheWarning,
+                  stacklevel=3)  # fmt: skip
+    for suffix in (".npz", ".json"):
+        with contextlib.suppress(OSError):
+            (folder / f"{name}{suffix}").unlink()
 
 
 def trim_disk(folder: Path, limit_bytes: int = DISK_LIMIT_BYTES) -> None:
-    """Delete the least recently used entries of ``folder`` until it holds at most ``limit_bytes``."""
+    """Delete the least recently used entries of the cache's ``folder`` until its entries take at most
+    ``limit_bytes``; files that are not the cache's own (:func:`is_entry_file`) are neither counted nor touched."""
     try:
-        files = [p for p in folder.iterdir() if p.is_file()]
+        files = [p for p in folder.iterdir() if is_entry_file(p.name) and p.is_file() and not p.is_symlink()]
         stats = {p: p.stat() for p in files}
     except OSError:
         return

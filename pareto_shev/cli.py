@@ -15,6 +15,7 @@ import typer
 import pareto_shev as ps
 from pareto_shev.config.weights import format_weights
 from pareto_shev.errors import ConfigError, ParetoShevError
+from pareto_shev.files import write_with
 
 app = typer.Typer(
     no_args_is_help=True,
@@ -269,7 +270,7 @@ def pareto(
     show += [c for c in ("fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps") if c not in cols]
     typer.echo(front[show].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
     path = results_dir / "front.csv"
-    front.to_csv(path, index=False, float_format="%.10g")
+    write_with(path, lambda tmp: front.to_csv(tmp, index=False, float_format="%.10g"))
     typer.echo(f"wrote {path} ({len(front)} runs)")
 
 

@@ -21,7 +21,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pareto_shev.cache import MemoryCache, canonical, code_fingerprint, content_key, load_arrays, save_arrays
+from pareto_shev.cache import (
+    ENTRIES_FOLDER,
+    CacheWarning,
+    MemoryCache,
+    canonical,
+    code_fingerprint,
+    content_key,
+    load_arrays,
+    save_arrays,
+)
 from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.horizon_problem import structure_key
@@ -93,26 +102,76 @@ def test_memory_cache_is_bounded_and_least_recently_used_goes_first():
     assert cache.get("b") is None and cache.get("a") == 1 and cache.get("c") == 3 and len(cache) == 2
 
 
-def test_disk_store_is_open_format_and_a_damaged_entry_reads_as_absent(tmp_path, monkeypatch):
+def test_disk_store_is_open_format_and_a_damaged_entry_is_discarded_and_rebuilt(tmp_path, monkeypatch):
     monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
-    save_arrays("x", {"a": np.arange(3.0)}, {"n": 3})
-    arrays, meta = load_arrays("x")
+    name = "x-" + "ab" * 20
+    save_arrays(name, {"a": np.arange(3.0)}, {"n": 3})
+    folder = tmp_path / ENTRIES_FOLDER
+    assert (folder / "CACHEDIR.TAG").read_text().startswith("Signature: 8a477f597d28d172789f06886806bc55")
+    arrays, meta = load_arrays(name)
     assert meta == {"n": 3} and arrays["a"].tolist() == [0.0, 1.0, 2.0]
-    (tmp_path / "x.npz").write_bytes(b"garbage")
-    assert load_arrays("x") is None
+    good = (folder / f"{name}.npz").read_bytes()
+    truncated, flipped = good[: len(good) // 2], bytearray(good)
+    flipped[len(good) // 2] ^= 0x01
+    for damaged in (b"garbage", truncated, bytes(flipped)):
+        save_arrays(name, {"a": np.arange(3.0)}, {"n": 3})
+        (folder / f"{name}.npz").write_bytes(damaged)
+        with pytest.warns(CacheWarning, match="discarded damaged entry"):
+            assert load_arrays(name) is None
+        assert not (folder / f"{name}.npz").exists() and not (folder / f"{name}.json").exists()
     monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", "")
-    assert save_arrays("y", {"a": np.zeros(1)}, {}) is None and load_arrays("y") is None
+    assert save_arrays("y-" + "0" * 16, {"a": np.zeros(1)}, {}) is None and load_arrays("y-" + "0" * 16) is None
+    with pytest.raises(ValueError, match="cache entry name"):
+        save_arrays("../x", {}, {})
 
 
-def test_disk_store_is_bounded(tmp_path):
+def test_a_damaged_dense_structure_on_disk_is_rebuilt_and_the_run_is_unchanged(tmp_path):
+    """A truncated compiled structure in the cache: the next run warns once, compiles again, replaces the entry
+    and gives the same run as a fresh cache (a subprocess each, so nothing comes from memory)."""
+    script = (
+        "import json, sys; from pareto_shev.config.scenario import default_scenario;"
+        "from pareto_shev.simulation.evaluation import run;"
+        "r = run(default_scenario().replace(duration_s=15), energy_kpi=False);"
+        "print(json.dumps(r.summary['fuel_g']))"
+    )
+    env = {**os.environ, "PARETO_SHEV_CACHE_DIR": str(tmp_path)}
+
+    def once() -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+
+    first = once()
+    assert first.returncode == 0, first.stderr
+    entries = sorted((tmp_path / ENTRIES_FOLDER).glob("dense-*.npz"))
+    assert entries
+    for p in entries:
+        p.write_bytes(p.read_bytes()[:-200])
+    second = once()
+    assert second.returncode == 0, second.stderr
+    assert "discarded damaged entry" in second.stderr and second.stdout == first.stdout
+    third = once()  # the entry was replaced: no warning any more
+    assert third.returncode == 0 and "discarded" not in third.stderr and third.stdout == first.stdout
+
+
+def test_disk_store_is_bounded_and_trims_only_its_own_entries(tmp_path, monkeypatch):
     from pareto_shev.cache import trim_disk
 
-    for i in range(5):
-        p = tmp_path / f"f{i}"
+    monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
+    (tmp_path / "notes.txt").write_text("mine")
+    os.utime(tmp_path / "notes.txt", (0, 0))
+    folder = tmp_path / ENTRIES_FOLDER
+    folder.mkdir()
+    names = [f"k-{i:016x}.npz" for i in range(5)]
+    for i, name in enumerate(names):
+        p = folder / name
         p.write_bytes(b"0" * 1000)
-        os.utime(p, (i, i))
-    trim_disk(tmp_path, limit_bytes=2500)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["f3", "f4"]
+        os.utime(p, (i + 10, i + 10))
+    for other in ("big.bin", "k-zz.npz", "notes.json"):
+        (folder / other).write_bytes(b"0" * 5000)
+        os.utime(folder / other, (1, 1))
+    trim_disk(folder, limit_bytes=2500)
+    assert sorted(p.name for p in folder.iterdir()) == sorted(["big.bin", "k-zz.npz", "notes.json", *names[3:]])
+    save_arrays("k-" + "f" * 16, {"a": np.zeros(10)}, {})  # a write trims too, and never the root's files
+    assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
 def test_the_controller_cache_gives_each_cost_its_own_controller():

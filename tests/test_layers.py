@@ -10,7 +10,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "pareto_shev"
 LAYERS = ("config", "model", "control", "simulation", "analysis", "baselines", "studies", "report")
-"""In order; ``_version``, ``errors`` and ``cache`` come before all of them, ``cli`` and ``__init__`` after."""
+"""In order; ``_version``, ``errors``, ``files`` and ``cache`` come before all of them, ``cli`` and
+``__init__`` after."""
 
 
 def layer_of(module: str) -> int:
@@ -20,7 +21,7 @@ def layer_of(module: str) -> int:
     if len(parts) == 1:
         return len(LAYERS) + 1  # the public API
     head = parts[1]
-    if head in ("_version", "errors", "cache"):
+    if head in ("_version", "errors", "files", "cache"):
         return 0
     if head == "cli":
         return len(LAYERS) + 1

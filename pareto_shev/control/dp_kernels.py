@@ -105,9 +105,10 @@ def _runs_min(v: np.ndarray, starts: np.ndarray, row: np.ndarray, delta: np.ndar
             low, high = c + v[0], c + v[n - 1]
             for i in range(a, first):
                 out[i] = low if low < out[i] else out[i]
-            for i in range(first, last):
-                cost = c + ((1.0 - w) * v[i - m0] + w * v[i - m0 - 1])
-                out[i] = cost if cost < out[i] else out[i]
+            # as slices, so that the loop's indices are provably in range and the compiler vectorises it
+            upper, lower, o = v[first - m0 : last - m0], v[first - m0 - 1 : last - m0 - 1], out[first:last]
+            for i in range(o.size):
+                o[i] = min(c + ((1.0 - w) * upper[i] + w * lower[i]), o[i])
             for i in range(last, b):
                 out[i] = high if high < out[i] else out[i]
 

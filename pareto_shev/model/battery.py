@@ -171,6 +171,17 @@ class TabulatedBattery:
             for i, y in enumerate(table.y):
                 if not (math.isfinite(y) and (y > 0 if positive else True)):
                     raise ConfigError(f"battery.{name}: row {i + 1}: must be a finite number > 0, got {y!r}")
+        falls = np.flatnonzero(np.diff(self.ocv.y) < 0)
+        if falls.size:
+            i = int(falls[0])
+            raise ConfigError(f"battery.ocv_v: row {i + 2}: falls with SOC ({self.ocv.y[i]:.6g} V at SOC "
+                              f"{self.ocv.x[i]:g}, {self.ocv.y[i + 1]:.6g} V at {self.ocv.x[i + 1]:g}); an OCV "
+                              "rises with SOC")  # fmt: skip
+        for name, table in (("ocv_v", self.ocv), ("resistance_discharge_ohm", self.resistance_discharge),
+                            ("resistance_charge_ohm", self.resistance_charge)):  # fmt: skip
+            if self.soc_min < table.x[0] or self.soc_max > table.x[-1]:
+                raise ConfigError(f"battery.soc_min: the SOC window [{self.soc_min!r}, {self.soc_max!r}] is not "
+                                  f"inside the {name} table's SOC range [{table.x[0]!r}, {table.x[-1]!r}]")  # fmt: skip
         soc = np.linspace(self.soc_min, self.soc_max, 201)
         limit = float(np.min(self.ocv(soc) / (2.0 * self.resistance_discharge(soc))))
         if self.current_max_a > limit:

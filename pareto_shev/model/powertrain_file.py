@@ -54,6 +54,26 @@ SHIPPED_POWERTRAINS = ("paper", "ddp_shev")
 MAX_TABLE_FILE_BYTES = 5 * 1024 * 1024
 
 
+def table_path(source: Path, rel: str) -> Path | str:
+    """The table file ``rel`` names, relative to the powertrain file ``source``, or why it cannot be one.
+
+    A table file must be a regular file inside the powertrain file's folder tree (after following links):
+    a powertrain file someone sends you cannot make the tool open a file of yours elsewhere.
+    """
+    folder = source.parent.resolve()
+    try:
+        path = (folder / rel).resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop, a name too long, ...
+        return f"table file {rel!r} cannot be opened ({type(exc).__name__})"
+    if not path.is_relative_to(folder):  # before anything is asked of the file: no probing outside
+        return f"table file {rel!r} is outside the powertrain file's folder {str(folder)!r} (copy it there)"
+    if not path.exists():
+        return f"table file not found: {rel!r} (beside {source.name})"
+    if not path.is_file():
+        return f"table file {rel!r} is not a regular file"
+    return path
+
+
 class Section:
     """One table of a powertrain file: typed reads whose errors name the file, the table and the field."""
 
@@ -85,6 +105,14 @@ class Section:
             raise ConfigError(f"{self.where(field)}: {v!r} is outside {'(' if open_low else '['}{low:g}, {high:g}]")
         return float(v)
 
+    def whole(self, field: str, default: int) -> int:
+        """A whole number >= 1 (a count, such as cells in series)."""
+        self.read.add(field)
+        v = self.data.get(field, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ConfigError(f"{self.where(field)}: must be a whole number >= 1, got {v!r}")
+        return v
+
     def numbers(self, field: str) -> tuple[float, ...]:
         self.read.add(field)
         v = self.data.get(field)
@@ -111,9 +139,9 @@ class Section:
         rel = self.data.get(field)
         if not isinstance(rel, str) or not rel:
             raise ConfigError(f"{self.where(field)}: must be a file name, got {rel!r}")
-        path = (self.source.parent / rel).resolve()
-        if not path.is_file():
-            raise ConfigError(f"{self.where(field)}: table file not found: {str(path)!r}")
+        path = table_path(self.source, rel)
+        if isinstance(path, str):
+            raise ConfigError(f"{self.where(field)}: {path}")
         if path.stat().st_size > MAX_TABLE_FILE_BYTES:
             raise ConfigError(f"{self.where(field)}: {path.name} is larger than {MAX_TABLE_FILE_BYTES} bytes")
         try:
@@ -168,7 +196,7 @@ def _curve(sec: Section, x_field: str, y_field: str, file_field: str) -> Table1D
         where = sec.where(file_field)
         for col in (x_field, y_field):
             if col not in frame.columns:
-                raise ConfigError(f"{where}: missing column {col!r} (columns: {', '.join(map(str, frame.columns))})")
+                raise ConfigError(f"{where}: missing column {col!r} (its header must name {x_field} and {y_field})")
         x = tuple(pd.to_numeric(frame[x_field], errors="coerce").tolist())
         y = tuple(pd.to_numeric(frame[y_field], errors="coerce").tolist())
         check_axis(x, f"{where}: column {x_field}")
@@ -286,8 +314,8 @@ def _table_battery(sec: Section) -> BatteryModel:
     soc = sec.numbers("soc")
     check_axis(soc, sec.where("soc"))
     check_values(soc, sec.where("soc"), low=0.0, high=1.0)
-    series = sec.number("cells_series", 1.0, low=1.0)
-    parallel = sec.number("cells_parallel", 1.0, low=1.0)
+    series = sec.whole("cells_series", 1)
+    parallel = sec.whole("cells_parallel", 1)
     if sec.has("cell_ocv_v"):
         ocv = _per_soc(sec, "cell_ocv_v", soc, series)
     else:
@@ -365,10 +393,10 @@ def _digest(path: Path) -> str:
         for key, rel in sorted(table.items()):
             if key.endswith("_file") and isinstance(rel, str) and rel:
                 h.update(f"{key}={rel}".encode())
-                table_path = (path.parent / rel).resolve()
+                found = table_path(path, rel)
                 with contextlib.suppress(OSError):
-                    if table_path.stat().st_size <= MAX_TABLE_FILE_BYTES:
-                        h.update(table_path.read_bytes())
+                    if isinstance(found, Path) and found.stat().st_size <= MAX_TABLE_FILE_BYTES:
+                        h.update(found.read_bytes())
     return h.hexdigest()
 
 
@@ -380,6 +408,8 @@ def _load(path_text: str, digest: str) -> Powertrain:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"powertrain {path}: invalid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"powertrain {path}: not UTF-8 text (byte {exc.start + 1})") from None
     known = {"name", "description", "provenance", "vehicle", "road_load", "motor", "genset", "battery"}
     for key in data:
         if key not in known:
@@ -406,6 +436,8 @@ def _load(path_text: str, digest: str) -> Powertrain:
             adhesion_coeff=vehicle.number("adhesion_coeff", 0.9),
         )  # fmt: skip
     except ConfigError as exc:
+        if str(exc).startswith("powertrain "):
+            raise
         raise ConfigError(f"powertrain {path}: [vehicle] {exc}") from None
     for sec in (vehicle, *sections.values()):
         sec.finish()

@@ -23,6 +23,7 @@ from pareto_shev.analysis.fronts import (
     ok_runs,
 )
 from pareto_shev.config.scenario import default_scenario
+from pareto_shev.files import write_text
 from pareto_shev.report.answer import (
     PICK_RMS_ABOVE_BEST_MPS,
     answer_sentences,
@@ -312,7 +313,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
         "schedule_doc": schedule_doc,
     })  # fmt: skip
     index = out_dir / "index.html"
-    index.write_text(page)
+    write_text(index, page)
     return index
 
 

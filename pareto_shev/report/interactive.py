@@ -14,6 +14,7 @@ import plotly.graph_objects as go
 import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
+from pareto_shev.files import write_text
 from pareto_shev.report.sweep_figures import AXIS_LABELS, FrontView
 
 HOVER = (
@@ -36,7 +37,7 @@ def write_plotlyjs(out_dir: Path) -> Path:
     """plotly's bundled plotly.min.js beside the pages (written once)."""
     path = out_dir / "plotly.min.js"
     if not path.exists():
-        path.write_text(get_plotlyjs())
+        write_text(path, get_plotlyjs())
     return path
 
 

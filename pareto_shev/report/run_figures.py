@@ -5,13 +5,19 @@ Figures are made through matplotlib's object API (``Figure``), so the global bac
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import pandas as pd
 from matplotlib.figure import Figure
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.files import write_with
 from pareto_shev.model.scenario_powertrain import powertrain_of
+
+
+def _save_png(fig: Figure, path: Path) -> None:
+    fig.savefig(path, dpi=80, format="png")
 
 
 def figure_states(traj: pd.DataFrame, title: str = "") -> Figure:
@@ -90,6 +96,6 @@ def write_run_figures(
     paths = []
     for name, fig in figs.items():
         path = out_dir / f"{prefix}{name}.png"
-        fig.savefig(path, dpi=80)
+        write_with(path, functools.partial(_save_png, fig))
         paths.append(path)
     return paths

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pareto_shev.files import write_text
+
 REFERENCE = (("ref_position_m", "reference distance", 1, 0.001), ("ref_speed_mps", "reference speed", 2, 1.0))
 """The reference, the same for every run of a group: stored once per group (``runs/reference_N.js``)."""
 SERIES = (
@@ -89,7 +91,7 @@ def _series(traj: pd.DataFrame, spec: tuple) -> list[dict]:
 
 def _script(path: Path, variable: str, doc: dict) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(f"window.{variable} = " + json.dumps(doc, separators=(",", ":")) + ";\n")
+    write_text(path, f"window.{variable} = " + json.dumps(doc, separators=(",", ":")) + ";\n")
     return path
 
 
@@ -108,7 +110,7 @@ def write_reference(traj: pd.DataFrame, name: str, out_dir: Path) -> Path:
 
 def write_viewer(out_dir: Path) -> Path:
     path = out_dir / "run.html"
-    path.write_text(VIEWER)
+    write_text(path, VIEWER)
     return path
 
 

@@ -13,6 +13,8 @@ import pandas as pd
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
+from pareto_shev.files import write_with
+
 
 @dataclass
 class FrontView:
@@ -67,7 +69,7 @@ def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> N
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))
 
 
 def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
@@ -101,7 +103,7 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
         ax.legend(fontsize=7)
     fig.suptitle("Tracking against equivalent fuel: every admissible run")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
     return True
 
 
@@ -123,7 +125,7 @@ def exploration_figure(adaptive: dict[str, Any], labels: dict[str, str], path: P
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
     return True
 
 
@@ -153,7 +155,7 @@ def ternary_figure(g: FrontView, path: Path) -> None:
     axes[0].legend(loc="upper left", fontsize=8)
     fig.suptitle(f"Weights, {g.label}")
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))
 
 
 def pairs_figure(g: FrontView, path: Path) -> None:
@@ -174,7 +176,7 @@ def pairs_figure(g: FrontView, path: Path) -> None:
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Objectives, {g.label}")
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))
 
 
 def baselines_figure(g: FrontView, base: pd.DataFrame, path: Path) -> None:
@@ -199,4 +201,4 @@ def baselines_figure(g: FrontView, base: pd.DataFrame, path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from pareto_shev.errors import ConfigError
+from pareto_shev.files import write_text, write_with
 from pareto_shev.simulation.closed_loop import RunResult
 
 
@@ -24,10 +25,9 @@ def _json_safe(obj: Any) -> Any:
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write JSON atomically (temporary file then rename), NaN as null."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_json_safe(data), indent=2, sort_keys=False) + "\n")
-    tmp.replace(path)
+    """Write JSON atomically (``pareto_shev.files``: a failed write names the file and leaves no temporary), NaN as
+    null."""
+    write_text(path, json.dumps(_json_safe(data), indent=2, sort_keys=False) + "\n")
 
 
 def check_writable(folder: str | Path, field: str = "out") -> None:
@@ -47,9 +47,7 @@ def write_run(result: RunResult, out_dir: Path) -> dict[str, Path]:
     """Write ``trajectory.csv`` and ``summary.json`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     traj_path = out_dir / "trajectory.csv"
-    tmp = traj_path.with_suffix(".csv.tmp")
-    result.trajectory.to_csv(tmp, index=False, float_format="%.9g")
-    tmp.replace(traj_path)
+    write_with(traj_path, lambda tmp: result.trajectory.to_csv(tmp, index=False, float_format="%.9g"))
     summary_path = out_dir / "summary.json"
     write_json(summary_path, result.summary)
     return {"trajectory": traj_path, "summary": summary_path}

@@ -213,8 +213,12 @@ class RunExecutor:
     def workers(self) -> int:
         return workers(self.jobs)
 
-    def _done(self, run_id: str) -> dict[str, Any] | None:
-        rec = self.results.load_record(run_id)
+    def _done(self, spec: RunSpec) -> dict[str, Any] | None:
+        rec = self.results.load_record(spec.run_id)
+        if rec is not None and (rec["group"], rec["cycle"]) != (spec.group, spec.cycle):
+            self.results.damaged[spec.run_id] = (f"it is of group {rec['group']} on {rec['cycle']}, not of group "
+                                                 f"{spec.group} on {spec.cycle}")  # fmt: skip
+            return None
         if rec is not None and rec.get("status") == "failed" and self.retry_failed:
             return None
         return rec
@@ -235,7 +239,7 @@ class RunExecutor:
         for spec in specs:
             if spec.run_id in self.records or spec.run_id in queued:
                 continue
-            done = self._done(spec.run_id)
+            done = self._done(spec)
             if done is not None:
                 self.records[spec.run_id] = done
                 self.reused += 1

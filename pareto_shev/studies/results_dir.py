@@ -22,7 +22,9 @@ import contextlib
 import gzip
 import io
 import json
+import math
 import os
+import re
 import time
 import warnings
 import zipfile
@@ -39,8 +41,9 @@ from pareto_shev.analysis.fronts import add_front_columns
 from pareto_shev.cache import code_fingerprint
 from pareto_shev.config.scenario import Scenario, scenario_from_dict
 from pareto_shev.errors import ConfigError
+from pareto_shev.files import write_bytes, write_with
 from pareto_shev.simulation.run_files import check_writable, write_json
-from pareto_shev.simulation.summary import RESULT_KPIS, RUN_OUTCOME
+from pareto_shev.simulation.summary import NUMERIC_KPIS, RESULT_KPIS, RUN_OUTCOME, TEXT_KPIS
 from pareto_shev.simulation.trajectory_files import check_npz_bytes, from_npz_bytes
 
 RUN_IDENTITY = (
@@ -76,8 +79,41 @@ def parse_group_key(key: str) -> tuple[int, str]:
         raise ConfigError(f"group: expected GROUP:CYCLE such as 0:udds, got {key!r}") from None
 
 
+RUN_ID = re.compile(r"^[0-9a-f]{16}$")
+"""A run id as ``studies.runner`` makes it; a path is only ever built from an id that matches."""
+IDENTITY_TEXT = ("cycle", "source", "objective_set")
+IDENTITY_NUMBERS = ("alpha1_nominal", "alpha2_nominal", "alpha3_nominal", "alpha1", "alpha2", "alpha3")
+
+
+def is_run_id(value: Any) -> bool:
+    """Whether ``value`` is a run id (16 lowercase hex digits), the only names files of ``runs/`` are built from."""
+    return isinstance(value, str) and RUN_ID.match(value) is not None
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _number_problem(rec: dict[str, Any], key: str, *, nullable: bool) -> str | None:
+    value = rec.get(key)
+    if value is None and nullable:
+        return None
+    if not _is_number(value):
+        return f"{key} is not a number ({value!r})"
+    if math.isnan(value) and nullable:
+        return None
+    if not math.isfinite(value):
+        return f"{key} is not finite ({value!r})"
+    return None
+
+
 def record_problem(rec: Any, run_id: str) -> str | None:
-    """Why ``rec`` is not a complete record of run ``run_id`` (None when it is one)."""
+    """Why ``rec`` is not a complete, well-typed record of run ``run_id`` (None when it is one).
+
+    The schema: the identity fields (``RUN_IDENTITY``) with their types (``group`` a whole number >= 0,
+    weights finite numbers), a status of ``RUN_STATUSES``; a successful run has every ``RESULT_KPIS`` field,
+    the numeric ones finite numbers or null (NaN: not computed), the text ones text or null.
+    """
     if not isinstance(rec, dict):
         return "not a JSON object"
     if rec.get("run_id") != run_id:
@@ -85,10 +121,27 @@ def record_problem(rec: Any, run_id: str) -> str | None:
     status = rec.get("status")
     if status not in RUN_STATUSES:
         return f"no valid status ({status!r})"
+    group = rec.get("group")
+    if not isinstance(group, int) or isinstance(group, bool) or group < 0:
+        return f"group is not a whole number >= 0 ({group!r})"
+    for key in IDENTITY_TEXT:
+        if not isinstance(rec.get(key), str) or not rec[key]:
+            return f"{key} is not text ({rec.get(key)!r})"
+    for key in IDENTITY_NUMBERS:
+        if (why := _number_problem(rec, key, nullable=False)) is not None:
+            return why
+    if rec.get("message") is not None and not isinstance(rec["message"], str):
+        return f"message is not text ({rec['message']!r})"
     if status == "ok":
         missing = [k for k in RESULT_KPIS if k not in rec]
         if missing:
             return f"fields missing ({', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''})"
+        for key in NUMERIC_KPIS:
+            if (why := _number_problem(rec, key, nullable=True)) is not None:
+                return why
+        for key in TEXT_KPIS:
+            if rec[key] is not None and not isinstance(rec[key], str):
+                return f"{key} is not text ({rec[key]!r})"
     return None
 
 
@@ -126,11 +179,18 @@ class ResultsDir:
 
     # --- runs -------------------------------------------------------------------------------
     def record_path(self, run_id: str) -> Path:
-        return self.runs / f"{run_id}.json"
+        """``runs/RUN_ID.json``.
+
+        Raises
+        ------
+        ResultsError
+            When ``run_id`` is not a run id (:func:`is_run_id`): no path is made from other text.
+        """
+        return self.runs / f"{_checked_run_id(run_id)}.json"
 
     def trajectory_path(self, run_id: str) -> Path:
         """Where the run's trajectory is: the npz, or an older directory's csv.gz when only that exists."""
-        npz = self.runs / f"{run_id}.trajectory.npz"
+        npz = self.runs / f"{_checked_run_id(run_id)}.trajectory.npz"
         legacy = self.runs / f"{run_id}.trajectory.csv.gz"
         return legacy if legacy.is_file() and not npz.is_file() else npz
 
@@ -140,6 +200,9 @@ class ResultsDir:
         A record is damaged when it is not JSON, lacks a field a finished run has, or (for a successful
         run) its trajectory is missing or unreadable; why is kept in :attr:`damaged`.
         """
+        if not is_run_id(run_id):
+            self.damaged[str(run_id)] = f"not a run id ({run_id!r})"
+            return None
         p = self.record_path(run_id)
         if not p.exists():
             return None
@@ -161,10 +224,7 @@ class ResultsDir:
         """Store one finished run: its compressed trajectory first, then the record that marks it done."""
         self.runs.mkdir(parents=True, exist_ok=True)
         if trajectory_gz is not None:
-            tp = self.runs / f"{record['run_id']}.trajectory.npz"
-            tmp = tp.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_bytes(trajectory_gz)
-            tmp.replace(tp)
+            write_bytes(self.runs / f"{_checked_run_id(record['run_id'])}.trajectory.npz", trajectory_gz)
         write_json(self.record_path(record["run_id"]), record)
         self.damaged.pop(record["run_id"], None)
 
@@ -209,29 +269,35 @@ class ResultsDir:
         return frame
 
     def stored_records(self) -> Iterator[dict[str, Any]]:
-        """Every readable record in ``runs/`` (damaged ones are skipped)."""
+        """Every readable record in ``runs/``: files named ``RUN_ID.json`` whose ``run_id`` is that name (other
+        files, and damaged records, are skipped)."""
         if not self.runs.is_dir():
             return
         for p in sorted(self.runs.glob("*.json")):
+            if not is_run_id(p.stem) or p.is_symlink():
+                continue
             try:
                 rec = json.loads(p.read_bytes())
             except (ValueError, OSError):
                 continue
-            if isinstance(rec, dict):
+            if isinstance(rec, dict) and rec.get("run_id") == p.stem:
                 yield rec
 
     def prune(self) -> int:
-        """Delete the records (and trajectories) of runs made by other code than this; returns how many."""
+        """Delete the records (and trajectories) of runs made by other code than this; returns how many.
+
+        Only files of ``runs/`` named after a run id whose record says so are deleted: a record's content
+        never names a file to delete.
+        """
         mine = code_fingerprint()
         removed = 0
         for rec in list(self.stored_records()):
-            run_id = rec.get("run_id")
-            if not isinstance(run_id, str) or rec.get("code") == mine:
+            run_id = rec["run_id"]
+            if rec.get("code") == mine:
                 continue
-            for p in (self.record_path(run_id), self.runs / f"{run_id}.trajectory.npz",
-                      self.runs / f"{run_id}.trajectory.csv.gz"):  # fmt: skip
+            for name in (f"{run_id}.json", f"{run_id}.trajectory.npz", f"{run_id}.trajectory.csv.gz"):
                 with contextlib.suppress(FileNotFoundError):
-                    p.unlink()
+                    (self.runs / name).unlink()
             removed += 1
         return removed
 
@@ -245,12 +311,15 @@ class ResultsDir:
             When there is no table, or it is damaged and ``sweep.json`` does not list the runs to rebuild it from.
         """
         p = self.path / "results.csv"
-        if not p.is_file():
-            raise ResultsError(f"results: no results.csv in {str(self.path)!r} (run `pareto-shev sweep` first)")
         meta = self.meta()
-        table, problem = _read_table(p)
-        if problem is None:
-            problem = _table_mismatch(table, meta)
+        if not p.is_file() and not meta.get("run_ids"):
+            raise ResultsError(f"results: no results.csv in {str(self.path)!r} (run `pareto-shev sweep` first)")
+        if p.is_file():
+            table, problem = _read_table(p)
+            if problem is None:
+                problem = _table_mismatch(table, meta)
+        else:
+            table, problem = pd.DataFrame(), "missing"
         if problem is None:
             return table
         ids = meta.get("run_ids")
@@ -275,11 +344,7 @@ class ResultsDir:
 
     def write_results(self, table: pd.DataFrame) -> Path:
         self.path.mkdir(parents=True, exist_ok=True)
-        tmp = self.path / f"results.csv.{os.getpid()}.tmp"
-        table.to_csv(tmp, index=False, float_format="%.10g")
-        out = self.path / "results.csv"
-        tmp.replace(out)
-        return out
+        return write_with(self.path / "results.csv", lambda tmp: table.to_csv(tmp, index=False, float_format="%.10g"))
 
     def meta(self) -> dict[str, Any]:
         """``sweep.json`` ({} when absent; a damaged one is a :class:`ResultsError`)."""
@@ -377,10 +442,13 @@ class ResultsDir:
     def write_csv(self, name: str, table: pd.DataFrame, float_format: str = "%.10g") -> Path:
         p = self.path / name
         p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(p.suffix + f".{os.getpid()}.tmp")
-        table.to_csv(tmp, index=False, float_format=float_format)
-        tmp.replace(p)
-        return p
+        return write_with(p, lambda tmp: table.to_csv(tmp, index=False, float_format=float_format))
+
+
+def _checked_run_id(run_id: Any) -> str:
+    if not is_run_id(run_id):
+        raise ResultsError(f"run_id: not a run id (16 hex digits), got {run_id!r}")
+    return run_id
 
 
 def _read_table(p: Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> tuple[pd.DataFrame, str | None]:
@@ -395,6 +463,11 @@ def _read_table(p: Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> tuple[
         return table, f"damaged (columns missing: {', '.join(missing)})"
     if "group" in required and not pd.api.types.is_integer_dtype(table["group"]):
         return table, "damaged (column group is not whole numbers)"
+    if "group" in required:
+        numeric = [c for c in NUMERIC_KPIS + IDENTITY_NUMBERS if c in table.columns]
+        bad = [c for c in numeric if not pd.api.types.is_numeric_dtype(table[c])]
+        if bad:
+            return table, f"damaged (column {bad[0]} is not numbers)"
     return table, None
 
 

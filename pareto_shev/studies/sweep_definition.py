@@ -37,6 +37,7 @@ from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.config.scenario import Scenario, read_toml, scenario_from_dict
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.inputs import prepare_cycle
 
 NORMALISATIONS = ("none", "corners")
@@ -241,6 +242,10 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
                 scenario = sweep.scenario_for(group, cycle)
             except ConfigError as exc:
                 raise ConfigError(f"sweep.scenario: {exc}") from None
+            try:
+                powertrain_of(scenario)
+            except ConfigError as exc:
+                raise ConfigError(f"sweep.scenario.powertrain = {scenario.powertrain!r}: {exc}") from None
             try:
                 prepare_cycle(scenario)
             except ConfigError as exc:

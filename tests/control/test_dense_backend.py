@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from pareto_shev.cache import ENTRIES_FOLDER, CacheWarning
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.condensed_qp import DAQP_INF, DenseDaqpSolver
@@ -203,12 +204,13 @@ def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_pa
     from pareto_shev.control import condensed_qp
 
     monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
+    folder = tmp_path / ENTRIES_FOLDER
     sc = default_scenario().replace(duration_s=60)
     condensed_qp.STRUCTURES.clear()
     first = run_loop(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
-    files = list(tmp_path.glob("dense-*.npz"))
+    files = list(folder.glob("dense-*.npz"))
     assert len(files) == 1 and files[0].with_suffix(".json").is_file()
-    assert not list(tmp_path.glob("*.pkl"))  # open formats only
+    assert not list(folder.glob("*.pkl"))  # open formats only
     condensed_qp.STRUCTURES.clear()  # as a new process would
 
     ctrl = MompcController(sc, backend="dense")
@@ -218,7 +220,8 @@ def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_pa
     assert same_run(again, first)
     files[0].write_bytes(b"not an npz")
     condensed_qp.STRUCTURES.clear()
-    third = run_loop(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
+    with pytest.warns(CacheWarning, match="discarded damaged entry"):
+        third = run_loop(sc, controller=MompcController(sc, backend="dense"), energy_kpi=False)
     assert same_run(third, first)
     with np.load(files[0], allow_pickle=False) as data:  # rewritten, readable without pickle
         assert "cond.M.data" in data.files
@@ -226,7 +229,7 @@ def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_pa
     # a different structure (another horizon) is another file
     condensed_qp.STRUCTURES.clear()
     MompcController(with_controller(sc, horizon_steps=8), backend="dense")
-    assert len(list(tmp_path.glob("dense-*.npz"))) == 2
+    assert len(list(folder.glob("dense-*.npz"))) == 2
 
 
 def test_a_run_with_the_structure_on_disk_never_imports_cvxpy(tmp_path):

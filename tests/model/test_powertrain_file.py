@@ -82,7 +82,51 @@ CASES = {
                       "must be one of affine, polynomial, table, engine_map"),
     "missing table": (lambda p: edit(p, "[road_load]", "[road_loadx]"), "", "unknown table"),
     "bad TOML": (lambda p: edit(p, "mass_kg = 1200.0", "mass_kg = = 1200.0"), "", "invalid TOML"),
+    "not UTF-8": (lambda p: p.write_bytes(p.read_bytes().replace(b"# ", b"# \xff\xfe ", 1)), "", "not UTF-8 text"),
+    "table file a symlink loop": (lambda p: _symlink_loop(p), "[motor] efficiency_file", "cannot be opened"),
+    "table file outside the folder": (lambda p: edit(p, '"ddp_shev_motor_efficiency.csv"',
+                                                     '"' + "../" * 40 + 'etc/passwd"'),
+                                      "[motor] efficiency_file", "is outside the powertrain file's folder"),
+    "table file absolute": (lambda p: edit(p, '"ddp_shev_motor_efficiency.csv"', '"/proc/self/environ"'),
+                            "[motor] efficiency_file", "is outside the powertrain file's folder"),
+    "ocv falls with soc": (lambda p: edit(p, "3.32504787988464,", "3.2,"), "[battery] ocv_v",
+                           "row 5: falls with SOC (168.606 V at SOC 0.25, 163.2 V at 0.3)"),
+    "soc window outside the table": (lambda p: edit(p, "soc = [0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45,",
+                                                    "soc = [0.42, 0.425, 0.43, 0.435, 0.44, 0.445, 0.45, 0.455,"),
+                                     "[battery] soc_min", "is not inside the ocv_v table's SOC range [0.42"),
+    "cells_series not whole": (lambda p: edit(p, "cells_series = 51", "cells_series = 51.5"),
+                               "[battery] cells_series", "must be a whole number >= 1, got 51.5"),
+    "vehicle field once prefixed": (lambda p: edit(p, "driveline_efficiency = 1.0 ", "driveline_efficiency = 1.5 "),
+                                    "[vehicle] driveline_efficiency", "driveline_efficiency"),
 }
+
+
+def _symlink_loop(p: Path) -> None:
+    (p.parent / "loop_a.csv").symlink_to(p.parent / "loop_b.csv")
+    (p.parent / "loop_b.csv").symlink_to(p.parent / "loop_a.csv")
+    edit(p, '"ddp_shev_motor_efficiency.csv"', '"loop_a.csv"')
+
+
+def test_a_missing_column_error_does_not_echo_the_file(copy):
+    (copy.parent / "secret.csv").write_text("TOKEN=hunter2,x\n1,2\n")
+    text = copy.read_text()
+    head, rest = text.split("[genset]", 1)
+    genset = '[genset]\nmodel = "table"\ntable_file = "secret.csv"\n\n[battery]'
+    copy.write_text(head + genset + rest.split("[battery]", 1)[1])
+    line = error_of(copy)
+    assert "[genset] table_file" in line and "missing column 'power_kw'" in line and "hunter2" not in line, line
+
+
+def test_a_bad_powertrain_in_a_sweep_list_is_named_as_the_powertrain(copy):
+    from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+    edit(copy, "capacity_ah = 21.6", "capacity_ah = -21.6")
+    with pytest.raises(ConfigError) as info:
+        sweep_from_dict({"cycles": ["udds"], "duration_s": 10, "scenario": {"powertrain": ["paper", str(copy)],
+                                                                              "soc_initial": 0.6}})  # fmt: skip
+    text = str(info.value)
+    assert text.startswith(f"sweep.scenario.powertrain = {str(copy)!r}: powertrain {copy}: [battery] capacity_ah")
+    assert "cycles" not in text and text.count("powertrain " + str(copy)) == 1
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -91,6 +135,7 @@ def test_bad_powertrain_files_are_one_line_naming_file_table_and_row(copy, case)
     damage(copy)
     line = error_of(copy)
     assert str(copy) in line and where in line and what in line, line
+    assert line.count(f"powertrain {copy}:") == 1, line
 
 
 def test_an_edited_table_file_is_read_again_and_changes_the_run_id(tmp_path):

@@ -26,9 +26,15 @@ def sweep_dir(tmp_path_factory):
     return out
 
 
-def test_tune_finds_a_feasible_optimum_and_resumes(sweep_dir):
-    doc = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6,
-                jobs=1, seed=1).run()  # fmt: skip
+@pytest.fixture(scope="module")
+def tuned(sweep_dir):
+    """The first tuning of the directory (a fixture, so that any test of this module may run first or alone)."""
+    return Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6,
+                 jobs=1, seed=1).run()  # fmt: skip
+
+
+def test_tune_finds_a_feasible_optimum_and_resumes(sweep_dir, tuned):
+    doc = tuned
     k = doc["kpis"]["udds"]
     assert k["rms_speed_error_mps"] <= 0.10 and doc["objective"] == pytest.approx(k["fuel_equivalent_g"])
     # no evaluated feasible run beats the answer (the tuner reports the best it saw, not the last)
@@ -45,8 +51,8 @@ def test_tune_finds_a_feasible_optimum_and_resumes(sweep_dir):
     assert again["new_runs"] == 0 and again["weights"] == doc["weights"]  # re-runs nothing that is stored
 
 
-def test_tuned_weights_reproduce_with_run(sweep_dir, tmp_path):
-    doc = json.loads((sweep_dir / "tune.json").read_text())
+def test_tuned_weights_reproduce_with_run(sweep_dir, tuned, tmp_path):
+    doc = tuned
     w = ",".join(repr(x) for x in doc["weights"])
     res = CliRunner().invoke(app, ["run", "--weights", w, "--duration", "80", "--out", str(tmp_path), "--no-figures"])
     assert res.exit_code == 0, res.output
