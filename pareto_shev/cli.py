@@ -218,7 +218,8 @@ def sweep(
 
     with _progress("sweep", "runs") as update:
         runner = ps.SweepRunner(
-            sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler, progress=update,
+            sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler,
+            progress=lambda done, total, eta, stage: update(done, total, note=stage),
             retry_failed=retry_failed, waiting=lambda message: typer.echo(message, err=True),
         )  # fmt: skip
         result = runner.run(refine=refine)

@@ -4,7 +4,8 @@ Energy flows over the run [kJ], from the plant's records (steps t = 0..T-1, dt e
 
 * ``engine_energy_kj`` sum P_e dt; ``battery_energy_used_kj`` (the summary's) the chemical energy drawn,
   (SOC(0) - SOC(T)) Q_b V_oc;
-* ``wheel_work_kj`` sum P_w dt (net), ``wheel_traction_kj`` its positive part;
+* ``wheel_work_kj`` sum P_w dt (net), ``wheel_traction_kj`` its positive part, ``wheel_braking_kj`` its
+  negative part (what regeneration and friction absorb at the wheel);
 * ``drivetrain_loss_kj`` driveline and motor losses, sum (P_e + P_b - P_w + P_fric) dt (P_fric <= 0);
 * ``battery_loss_kj`` internal loss sum R_b I_b^2 dt; ``friction_energy_kj`` (the summary's) sum -P_fric dt;
 * ``battery_throughput_kj`` sum |P_b| dt, against its net change ``battery_energy_used_kj``.
@@ -32,8 +33,9 @@ Gaming indicators:
   it had and still fell behind) are the powertrain's, not the controller's: their friction and reversals
   are reported apart (``friction_forced_kj``, ``accel_reversals_forced``, ``recovery_steps``) and not flagged.
 * ``audit_flags``: "" when clean, else comma-separated words: ``reversals`` (>= 1 per km),
-  ``avoidable_friction`` (>= 1 kJ), ``overspeed_cycle`` (the cycle asked more than ``vehicle.speed_max_mps``,
-  driven only because the scenario set ``drive_overspeed_cycle``).
+  ``avoidable_friction`` (from 1 % of the run's braking energy at the wheel, ``wheel_braking_kj``, and at
+  least 1 kJ: :func:`avoidable_friction_threshold_kj`), ``overspeed_cycle`` (the cycle asked more than
+  ``vehicle.speed_max_mps``, driven only because the scenario set ``drive_overspeed_cycle``).
 """
 
 from __future__ import annotations
@@ -50,12 +52,28 @@ REVERSAL_MIN_REF_SPEED_MPS = 2.0
 CRUISE_MAX_REF_ACCEL_MPS2 = 0.5
 ROOM_MARGIN_KW = 0.05
 FLAG_REVERSALS_PER_KM = 1.0
-FLAG_AVOIDABLE_FRICTION_KJ = 1.0
+FLAG_AVOIDABLE_FRICTION_SHARE = 0.01
+"""``avoidable_friction`` is flagged from this share of the run's braking energy at the wheel (``wheel_braking_kj``).
+
+Measured on US06 (paper powertrain, both sets: the default sweep with budget 16, 32 runs; wheel braking 1.3 to
+2.7 MJ): the runs within 0.1 % of the DP on their trace avoid 0 to 0.11 % of it (up to 2.1 kJ), energy-set
+runs 1 to 1.5 % off the DP up to 0.62 %, paper-set runs 1.3 to 3 % off the DP 0.07 to 0.77 %; the paper-set
+runs with a3 >= 0.85 (DP gaps 5 to 6 %) 1.3 to 14 %, and on UDDS the paper runs that waste most (DP gaps 8
+to 12 %) 0.4 to 24 % (all of them above 1 reversal per km as well). 1 % lies in the gap between the two
+kinds, about as far from either side (docs/verification.md)."""
+FLAG_AVOIDABLE_FRICTION_FLOOR_KJ = 1.0
+"""...and never below this [kJ] (a short segment brakes little)."""
 LAG_M = 1.0
 """A recovery window (see :func:`recovery_window`) lasts while the vehicle is more than this off the reference."""
 SATURATION_MARGIN_KW = 0.05
 BRAKING_KW = 0.5
 """A step brakes (for the reversals) when its power request is below minus this: coasting is not braking."""
+
+
+def avoidable_friction_threshold_kj(wheel_braking_kj: float) -> float:
+    """The avoidable friction [kJ] from which a run is flagged: a share of its own braking energy at the wheel
+    (``FLAG_AVOIDABLE_FRICTION_SHARE``), at least ``FLAG_AVOIDABLE_FRICTION_FLOOR_KJ``."""
+    return max(FLAG_AVOIDABLE_FRICTION_FLOOR_KJ, FLAG_AVOIDABLE_FRICTION_SHARE * wheel_braking_kj)
 
 
 def recovery_window(position_error_m: np.ndarray, saturated: np.ndarray, lag_m: float = LAG_M) -> np.ndarray:
@@ -128,6 +146,7 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     beyond = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
     chosen = (beyond > 1e-9) & (room | not_asked)
     avoidable = float(np.sum(beyond[chosen & ~forced]) * dt)
+    braking_kj = float(np.sum(np.maximum(-pw, 0.0)) * dt)
     friction_forced = float(np.sum(beyond[chosen & forced]) * dt)
 
     u = inp["accel_mps2"].to_numpy(float)
@@ -142,7 +161,7 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     flags = []
     if per_km >= FLAG_REVERSALS_PER_KM:
         flags.append("reversals")
-    if avoidable >= FLAG_AVOIDABLE_FRICTION_KJ:
+    if avoidable >= avoidable_friction_threshold_kj(braking_kj):
         flags.append("avoidable_friction")
     if np.any(v_ref > pt.speed_limit_mps):
         flags.append("overspeed_cycle")
@@ -150,6 +169,7 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
         "engine_energy_kj": float(np.sum(pe) * dt),
         "wheel_work_kj": float(np.sum(pw) * dt),
         "wheel_traction_kj": float(np.sum(np.maximum(pw, 0.0)) * dt),
+        "wheel_braking_kj": braking_kj,
         "drivetrain_loss_kj": float(np.sum(pe + pb - pw + np.minimum(brake, 0.0)) * dt),
         "battery_loss_kj": b.loss_kj(current, soc, dt),
         "battery_throughput_kj": float(np.sum(np.abs(pb)) * dt),

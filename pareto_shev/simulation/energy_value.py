@@ -3,10 +3,11 @@
 A run that ends with less charge than it started with has used energy that fuel must replace. How
 much fuel depends on how the energy is managed and on the speed driven, so the value comes from the
 fuel-optimal energy management (dynamic programming, ``control.dp``) on the run's own speed trace:
-F(s0 -> sT) is the least fuel that drives the trace from SOC s0 to SOC sT. The plant does not
-depend on the SOC level away from the SOC box, so F depends on d = s0 - sT only, and one backward
-pass (to mid - d/2, with mid the middle of the SOC box, as far from its limits as possible) gives
-both numbers needed:
+F(s0 -> sT) is the least fuel that drives the trace from SOC s0 to SOC sT. With a constant-OCV battery
+the plant does not depend on the SOC level away from the SOC box, so F depends on d = s0 - sT only, and
+one backward pass (to mid - d/2, with mid the middle of the SOC box, as far from its limits as possible)
+gives both numbers needed; with OCV(SOC) it depends on the level, and the charge-sustaining reference is
+held at the run's SOC(0) (s = SOC(0) below; two backward passes, ``_kpi_at_levels``):
 
     dp_fuel_g                    = F(SOC(0) -> SOC(T))   the optimum at the run's own final SOC
     dp_fuel_charge_sustaining_g  = F(s -> s)             the optimum that draws no net charge
@@ -17,7 +18,8 @@ So the charge a run drew is valued at what the optimum pays for it on the same t
 the DP co-state, not a constant: F is convex, the first kilojoules drawn replace the least efficient
 engine use), and ``fuel_equivalent_g`` = the charge-sustaining optimum on the run's trace + the fuel
 the run lost by its energy management. It is the same for every optimal run whatever SOC it ends at
-(a test holds DP runs ending at SOC 0.45 .. 0.66 within 0.5 % of each other). The SAE J1711-style
+(a test holds DP runs ending anywhere in the SOC window within 0.5 % of each other, on both shipped
+powertrains). The SAE J1711-style
 ``fuel_corrected_g`` (a constant alpha at open-circuit voltage) is kept beside it as the simple figure.
 
 The energy objective set's controller needs a price of charge before it runs: the co-state of the
@@ -137,19 +139,21 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
 def _kpi_at_levels(scenario: Scenario, demand: np.ndarray, soc0: float, soc_t: float, fuel: float,
                    fuel_bound: float, settings: DpSettings) -> EnergyKpi:  # fmt: skip
     """The KPI where the battery depends on the SOC level (OCV(SOC), R(SOC)): the cost to go depends on the
-    level, not only on the charge drawn. One backward pass to the run's own SOC(T) gives F(s -> SOC(T)) for
-    every start s: at SOC(0) the optimum at the run's own final SOC, at SOC(T) the charge-sustaining optimum at
-    the level the run ended at. DP runs ending at different SOC then differ by how the charge-sustaining fuel
-    varies with the level (the OCV's few percent): a test holds them within 0.5 %."""
-    policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc_t))
-    fuel_own, end_own = policy.forward(demand, soc0)
-    try:
-        fuel_cs, end_cs = policy.forward(demand, soc_t)
-    except ConfigError:  # SOC(T) cannot be sustained on this trace (a window edge): the own optimum is all
-        return EnergyKpi(fuel, fuel_own, math.nan)
-    # each optimum ends inside the terminal window; bring it to exactly SOC(T) with the local co-state
-    price = _local_price(policy, soc_t, fuel_bound)
-    return EnergyKpi(fuel, fuel_own + price * (soc_t - end_own), fuel_cs + price * (soc_t - end_cs))
+    level, not only on the charge drawn, so the charge-sustaining reference is held at one level for every
+    run of a scenario, its SOC(0): ``dp_fuel_charge_sustaining_g`` = F(SOC(0) -> SOC(0)), ``dp_fuel_g`` =
+    F(SOC(0) -> SOC(T)) (a backward pass to each). A DP run then scores F(SOC(0) -> SOC(0)) whatever SOC it
+    ends at, to the grid's accuracy (a test holds DP runs ending anywhere in the SOC window within 0.5 %).
+    (Sustaining charge at the run's own final SOC instead made a run ending at the floor, where sustaining
+    costs more, 1.1 % dearer.)"""
+    own = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc_t))
+    fuel_own, end_own = own.forward(demand, soc0)
+    # each optimum ends inside the terminal window; bring it to exactly its target with the local co-state
+    dp_fuel = fuel_own + _local_price(own, soc_t, fuel_bound) * (soc_t - end_own)
+    if abs(soc_t - soc0) <= 1e-12:
+        return EnergyKpi(fuel, dp_fuel, dp_fuel)
+    sustain = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc0))
+    fuel_cs, end_cs = sustain.forward(demand, soc0)
+    return EnergyKpi(fuel, dp_fuel, fuel_cs + _local_price(sustain, soc0, fuel_bound) * (soc0 - end_cs))
 
 
 def _local_price(policy, tau: float, fuel_bound_g: float) -> float:

@@ -56,6 +56,7 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("engine_energy_kj", "kJ", "engine output energy"),
     SummaryField("wheel_work_kj", "kJ", "net work at the wheels"),
     SummaryField("wheel_traction_kj", "kJ", "positive work at the wheels"),
+    SummaryField("wheel_braking_kj", "kJ", "braking energy at the wheels (negative work), the audit's scale"),
     SummaryField("drivetrain_loss_kj", "kJ", "driveline and motor losses"),
     SummaryField("battery_loss_kj", "kJ", "battery internal loss R I^2"),
     SummaryField("battery_throughput_kj", "kJ", "sum |P_b| dt"),
@@ -66,7 +67,8 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("accel_reversals_forced", "-", "reversals while recovering distance the powertrain could not keep"),
     SummaryField("glide_reversals_per_km", "1/km", "traction-then-coasting reversals per km (pulse and glide)"),
     SummaryField("recovery_steps", "-", "steps recovering distance after the powertrain gave all it had"),
-    SummaryField("audit_flags", "-", "'' when clean, else reversals and/or avoidable_friction"),
+    SummaryField("audit_flags", "-", "'' when clean, else reversals and/or avoidable_friction (>= 1 % of "
+                 "wheel_braking_kj, >= 1 kJ)"),
 )
 SUMMARY_NAMES = tuple(f.name for f in SUMMARY_FIELDS)
 
@@ -78,7 +80,7 @@ RESULT_KPIS = (
     "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "friction_forced_kj",
     "accel_reversals_forced", "recovery_steps", "glide_reversals_per_km", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
-    "audit_flags",
+    "audit_flags", "wheel_braking_kj",
 )  # fmt: skip
 """The summary fields a results table carries per run, in column order."""
 

@@ -26,11 +26,12 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
-from pareto_shev.studies.executor import ProgressFn, RunExecutor
+from pareto_shev.studies.executor import RunExecutor
 from pareto_shev.studies.refinement import group_fronts, hypervolume_gain, midpoint_candidates, propose
 from pareto_shev.studies.results_dir import ResultsDir, group_key, results_table
 from pareto_shev.studies.runner import RunSpec, make_spec
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
+from pareto_shev.studies.sweep_progress import SweepProgress, SweepProgressFn
 
 OBJECTIVE_KEYS = ("J_m", "J_f", "J_b")
 
@@ -53,7 +54,8 @@ class SweepRunner:
     out_dir : results directory (created).
     jobs : parallel workers (joblib; -1 = all cores).
     backend : "loky" (local processes) or "dask" (``scheduler`` address, or a local cluster).
-    progress : called as ``progress(done, total, eta_s)``.
+    progress : called as ``progress(done, total, eta_s, stage)``: runs finished or reused of every run the sweep
+        may make (its whole budget), and the stage ("grid", "round 2", ...; ``studies.sweep_progress``).
     retry_failed : run again the runs recorded as failed.
     energy_kpi : compute the DP-based energy KPI of every run (False: NaN, for fast exploration studies).
     waiting : called with a message when another process is writing into ``out_dir`` (this one waits for it).
@@ -67,7 +69,7 @@ class SweepRunner:
         jobs: int = -1,
         backend: str = "loky",
         scheduler: str | None = None,
-        progress: ProgressFn | None = None,
+        progress: SweepProgressFn | None = None,
         retry_failed: bool = False,
         energy_kpi: bool = True,
         waiting: Callable[[str], None] | None = None,
@@ -78,7 +80,7 @@ class SweepRunner:
         self.out_dir = Path(out_dir)
         self.results = ResultsDir(self.out_dir)
         self.executor = RunExecutor(
-            self.results, jobs=jobs, backend=backend, scheduler=scheduler, progress=progress,
+            self.results, jobs=jobs, backend=backend, scheduler=scheduler, progress=None,
             retry_failed=retry_failed,
         )  # fmt: skip
         self.jobs = jobs
@@ -87,6 +89,7 @@ class SweepRunner:
         self._bases_cache: list[tuple[int, Scenario]] | None = None
         self.rounds: list[dict[str, Any]] = []
         self.stop_reason: dict[str, str] = {}
+        self.progress = progress
 
     @property
     def records(self) -> dict[str, dict[str, Any]]:
@@ -142,9 +145,14 @@ class SweepRunner:
     def _run(self, refine: int) -> SweepResult:
         started = time.perf_counter()
         bases = self._bases()
+        tracker = SweepProgress(self.progress, self._planned_runs(bases, refine), lambda: len(self.records))
+        self.executor.progress = tracker.batch
+        self._tracker = tracker
         if self.sweep.normalisation == "corners":
+            tracker.enter("corners")
             self._normalise_by_corners(bases)
         specs = [self._spec(g, sc, w, "grid") for g, sc in bases for w in self.sweep.weights]
+        tracker.enter("grid")
         self.executor.execute(specs)
         all_specs = list(specs) + self._corner_specs(bases)
         if self.sweep.adaptive is not None:
@@ -158,9 +166,11 @@ class SweepRunner:
             )  # fmt: skip
             if not new:
                 break
+            tracker.enter("refine")
             self.executor.execute(new)
             all_specs += new
             budget -= len(new)
+        tracker.finish()
         table = self._table(all_specs)
         meta = self._meta(table, time.perf_counter() - started, refine)
         self.results.write_results(table)
@@ -243,10 +253,18 @@ class SweepRunner:
                 for k in list(active):
                     self.stop_reason[group_key(*k)] = "no new weights between front neighbours"
                 break
+            round_no += 1
+            self._tracker.enter(f"round {round_no}")
             self.executor.execute(new)
             specs = specs + new
-            round_no += 1
         return specs
+
+    def _planned_runs(self, bases: list[tuple[int, Scenario]], refine: int) -> int:
+        """Every run the sweep may make: per group its weights (at least its adaptive budget), corners, refinement."""
+        per_group = len(self.sweep.weights) + len(corner_weights() if self.sweep.normalisation == "corners" else ())
+        if self.sweep.adaptive is not None:
+            per_group = max(per_group, self.sweep.adaptive.budget)
+        return per_group * len(bases) + refine
 
     def _corner_specs(self, bases: list[tuple[int, Scenario]]) -> list[RunSpec]:
         """The single-objective corner runs of every group (normalisation = "corners" only)."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -112,3 +114,30 @@ def test_pulse_and_glide_is_not_flagged():
     active = np.ones(6, bool)
     assert reversals(dev, active, brakes=np.zeros(6, bool)) == 0
     assert reversals(dev, active, brakes=np.ones(6, bool)) == 5
+
+
+def test_the_avoidable_friction_flag_scales_with_the_runs_braking_energy():
+    from pareto_shev.simulation.audit import (
+        FLAG_AVOIDABLE_FRICTION_FLOOR_KJ,
+        FLAG_AVOIDABLE_FRICTION_SHARE,
+        avoidable_friction_threshold_kj,
+    )
+
+    assert avoidable_friction_threshold_kj(2000.0) == pytest.approx(FLAG_AVOIDABLE_FRICTION_SHARE * 2000.0)
+    assert avoidable_friction_threshold_kj(2000.0) > 2.1  # US06's most efficient runs avoid 1.2 and 2.1 kJ
+    assert avoidable_friction_threshold_kj(10.0) == FLAG_AVOIDABLE_FRICTION_FLOOR_KJ  # a short segment
+
+
+@pytest.mark.slow
+def test_on_us06_no_run_near_the_dp_is_flagged_for_friction_and_real_waste_stays_flagged(tmp_path):
+    """The issue's acceptance: the default sweep on US06 with budget 16 (paper powertrain)."""
+    from pareto_shev.studies.sweep import SweepRunner
+    from pareto_shev.studies.sweep_definition import load_sweep, sweep_from_dict
+
+    base = dict(load_sweep(Path(__file__).parents[2] / "sweeps" / "default.toml").source)
+    d = sweep_from_dict({**base, "cycles": ["us06"], "weights": {**base["weights"], "budget": 16}})
+    t = SweepRunner(d, tmp_path / "us06", jobs=2).run().table
+    friction = t.audit_flags.fillna("").str.contains("avoidable_friction")
+    assert not (friction & (t.dp_gap_pct < 0.1)).any()
+    waste = (t.objective_set == "paper") & (t.alpha3 >= 0.85)
+    assert waste.sum() >= 4 and (t.audit_flags.fillna("")[waste] != "").all()

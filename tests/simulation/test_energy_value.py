@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.dp import DpSettings
+from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.energy_value import cycle_energy_price_g_per_soc, energy_kpi
 from pareto_shev.simulation.evaluation import run as run_loop
 
@@ -23,16 +26,20 @@ def udds_tracking_run():
 def test_dp_runs_ending_anywhere_have_the_same_equivalent_fuel(udds_tracking_run):
     sc, run = udds_tracking_run
     trace = trace_from_trajectory(sc, run.trajectory)
-    check_consistency(sc, trace, (0.45, 0.50, 0.55, 0.60, sc.soc_initial))
+    # from SOC 0.66 the DP can draw UDDS down to 0.446 at most (the battery's current limit), not to soc_min 0.3
+    check_consistency(sc, trace, (0.45, 0.50, 0.55, 0.60, sc.soc_initial, 0.70, sc.battery.soc_max - 0.002))
 
 
 def test_with_an_ocv_that_depends_on_the_soc_too():
-    """ddp_shev (OCV(SOC), the first 700 s of UDDS): the cost to go depends on the level, and the KPI stays
-    consistent (whole UDDS, SOC 0.45 .. 0.75: within 0.05 %)."""
+    """ddp_shev (OCV(SOC), whole UDDS): the cost to go depends on the level, and the KPI stays consistent over
+    the whole SOC window, its floor and ceiling included (sustaining charge at the run's own final SOC was 1.1 %
+    dearer at the floor)."""
     sc = default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6, weights=Weights(0.9, 0.0, 0.1),
-                                    duration_s=700)  # fmt: skip
+                                    controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
     run = run_loop(sc, energy_kpi=False)
-    check_consistency(sc, trace_from_trajectory(sc, run.trajectory), (0.5, 0.6, 0.7))
+    b = powertrain_of(sc).battery
+    check_consistency(sc, trace_from_trajectory(sc, run.trajectory), (b.soc_min + 0.002, 0.5, 0.6, 0.7,
+                                                                       b.soc_max - 0.002))  # fmt: skip
 
 
 def check_consistency(sc, trace, targets):

@@ -348,7 +348,7 @@ def test_dask_losing_every_worker_mid_sweep_is_an_error_and_keeps_the_finished_r
     cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None)
     lost = []
 
-    def progress(done, total, eta):
+    def progress(done, total, eta, stage):
         if not lost:  # after the first stored run, the cluster loses its only worker for good
             lost.append(done)
             cluster.scale(0)

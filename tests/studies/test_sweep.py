@@ -294,3 +294,16 @@ def test_adaptive_sweep_resumes_from_any_subset_of_its_runs(tmp_path):
     assert res.meta["runs_executed_this_call"] == 3
     cols = ["run_id", "source", "alpha1_nominal", "J1", "J2", "is_nondominated", "front_rank"]
     pd.testing.assert_frame_equal(res.table[cols], full[cols])
+
+
+def test_an_adaptive_sweep_shows_one_count_over_its_whole_budget(tmp_path):
+    d = sweep_from_dict({"name": "ad", "cycles": ["udds"], "duration_s": 30,
+                         "weights": {"source": "adaptive", "budget": 16}})  # fmt: skip
+    seen = []
+    SweepRunner(d, tmp_path / "ad", jobs=1, energy_kpi=False, progress=lambda *a: seen.append(a)).run()
+    totals = {total for _, total, _, stage in seen if stage not in ("done",)}
+    assert totals == {16}  # one bar: the whole budget from the first run on, not a bar per round
+    done = [n for n, *_ in seen]
+    assert done == sorted(done) and done[-1] == seen[-1][1]  # the count ends where the sweep stopped
+    stages = [s for *_, s in seen]
+    assert stages[0] == "grid" and any(s.startswith("round ") for s in stages) and stages[-1] == "done"
