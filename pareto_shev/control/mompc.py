@@ -10,8 +10,9 @@ is a nonlinear equality in battery power, and the drivetrain efficiency is piece
    when regeneration would exceed the battery's charge limit, where the electric side absorbs
    exactly that limit and friction the rest). The current box is exact: it is the box
    P_b(I_min) <= P_b <= P_b(I_max), since P_b(I) is increasing.
-2. Solve the convex QP (Clarabel), then re-linearise around the new plan and solve again while
-   the plan's accelerations move by more than ``sqp_tolerance_mps2`` (at most
+2. Solve the convex QP (``controller.backend``: by default "dense", DAQP on the condensed QP,
+   ``control.condensed_qp``; "fast" and "cvxpy" use Clarabel), then re-linearise around the new plan and
+   solve again while the plan's accelerations move by more than ``sqp_tolerance_mps2`` (at most
    ``sqp_iterations`` solves).
 
 Because the electric balance is an equality on its branch, friction can never be used to

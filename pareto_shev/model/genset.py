@@ -9,8 +9,9 @@
   fuel map and a generator efficiency map by finding the optimal operating line).
 
 The engine stays on at every instant: the fuel at zero power (idle) is burned throughout, as in the
-paper; engine on/off is out of scope. The controller needs a convex fuel curve (marginal fuel
-non-decreasing): each genset checks it and says where it fails. Its convex model is the curve itself
+paper; engine on/off is out of scope. Each genset checks its own numbers when it is made (finite, in range:
+``config.checks``). The controller needs a convex fuel curve (marginal fuel non-decreasing): each genset
+checks it and says where it fails. Its convex model is the curve itself
 to second order at the plan (:meth:`derivatives`): exact for the affine and quadratic forms.
 """
 
@@ -22,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.tables import Table1D, Table2D, check_values
 
@@ -64,6 +66,13 @@ class AffineGenset:
     torque_max_nm: float = math.nan
     line_power_kw: tuple[float, ...] = ()
     line_speed_radps: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_number("genset.alpha_gps_per_kw", self.alpha_gps_per_kw, low=0.0)
+        check_number("genset.beta_gps", self.beta_gps, low=0.0)
+        check_number("genset.power_max_kw", self.power_max_kw, low=0.0, open_low=True)
+        for name in ("speed_min_radps", "speed_max_radps", "torque_min_nm", "torque_max_nm"):
+            check_number(f"genset.{name}", getattr(self, name), low=0.0, nan_ok=True)
 
     def fuel_gps(self, power_kw: Any) -> Any:
         """alpha P_e + beta [g/s]."""

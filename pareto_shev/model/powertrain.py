@@ -20,14 +20,17 @@ file (``model.powertrain_file``).
 
 from __future__ import annotations
 
-import math
+import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from pareto_shev.cache import canonical
+from pareto_shev.config.checks import check_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
-from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel, ConstantBattery
 from pareto_shev.model.genset import AffineGenset, Genset
 from pareto_shev.model.motor import ConstantEfficiencyMotor, Motor
@@ -64,13 +67,23 @@ class Powertrain:
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius_m", "final_drive_ratio", "speed_max_mps", "adhesion_coeff"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"{name}: must be a finite number > 0, got {v!r}")
+            check_number(name, getattr(self, name), low=0.0, open_low=True)
         for name in ("driveline_efficiency", "motor_brake_share"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0 < v <= 1:
-                raise ConfigError(f"{name}: must lie in (0, 1], got {v!r}")
+            check_number(name, getattr(self, name), low=0.0, high=1.0, open_low=True)
+
+    def describe(self) -> dict[str, Any]:
+        """What a run's ``summary.json`` records of the powertrain it ran: its name, a SHA-256 of its whole
+        content (every number and table, as the cache keys see it) and its numbers, each component with the
+        model it is."""
+        doc: dict[str, Any] = {"name": self.name}
+        doc["content_sha256"] = hashlib.sha256(json.dumps(canonical(self), sort_keys=True).encode()).hexdigest()
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if dataclasses.is_dataclass(value):
+                doc[f.name] = {"model": type(value).__name__, **dataclasses.asdict(value)}
+            elif f.name != "name":
+                doc[f.name] = value
+        return doc
 
     @property
     def speed_limit_mps(self) -> float:

@@ -24,7 +24,8 @@ def content_parts(scenario: Scenario, *, exclude: tuple[str, ...] = ()) -> dict[
 
 
 def powertrain_of(scenario: Scenario) -> Powertrain:
-    """The scenario's powertrain: "paper" from its tables, else the powertrain file it names (cached)."""
+    """The scenario's powertrain: "paper" built from its tables at each call, else the powertrain file it names
+    (read once per content of the file and its tables: ``model.powertrain_file.load_powertrain``)."""
     name = scenario.powertrain
     if name == "paper":
         return paper_powertrain(scenario.vehicle, scenario.engine, scenario.battery, scenario.controller.power_balance)

@@ -94,5 +94,16 @@ def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: s
         }
     )
     out["weights"] = scenario.weights.to_dict()
-    out["scenario"] = scenario.to_dict()
+    out["scenario"] = scenario_record(scenario)
+    out["powertrain"] = powertrain_of(scenario).describe()
     return out
+
+
+def scenario_record(scenario: Scenario) -> dict[str, Any]:
+    """The scenario as ``summary.json`` records it: its ``vehicle``, ``engine`` and ``battery`` tables only where
+    they are the powertrain (``powertrain = "paper"``); another powertrain's numbers are under ``powertrain``."""
+    doc = scenario.to_dict()
+    if scenario.powertrain != "paper":
+        for table in ("vehicle", "engine", "battery"):
+            doc.pop(table, None)
+    return doc

@@ -29,7 +29,8 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("J1", "-", "P1's first objective, J_m"),
     SummaryField("J2", "-", "P1's second objective, J_f + J_b"),
     SummaryField("fuel_g", "g", "fuel burned"),
-    SummaryField("battery_energy_used_kj", "kJ", "(SOC0 - SOC_T) Q_b V_oc: net chemical energy drawn"),
+    SummaryField("battery_energy_used_kj", "kJ", "net chemical energy drawn: (SOC0 - SOC_T) Q_b V_oc with a "
+                 "constant OCV, sum V_oc(SOC) I_b dt with OCV(SOC)"),
     SummaryField("fuel_corrected_g", "g", "fuel + alpha x battery_energy_used_kj (SAE J1711-style, losses ignored)"),
     SummaryField("distance_m", "m", "distance driven"),
     SummaryField("soc_initial", "-", "SOC at t = 0"),

@@ -13,7 +13,7 @@ from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.evaluation import run as run_loop
-from tests.helpers import with_controller
+from tests.helpers import assert_plant_limits, with_controller
 
 
 @pytest.mark.parametrize("cycle", ["udds", pytest.param("wltc3b", marks=pytest.mark.slow)])
@@ -22,6 +22,7 @@ def test_the_plant_with_maps_conserves_energy(cycle):
                                                     weights=Weights(0.5, 0.5, 0.0)), objectives="energy", soc_ref=0.6)
     result = run_loop(sc, energy_kpi=False)
     assert result.ok and result.summary["fallbacks"] == 0
+    assert_plant_limits(result.trajectory, sc)  # ddp_shev's own limits (216 A, SOC 0.4 .. 0.8, 54.7 kW)
     traj, pt, dt = result.trajectory, powertrain_of(sc), sc.controller.dt_s
     inp = traj.iloc[:-1]
     v = traj.speed_mps.to_numpy()
