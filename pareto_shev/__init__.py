@@ -31,6 +31,10 @@ _API = {
     "ExactNmpcController": "pareto_shev.control.nmpc",
     "LogisticSchedule": "pareto_shev.control.weight_policies",
     "FixedWeights": "pareto_shev.control.weight_policies",
+    "ObjectiveSet": "pareto_shev.control.objective_sets",
+    "PaperObjectives": "pareto_shev.control.objective_sets",
+    "EnergyObjectives": "pareto_shev.control.objective_sets",
+    "register_objective_set": "pareto_shev.control.objective_sets",
     # simulation
     "simulate": "pareto_shev.simulation.closed_loop",
     "run": "pareto_shev.simulation.evaluation",
@@ -52,6 +56,7 @@ _API = {
     "Ecms": "pareto_shev.baselines.rules",
     # studies
     "load_sweep": "pareto_shev.studies.sweep_definition",
+    "sweep_from_dict": "pareto_shev.studies.sweep_definition",
     "default_sweep": "pareto_shev.studies.sweep_definition",
     "SweepRunner": "pareto_shev.studies.sweep",
     "ResultsDir": "pareto_shev.studies.results_dir",

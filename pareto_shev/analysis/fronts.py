@@ -13,6 +13,7 @@ import pandas as pd
 
 from pareto_shev.analysis.admissible import AdmissibleRule, admissible_mask
 from pareto_shev.analysis.pareto import hypervolume, is_nondominated, knee_index, nondominated_ranks, normalise
+from pareto_shev.control.objective_sets import OBJECTIVE_SETS
 from pareto_shev.errors import ConfigError
 
 HV_REFERENCE = 1.1
@@ -25,9 +26,12 @@ PHYSICAL_OBJECTIVES = ("rms_speed_error_mps", "fuel_equivalent_g")
 
 
 def front_objectives(rows: pd.DataFrame) -> tuple[str, str]:
-    """P1 of a group: (J1, J2) for the paper's objective set, (J1, fuel_equivalent_g) for the energy set."""
+    """P1 of a group: its objective set's own pair (``p1``: (J1, J2) for the paper's, (J1, fuel_equivalent_g) for
+    the energy set); the paper's where the rows name no single set."""
     sets = set(rows["objective_set"].dropna()) if "objective_set" in rows else set()
-    return ENERGY_OBJECTIVES if sets == {"energy"} else PAPER_OBJECTIVES
+    if len(sets) == 1 and (name := next(iter(sets))) in OBJECTIVE_SETS:
+        return tuple(OBJECTIVE_SETS[name].p1)  # type: ignore[return-value]
+    return PAPER_OBJECTIVES
 
 
 def counted(table: pd.DataFrame) -> np.ndarray:

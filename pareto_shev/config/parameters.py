@@ -16,7 +16,9 @@ from pareto_shev.errors import ConfigError
 POWER_BALANCES = ("physical", "paper")
 WHEEL_POWER_SPEEDS = ("midpoint", "start")
 SOLVER_BACKENDS = ("dense", "fast", "cvxpy")
-OBJECTIVE_SETS = ("paper", "energy")
+OBJECTIVE_SETS = ["paper", "energy"]
+"""The names ``controller.objectives`` accepts: the shipped sets, and any registered through
+``pareto_shev.control.objective_sets.register_objective_set`` (which appends here)."""
 
 
 def _positive(obj: object, *names: str) -> None:

@@ -35,6 +35,7 @@ from scipy.linalg.lapack import dtrtrs
 from pareto_shev.cache import MemoryCache, load_arrays, save_arrays
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.horizon_problem import HorizonProblem, structure_key
+from pareto_shev.control.layout import HORIZON_BLOCKS
 from pareto_shev.control.solvers import (
     CompiledMap,
     FastClarabelSolver,
@@ -82,7 +83,7 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
     """Find the free/dependent split, the two-sided row pairs and the simple bounds of ``hp``."""
     sl = hp.slices()
     n_x = cmap.n_z
-    free = np.concatenate([np.arange(n_x)[sl[b]] for b in hp.free_blocks] + [np.arange(6 * hp.horizon, n_x)])
+    free = np.concatenate([np.arange(n_x)[sl[b]] for b in hp.free_blocks] + [hp.layout.after(HORIZON_BLOCKS[-1])])
     dep = np.setdiff1d(np.arange(n_x), free)
     n_eq = cmap.n_eq
     eq_rows = np.arange(n_eq)

@@ -63,16 +63,11 @@ class _Bounds:
     lo: np.ndarray  # (k,) distinct lower bounds [kW]
     hi: np.ndarray  # (k,)
     row: np.ndarray  # (n,) index of each grid point's interval
+    soc: np.ndarray  # (k,) the SOC at which each row's current is evaluated
 
     @classmethod
     def of(cls, battery: BatteryModel, soc: np.ndarray, dt_s: float) -> _Bounds:
-        lo, hi = battery.power_bounds_kw_vec(soc, dt_s)
-        if not battery.soc_independent:  # the interval's powers move with the OCV: one row per grid point
-            return cls(lo, hi, np.arange(soc.size))
-        if soc.size == 1:
-            return cls(lo, hi, np.zeros(1, dtype=int))
-        pairs, row = np.unique(np.stack([lo, hi], axis=1), axis=0, return_inverse=True)
-        return cls(pairs[:, 0], pairs[:, 1], row.ravel())
+        return cls(*battery.dp_rows(soc, dt_s))
 
 
 def _stage(
@@ -86,16 +81,11 @@ def _stage(
     pb_k = np.minimum(np.maximum(pb_raw, b.lo[:, None]), b.hi[:, None])  # a surplus goes to friction
     feasible = (pb_raw <= b.hi[:, None] + 1e-12)[b.row]
     pb = pb_k[b.row]
-    current = battery.current_a(pb_k, _row_soc(battery, soc, b))[b.row]
+    current = battery.current_a(pb_k, b.soc[:, None])[b.row]
     soc_next = soc[:, None] - current * dt / battery.capacity_c
     fuel = pt.genset.fuel_gps(engine[None, :]) * dt
     cost = fuel + np.interp(soc_next.ravel(), soc_grid, v_next).reshape(soc_next.shape)
     return np.where(feasible, cost, INFEASIBLE_G), pb
-
-
-def _row_soc(battery: BatteryModel, soc: np.ndarray, b: _Bounds) -> np.ndarray | None:
-    """The SOC of each distinct interval row (a column vector), where the battery's current depends on it."""
-    return None if battery.soc_independent else soc[:, None]
 
 
 def _backward_stage(
@@ -109,7 +99,7 @@ def _backward_stage(
     """
     pb_raw = demand - engine[None, :]
     pb_k = np.minimum(np.maximum(pb_raw, b.lo[:, None]), b.hi[:, None])
-    delta_k = battery.current_a(pb_k, _row_soc(battery, soc, b)) * dt / capacity
+    delta_k = battery.current_a(pb_k, b.soc[:, None]) * dt / capacity
     soc_next = soc[:, None] - delta_k[b.row]
     cost = fuel + np.interp(soc_next.ravel(), soc, v_next).reshape(soc_next.shape)
     feasible_k = pb_raw <= b.hi[:, None] + 1e-12
@@ -120,7 +110,7 @@ def _backward_stage(
 
 def battery_rows(battery: BatteryModel, grid: np.ndarray, b: _Bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Open-circuit voltage, discharge and charge resistance of each row of ``b`` (for the compiled stage)."""
-    soc = np.zeros(b.lo.size) if battery.soc_independent else grid
+    soc = b.soc
     v = np.asarray(battery.ocv_v(soc), dtype=float) * np.ones(b.lo.size)
     r_dis = np.asarray(battery.resistance_ohm(soc, np.ones(b.lo.size)), dtype=float) * np.ones(b.lo.size)
     r_chg = np.asarray(battery.resistance_ohm(soc, -np.ones(b.lo.size)), dtype=float) * np.ones(b.lo.size)
@@ -129,12 +119,7 @@ def battery_rows(battery: BatteryModel, grid: np.ndarray, b: _Bounds) -> tuple[n
 
 def battery_tables(battery: BatteryModel) -> tuple[np.ndarray, ...]:
     """The battery's V_oc, R_discharge, R_charge against SOC as (x, y) arrays (one point when constant)."""
-    if battery.soc_independent:
-        v = battery.ocv_v(0.5)
-        r_dis, r_chg = battery.resistance_ohm(0.5, 1.0), battery.resistance_ohm(0.5, -1.0)
-        return tuple(np.array([x], dtype=float) for x in (0.0, v, 0.0, r_dis, 0.0, r_chg))
-    tables = (battery.ocv, battery.resistance_discharge, battery.resistance_charge)
-    return tuple(np.asarray(a, dtype=float) for t in tables for a in (t.x, t.y))
+    return battery.dp_tables()
 
 
 @dataclass

@@ -21,6 +21,7 @@ from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.interface import Observation
+from pareto_shev.control.layout import VectorLayout
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
@@ -77,12 +78,13 @@ class ExactHorizonProblem:
         x = ca.SX.sym("x", (3 if decides else 2) * n)
         n_extra = len(objectives.exact_extra(scenario.replace(controller=replace(c, energy_price_g_per_soc=1.0)),
                                              scenario.weights, c.soc_ref))  # fmt: skip
-        par = ca.SX.sym("p", 3 + (n + 1) + n + 3 + n_extra)
-        v, es, soc = par[0], par[1], par[2]
-        vd = par[3 : 3 + n + 1]
-        c0 = par[4 + n : 4 + 2 * n]
-        w = (par[4 + 2 * n], par[5 + 2 * n], par[6 + 2 * n])
-        extra = par[7 + 2 * n :]
+        self.par_layout = VectorLayout((("speed", 1), ("position_error", 1), ("soc", 1), ("ref_speed", n + 1),
+                                        ("road_constant", n), ("weights", 3), ("extra", n_extra)))  # fmt: skip
+        par = ca.SX.sym("p", self.par_layout.size)
+        named = self.par_layout.split(par)
+        v, es, soc = named["speed"][0], named["position_error"][0], named["soc"][0]
+        vd, c0, extra = named["ref_speed"], named["road_constant"], named["extra"]
+        w = (named["weights"][0], named["weights"][1], named["weights"][2])
         u, pb = x[:n], x[n : 2 * n]
         g, lbg, ubg, least_pe = [], [], [], []
         cost = 0
@@ -132,10 +134,11 @@ class ExactHorizonProblem:
         eps = c.regularisation
         c0 = self.pt.road_load.constant_n(obs.grade[: self.n])
         extra = self.objectives.exact_extra(self.scenario, weights, obs.soc)
-        return np.concatenate([
-            [obs.speed_mps, obs.position_error_m, obs.soc], obs.ref_speed_mps, c0,
-            [a + eps for a in weights.as_tuple()], extra,
-        ])  # fmt: skip
+        return self.par_layout.pack({
+            "speed": obs.speed_mps, "position_error": obs.position_error_m, "soc": obs.soc,
+            "ref_speed": obs.ref_speed_mps, "road_constant": c0, "weights": [a + eps for a in weights.as_tuple()],
+            "extra": extra,
+        })  # fmt: skip
 
     def _decisions(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> np.ndarray:
         """The NLP's decision vector of a plan (the energy set's engine power: the least that meets the need)."""

@@ -29,8 +29,9 @@ import numpy as np
 
 from pareto_shev.cache import content_key
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.layout import HORIZON_BLOCKS, VectorLayout, horizon_layout
 from pareto_shev.control.objective_sets import objective_set
-from pareto_shev.control.problem_parts import BLOCKS, ProblemParts
+from pareto_shev.control.problem_parts import ProblemParts
 from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import powertrain_of
 
@@ -42,8 +43,6 @@ COMMON_PARAMS = (
     "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
     "w1", "w2", "w3",
 )  # fmt: skip
-FUEL_PARAMS = ("fl", "fq")
-"""The fuel curve's per-step Taylor terms (a genset that is not affine only)."""
 SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we"}
 NONNEG = {"w1", "w2", "w3", "we", "wq", "fq"}
 WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq", "fq")
@@ -52,8 +51,7 @@ WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq", "fq")
 def param_names(scenario: Scenario, pt: Powertrain | None = None) -> tuple[str, ...]:
     """Every Parameter's name, in the compiled order."""
     pt = pt or powertrain_of(scenario)
-    fuel = FUEL_PARAMS if pt.genset.affine() is None else ()
-    return COMMON_PARAMS + objective_set(scenario.controller.objectives).params + fuel
+    return COMMON_PARAMS + objective_set(scenario.controller.objectives).params + pt.genset.convex_fuel().params
 
 
 def param_shapes(scenario: Scenario, pt: Powertrain | None = None) -> dict[str, tuple[int, ...]]:
@@ -64,7 +62,7 @@ def param_shapes(scenario: Scenario, pt: Powertrain | None = None) -> dict[str, 
 
 def block_slices(horizon: int) -> dict[str, slice]:
     """Where each block of the decision vector lies."""
-    return {name: slice(i * horizon, (i + 1) * horizon) for i, name in enumerate(BLOCKS)}
+    return horizon_layout(horizon).slices(HORIZON_BLOCKS)
 
 
 def structure_key(scenario: Scenario) -> str:
@@ -91,11 +89,13 @@ class HorizonProblem:
     key: str
     """:func:`structure_key` of the scenario it was built from: every compiled form of it is found by this."""
     names: tuple[str, ...]
+    layout: VectorLayout
+    """The decision vector's named segments (the horizon blocks, then the objective set's own decisions)."""
     free_blocks: tuple[str, ...] = ("u", "pb")
     """The blocks the equality rows do not determine (the energy set's engine power is free: P_e + P_b >= need)."""
 
     def slices(self) -> dict[str, slice]:
-        return block_slices(self.horizon)
+        return self.layout.slices(HORIZON_BLOCKS)
 
     @property
     def param_order(self) -> list[cp.Parameter]:
@@ -116,9 +116,10 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
     for name, shape in param_shapes(scenario, pt).items():
         p[name] = cp.Parameter(shape, name=name, nonneg=name in NONNEG)
 
-    size = 6 * n + objectives.extra_decisions
-    z = cp.Variable(size, name="z")
-    u, pb, pe, ev, es, soc = (z[i * n : (i + 1) * n] for i in range(6))
+    layout = horizon_layout(n, objectives.extra_decisions)
+    z = cp.Variable(layout.size, name="z")
+    blocks = {name: z[layout.slice(name)] for name in HORIZON_BLOCKS}
+    u, pb, pe, ev, es, soc = (blocks[name] for name in HORIZON_BLOCKS)
     shift = np.eye(n, k=-1)  # (shift @ x)[k] = x[k-1], 0 at k = 0
     e0 = np.zeros(n)
     e0[0] = 1.0
@@ -142,10 +143,9 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
         soc >= pt.battery.soc_min,
         soc <= pt.battery.soc_max,
     ]
-    idx = {name: np.arange(i * n, (i + 1) * n) for i, name in enumerate(BLOCKS)}
-    parts = ProblemParts(z, size, n, idx, dict(zip(BLOCKS, (u, pb, pe, ev, es, soc))), p, scenario, pt,
+    parts = ProblemParts(z, layout, n, blocks, p, scenario, pt,
                          p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k))  # fmt: skip
     objective, extra = objectives.build(parts, ev_at_k)
     constraints[3:3] = extra  # the balance after the dynamics, as it always stood (row order shapes the data)
     return HorizonProblem(cp.Problem(cp.Minimize(objective), constraints), z, p, n, structure_key(scenario), names,
-                          objectives.free_blocks)  # fmt: skip
+                          layout, objectives.free_blocks)  # fmt: skip

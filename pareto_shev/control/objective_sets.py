@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -47,27 +47,27 @@ class PaperObjectives:
 
     name = "paper"
     p1 = ("J1", "J2")
+    weight_kpis = ("J_m", "J_f", "J_b")
+    """The run KPI each weight scales (a sweep's corner normalisation divides each weight by its KPI's span)."""
     params: tuple[str, ...] = ()
-    extra_decisions = 0
+    extra_decisions: tuple[str, ...] = ()
     free_blocks = ("u", "pb")
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
         """(the cost, the constraints it adds: the drivetrain balance on the plan's branch)."""
-        c, idx, p = parts.scenario.controller, parts.idx, parts.p
+        c, idx, p = parts.scenario.controller, parts.index, parts.p
         b = parts.blocks
         balance = [b["pe"] + b["pb"] == parts.wheel_line]
-        j_m = parts.quadratic([(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0),
-                               (idx["u"], c.s_accel, 1.0, 0.0)])  # fmt: skip
-        affine = parts.pt.genset.affine()
-        if affine is not None:  # R (dt (alpha P_e + beta))^2 [g^2]
-            alpha, beta = affine
-            dt = c.dt_s
-            j_f = parts.quadratic([(idx["pe"], c.r_fuel_per_g2, dt * alpha, dt * beta)])
-            fuel_term = p["w2"] * j_f
-        else:  # its second-order model at the plan, w2 folded in (set_terms)
-            fuel_term = p["fl"] @ b["pe"] + parts.per_step_square(p["fq"], "pe")
-        j_b = parts.quadratic([(idx["soc"], c.p_soc, 1.0, -c.soc_ref)])
+        j_m = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0),
+                               (idx("u"), c.s_accel, 1.0, 0.0)])  # fmt: skip
+        # R (dt fuel(P_e))^2 [g^2], as the genset's convex model gives it
+        fuel_term = parts.pt.genset.convex_fuel().mass_squared_term(parts, p["w2"], c.r_fuel_per_g2, c.dt_s)
+        j_b = parts.quadratic([(idx("soc"), c.p_soc, 1.0, -c.soc_ref)])
         return p["w1"] * j_m + fuel_term + p["w3"] * j_b, balance
+
+    def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float:
+        """Grams of fuel per unit of this set's horizon cost: none (J_f is a squared fuel mass), NaN."""
+        return math.nan
 
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
         eps = scenario.controller.regularisation
@@ -92,17 +92,9 @@ class PaperObjectives:
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
-        """The per-step fuel terms of a genset that is not affine: R (dt f(P_e))^2 to second order at the plan."""
-        if pt.genset.affine() is not None:
-            return
+        """The genset's fuel terms R (dt f(P_e))^2 at the plan (nothing to set for an exact model)."""
         c = scenario.controller
-        dt, r = c.dt_s, c.r_fuel_per_g2
-        f = pt.genset.fuel_gps(pe_bar)
-        d1, d2 = pt.genset.derivatives(pe_bar)
-        g1 = 2.0 * r * dt * dt * f * d1
-        g2 = 2.0 * r * dt * dt * (d1 * d1 + f * d2)
-        values["fl"] = values["w2"] * (g1 - g2 * pe_bar)
-        values["fq"] = values["w2"] * 0.5 * g2
+        pt.genset.convex_fuel().set_mass_squared(values, values["w2"], c.r_fuel_per_g2, c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         """The stage cost of step k on the exact problem (``control.exact_problem``)."""
@@ -131,31 +123,35 @@ class EnergyObjectives:
 
     name = "energy"
     p1 = ("J1", "fuel_equivalent_g")
+    weight_kpis = ("J_m", "J_f", "J_b")
+    """As the paper set's: its own terms (fuel mass with charge at its price, the one-sided floor) have no run KPI
+    of their own that a corner run spans; kept so that a corner-normalised sweep's numbers stay as they were."""
     params = ("we", "ql", "wq", "b0", "bu", "bv")
-    extra_decisions = 1  # the floor's slack
+    extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
     free_blocks = ("u", "pb", "pe")
     decides_engine_power = True
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
         import cvxpy as cp
 
-        c, idx, p, b, n = parts.scenario.controller, parts.idx, parts.p, parts.blocks, parts.n
-        slack = parts.z[6 * n]
+        c, idx, p, b, n = parts.scenario.controller, parts.index, parts.p, parts.blocks, parts.n
+        slack = parts.z[parts.layout.position("floor_slack")]
         regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
         extra = [slack >= 0.0, slack >= c.soc_ref - b["soc"][n - 1],
                  b["pe"] + b["pb"] >= parts.wheel_line, b["pe"] + b["pb"] >= regen_line]  # fmt: skip
-        track = parts.quadratic([(idx["es"], c.q_position_per_m2, 1.0, 0.0), (idx["ev"], c.q_speed_per_mps2, 1.0, 0.0)])
-        effort = parts.quadratic([(idx["u"], c.s_accel, 1.0, 0.0)])
-        curvature = parts.quadratic([(idx["pe"], ENGINE_CURVATURE, 1.0, 0.0)])
-        affine = parts.pt.genset.affine()
-        if affine is not None:  # fuel mass; the idle fuel beta is a constant
-            fuel_term = p["w2"] * (c.dt_s * affine[0] * cp.sum(b["pe"]) + curvature)
-        else:  # dt fuel(P_e) to second order at the plan, w2 folded in (set_terms)
-            fuel_term = p["fl"] @ b["pe"] + parts.per_step_square(p["fq"], "pe") + p["w2"] * curvature
+        track = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0)])
+        effort = parts.quadratic([(idx("u"), c.s_accel, 1.0, 0.0)])
+        curvature = parts.quadratic([(idx("pe"), ENGINE_CURVATURE, 1.0, 0.0)])
+        # fuel mass dt fuel(P_e) as the genset's convex model gives it (the idle fuel is a constant)
+        fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p["w2"], c.dt_s, plus=curvature)
         charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb")
-        floor = parts.quadratic([(np.array([6 * n]), c.soc_floor_weight, 1.0, 0.0)])
+        floor = parts.quadratic([(idx("floor_slack"), c.soc_floor_weight, 1.0, 0.0)])
         objective = p["w1"] * track + p["we"] * effort + fuel_term + charge + p["w3"] * floor
         return objective, extra
+
+    def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float:
+        """Grams of fuel per unit of this set's horizon cost: its fuel and charge are grams, weighted by w2."""
+        return 1.0 / (weights.alpha2 + scenario.controller.regularisation)
 
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
         c = scenario.controller
@@ -185,10 +181,7 @@ class EnergyObjectives:
         i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
         values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
         values["wq"] = scale * curvature
-        if pt.genset.affine() is None:
-            d1, d2 = pt.genset.derivatives(pe_bar)
-            values["fl"] = values["w2"] * c.dt_s * (d1 - d2 * pe_bar)
-            values["fq"] = values["w2"] * c.dt_s * 0.5 * np.maximum(d2, 0.0)
+        pt.genset.convex_fuel().set_mass(values, values["w2"], c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         c = scenario.controller
@@ -220,10 +213,64 @@ class EnergyObjectives:
         return scenario.replace(controller=replace(c, energy_price_g_per_soc=value))
 
 
-OBJECTIVE_SETS = {"paper": PaperObjectives(), "energy": EnergyObjectives()}
-assert tuple(OBJECTIVE_SETS) == SET_NAMES, "config.parameters.OBJECTIVE_SETS names the sets defined here"
+class ObjectiveSet(Protocol):
+    """What an objective set declares and contributes (the two shipped sets above are the reference)."""
+
+    name: str
+    p1: tuple[str, str]
+    """Its Pareto pair: the two results-table columns its front is found in."""
+    weight_kpis: tuple[str, str, str]
+    """The run KPI each weight scales (corner normalisation)."""
+    params: tuple[str, ...]
+    """Its own horizon-problem Parameters (each of N entries unless listed in ``horizon_problem.SCALARS``)."""
+    extra_decisions: tuple[str, ...]
+    """Its own scalar decisions after the horizon blocks, by name (``control.layout``)."""
+    free_blocks: tuple[str, ...]
+    """The horizon blocks the equality rows leave free (the dense backend condenses onto them)."""
+    decides_engine_power: bool
+    """Whether the engine power is a decision of the exact problem (else the balance gives it)."""
+
+    def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]: ...
+    def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None: ...
+    def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
+                    margin_kw: float) -> None: ...  # fmt: skip
+    def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
+                  curvature: np.ndarray, pe_bar: np.ndarray) -> None: ...  # fmt: skip
+    def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any: ...
+    def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any: ...
+    def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]: ...
+    def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float: ...
+    def check(self, scenario: Scenario) -> None: ...
+    def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario: ...
 
 
-def objective_set(name: str) -> PaperObjectives | EnergyObjectives:
+OBJECTIVE_SETS: dict[str, ObjectiveSet] = {"paper": PaperObjectives(), "energy": EnergyObjectives()}
+assert tuple(OBJECTIVE_SETS) == tuple(SET_NAMES), "config.parameters.OBJECTIVE_SETS names the sets defined here"
+
+
+def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
+    """Make ``objectives`` available as ``controller.objectives = objectives.name`` (in this process; a parallel
+    sweep's worker processes import the module that registers it).
+
+    Raises
+    ------
+    ConfigError
+        When the name is taken, or the object lacks a declaration of :class:`ObjectiveSet`.
+    """
+    name = getattr(objectives, "name", None)
+    if not isinstance(name, str) or not name or name in OBJECTIVE_SETS:
+        raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
+    declared = ("p1", "weight_kpis", "params", "extra_decisions", "free_blocks", "decides_engine_power", "build",
+                "set_weights", "line_values", "set_terms", "exact_cost", "exact_terminal", "exact_extra",
+                "grams_per_cost", "check", "calibrate")  # fmt: skip
+    missing = [a for a in declared if not hasattr(objectives, a)]
+    if missing:
+        raise ConfigError(f"objective set {name}: missing {', '.join(missing)}")
+    OBJECTIVE_SETS[name] = objectives
+    SET_NAMES.append(name)
+    return objectives
+
+
+def objective_set(name: str) -> ObjectiveSet:
     """The objective set called ``name`` (validated by ``ControllerSettings``)."""
     return OBJECTIVE_SETS[name]

@@ -8,10 +8,8 @@ from typing import Any
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.layout import VectorLayout
 from pareto_shev.model.powertrain import Powertrain
-
-BLOCKS = ("u", "pb", "pe", "ev", "es", "soc")
-"""The decision vector's blocks of N entries each, in order (an objective set may add decisions after them)."""
 
 
 @dataclass
@@ -19,9 +17,9 @@ class ProblemParts:
     """What an objective set builds its terms from (``control.objective_sets``)."""
 
     z: Any
-    size: int
+    layout: VectorLayout
+    """The decision vector's named segments (``control.layout.horizon_layout``)."""
     n: int
-    idx: dict[str, np.ndarray]
     blocks: dict[str, Any]
     p: dict[str, Any]
     scenario: Scenario
@@ -34,8 +32,9 @@ class ProblemParts:
         solver's x is z itself (the fast backend needs it)."""
         import cvxpy as cp
 
-        h = np.zeros((self.size, self.size))
-        g = np.zeros(self.size)
+        size = self.layout.size
+        h = np.zeros((size, size))
+        g = np.zeros(size)
         for index, weight, scale, offset in terms:
             h[index, index] += weight * scale * scale
             g[index] += 2.0 * weight * scale * offset
@@ -45,5 +44,8 @@ class ProblemParts:
         """weights @ block^2 for a Parameter vector of weights, on the bare Variable (no auxiliaries)."""
         import cvxpy as cp
 
-        i = BLOCKS.index(block)
-        return weights @ cp.square(self.z)[i * self.n : (i + 1) * self.n]
+        return weights @ cp.square(self.z)[self.layout.slice(block)]
+
+    def index(self, name: str) -> np.ndarray:
+        """The positions of a named segment of the decision vector."""
+        return self.layout.index(name)

@@ -34,6 +34,22 @@ class ConstantBattery:
     soc_independent = True
     """Nothing of it depends on the SOC level, so the fuel to move the charge depends on the charge alone."""
 
+    def dp_rows(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A DP grid's battery power intervals as their distinct rows: (lo, hi) per row [kW], each grid point's row,
+        and a SOC per row at which the row's current is evaluated. Nothing here depends on the SOC, so the grid
+        points share a few rows (the interval is the same everywhere but within about 1e-3 of the SOC box)."""
+        lo, hi = self.power_bounds_kw_vec(soc, dt_s)
+        if soc.size == 1:
+            return lo, hi, np.zeros(1, dtype=int), np.zeros(1)
+        pairs, row = np.unique(np.stack([lo, hi], axis=1), axis=0, return_inverse=True)
+        return pairs[:, 0], pairs[:, 1], row.ravel(), np.zeros(pairs.shape[0])
+
+    def dp_tables(self) -> tuple[np.ndarray, ...]:
+        """V_oc, R_discharge, R_charge against SOC as (x, y) arrays for the compiled DP: one point each."""
+        v = self.ocv_v(0.5)
+        r_dis, r_chg = self.resistance_ohm(0.5, 1.0), self.resistance_ohm(0.5, -1.0)
+        return tuple(np.array([x], dtype=float) for x in (0.0, v, 0.0, r_dis, 0.0, r_chg))
+
     @property
     def soc_min(self) -> float:
         return self.params.soc_min
@@ -153,6 +169,16 @@ class TabulatedBattery:
     soc_max: float
 
     soc_independent = False
+
+    def dp_rows(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`ConstantBattery.dp_rows`; the interval's powers move with the OCV: one row per grid point."""
+        lo, hi = self.power_bounds_kw_vec(soc, dt_s)
+        return lo, hi, np.arange(soc.size), np.asarray(soc, dtype=float)
+
+    def dp_tables(self) -> tuple[np.ndarray, ...]:
+        """V_oc, R_discharge, R_charge against SOC as (x, y) arrays for the compiled DP."""
+        tables = (self.ocv, self.resistance_discharge, self.resistance_charge)
+        return tuple(np.asarray(a, dtype=float) for t in tables for a in (t.x, t.y))
 
     def __post_init__(self) -> None:
         for name in ("capacity_ah",):

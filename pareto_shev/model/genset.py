@@ -25,6 +25,7 @@ import numpy as np
 
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.fuel_models import AffineFuel, FuelModel, LocalQuadraticFuel
 from pareto_shev.model.tables import Table1D, Table2D, check_values
 
 
@@ -84,8 +85,12 @@ class AffineGenset:
         return np.full_like(p, self.alpha_gps_per_kw), np.zeros_like(p)
 
     def affine(self) -> tuple[float, float] | None:
-        """(alpha, beta): the QP keeps the paper's constant-coefficient fuel terms."""
+        """(alpha, beta) (the rule-based baselines' closed form; the QP asks :meth:`convex_fuel`)."""
         return self.alpha_gps_per_kw, self.beta_gps
+
+    def convex_fuel(self) -> FuelModel:
+        """The QP's fuel terms: exact, with the paper's constant coefficients."""
+        return AffineFuel(self.alpha_gps_per_kw, self.beta_gps)
 
     def most_efficient_kw(self) -> float:
         """The power of least fuel per kJ: the maximum, for an affine map with idle fuel."""
@@ -155,6 +160,10 @@ class PolynomialGenset:
     def affine(self) -> tuple[float, float] | None:
         return None
 
+    def convex_fuel(self) -> FuelModel:
+        """The QP's fuel terms to second order at the plan's engine power."""
+        return LocalQuadraticFuel(self)
+
     def most_efficient_kw(self) -> float:
         p = np.linspace(self.power_max_kw / 400, self.power_max_kw, 400)
         return float(p[np.argmin(self.fuel_gps(p) / p)])
@@ -212,6 +221,10 @@ class TabulatedGenset:
 
     def affine(self) -> tuple[float, float] | None:
         return None
+
+    def convex_fuel(self) -> FuelModel:
+        """The QP's fuel terms to second order at the plan's engine power."""
+        return LocalQuadraticFuel(self)
 
     def most_efficient_kw(self) -> float:
         p = np.asarray(self.fuel.x[1:])

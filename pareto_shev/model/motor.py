@@ -53,7 +53,6 @@ class ConstantEfficiencyMotor:
             raise ConfigError(f"motor.efficiency: must lie in (0, 1], got {e!r}")
 
     speed_max_radps: float = field(default=math.inf, init=False)
-    has_envelope: bool = field(default=False, init=False)
 
     def electric_kw(self, mech_kw: Any, speed_radps: Any = None) -> Any:
         """Electric power for mechanical power ``mech_kw`` [kW] (the speed does not matter)."""
@@ -86,6 +85,11 @@ class ConstantEfficiencyMotor:
         regen = eta_d / eta if self.paper_balance else eta_d * eta
         return 1.0 / (eta_d * eta), 0.0, brake_share * regen, 0.0
 
+    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                   speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+        """:meth:`lines` for the plan's wheel power [W] and motor speed: constant, whatever the plan."""
+        return self.lines(driveline_efficiency, brake_share)
+
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
         """(motoring, generating) branch expressions of P_el: each the exact map on its own side and below it on
         the other, so that their maximum is the map."""
@@ -110,7 +114,6 @@ class MappedMotor:
     torque_max_nm: float
     power_max_kw: float
     speed_max_radps: float
-    has_envelope: bool = field(default=True, init=False)
 
     def __post_init__(self) -> None:
         for name in ("torque_max_nm", "power_max_kw", "speed_max_radps"):
@@ -172,6 +175,14 @@ class MappedMotor:
         w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float), m.shape))
         return motor_kernels.lines(t._xa, t._ya, t._za, t.y[0] >= 0, m, w, TANGENT_STEP_KW,  # type: ignore[attr-defined]
                                    driveline_efficiency, brake_share, MIN_SPEED_RADPS)  # fmt: skip
+
+    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                   speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+        """:meth:`lines` at the plan: the motor's mechanical power from the wheel power [W] (through the driveline
+        motoring, the blending's share of it generating) and its speed."""
+        mech = np.where(wheel_power_w >= 0, wheel_power_w / 1000.0 / driveline_efficiency,
+                        brake_share * driveline_efficiency * wheel_power_w / 1000.0)  # fmt: skip
+        return self.lines(driveline_efficiency, brake_share, mech, speed_radps)
 
     def lines_numpy(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
                     speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip

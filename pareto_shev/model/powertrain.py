@@ -113,8 +113,6 @@ class Powertrain:
 
     def traction_force_limit_n(self, speed_mps: float) -> float:
         """The largest traction force: adhesion, and the motor's torque envelope at this speed [N]."""
-        if not self.motor.has_envelope:
-            return self.force_max_n
         torque = self.motor.torque_limit_nm(self.motor_speed_radps(speed_mps))
         return min(self.force_max_n, torque * self.final_drive_ratio * self.driveline_efficiency / self.wheel_radius_m)
 

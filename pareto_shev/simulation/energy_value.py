@@ -62,8 +62,10 @@ gave dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
 
 
 def kpi_settings(scenario: Scenario) -> DpSettings:
-    """The KPI's DP grid for the scenario's genset (``KPI_DP`` or ``KPI_DP_CURVED``)."""
-    return KPI_DP if powertrain_of(scenario).genset.affine() is not None else KPI_DP_CURVED
+    """The KPI's DP grid: the one the genset's fuel model declares (``FuelModel.dp_grid_points``: ``KPI_DP``'s
+    for the paper's affine map, ``KPI_DP_CURVED``'s for a convex curve), with a +-0.002 terminal window."""
+    soc_points, engine_points = powertrain_of(scenario).genset.convex_fuel().dp_grid_points
+    return DpSettings(soc_points=soc_points, engine_points=engine_points, soc_final_tolerance=0.002)
 
 
 @dataclass(frozen=True)

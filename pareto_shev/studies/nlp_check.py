@@ -14,6 +14,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.exact_problem import ExactHorizonNlp
 from pareto_shev.control.interface import Observation
+from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.evaluation import run
 
@@ -74,7 +75,7 @@ def applied_move_gap(
         cost_applied=fixed_cost,
         relative_gap=gap,
         absolute_gap=fixed_cost - j_star,
-        gap_g=(fixed_cost - j_star) / (weights.alpha2 + c.regularisation) if c.objectives == "energy" else math.nan,
+        gap_g=(fixed_cost - j_star) * objective_set(c.objectives).grams_per_cost(weights, scenario),
         accel_applied=applied[0],
         accel_optimal=float(free.accel[0]),
         battery_applied_kw=applied[1],

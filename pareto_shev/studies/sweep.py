@@ -23,6 +23,7 @@ from pareto_shev.analysis.fronts import front_objectives, front_stats
 from pareto_shev.cache import code_fingerprint
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
@@ -32,8 +33,6 @@ from pareto_shev.studies.results_dir import ResultsDir, group_key, results_table
 from pareto_shev.studies.runner import RunSpec, make_spec
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
 from pareto_shev.studies.sweep_progress import SweepProgress, SweepProgressFn
-
-OBJECTIVE_KEYS = ("J_m", "J_f", "J_b")
 
 
 @dataclass
@@ -103,7 +102,7 @@ class SweepRunner:
         scale = self.scales.get(group_key(group, cycle))
         if scale is None:
             return nominal
-        return Weights(*(a / scale[k] for a, k in zip(nominal.as_tuple(), OBJECTIVE_KEYS)))
+        return Weights(*(a / span for a, span in zip(nominal.as_tuple(), scale.values())))  # in weight order
 
     def _bases(self) -> list[tuple[int, Scenario]]:
         """Every (group, base scenario); the energy set's price of charge is calibrated here, once per group."""
@@ -122,8 +121,8 @@ class SweepRunner:
             recs = [self.records[s.run_id] for s in corners if s.group == g and s.cycle == sc.cycle]
             keep = admissible_mask(pd.DataFrame(recs), self.sweep.admissible)
             recs = [r for r, k in zip(recs, keep) if k]  # an inadmissible corner never sets a scale
-            scale = {}
-            for k in OBJECTIVE_KEYS:
+            scale = {}  # the span of the KPI each weight scales, in weight order
+            for k in objective_set(sc.controller.objectives).weight_kpis:
                 vals = [r.get(k) for r in recs]
                 if len(vals) < 2:
                     raise ConfigError(

@@ -1,0 +1,110 @@
+"""The genset's convex face: how its fuel enters the horizon QP, declared by the genset (``Genset.convex_fuel``).
+
+An objective set asks for one of two terms and never what the genset is:
+
+* :meth:`FuelModel.mass_term`: w sum_k dt fuel(P_e,k) (fuel mass; the energy set), the idle fuel left out;
+* :meth:`FuelModel.mass_squared_term`: w R sum_k (dt fuel(P_e,k))^2 (the paper's J_f).
+
+:class:`AffineFuel` (alpha P_e + beta, the paper's map) gives both exactly, with constant coefficients and no
+parameters; :class:`LocalQuadraticFuel` (any convex curve) gives each to second order at the plan's engine
+power, through the per-step parameters ``fl`` (linear) and ``fq`` (quadratic, w folded in) that
+:meth:`FuelModel.set_mass` / :meth:`FuelModel.set_mass_squared` fill every linearisation. ``parts`` is the
+horizon problem's ``control.problem_parts.ProblemParts`` (read by its methods only: this layer imports no
+solver).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class FuelModel(Protocol):
+    """The convex model of a genset's fuel in the horizon QP (see module docstring)."""
+
+    params: tuple[str, ...]
+    """Per-step Parameters the terms use (filled by :meth:`set_mass` or :meth:`set_mass_squared`)."""
+    dp_grid_points: tuple[int, int]
+    """(SOC points, engine-power points) of a DP that resolves this fuel model to 0.05 % (the energy KPI's grid,
+    ``simulation.energy_value``), as measured against a 2001 x 61 DP on whole UDDS, US06 and WLTC 3b runs."""
+
+    def mass_term(self, parts: Any, weight: Any, dt_s: float, plus: Any = 0) -> Any:
+        """weight (sum_k dt fuel(P_e,k) + plus), up to a constant."""
+        ...
+
+    def mass_squared_term(self, parts: Any, weight: Any, r_per_g2: float, dt_s: float) -> Any:
+        """weight R sum_k (dt fuel(P_e,k))^2, up to a constant."""
+        ...
+
+    def set_mass(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> None:
+        """Fill this model's parameters for :meth:`mass_term` at the plan's engine power."""
+        ...
+
+    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
+                         pe_bar: np.ndarray) -> None:  # fmt: skip
+        """Fill this model's parameters for :meth:`mass_squared_term` at the plan's engine power."""
+        ...
+
+
+@dataclass(frozen=True)
+class AffineFuel:
+    """fuel = alpha P_e + beta: both terms exact, constant coefficients."""
+
+    alpha_gps_per_kw: float
+    beta_gps: float
+    params: tuple[str, ...] = ()
+    dp_grid_points: tuple[int, int] = (1501, 41)
+    """Within 0.044 % of the fine DP (the earlier 1001 x 31 was 0.12 % off on US06 with the energy set, 1001 x 61
+    0.066 %, 2001 x 31 0.13 %: the engine grid matters where the battery limits bind; 501 x 61 0.44 %)."""
+
+    def mass_term(self, parts: Any, weight: Any, dt_s: float, plus: Any = 0) -> Any:
+        import cvxpy as cp
+
+        return weight * (dt_s * self.alpha_gps_per_kw * cp.sum(parts.blocks["pe"]) + plus)
+
+    def mass_squared_term(self, parts: Any, weight: Any, r_per_g2: float, dt_s: float) -> Any:
+        a, b = dt_s * self.alpha_gps_per_kw, dt_s * self.beta_gps
+        return weight * parts.quadratic([(parts.index("pe"), r_per_g2, a, b)])
+
+    def set_mass(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> None:
+        return None
+
+    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
+                         pe_bar: np.ndarray) -> None:  # fmt: skip
+        return None
+
+
+@dataclass(frozen=True)
+class LocalQuadraticFuel:
+    """Any convex fuel curve, each term to second order at the plan's engine power (``genset`` gives the curve)."""
+
+    genset: Any
+    params: tuple[str, ...] = ("fl", "fq")
+    dp_grid_points: tuple[int, int] = (501, 61)
+    """The engine grid matters (the DP can only mix neighbouring grid powers): on ddp_shev within 0.013 % (1001 x 61
+    0.007 %, 1001 x 41 0.049 %, 1001 x 31 0.18 %); against 4001 x 481 on whole UDDS (energy set) 1001 x 61 gave
+    dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
+
+    def mass_term(self, parts: Any, weight: Any, dt_s: float, plus: Any = 0) -> Any:
+        p = parts.p
+        return p["fl"] @ parts.blocks["pe"] + parts.per_step_square(p["fq"], "pe") + weight * plus
+
+    def mass_squared_term(self, parts: Any, weight: Any, r_per_g2: float, dt_s: float) -> Any:
+        p = parts.p
+        return p["fl"] @ parts.blocks["pe"] + parts.per_step_square(p["fq"], "pe")
+
+    def set_mass(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> None:
+        d1, d2 = self.genset.derivatives(pe_bar)
+        values["fl"] = weight * dt_s * (d1 - d2 * pe_bar)
+        values["fq"] = weight * dt_s * 0.5 * np.maximum(d2, 0.0)
+
+    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
+                         pe_bar: np.ndarray) -> None:  # fmt: skip
+        f = self.genset.fuel_gps(pe_bar)
+        d1, d2 = self.genset.derivatives(pe_bar)
+        g1 = 2.0 * r_per_g2 * dt_s * dt_s * f * d1
+        g2 = 2.0 * r_per_g2 * dt_s * dt_s * (d1 * d1 + f * d2)
+        values["fl"] = weight * (g1 - g2 * pe_bar)
+        values["fq"] = weight * 0.5 * g2

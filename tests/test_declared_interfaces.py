@@ -1,0 +1,59 @@
+"""Declare, don't probe: the controller, the simulation and the studies ask components and objective sets for
+their terms, never what they are, and read the horizon's decisions by name, never by offset."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "pareto_shev"
+LAYERS = ("control", "simulation", "studies")
+PROBES = ("affine", "has_envelope", "soc_independent")
+COMPONENT_TYPES = {
+    "AffineGenset", "PolynomialGenset", "TabulatedGenset", "ConstantEfficiencyMotor", "MappedMotor",
+    "ConstantBattery", "TabulatedBattery", "PhysicalRoadLoad", "CoastDownRoadLoad",
+}  # fmt: skip
+SET_NAMES = {"paper", "energy"}
+OFFSETS = re.compile(r"\b6\s*\*\s*(n|hp\.horizon|self\.n|horizon)\b|par\[\s*\d+\s*\+\s*\d*\s*\*?\s*n")
+KNOWN_REMAINING = {
+    ("simulation/energy_value.py", "soc_independent"),  # the KPI's two algorithms (by charge drawn, by level)
+}
+"""Probes still to be turned into declarations (the closing note of the issue names them); a new probe, or one
+of these removed without updating this list, fails the test."""
+
+
+def sources():
+    for layer in LAYERS:
+        for path in sorted((PACKAGE / layer).rglob("*.py")):
+            yield path.relative_to(PACKAGE).as_posix(), path.read_text()
+
+
+def test_no_capability_probe_or_isinstance_on_a_component():
+    found = set()
+    for name, text in sources():
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Attribute) and node.attr in PROBES:
+                found.add((name, node.attr))
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance" and len(node.args) == 2:
+                kinds = node.args[1]
+                names = {getattr(k, "id", None) for k in getattr(kinds, "elts", [kinds])}
+                found |= {(name, f"isinstance {k}") for k in names & COMPONENT_TYPES}
+    assert found == KNOWN_REMAINING, sorted(found - KNOWN_REMAINING) or sorted(KNOWN_REMAINING - found)
+
+
+def test_no_comparison_with_an_objective_set_name():
+    found = []
+    for name, text in sources():
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Compare) and re.search(r"objective|\bsets\b", ast.unparse(node)):
+                for side in (node.left, *node.comparators):
+                    values = side.elts if isinstance(side, (ast.Set, ast.Tuple, ast.List)) else [side]
+                    if any(isinstance(v, ast.Constant) and v.value in SET_NAMES for v in values):
+                        found.append((name, node.lineno))
+    assert not found, found
+
+
+def test_no_offset_arithmetic_on_the_horizon():
+    found = [(name, m.group(0)) for name, text in sources() for m in OFFSETS.finditer(text)]
+    assert not found, found
