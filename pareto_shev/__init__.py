@@ -57,6 +57,8 @@ _API = {
     # studies
     "load_sweep": "pareto_shev.studies.sweep_definition",
     "sweep_from_dict": "pareto_shev.studies.sweep_definition",
+    "resolve_sweep": "pareto_shev.studies.sweep_definition",
+    "default_out_dir": "pareto_shev.studies.sweep_definition",
     "default_sweep": "pareto_shev.studies.sweep_definition",
     "SweepRunner": "pareto_shev.studies.sweep",
     "ResultsDir": "pareto_shev.studies.results_dir",

@@ -203,19 +203,14 @@ def sweep(
 ) -> None:
     """Run one closed loop per weight triple (and cycle, and scenario variant); resumable."""
 
-    if definition is None:
-        default_file = Path("sweeps/default.toml")
-        sw = ps.load_sweep(default_file) if default_file.is_file() else ps.default_sweep()
-    else:
-        sw = ps.load_sweep(definition)
-    out_dir = out or Path("sweeps/out") / sw.name
+    sw = ps.resolve_sweep(definition)
+    out_dir = out or ps.default_out_dir(sw)
     n_groups = len(sw.groups()) * len(sw.cycles)
     typer.echo(
         f"sweep {sw.name}: {len(sw.weights)} weight triples x {n_groups} front(s), normalisation {sw.normalisation}, "
         f"into {out_dir}",
         err=True,
     )
-
     with _progress("sweep", "runs") as update:
         runner = ps.SweepRunner(
             sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler,
@@ -223,6 +218,11 @@ def sweep(
             retry_failed=retry_failed, waiting=lambda message: typer.echo(message, err=True),
         )  # fmt: skip
         result = runner.run(refine=refine)
+    _print_sweep(result, out_dir, prune)
+
+
+def _print_sweep(result: Any, out_dir: Path, prune: bool) -> None:
+    """The sweep's counts, its fronts' knees and its first failures (and the prune, when asked)."""
     meta = result.meta
     typer.echo(
         f"{meta['runs_ok']} ok, {meta['runs_failed']} failed of {meta['runs_total']} runs "

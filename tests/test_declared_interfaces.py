@@ -57,3 +57,17 @@ def test_no_comparison_with_an_objective_set_name():
 def test_no_offset_arithmetic_on_the_horizon():
     found = [(name, m.group(0)) for name, text in sources() for m in OFFSETS.finditer(text)]
     assert not found, found
+
+
+MAX_FUNCTION_LINES = 60
+
+
+def test_every_function_of_the_package_is_at_most_60_lines():
+    long = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append((path.relative_to(PACKAGE).as_posix(), node.name, lines))
+    assert not long, long

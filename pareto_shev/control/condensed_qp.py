@@ -85,55 +85,17 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
     n_x = cmap.n_z
     free = np.concatenate([np.arange(n_x)[sl[b]] for b in hp.free_blocks] + [hp.layout.after(HORIZON_BLOCKS[-1])])
     dep = np.setdiff1d(np.arange(n_x), free)
-    n_eq = cmap.n_eq
-    eq_rows = np.arange(n_eq)
+    eq_rows = np.arange(cmap.n_eq)
     if eq_rows.size != dep.size:
         raise SolverError(
             f"the dense backend needs as many equality rows as dependent decisions ({eq_rows.size} vs {dep.size})"
         )
-    rng = np.random.default_rng(seed)
-    n_theta = cmap.A.shape[1]
-    samples = []
-    for _ in range(2):
-        theta = np.concatenate([rng.uniform(0.1, 1.0, n_theta - 1), [1.0]])
-        samples.append((_dense(cmap.A @ theta, cmap.A_pattern), cmap.b @ theta))
-    for A, _ in samples:
-        if abs(np.linalg.det(A[np.ix_(eq_rows, dep)])) < 1e-12:
-            raise SolverError("the dense backend's dependent block is singular at a random parameter point")
-    P_samples = [_dense(cmap.P @ np.concatenate([rng.uniform(0.1, 1.0, n_theta - 1), [1.0]]), cmap.P_pattern)]
-    for P in P_samples:
-        if np.count_nonzero(P - np.diag(np.diag(P))):
-            raise SolverError("the dense backend assumes a diagonal cost Hessian; use controller.backend = 'fast'")
-
-    ineq = np.arange(n_eq, samples[0][0].shape[0])
-    free_pos = {int(c): i for i, c in enumerate(free)}
-    varying = [np.any(samples[0][0][r] != samples[1][0][r]) or samples[0][1][r] != samples[1][1][r] for r in ineq]
-    bounds: dict[tuple[int, int], int] = {}
-    general: list[int] = []
-    for r, moves in zip(ineq, varying):
-        row = samples[0][0][r]
-        nz = np.flatnonzero(row)
-        if not moves and nz.size == 1 and int(nz[0]) in free_pos and abs(row[nz[0]]) == 1.0:
-            key = (free_pos[int(nz[0])], int(np.sign(row[nz[0]])))
-            if key not in bounds:
-                bounds[key] = int(r)
-                continue
-        general.append(int(r))
-    uppers, lowers, used = [], [], set()
-    for i, r in enumerate(general):
-        if r in used:
-            continue
-        partner = -1
-        for r2 in general[i + 1 :]:
-            if r2 not in used and all(np.allclose(A[r], -A[r2], rtol=0, atol=0) for A, _ in samples):
-                partner = r2
-                break
-        used.update({r, partner})
-        uppers.append(r)
-        lowers.append(partner)
-    n_f = free.size
-    simple_upper = np.full(n_f, DAQP_INF)
-    simple_lower = np.full(n_f, -DAQP_INF)
+    samples = _checked_samples(cmap, eq_rows, dep, np.random.default_rng(seed))
+    ineq = np.arange(cmap.n_eq, samples[0][0].shape[0])
+    bounds, general = _simple_bounds(samples, ineq, free)
+    uppers, lowers = _row_pairs(samples, general)
+    simple_upper = np.full(free.size, DAQP_INF)
+    simple_lower = np.full(free.size, -DAQP_INF)
     b0 = samples[0][1]
     for (j, sign), r in bounds.items():
         if sign > 0:
@@ -147,6 +109,59 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
         free, dep, eq_rows, np.array(uppers), np.array(lowers), simple_upper, simple_lower, n_x,
         triangular_order(structure),
     )  # fmt: skip
+
+
+def _checked_samples(cmap: CompiledMap, eq_rows: np.ndarray, dep: np.ndarray,
+                     rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+    """The constraint data (A, b) at two random parameter points, after checking what the dense backend assumes:
+    a regular dependent block and a diagonal cost Hessian."""
+    n_theta = cmap.A.shape[1]
+    samples = []
+    for _ in range(2):
+        theta = np.concatenate([rng.uniform(0.1, 1.0, n_theta - 1), [1.0]])
+        samples.append((_dense(cmap.A @ theta, cmap.A_pattern), cmap.b @ theta))
+    for A, _ in samples:
+        if abs(np.linalg.det(A[np.ix_(eq_rows, dep)])) < 1e-12:
+            raise SolverError("the dense backend's dependent block is singular at a random parameter point")
+    P = _dense(cmap.P @ np.concatenate([rng.uniform(0.1, 1.0, n_theta - 1), [1.0]]), cmap.P_pattern)
+    if np.count_nonzero(P - np.diag(np.diag(P))):
+        raise SolverError("the dense backend assumes a diagonal cost Hessian; use controller.backend = 'fast'")
+    return samples
+
+
+def _simple_bounds(samples: list, ineq: np.ndarray, free: np.ndarray) -> tuple[dict[tuple[int, int], int], list[int]]:
+    """The inequality rows that are constant bounds on one free decision ((position, sign) -> row), and the rest."""
+    free_pos = {int(c): i for i, c in enumerate(free)}
+    varying = [np.any(samples[0][0][r] != samples[1][0][r]) or samples[0][1][r] != samples[1][1][r] for r in ineq]
+    bounds: dict[tuple[int, int], int] = {}
+    general: list[int] = []
+    for r, moves in zip(ineq, varying):
+        row = samples[0][0][r]
+        nz = np.flatnonzero(row)
+        if not moves and nz.size == 1 and int(nz[0]) in free_pos and abs(row[nz[0]]) == 1.0:
+            key = (free_pos[int(nz[0])], int(np.sign(row[nz[0]])))
+            if key not in bounds:
+                bounds[key] = int(r)
+                continue
+        general.append(int(r))
+    return bounds, general
+
+
+def _row_pairs(samples: list, general: list[int]) -> tuple[list[int], list[int]]:
+    """The general rows as (upper, lower) pairs of one two-sided constraint (lower -1 where a row has none)."""
+    uppers, lowers, used = [], [], set()
+    for i, r in enumerate(general):
+        if r in used:
+            continue
+        partner = -1
+        for r2 in general[i + 1 :]:
+            if r2 not in used and all(np.allclose(A[r], -A[r2], rtol=0, atol=0) for A, _ in samples):
+                partner = r2
+                break
+        used.update({r, partner})
+        uppers.append(r)
+        lowers.append(partner)
+    return uppers, lowers
 
 
 def triangular_order(structure: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from pareto_shev.control.interface import Observation
 from pareto_shev.control.layout import VectorLayout
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.road_load import road_force_n
 from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
 from pareto_shev.model.vehicle import speed_factor
 
@@ -65,40 +67,56 @@ class ExactHorizonProblem:
         ca = _casadi()
         self.scenario = scenario
         c = scenario.controller
-        pt = powertrain_of(scenario)
-        self.pt = pt
-        rl, batt, gen = pt.road_load, pt.battery, pt.genset
-        objectives = objective_set(c.objectives)
-        self.objectives = objectives
-        n, dt = c.horizon_steps, c.dt_s
-        self.n = n
-        kappa = speed_factor(c.wheel_power_speed, dt)
+        self.pt = pt = powertrain_of(scenario)
+        self.objectives = objectives = objective_set(c.objectives)
+        self.n = n = c.horizon_steps
         decides = objectives.decides_engine_power
         self.energy = decides
-        x = ca.SX.sym("x", (3 if decides else 2) * n)
+        self.x_layout = VectorLayout((("u", n), ("pb", n), ("pe", n if decides else 0)))
+        x = ca.SX.sym("x", self.x_layout.size)
         n_extra = len(objectives.exact_extra(scenario.replace(controller=replace(c, energy_price_g_per_soc=1.0)),
                                              scenario.weights, c.soc_ref))  # fmt: skip
         self.par_layout = VectorLayout((("speed", 1), ("position_error", 1), ("soc", 1), ("ref_speed", n + 1),
                                         ("road_constant", n), ("weights", 3), ("extra", n_extra)))  # fmt: skip
         par = ca.SX.sym("p", self.par_layout.size)
-        named = self.par_layout.split(par)
-        v, es, soc = named["speed"][0], named["position_error"][0], named["soc"][0]
-        vd, c0, extra = named["ref_speed"], named["road_constant"], named["extra"]
-        w = (named["weights"][0], named["weights"][1], named["weights"][2])
-        u, pb = x[:n], x[n : 2 * n]
+        cost, g, lbg, ubg, least_pe = self._horizon(ca, self.x_layout.split(x), self.par_layout.split(par))
+        self._cost_fn = ca.Function("cost", [x, par], [cost])
+        self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if decides else None
+        self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
+        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
+        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes",
+                "ipopt.acceptable_tol": 1e-8, "ipopt.acceptable_iter": 10}  # a map's kinks stall the last digits
+        nlp = {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}
+        self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
+        pb_lo, pb_hi = pt.battery.qp_power_box_kw()
+        engine_box = ([np.zeros(n)], [np.full(n, pt.genset.power_max_kw)]) if decides else ([], [])
+        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, pb_lo), *engine_box[0]])
+        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, pb_hi), *engine_box[1]])
+
+    def _horizon(self, ca: Any, x: dict[str, Any], par: dict[str, Any]) -> tuple[Any, list, list, list, list]:
+        """The horizon's cost, constraints (with their bounds) and, where the engine power is a decision, the least
+        engine power of each step, as casadi expressions of the named decisions and parameters."""
+        scenario, pt, objectives, n = self.scenario, self.pt, self.objectives, self.n
+        c = scenario.controller
+        dt, kappa = c.dt_s, speed_factor(c.wheel_power_speed, c.dt_s)
+        batt, decides = pt.battery, objectives.decides_engine_power
+        v, es, soc = par["speed"][0], par["position_error"][0], par["soc"][0]
+        vd, c0, extra = par["ref_speed"], par["road_constant"], par["extra"]
+        w = (par["weights"][0], par["weights"][1], par["weights"][2])
+        u, pb = x["u"], x["pb"]
         g, lbg, ubg, least_pe = [], [], [], []
         cost = 0
-        pb_lo, pb_hi = batt.qp_power_box_kw()
+        pb_lo, _ = batt.qp_power_box_kw()
         eta_d, share = pt.driveline_efficiency, pt.motor_brake_share
         for k in range(n):
             vp = v + kappa * u[k]
-            force = rl.mass_kg * u[k] + rl.quadratic_n_per_mps2 * vp**2 + rl.linear_n_per_mps * vp + c0[k]
+            force = road_force_n(pt.road_load, u[k], vp, c0[k])
             pw = force * vp / 1000.0
             w_motor = vp * pt.final_drive_ratio / pt.wheel_radius_m
             need_t, _ = pt.motor.casadi_electric(ca, pw / eta_d, w_motor)
             _, need_r = pt.motor.casadi_electric(ca, share * eta_d * pw, w_motor)
             if decides:
-                pe = x[2 * n + k]
+                pe = x["pe"][k]
                 least_pe.append(ca.fmax(ca.fmax(need_t, need_r) - pb[k], 0.0))
                 g += [pe + pb[k] - need_t, pe + pb[k] - need_r]
                 lbg += [0.0, 0.0]
@@ -111,22 +129,12 @@ class ExactHorizonProblem:
             soc = soc - dt * current / batt.capacity_c
             g += [pe, force / 1000.0, v, soc]
             lbg += [0.0, pt.force_min_n / 1000.0, 0.0, batt.soc_min]
-            ubg += [gen.power_max_kw, pt.qp_force_max_n / 1000.0, pt.speed_limit_mps, batt.soc_max]
+            ubg += [pt.genset.power_max_kw, pt.qp_force_max_n / 1000.0, pt.speed_limit_mps, batt.soc_max]
             track = c.q_position_per_m2 * es**2 + c.q_speed_per_mps2 * (v - vd[k + 1]) ** 2
             step = {"u": u[k], "pe": pe, "current": current, "soc": soc, "track": track}
             cost += objectives.exact_cost(ca, scenario, pt, w, extra, step)
         cost += objectives.exact_terminal(ca, scenario, w, soc)
-        self._cost_fn = ca.Function("cost", [x, par], [cost])
-        self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if decides else None
-        self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
-        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
-        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes",
-                "ipopt.acceptable_tol": 1e-8, "ipopt.acceptable_iter": 10}  # a map's kinks stall the last digits
-        nlp = {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}
-        self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
-        engine_box = ([np.zeros(n)], [np.full(n, gen.power_max_kw)]) if decides else ([], [])
-        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, pb_lo), *engine_box[0]])
-        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, pb_hi), *engine_box[1]])
+        return cost, g, lbg, ubg, least_pe
 
     def parameters(self, obs: Observation, weights: Weights) -> np.ndarray:
         """The parameter vector of one solve."""
@@ -167,7 +175,7 @@ class ExactHorizonProblem:
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         if fix_first is not None:
             lbx[0] = ubx[0] = fix_first[0]
-            lbx[self.n] = ubx[self.n] = fix_first[1]
+            lbx[self.x_layout.slice("pb").start] = ubx[self.x_layout.slice("pb").start] = fix_first[1]
         best: tuple[float, np.ndarray, bool] | None = None
         total = 0.0
         for accel, battery in starts:
@@ -183,7 +191,8 @@ class ExactHorizonProblem:
                 best = (float(sol["f"]), xs, ok)
         if best is None:
             return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total)
-        return NlpSolution(best[0], best[1][: self.n], best[1][self.n : 2 * self.n], best[2], total)
+        named = self.x_layout.split(best[1])
+        return NlpSolution(best[0], named["u"], named["pb"], best[2], total)
 
 
 EXACT_PROBLEMS: MemoryCache[ExactHorizonProblem] = MemoryCache("exact-problem", size=4)

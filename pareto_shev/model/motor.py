@@ -74,6 +74,10 @@ class ConstantEfficiencyMotor:
         """No torque envelope: the adhesion limit of the tyres is the only force bound [N m]."""
         return math.inf
 
+    def power_limit_kw(self, speed_radps: float) -> float:
+        """No power envelope: any mechanical power, motoring or generating [kW]."""
+        return math.inf
+
     def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any = None,
               speed_radps: Any = None) -> tuple[Any, Any, Any, Any]:  # fmt: skip
         """(traction slope, intercept, regeneration slope, intercept) of P_el against wheel power P_w [kW/kW, kW].
@@ -163,6 +167,10 @@ class MappedMotor:
         """The envelope min(T_max, P_max / w) [N m]."""
         w = max(speed_radps, MIN_SPEED_RADPS)
         return min(self.torque_max_nm, self.power_max_kw * 1000.0 / w)
+
+    def power_limit_kw(self, speed_radps: float) -> float:
+        """The largest mechanical power at this speed, motoring or generating: the envelope's torque times w [kW]."""
+        return self.torque_limit_nm(speed_radps) * max(speed_radps, 0.0) / 1000.0
 
     def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
               speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip

@@ -150,7 +150,8 @@ class Plant:
             pb = demand - pe
         wheel = self.wheel_power_kw(accel, v, grade)
         request = pt.shaft_request_kw(wheel)
-        motor = pt.motor_mechanical_kw(wheel)  # the brake blending's friction share is already off
+        # the brake blending's friction share and what the motor's envelope cannot take are already off
+        motor = pt.motor_mechanical_kw(wheel, v + self.kappa * accel)
         if pb < pb_lo:  # braking beyond what the battery can take: friction absorbs the rest
             pb = pb_lo
             motor = pt.motor.mechanical_kw(pe + pb, pt.motor_speed_radps(v + self.kappa * accel))

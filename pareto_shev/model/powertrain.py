@@ -127,14 +127,18 @@ class Powertrain:
         eta = self.driveline_efficiency
         return wheel_kw / eta if wheel_kw >= 0 else wheel_kw * eta
 
-    def motor_mechanical_kw(self, wheel_kw: float) -> float:
-        """What the motor gives (> 0) or takes (< 0) by the brake blending, before any battery limit [kW]."""
+    def motor_mechanical_kw(self, wheel_kw: float, speed_mps: float) -> float:
+        """What the motor gives (> 0) or takes (< 0) by the brake blending and, generating, within its envelope at
+        this speed (friction takes the rest), before any battery limit [kW]."""
         request = self.shaft_request_kw(wheel_kw)
-        return request if request >= 0 else self.motor_brake_share * request
+        if request >= 0:
+            return request
+        return max(self.motor_brake_share * request, -self.motor.power_limit_kw(self.motor_speed_radps(speed_mps)))
 
     def electric_kw(self, wheel_kw: float, speed_mps: float) -> float:
-        """P_e + P_b for wheel power ``wheel_kw`` at speed ``speed_mps`` (brake blending, no battery limit) [kW]."""
-        return self.motor.electric_kw(self.motor_mechanical_kw(wheel_kw), self.motor_speed_radps(speed_mps))
+        """P_e + P_b for wheel power ``wheel_kw`` at speed ``speed_mps`` (brake blending and the motor's envelope
+        generating, no battery limit) [kW]."""
+        return self.motor.electric_kw(self.motor_mechanical_kw(wheel_kw, speed_mps), self.motor_speed_radps(speed_mps))
 
     @property
     def electric_max_kw(self) -> float:

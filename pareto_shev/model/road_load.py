@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -29,6 +30,13 @@ def _nonneg(name: str, value: float) -> None:
 def _positive(name: str, value: float) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
         raise ConfigError(f"{name}: must be a finite number > 0, got {value!r}")
+
+
+def road_force_n(road_load: Any, accel: Any, vp: Any, constant_n: Any) -> Any:
+    """F_t = m u + c2 v_p^2 + c1 v_p + c0 [N]: the one traction-force law, for floats, numpy arrays and casadi
+    expressions alike (the plant, the controller's linearisation and the exact problem all call it)."""
+    m, c2, c1 = road_load.mass_kg, road_load.quadratic_n_per_mps2, road_load.linear_n_per_mps
+    return m * accel + c2 * vp * vp + c1 * vp + constant_n
 
 
 @dataclass(frozen=True, kw_only=True)

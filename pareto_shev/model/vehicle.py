@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pareto_shev.model.road_load import RoadLoad
+from pareto_shev.model.road_load import RoadLoad, road_force_n
 
 
 def speed_factor(wheel_power_speed: str, dt_s: float) -> float:
@@ -21,13 +21,7 @@ def speed_factor(wheel_power_speed: str, dt_s: float) -> float:
 
 def traction_force_n(road_load: RoadLoad, accel: float, speed: float, grade: float, kappa: float) -> float:
     """F_t = m u + c2 v_p^2 + c1 v_p + c0 for one step [N] (scalar, fast)."""
-    vp = speed + kappa * accel
-    return (
-        road_load.mass_kg * accel
-        + road_load.quadratic_n_per_mps2 * vp * vp
-        + road_load.linear_n_per_mps * vp
-        + road_load.constant_n(grade)
-    )
+    return road_force_n(road_load, accel, speed + kappa * accel, road_load.constant_n(grade))
 
 
 def wheel_power_and_gradient(
@@ -41,7 +35,7 @@ def wheel_power_and_gradient(
     """
     m, c2, c1 = road_load.mass_kg, road_load.quadratic_n_per_mps2, road_load.linear_n_per_mps
     vp = speed + kappa * accel
-    force = m * accel + c2 * vp * vp + c1 * vp + constant_n
+    force = road_force_n(road_load, accel, vp, constant_n)
     df_du = m + 2.0 * c2 * vp * kappa + c1 * kappa
     df_dv = 2.0 * c2 * vp + c1
     power = force * vp

@@ -112,8 +112,25 @@ def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVE
 def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     """Energy flows and gaming indicators of a trajectory (see module docstring)."""
     pt = powertrain_of(scenario)
-    c, b = scenario.controller, pt.battery
-    dt = c.dt_s
+    dt = scenario.controller.dt_s
+    v_ref = traj["ref_speed_mps"].to_numpy(float)
+    a_ref = np.diff(v_ref) / dt
+    forced = _recovery_steps(traj, scenario, pt)
+    friction = _friction(traj, scenario, pt, a_ref, forced)
+    turns = _reversals(traj, v_ref, a_ref, forced)
+    flows = _flows(traj, pt, dt)
+    flags = []
+    if turns["accel_reversals_per_km"] >= FLAG_REVERSALS_PER_KM:
+        flags.append("reversals")
+    if friction["friction_avoidable_kj"] >= avoidable_friction_threshold_kj(flows["wheel_braking_kj"]):
+        flags.append("avoidable_friction")
+    if np.any(v_ref > pt.speed_limit_mps):
+        flags.append("overspeed_cycle")
+    return {**flows, **friction, **turns, "recovery_steps": int(np.sum(forced)), "audit_flags": ",".join(flags)}
+
+
+def _flows(traj: pd.DataFrame, pt, dt: float) -> dict[str, float]:
+    """Where the energy went [kJ] (see module docstring), in the summary's order."""
     inp = traj.iloc[:-1]
     pw = inp["wheel_power_kw"].to_numpy(float)
     pe = inp["engine_power_kw"].to_numpy(float)
@@ -121,64 +138,71 @@ def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
     brake = inp["brake_power_kw"].to_numpy(float)
     current = inp["battery_current_a"].to_numpy(float)
     soc = traj["soc"].to_numpy(float)[:-1]
-    v_ref = traj["ref_speed_mps"].to_numpy(float)
-    grade = traj["grade"].to_numpy(float)[:-1] if "grade" in traj else np.zeros(len(inp))
-    grade = np.nan_to_num(grade)
-    friction = -np.minimum(brake, 0.0)
-
-    pb_lo, pb_hi = (np.asarray(x, dtype=float) for x in b.power_bounds_kw_vec(soc, dt))
-    plant = Plant(scenario, pt)
-    a_ref = np.diff(v_ref) / dt
-    ref_demand = np.array(
-        [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
-    ) if len(inp) else np.zeros(0)  # fmt: skip
-    # the powertrain at its limit: the acceleration cut, or engine and battery giving all they have
-    cut = inp["accel_cut"].fillna(False).to_numpy(bool) if "accel_cut" in inp else np.zeros(len(inp), bool)
-    saturated = cut | (pe + pb >= pt.genset.power_max_kw + pb_hi - SATURATION_MARGIN_KW)
-    es = (traj["position_m"] - traj["ref_position_m"]).to_numpy(float)[:-1]
-    forced = recovery_window(es, saturated)
-    room = pb > pb_lo + ROOM_MARGIN_KW
-    not_asked = ref_demand >= pb_lo
-    # the brake blending's share of every braking is the powertrain's law, not a choice (braking at all is
-    # judged by the reversals below)
-    request = inp["power_request_kw"].to_numpy(float)
-    blend = (1.0 - pt.motor_brake_share) * np.maximum(-request, 0.0)
-    beyond = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
-    chosen = (beyond > 1e-9) & (room | not_asked)
-    avoidable = float(np.sum(beyond[chosen & ~forced]) * dt)
-    braking_kj = float(np.sum(np.maximum(-pw, 0.0)) * dt)
-    friction_forced = float(np.sum(beyond[chosen & forced]) * dt)
-
-    u = inp["accel_mps2"].to_numpy(float)
-    distance_km = max(float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0]) / 1000.0, 1e-9)
-    cruise = (v_ref[:-1] > REVERSAL_MIN_REF_SPEED_MPS) & (np.abs(a_ref) < CRUISE_MAX_REF_ACCEL_MPS2)
-    braking = request < -BRAKING_KW
-    rev = reversals(u - a_ref, cruise & ~forced, brakes=braking)
-    per_km = rev / distance_km
-    rev_forced = reversals(u - a_ref, cruise, brakes=braking) - rev
-    glide = reversals(u - a_ref, cruise & ~forced) - rev
-
-    flags = []
-    if per_km >= FLAG_REVERSALS_PER_KM:
-        flags.append("reversals")
-    if avoidable >= avoidable_friction_threshold_kj(braking_kj):
-        flags.append("avoidable_friction")
-    if np.any(v_ref > pt.speed_limit_mps):
-        flags.append("overspeed_cycle")
     return {
         "engine_energy_kj": float(np.sum(pe) * dt),
         "wheel_work_kj": float(np.sum(pw) * dt),
         "wheel_traction_kj": float(np.sum(np.maximum(pw, 0.0)) * dt),
-        "wheel_braking_kj": braking_kj,
+        "wheel_braking_kj": float(np.sum(np.maximum(-pw, 0.0)) * dt),
         "drivetrain_loss_kj": float(np.sum(pe + pb - pw + np.minimum(brake, 0.0)) * dt),
-        "battery_loss_kj": b.loss_kj(current, soc, dt),
+        "battery_loss_kj": pt.battery.loss_kj(current, soc, dt),
         "battery_throughput_kj": float(np.sum(np.abs(pb)) * dt),
-        "friction_avoidable_kj": avoidable,
-        "friction_forced_kj": friction_forced,
+    }
+
+
+def _recovery_steps(traj: pd.DataFrame, scenario: Scenario, pt) -> np.ndarray:
+    """The steps of recovery windows (:func:`recovery_window`): the powertrain at its limit and behind."""
+    inp = traj.iloc[:-1]
+    pe = inp["engine_power_kw"].to_numpy(float)
+    pb = inp["battery_power_kw"].to_numpy(float)
+    soc = traj["soc"].to_numpy(float)[:-1]
+    _, pb_hi = (np.asarray(x, dtype=float) for x in pt.battery.power_bounds_kw_vec(soc, scenario.controller.dt_s))
+    # the powertrain at its limit: the acceleration cut, or engine and battery giving all they have
+    cut = inp["accel_cut"].fillna(False).to_numpy(bool) if "accel_cut" in inp else np.zeros(len(inp), bool)
+    saturated = cut | (pe + pb >= pt.genset.power_max_kw + pb_hi - SATURATION_MARGIN_KW)
+    es = (traj["position_m"] - traj["ref_position_m"]).to_numpy(float)[:-1]
+    return recovery_window(es, saturated)
+
+
+def _friction(traj: pd.DataFrame, scenario: Scenario, pt, a_ref: np.ndarray, forced: np.ndarray) -> dict[str, float]:
+    """Friction the vehicle chose (``friction_avoidable_kj``) and friction while recovering (``friction_forced_kj``)."""
+    dt = scenario.controller.dt_s
+    inp = traj.iloc[:-1]
+    pb = inp["battery_power_kw"].to_numpy(float)
+    friction = -np.minimum(inp["brake_power_kw"].to_numpy(float), 0.0)
+    soc = traj["soc"].to_numpy(float)[:-1]
+    v_ref = traj["ref_speed_mps"].to_numpy(float)
+    grade = traj["grade"].to_numpy(float)[:-1] if "grade" in traj else np.zeros(len(inp))
+    grade = np.nan_to_num(grade)
+    pb_lo, _ = (np.asarray(x, dtype=float) for x in pt.battery.power_bounds_kw_vec(soc, dt))
+    plant = Plant(scenario, pt)
+    ref_demand = np.array(
+        [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
+    ) if len(inp) else np.zeros(0)  # fmt: skip
+    room = pb > pb_lo + ROOM_MARGIN_KW
+    not_asked = ref_demand >= pb_lo
+    # the brake blending's share of every braking is the powertrain's law, not a choice (braking at all is
+    # judged by the reversals)
+    request = inp["power_request_kw"].to_numpy(float)
+    blend = (1.0 - pt.motor_brake_share) * np.maximum(-request, 0.0)
+    beyond = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
+    chosen = (beyond > 1e-9) & (room | not_asked)
+    return {"friction_avoidable_kj": float(np.sum(beyond[chosen & ~forced]) * dt),
+            "friction_forced_kj": float(np.sum(beyond[chosen & forced]) * dt)}  # fmt: skip
+
+
+def _reversals(traj: pd.DataFrame, v_ref: np.ndarray, a_ref: np.ndarray, forced: np.ndarray) -> dict[str, float]:
+    """Accelerate-then-brake reversals at cruise (outside and inside recovery windows) and glides, per km."""
+    inp = traj.iloc[:-1]
+    u = inp["accel_mps2"].to_numpy(float)
+    request = inp["power_request_kw"].to_numpy(float)
+    distance_km = max(float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0]) / 1000.0, 1e-9)
+    cruise = (v_ref[:-1] > REVERSAL_MIN_REF_SPEED_MPS) & (np.abs(a_ref) < CRUISE_MAX_REF_ACCEL_MPS2)
+    braking = request < -BRAKING_KW
+    rev = reversals(u - a_ref, cruise & ~forced, brakes=braking)
+    glide = reversals(u - a_ref, cruise & ~forced) - rev
+    return {
         "accel_reversals": rev,
-        "accel_reversals_per_km": per_km,
-        "accel_reversals_forced": rev_forced,
+        "accel_reversals_per_km": rev / distance_km,
+        "accel_reversals_forced": reversals(u - a_ref, cruise, brakes=braking) - rev,
         "glide_reversals_per_km": glide / distance_km,
-        "recovery_steps": int(np.sum(forced)),
-        "audit_flags": ",".join(flags),
     }

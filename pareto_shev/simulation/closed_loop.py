@@ -87,6 +87,20 @@ def simulate(
     policy = policy or FixedWeights(scenario.weights)
     ctrl = controller or MompcController(scenario)
     ctrl.reset()
+    traj, error = _loop(scenario, cyc, policy, ctrl, progress, on_step)
+    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
+    summary["status"] = "ok" if error is None else "failed"
+    summary["message"] = error or ""
+    summary["wall_time_s"] = time.perf_counter() - started
+    summary["versions"] = versions()
+    summary.update(_weights_in_force(policy, traj))
+    return RunResult(traj, summary)
+
+
+def _loop(scenario: Scenario, cyc: Cycle, policy: WeightPolicy, ctrl: Controller,
+          progress: Callable[[int, int], None] | None,
+          on_step: Callable[[int, Any, Any, Any], None] | None) -> tuple[pd.DataFrame, str | None]:  # fmt: skip
+    """The closed loop itself: the trajectory, and why it ended early (None when it did not)."""
     plant = Plant(scenario)
     n_steps = cyc.steps
     n = scenario.controller.horizon_steps
@@ -118,16 +132,16 @@ def simulate(
             on_step(t, obs, decision, rec)
         if progress is not None:
             progress(t + 1, n_steps)
-    traj = recorder.frame()
-    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
-    summary["status"] = "ok" if error is None else "failed"
-    summary["message"] = error or ""
-    summary["wall_time_s"] = time.perf_counter() - started
-    summary["versions"] = versions()
-    if not isinstance(policy, FixedWeights):
-        # the scenario's weights were not the ones in force: say what was
-        summary["weights"] = None
-        summary["weight_policy"] = policy.to_dict() if hasattr(policy, "to_dict") else repr(policy)
-        inputs = traj.iloc[:-1]
-        summary["weights_mean"] = {k: float(inputs[k].mean()) for k in ("alpha1", "alpha2", "alpha3")}
-    return RunResult(traj, summary)
+    return recorder.frame(), error
+
+
+def _weights_in_force(policy: WeightPolicy, traj: pd.DataFrame) -> dict[str, Any]:
+    """Where the weights changed during the run (a schedule), what was in force instead of the scenario's."""
+    if isinstance(policy, FixedWeights):
+        return {}
+    inputs = traj.iloc[:-1]
+    return {
+        "weights": None,
+        "weight_policy": policy.to_dict() if hasattr(policy, "to_dict") else repr(policy),
+        "weights_mean": {k: float(inputs[k].mean()) for k in ("alpha1", "alpha2", "alpha3")},
+    }

@@ -31,6 +31,7 @@ from pareto_shev.studies.executor import RunExecutor
 from pareto_shev.studies.refinement import group_fronts, hypervolume_gain, midpoint_candidates, propose
 from pareto_shev.studies.results_dir import ResultsDir, group_key, results_table
 from pareto_shev.studies.runner import RunSpec, make_spec
+from pareto_shev.studies.stop_rules import GroupProgress, StopIfAny
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
 from pareto_shev.studies.sweep_progress import SweepProgress, SweepProgressFn
 
@@ -42,6 +43,50 @@ class SweepResult:
     table: pd.DataFrame
     out_dir: Path
     meta: dict[str, Any] = field(default_factory=dict)
+
+
+class _AdaptiveState:
+    """An adaptive sweep's bookkeeping between rounds: runs per group, the fronts' points of the last round, the
+    gain, which groups only extended their front's end, the stale rounds, and the groups still active."""
+
+    def __init__(self, bases: list[tuple[int, Scenario]], specs: list[RunSpec], stop: StopIfAny) -> None:
+        self.bases = bases
+        self.keys = [(g, sc.cycle) for g, sc in bases]
+        self.count = {k: sum(1 for s in specs if (s.group, s.cycle) == k) for k in self.keys}
+        self.last_points: dict[tuple[int, str], dict[tuple[str, str], np.ndarray]] = {}
+        self.gain: dict[tuple[int, str], float | None] = {}
+        self.extending: set[tuple[int, str]] = set()  # groups whose last round only extended the front's end
+        self.stale = dict.fromkeys(self.keys, 0)
+        self.active = set(self.keys)
+        self.stop = stop
+
+    def update(self, k: tuple[int, str], fronts: list, min_hv_gain: float) -> str | None:
+        """Take group ``k``'s fronts of this round; why it stops now (None: it goes on)."""
+        gap = max(float(f["gaps"].max()) for f in fronts)
+        now = {f["plane"]: f["points"] for f in fronts}
+        before = self.last_points.get(k, {})
+        gains = [hypervolume_gain(before[p], pts) for p, pts in now.items() if p in before]
+        self.gain[k] = max(gains) if gains else None
+        if k in self.extending:
+            pass  # the last round only extended the end: a dominated extension says nothing of the gaps
+        elif gains and max(gains) < min_hv_gain:
+            self.stale[k] += 1
+        else:
+            self.stale[k] = 0
+        self.last_points[k] = now
+        return self.stop.reason(GroupProgress(self.count[k], gap, self.stale[k]))
+
+    def round_record(self, round_no: int, stats: dict) -> dict[str, Any]:
+        """What ``sweep.json`` records of a round."""
+        keys = self.keys
+        return {
+            "round": round_no,
+            "runs": {group_key(*k): self.count[k] for k in keys},
+            "hypervolume": {group_key(*k): (f[0]["hypervolume"] if f else None) for k, f in stats.items()},
+            "largest_gap": {group_key(*k): (max(float(x["gaps"].max()) for x in f) if f else None)
+                            for k, f in stats.items()},
+            "hypervolume_gain": {group_key(*k): self.gain.get(k) for k in keys},
+        }  # fmt: skip
 
 
 class SweepRunner:
@@ -180,76 +225,18 @@ class SweepRunner:
         """Rounds of new weights where the admissible fronts have their largest gaps (``AdaptivePlan``)."""
         plan = self.sweep.adaptive
         assert plan is not None
-        make = lambda g, sc, w: self._spec(g, sc, w, "adaptive")  # noqa: E731
-        keys = [(g, sc.cycle) for g, sc in bases]
-        count = {k: sum(1 for s in specs if (s.group, s.cycle) == k) for k in keys}
-        last_points: dict[tuple[int, str], dict[tuple[str, str], np.ndarray]] = {}
-        gain: dict[tuple[int, str], float | None] = {}
-        extending: set[tuple[int, str]] = set()  # groups whose last round only extended the front's end
-        stale = dict.fromkeys(keys, 0)
+        state = _AdaptiveState(bases, specs, plan.stop_rule())
         self.stop_reason: dict[str, str] = {}
         self.rounds: list[dict[str, Any]] = []
-        active = set(keys)
         round_no = 0
-        while active:
-            stats = {}
-            for g, sc in bases:
-                k = (g, sc.cycle)
-                rows = [(s, self.records.get(s.run_id, {})) for s in specs if (s.group, s.cycle) == k]
-                fronts = group_fronts(rows, self.sweep.admissible, plan.refine_on)
-                stats[k] = fronts
-                if k not in active:
-                    continue
-                if not fronts:
-                    active.discard(k)
-                    self.stop_reason[group_key(*k)] = "fewer than 2 admissible non-dominated runs"
-                    continue
-                gap = max(float(f["gaps"].max()) for f in fronts)
-                now = {f["plane"]: f["points"] for f in fronts}
-                before = last_points.get(k, {})
-                gains = [hypervolume_gain(before[p], pts) for p, pts in now.items() if p in before]
-                gain[k] = max(gains) if gains else None
-                if k in extending:
-                    pass  # the last round only extended the end: a dominated extension says nothing of the gaps
-                elif gains and max(gains) < plan.min_hv_gain:
-                    stale[k] += 1
-                else:
-                    stale[k] = 0
-                last_points[k] = now
-                if count[k] >= plan.budget:
-                    reason = f"budget of {plan.budget} runs"
-                elif gap < plan.max_gap:
-                    reason = f"largest normalised gap {gap:.4f} < max_gap {plan.max_gap}"
-                elif stale[k] >= plan.patience:
-                    reason = f"hypervolume gain < {plan.min_hv_gain} for {plan.patience} rounds"
-                else:
-                    continue
-                active.discard(k)
-                self.stop_reason[group_key(*k)] = reason
-            self.rounds.append({
-                "round": round_no,
-                "runs": {group_key(*k): count[k] for k in keys},
-                "hypervolume": {group_key(*k): (f[0]["hypervolume"] if f else None) for k, f in stats.items()},
-                "largest_gap": {group_key(*k): (max(float(x["gaps"].max()) for x in f) if f else None)
-                                for k, f in stats.items()},
-                "hypervolume_gain": {group_key(*k): gain.get(k) for k in keys},
-            })  # fmt: skip
-            if not active:
+        while state.active:
+            stats = self._judge_round(state, specs)
+            self.rounds.append(state.round_record(round_no, stats))
+            if not state.active:
                 break
-            per_group = max(1, -(-self.executor.workers // len(active)))  # keep every worker busy
-            new = []
-            kinds: dict[tuple[int, str], set[bool]] = {}
-            for priority, spec in propose(bases, specs, self.records, make, rule=plan.rule,
-                                          admissible=self.sweep.admissible, per_group=per_group, groups=active,
-                                          fronts=stats, refine_on=plan.refine_on, extend=plan.extend):  # fmt: skip
-                k = (spec.group, spec.cycle)
-                if count[k] < plan.budget:
-                    new.append(spec)
-                    count[k] += 1
-                    kinds.setdefault(k, set()).add(math.isinf(priority))
-            extending = {k for k, v in kinds.items() if v == {True}}
+            new = self._propose_round(state, specs, stats)
             if not new:
-                for k in list(active):
+                for k in list(state.active):
                     self.stop_reason[group_key(*k)] = "no new weights between front neighbours"
                 break
             round_no += 1
@@ -257,6 +244,47 @@ class SweepRunner:
             self.executor.execute(new)
             specs = specs + new
         return specs
+
+    def _judge_round(self, state: _AdaptiveState, specs: list[RunSpec]) -> dict:
+        """Each group's fronts after a round; a group that the plan's stop rules end leaves ``state.active``."""
+        plan = self.sweep.adaptive
+        assert plan is not None
+        stats = {}
+        for g, sc in state.bases:
+            k = (g, sc.cycle)
+            rows = [(s, self.records.get(s.run_id, {})) for s in specs if (s.group, s.cycle) == k]
+            fronts = group_fronts(rows, self.sweep.admissible, plan.refine_on)
+            stats[k] = fronts
+            if k not in state.active:
+                continue
+            if not fronts:
+                state.active.discard(k)
+                self.stop_reason[group_key(*k)] = "fewer than 2 admissible non-dominated runs"
+                continue
+            reason = state.update(k, fronts, plan.min_hv_gain)
+            if reason is not None:
+                state.active.discard(k)
+                self.stop_reason[group_key(*k)] = reason
+        return stats
+
+    def _propose_round(self, state: _AdaptiveState, specs: list[RunSpec], stats: dict) -> list[RunSpec]:
+        """The next round's new weights, within each group's budget (every worker kept busy)."""
+        plan = self.sweep.adaptive
+        assert plan is not None
+        make = lambda g, sc, w: self._spec(g, sc, w, "adaptive")  # noqa: E731
+        per_group = max(1, -(-self.executor.workers // len(state.active)))
+        new = []
+        kinds: dict[tuple[int, str], set[bool]] = {}
+        for priority, spec in propose(state.bases, specs, self.records, make, rule=plan.rule,
+                                      admissible=self.sweep.admissible, per_group=per_group, groups=state.active,
+                                      fronts=stats, refine_on=plan.refine_on, extend=plan.extend):  # fmt: skip
+            k = (spec.group, spec.cycle)
+            if state.count[k] < plan.budget:
+                new.append(spec)
+                state.count[k] += 1
+                kinds.setdefault(k, set()).add(math.isinf(priority))
+        state.extending = {k for k, v in kinds.items() if v == {True}}
+        return new
 
     def _planned_runs(self, bases: list[tuple[int, Scenario]], refine: int) -> int:
         """Every run the sweep may make: per group its weights (at least its adaptive budget), corners, refinement."""

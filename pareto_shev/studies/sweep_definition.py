@@ -39,6 +39,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.inputs import prepare_cycle
+from pareto_shev.studies.stop_rules import BudgetSpent, GapsClosed, NoGain, StopIfAny
 
 NORMALISATIONS = ("none", "corners")
 WEIGHT_SOURCES = ("lattice", "list", "random", "adaptive")
@@ -68,6 +69,10 @@ class AdaptivePlan:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    def stop_rule(self) -> StopIfAny:
+        """The plan's stop rules, in order: the budget, the gaps closed, no gain for ``patience`` rounds."""
+        return StopIfAny((BudgetSpent(self.budget), GapsClosed(self.max_gap), NoGain(self.min_hv_gain, self.patience)))
 
 
 def log_edge_design() -> list[Weights]:
@@ -316,6 +321,23 @@ def _parse_adaptive(w: Mapping[str, Any]) -> AdaptivePlan:
     return AdaptivePlan(budget=budget, rule=rule, refine_on=refine_on, extend=extend,
                         max_gap=float(w.get("max_gap", plan.max_gap)),
                         min_hv_gain=float(w.get("min_hv_gain", plan.min_hv_gain)), patience=patience)  # fmt: skip
+
+
+DEFAULT_SWEEP_FILE = Path("sweeps/default.toml")
+"""The definition ``pareto-shev sweep`` runs without one, when it exists in the working directory."""
+
+
+def resolve_sweep(definition: str | Path | None = None) -> SweepDefinition:
+    """The definition ``pareto-shev sweep DEFINITION`` runs: the file given, else ``sweeps/default.toml`` in the
+    working directory, else the same sweep embedded (:func:`default_sweep`)."""
+    if definition is not None:
+        return load_sweep(definition)
+    return load_sweep(DEFAULT_SWEEP_FILE) if DEFAULT_SWEEP_FILE.is_file() else default_sweep()
+
+
+def default_out_dir(sweep: SweepDefinition) -> Path:
+    """Where a sweep's results go when no directory is given: ``sweeps/out/NAME``."""
+    return Path("sweeps/out") / sweep.name
 
 
 def load_sweep(path: str | Path) -> SweepDefinition:

@@ -31,18 +31,21 @@ from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.summary import NUMERIC_KPIS, RESULT_KPIS
 from pareto_shev.studies.executor import RunExecutor, check_jobs
 from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
-from pareto_shev.studies.runner import make_spec
+from pareto_shev.studies.tune_policies import (  # noqa: F401 - the search spaces' names, re-exported
+    A1_LOG10_MIN,
+    SCHEDULE_BOUNDS,
+    SCHEDULE_LOG,
+    FixedWeightsSpace,
+    ScheduleSpace,
+    SearchSpace,
+    params_of,
+    weights_of,
+)
 
 AGGREGATES = ("worst", "mean")
 POLICIES = ("fixed", "schedule")
 TUNE_FILES = {"fixed": "tune.json", "schedule": "tune_schedule.json"}
 """The document each policy writes, so a fixed-weight tuning and a schedule tuning sit side by side."""
-SCHEDULE_BOUNDS = {"steepness": (0.01, 20.0), "midpoint": (0.0, 10.0), "alpha1_low": (1e-3, 1.0),
-                   "alpha1_high": (1e-3, 1.0), "fuel_share": (0.0, 1.0)}  # fmt: skip
-SCHEDULE_LOG = ("steepness", "alpha1_low", "alpha1_high")
-"""Searched on a log scale: the a1 range as the fixed weights' log10(a1) in [-3, 0], so that the schedule
-reaches the small tracking weights the best fixed weights use (0.001 to 0.005 on US06 and WLTC 3b)."""
-A1_LOG10_MIN = -3.0
 _CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=)\s*([-+0-9.eE]+)\s*$")
 
 
@@ -93,17 +96,6 @@ def aggregate_kpi(values: Sequence[float], how: str) -> float:
     if not values or not all(math.isfinite(v) for v in values):
         return math.nan
     return max(values) if how == "worst" else float(np.mean(values))
-
-
-def weights_of(log10_a1: float, fuel_share: float) -> Weights:
-    a1 = 10.0**log10_a1
-    return Weights(a1, (1 - a1) * fuel_share, (1 - a1) * (1 - fuel_share))
-
-
-def params_of(w: Weights) -> dict[str, float]:
-    rest = w.alpha2 + w.alpha3
-    return {"log10_a1": min(0.0, max(A1_LOG10_MIN, math.log10(max(w.alpha1, 10**A1_LOG10_MIN)))),
-            "fuel_share": w.alpha2 / rest if rest > 0 else 0.5}  # fmt: skip
 
 
 class Tuner:
@@ -191,137 +183,15 @@ class Tuner:
         key = self.group or (keys[0] if keys else None)
         if key not in scenarios:
             raise ConfigError(f"group: {key!r} is not a group of this sweep (groups: {', '.join(keys)})")
-        g, home = parse_group_key(key)
         base = scenarios[key]
-        cycles = self.cycles or [home]
-        rule = self._rule()
-        executor = RunExecutor(self.results, jobs=self.jobs)
-        evaluated: dict[tuple, dict[str, Any]] = {}  # weights -> {cycle: record}
-        new_runs = 0
-
-        schedule = self.policy == "schedule"
-        q = (base.controller.q_position_per_m2, base.controller.q_speed_per_mps2)
-
-        def specs_for(cand):
-            if schedule:  # the policy sets the weights at every step; the scenario's are not used
-                return [make_spec(g, base.replace(cycle=c), base.weights, "tune", policy=cand) for c in cycles]
-            return [make_spec(g, base.replace(cycle=c, weights=cand), cand, "tune") for c in cycles]
-
-        def key_of(cand) -> tuple:
-            values = cand.to_dict().values() if schedule else cand.as_tuple()
-            return tuple(round(float(a), 12) for a in values)
-
-        def candidate(params: dict[str, float]):
-            if schedule:
-                lo, hi = sorted((params["alpha1_low"], params["alpha1_high"]))
-                return LogisticSchedule(steepness=params["steepness"], midpoint=params["midpoint"], alpha1_low=lo,
-                                        alpha1_high=hi, fuel_share=params["fuel_share"], q_position_per_m2=q[0],
-                                        q_speed_per_mps2=q[1])  # fmt: skip
-            return weights_of(params["log10_a1"], params["fuel_share"])
-
-        def score(recs: dict[str, dict[str, Any]], adm: dict[str, bool]) -> tuple[float, list[float]]:
-            vals = [_number(recs[c].get(self.minimise)) if recs[c].get("status") == "ok" else math.nan
-                    for c in cycles]  # fmt: skip
-            obj = aggregate_kpi(vals, self.aggregate)
-            viol = [
-                max(con.violation(_number(recs[c].get(con.kpi))) for c in cycles) for con in self.constraints
-            ]
-            # a run that does not drive its cycle, or whose KPI is missing on any cycle, is never an answer
-            viol.append(0.0 if all(adm.values()) and math.isfinite(obj) else 1.0)
-            return (obj if math.isfinite(obj) else math.inf), viol
-
-        pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()] for c in cycles}
-
-        def admissible(rec: dict[str, Any], cycle: str) -> bool:
-            """Admissible against the group's best tracking on that cycle (stored runs and tuned ones)."""
-            frame = pd.DataFrame([*[dict(r) for r in pools[cycle]], rec])
-            return bool(admissible_mask(frame, rule)[-1])
-
-        with warnings.catch_warnings():  # Optuna 5 deprecates constraints_func (3.x has only it)
-            warnings.simplefilter("ignore", FutureWarning)
-            sampler = optuna.samplers.TPESampler(seed=self.seed, constraints_func=lambda t: t.user_attrs["violation"],
-                                                 n_startup_trials=5)  # fmt: skip
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
-        study = optuna.create_study(direction="minimize", sampler=sampler)
-        if schedule:
-            dists = {name: optuna.distributions.FloatDistribution(lo, hi, log=name in SCHEDULE_LOG)
-                     for name, (lo, hi) in SCHEDULE_BOUNDS.items()}  # fmt: skip
-        else:
-            dists = {"log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
-                     "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
-
-        def record(cand, recs: dict[str, dict[str, Any]], trial=None) -> None:
-            for c in cycles:
-                if recs[c].get("status") == "ok" and c != home:
-                    pools[c].append(pd.Series(recs[c]))
-            adm = {c: recs[c].get("status") == "ok" and admissible(recs[c], c) for c in cycles}
-            obj, viol = score(recs, adm)
-            key_w = key_of(cand)
-            if schedule:  # a schedule's run records the mean weights in force
-                h = recs[cycles[0]]
-                w = (
-                    Weights(h.get("alpha1", 1.0), h.get("alpha2", 0.0), h.get("alpha3", 0.0))
-                    if h.get("status") == "ok"
-                    else base.weights
-                )
-            else:
-                w = cand
-            feasible_on = {
-                c: adm[c]
-                and all(con.violation(_number(recs[c].get(con.kpi))) <= 0 for con in self.constraints)
-                for c in cycles
-            }  # fmt: skip
-            evaluated[key_w] = {"weights": w, "candidate": cand, "records": recs, "objective": obj,
-                                "violation": viol, "feasible_on": feasible_on}  # fmt: skip
-            if trial is None:
-                study.add_trial(optuna.trial.create_trial(params=params_of(w), distributions=dists, value=obj,
-                                                          user_attrs={"violation": viol},
-                                                          system_attrs={"constraints": viol}))  # fmt: skip
-            else:
-                trial.set_user_attr("violation", viol)
-                study.tell(trial, obj)
-
-        # seeds: the group's own runs (on its cycle); with other cycles, the best few are evaluated there too
-        seeds = table[(table.group == g) & (table.cycle == home) & (table.status == "ok")]
-        if schedule:  # the static runs are another policy: the schedule's search starts from its own trials
-            seeds = seeds.iloc[0:0]
-        seeds = seeds.sort_values(self.minimise)
-        if len(cycles) > 1 or home not in cycles:
-            seeds = seeds.head(3)
-        seed_weights = [Weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal) for _, r in seeds.iterrows()]
-        extra = [s for w in seed_weights for s in specs_for(w) if executor.results.load_record(s.run_id) is None]
-        new_runs += len(extra)
-        executor.execute(extra)
-        for w in seed_weights:
-            recs = {s.cycle: executor.results.load_record(s.run_id) or {"status": "missing"} for s in specs_for(w)}
-            record(w, recs)
-        batch = max(1, executor.workers // len(cycles))
-        stop = f"budget of {self.budget} runs"
-        proposed = 0  # runs proposed by the sampler, stored ones included (a resumed search proposes them again)
-        while proposed + len(cycles) <= self.budget:
-            trials, specs = [], []
-            while len(trials) < batch and proposed + len(cycles) * (len(trials) + 1) <= self.budget:
-                t = study.ask(dists)
-                w = candidate(t.params)
-                if key_of(w) in evaluated:
-                    study.tell(t, state=optuna.trial.TrialState.PRUNED)
-                    continue
-                trials.append((t, w))
-                specs += specs_for(w)
-            if not trials:
-                stop = "the sampler proposed only weights already evaluated"
-                break
-            proposed += len(specs)
-            new_runs += sum(1 for s in specs if executor.results.load_record(s.run_id) is None)
-            executor.execute(specs)
-            for t, w in trials:
-                recs = {s.cycle: executor.results.load_record(s.run_id) or {"status": "missing"} for s in specs_for(w)}
-                record(w, recs, t)
-            if self.progress is not None:
-                feasible = [e["objective"] for e in evaluated.values() if max(e["violation"], default=0) <= 0]
-                self.progress(new_runs, self.budget, min(feasible, default=math.nan))
-        doc = self._write(key, cycles, evaluated, new_runs, stop, specs_for if schedule else None, executor)
-        return doc
+        space: SearchSpace = (ScheduleSpace(base.controller.q_position_per_m2, base.controller.q_speed_per_mps2)
+                              if self.policy == "schedule" else FixedWeightsSpace())  # fmt: skip
+        search = _Search(self, table, optuna, key, base, space)
+        search.seed()
+        stop = search.explore()
+        schedule_specs = search.specs_for if isinstance(space, ScheduleSpace) else None
+        return self._write(key, search.cycles, search.evaluated, search.new_runs, stop, schedule_specs,
+                           search.executor)  # fmt: skip
 
     def _rule(self):
         from pareto_shev.analysis.admissible import AdmissibleRule
@@ -443,6 +313,123 @@ class Tuner:
                 "feasible_on": home_best["feasible_on"],
             }
         return doc
+
+
+class _Search:
+    """One tuning's search state: the candidates evaluated, the pools of runs admissibility is judged in, the
+    Optuna study (ask/tell), and the executor that runs and stores each batch."""
+
+    def __init__(self, tuner: Tuner, table: pd.DataFrame, optuna: Any, key: str, base: Any,
+                 space: SearchSpace) -> None:  # fmt: skip
+        self.tuner, self.optuna, self.base, self.space = tuner, optuna, base, space
+        self.group, self.home = parse_group_key(key)
+        self.table = table
+        self.cycles = tuner.cycles or [self.home]
+        self.rule = tuner._rule()
+        self.executor = RunExecutor(tuner.results, jobs=tuner.jobs)
+        self.evaluated: dict[tuple, dict[str, Any]] = {}  # candidate key -> its evaluation
+        self.new_runs = 0
+        g = self.group
+        self.pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()]
+                      for c in self.cycles}  # fmt: skip
+        with warnings.catch_warnings():  # Optuna 5 deprecates constraints_func (3.x has only it)
+            warnings.simplefilter("ignore", FutureWarning)
+            sampler = optuna.samplers.TPESampler(seed=tuner.seed, constraints_func=lambda t: t.user_attrs["violation"],
+                                                 n_startup_trials=5)  # fmt: skip
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        self.study = optuna.create_study(direction="minimize", sampler=sampler)
+        self.dists = space.distributions(optuna)
+
+    def specs_for(self, candidate: Any) -> list:
+        return self.space.specs(candidate, self.group, self.base, self.cycles)
+
+    def _records(self, candidate: Any) -> dict[str, dict[str, Any]]:
+        return {s.cycle: self.executor.results.load_record(s.run_id) or {"status": "missing"}
+                for s in self.specs_for(candidate)}  # fmt: skip
+
+    def admissible(self, rec: dict[str, Any], cycle: str) -> bool:
+        """Admissible against the group's best tracking on that cycle (stored runs and tuned ones)."""
+        frame = pd.DataFrame([*[dict(r) for r in self.pools[cycle]], rec])
+        return bool(admissible_mask(frame, self.rule)[-1])
+
+    def score(self, recs: dict[str, dict[str, Any]], adm: dict[str, bool]) -> tuple[float, list[float]]:
+        t = self.tuner
+        vals = [_number(recs[c].get(t.minimise)) if recs[c].get("status") == "ok" else math.nan
+                for c in self.cycles]  # fmt: skip
+        obj = aggregate_kpi(vals, t.aggregate)
+        viol = [max(con.violation(_number(recs[c].get(con.kpi))) for c in self.cycles) for con in t.constraints]
+        # a run that does not drive its cycle, or whose KPI is missing on any cycle, is never an answer
+        viol.append(0.0 if all(adm.values()) and math.isfinite(obj) else 1.0)
+        return (obj if math.isfinite(obj) else math.inf), viol
+
+    def record(self, cand: Any, recs: dict[str, dict[str, Any]], trial: Any = None) -> None:
+        """Judge one candidate's runs and tell the study (a seed is added to it as a finished trial)."""
+        cycles, constraints = self.cycles, self.tuner.constraints
+        for c in cycles:
+            if recs[c].get("status") == "ok" and c != self.home:
+                self.pools[c].append(pd.Series(recs[c]))
+        adm = {c: recs[c].get("status") == "ok" and self.admissible(recs[c], c) for c in cycles}
+        obj, viol = self.score(recs, adm)
+        w = self.space.weights_in_force(cand, recs[cycles[0]], self.base)
+        feasible_on = {c: adm[c] and all(con.violation(_number(recs[c].get(con.kpi))) <= 0 for con in constraints)
+                       for c in cycles}  # fmt: skip
+        self.evaluated[self.space.key(cand)] = {"weights": w, "candidate": cand, "records": recs, "objective": obj,
+                                                "violation": viol, "feasible_on": feasible_on}  # fmt: skip
+        if trial is None:
+            self.study.add_trial(self.optuna.trial.create_trial(
+                params=self.space.trial_params(w), distributions=self.dists, value=obj,
+                user_attrs={"violation": viol}, system_attrs={"constraints": viol}))  # fmt: skip
+        else:
+            trial.set_user_attr("violation", viol)
+            self.study.tell(trial, obj)
+
+    def seed(self) -> None:
+        """The group's own runs (on its cycle); with other cycles, the best few are evaluated there too."""
+        t, table = self.tuner, self.table
+        rows = table[(table.group == self.group) & (table.cycle == self.home) & (table.status == "ok")]
+        seeds = self.space.seeds(rows).sort_values(t.minimise)
+        if len(self.cycles) > 1 or self.home not in self.cycles:
+            seeds = seeds.head(3)
+        seed_weights = [Weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal) for _, r in seeds.iterrows()]
+        extra = [s for w in seed_weights for s in self.specs_for(w) if self.executor.results.load_record(s.run_id)
+                 is None]  # fmt: skip
+        self.new_runs += len(extra)
+        self.executor.execute(extra)
+        for w in seed_weights:
+            self.record(w, self._records(w))
+
+    def explore(self) -> str:
+        """Ask the sampler for batches until the budget is spent; returns why it stopped."""
+        t, n_cycles = self.tuner, len(self.cycles)
+        batch = max(1, self.executor.workers // n_cycles)
+        proposed = 0  # runs proposed by the sampler, stored ones included (a resumed search proposes them again)
+        while proposed + n_cycles <= t.budget:
+            trials, specs = self._ask(batch, proposed)
+            if not trials:
+                return "the sampler proposed only weights already evaluated"
+            proposed += len(specs)
+            self.new_runs += sum(1 for s in specs if self.executor.results.load_record(s.run_id) is None)
+            self.executor.execute(specs)
+            for trial, cand in trials:
+                self.record(cand, self._records(cand), trial)
+            if t.progress is not None:
+                feasible = [e["objective"] for e in self.evaluated.values() if max(e["violation"], default=0) <= 0]
+                t.progress(self.new_runs, t.budget, min(feasible, default=math.nan))
+        return f"budget of {t.budget} runs"
+
+    def _ask(self, batch: int, proposed: int) -> tuple[list, list]:
+        """Up to ``batch`` new candidates within the budget (one already evaluated is pruned, not run again)."""
+        trials, specs = [], []
+        n_cycles = len(self.cycles)
+        while len(trials) < batch and proposed + n_cycles * (len(trials) + 1) <= self.tuner.budget:
+            trial = self.study.ask(self.dists)
+            cand = self.space.candidate(trial.params)
+            if self.space.key(cand) in self.evaluated:
+                self.study.tell(trial, state=self.optuna.trial.TrialState.PRUNED)
+                continue
+            trials.append((trial, cand))
+            specs += self.specs_for(cand)
+        return trials, specs
 
 
 def tune(results_dir: str | Path, **kwargs: Any) -> dict[str, Any]:

@@ -121,3 +121,25 @@ def test_a_command_at_the_supply_edge_is_not_reported_as_a_cut():
     assert not rec.accel_cut and rec.accel_mps2 == pytest.approx(edge, abs=1e-12)
     _, rec = plant.step(state, edge + 0.5, hi, 0.0)
     assert rec.accel_cut and rec.accel_mps2 < edge + 0.5 - 0.4
+
+
+def test_hard_braking_beyond_the_motors_envelope_goes_to_friction():
+    """ddp_shev's motor generates at most min(300 N m, 85 kW) at its speed; with a battery that could take far more,
+    braking at 8 m/s^2 from 20 m/s asks 0.7 x 192 kW of it: the envelope's 84 kW regenerate, friction the rest."""
+    import dataclasses
+
+    from pareto_shev.model.scenario_powertrain import powertrain_of
+
+    sc = with_controller(default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), soc_ref=0.6)
+    pt = powertrain_of(sc)
+    big = dataclasses.replace(pt, battery=dataclasses.replace(pt.battery, current_min_a=-1000.0))
+    plant = Plant(sc, big)
+    state = PlantState(0.0, 20.0, 0.6)
+    _, rec = plant.step(state, -8.0, -200.0, 0.0)
+    speed = big.motor_speed_radps(20.0 + plant.kappa * rec.accel_mps2)
+    limit = big.motor.power_limit_kw(speed)
+    assert 60.0 < limit < 85.0
+    assert rec.motor_power_kw == pytest.approx(-limit, rel=1e-12)  # the envelope, not 0.7 of the request
+    assert big.motor_brake_share * rec.power_request_kw < -limit - 20.0  # the blending alone would ask more
+    assert rec.brake_power_kw == pytest.approx(rec.power_request_kw - rec.motor_power_kw, rel=1e-12)
+    assert rec.battery_power_kw > big.battery.power_bounds_kw(0.6, 1.0)[0] + 1.0  # the battery was not the limit
