@@ -90,7 +90,9 @@ def test_keys_see_every_bit_and_the_code():
     assert content_key("a", 1) != content_key("b", 1)
     with pytest.raises(TypeError):
         canonical(object())
-    assert len(code_fingerprint()) == 16 and code_fingerprint() == code_fingerprint()
+    other = subprocess.run([sys.executable, "-c", "from pareto_shev.cache import code_fingerprint as f; print(f())"],
+                           capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert len(code_fingerprint()) == 16 and other.stdout.strip() == code_fingerprint()  # the same in every process
 
 
 def test_memory_cache_is_bounded_and_least_recently_used_goes_first():

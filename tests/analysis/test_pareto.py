@@ -76,10 +76,10 @@ def test_nan_rows_empty_and_one_objective():
 def test_ranks_peel_fronts(p):
     ranks = nondominated_ranks(p)
     for r in range(ranks.max(initial=-1) + 1):
-        members = p[ranks == r]
-        rest = p[ranks >= r]
-        assert np.all(brute_nondominated(rest, True)[np.flatnonzero(ranks[ranks >= r] == r)])
-        assert len(members) > 0
+        rest = ranks >= r
+        # rank r is exactly the non-dominated set of what the earlier ranks left: no more, no fewer
+        np.testing.assert_array_equal(brute_nondominated(p[rest], True), ranks[rest] == r)
+        assert np.any(ranks == r)
 
 
 def grid_hypervolume(p: np.ndarray, ref: np.ndarray) -> float:

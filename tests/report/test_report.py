@@ -63,7 +63,14 @@ def test_report_sections_images_and_table(sweep_dir, tmp_path):
     assert parser.rows - 1 == len(pareto_front(table))
     text = index.read_text()
     assert 'id="answer_0"' in text and "knee of P1 (J1, J2)" in text and "All 6 runs succeeded" in text
-    assert "Pick (" in text or "there is no pick" in text
+    from pareto_shev.report.answer import pick_row
+    from pareto_shev.report.html_report import _views
+    from pareto_shev.studies.results_dir import ResultsDir
+
+    rd = ResultsDir(sweep_dir)
+    (view,) = _views(rd.load_results(), rd.group_labels())
+    assert ("Pick (" in text) == (pick_row(view) is not None)  # the report says what the answer rule finds
+    assert ("there is no pick" in text) == (pick_row(view) is None)
     # the answer table comes first: before the interactive front, the figures and the front table
     assert text.index('id="answer_0"') < text.index('id="interactive"') < text.index('id="front"')
 

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
@@ -102,12 +103,32 @@ def test_fast_backend_equals_cvxpy_solve():
         np.testing.assert_allclose(fast[col].iloc[:-1], ref[col].iloc[:-1], atol=1e-5, rtol=1e-6)
 
 
-def test_compiled_map_reproduces_problem_data_at_random_parameters():
-    # compile_map itself checks one random point and raises SolverError if the map is not affine;
-    # here a second seed.
-    hp = build_horizon_problem(default_scenario())
+@pytest.mark.parametrize("powertrain", ["paper", "ddp_shev"])
+def test_compiled_map_reproduces_problem_data_at_random_parameters(powertrain):
+    """The compiled map theta -> (P, q, A, b) against cvxpy's own problem data at parameter points it was not
+    built or checked at (both objective sets' shapes: the paper set on the paper powertrain, the energy set with
+    a mapped motor and a curved genset)."""
+    from pareto_shev.control.solvers import _data_at, _param_layout
+
+    sc = default_scenario() if powertrain == "paper" else with_controller(
+        default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), objectives="energy", soc_ref=0.6,
+        energy_price_g_per_soc=500.0)  # fmt: skip
+    hp = build_horizon_problem(sc)
     cmap = compile_map(hp, seed=7)
-    assert cmap.n_z == hp.z.size
+    layout = _param_layout(hp)
+    n_theta = layout[-1][1] + layout[-1][2]
+    rng = np.random.default_rng(2024)
+    for _ in range(3):
+        theta = np.concatenate([rng.uniform(0.05, 2.0, n_theta), [1.0]])
+        P, q, A, b, _ = _data_at(hp, layout, theta)
+        rebuilt = {
+            name: sp.csc_matrix((T @ theta, pat.indices, pat.indptr), shape=pat.shape).toarray()
+            for name, T, pat in (("A", cmap.A, cmap.A_pattern), ("P", cmap.P, cmap.P_pattern))
+        }  # fmt: skip
+        np.testing.assert_allclose(rebuilt["A"], A, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(rebuilt["P"], P, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(cmap.q @ theta, q, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(cmap.b @ theta, b, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("w", [(1, 0, 0), (0, 1, 0), (0, 0, 1)])

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 from pareto_shev.cli import app
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.horizon_problem import build_horizon_problem
+from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.evaluation import run as run_loop
@@ -63,7 +64,13 @@ def test_schedule_raises_a1_when_behind():
     assert traj.alpha1.iloc[40:59].max() < traj.alpha1.iloc[0]
     assert abs(traj.position_m.iloc[-1] - traj.ref_position_m.iloc[-1]) < 2.0
     assert res.summary["fallbacks"] == 0
-    assert build_horizon_problem(sc).problem.is_dpp()  # weights are Parameters: no recompilation
+    assert build_horizon_problem(sc).problem.is_dpp()  # weights are Parameters: no recompilation ...
+    ctrl = MompcController(sc)
+    solver = ctrl.solver
+    again = run_loop(sc, policy=LogisticSchedule.shen(1.0), controller=ctrl)
+    assert ctrl.solver is solver  # ... and a run whose weights change at every step builds nothing again
+    assert again.trajectory.alpha1.nunique() > 10
+    np.testing.assert_array_equal(again.trajectory.alpha1.to_numpy(), traj.alpha1.to_numpy())
 
 
 def test_fit_schedule_is_tune_with_the_schedule_policy(tmp_path):

@@ -94,9 +94,15 @@ def test_tune_across_cycles_reports_regret(sweep_dir):
     assert doc["objective"] == pytest.approx(mean)
     rob = doc["robustness"]
     for c in ("udds", "hwfet"):
-        assert rob["tuned_regret_pct"][c] >= -1e-9  # nothing evaluated and feasible beats a cycle's own best
         assert doc["kpis"][c]["rms_speed_error_mps"] <= 0.5
-    assert rob["udds_only"]["regret_pct"]["udds"] == pytest.approx(0.0)
+        best, tuned = rob["cycle_best"][c], doc["kpis"][c]["fuel_equivalent_g"]
+        assert rob["tuned_regret_pct"][c] == pytest.approx(100.0 * (tuned - best) / abs(best))
+        only = rob["udds_only"]
+        assert only["regret_pct"][c] == pytest.approx(100.0 * (only["kpi"][c] - best) / abs(best))
+    # the tuned weights minimise the mean over the runs feasible on both cycles: a one-cycle pick that is feasible
+    # on both cannot beat them on the mean
+    if all(rob["udds_only"]["feasible_on"].values()):
+        assert sum(rob["udds_only"]["kpi"].values()) / 2 >= doc["objective"] - 1e-9
 
 
 def test_tune_a_schedule_with_its_fixed_mean_control(sweep_dir):
