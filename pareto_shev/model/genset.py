@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -240,7 +240,17 @@ class TabulatedGenset:
         return self.fuel.casadi(ca, "genset_fuel")(power_kw)
 
 
-Genset = AffineGenset | PolynomialGenset | TabulatedGenset
+class Genset(Protocol):
+    """What every genset answers (the plant, the DP, the exact problem and the QP ask only this)."""
+
+    power_max_kw: float
+
+    def fuel_gps(self, power_kw: Any) -> Any: ...
+    def derivatives(self, power_kw: Any) -> tuple[Any, Any]: ...
+    def most_efficient_kw(self) -> float: ...
+    def operating_point(self, power_kw: float) -> tuple[float, float]: ...
+    def casadi_fuel(self, ca: Any, power_kw: Any) -> Any: ...
+    def convex_fuel(self) -> FuelModel: ...
 
 
 def genset_from_engine_map(

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -218,4 +218,15 @@ class MappedMotor:
         return mech_kw / e, mech_kw * e
 
 
-Motor = ConstantEfficiencyMotor | MappedMotor
+class Motor(Protocol):
+    """What every motor answers (the plant, the DP, the exact problem and the QP ask only this)."""
+
+    speed_max_radps: float
+
+    def electric_kw(self, mech_kw: Any, speed_radps: Any = None) -> Any: ...
+    def mechanical_kw(self, electric_kw: float, speed_radps: float = 0.0) -> float: ...
+    def torque_limit_nm(self, speed_radps: float) -> float: ...
+    def power_limit_kw(self, speed_radps: float) -> float: ...
+    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                   speed_radps: Any) -> tuple[Any, Any, Any, Any]: ...  # fmt: skip
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]: ...

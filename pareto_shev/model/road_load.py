@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -119,6 +119,16 @@ class CoastDownRoadLoad:
         return self.f2_n_per_mps2
 
 
-RoadLoad = PhysicalRoadLoad | CoastDownRoadLoad
+class RoadLoad(Protocol):
+    """What every road load answers: F = m u + c2 v_p^2 + c1 v_p + c0(grade) (``road_force_n``)."""
+
+    mass_kg: float
+    gravity_mps2: float
+
+    def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray: ...
+    @property
+    def linear_n_per_mps(self) -> float: ...
+    @property
+    def quadratic_n_per_mps2(self) -> float: ...
 ROAD_LOADS = {"physical": PhysicalRoadLoad, "coast_down": CoastDownRoadLoad}
 """The road-load forms a powertrain file may name (``[road_load] model = ...``)."""
