@@ -17,6 +17,7 @@ to second order at the plan (:meth:`derivatives`): exact for the affine and quad
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -90,6 +91,10 @@ class AffineGenset:
 
     def convex_fuel(self) -> FuelModel:
         """The QP's fuel terms: exact, with the paper's constant coefficients."""
+        return self._fuel_model
+
+    @functools.cached_property
+    def _fuel_model(self) -> FuelModel:  # made once: the controller asks at every linearisation
         return AffineFuel(self.alpha_gps_per_kw, self.beta_gps)
 
     def most_efficient_kw(self) -> float:
@@ -162,6 +167,10 @@ class PolynomialGenset:
 
     def convex_fuel(self) -> FuelModel:
         """The QP's fuel terms to second order at the plan's engine power."""
+        return self._fuel_model
+
+    @functools.cached_property
+    def _fuel_model(self) -> FuelModel:  # made once: the controller asks at every linearisation
         return LocalQuadraticFuel(self)
 
     def most_efficient_kw(self) -> float:
@@ -224,6 +233,10 @@ class TabulatedGenset:
 
     def convex_fuel(self) -> FuelModel:
         """The QP's fuel terms to second order at the plan's engine power."""
+        return self._fuel_model
+
+    @functools.cached_property
+    def _fuel_model(self) -> FuelModel:  # made once: the controller asks at every linearisation
         return LocalQuadraticFuel(self)
 
     def most_efficient_kw(self) -> float:
