@@ -46,6 +46,8 @@ class Scenario:
     duration_s : simulate only the first ``duration_s`` seconds of the cycle (0: all of it).
     drive_overspeed_cycle : drive a cycle that asks more than ``vehicle.speed_max_mps`` anyway (the
         vehicle lags it; the audit flags ``overspeed_cycle``); False: such a cycle is an error naming its row.
+    engine_on_initial : the engine's state before t = 0 on a powertrain whose engine may switch off
+        (``model.engine_rules``; False: off, so that running at t = 0 pays a start).
     """
 
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -60,6 +62,7 @@ class Scenario:
     speed_initial_mps: float = 0.0
     duration_s: float = 0.0
     drive_overspeed_cycle: bool = False
+    engine_on_initial: bool = False
 
     def __post_init__(self) -> None:
         check_finite(self, "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
@@ -77,6 +80,8 @@ class Scenario:
                 )
         if self.duration_s < 0:
             raise ConfigError(f"duration_s: must be >= 0, got {self.duration_s!r}")
+        if not isinstance(self.engine_on_initial, bool):
+            raise ConfigError(f"engine_on_initial: must be true or false, got {self.engine_on_initial!r}")
         if not isinstance(self.drive_overspeed_cycle, bool):
             raise ConfigError(f"drive_overspeed_cycle: must be true or false, got {self.drive_overspeed_cycle!r}")
         if not isinstance(self.cycle, str) or not self.cycle:

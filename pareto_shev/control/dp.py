@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.engine_dp import EngineDpPolicy, engine_dp_backward
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel
 from pareto_shev.model.powertrain import Powertrain
@@ -190,7 +191,8 @@ class DpPolicy:
         return fuel, soc
 
 
-def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings | None = None) -> DpPolicy:
+def dp_backward(scenario: Scenario, demand_kw: np.ndarray,
+                settings: DpSettings | None = None) -> DpPolicy | EngineDpPolicy:  # fmt: skip
     """The backward pass for the electric demands of steps 0..T-1 (see module docstring)."""
     settings = settings or DpSettings()
     started = time.perf_counter()
@@ -202,8 +204,11 @@ def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings 
     grid = np.linspace(b.soc_min, b.soc_max, settings.soc_points)
     engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)
     n = len(demand_kw)
+    terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
+    if len(pt.engine.states) > 1:  # the engine may switch off: its state is a DP state too
+        return engine_dp_backward(scenario, pt, demand_kw, grid, settings.engine_points, terminal, target)
     ctg = np.empty((n + 1, grid.size))
-    ctg[n] = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
+    ctg[n] = terminal
     bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
     fuel = pt.genset.fuel_gps(engine[None, :]) * scenario.controller.dt_s
     dt, capacity = scenario.controller.dt_s, b.capacity_c

@@ -31,10 +31,15 @@ import numpy as np
 from pareto_shev.cache import canonical
 from pareto_shev.config.checks import check_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
+from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel, ConstantBattery
+from pareto_shev.model.engine_rules import AlwaysOn, StartStop
 from pareto_shev.model.genset import AffineGenset, Genset
 from pareto_shev.model.motor import ConstantEfficiencyMotor, Motor
 from pareto_shev.model.road_load import PhysicalRoadLoad, RoadLoad
+
+EngineRule = AlwaysOn | StartStop
+"""The engine's switching rules (``model.engine_rules``): each declares its states."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -64,12 +69,17 @@ class Powertrain:
     battery: BatteryModel
     speed_max_mps: float
     adhesion_coeff: float
+    engine: EngineRule = AlwaysOn()
+    """Whether the engine may switch off (``model.engine_rules``): always on unless the file says otherwise."""
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius_m", "final_drive_ratio", "speed_max_mps", "adhesion_coeff"):
             check_number(name, getattr(self, name), low=0.0, open_low=True)
         for name in ("driveline_efficiency", "motor_brake_share"):
             check_number(name, getattr(self, name), low=0.0, high=1.0, open_low=True)
+        if self.engine.power_min_kw > self.genset.power_max_kw:
+            raise ConfigError(f"genset.start_stop.power_min_kw: {self.engine.power_min_kw!r} kW is above the genset's "
+                              f"power_max_kw {self.genset.power_max_kw!r} kW")  # fmt: skip
 
     def describe(self) -> dict[str, Any]:
         """What a run's ``summary.json`` records of the powertrain it ran: its name, a SHA-256 of its whole

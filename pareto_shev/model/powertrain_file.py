@@ -43,13 +43,14 @@ import pandas as pd
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel, ConstantBattery, TabulatedBattery
+from pareto_shev.model.engine_rules import AlwaysOn, StartStop
 from pareto_shev.model.genset import AffineGenset, Genset, PolynomialGenset, TabulatedGenset, genset_from_engine_map
 from pareto_shev.model.motor import ConstantEfficiencyMotor, MappedMotor, Motor
 from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.road_load import ROAD_LOADS, RoadLoad
 from pareto_shev.model.tables import Table1D, Table2D, check_axis, check_values
 
-SHIPPED_POWERTRAINS = ("paper", "ddp_shev")
+SHIPPED_POWERTRAINS = ("paper", "ddp_shev", "ddp_shev_start_stop")
 """``paper`` is the scenario's own tables (its file is the same powertrain written as data)."""
 MAX_TABLE_FILE_BYTES = 5 * 1024 * 1024
 
@@ -342,6 +343,16 @@ def _table_battery(sec: Section) -> BatteryModel:
 BATTERIES: dict[str, Callable[[Section], BatteryModel]] = {"constant": _constant_battery, "table": _table_battery}
 
 
+def _start_stop(sec: Section) -> StartStop:
+    """``[genset.start_stop]``: an engine that may switch off (``model.engine_rules``)."""
+    sec.read.discard("model")
+    rule = StartStop(start_fuel_g=sec.number("start_fuel_g", 0.0, low=0.0),
+                     min_on_s=sec.number("min_on_s", 0.0, low=0.0), min_off_s=sec.number("min_off_s", 0.0, low=0.0),
+                     power_min_kw=sec.number("power_min_kw", 0.0, low=0.0))  # fmt: skip
+    sec.finish()
+    return rule
+
+
 def _build(sec: Section, make: Callable[[Section], Any]) -> Any:
     """``make(sec)``, its errors naming the file and the table (a component's own check names only its field)."""
     try:
@@ -419,6 +430,8 @@ def _load(path_text: str, digest: str) -> Powertrain:
             raise ConfigError(f"powertrain {path}: [{key}]: missing")
     vehicle = Section(data["vehicle"], "vehicle", path)
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
+    engine = _build(Section(sections["genset"].data.pop("start_stop"), "genset.start_stop", path), _start_stop) \
+        if isinstance(sections["genset"].data, dict) and "start_stop" in sections["genset"].data else AlwaysOn()
     road_load = _build(sections["road_load"], road_load_of)
     motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
     genset = _build(sections["genset"], GENSETS[sections["genset"].word("model", GENSETS)])
@@ -434,10 +447,14 @@ def _load(path_text: str, digest: str) -> Powertrain:
             motor=motor, genset=genset, battery=battery,
             speed_max_mps=vehicle.number("speed_max_mps", 40.0),
             adhesion_coeff=vehicle.number("adhesion_coeff", 0.9),
+            engine=engine,
         )  # fmt: skip
     except ConfigError as exc:
         if str(exc).startswith("powertrain "):
             raise
+        if str(exc).startswith("genset.start_stop."):
+            raise ConfigError(f"powertrain {path}: [genset.start_stop] {str(exc).removeprefix('genset.start_stop.')}")\
+                from None
         raise ConfigError(f"powertrain {path}: [vehicle] {exc}") from None
     for sec in (vehicle, *sections.values()):
         sec.finish()

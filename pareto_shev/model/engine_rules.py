@@ -1,0 +1,72 @@
+"""Whether and how the engine may switch off: always on (the paper's, and every powertrain without a
+``[genset.start_stop]`` table), or start-stop with a start fuel and minimum on and off times.
+
+Conventions (so that other tools agree): the engine state e_k in {off, on} holds for the step k -> k+1; on, the
+genset's electric power lies in [power_min_kw, power_max_kw] and burns fuel(P) dt, idle fuel included; off, no
+power and no fuel; a step with e_k = on after e_{k-1} = off pays ``start_fuel_g``, counted in the run's fuel.
+e_{-1} = off unless the scenario says ``engine_on_initial``; e_0 is free; the final state is free in every DP;
+the minimum times are ceil(min_on_s / dt_s) and ceil(min_off_s / dt_s) steps.
+
+Each rule declares its engine states (``states``): the DP's state space (``control.engine_dp``) is built from
+them, and a rule of one state ("on") is the always-on powertrain, solved by the always-on DP exactly as before.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pareto_shev.config.checks import check_number
+
+
+@dataclass(frozen=True)
+class AlwaysOn:
+    """The engine runs at every instant: idle fuel at zero power (the paper's genset)."""
+
+    states: tuple[str, ...] = ("on",)
+    start_fuel_g: float = 0.0
+    power_min_kw: float = 0.0
+
+    def min_on_steps(self, dt_s: float) -> int:
+        return 0
+
+    def min_off_steps(self, dt_s: float) -> int:
+        return 0
+
+    def describe(self) -> str:
+        return "always on"
+
+
+@dataclass(frozen=True)
+class StartStop:
+    """The engine may switch off (``[genset.start_stop]`` of a powertrain file).
+
+    Attributes
+    ----------
+    start_fuel_g : fuel of one start, added at the step the engine turns on [g].
+    min_on_s : shortest time the engine stays on once started [s] (0: no limit).
+    min_off_s : shortest time it stays off once stopped [s] (0: no limit).
+    power_min_kw : least electric power while on [kW] (0: it may idle).
+    """
+
+    start_fuel_g: float = 0.0
+    min_on_s: float = 0.0
+    min_off_s: float = 0.0
+    power_min_kw: float = 0.0
+    states: tuple[str, ...] = ("off", "on")
+
+    def __post_init__(self) -> None:
+        check_number("genset.start_stop.start_fuel_g", self.start_fuel_g, low=0.0)
+        check_number("genset.start_stop.min_on_s", self.min_on_s, low=0.0)
+        check_number("genset.start_stop.min_off_s", self.min_off_s, low=0.0)
+        check_number("genset.start_stop.power_min_kw", self.power_min_kw, low=0.0)
+
+    def min_on_steps(self, dt_s: float) -> int:
+        return math.ceil(self.min_on_s / dt_s - 1e-9)
+
+    def min_off_steps(self, dt_s: float) -> int:
+        return math.ceil(self.min_off_s / dt_s - 1e-9)
+
+    def describe(self) -> str:
+        return (f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"
+                f" at least {self.power_min_kw:g} kW while on)")  # fmt: skip

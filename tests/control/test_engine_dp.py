@@ -1,0 +1,80 @@
+"""The DP with the engine's state (``control.engine_dp``) against brute force, and the always-on DP unchanged."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.scenario_powertrain import powertrain_of
+
+SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
+                                controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+
+
+def brute_force(sc, demand, engine_grid):
+    """The least fuel over every engine on/off sequence and every grid power, exact currents, e_{-1} = off."""
+    pt, dt = powertrain_of(sc), sc.controller.dt_s
+    b, start = pt.battery, pt.engine.start_fuel_g
+    options = [None, *engine_grid]  # None: engine off
+    best = np.inf
+    for seq in itertools.product(options, repeat=len(demand)):
+        soc, fuel, before_on, ok = sc.soc_initial, 0.0, False, True
+        for d, p in zip(demand, seq):
+            lo, hi = b.power_bounds_kw(soc, dt)
+            pe = 0.0 if p is None else p
+            if d - pe > hi + 1e-12:
+                ok = False
+                break
+            pb = min(max(d - pe, lo), hi)
+            if p is not None:
+                fuel += float(pt.genset.fuel_gps(p)) * dt + (0.0 if before_on else start)
+            soc -= b.current_a(pb, soc) * dt / b.capacity_c
+            before_on = p is not None
+        if ok and b.soc_min <= soc <= b.soc_max:
+            best = min(best, fuel)
+    return best
+
+
+@pytest.mark.parametrize("demand", [[20.0, 80.0, 20.0, 80.0], [5.0, 60.0, 60.0, -20.0], [-10.0, 10.0, 45.0, 0.0]])
+def test_the_engine_dp_finds_the_brute_force_optimum(demand):
+    demand = np.array(demand)
+    settings = DpSettings(soc_points=4001, engine_points=6, soc_final=0.6, soc_final_tolerance=0.3)
+    policy = dp_backward(SC, demand, settings)
+    fuel, _ = policy.forward(demand, SC.soc_initial)
+    assert fuel == pytest.approx(brute_force(SC, demand, policy.engine_grid), rel=1e-6, abs=1e-6)
+
+
+def edited(tmp_path, old, new):
+    """The shipped ddp_shev_start_stop with one line edited, as a scenario."""
+    from pareto_shev.model.powertrain_file import shipped_path
+
+    text = shipped_path("ddp_shev_start_stop").read_text()
+    assert old in text
+    for f in shipped_path("ddp_shev").parent.glob("*.csv"):
+        (tmp_path / f.name).write_bytes(f.read_bytes())
+    (tmp_path / "car.toml").write_text(text.replace(old, new))
+    return SC.replace(powertrain=str(tmp_path / "car.toml"))
+
+
+def test_a_start_costs_its_fuel_and_staying_on_can_be_cheaper(tmp_path):
+    """Between two demands the battery cannot supply, idling (0.18 g/s) beats stopping and restarting (1.3 g);
+    with starts free the engine stops in between."""
+    demand = np.array([80.0, 10.0, 80.0])
+    settings = DpSettings(soc_points=4001, engine_points=12, soc_final=0.6, soc_final_tolerance=0.3)
+    detail = dp_backward(SC, demand, settings).forward_detail(demand, 0.6)
+    assert detail["engine_starts"] == 1 and detail["engine_on_s"] == 3.0
+    free = edited(tmp_path, "start_fuel_g = 1.3", "start_fuel_g = 0.0")
+    detail = dp_backward(free, demand, settings).forward_detail(demand, 0.6)
+    assert detail["engine_starts"] == 2 and detail["engine_on_s"] == 2.0
+
+
+def test_minimum_times_are_refused_by_the_dp_not_ignored(tmp_path):
+    sc = edited(tmp_path, "min_on_s = 0.0", "min_on_s = 5.0")
+    with pytest.raises(ConfigError, match="genset.start_stop.min_on_s: minimum times are not in the DP yet"):
+        dp_backward(sc, np.array([10.0, 20.0]), DpSettings(soc_final=0.6))
