@@ -30,7 +30,7 @@ def solve_dp(scenario: Scenario, trace: SpeedTrace, settings: DpSettings | None 
     """Fuel-optimal split for ``trace`` on ``scenario``'s plant (see module docstring)."""
     settings = settings or DpSettings()
     policy = dp_backward(scenario, check_drivable(scenario, trace), settings)
-    driven = drive(scenario, trace, lambda t, soc, dem: policy.battery_command_kw(t, soc, dem), "dp")
+    driven = drive(scenario, trace, policy.command, "dp")
     driven.summary.update(
         {
             "controller": "dp",

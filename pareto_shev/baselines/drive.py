@@ -25,8 +25,8 @@ from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.recording import TrajectoryRecorder
 
-BatteryDecision = Callable[[int, float, float], float]
-"""(t, soc, electric demand [kW]) -> battery power command [kW]."""
+BatteryDecision = Callable[[int, float, float, bool], tuple[float, bool]]
+"""(t, soc, electric demand [kW], engine on in the last step) -> (battery power command [kW], engine on)."""
 
 
 def trace_from_cycle(scenario: Scenario, cycle: Cycle | None = None) -> SpeedTrace:
@@ -49,7 +49,8 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
     n = len(trace.speed_mps) - 1
     recorder = TrajectoryRecorder(n)
     ref_pos = trace.ref.ref_position_m
-    state = PlantState(scenario.position_initial_m, float(trace.speed_mps[0]), scenario.soc_initial)
+    start = plant.initial_state(scenario)
+    state = PlantState(start.position_m, float(trace.speed_mps[0]), start.soc, start.engine_on, start.engine_steps)
     accel = trace.accel
     for t in range(n + 1):
         recorder.state(t, t * trace.dt_s, ref_pos[t], trace.ref.speed_mps[t], state, trace.grade[t])
@@ -57,8 +58,8 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
             recorder.end(t)
             break
         demand = plant.electric_demand_kw(accel[t], state.speed_mps, trace.grade[t])
-        cmd = decide(t, state.soc, demand)
-        state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]))
+        cmd, engine_on = decide(t, state.soc, demand, state.engine_on)
+        state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]), engine_on)
         recorder.step(t, rec, accel_cmd_mps2=accel[t], status=label)
     traj = recorder.frame()
     result = evaluate(scenario, RunResult(traj, closed_loop_summary(traj, scenario, cycle_name=trace.name)),

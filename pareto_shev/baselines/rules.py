@@ -36,12 +36,13 @@ class Thermostat:
         p_on = genset.most_efficient_kw() if self.engine_power_kw is None else self.engine_power_kw
         state = {"on": scenario.soc_initial < self.soc_low}
 
-        def decide(t: int, soc: float, demand: float) -> float:
+        def decide(t: int, soc: float, demand: float, was_on: bool) -> tuple[float, bool]:
             if soc < self.soc_low:
                 state["on"] = True
             elif soc > self.soc_high:
                 state["on"] = False
-            return demand - (p_on if state["on"] else 0.0)
+            # off: the engine gives nothing (it idles where it cannot stop, and stops where it can)
+            return demand - (p_on if state["on"] else 0.0), state["on"]
 
         return drive(scenario, trace, decide, "thermostat")
 
@@ -99,8 +100,8 @@ class Ecms:
     max_iterations: int = 40
 
     def run_with(self, scenario: Scenario, trace: SpeedTrace, s: float) -> RunResult:
-        def decide(t: int, soc: float, demand: float) -> float:
-            return ecms_battery_power_kw(scenario, s, demand, soc)
+        def decide(t: int, soc: float, demand: float, was_on: bool) -> tuple[float, bool]:
+            return ecms_battery_power_kw(scenario, s, demand, soc), True  # ECMS does not decide the engine's state
 
         result = drive(scenario, trace, decide, "ecms")
         result.summary["equivalence_factor"] = s

@@ -156,6 +156,10 @@ class DpPolicy:
         """The optimal battery power at step t and this SOC for electric demand ``demand_kw``."""
         return self.split_kw(t, soc, demand_kw)[0]
 
+    def command(self, t: int, soc: float, demand_kw: float, was_on: bool) -> tuple[float, bool]:
+        """(battery power [kW], engine on) at step t: the engine always on."""
+        return self.battery_command_kw(t, soc, demand_kw), True
+
     def forward(self, demand_kw: np.ndarray, soc_start: float) -> tuple[float, float]:
         """Apply the policy from ``soc_start`` over the demands: (fuel [g], final SOC) (compiled; see
         :meth:`forward_numpy`, its reference)."""

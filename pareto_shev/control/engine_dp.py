@@ -71,6 +71,11 @@ class EngineDpPolicy:
                               "cannot be met")  # fmt: skip
         return ON, float(on_pb[k]), float(self.engine_grid[k]), float(fuel_on[k]) + start
 
+    def command(self, t: int, soc: float, demand_kw: float, was_on: bool) -> tuple[float, bool]:
+        """(battery power [kW], engine on) at step t, SOC and the engine's last state (for driving a trace)."""
+        state, pb, _, _ = self.decide(t, soc, demand_kw, ON if was_on else OFF)
+        return pb, state == ON
+
     def forward_detail(self, demand_kw: np.ndarray, soc_start: float) -> dict[str, float]:
         """Apply the policy from ``soc_start``: fuel (starts included) [g], final SOC, starts, engine-on steps."""
         pt, dt = self.pt, self.scenario.controller.dt_s

@@ -50,6 +50,8 @@ class Decision:
     fallback: bool
     plan_accel: np.ndarray = field(repr=False)
     plan_battery_kw: np.ndarray = field(repr=False)
+    engine_on: bool = True
+    """The engine's state the controller wants for the step (an always-on engine ignores it)."""
 
 
 class Controller(Protocol):

@@ -36,6 +36,11 @@ class AlwaysOn:
     def describe(self) -> str:
         return "always on"
 
+    def decide(self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool,
+               dt_s: float) -> tuple[bool, bool, bool]:  # fmt: skip
+        """(on, started, forced) for the next step: always on, never a start."""
+        return True, False, False
+
 
 @dataclass(frozen=True)
 class StartStop:
@@ -66,6 +71,25 @@ class StartStop:
 
     def min_off_steps(self, dt_s: float) -> int:
         return math.ceil(self.min_off_s / dt_s - 1e-9)
+
+    def decide(self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool,
+               dt_s: float) -> tuple[bool, bool, bool]:  # fmt: skip
+        """(on, started, forced) for the next step, from the state of the last one and how long it has held.
+
+        ``want_on``: the controller's wish; ``must_run``: the battery alone cannot supply the step's demand. A
+        running engine stops only when it is not wanted, not needed and has run its minimum time; a stopped one
+        starts when wanted after its minimum off time, or at once when needed: a start the controller did not ask
+        for, or that the minimum off time would have blocked, is forced (``engine_forced_starts``).
+        """
+        if was_on:
+            stay = want_on or must_run or steps_in_state < self.min_on_steps(dt_s)
+            return stay, False, False
+        allowed = steps_in_state >= self.min_off_steps(dt_s)
+        if must_run:
+            return True, True, not (want_on and allowed)
+        if want_on and allowed:
+            return True, True, False
+        return False, False, False
 
     def describe(self) -> str:
         return (f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"

@@ -21,13 +21,19 @@ from pareto_shev.model.vehicle import speed_factor, traction_force_n
 ACCEL_CUT_REPORTED_MPS2 = 1e-9
 """A reduction of the commanded acceleration counts as ``accel_cut`` above this [m/s^2]."""
 
+STEPS_FREE = 10**9
+"""Steps in the engine's state before t = 0: no minimum time holds it (e_0 is free)."""
+
+
 @dataclass(frozen=True, slots=True)
 class PlantState:
-    """Physical state x = [s, v] and SOC."""
+    """Physical state x = [s, v], SOC, and the engine's state with the steps it has held it."""
 
     position_m: float
     speed_mps: float
     soc: float
+    engine_on: bool = True
+    engine_steps: int = STEPS_FREE
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +52,10 @@ class StepRecord:
     engine_speed_radps: float
     engine_torque_nm: float
     accel_cut: bool
+    engine_on: bool = True
+    engine_start: bool = False
+    engine_forced_start: bool = False
+    start_fuel_g: float = 0.0
 
 
 def _largest_true(pred, lo: float, hi: float, iters: int = 60) -> float:
@@ -120,8 +130,28 @@ class Plant:
             accel = math.nextafter(accel, inside * math.inf)
         return accel
 
+    def initial_state(self, scenario: Scenario) -> PlantState:
+        """The scenario's initial state; the engine as it was before t = 0 (on for an always-on engine)."""
+        before_on = scenario.engine_on_initial or self.pt.engine.decide(False, STEPS_FREE, False, False, self.dt)[0]
+        return PlantState(scenario.position_initial_m, scenario.speed_initial_mps, scenario.soc_initial, before_on)
+
+    def _split(self, demand: float, battery_cmd_kw: float, pe_max: float, pb_lo: float,
+               pb_hi: float) -> tuple[float, float]:  # fmt: skip
+        """(P_e, P_b) for the electric demand: the engine takes the balance of the battery command within its limits
+        (0 .. ``pe_max``, at least the rule's least power while on), the battery the rest within its own."""
+        pe_min = min(self.pt.engine.power_min_kw, pe_max)  # 0 when off
+        pe = min(max(demand - battery_cmd_kw, pe_min), pe_max)
+        pb = demand - pe
+        if pb > pb_hi:
+            pe = min(pe_max, demand - pb_hi)
+            pb = demand - pe
+        elif pb < pb_lo:
+            pe = max(0.0, demand - pb_lo)  # the least power while on yields where the battery cannot take it
+            pb = demand - pe
+        return pe, pb
+
     def step(
-        self, state: PlantState, accel_cmd: float, battery_cmd_kw: float, grade: float
+        self, state: PlantState, accel_cmd: float, battery_cmd_kw: float, grade: float, engine_on_cmd: bool = True
     ) -> tuple[PlantState, StepRecord]:
         """Apply the controller's acceleration and battery power for one step.
 
@@ -131,8 +161,11 @@ class Plant:
         lo, hi = self.accel_bounds(v, grade)
         accel = min(max(accel_cmd, lo), hi)
         pb_lo, pb_hi = self.battery.power_bounds_kw(state.soc, self.dt)
-        supply_max = self.pe_max + pb_hi
         demand = self.electric_demand_kw(accel, v, grade)
+        on, started, forced = pt.engine.decide(state.engine_on, state.engine_steps, engine_on_cmd, demand > pb_hi,
+                                               self.dt)  # fmt: skip
+        pe_max = self.pe_max if on else 0.0
+        supply_max = pe_max + pb_hi
         cut = False
         if demand > supply_max:
             asked = accel
@@ -140,14 +173,7 @@ class Plant:
             demand = self.electric_demand_kw(accel, v, grade)
             # a plan at the supply's edge overshoots it by rounding: that is not a cut the controller sees
             cut = asked - accel > ACCEL_CUT_REPORTED_MPS2
-        pe = min(max(demand - battery_cmd_kw, 0.0), self.pe_max)
-        pb = demand - pe
-        if pb > pb_hi:
-            pe = min(self.pe_max, demand - pb_hi)
-            pb = demand - pe
-        elif pb < pb_lo:
-            pe = max(0.0, demand - pb_lo)
-            pb = demand - pe
+        pe, pb = self._split(demand, battery_cmd_kw, pe_max, pb_lo, pb_hi)
         wheel = self.wheel_power_kw(accel, v, grade)
         request = pt.shaft_request_kw(wheel)
         # the brake blending's friction share and what the motor's envelope cannot take are already off
@@ -168,17 +194,27 @@ class Plant:
             battery_power_kw=pb,
             brake_power_kw=min(brake, 0.0),
             battery_current_a=current,
-            fuel_rate_gps=float(self.genset.fuel_gps(pe)),
-            engine_speed_radps=w_e,
-            engine_torque_nm=tau_e,
+            fuel_rate_gps=float(self.genset.fuel_gps(pe)) if on else 0.0,
+            engine_speed_radps=w_e if on else 0.0,
+            engine_torque_nm=tau_e if on else 0.0,
             accel_cut=cut,
+            engine_on=on,
+            engine_start=started,
+            engine_forced_start=forced,
+            start_fuel_g=pt.engine.start_fuel_g if started else 0.0,
         )
-        nxt = PlantState(
+        return self._next(state, accel, current, on), record
+
+    def _next(self, state: PlantState, accel: float, current: float, on: bool) -> PlantState:
+        """The state after one step (Euler kinematics, the exact SOC update, the engine's state and its age)."""
+        v = state.speed_mps
+        return PlantState(
             position_m=state.position_m + self.dt * v,
             speed_mps=max(0.0, v + self.dt * accel),
             soc=next_soc(self.battery, state.soc, current, self.dt),
+            engine_on=on,
+            engine_steps=state.engine_steps + 1 if on == state.engine_on else 1,
         )
-        return nxt, record
 
 
 def is_finite_record(record: StepRecord) -> bool:

@@ -22,7 +22,7 @@ from pareto_shev.control.interface import Controller, observation_at
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.model.plant import Plant
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.provenance import versions
@@ -105,7 +105,7 @@ def _loop(scenario: Scenario, cyc: Cycle, policy: WeightPolicy, ctrl: Controller
     n_steps = cyc.steps
     n = scenario.controller.horizon_steps
     recorder = TrajectoryRecorder(n_steps)
-    state = PlantState(scenario.position_initial_m, scenario.speed_initial_mps, scenario.soc_initial)
+    state = plant.initial_state(scenario)
     ref_pos = cyc.ref_position_m
     error: str | None = None
     for t in range(n_steps + 1):
@@ -119,7 +119,8 @@ def _loop(scenario: Scenario, cyc: Cycle, policy: WeightPolicy, ctrl: Controller
             ctrl.set_weights(weights)
         decision = ctrl.step(obs)
         try:
-            state, rec = plant.step(state, decision.accel_mps2, decision.battery_power_kw, float(cyc.grade[t]))
+            state, rec = plant.step(state, decision.accel_mps2, decision.battery_power_kw, float(cyc.grade[t]),
+                                    decision.engine_on)  # fmt: skip
         except (ValueError, ArithmeticError) as exc:  # a physics failure ends the run, recorded
             error = f"plant failed at t={t}: {exc}"
             recorder.end(t, "plant_error")

@@ -107,6 +107,8 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     trace = SpeedTrace("run", dt, speeds, np.nan_to_num(grade), None)  # type: ignore[arg-type]
     soc0, soc_t = float(trajectory["soc"].iloc[0]), float(trajectory["soc"].iloc[-1])
     fuel = float(np.sum(trajectory["fuel_rate_gps"].to_numpy()[:-1]) * dt)
+    if "start_fuel_g" in trajectory:  # the engine's starts (older stored trajectories have none)
+        fuel += float(np.nansum(trajectory["start_fuel_g"].to_numpy(float)[:-1]))
     demand = check_drivable(scenario, trace)
     pt = powertrain_of(scenario)
     fuel_bound = len(demand) * dt * float(pt.genset.fuel_gps(pt.genset.power_max_kw))

@@ -21,6 +21,19 @@ CURRENT_LIMIT_FRACTION = 0.999
 """A step counts as 'at the current limit' when |I_b| >= this fraction of the limit."""
 
 
+def engine_use(traj: pd.DataFrame, dt_s: float, distance_m: float) -> dict[str, float]:
+    """How the run used its engine: starts (and those the plant forced), time on, starts per km, start fuel."""
+    inputs = traj.iloc[:-1]
+    starts = int(inputs["engine_start"].fillna(False).sum())
+    return {
+        "engine_starts": starts,
+        "engine_forced_starts": int(inputs["engine_forced_start"].fillna(False).sum()),
+        "engine_on_s": float(inputs["engine_on"].fillna(False).sum()) * dt_s,
+        "engine_starts_per_km": starts / max(distance_m / 1000.0, 1e-9),
+        "start_fuel_g": float(np.sum(inputs["start_fuel_g"].to_numpy(float))),
+    }
+
+
 def objectives(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     """J_m (with its tracking and effort parts), J_f, J_b, J1 and J2 of a trajectory."""
     c = scenario.controller
@@ -69,11 +82,13 @@ def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: s
     out: dict[str, Any] = {"cycle": cycle_name, "steps": int(len(inputs))}
     out.update(objectives(traj, scenario))
     distance_m = float(traj["position_m"].iloc[-1] - traj["position_m"].iloc[0])
-    fuel_g = float(np.sum(inputs["fuel_rate_gps"]) * c.dt_s)
+    use = engine_use(traj, c.dt_s, distance_m)
+    fuel_g = float(np.sum(inputs["fuel_rate_gps"]) * c.dt_s) + use["start_fuel_g"]
     battery_kj = batt.chemical_energy_kj(traj["soc"].to_numpy(float), current, c.dt_s)
     out.update(
         {
             "fuel_g": fuel_g,
+            **use,
             "battery_energy_used_kj": battery_kj,
             "fuel_corrected_g": fuel_g + soc_correction_factor_g_per_kj(scenario) * battery_kj,
             "distance_m": distance_m,

@@ -19,13 +19,14 @@ TRAJECTORY_COLUMNS = (
     "battery_current_a", "soc", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
     "alpha1", "alpha2", "alpha3", "solve_time_s", "solver_status",
     "wheel_power_kw", "motor_power_kw", "accel_cmd_mps2", "grade", "sqp_iterations",
-    "fallback", "accel_cut",
+    "fallback", "accel_cut", "engine_on", "engine_start", "engine_forced_start", "start_fuel_g",
 )  # fmt: skip
 
 PLANT_RECORD_COLUMNS = (
     "accel_mps2", "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
     "battery_current_a", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
-    "wheel_power_kw", "motor_power_kw", "accel_cut",
+    "wheel_power_kw", "motor_power_kw", "accel_cut", "engine_on", "engine_start", "engine_forced_start",
+    "start_fuel_g",
 )  # fmt: skip
 """Trajectory columns copied from the plant's StepRecord of the same name."""
 
@@ -41,7 +42,7 @@ def trajectory_frame(rows: np.ndarray, statuses: list[str]) -> pd.DataFrame:
     """The trajectory table from its numeric rows (``TRAJECTORY_COLUMNS`` order) and solver statuses."""
     traj = pd.DataFrame(rows, columns=list(TRAJECTORY_COLUMNS))
     traj["solver_status"] = statuses[: len(traj)]
-    for name in ("fallback", "accel_cut"):
+    for name in ("fallback", "accel_cut", "engine_on", "engine_start", "engine_forced_start"):
         traj[name] = traj[name].map(lambda x: bool(x) if not math.isnan(x) else pd.NA).astype("boolean")
     traj["sqp_iterations"] = traj["sqp_iterations"].astype("Int64")
     return traj

@@ -28,7 +28,13 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("J_b", "-", "paper's J_b = sum P (SOC - SOC_r)^2"),
     SummaryField("J1", "-", "P1's first objective, J_m"),
     SummaryField("J2", "-", "P1's second objective, J_f + J_b"),
-    SummaryField("fuel_g", "g", "fuel burned"),
+    SummaryField("fuel_g", "g", "fuel burned, the engine's starts included"),
+    SummaryField("engine_starts", "-", "engine starts (an always-on engine: 0)"),
+    SummaryField("engine_forced_starts", "-", "starts the plant made that the controller did not ask for or its "
+                 "minimum off time would have blocked (the battery alone could not supply the step)"),
+    SummaryField("engine_on_s", "s", "time the engine ran"),
+    SummaryField("engine_starts_per_km", "1/km", "engine starts per km driven"),
+    SummaryField("start_fuel_g", "g", "fuel of the starts (in fuel_g)"),
     SummaryField("battery_energy_used_kj", "kJ", "net chemical energy drawn: (SOC0 - SOC_T) Q_b V_oc with a "
                  "constant OCV, sum V_oc(SOC) I_b dt with OCV(SOC)"),
     SummaryField("fuel_corrected_g", "g", "fuel + alpha x battery_energy_used_kj (SAE J1711-style, losses ignored)"),
@@ -81,7 +87,8 @@ RESULT_KPIS = (
     "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "friction_forced_kj",
     "accel_reversals_forced", "recovery_steps", "glide_reversals_per_km", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
-    "audit_flags", "wheel_braking_kj",
+    "audit_flags", "wheel_braking_kj", "engine_starts", "engine_forced_starts", "engine_on_s", "engine_starts_per_km",
+    "start_fuel_g",
 )  # fmt: skip
 """The summary fields a results table carries per run, in column order."""
 

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 TEXT_COLUMNS = ("solver_status",)
-FLAG_COLUMNS = ("fallback", "accel_cut")
+FLAG_COLUMNS = ("fallback", "accel_cut", "engine_on")
 
 
 def to_npz_bytes(trajectory: pd.DataFrame, columns: tuple[str, ...]) -> bytes:

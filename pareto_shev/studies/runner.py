@@ -31,7 +31,7 @@ COMPACT_COLUMNS = (
     "time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "accel_mps2",
     "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
     "battery_current_a", "soc", "fuel_rate_gps", "alpha1", "alpha2", "alpha3", "solve_time_s",
-    "solver_status", "fallback",
+    "solver_status", "fallback", "engine_on", "start_fuel_g",
 )  # fmt: skip
 """Trajectory columns stored per run of a study."""
 

@@ -1,0 +1,64 @@
+"""The plant with an engine that may switch off (``model.engine_rules``): starts, their fuel, forced starts."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.model.plant import Plant
+from pareto_shev.simulation.evaluation import run as run_loop
+
+SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
+                                controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+
+
+def test_off_when_asked_and_the_battery_can_supply_forced_on_when_it_cannot():
+    plant = Plant(SC)
+    state = plant.initial_state(SC)
+    assert not state.engine_on  # e_{-1} = off
+    state, rec = plant.step(state, 0.2, 5.0, 0.0, engine_on_cmd=False)
+    assert not rec.engine_on and rec.fuel_rate_gps == 0.0 and rec.engine_power_kw == 0.0 and rec.start_fuel_g == 0.0
+    assert rec.battery_power_kw == pytest.approx(plant.electric_demand_kw(rec.accel_mps2, 0.0, 0.0), rel=1e-12)
+    # 2.5 m/s^2 at 15 m/s asks more than the battery's ~37 kW: the engine starts although the controller said off
+    state = dataclasses.replace(state, speed_mps=15.0)
+    state, rec = plant.step(state, 2.5, 0.0, 0.0, engine_on_cmd=False)
+    assert rec.engine_on and rec.engine_start and rec.engine_forced_start and rec.start_fuel_g == 1.3
+    state, rec = plant.step(state, 0.0, 0.0, 0.0, engine_on_cmd=True)
+    assert rec.engine_on and not rec.engine_start and rec.start_fuel_g == 0.0  # running on: no second start
+
+
+def test_an_always_on_controller_on_a_start_stop_powertrain_pays_one_start():
+    res = run_loop(SC.replace(duration_s=120), energy_kpi=False)
+    s, traj = res.summary, res.trajectory
+    assert s["engine_starts"] == 1 and s["engine_forced_starts"] == 0 and s["start_fuel_g"] == pytest.approx(1.3)
+    assert s["engine_on_s"] == 120.0 and bool(traj.engine_start.iloc[0])
+    rate = traj.fuel_rate_gps.to_numpy()[:-1] * SC.controller.dt_s
+    assert s["fuel_g"] == pytest.approx(float(np.sum(rate)) + 1.3, rel=0, abs=1e-12)  # the fuel balance, starts in
+    warm = run_loop(SC.replace(duration_s=120, engine_on_initial=True), energy_kpi=False).summary
+    assert warm["engine_starts"] == 0 and warm["fuel_g"] == pytest.approx(s["fuel_g"] - 1.3, abs=1e-9)
+
+
+def test_an_always_on_powertrain_never_starts_or_stops():
+    res = run_loop(default_scenario().replace(duration_s=60), energy_kpi=False)
+    traj = res.trajectory.iloc[:-1]
+    assert traj.engine_on.all() and not traj.engine_start.any() and res.summary["start_fuel_g"] == 0.0
+
+
+def test_the_baselines_switch_the_engine_off_on_a_start_stop_powertrain():
+    """The DP driven on the plant reproduces its own prediction; the thermostat stops the engine above its band."""
+    from pareto_shev.baselines.dp import solve_dp
+    from pareto_shev.baselines.drive import trace_from_cycle
+    from pareto_shev.baselines.rules import Thermostat
+    from pareto_shev.control.dp import DpSettings
+
+    sc = SC.replace(duration_s=300)
+    trace = trace_from_cycle(sc)
+    dp = solve_dp(sc, trace, DpSettings(soc_points=501, engine_points=61, soc_final=0.6))
+    assert dp.summary["fuel_g"] == pytest.approx(dp.summary["dp_predicted_fuel_g"], rel=5e-3)
+    assert 1 <= dp.summary["engine_starts"] and dp.summary["engine_on_s"] < 300.0
+    thermo = Thermostat(soc_low=0.55, soc_high=0.58).run(sc, trace)
+    off = ~thermo.trajectory.engine_on.iloc[:-1].to_numpy(bool)
+    assert off.any() and (thermo.trajectory.fuel_rate_gps.iloc[:-1].to_numpy()[off] == 0.0).all()
