@@ -62,8 +62,9 @@ def main() -> None:
                 times[which].append(one(getattr(args, which), case, args.cycle)["median_s"])
         med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
         rounds = ", ".join(f"{o * 1e3:.3f}/{n * 1e3:.3f}" for o, n in zip(times["old"], times["new"]))
+        ratio = med["new"] / med["old"]
         print(f"{case} on {args.cycle}: per-step median old/new by round [ms]: {rounds}; "
-              f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {med['new'] / med['old']:.3f}")
+              f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {ratio:.3f}")
 
 
 if __name__ == "__main__":
