@@ -111,14 +111,43 @@ def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarra
     return np.where(pb_raw <= hi + 1e-12, cost, INFEASIBLE_G), pb
 
 
+def _check_rule(pt: Powertrain) -> None:
+    for field in ("min_on_s", "min_off_s"):
+        if getattr(pt.engine, field) > 0:
+            raise ConfigError(f"genset.start_stop.{field}: minimum times are not in the DP yet; got "
+                              f"{getattr(pt.engine, field)!r} s (set it to 0)")  # fmt: skip
+
+
 def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
                        engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
-    """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid."""
+    """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid; compiled
+    (``control.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` to the last bit."""
+    from pareto_shev.control import engine_dp_kernels as kernels  # numba: imported when a DP runs
+
+    _check_rule(pt)
+    started = time.perf_counter()
+    b, dt = pt.battery, scenario.controller.dt_s
+    engine = np.linspace(pt.engine.power_min_kw, pt.genset.power_max_kw, engine_points)
+    fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float) * dt
+    lo, hi = (np.asarray(x, dtype=float) for x in b.power_bounds_kw_vec(grid, dt))
+    v = np.asarray(b.ocv_v(grid), dtype=float) * np.ones(grid.size)
+    r_dis = np.asarray(b.resistance_ohm(grid, np.ones(grid.size)), dtype=float) * np.ones(grid.size)
+    r_chg = np.asarray(b.resistance_ohm(grid, -np.ones(grid.size)), dtype=float) * np.ones(grid.size)
+    n = len(demand_kw)
+    ctg = np.empty((2, n + 1, grid.size))
+    ctg[:, n] = terminal
+    step = float(grid[1] - grid[0]) if grid.size > 1 else 1.0
+    kernels.engine_backward(grid, step, np.asarray(demand_kw, dtype=float), engine, fuel, lo, hi, v, r_dis, r_chg,
+                            dt, b.capacity_c, float(pt.engine.start_fuel_g), ctg[OFF], ctg[ON])  # fmt: skip
+    before = ON if scenario.engine_on_initial else OFF
+    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before)
+
+
+def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
+                             engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
+    """:func:`engine_dp_backward` in numpy (the reference of the compiled pass)."""
+    _check_rule(pt)
     rule, dt = pt.engine, scenario.controller.dt_s
-    for field in ("min_on_s", "min_off_s"):
-        if getattr(rule, field) > 0:
-            raise ConfigError(f"genset.start_stop.{field}: minimum times are not in the DP yet; got "
-                              f"{getattr(rule, field)!r} s (set it to 0)")  # fmt: skip
     started = time.perf_counter()
     b = pt.battery
     engine = np.linspace(rule.power_min_kw, pt.genset.power_max_kw, engine_points)

@@ -78,3 +78,26 @@ def test_minimum_times_are_refused_by_the_dp_not_ignored(tmp_path):
     sc = edited(tmp_path, "min_on_s = 0.0", "min_on_s = 5.0")
     with pytest.raises(ConfigError, match="genset.start_stop.min_on_s: minimum times are not in the DP yet"):
         dp_backward(sc, np.array([10.0, 20.0]), DpSettings(soc_final=0.6))
+
+
+@pytest.mark.parametrize("powertrain", ["ddp_shev_start_stop", "paper_start_stop"])
+def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path):
+    from pareto_shev.control.dp import PENALTY_G_PER_SOC
+    from pareto_shev.control.engine_dp import engine_dp_backward, engine_dp_backward_numpy
+    from pareto_shev.model.powertrain_file import shipped_path
+
+    sc = SC
+    if powertrain == "paper_start_stop":  # the paper's constant battery and affine genset, with start-stop
+        text = shipped_path("paper").read_text().replace("\n[battery]\n", "\n[genset.start_stop]\nstart_fuel_g = 0.7"
+                                                          "\n\n[battery]\n", 1)  # fmt: skip
+        (tmp_path / "p.toml").write_text(text)
+        sc = default_scenario().replace(powertrain=str(tmp_path / "p.toml"), controller=dataclasses.replace(
+            default_scenario().controller, power_balance="physical"))  # fmt: skip
+    pt = powertrain_of(sc)
+    rng = np.random.default_rng(3)
+    demand = rng.uniform(-30.0, 70.0, 120)
+    grid = np.linspace(pt.battery.soc_min, pt.battery.soc_max, 301)
+    terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - sc.soc_initial) - 0.01)
+    fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+    ref = engine_dp_backward_numpy(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+    np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
