@@ -78,9 +78,21 @@ def answer_table(g: FrontView) -> pd.DataFrame:
             "DP gap [%]": r.get("dp_gap_pct", np.nan),
             "final SOC": r.soc_final,
             "audit flags": flags_of(r) or "clean",
+            **_engine_cells(g, r),
             "run_id": r.run_id,
         })  # fmt: skip
     return pd.DataFrame(rows)
+
+
+def _engine_cells(g: FrontView, r: pd.Series) -> dict[str, float]:
+    """How a run used its engine, where any run of the group started it (an always-on engine: nothing to say)."""
+    starts = pd.to_numeric(g.ok.get("engine_starts", pd.Series(dtype=float)), errors="coerce")
+    if not (starts > 0).any():
+        return {}
+    on = r.get("engine_on_s", np.nan)
+    duration = r.get("steps", np.nan)
+    return {"engine starts per km": r.get("engine_starts_per_km", np.nan),
+            "engine on [% of time]": 100.0 * on / duration if duration else np.nan}  # fmt: skip
 
 
 def answer_sentences(g: FrontView) -> str:
@@ -124,9 +136,23 @@ def _tracking_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
     text = (f" The best-tracking of those runs, {weights_text(t)} at RMS {t.rms_speed_error_mps:.3f} m/s, uses "
             f"{extra:.1f} g ({100 * extra / p.fuel_equivalent_g:.2f} %) more")  # fmt: skip
     if np.isfinite(trace):
-        text += f": {trace:.1f} g for its closer driving (the DP optimum on each trace) and {extra - trace:.1f} g " \
-                "more energy-management loss"
+        text += ": " + _split_words(trace, extra - trace)
     return text + "."
+
+
+def _split_words(driving_g: float, management_g: float) -> str:
+    """The split of an extra fuel into driving style and energy management in words, never as a negative cost:
+    a part that is negative says which run does better at it."""
+    if driving_g >= 0:
+        drive = f"{driving_g:.1f} g for its closer driving (the DP optimum on each trace)"
+    else:
+        drive = (f"its closer driving is itself the more economical by {-driving_g:.1f} g (the DP optimum on its "
+                 "trace is lower)")  # fmt: skip
+    if management_g >= 0:
+        manage = f"{management_g:.1f} g more energy-management loss"
+    else:
+        manage = f"its energy management is {-management_g:.1f} g better than the pick's"
+    return f"{drive}, and {manage}"
 
 
 def flagged_table(g: FrontView) -> pd.DataFrame:

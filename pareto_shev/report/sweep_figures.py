@@ -72,15 +72,41 @@ def front_figure(g: FrontView, path: Path, schedule: dict[str, Any] | None) -> N
     write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))
 
 
+PHYSICAL_COLUMNS_MAX = 3
+"""Panels per row of the physical-plane figure: one row per cycle, at most this many groups side by side."""
+
+
+def physical_rows(groups: list[FrontView]) -> list[list[FrontView]]:
+    """The physical figure's panels: one row per cycle (in the order the cycles first appear), its groups side by
+    side, wrapped after ``PHYSICAL_COLUMNS_MAX`` (four groups of two sets on two cycles: two rows of two, readable,
+    instead of one row of four)."""
+    by_cycle: dict[str, list[FrontView]] = {}
+    for g in groups:
+        by_cycle.setdefault(g.key.partition(":")[2], []).append(g)
+    rows = []
+    for members in by_cycle.values():
+        rows += [members[i : i + PHYSICAL_COLUMNS_MAX] for i in range(0, len(members), PHYSICAL_COLUMNS_MAX)]
+    return rows
+
+
 def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
     """Every group's admissible runs in the physical plane (RMS speed error, equivalent fuel), side by side, with
     the pick and its tracking bound (``picks``: group key -> (pick, bound)). False when no run has the KPI."""
     shown = [g for g in groups if "fuel_equivalent_g" in g.ok and g.ok.fuel_equivalent_g.notna().any()]
     if not shown:
         return False
-    fig = Figure(figsize=(5.5 * len(shown), 4.2))
-    axes = np.atleast_1d(fig.subplots(1, len(shown)))
-    for ax, g in zip(axes, shown):
+    rows = physical_rows(shown)
+    ncols = max(len(r) for r in rows)
+    fig = Figure(figsize=(5.5 * ncols, 4.2 * len(rows)))
+    grid = np.atleast_2d(fig.subplots(len(rows), ncols, squeeze=False))
+    placed = []
+    for r, row in enumerate(rows):
+        for c in range(ncols):
+            if c < len(row):
+                placed.append((grid[r, c], row[c]))
+            else:
+                grid[r, c].set_visible(False)
+    for ax, g in placed:
         ok = g.ok[g.ok.fuel_equivalent_g.notna()]
         flags = ok.get("audit_flags", pd.Series("", index=ok.index)).fillna("").astype(str) != ""
         ax.scatter(ok.rms_speed_error_mps[~flags], ok.fuel_equivalent_g[~flags], s=22, c="C0", label="clean runs")

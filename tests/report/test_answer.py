@@ -20,6 +20,19 @@ def test_tracking_cost_is_split_into_trace_and_energy_management():
     assert "1.0 g for its closer driving" in text and "7.0 g more energy-management loss" in text
 
 
+def test_a_negative_part_of_the_split_says_who_does_better_never_a_negative_cost():
+    # the best tracker's trace is 2.5 g cheaper at DP, but it loses 10.5 g in energy management: 8.0 g in all
+    pool = pd.DataFrame([_run("a", 0.9, 0.06, 310.0, 297.5), _run("b", 0.05, 0.12, 302.0, 300.0)])
+    text = _tracking_sentence(pool, pool.iloc[1])
+    assert "its closer driving is itself the more economical by 2.5 g" in text and "10.5 g more energy-man" in text
+    assert "-2.5" not in text
+    # and the other way round: a dearer trace, managed better
+    pool = pd.DataFrame([_run("a", 0.9, 0.06, 310.0, 311.0), _run("b", 0.05, 0.12, 302.0, 300.0)])
+    text = _tracking_sentence(pool, pool.iloc[1])
+    assert "11.0 g for its closer driving" in text and "its energy management is 3.0 g better" in text
+    assert "-3.0" not in text
+
+
 def test_tracking_cost_when_the_pick_tracks_best():
     pool = pd.DataFrame([_run("a", 0.9, 0.06, 300.0, 299.0), _run("b", 0.05, 0.12, 302.0, 300.0)])
     assert "tracking closer costs nothing here" in _tracking_sentence(pool, pool.iloc[0])
@@ -38,3 +51,31 @@ def test_answer_says_when_the_pick_pulses_and_glides():
     assert text.startswith("Pick (0.05, 0.95, 0.00):") and "pulses and glides at cruise (4.2 times per km" in text
     rows["glide_reversals_per_km"] = [0.0, 0.5]
     assert "glides" not in answer_sentences(g)
+
+
+def test_the_physical_figure_has_one_row_per_cycle():
+    from types import SimpleNamespace
+
+    from pareto_shev.report.sweep_figures import physical_rows
+
+    groups = [SimpleNamespace(key=k) for k in ("0:udds", "0:wltc3b", "1:udds", "1:wltc3b")]
+    rows = physical_rows(groups)
+    assert [[g.key for g in r] for r in rows] == [["0:udds", "1:udds"], ["0:wltc3b", "1:wltc3b"]]
+    many = [SimpleNamespace(key=f"{i}:udds") for i in range(5)]
+    assert [len(r) for r in physical_rows(many)] == [3, 2]
+
+
+def test_the_answer_table_shows_engine_use_only_where_an_engine_started():
+    from types import SimpleNamespace
+
+    from pareto_shev.report.answer import answer_table
+
+    rows = pd.DataFrame([_run("a", 0.9, 0.06, 310.0, 301.0), _run("b", 0.05, 0.12, 302.0, 300.0)])
+    rows["soc_final"], rows["audit_flags"], rows["dp_gap_pct"], rows["steps"], rows["J1"] = 0.5, None, 1.0, 1000, 1.0
+    rows["engine_starts"], rows["engine_starts_per_km"], rows["engine_on_s"] = 0, 0.0, 1000.0
+    g = SimpleNamespace(ok=rows, front=rows, knee=rows.iloc[0], objectives=("J1", "fuel_equivalent_g"))
+    assert "engine starts per km" not in answer_table(g).columns
+    rows["engine_starts"], rows["engine_starts_per_km"], rows["engine_on_s"] = [1, 3], [0.08, 0.25], [1000.0, 400.0]
+    table = answer_table(g)
+    pick = table[table.run == "pick"].iloc[0]
+    assert pick["engine starts per km"] == 0.25 and pick["engine on [% of time]"] == 40.0
