@@ -11,8 +11,9 @@ surplus). With V_k(s, e) the least fuel from step k at SOC s after state e::
     V_k(s, off) = min(off_k(s), on_k(s) + start_fuel_g)
 
 with the always-on DP's SOC grid, its linear interpolation of the cost-to-go, exact currents and terminal
-window (``control.dp``); the final engine state is free. Minimum on and off times are not modelled by this
-DP yet: a rule that sets them is refused here (one line naming the field) rather than solved as if it had none.
+window (``control.dp``); the final engine state is free. Minimum on and off times are timer states
+(:class:`EngineStates`: off for 1 .. m_off steps, on for 1 .. m_on steps), solved in numpy; without them
+the two states' pass is compiled (``control.engine_dp_kernels``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,9 @@ OFF, ON = 0, 1
 class EngineDpPolicy:
     """The cost-to-go of one backward pass with the engine state, and the policy it implies.
 
-    ``cost_to_go[e]`` is V_k(., e) for e = off, on: shape (2, T + 1, soc_points) [g].
+    ``cost_to_go[state]`` is V_k(., state) for the engine states of :class:`EngineStates` (off for 1 .. m_off
+    steps, then on for 1 .. m_on steps; with no minimum times one each: index 0 off, 1 on): shape
+    (m_off + m_on, T + 1, soc_points) [g].
     """
 
     scenario: Scenario
@@ -44,47 +47,63 @@ class EngineDpPolicy:
     solve_time_s: float
     pt: Powertrain
     engine_before: int
-    """e_{-1}: off, unless the scenario's ``engine_on_initial``."""
+    """The state before t = 0: off (free to start), unless the scenario's ``engine_on_initial`` (free to stop)."""
+    states: EngineStates | None = None
+
+    def __post_init__(self) -> None:
+        if self.states is None:
+            self.states = EngineStates(1, 1)
+        self._driving = self.engine_before
 
     def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
         """Optimal fuel from (t, SOC) to the end [g], the engine in its state before t = 0 (at t = 0) or off."""
-        state = self.engine_before if t == 0 else OFF
+        state = self.engine_before if t == 0 else self.states.off(self.states.m_off)
         return np.interp(soc, self.soc_grid, self.cost_to_go[state, t])
 
     def decide(self, t: int, soc: float, demand_kw: float, before: int) -> tuple[int, float, float, float]:
-        """(e_t, battery power [kW], engine power [kW], fuel of the step incl. a start [g]) at (t, SOC, e_{t-1})."""
-        pt, dt = self.pt, self.scenario.controller.dt_s
-        start = pt.engine.start_fuel_g if before == OFF else 0.0
+        """(state after step t, battery power [kW], engine power [kW], fuel of the step incl. a start [g]) at
+        (t, SOC, the engine's state before t)."""
+        pt, dt, st = self.pt, self.scenario.controller.dt_s, self.states
         fuel_on = np.asarray(pt.genset.fuel_gps(self.engine_grid), dtype=float) * dt
-        on_cost, on_pb = _row(pt, dt, soc, demand_kw, self.engine_grid, fuel_on, self.soc_grid,
-                              self.cost_to_go[ON, t + 1])  # fmt: skip
-        k = int(np.argmin(on_cost))
+        options = []  # (cost, next state, battery power, engine power, step fuel)
+        off_next, on_next, start_allowed, stop_allowed = st.moves(before)
         off_cost, off_pb = _row(pt, dt, soc, demand_kw, np.zeros(1), np.zeros(1), self.soc_grid,
-                                self.cost_to_go[OFF, t + 1])  # fmt: skip
-        if off_cost[0] <= on_cost[k] + start:
-            if off_cost[0] >= INFEASIBLE_G / 10:
-                raise ConfigError(f"dp: no feasible split at t = {t} (SOC {soc:.4f}): the trace or the terminal "
-                                  "window cannot be met")  # fmt: skip
-            return OFF, float(off_pb[0]), 0.0, 0.0
-        if on_cost[k] >= INFEASIBLE_G / 10:
+                                self.cost_to_go[st.off(1) if st.is_on(before) else off_next, t + 1])  # fmt: skip
+        if not st.is_on(before) or stop_allowed:
+            options.append((off_cost[0], st.off(1) if st.is_on(before) else off_next, off_pb[0], 0.0, 0.0))
+        target = st.on(1) if not st.is_on(before) else on_next
+        on_cost, on_pb = _row(pt, dt, soc, demand_kw, self.engine_grid, fuel_on, self.soc_grid,
+                              self.cost_to_go[target, t + 1])  # fmt: skip
+        k = int(np.argmin(on_cost))
+        start = pt.engine.start_fuel_g if not st.is_on(before) else 0.0
+        forced = not st.is_on(before) and off_cost[0] >= INFEASIBLE_G / 10
+        if st.is_on(before) or start_allowed or forced:
+            pe = float(self.engine_grid[k])
+            options.append((on_cost[k] + start, target, on_pb[k], pe, float(fuel_on[k]) + start))
+        cost, nxt, pb, pe, fuel = min(options, key=lambda o: o[0])
+        if cost >= INFEASIBLE_G / 10:
             raise ConfigError(f"dp: no feasible split at t = {t} (SOC {soc:.4f}): the trace or the terminal window "
                               "cannot be met")  # fmt: skip
-        return ON, float(on_pb[k]), float(self.engine_grid[k]), float(fuel_on[k]) + start
+        return nxt, float(pb), pe, fuel
 
     def command(self, t: int, soc: float, demand_kw: float, was_on: bool) -> tuple[float, bool]:
-        """(battery power [kW], engine on) at step t, SOC and the engine's last state (for driving a trace)."""
-        state, pb, _, _ = self.decide(t, soc, demand_kw, ON if was_on else OFF)
-        return pb, state == ON
+        """(battery power [kW], engine on) at step t, for driving a trace from t = 0 in order (the policy follows
+        the engine's state, and its age, along the drive)."""
+        if t == 0:
+            self._driving = self.engine_before
+        state, pb, _, _ = self.decide(t, soc, demand_kw, self._driving)
+        self._driving = state
+        return pb, self.states.is_on(state)
 
     def forward_detail(self, demand_kw: np.ndarray, soc_start: float) -> dict[str, float]:
         """Apply the policy from ``soc_start``: fuel (starts included) [g], final SOC, starts, engine-on steps."""
-        pt, dt = self.pt, self.scenario.controller.dt_s
+        pt, dt, st = self.pt, self.scenario.controller.dt_s, self.states
         q = pt.battery.capacity_c
         soc, fuel, before, starts, on_steps = soc_start, 0.0, self.engine_before, 0, 0
         for t, demand in enumerate(demand_kw):
             state, pb, _, step_fuel = self.decide(t, soc, float(demand), before)
-            starts += int(state == ON and before == OFF)
-            on_steps += int(state == ON)
+            starts += int(st.is_on(state) and not st.is_on(before))
+            on_steps += int(st.is_on(state))
             fuel += step_fuel
             soc -= pt.battery.current_a(pb, soc) * dt / q
             before = state
@@ -94,6 +113,40 @@ class EngineDpPolicy:
         """Apply the policy from ``soc_start`` over the demands: (fuel [g], final SOC)."""
         d = self.forward_detail(demand_kw, soc_start)
         return d["fuel_g"], d["soc_final"]
+
+
+@dataclass(frozen=True)
+class EngineStates:
+    """The DP's engine states: off for 1 .. m_off steps (index 0 .. m_off - 1), on for 1 .. m_on steps (then
+    m_off .. m_off + m_on - 1); the last age of each is "held long enough" (and stays so)."""
+
+    m_off: int
+    m_on: int
+
+    @classmethod
+    def of(cls, rule, dt_s: float) -> EngineStates:
+        return cls(max(1, rule.min_off_steps(dt_s)), max(1, rule.min_on_steps(dt_s)))
+
+    @property
+    def count(self) -> int:
+        return self.m_off + self.m_on
+
+    def off(self, age: int) -> int:
+        return min(age, self.m_off) - 1
+
+    def on(self, age: int) -> int:
+        return self.m_off + min(age, self.m_on) - 1
+
+    def is_on(self, state: int) -> bool:
+        return state >= self.m_off
+
+    def moves(self, state: int) -> tuple[int, int, bool, bool]:
+        """(the next off state if it stays off, the next on state if it stays on, may it start, may it stop)."""
+        if self.is_on(state):
+            age = state - self.m_off + 1
+            return self.off(1), self.on(age + 1), False, age >= self.m_on
+        age = state + 1
+        return self.off(age + 1), self.on(1), age >= self.m_off, False
 
 
 INFEASIBLE_G = 1e9
@@ -111,20 +164,14 @@ def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarra
     return np.where(pb_raw <= hi + 1e-12, cost, INFEASIBLE_G), pb
 
 
-def _check_rule(pt: Powertrain) -> None:
-    for field in ("min_on_s", "min_off_s"):
-        if getattr(pt.engine, field) > 0:
-            raise ConfigError(f"genset.start_stop.{field}: minimum times are not in the DP yet; got "
-                              f"{getattr(pt.engine, field)!r} s (set it to 0)")  # fmt: skip
-
-
 def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
                        engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
     """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid; compiled
     (``control.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` to the last bit."""
     from pareto_shev.control import engine_dp_kernels as kernels  # numba: imported when a DP runs
 
-    _check_rule(pt)
+    if EngineStates.of(pt.engine, scenario.controller.dt_s).count > 2:
+        return engine_dp_backward_timed(scenario, pt, demand_kw, grid, engine_points, terminal, target)
     started = time.perf_counter()
     b, dt = pt.battery, scenario.controller.dt_s
     engine = np.linspace(pt.engine.power_min_kw, pt.genset.power_max_kw, engine_points)
@@ -145,8 +192,7 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
 
 def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
                              engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
-    """:func:`engine_dp_backward` in numpy (the reference of the compiled pass)."""
-    _check_rule(pt)
+    """:func:`engine_dp_backward` in numpy (the reference of the compiled pass; no minimum times)."""
     rule, dt = pt.engine, scenario.controller.dt_s
     started = time.perf_counter()
     b = pt.battery
@@ -173,3 +219,54 @@ def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.n
         ctg[OFF, k] = np.minimum(np.minimum(off, on + rule.start_fuel_g), INFEASIBLE_G)
     before = ON if scenario.engine_on_initial else OFF
     return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before)
+
+
+def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
+                             engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
+    """The backward pass with minimum on and off times as timer states (:class:`EngineStates`), in numpy.
+
+    A stopped engine younger than its minimum off time starts only where the battery alone cannot supply the
+    step (a forced start, as the plant makes it); a running one younger than its minimum on time cannot stop.
+    """
+    rule, dt = pt.engine, scenario.controller.dt_s
+    st = EngineStates.of(rule, dt)
+    started = time.perf_counter()
+    b, q = pt.battery, pt.battery.capacity_c
+    engine = np.linspace(rule.power_min_kw, pt.genset.power_max_kw, engine_points)
+    fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float)[None, :] * dt
+    lo, hi = b.power_bounds_kw_vec(grid, dt)
+    lo, hi = lo[:, None], hi[:, None]
+    n = len(demand_kw)
+    ctg = np.empty((st.count, n + 1, grid.size))
+    ctg[:, n] = terminal
+    soc_col = grid[:, None]
+    for k in range(n - 1, -1, -1):
+        d = float(demand_kw[k])
+        pb_raw = d - engine[None, :]
+        pb = np.minimum(np.maximum(pb_raw, lo), hi)
+        soc_next = soc_col - b.current_a(pb, np.broadcast_to(soc_col, pb.shape)) * dt / q
+        feasible = pb_raw <= hi + 1e-12
+        on_to = {}  # cost of running this step into each on state
+        for a in range(1, st.m_on + 1):
+            cost = fuel + np.interp(soc_next.ravel(), grid, ctg[st.on(a), k + 1]).reshape(soc_next.shape)
+            on_to[a] = np.where(feasible, cost, INFEASIBLE_G).min(axis=1)
+        pb0 = np.minimum(np.maximum(d, lo[:, 0]), hi[:, 0])
+        soc0 = grid - b.current_a(pb0, grid) * dt / q
+        can_off = d <= hi[:, 0] + 1e-12
+        off_to = {a: np.where(can_off, np.interp(soc0, grid, ctg[st.off(a), k + 1]), INFEASIBLE_G)
+                  for a in range(1, st.m_off + 1)}  # fmt: skip
+        for state in range(st.count):
+            off_next, on_next, may_start, may_stop = st.moves(state)
+            if st.is_on(state):
+                age = state - st.m_off + 1
+                value = on_to[min(age + 1, st.m_on)]
+                if may_stop:
+                    value = np.minimum(value, off_to[1])
+            else:
+                age = state + 1
+                stay = off_to[min(age + 1, st.m_off)]
+                start = on_to[1] + rule.start_fuel_g
+                value = np.minimum(stay, start) if may_start else np.where(can_off, stay, start)  # forced
+            ctg[state, k] = np.minimum(value, INFEASIBLE_G)
+    before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
+    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, st)

@@ -10,7 +10,6 @@ import pytest
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
-from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import powertrain_of
 
 SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
@@ -74,10 +73,46 @@ def test_a_start_costs_its_fuel_and_staying_on_can_be_cheaper(tmp_path):
     assert detail["engine_starts"] == 2 and detail["engine_on_s"] == 2.0
 
 
-def test_minimum_times_are_refused_by_the_dp_not_ignored(tmp_path):
-    sc = edited(tmp_path, "min_on_s = 0.0", "min_on_s = 5.0")
-    with pytest.raises(ConfigError, match="genset.start_stop.min_on_s: minimum times are not in the DP yet"):
-        dp_backward(sc, np.array([10.0, 20.0]), DpSettings(soc_final=0.6))
+def brute_force_timed(sc, demand, engine_grid, min_on, min_off):
+    """As :func:`brute_force`, with minimum times in steps: a running engine younger than ``min_on`` cannot stop; a
+    stopped one younger than ``min_off`` starts only where the battery alone cannot supply the step (forced)."""
+    pt, dt = powertrain_of(sc), sc.controller.dt_s
+    b, start = pt.battery, pt.engine.start_fuel_g
+    best = np.inf
+    for seq in itertools.product([None, *engine_grid], repeat=len(demand)):
+        soc, fuel, on, age, ok = sc.soc_initial, 0.0, False, 10**6, True
+        for d, p in zip(demand, seq):
+            lo, hi = b.power_bounds_kw(soc, dt)
+            want_on = p is not None
+            if on and not want_on and age < min_on:
+                ok = False
+            if not on and want_on and age < min_off and d <= hi + 1e-12:
+                ok = False
+            pe = 0.0 if p is None else p
+            if not ok or d - pe > hi + 1e-12:
+                ok = False
+                break
+            pb = min(max(d - pe, lo), hi)
+            if want_on:
+                fuel += float(pt.genset.fuel_gps(p)) * dt + (0.0 if on else start)
+            soc -= b.current_a(pb, soc) * dt / b.capacity_c
+            age = age + 1 if want_on == on else 1
+            on = want_on
+        if ok and b.soc_min <= soc <= b.soc_max:
+            best = min(best, fuel)
+    return best
+
+
+@pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (2.0, 3.0)])
+def test_minimum_times_as_timer_states_find_the_brute_force_optimum(tmp_path, min_on_s, min_off_s):
+    sc = edited(tmp_path, "min_on_s = 0.0\nmin_off_s = 0.0", f"min_on_s = {min_on_s}\nmin_off_s = {min_off_s}")
+    settings = DpSettings(soc_points=4001, engine_points=5, soc_final=0.6, soc_final_tolerance=0.3)
+    for demand in ([80.0, 10.0, 10.0, 80.0, 5.0], [5.0, 60.0, 0.0, 60.0, -10.0]):
+        demand = np.array(demand)
+        policy = dp_backward(sc, demand, settings)
+        fuel, _ = policy.forward(demand, sc.soc_initial)
+        expected = brute_force_timed(sc, demand, policy.engine_grid, int(min_on_s), int(min_off_s))
+        assert fuel == pytest.approx(expected, rel=1e-6, abs=1e-6), demand
 
 
 @pytest.mark.parametrize("powertrain", ["ddp_shev_start_stop", "paper_start_stop"])
