@@ -376,21 +376,36 @@ def nlp_check(
     timing = ps.warm_ipopt_times(sc, times)
     for g in gaps:
         grams = "" if np.isnan(g.gap_g) else f" ({g.gap_g:.2e} g)"
-        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  gap {g.relative_gap:9.2e}{grams}  "
+        gap = f"gap {g.relative_gap:9.2e}{grams}" if g.converged else "gap   stalled"
+        source = "" if g.optimum_source == "ipopt" else f"  optimum from the {g.optimum_source}"
+        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}  "
                    f"u {g.accel_applied:+.3f} (IPOPT {g.accel_optimal:+.3f}) m/s^2  "
-                   f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW")  # fmt: skip
+                   f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW  IPOPT: {g.status}{source}")
     ours = np.median([t[1] for t in timing])
     ipopt = np.median([t[2] for t in timing])
-    worst = max(g.relative_gap for g in gaps)
-    grams = [g.gap_g for g in gaps if not np.isnan(g.gap_g)]
+    typer.echo(_gap_summary(gaps) + f"; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
+               f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)")  # fmt: skip
+
+
+def _gap_summary(gaps: list) -> str:
+    """The largest gap over the states where IPOPT converged, and how many it did not (no gap is claimed there)."""
+    import numpy as np
+
+    converged = [g for g in gaps if g.converged]
+    stalled = len(gaps) - len(converged)
+    if not converged:
+        return f"IPOPT converged at none of {len(gaps)} states: no gap is claimed"
+    worst = max(g.relative_gap for g in converged)
+    grams = [g.gap_g for g in converged if not np.isnan(g.gap_g)]
     in_g = f" (max {max(grams):.2e} g of fuel)" if grams else ""
-    unconverged = sum(not g.converged for g in gaps)
-    note = f" (IPOPT stopped short of its tolerance at {unconverged}: there the optimum is the best found)" if (
-        unconverged) else ""  # fmt: skip
-    typer.echo(
-        f"max relative cost gap {worst:.2e}{in_g} at {len(gaps)} states{note}; step time median ours "
-        f"{1e3 * ours:.3f} ms, warm-started IPOPT {1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
-    )
+    others = sum(g.optimum_source != "ipopt" for g in converged)
+    text = (f"max relative cost gap {worst:.2e}{in_g} at the {len(converged)} of {len(gaps)} states where IPOPT "
+            "converged")  # fmt: skip
+    if stalled:
+        text += f"; stalled at {stalled} (no gap claimed there)"
+    if others:
+        text += f"; at {others} the optimum is not IPOPT's free solve (said per state)"
+    return text
 
 
 @app.command()

@@ -47,6 +47,9 @@ class NlpSolution:
     battery_kw: np.ndarray
     success: bool
     solve_time_s: float
+    status: str = ""
+    """IPOPT's return status of the start the plan came from ("Solve_Succeeded", "Maximum_Iterations_Exceeded",
+    ...; "no feasible start" when none ended feasible)."""
 
 
 class ExactHorizonProblem:
@@ -176,23 +179,25 @@ class ExactHorizonProblem:
         if fix_first is not None:
             lbx[0] = ubx[0] = fix_first[0]
             lbx[self.x_layout.slice("pb").start] = ubx[self.x_layout.slice("pb").start] = fix_first[1]
-        best: tuple[float, np.ndarray, bool] | None = None
+        best: tuple[float, np.ndarray, bool, str] | None = None
         total = 0.0
         for accel, battery in starts:
             x0 = np.clip(self._decisions(par, accel, battery), lbx, ubx)
             t0 = time.perf_counter()
             sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             total += time.perf_counter() - t0
-            ok = bool(self._solver.stats()["success"])
+            stats = self._solver.stats()
+            ok = bool(stats["success"])
             xs = np.asarray(sol["x"]).ravel()
             if not ok and self._violation(par, xs) > 1e-6:
                 continue
             if best is None or float(sol["f"]) < best[0]:
-                best = (float(sol["f"]), xs, ok)
+                best = (float(sol["f"]), xs, ok, str(stats.get("return_status", "")))
         if best is None:
-            return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total)
+            return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total,
+                               "no feasible start")  # fmt: skip
         named = self.x_layout.split(best[1])
-        return NlpSolution(best[0], named["u"], named["pb"], best[2], total)
+        return NlpSolution(best[0], named["u"], named["pb"], best[2], total, best[3])
 
 
 EXACT_PROBLEMS: MemoryCache[ExactHorizonProblem] = MemoryCache("exact-problem", size=4)

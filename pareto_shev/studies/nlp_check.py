@@ -42,8 +42,15 @@ class GapRecord:
     battery_optimal_kw: float
     nlp_time_s: float
     converged: bool = True
-    """IPOPT converged (to its tolerance) on both the free and the pinned problem; when not, the optimum is the
-    best of what it found and the controller's own plan, and the gap an upper bound's complement."""
+    """IPOPT converged (to its tolerance) on the free problem: only then is ``relative_gap`` a gap (else NaN)."""
+    status: str = ""
+    """IPOPT's return status on the free problem (its best start)."""
+    pinned_status: str = ""
+    """IPOPT's return status on the problem with the applied first move pinned."""
+    optimum_source: str = "ipopt"
+    """Where ``cost_optimal`` comes from: "ipopt" (the free problem), "pinned ipopt" (the pinned problem found a
+    lower cost than the free one, which then stopped short), or "controller plan" (the controller's own plan,
+    exact-feasible, is the lowest cost found: IPOPT did not beat it)."""
 
 
 def applied_move_gap(
@@ -66,7 +73,11 @@ def applied_move_gap(
         pinned_costs.append(nlp.cost(*plan))  # the applied plan is itself a point of the pinned problem
     fixed_cost = min((x for x in pinned_costs if math.isfinite(x)), default=math.nan)
     j_star = min((x for x in (free.cost, fixed_cost) if math.isfinite(x)), default=math.nan)
-    gap = (fixed_cost - j_star) / abs(j_star)
+    source = "ipopt"
+    if not free.cost <= fixed_cost:  # the free problem's optimum cannot be above a point of the pinned one
+        source = "controller plan" if len(pinned_costs) > 1 and pinned_costs[-1] == fixed_cost else "pinned ipopt"
+    # a gap is only a gap against an optimum IPOPT reached: a stalled free solve is reported as such (NaN)
+    gap = (fixed_cost - j_star) / abs(j_star) if free.success else math.nan
     c = scenario.controller
     return GapRecord(
         t=t,
@@ -74,14 +85,18 @@ def applied_move_gap(
         cost_optimal=j_star,
         cost_applied=fixed_cost,
         relative_gap=gap,
-        absolute_gap=fixed_cost - j_star,
-        gap_g=(fixed_cost - j_star) * objective_set(c.objectives).grams_per_cost(weights, scenario),
+        absolute_gap=(fixed_cost - j_star) if free.success else math.nan,
+        gap_g=((fixed_cost - j_star) * objective_set(c.objectives).grams_per_cost(weights, scenario)
+               if free.success else math.nan),  # fmt: skip
         accel_applied=applied[0],
         accel_optimal=float(free.accel[0]),
         battery_applied_kw=applied[1],
         battery_optimal_kw=float(free.battery_kw[0]),
         nlp_time_s=free.solve_time_s,
-        converged=free.success and fixed.success,
+        converged=free.success,
+        status=free.status,
+        pinned_status=fixed.status,
+        optimum_source=source,
     )
 
 

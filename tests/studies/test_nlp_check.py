@@ -38,6 +38,7 @@ def test_applied_move_gap_below_1e_3(cycle, objectives):
     sc = with_controller(default_scenario().replace(cycle=cycle, duration_s=240), objectives=objectives)
     records = gap_study(sc, times)
     assert len(records) == len(times)
+    assert all(r.converged for r in records), [(r.t, r.status) for r in records if not r.converged]
     worst = max(records, key=lambda r: r.relative_gap)
     assert worst.relative_gap <= 1e-3, worst
 
@@ -51,6 +52,7 @@ def test_energy_set_on_whole_us06_applies_the_optimum_of_its_own_problem(weights
     times = sorted(set(check_times(load_cycle("us06").speed_mps, 25)) | {111, 396, 469, 477})
     records = gap_study(sc, times)
     assert {r.t for r in records} == set(times)  # late states come from the whole run, not a truncated one
+    assert all(r.converged for r in records), [(r.t, r.status) for r in records if not r.converged]
     worst = max(records, key=lambda r: r.relative_gap)
     assert worst.relative_gap <= 1e-3, worst
     assert max(r.gap_g for r in records) <= 0.01  # below 10 mg of fuel a step, whatever the cost's sign
@@ -111,3 +113,34 @@ def test_nlp_check_command():
     res = CliRunner().invoke(app, ["nlp-check", "--count", "3", "--duration", "60"])
     assert res.exit_code == 0, res.output
     assert "max relative cost gap" in res.output and "states" in res.output
+
+
+def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
+    """IPOPT stopping short on the free problem: no gap is claimed (NaN), its status is kept, and the command's
+    summary counts the state as stalled instead of folding it into the largest gap."""
+    import dataclasses
+
+    from pareto_shev.cli import _gap_summary
+    from pareto_shev.control.exact_problem import ExactHorizonNlp
+
+    real = ExactHorizonNlp.solve
+
+    def stalled(self, starts, fix_first=None):
+        sol = real(self, starts, fix_first)
+        if fix_first is not None:
+            return sol
+        return dataclasses.replace(sol, cost=sol.cost + 1.0, success=False, status="Maximum_Iterations_Exceeded")
+
+    sc = with_controller(default_scenario(), horizon_steps=1)
+    w = Weights(0.4, 0.3, 0.3)
+    obs = Observation(speed_mps=9.0, position_error_m=-1.5, soc=0.62, ref_speed_mps=np.array([9.5, 10.5]),
+                      grade=np.zeros(2))  # fmt: skip
+    monkeypatch.setattr(ExactHorizonNlp, "solve", stalled)
+    record = applied_move_gap(sc, obs, w, (0.3, 5.0), (np.array([0.3]), np.array([5.0])))
+    assert not record.converged and record.status == "Maximum_Iterations_Exceeded"
+    assert np.isnan(record.relative_gap) and np.isnan(record.absolute_gap) and np.isnan(record.gap_g)
+    # the stalled free solve ended above the applied plan, which (N = 1: nothing left free) is the lowest cost found
+    assert record.optimum_source == "controller plan"
+    ok = dataclasses.replace(record, converged=True, relative_gap=2e-4, optimum_source="ipopt")
+    text = _gap_summary([ok, record])
+    assert "max relative cost gap 2.00e-04" in text and "stalled at 1 (no gap claimed there)" in text
