@@ -192,44 +192,22 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
 
 def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
                              engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
-    """:func:`engine_dp_backward` in numpy (the reference of the compiled pass; no minimum times)."""
-    rule, dt = pt.engine, scenario.controller.dt_s
-    started = time.perf_counter()
-    b = pt.battery
-    engine = np.linspace(rule.power_min_kw, pt.genset.power_max_kw, engine_points)
-    fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float)[None, :] * dt
-    lo, hi = b.power_bounds_kw_vec(grid, dt)
-    lo, hi = lo[:, None], hi[:, None]
-    n = len(demand_kw)
-    ctg = np.empty((2, n + 1, grid.size))
-    ctg[:, n] = terminal
-    q = b.capacity_c
-    soc_col = grid[:, None]
-    for k in range(n - 1, -1, -1):
-        d = float(demand_kw[k])
-        pb_raw = d - engine[None, :]
-        pb = np.minimum(np.maximum(pb_raw, lo), hi)
-        soc_next = soc_col - b.current_a(pb, np.broadcast_to(soc_col, pb.shape)) * dt / q
-        on = fuel + np.interp(soc_next.ravel(), grid, ctg[ON, k + 1]).reshape(soc_next.shape)
-        on = np.where(pb_raw <= hi + 1e-12, on, INFEASIBLE_G).min(axis=1)
-        pb0 = np.minimum(np.maximum(d, lo[:, 0]), hi[:, 0])
-        soc0 = grid - b.current_a(pb0, grid) * dt / q
-        off = np.where(d <= hi[:, 0] + 1e-12, np.interp(soc0, grid, ctg[OFF, k + 1]), INFEASIBLE_G)
-        ctg[ON, k] = np.minimum(np.minimum(off, on), INFEASIBLE_G)
-        ctg[OFF, k] = np.minimum(np.minimum(off, on + rule.start_fuel_g), INFEASIBLE_G)
-    before = ON if scenario.engine_on_initial else OFF
-    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before)
+    """:func:`engine_dp_backward` in numpy (the reference of the compiled pass): the timed pass with one off and
+    one on state (no minimum times), which is the same arithmetic."""
+    return engine_dp_backward_timed(scenario, pt, demand_kw, grid, engine_points, terminal, target,
+                                    EngineStates(1, 1))  # fmt: skip
 
 
 def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
-                             engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
+                             engine_points: int, terminal: np.ndarray, target: float,
+                             states: EngineStates | None = None) -> EngineDpPolicy:  # fmt: skip
     """The backward pass with minimum on and off times as timer states (:class:`EngineStates`), in numpy.
 
     A stopped engine younger than its minimum off time starts only where the battery alone cannot supply the
     step (a forced start, as the plant makes it); a running one younger than its minimum on time cannot stop.
     """
     rule, dt = pt.engine, scenario.controller.dt_s
-    st = EngineStates.of(rule, dt)
+    st = states or EngineStates.of(rule, dt)
     started = time.perf_counter()
     b, q = pt.battery, pt.battery.capacity_c
     engine = np.linspace(rule.power_min_kw, pt.genset.power_max_kw, engine_points)
