@@ -51,7 +51,8 @@ WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq", "fq")
 def param_names(scenario: Scenario, pt: Powertrain | None = None) -> tuple[str, ...]:
     """Every Parameter's name, in the compiled order."""
     pt = pt or powertrain_of(scenario)
-    return COMMON_PARAMS + objective_set(scenario.controller.objectives).params + pt.genset.convex_fuel().params
+    return (COMMON_PARAMS + objective_set(scenario.controller.objectives).params + pt.genset.convex_fuel().params
+            + pt.engine.horizon_params)  # fmt: skip
 
 
 def param_shapes(scenario: Scenario, pt: Powertrain | None = None) -> dict[str, tuple[int, ...]]:
@@ -139,7 +140,7 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
         pb >= pb_min,
         pb <= pb_max,
         pe >= 0.0,
-        pe <= pt.genset.power_max_kw,
+        pe <= pt.engine.engine_max(p, pt.genset.power_max_kw),
         soc >= pt.battery.soc_min,
         soc <= pt.battery.soc_max,
     ]

@@ -11,6 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
+from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.model.cycles import Cycle
 
@@ -24,6 +25,8 @@ class Observation:
     soc: float
     ref_speed_mps: np.ndarray  # v_d(t..t+N)
     grade: np.ndarray  # grade(t..t+N)
+    t: int = 0  # the step
+    engine_on: bool = True  # the engine's state over the last step
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,6 +65,9 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Forget the previous plan (start of a new run)."""
 
+    def prepare(self, scenario: Scenario, cycle: Cycle) -> None:
+        """Know the run's scenario and cycle before its first step (what needs the whole reference)."""
+
     def set_weights(self, weights: Weights) -> None:
         """Set the weights in force from the next step on."""
 
@@ -69,8 +75,10 @@ class Controller(Protocol):
         """The move to apply at the observed state."""
 
 
-def observation_at(cycle: Cycle, t: int, horizon: int, speed: float, position: float, soc: float) -> Observation:
+def observation_at(cycle: Cycle, t: int, horizon: int, speed: float, position: float, soc: float,
+                   engine_on: bool = True) -> Observation:  # fmt: skip
     """The controller's view at step t of ``cycle`` given the measured state."""
     vd, grade = cycle.reference_window(t, horizon)
     s_d = cycle.ref_position_m[min(t, cycle.steps)]
-    return Observation(speed_mps=speed, position_error_m=position - s_d, soc=soc, ref_speed_mps=vd, grade=grade)
+    return Observation(speed_mps=speed, position_error_m=position - s_d, soc=soc, ref_speed_mps=vd, grade=grade,
+                       t=t, engine_on=engine_on)  # fmt: skip

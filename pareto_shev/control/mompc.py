@@ -29,9 +29,11 @@ import numpy as np
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.backends import make_solver
+from pareto_shev.control.engine_planner import AlwaysOnPlanner, DpEnginePlanner, engine_planner
 from pareto_shev.control.horizon_problem import HorizonProblem, block_slices, build_horizon_problem, param_shapes
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.objective_sets import objective_set
+from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.model.vehicle import speed_factor, wheel_power_and_gradient
 
@@ -70,6 +72,9 @@ class MompcController:
         self._values = {name: np.zeros(shape) for name, shape in param_shapes(scenario, self.pt).items()}
         self.set_weights(scenario.weights)
         self._plan: dict[str, np.ndarray] | None = None  # u, pb, pe at k = 0..N-1; v, soc at k = 0..N
+        self.planner: AlwaysOnPlanner | DpEnginePlanner = AlwaysOnPlanner()
+        if "pe_hi" in self._values:  # the horizon bounds the engine per step: open until a run is prepared
+            self._values["pe_hi"] = np.full(self.n, self.pt.genset.power_max_kw)
 
     @property
     def hp(self) -> HorizonProblem:
@@ -88,6 +93,10 @@ class MompcController:
         """Forget the previous plan (start of a new run)."""
         self._plan = None
         self.solver.reset()
+
+    def prepare(self, scenario: Scenario, cycle: Cycle) -> None:
+        """The engine planner of the run (``control.engine_planner``: the start-stop DP on its reference cycle)."""
+        self.planner = engine_planner(scenario, self.pt, cycle)
 
     def _linearisation_point(self, obs: Observation) -> dict[str, np.ndarray]:
         """u, v (at the start of each step), P_b, P_e, SOC along the previous plan shifted by one step."""
@@ -137,9 +146,8 @@ class MompcController:
         vals["vd_next"] = vd[1:]
 
     # --- the step -----------------------------------------------------------------------------
-    def step(self, obs: Observation) -> Decision:
-        """Solve P2 at the observed state and return the first move of the plan."""
-        self._set_observation(obs)
+    def _sqp(self, obs: Observation) -> tuple[np.ndarray | None, str, float, int]:
+        """The SQP iterations at the observed state: (the last solution or None, status, solver time, solves)."""
         bar = self._linearisation_point(obs)
         sl = self.slices
         solve_time = 0.0
@@ -167,6 +175,18 @@ class MompcController:
             }
             if moved <= self.scenario.controller.sqp_tolerance_mps2:
                 break
+        return solved, status, solve_time, iterations
+
+    def step(self, obs: Observation) -> Decision:
+        """Solve P2 at the observed state and return the first move of the plan."""
+        self._set_observation(obs)
+        engine_on = self.planner.apply(self._values, obs, self.n, self.pt.genset.power_max_kw)
+        solved, status, solve_time, iterations = self._sqp(obs)
+        if solved is None and self.planner.release(self._values, self.pt.genset.power_max_kw):
+            engine_on = True  # the planned stop made the horizon infeasible here: the engine may run
+            solved, status, more_time, more = self._sqp(obs)
+            solve_time, iterations = solve_time + more_time, iterations + more
+        sl = self.slices
         if solved is None:
             return self._fallback(status, solve_time, iterations, obs)
         self._plan = {
@@ -186,6 +206,7 @@ class MompcController:
             fallback=False,
             plan_accel=self._plan["u"],
             plan_battery_kw=self._plan["pb"],
+            engine_on=engine_on,
         )
 
     def _fallback(self, status: str, solve_time: float, iterations: int, obs: Observation) -> Decision:

@@ -30,6 +30,9 @@ class ExactNmpcController:
     def reset(self) -> None:
         self._plan: tuple[np.ndarray, np.ndarray] | None = None
 
+    def prepare(self, scenario: Scenario, cycle) -> None:  # noqa: ANN001 - nothing to plan ahead
+        return None
+
     def set_weights(self, weights: Weights) -> None:
         self.weights = weights
 

@@ -26,6 +26,12 @@ class AlwaysOn:
     states: tuple[str, ...] = ("on",)
     start_fuel_g: float = 0.0
     power_min_kw: float = 0.0
+    horizon_params: tuple[str, ...] = ()
+    """Its parameters of the controller's horizon problem (none: the engine may always run)."""
+
+    def engine_max(self, params: dict, power_max_kw: float) -> object:
+        """The horizon's engine power bound at each step: the genset's maximum."""
+        return power_max_kw
 
     def min_on_steps(self, dt_s: float) -> int:
         return 0
@@ -59,6 +65,12 @@ class StartStop:
     min_off_s: float = 0.0
     power_min_kw: float = 0.0
     states: tuple[str, ...] = ("off", "on")
+    horizon_params: tuple[str, ...] = ("pe_hi",)
+    """``pe_hi``: the engine power bound at each step of the horizon, P_max e_k (the engine planner's pattern)."""
+
+    def engine_max(self, params: dict, power_max_kw: float) -> object:
+        """The horizon's engine power bound at each step: ``pe_hi`` (0 where the planner has the engine off)."""
+        return params["pe_hi"]
 
     def __post_init__(self) -> None:
         check_number("genset.start_stop.start_fuel_g", self.start_fuel_g, low=0.0)

@@ -87,6 +87,7 @@ def simulate(
     policy = policy or FixedWeights(scenario.weights)
     ctrl = controller or MompcController(scenario)
     ctrl.reset()
+    ctrl.prepare(scenario, cyc)
     traj, error = _loop(scenario, cyc, policy, ctrl, progress, on_step)
     summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
     summary["status"] = "ok" if error is None else "failed"
@@ -113,7 +114,7 @@ def _loop(scenario: Scenario, cyc: Cycle, policy: WeightPolicy, ctrl: Controller
         if t == n_steps:
             recorder.end(t)
             break
-        obs = observation_at(cyc, t, n, state.speed_mps, state.position_m, state.soc)
+        obs = observation_at(cyc, t, n, state.speed_mps, state.position_m, state.soc, state.engine_on)
         weights = policy.weights_at(t, obs)
         if weights != ctrl.weights:
             ctrl.set_weights(weights)

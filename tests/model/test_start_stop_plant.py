@@ -30,15 +30,19 @@ def test_off_when_asked_and_the_battery_can_supply_forced_on_when_it_cannot():
     assert rec.engine_on and not rec.engine_start and rec.start_fuel_g == 0.0  # running on: no second start
 
 
-def test_an_always_on_controller_on_a_start_stop_powertrain_pays_one_start():
-    res = run_loop(SC.replace(duration_s=120), energy_kpi=False)
+def test_the_controller_switches_the_engine_off_and_the_fuel_balance_holds():
+    """The MPC on a start-stop powertrain (the DP plans the engine's on/off along the reference): it stops the
+    engine, and fuel_g is the engine's fuel rate plus one start fuel a start, exactly."""
+    sc = dataclasses.replace(SC, controller=dataclasses.replace(SC.controller, objectives="energy")).replace(
+        duration_s=300)  # fmt: skip
+    res = run_loop(sc, energy_kpi=False)
     s, traj = res.summary, res.trajectory
-    assert s["engine_starts"] == 1 and s["engine_forced_starts"] == 0 and s["start_fuel_g"] == pytest.approx(1.3)
-    assert s["engine_on_s"] == 120.0 and bool(traj.engine_start.iloc[0])
+    assert res.ok and s["fallbacks"] == 0
+    assert 1 <= s["engine_starts"] and s["engine_on_s"] < 300.0 and s["engine_forced_starts"] == 0
     rate = traj.fuel_rate_gps.to_numpy()[:-1] * SC.controller.dt_s
-    assert s["fuel_g"] == pytest.approx(float(np.sum(rate)) + 1.3, rel=0, abs=1e-12)  # the fuel balance, starts in
-    warm = run_loop(SC.replace(duration_s=120, engine_on_initial=True), energy_kpi=False).summary
-    assert warm["engine_starts"] == 0 and warm["fuel_g"] == pytest.approx(s["fuel_g"] - 1.3, abs=1e-9)
+    assert s["fuel_g"] == pytest.approx(float(np.sum(rate)) + 1.3 * s["engine_starts"], rel=0, abs=1e-9)
+    off = ~traj.engine_on.iloc[:-1].to_numpy(bool)
+    assert (traj.engine_power_kw.iloc[:-1].to_numpy()[off] == 0.0).all() and (rate[off] == 0.0).all()
 
 
 def test_an_always_on_powertrain_never_starts_or_stops():
