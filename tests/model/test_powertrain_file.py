@@ -158,3 +158,26 @@ def test_an_edited_table_file_is_read_again_and_changes_the_run_id(tmp_path):
     after, id_after = load_powertrain(str(tmp_path / "car.toml")), run_id_for(sc)
     assert after is not before and after != before
     assert id_after != id_before
+
+
+SS = shipped_path("ddp_shev_start_stop")
+START_STOP_CASES = {
+    "negative start fuel": ("start_fuel_g = 1.3", "start_fuel_g = -1.3", "start_fuel_g", "-1.3 is outside [0, inf]"),
+    "NaN start fuel": ("start_fuel_g = 1.3", "start_fuel_g = nan", "start_fuel_g", "must be a finite number"),
+    "negative min on time": ("min_on_s = 0.0", "min_on_s = -2.0", "min_on_s", "-2.0 is outside [0, inf]"),
+    "negative min off time": ("min_off_s = 0.0", "min_off_s = -1.0", "min_off_s", "-1.0 is outside [0, inf]"),
+    "least power above the maximum": ("power_min_kw = 0.0", "power_min_kw = 80.0", "power_min_kw",
+                                      "80.0 kW is above the genset's power_max_kw"),
+    "unknown key": ("power_min_kw = 0.0", "power_min_kw = 0.0\nwarm_up_s = 3.0", "warm_up_s", "unknown field"),
+}
+
+
+@pytest.mark.parametrize("case", START_STOP_CASES)
+def test_bad_start_stop_tables_are_one_line_naming_file_and_field(tmp_path, case):
+    old, new, field, what = START_STOP_CASES[case]
+    shutil.copy(SS, tmp_path / "car.toml")
+    shutil.copy(CSV, tmp_path)
+    edit(tmp_path / "car.toml", old, new)
+    line = error_of(tmp_path / "car.toml")
+    assert str(tmp_path / "car.toml") in line and "[genset.start_stop]" in line and field in line and what in line, line
+    assert line.count("powertrain ") == 1, line
