@@ -18,12 +18,14 @@ import dataclasses
 
 import numpy as np
 
+from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
 from pareto_shev.control.engine_dp import EngineDpPolicy
 from pareto_shev.control.interface import Observation
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.powertrain import Powertrain
+from pareto_shev.model.scenario_powertrain import content_parts
 
 PLANNER_DP = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.002)
 """The planner's DP grid (the energy KPI's for a curved genset)."""
@@ -105,8 +107,14 @@ class DpEnginePlanner:
         return out
 
 
+PLANNERS: MemoryCache[DpEnginePlanner] = MemoryCache("engine-planner", size=8)
+"""Planners of this process, keyed by the scenario's content but its weights, and the cycle's samples: the runs of
+a sweep that differ in their weights share one DP."""
+
+
 def engine_planner(scenario: Scenario, pt: Powertrain, cycle: Cycle) -> AlwaysOnPlanner | DpEnginePlanner:
     """The planner for the powertrain's engine rule: always on for an engine of one state."""
     if len(pt.engine.states) > 1:  # the rule declares an off state: the DP plans when to use it
-        return DpEnginePlanner(scenario, pt, cycle)
+        key = PLANNERS.key(content_parts(scenario, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
+        return PLANNERS.get_or_build(key, lambda: DpEnginePlanner(scenario, pt, cycle))
     return AlwaysOnPlanner()
