@@ -84,6 +84,17 @@ def answer_table(g: FrontView) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _engine_sentence(g: FrontView, p: pd.Series) -> str:
+    """How the pick uses an engine that can stop (nothing where no run of the group started one)."""
+    cells = _engine_cells(g, p)
+    if not cells:
+        return ""
+    starts = int(p.get("engine_starts", 0) or 0)
+    on = cells["engine on [% of time]"]
+    return (f" Its engine starts {starts} times ({cells['engine starts per km']:.2f} per km) and runs "
+            f"{on:.0f} % of the time.")  # fmt: skip
+
+
 def _engine_cells(g: FrontView, r: pd.Series) -> dict[str, float]:
     """How a run used its engine, where any run of the group started it (an always-on engine: nothing to say)."""
     starts = pd.to_numeric(g.ok.get("engine_starts", pd.Series(dtype=float)), errors="coerce")
@@ -117,6 +128,7 @@ def answer_sentences(g: FrontView) -> str:
         text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
     if p is not None:
         text += _tracking_sentence(pool, p)
+        text += _engine_sentence(g, p)
         glide = float(p.get("glide_reversals_per_km", 0.0) or 0.0)
         if glide >= 1.0:
             text += (f" The pick pulses and glides at cruise ({glide:.1f} times per km, traction then coasting): not "

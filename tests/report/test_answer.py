@@ -79,3 +79,6 @@ def test_the_answer_table_shows_engine_use_only_where_an_engine_started():
     table = answer_table(g)
     pick = table[table.run == "pick"].iloc[0]
     assert pick["engine starts per km"] == 0.25 and pick["engine on [% of time]"] == 40.0
+    from pareto_shev.report.answer import answer_sentences
+
+    assert "Its engine starts 3 times (0.25 per km) and runs 40 % of the time." in answer_sentences(g)
