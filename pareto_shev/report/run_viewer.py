@@ -63,6 +63,13 @@ function draw() {
   });
   var layout = {grid: {rows: 5, columns: 1, pattern: "coupled"}, height: 1100, xaxis: {title: "time [s]"}};
   axes.forEach(function (a, i) { layout["yaxis" + (i ? i + 1 : "")] = {title: a}; });
+  if (r.engine_on) {  // an engine that can stop: its running periods as a band over every panel
+    layout.shapes = r.engine_on.map(function (p) {
+      return {type: "rect", xref: "x", yref: "paper", x0: p[0], x1: p[1], y0: 0, y1: 1, layer: "below",
+              fillcolor: "rgba(255, 160, 0, 0.13)", line: {width: 0}};
+    });
+    document.getElementById("title").textContent += " (shaded: engine on)";
+  }
   Plotly.newPlot("plot", traces, layout);
 }
 s.onerror = function () {
@@ -100,7 +107,23 @@ def write_run_data(traj: pd.DataFrame, run_id: str, title: str, out_dir: Path, r
     t = traj.time_s.to_numpy(float)
     doc = {"title": title, "n": int(t.size), "dt": float(t[1] - t[0]) if t.size > 1 else 1.0,
            "reference": reference, "series": _series(traj, SERIES)}  # fmt: skip
+    periods = engine_on_periods(traj)
+    if periods is not None:
+        doc["engine_on"] = periods
     return _script(out_dir / "runs" / f"{run_id}.js", "RUN", doc)
+
+
+def engine_on_periods(traj: pd.DataFrame) -> list[list[float]] | None:
+    """[start, end] [s] of each period the engine ran, or None where it never stopped (an always-on engine, or a
+    trajectory without the column): then there is no band to draw."""
+    if "engine_on" not in traj:
+        return None
+    on = traj["engine_on"].iloc[:-1].fillna(False).to_numpy(bool)
+    if on.all():
+        return None
+    t = traj.time_s.to_numpy(float)
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], on, [False])).astype(int)))
+    return [[float(t[a]), float(t[b])] for a, b in zip(edges[::2], edges[1::2])]
 
 
 def write_reference(traj: pd.DataFrame, name: str, out_dir: Path) -> Path:

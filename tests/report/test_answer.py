@@ -82,3 +82,14 @@ def test_the_answer_table_shows_engine_use_only_where_an_engine_started():
     from pareto_shev.report.answer import answer_sentences
 
     assert "Its engine starts 3 times (0.25 per km) and runs 40 % of the time." in answer_sentences(g)
+
+
+def test_the_run_viewer_bands_the_engine_on_periods():
+    from pareto_shev.report.run_viewer import engine_on_periods
+
+    traj = pd.DataFrame({"time_s": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
+                         "engine_on": pd.array([False, True, True, False, True, pd.NA], dtype="boolean")})  # fmt: skip
+    assert engine_on_periods(traj) == [[1.0, 3.0], [4.0, 5.0]]
+    traj["engine_on"] = pd.array([True] * 5 + [pd.NA], dtype="boolean")
+    assert engine_on_periods(traj) is None  # always on: no band
+    assert engine_on_periods(traj.drop(columns="engine_on")) is None
