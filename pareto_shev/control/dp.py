@@ -195,12 +195,13 @@ class DpPolicy:
         return fuel, soc
 
 
-def dp_backward(scenario: Scenario, demand_kw: np.ndarray,
-                settings: DpSettings | None = None) -> DpPolicy | EngineDpPolicy:  # fmt: skip
-    """The backward pass for the electric demands of steps 0..T-1 (see module docstring)."""
+def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings | None = None,
+                powertrain: Powertrain | None = None) -> DpPolicy | EngineDpPolicy:  # fmt: skip
+    """The backward pass for the electric demands of steps 0..T-1 (see module docstring); ``powertrain`` the
+    scenario's own by default."""
     settings = settings or DpSettings()
     started = time.perf_counter()
-    pt = powertrain_of(scenario)
+    pt = powertrain or powertrain_of(scenario)
     b = pt.battery
     target = scenario.soc_initial if settings.soc_final is None else settings.soc_final
     if not b.soc_min <= target <= b.soc_max:

@@ -84,6 +84,18 @@ def answer_table(g: FrontView) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def start_stop_sentence(energy: dict | None) -> str:
+    """What letting the engine stop is worth on this cycle: the always-on DP optimum against the start-stop one
+    (``sweep.json``'s ``cycle_energy``); nothing for an engine that cannot stop."""
+    if not energy:
+        return ""
+    own, on = energy.get("fuel_charge_sustaining_g"), energy.get("fuel_always_on_g")
+    if own is None or on is None or not np.isfinite(on) or abs(on - own) <= 1e-9 * max(abs(on), 1.0):
+        return ""
+    return (f" Start-stop is worth {on - own:.1f} g ({100 * (on - own) / on:.1f} %) on this cycle: the DP optimum with "
+            f"the engine always on is {on:.1f} g, with start-stop {own:.1f} g.")  # fmt: skip
+
+
 def _engine_sentence(g: FrontView, p: pd.Series) -> str:
     """How the pick uses an engine that can stop (nothing where no run of the group started one)."""
     cells = _engine_cells(g, p)

@@ -32,6 +32,7 @@ from pareto_shev.report.answer import (
     flags_of,
     pick_row,
     roles,
+    start_stop_sentence,
     tracking_bound_mps,
     weights_text,
 )
@@ -358,8 +359,9 @@ def _group_view(results: ResultsDir, g: FrontView, i: int, out_dir: Path, schedu
         runs.append({"title": title, "images": [p.name for p in paths]})
     answer = answer_table(g)
     flagged = flagged_table(g)
+    worth = start_stop_sentence(results.meta().get("cycle_energy", {}).get(g.key))
     return {
-        "key": g.key, "label": g.label, "answer_sentences": answer_sentences(g), **pngs,
+        "key": g.key, "label": g.label, "answer_sentences": answer_sentences(g) + worth, **pngs,
         "answer_table": Markup(_html_table(answer, f"answer_{i}")) if not answer.empty else "",
         "flagged_table": Markup(_html_table(flagged, f"flagged_{i}")) if not flagged.empty else "",
         "n_flagged": len(flagged), "n_ok": len(g.ok), "drivers": _drivers_text(g), "runs": runs,

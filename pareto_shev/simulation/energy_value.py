@@ -41,6 +41,8 @@ from pareto_shev.control.dp import DpSettings, dp_backward
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.engine_rules import AlwaysOn
+from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
@@ -184,11 +186,14 @@ class CycleEnergy:
     fuel_charge_sustaining_g : DP-optimal fuel on the drivable cycle, no net charge drawn [g].
     price_g_per_soc : its co-state, the value of one unit of SOC [g].
     trace : what it was computed on.
+    fuel_always_on_g : the same with the engine always on (for an engine that can stop: what start-stop is worth is
+        the difference; else equal to ``fuel_charge_sustaining_g``) [g].
     """
 
     fuel_charge_sustaining_g: float
     price_g_per_soc: float
     trace: str
+    fuel_always_on_g: float = math.nan
 
     def to_dict(self) -> dict[str, float | str]:
         return dataclasses.asdict(self)
@@ -211,8 +216,15 @@ def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
 
 
 def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
-    trace = drivable_trace(scenario, cyc)
     pt = powertrain_of(scenario)
+    own = _cycle_energy_of(scenario, cyc, pt)
+    always_on = dataclasses.replace(pt, engine=AlwaysOn())
+    on = own if always_on == pt else _cycle_energy_of(scenario, cyc, always_on)
+    return dataclasses.replace(own, fuel_always_on_g=on.fuel_charge_sustaining_g)
+
+
+def _cycle_energy_of(scenario: Scenario, cyc: Cycle, pt: Powertrain) -> CycleEnergy:
+    trace = drivable_trace(scenario, cyc)
     b = pt.battery
     if b.soc_independent:  # F depends on the charge drawn only: evaluate it mid-box
         mid = 0.5 * (b.soc_min + b.soc_max)
@@ -220,7 +232,7 @@ def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
         mid = min(max(scenario.controller.soc_ref, b.soc_min + 0.03), b.soc_max - 0.03)
     demand = check_drivable(scenario, trace)
     step = 0.02
-    policy = dp_backward(scenario, demand, dataclasses.replace(kpi_settings(scenario), soc_final=mid))
+    policy = dp_backward(scenario, demand, dataclasses.replace(kpi_settings(scenario), soc_final=mid), pt)
     fuel_cs, end_cs = policy.forward(demand, mid)
     price = float("nan")
     try:

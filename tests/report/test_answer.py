@@ -93,3 +93,13 @@ def test_the_run_viewer_bands_the_engine_on_periods():
     traj["engine_on"] = pd.array([True] * 5 + [pd.NA], dtype="boolean")
     assert engine_on_periods(traj) is None  # always on: no band
     assert engine_on_periods(traj.drop(columns="engine_on")) is None
+
+
+def test_the_answer_says_what_start_stop_is_worth_only_where_the_engine_can_stop():
+    from pareto_shev.report.answer import start_stop_sentence
+
+    text = start_stop_sentence({"fuel_charge_sustaining_g": 262.16, "fuel_always_on_g": 396.9})
+    assert text == (" Start-stop is worth 134.7 g (33.9 %) on this cycle: the DP optimum with the engine always on "
+                    "is 396.9 g, with start-stop 262.2 g.")  # fmt: skip
+    assert start_stop_sentence({"fuel_charge_sustaining_g": 396.9, "fuel_always_on_g": 396.9}) == ""
+    assert start_stop_sentence(None) == "" and start_stop_sentence({"fuel_charge_sustaining_g": 1.0}) == ""
