@@ -84,6 +84,29 @@ def ecms_battery_power_kw(scenario: Scenario, s: float, demand: float, soc: floa
     return 0.5 * (a + c)
 
 
+def ecms_decision(scenario: Scenario, s: float, demand: float, soc: float, was_on: bool) -> tuple[float, bool]:
+    """(battery power [kW], engine on) of the instantaneous ECMS: where the engine can stop, off when the
+    battery alone supplies the step at a lower equivalent cost than running (a start costs its fuel spread over
+    the step: start_fuel_g / dt); an engine that cannot stop runs (:func:`ecms_battery_power_kw`)."""
+    pt = powertrain_of(scenario)
+    pb_on = ecms_battery_power_kw(scenario, s, demand, soc)
+    if len(pt.engine.states) == 1:  # the engine cannot stop
+        return pb_on, True
+    b, dt = pt.battery, scenario.controller.dt_s
+    lo, hi = b.power_bounds_kw(soc, dt)
+    if demand > hi:  # the battery alone cannot supply the step
+        return pb_on, True
+    m, v = marginal_fuel_g_per_kj(pt), float(b.ocv_v(soc))
+
+    def charge(pb: float) -> float:
+        return s * m * v * float(b.current_a(pb, soc)) / 1000.0
+
+    start = 0.0 if was_on else pt.engine.start_fuel_g / dt
+    cost_on = float(pt.genset.fuel_gps(max(demand - pb_on, 0.0))) + charge(pb_on) + start
+    pb_off = max(demand, lo)
+    return (pb_off, False) if charge(pb_off) <= cost_on else (pb_on, True)
+
+
 @dataclass(frozen=True, kw_only=True)
 class Ecms:
     """ECMS with a constant equivalence factor, tuned for charge-sustaining operation.
@@ -101,7 +124,7 @@ class Ecms:
 
     def run_with(self, scenario: Scenario, trace: SpeedTrace, s: float) -> RunResult:
         def decide(t: int, soc: float, demand: float, was_on: bool) -> tuple[float, bool]:
-            return ecms_battery_power_kw(scenario, s, demand, soc), True  # ECMS does not decide the engine's state
+            return ecms_decision(scenario, s, demand, soc, was_on)
 
         result = drive(scenario, trace, decide, "ecms")
         result.summary["equivalence_factor"] = s

@@ -66,3 +66,15 @@ def test_the_baselines_switch_the_engine_off_on_a_start_stop_powertrain():
     thermo = Thermostat(soc_low=0.55, soc_high=0.58).run(sc, trace)
     off = ~thermo.trajectory.engine_on.iloc[:-1].to_numpy(bool)
     assert off.any() and (thermo.trajectory.fuel_rate_gps.iloc[:-1].to_numpy()[off] == 0.0).all()
+
+
+def test_ecms_decides_the_engine_state_where_it_can_stop():
+    from pareto_shev.baselines.drive import trace_from_cycle
+    from pareto_shev.baselines.rules import Ecms, ecms_battery_power_kw, ecms_decision
+
+    sc = SC.replace(duration_s=200)
+    res = Ecms(equivalence_factor=1.5).run(sc, trace_from_cycle(sc))
+    assert res.summary["engine_on_s"] < 200.0 and res.summary["engine_starts"] >= 1
+    paper = default_scenario()
+    for demand, soc in ((12.0, 0.6), (-5.0, 0.5), (30.0, 0.4)):  # an engine that cannot stop: the split as before
+        assert ecms_decision(paper, 0.9, demand, soc, False) == (ecms_battery_power_kw(paper, 0.9, demand, soc), True)
