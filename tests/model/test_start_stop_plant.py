@@ -73,8 +73,10 @@ def test_ecms_decides_the_engine_state_where_it_can_stop():
     from pareto_shev.baselines.rules import Ecms, ecms_battery_power_kw, ecms_decision
 
     sc = SC.replace(duration_s=200)
-    res = Ecms(equivalence_factor=1.5).run(sc, trace_from_cycle(sc))
-    assert res.summary["engine_on_s"] < 200.0 and res.summary["engine_starts"] >= 1
+    cheap = Ecms(equivalence_factor=1.5).run(sc, trace_from_cycle(sc))  # charge valued low: the battery drives
+    assert cheap.summary["engine_on_s"] == 0.0 and cheap.summary["engine_starts"] == 0
+    dear = Ecms(equivalence_factor=3.0).run(sc, trace_from_cycle(sc))  # valued high: the engine runs, and stops
+    assert 0.0 < dear.summary["engine_on_s"] < 200.0 and dear.summary["engine_starts"] >= 1
     paper = default_scenario()
     for demand, soc in ((12.0, 0.6), (-5.0, 0.5), (30.0, 0.4)):  # an engine that cannot stop: the split as before
         assert ecms_decision(paper, 0.9, demand, soc, False) == (ecms_battery_power_kw(paper, 0.9, demand, soc), True)
