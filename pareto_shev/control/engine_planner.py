@@ -80,7 +80,7 @@ class DpEnginePlanner:
         and engine state, the rest as the DP's own run along the reference has it (one policy evaluation a step,
         not one per horizon step)."""
         st = self.policy.states
-        state = st.on(st.m_on) if obs.engine_on else st.off(st.m_off)
+        state = st.on(obs.engine_steps) if obs.engine_on else st.off(obs.engine_steps)  # its age: minimum times
         last = len(self.demand) - 1
         t = min(obs.t, last)
         soc = min(max(obs.soc, self.pt.battery.soc_min), self.pt.battery.soc_max)

@@ -27,6 +27,7 @@ class Observation:
     grade: np.ndarray  # grade(t..t+N)
     t: int = 0  # the step
     engine_on: bool = True  # the engine's state over the last step
+    engine_steps: int = 10**9  # how many steps it has held that state (large: long enough for any minimum time)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,9 +77,9 @@ class Controller(Protocol):
 
 
 def observation_at(cycle: Cycle, t: int, horizon: int, speed: float, position: float, soc: float,
-                   engine_on: bool = True) -> Observation:  # fmt: skip
+                   engine_on: bool = True, engine_steps: int = 10**9) -> Observation:  # fmt: skip
     """The controller's view at step t of ``cycle`` given the measured state."""
     vd, grade = cycle.reference_window(t, horizon)
     s_d = cycle.ref_position_m[min(t, cycle.steps)]
     return Observation(speed_mps=speed, position_error_m=position - s_d, soc=soc, ref_speed_mps=vd, grade=grade,
-                       t=t, engine_on=engine_on)  # fmt: skip
+                       t=t, engine_on=engine_on, engine_steps=engine_steps)  # fmt: skip

@@ -114,7 +114,8 @@ def _loop(scenario: Scenario, cyc: Cycle, policy: WeightPolicy, ctrl: Controller
         if t == n_steps:
             recorder.end(t)
             break
-        obs = observation_at(cyc, t, n, state.speed_mps, state.position_m, state.soc, state.engine_on)
+        obs = observation_at(cyc, t, n, state.speed_mps, state.position_m, state.soc, state.engine_on,
+                             state.engine_steps)  # fmt: skip
         weights = policy.weights_at(t, obs)
         if weights != ctrl.weights:
             ctrl.set_weights(weights)

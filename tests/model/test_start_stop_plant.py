@@ -80,3 +80,28 @@ def test_ecms_decides_the_engine_state_where_it_can_stop():
     paper = default_scenario()
     for demand, soc in ((12.0, 0.6), (-5.0, 0.5), (30.0, 0.4)):  # an engine that cannot stop: the split as before
         assert ecms_decision(paper, 0.9, demand, soc, False) == (ecms_battery_power_kw(paper, 0.9, demand, soc), True)
+
+
+def test_the_controller_keeps_the_minimum_times(tmp_path):
+    """With minimum on and off times the planner's DP has them as timer states and the engine's age from the plant:
+    every engine-on and engine-off period of the run lasts at least that long (but the run's last)."""
+    import shutil
+
+    from pareto_shev.model.powertrain_file import shipped_path
+
+    text = shipped_path("ddp_shev_start_stop").read_text().replace("min_on_s = 0.0", "min_on_s = 20.0").replace(
+        "min_off_s = 0.0", "min_off_s = 10.0")  # fmt: skip
+    for f in shipped_path("ddp_shev").parent.glob("*.csv"):
+        shutil.copy(f, tmp_path)
+    (tmp_path / "car.toml").write_text(text)
+    sc = dataclasses.replace(SC, powertrain=str(tmp_path / "car.toml"),
+                             controller=dataclasses.replace(SC.controller, objectives="energy")).replace(
+        duration_s=400)  # fmt: skip
+    res = run_loop(sc, energy_kpi=False)
+    on = res.trajectory.engine_on.iloc[:-1].to_numpy(bool)
+    edges = np.flatnonzero(np.diff(on.astype(int))) + 1
+    runs = np.diff(np.concatenate(([0], edges, [on.size])))
+    states = on[np.concatenate(([0], edges))]
+    assert res.summary["engine_starts"] >= 1
+    for length, state in zip(runs[1:-1], states[1:-1]):  # whole periods (not the first nor the last)
+        assert length >= (20 if state else 10), (length, state)
