@@ -54,6 +54,9 @@ class EngineDpPolicy:
         if self.states is None:
             self.states = EngineStates(1, 1)
         self._driving = self.engine_before
+        # the fuel of one step at each grid power: the same at every step (decide runs once a controller step)
+        dt = self.scenario.controller.dt_s
+        self._fuel_on = np.asarray(self.pt.genset.fuel_gps(self.engine_grid), dtype=float) * dt
 
     def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
         """Optimal fuel from (t, SOC) to the end [g], the engine in its state before t = 0 (at t = 0) or off."""
@@ -64,7 +67,7 @@ class EngineDpPolicy:
         """(state after step t, battery power [kW], engine power [kW], fuel of the step incl. a start [g]) at
         (t, SOC, the engine's state before t)."""
         pt, dt, st = self.pt, self.scenario.controller.dt_s, self.states
-        fuel_on = np.asarray(pt.genset.fuel_gps(self.engine_grid), dtype=float) * dt
+        fuel_on = self._fuel_on
         options = []  # (cost, next state, battery power, engine power, step fuel)
         off_next, on_next, start_allowed, stop_allowed = st.moves(before)
         off_cost, off_pb = _row(pt, dt, soc, demand_kw, np.zeros(1), np.zeros(1), self.soc_grid,

@@ -8,9 +8,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pareto_shev.control.dp_kernels import interp
-
-INFEASIBLE_G = 1e9
+from pareto_shev.control.dp_kernels import INFEASIBLE_G, interp
 
 
 @njit(cache=True, inline="always")

@@ -34,9 +34,6 @@ PLANNER_DP = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.
 class AlwaysOnPlanner:
     """The engine on at every step of the horizon."""
 
-    def pattern(self, obs: Observation, horizon: int) -> np.ndarray:
-        return np.ones(horizon)
-
     def apply(self, values: dict, obs: Observation, horizon: int, power_max_kw: float) -> bool:
         """Set the horizon's engine bounds for this step (nothing to set); whether the engine runs now."""
         return True
