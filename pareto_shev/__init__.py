@@ -26,6 +26,9 @@ _API = {
     # model
     "Cycle": "pareto_shev.model.cycles",
     "load_cycle": "pareto_shev.model.cycles",
+    "load_powertrain": "pareto_shev.model.powertrain_file",
+    "import_fastsim": "pareto_shev.model.fastsim_writer",
+    "FastsimImportOptions": "pareto_shev.model.fastsim_import",
     # control
     "MompcController": "pareto_shev.control.mompc",
     "ExactNmpcController": "pareto_shev.control.nmpc",

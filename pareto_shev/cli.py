@@ -408,6 +408,40 @@ def _gap_summary(gaps: list) -> str:
     return text
 
 
+powertrain_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                             help="Powertrain files: import a vehicle from another tool.")
+app.add_typer(powertrain_app, name="powertrain")
+
+
+class Generating(StrEnum):
+    fastsim = "fastsim"
+    mirrored = "mirrored"
+
+
+@powertrain_app.command("import-fastsim")
+@domain_errors
+def import_fastsim(
+    vehicle: Annotated[str, typer.Argument(help="A FASTSim vehicle YAML, or fastsim:NAME (shipped in fastsim).")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Powertrain file to write [NAME.toml].")] = None,
+    generator_efficiency: Annotated[float, typer.Option(help="Generator efficiency on the engine's shaft.")] = 0.95,
+    pack_voltage_v: Annotated[float, typer.Option(help="Constant OCV of the pack [V].")] = 250.0,
+    c_rate: Annotated[float, typer.Option(help="C-rate where the resistance gives FASTSim's efficiency.")] = 5.0,
+    start_fuel_g: Annotated[float, typer.Option(help="Fuel of one engine start [g] (FASTSim has none).")] = 1.3,
+    generating: Annotated[Generating, typer.Option(help="Motor efficiency generating: FASTSim's rule or |P|.")] = (
+        Generating.fastsim),
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+) -> None:
+    """Write a FASTSim hybrid as a series-hybrid powertrain file (every number with its FASTSim field)."""
+    from pareto_shev.model.fastsim_import import FastsimImportOptions
+
+    opts = FastsimImportOptions(generator_efficiency=generator_efficiency, pack_voltage_v=pack_voltage_v,
+                                c_rate=c_rate, start_fuel_g=start_fuel_g, generating=generating.value)  # fmt: skip
+    path, imported = ps.import_fastsim(vehicle, out, options=opts, overwrite=overwrite)
+    if imported.warning:
+        typer.echo(f"warning: {imported.warning}", err=True)
+    typer.echo(str(path))
+
+
 @app.command()
 @domain_errors
 def report(

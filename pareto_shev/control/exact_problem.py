@@ -118,6 +118,7 @@ class ExactHorizonProblem:
             w_motor = vp * pt.final_drive_ratio / pt.wheel_radius_m
             need_t, _ = pt.motor.casadi_electric(ca, pw / eta_d, w_motor)
             _, need_r = pt.motor.casadi_electric(ca, share * eta_d * pw, w_motor)
+            need_t, need_r = need_t + pt.aux_load_kw, need_r + pt.aux_load_kw
             if decides:
                 pe = x["pe"][k]
                 least_pe.append(ca.fmax(ca.fmax(need_t, need_r) - pb[k], 0.0))

@@ -124,7 +124,7 @@ class MompcController:
         v_ref[0] = obs.speed_mps
         wheel0 = power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref  # P_w = wheel0 + dp_du u + dp_dv ev [W]
         speed = pt.motor_speed_radps(v_bar + self.kappa * u_bar)  # a mapped motor's lines are tangents there
-        lines = pt.motor.plan_lines(pt.driveline_efficiency, pt.motor_brake_share, power, speed)
+        lines = pt.plan_lines(power, speed)
         self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), power, self.pb_min, FRICTION_MARGIN_KW)
         vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
         vals["fu"] = df_du / 1000.0

@@ -8,10 +8,13 @@
   the engine speed and torque along it (:func:`genset_from_engine_map` derives one from an engine
   fuel map and a generator efficiency map by finding the optimal operating line).
 
-The engine stays on at every instant: the fuel at zero power (idle) is burned throughout, as in the
-paper; engine on/off is out of scope. Each genset checks its own numbers when it is made (finite, in range:
-``config.checks``). The controller needs a convex fuel curve (marginal fuel non-decreasing): each genset
-checks it and says where it fails. Its convex model is the curve itself
+Whether the engine may switch off is the powertrain's engine rule (``model.engine_rules``), not the genset's:
+while on, the fuel at zero power (idle) is burned. Each genset checks its own numbers when it is made (finite,
+in range: ``config.checks``). The controller needs a convex fuel curve (marginal fuel non-decreasing): the
+affine and polynomial forms must be convex (each says where it fails); a table need not be (real engines'
+curves are not: a FASTSim engine's marginal fuel falls steeply at low power), and its convex model is then its
+lower convex hull, while the plant, the DP and the exact problem burn the table itself
+(:attr:`TabulatedGenset.hull_gap_gps` is the largest difference). The convex model is the (hull) curve
 to second order at the plan (:meth:`derivatives`): exact for the affine and quadratic forms.
 """
 
@@ -45,6 +48,21 @@ def check_convex(power_kw: np.ndarray, fuel_gps: np.ndarray, where: str) -> None
             f"{where}: not convex on its range: the marginal fuel falls from {slope[i]:.4g} to {slope[i + 1]:.4g} "
             f"g/s per kW at {power_kw[i + 1]:.4g} kW (the controller's QP needs a convex fuel curve)"
         )
+
+
+def lower_hull_indices(x: np.ndarray, y: np.ndarray) -> list[int]:
+    """The points of (x, y) (x increasing) on the lower convex hull, collinear points kept (Andrew's chain)."""
+    keep: list[int] = []
+    for i in range(len(x)):
+        while len(keep) >= 2:
+            a, b = keep[-2], keep[-1]
+            cross = (x[b] - x[a]) * (y[i] - y[a]) - (y[b] - y[a]) * (x[i] - x[a])
+            if cross < -1e-12 * max(1.0, abs(y[i]) + abs(y[a])) * (x[i] - x[a]):  # b lies above the chord a..i
+                keep.pop()
+            else:
+                break
+        keep.append(i)
+    return keep
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -204,11 +222,10 @@ class TabulatedGenset:
     torque_nm: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        p, f = np.asarray(self.fuel.x), np.asarray(self.fuel.y)
+        p = np.asarray(self.fuel.x)
         if p[0] != 0:
             raise ConfigError(f"genset.power_kw: row 1: the table must start at 0 kW (idle), got {p[0]!r}")
         check_values(self.fuel.y, "genset.fuel_gps", low=0.0)
-        check_convex(p, f, "genset.fuel_gps")
         for name in ("speed_radps", "torque_nm"):
             values = getattr(self, name)
             if values and len(values) != len(p):
@@ -232,12 +249,28 @@ class TabulatedGenset:
         return None
 
     def convex_fuel(self) -> FuelModel:
-        """The QP's fuel terms to second order at the plan's engine power."""
+        """The QP's fuel terms to second order at the plan's engine power, on the table's lower convex hull (the
+        table itself when it is convex)."""
         return self._fuel_model
 
     @functools.cached_property
     def _fuel_model(self) -> FuelModel:  # made once: the controller asks at every linearisation
-        return LocalQuadraticFuel(self)
+        return LocalQuadraticFuel(self.convex_hull)
+
+    @functools.cached_property
+    def convex_hull(self) -> TabulatedGenset:
+        """The table's lower convex hull as a genset (this genset when its table is convex)."""
+        x, y = np.asarray(self.fuel.x), np.asarray(self.fuel.y)
+        keep = lower_hull_indices(x, y)
+        if len(keep) == len(x):
+            return self
+        return TabulatedGenset(fuel=Table1D(tuple(self.fuel.x[i] for i in keep), tuple(self.fuel.y[i] for i in keep)))
+
+    @property
+    def hull_gap_gps(self) -> float:
+        """The largest amount by which the table burns more than its convex hull, at the table's powers [g/s]."""
+        hull = self.convex_hull
+        return float(np.max(np.asarray(self.fuel.y) - np.asarray(hull.fuel_gps(np.asarray(self.fuel.x)))))
 
     def most_efficient_kw(self) -> float:
         p = np.asarray(self.fuel.x[1:])

@@ -148,20 +148,7 @@ class MappedMotor:
 
     def mechanical_kw(self, electric_kw: float, speed_radps: float) -> float:
         """The inverse of :meth:`electric_kw` (bisection: P_el is increasing in P_m)."""
-        if electric_kw == 0:
-            return 0.0
-        lo, hi = (0.0, electric_kw) if electric_kw > 0 else (electric_kw, 0.0)
-        if electric_kw < 0:
-            lo = electric_kw * 2.0  # generating: |P_m| > |P_el|
-            while self.electric_kw(lo, speed_radps) > electric_kw:
-                lo *= 2.0
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if self.electric_kw(mid, speed_radps) < electric_kw:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
+        return mechanical_by_bisection(self.electric_kw, electric_kw, speed_radps)
 
     def torque_limit_nm(self, speed_radps: float) -> float:
         """The envelope min(T_max, P_max / w) [N m]."""
@@ -195,19 +182,7 @@ class MappedMotor:
     def lines_numpy(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
                     speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
         """:meth:`lines` in numpy (the reference of the compiled path)."""
-        eta_d, h = driveline_efficiency, TANGENT_STEP_KW
-        m = np.asarray(mech_bar_kw, dtype=float)
-        w = np.asarray(speed_radps, dtype=float)
-        on_t = np.maximum(m, 2 * h)
-        on_r = np.minimum(m, -2 * h)
-        points = np.concatenate([on_t + h, on_t - h, on_t, on_r + h, on_r - h, on_r])  # one evaluation of the map
-        e = self.electric_kw(points, np.tile(w, 6)).reshape(6, -1)
-        slope_t = (e[0] - e[1]) / (2 * h)
-        slope_r = (e[3] - e[4]) / (2 * h)
-        icpt_t = e[2] - slope_t * on_t
-        icpt_r = e[5] - slope_r * on_r
-        # in wheel power: motoring P_m = P_w / eta_d, generating P_m = share eta_d P_w
-        return slope_t / eta_d, icpt_t, slope_r * brake_share * eta_d, icpt_r
+        return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech_bar_kw, speed_radps)
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
         eta = self.efficiency.casadi(ca, "motor_eta")
@@ -216,6 +191,44 @@ class MappedMotor:
         mirrored = self.efficiency.y[0] >= 0
         e = eta(w, ca.fabs(torque) if mirrored else torque)
         return mech_kw / e, mech_kw * e
+
+
+def tangent_lines(electric_kw: Any, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
+                  speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    """Tangents of ``electric_kw(P_m, w)`` at the plan's mechanical power on each branch (central differences of
+    half step ``TANGENT_STEP_KW``, the motoring point at least 2 steps above 0 and the generating one below),
+    as (traction slope, intercept, regeneration slope, intercept) against wheel power [kW/kW, kW]."""
+    eta_d, h = driveline_efficiency, TANGENT_STEP_KW
+    m = np.asarray(mech_bar_kw, dtype=float)
+    w = np.asarray(speed_radps, dtype=float)
+    on_t = np.maximum(m, 2 * h)
+    on_r = np.minimum(m, -2 * h)
+    points = np.concatenate([on_t + h, on_t - h, on_t, on_r + h, on_r - h, on_r])  # one evaluation of the map
+    e = electric_kw(points, np.tile(w, 6)).reshape(6, -1)
+    slope_t = (e[0] - e[1]) / (2 * h)
+    slope_r = (e[3] - e[4]) / (2 * h)
+    icpt_t = e[2] - slope_t * on_t
+    icpt_r = e[5] - slope_r * on_r
+    # in wheel power: motoring P_m = P_w / eta_d, generating P_m = share eta_d P_w
+    return slope_t / eta_d, icpt_t, slope_r * brake_share * eta_d, icpt_r
+
+
+def mechanical_by_bisection(electric_kw: Any, target_kw: float, speed_radps: float) -> float:
+    """The P_m with ``electric_kw(P_m, w)`` = ``target_kw`` (bisection: P_el is increasing in P_m)."""
+    if target_kw == 0:
+        return 0.0
+    lo, hi = (0.0, target_kw) if target_kw > 0 else (target_kw, 0.0)
+    if target_kw < 0:
+        lo = target_kw * 2.0  # generating: |P_m| > |P_el|
+        while electric_kw(lo, speed_radps) > target_kw:
+            lo *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if electric_kw(mid, speed_radps) < target_kw:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 class Motor(Protocol):

@@ -121,7 +121,7 @@ class Plant:
         rl, k = self.pt.road_load, self.kappa
         c2, c1, c0 = rl.quadratic_n_per_mps2, rl.linear_n_per_mps, rl.constant_n(grade)
         quad = c2 * k * k
-        lin = rl.mass_kg + 2.0 * c2 * speed * k + c1 * k
+        lin = rl.inertial_mass_kg + 2.0 * c2 * speed * k + c1 * k
         const = c2 * speed * speed + c1 * speed + c0 - force_n
         accel = -2.0 * const / (lin + math.sqrt(max(lin * lin - 4.0 * quad * const, 0.0)))
         for _ in range(8):
@@ -180,7 +180,7 @@ class Plant:
         motor = pt.motor_mechanical_kw(wheel, v + self.kappa * accel)
         if pb < pb_lo:  # braking beyond what the battery can take: friction absorbs the rest
             pb = pb_lo
-            motor = pt.motor.mechanical_kw(pe + pb, pt.motor_speed_radps(v + self.kappa * accel))
+            motor = pt.motor_for_electric_kw(pe + pb, v + self.kappa * accel)
         pb = min(max(pb, pb_lo), pb_hi)
         brake = request - motor
         current = self.battery.current_a(pb, state.soc)

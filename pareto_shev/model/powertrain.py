@@ -56,6 +56,8 @@ class Powertrain:
     motor, genset, battery : the components.
     speed_max_mps : the vehicle's top speed (the motor's speed limit lowers it) [m/s].
     adhesion_coeff : mu: |F_t| <= mu m g [-].
+    aux_load_w : a constant auxiliary electrical load (lights, pumps, HVAC fans) drawn from the genset or the
+        battery at every step, whether the vehicle moves or not [W].
     """
 
     name: str
@@ -71,8 +73,10 @@ class Powertrain:
     adhesion_coeff: float
     engine: EngineRule = AlwaysOn()
     """Whether the engine may switch off (``model.engine_rules``): always on unless the file says otherwise."""
+    aux_load_w: float = 0.0
 
     def __post_init__(self) -> None:
+        check_number("aux_load_w", self.aux_load_w, low=0.0)
         for name in ("wheel_radius_m", "final_drive_ratio", "speed_max_mps", "adhesion_coeff"):
             check_number(name, getattr(self, name), low=0.0, open_low=True)
         for name in ("driveline_efficiency", "motor_brake_share"):
@@ -145,10 +149,27 @@ class Powertrain:
             return request
         return max(self.motor_brake_share * request, -self.motor.power_limit_kw(self.motor_speed_radps(speed_mps)))
 
+    @property
+    def aux_load_kw(self) -> float:
+        """The auxiliary electrical load [kW]."""
+        return self.aux_load_w / 1000.0
+
     def electric_kw(self, wheel_kw: float, speed_mps: float) -> float:
         """P_e + P_b for wheel power ``wheel_kw`` at speed ``speed_mps`` (brake blending and the motor's envelope
-        generating, no battery limit) [kW]."""
-        return self.motor.electric_kw(self.motor_mechanical_kw(wheel_kw, speed_mps), self.motor_speed_radps(speed_mps))
+        generating, no battery limit; the auxiliary load included) [kW]."""
+        mech = self.motor_mechanical_kw(wheel_kw, speed_mps)
+        return self.motor.electric_kw(mech, self.motor_speed_radps(speed_mps)) + self.aux_load_kw
+
+    def motor_for_electric_kw(self, electric_kw: float, speed_mps: float) -> float:
+        """The motor's mechanical power when P_e + P_b = ``electric_kw`` (the auxiliary load served first) [kW]."""
+        return self.motor.mechanical_kw(electric_kw - self.aux_load_kw, self.motor_speed_radps(speed_mps))
+
+    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> tuple[Any, Any, Any, Any]:
+        """The motor's lines of P_el against wheel power at the plan (``Motor.plan_lines``), their intercepts
+        raised by the auxiliary load: the controller's convex model of P_e + P_b."""
+        st, it, sr, ir = self.motor.plan_lines(self.driveline_efficiency, self.motor_brake_share, wheel_power_w,
+                                               speed_radps)  # fmt: skip
+        return st, it + self.aux_load_kw, sr, ir + self.aux_load_kw
 
     @property
     def electric_max_kw(self) -> float:

@@ -5,15 +5,18 @@ shipped ``paper.toml`` and ``ddp_shev.toml`` in ``model/powertrain_data/``)::
 
     name = "my_shev"
     [vehicle]      speed_max_mps, adhesion_coeff, wheel_radius_m, final_drive_ratio,
-                   driveline_efficiency, motor_brake_share
+                   driveline_efficiency, motor_brake_share, aux_load_w
     [road_load]    model = "physical" (mass_kg, drag_coeff_n_per_mps2, rolling_coeff)
                         | "coast_down" (mass_kg, f0_n, f1_n_per_mps, f2_n_per_mps2)
+                   either with gravity_mps2, rotating_mass_kg
     [motor]        model = "constant" (efficiency)
                         | "map" (torque_max_nm, power_max_kw, speed_max_radps, and the efficiency
                           table: speed_radps, torque_nm, efficiency (rows per speed), or efficiency_file)
+                        | "power_curve" (power_max_kw; power_fraction and efficiency, or efficiency_file)
     [genset]       model = "affine" (alpha_gps_per_kw, beta_gps, power_max_kw)
                         | "polynomial" (coefficients_gps lowest order first, power_scale_kw, power_max_kw)
-                        | "table" (power_kw, fuel_gps, or table_file; optional speed_radps, torque_nm)
+                        | "table" (power_kw, fuel_gps, or table_file; optional speed_radps, torque_nm;
+                          need not be convex: the controller's QP uses its lower convex hull)
                         | "engine_map" (engine fuel map and generator efficiency: the optimal
                           operating line is computed and stored as a table)
     [battery]      model = "constant" (open_circuit_voltage_v, resistance_ohm, capacity_ah, ...)
@@ -46,6 +49,7 @@ from pareto_shev.model.battery import BatteryModel, ConstantBattery, TabulatedBa
 from pareto_shev.model.engine_rules import AlwaysOn, StartStop
 from pareto_shev.model.genset import AffineGenset, Genset, PolynomialGenset, TabulatedGenset, genset_from_engine_map
 from pareto_shev.model.motor import ConstantEfficiencyMotor, MappedMotor, Motor
+from pareto_shev.model.power_curve_motor import PowerCurveMotor
 from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.road_load import ROAD_LOADS, RoadLoad
 from pareto_shev.model.tables import Table1D, Table2D, check_axis, check_values
@@ -53,6 +57,8 @@ from pareto_shev.model.tables import Table1D, Table2D, check_axis, check_values
 SHIPPED_POWERTRAINS = ("paper", "ddp_shev", "ddp_shev_start_stop")
 """``paper`` is the scenario's own tables (its file is the same powertrain written as data)."""
 MAX_TABLE_FILE_BYTES = 5 * 1024 * 1024
+FASTSIM_PREFIX = "fastsim:"
+"""``powertrain = "fastsim:NAME"``: a vehicle of the installed ``fastsim`` package (``model.fastsim_import``)."""
 
 
 def table_path(source: Path, rel: str) -> Path | str:
@@ -213,9 +219,10 @@ def _curve(sec: Section, x_field: str, y_field: str, file_field: str) -> Table1D
 # --- components ------------------------------------------------------------------------------------
 def road_load_of(sec: Section) -> RoadLoad:
     kind = ROAD_LOADS[sec.word("model", ROAD_LOADS)]
-    fields = [f for f in kind.__dataclass_fields__ if f != "gravity_mps2"]
+    fields = [f for f in kind.__dataclass_fields__ if f not in ("gravity_mps2", "rotating_mass_kg")]
     values = {f: sec.number(f, low=0.0) for f in fields}
     values["gravity_mps2"] = sec.number("gravity_mps2", 9.81, low=0.0, open_low=True)
+    values["rotating_mass_kg"] = sec.number("rotating_mass_kg", 0.0, low=0.0)
     if values["mass_kg"] <= 0:
         raise ConfigError(f"{sec.where('mass_kg')}: must be > 0, got {values['mass_kg']!r}")
     return kind(**values)
@@ -237,7 +244,14 @@ def _mapped_motor(sec: Section) -> Motor:
                        speed_max_radps=sec.number("speed_max_radps", low=0.0, open_low=True))  # fmt: skip
 
 
-MOTORS: dict[str, Callable[[Section], Motor]] = {"constant": _constant_motor, "map": _mapped_motor}
+def _power_curve_motor(sec: Section) -> Motor:
+    eff = _curve(sec, "power_fraction", "efficiency", "efficiency_file")
+    return PowerCurveMotor(efficiency=eff, power_max_kw=sec.number("power_max_kw", low=0.0, open_low=True))
+
+
+MOTORS: dict[str, Callable[[Section], Motor]] = {
+    "constant": _constant_motor, "map": _mapped_motor, "power_curve": _power_curve_motor,
+}  # fmt: skip
 
 
 def _affine_genset(sec: Section) -> Genset:
@@ -383,7 +397,10 @@ def resolve(name_or_path: str) -> Path:
 
 
 def load_powertrain(name_or_path: str) -> Powertrain:
-    """Read a powertrain file (cached by its path and the content of it and its table files)."""
+    """Read a powertrain file (cached by its path and the content of it and its table files), or ``fastsim:NAME``
+    (a vehicle of the installed ``fastsim`` package)."""
+    if name_or_path.startswith(FASTSIM_PREFIX):
+        return load_fastsim_powertrain(name_or_path.removeprefix(FASTSIM_PREFIX))
     path = resolve(name_or_path).resolve()
     return _load(str(path), _digest(path))
 
@@ -421,6 +438,31 @@ def _load(path_text: str, digest: str) -> Powertrain:
         raise ConfigError(f"powertrain {path}: invalid TOML ({exc})") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"powertrain {path}: not UTF-8 text (byte {exc.start + 1})") from None
+    return powertrain_from_data(data, path)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_fastsim(name: str, version: str) -> Powertrain:
+    from pareto_shev.model.fastsim_import import fastsim_resource, fastsim_to_powertrain
+
+    data, raw, source = fastsim_resource(name)
+    return powertrain_from_data(tomllib.loads(fastsim_to_powertrain(data, source, raw).toml), Path(source))
+
+
+def load_fastsim_powertrain(name: str) -> Powertrain:
+    """``fastsim:NAME``: a vehicle shipped in the installed ``fastsim`` package, imported with the default options
+    (``model.fastsim_import``; ``pareto-shev powertrain import-fastsim`` writes the same file to edit)."""
+    try:
+        from importlib.metadata import version
+
+        installed = version("fastsim")
+    except Exception:  # noqa: BLE001 - not installed: fastsim_resource says how to install it
+        installed = ""
+    return _load_fastsim(name, installed)
+
+
+def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
+    """The powertrain of a parsed powertrain file (``path`` names it in messages; table files lie beside it)."""
     known = {"name", "description", "provenance", "vehicle", "road_load", "motor", "genset", "battery"}
     for key in data:
         if key not in known:
@@ -448,6 +490,7 @@ def _load(path_text: str, digest: str) -> Powertrain:
             speed_max_mps=vehicle.number("speed_max_mps", 40.0),
             adhesion_coeff=vehicle.number("adhesion_coeff", 0.9),
             engine=engine,
+            aux_load_w=vehicle.number("aux_load_w", 0.0, low=0.0),
         )  # fmt: skip
     except ConfigError as exc:
         if str(exc).startswith("powertrain "):

@@ -33,9 +33,10 @@ def _positive(name: str, value: float) -> None:
 
 
 def road_force_n(road_load: Any, accel: Any, vp: Any, constant_n: Any) -> Any:
-    """F_t = m u + c2 v_p^2 + c1 v_p + c0 [N]: the one traction-force law, for floats, numpy arrays and casadi
-    expressions alike (the plant, the controller's linearisation and the exact problem all call it)."""
-    m, c2, c1 = road_load.mass_kg, road_load.quadratic_n_per_mps2, road_load.linear_n_per_mps
+    """F_t = m_i u + c2 v_p^2 + c1 v_p + c0 [N] (m_i the inertial mass): the one traction-force law, for floats,
+    numpy arrays and casadi expressions alike (the plant, the controller's linearisation and the exact problem all
+    call it)."""
+    m, c2, c1 = road_load.inertial_mass_kg, road_load.quadratic_n_per_mps2, road_load.linear_n_per_mps
     return m * accel + c2 * vp * vp + c1 * vp + constant_n
 
 
@@ -49,18 +50,27 @@ class PhysicalRoadLoad:
     drag_coeff_n_per_mps2 : C_A [N/(m/s)^2].
     rolling_coeff : f [-].
     gravity_mps2 : g [m/s^2].
+    rotating_mass_kg : the inertial mass of the rotating parts (wheels, shafts: sum J / r^2) [kg], in m u only
+        (not in rolling resistance or grade).
     """
 
     mass_kg: float
     drag_coeff_n_per_mps2: float
     rolling_coeff: float
     gravity_mps2: float = 9.81
+    rotating_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("road_load.mass_kg", self.mass_kg)
         _positive("road_load.gravity_mps2", self.gravity_mps2)
         _nonneg("road_load.drag_coeff_n_per_mps2", self.drag_coeff_n_per_mps2)
         _nonneg("road_load.rolling_coeff", self.rolling_coeff)
+        _nonneg("road_load.rotating_mass_kg", self.rotating_mass_kg)
+
+    @property
+    def inertial_mass_kg(self) -> float:
+        """m + the rotating parts' inertial mass: what accelerates in m u [kg]."""
+        return self.mass_kg + self.rotating_mass_kg
 
     def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray:
         """c0: the part that does not depend on speed [N]."""
@@ -90,6 +100,7 @@ class CoastDownRoadLoad:
     mass_kg : vehicle mass [kg].
     f0_n, f1_n_per_mps, f2_n_per_mps2 : the coast-down coefficients [N, N/(m/s), N/(m/s)^2].
     gravity_mps2 : g [m/s^2].
+    rotating_mass_kg : the rotating parts' inertial mass [kg], in m u only.
     """
 
     mass_kg: float
@@ -97,12 +108,18 @@ class CoastDownRoadLoad:
     f1_n_per_mps: float
     f2_n_per_mps2: float
     gravity_mps2: float = 9.81
+    rotating_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("road_load.mass_kg", self.mass_kg)
         _positive("road_load.gravity_mps2", self.gravity_mps2)
-        for name in ("f0_n", "f1_n_per_mps", "f2_n_per_mps2"):
+        for name in ("f0_n", "f1_n_per_mps", "f2_n_per_mps2", "rotating_mass_kg"):
             _nonneg(f"road_load.{name}", getattr(self, name))
+
+    @property
+    def inertial_mass_kg(self) -> float:
+        """m + the rotating parts' inertial mass [kg]."""
+        return self.mass_kg + self.rotating_mass_kg
 
     def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray:
         """c0 [N]."""
@@ -120,10 +137,13 @@ class CoastDownRoadLoad:
 
 
 class RoadLoad(Protocol):
-    """What every road load answers: F = m u + c2 v_p^2 + c1 v_p + c0(grade) (``road_force_n``)."""
+    """What every road load answers: F = m_i u + c2 v_p^2 + c1 v_p + c0(grade) (``road_force_n``)."""
 
     mass_kg: float
     gravity_mps2: float
+
+    @property
+    def inertial_mass_kg(self) -> float: ...
 
     def constant_n(self, grade: float | np.ndarray) -> float | np.ndarray: ...
     @property

@@ -33,7 +33,7 @@ def wheel_power_and_gradient(
     -------
     power_w, dpower_daccel, dpower_dspeed, force_n, dforce_daccel, dforce_dspeed
     """
-    m, c2, c1 = road_load.mass_kg, road_load.quadratic_n_per_mps2, road_load.linear_n_per_mps
+    m, c2, c1 = road_load.inertial_mass_kg, road_load.quadratic_n_per_mps2, road_load.linear_n_per_mps
     vp = speed + kappa * accel
     force = road_force_n(road_load, accel, vp, constant_n)
     df_du = m + 2.0 * c2 * vp * kappa + c1 * kappa

@@ -6,11 +6,12 @@ Energy flows over the run [kJ], from the plant's records (steps t = 0..T-1, dt e
   (SOC(0) - SOC(T)) Q_b V_oc;
 * ``wheel_work_kj`` sum P_w dt (net), ``wheel_traction_kj`` its positive part, ``wheel_braking_kj`` its
   negative part (what regeneration and friction absorb at the wheel);
-* ``drivetrain_loss_kj`` driveline and motor losses, sum (P_e + P_b - P_w + P_fric) dt (P_fric <= 0);
+* ``drivetrain_loss_kj`` driveline and motor losses, sum (P_e + P_b - P_aux - P_w + P_fric) dt (P_fric <= 0);
+  ``aux_energy_kj`` the auxiliary load's sum P_aux dt (the powertrain's ``aux_load_w``);
 * ``battery_loss_kj`` internal loss sum R_b I_b^2 dt; ``friction_energy_kj`` (the summary's) sum -P_fric dt;
 * ``battery_throughput_kj`` sum |P_b| dt, against its net change ``battery_energy_used_kj``.
 
-They balance: engine + chemical = wheel work + drivetrain loss + friction + battery loss (a test
+They balance: engine + chemical = wheel work + drivetrain loss + auxiliary + friction + battery loss (a test
 holds it to 1e-6 relative).
 
 Gaming indicators:
@@ -138,12 +139,14 @@ def _flows(traj: pd.DataFrame, pt, dt: float) -> dict[str, float]:
     brake = inp["brake_power_kw"].to_numpy(float)
     current = inp["battery_current_a"].to_numpy(float)
     soc = traj["soc"].to_numpy(float)[:-1]
+    aux = pt.aux_load_kw
     return {
         "engine_energy_kj": float(np.sum(pe) * dt),
         "wheel_work_kj": float(np.sum(pw) * dt),
         "wheel_traction_kj": float(np.sum(np.maximum(pw, 0.0)) * dt),
         "wheel_braking_kj": float(np.sum(np.maximum(-pw, 0.0)) * dt),
-        "drivetrain_loss_kj": float(np.sum(pe + pb - pw + np.minimum(brake, 0.0)) * dt),
+        "drivetrain_loss_kj": float(np.sum(pe + pb - aux - pw + np.minimum(brake, 0.0)) * dt),
+        "aux_energy_kj": aux * dt * len(inp),
         "battery_loss_kj": pt.battery.loss_kj(current, soc, dt),
         "battery_throughput_kj": float(np.sum(np.abs(pb)) * dt),
     }

@@ -65,6 +65,7 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("wheel_traction_kj", "kJ", "positive work at the wheels"),
     SummaryField("wheel_braking_kj", "kJ", "braking energy at the wheels (negative work), the audit's scale"),
     SummaryField("drivetrain_loss_kj", "kJ", "driveline and motor losses"),
+    SummaryField("aux_energy_kj", "kJ", "the auxiliary electrical load's energy (powertrain aux_load_w)"),
     SummaryField("battery_loss_kj", "kJ", "battery internal loss R I^2"),
     SummaryField("battery_throughput_kj", "kJ", "sum |P_b| dt"),
     SummaryField("friction_avoidable_kj", "kJ", "friction the battery could have absorbed or the cycle did not ask"),
@@ -88,7 +89,7 @@ RESULT_KPIS = (
     "accel_reversals_forced", "recovery_steps", "glide_reversals_per_km", "battery_throughput_kj",
     "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
     "audit_flags", "wheel_braking_kj", "engine_starts", "engine_forced_starts", "engine_on_s", "engine_starts_per_km",
-    "start_fuel_g",
+    "start_fuel_g", "aux_energy_kj",
 )  # fmt: skip
 """The summary fields a results table carries per run, in column order."""
 

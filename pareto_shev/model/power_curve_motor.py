@@ -1,0 +1,99 @@
+"""A motor whose efficiency is a curve over the fraction of its rated power (FASTSim's electric machine).
+
+eta(x), x = P_m / P_rated, by linear interpolation of a table (held at its ends). A table whose fractions start
+at 0 is mirrored: generating at -x has the efficiency of motoring at x (physical for a machine whose losses
+depend on the power it converts). A table that starts below 0 gives generating its own efficiency; FASTSim 3.1,
+whose curves start at 0, evaluates generating power at the efficiency of zero power (it clamps the fraction at
+0), and ``model.fastsim_import`` writes that rule out as such a table, so that both tools compute the same power.
+
+P_el = P_m / eta motoring, P_m eta generating; |P_m| <= P_rated at every speed (no torque or speed envelope:
+FASTSim's machine has none; the tyres' adhesion bounds the force at low speed). The controller's convex
+model is the one of the mapped motor: the tangents of P_el(P_m) on each branch at the plan
+(``model.motor.tangent_lines``). P_el is not convex where eta rises with power (a typical curve rises from 0.85
+at no load to 0.94 at 40 %), so away from the plan the tangents are a first-order model; ``docs/powertrain.md``
+gives its error on the FASTSim vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pareto_shev.config.checks import check_number
+from pareto_shev.errors import ConfigError
+from pareto_shev.model.motor import MIN_SPEED_RADPS, mechanical_by_bisection, tangent_lines
+from pareto_shev.model.tables import Table1D
+
+
+@dataclass(frozen=True, kw_only=True)
+class PowerCurveMotor:
+    """Efficiency against the fraction of rated power (see module docstring).
+
+    Attributes
+    ----------
+    efficiency : eta against P_m / P_rated [-]; fractions from 0 (mirrored for generating) or from -1 .. 0.
+    power_max_kw : P_rated, the largest mechanical power motoring and generating [kW].
+    """
+
+    efficiency: Table1D
+    power_max_kw: float
+    speed_max_radps: float = field(default=math.inf, init=False)
+
+    def __post_init__(self) -> None:
+        check_number("motor.power_max_kw", self.power_max_kw, low=0.0, open_low=True)
+        x = self.efficiency.x
+        if not x[0] <= 0.0 <= x[-1]:
+            raise ConfigError(f"motor.power_fraction: must span 0 (from 0, or from below 0 for generating), got "
+                              f"{x[0]!r} .. {x[-1]!r}")  # fmt: skip
+        for i, e in enumerate(self.efficiency.y):
+            if not (math.isfinite(e) and 0 < e <= 1):
+                raise ConfigError(f"motor.efficiency: row {i + 1}: {e!r} is outside (0, 1]")
+
+    @property
+    def mirrored(self) -> bool:
+        """True when the curve starts at 0: generating at -x is motoring's efficiency at x."""
+        return self.efficiency.x[0] >= 0
+
+    def eta(self, mech_kw: Any) -> Any:
+        frac = np.asarray(mech_kw, dtype=float) / self.power_max_kw
+        return self.efficiency(np.abs(frac) if self.mirrored else frac)
+
+    def electric_kw(self, mech_kw: Any, speed_radps: Any = None) -> Any:
+        """P_m / eta (motoring) or P_m eta (generating) [kW] (the speed does not matter)."""
+        if isinstance(mech_kw, float):
+            frac = mech_kw / self.power_max_kw
+            eta = self.efficiency(abs(frac) if self.mirrored else frac)
+            return mech_kw / eta if mech_kw >= 0 else mech_kw * eta
+        m = np.asarray(mech_kw, dtype=float)
+        eta = self.eta(m)
+        out = np.where(m >= 0, m / eta, m * eta)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def mechanical_kw(self, electric_kw: float, speed_radps: float = 0.0) -> float:
+        """The inverse of :meth:`electric_kw` (bisection: P_el is increasing in P_m)."""
+        return mechanical_by_bisection(self.electric_kw, electric_kw, speed_radps)
+
+    def torque_limit_nm(self, speed_radps: float) -> float:
+        """P_rated / w: the power limit as a torque (no torque limit of its own) [N m]."""
+        return self.power_max_kw * 1000.0 / max(speed_radps, MIN_SPEED_RADPS)
+
+    def power_limit_kw(self, speed_radps: float) -> float:
+        """P_rated at every speed [kW]."""
+        return self.power_max_kw
+
+    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                   speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+        """The tangents of P_el at the plan's mechanical power on each branch, against wheel power [W]."""
+        mech = np.where(wheel_power_w >= 0, wheel_power_w / 1000.0 / driveline_efficiency,
+                        brake_share * driveline_efficiency * wheel_power_w / 1000.0)  # fmt: skip
+        return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech, speed_radps)
+
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
+        """(motoring, generating) branch expressions of P_el (the exact curve)."""
+        eta = self.efficiency.casadi(ca, "motor_eta")
+        frac = mech_kw / self.power_max_kw
+        e = eta(ca.fabs(frac) if self.mirrored else frac)
+        return mech_kw / e, mech_kw * e
