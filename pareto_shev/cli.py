@@ -427,6 +427,9 @@ def import_fastsim(
     pack_voltage_v: Annotated[float, typer.Option(help="Constant OCV of the pack [V].")] = 250.0,
     c_rate: Annotated[float, typer.Option(help="C-rate where the resistance gives FASTSim's efficiency.")] = 5.0,
     start_fuel_g: Annotated[float, typer.Option(help="Fuel of one engine start [g] (FASTSim has none).")] = 1.3,
+    idle_fuel_w: Annotated[
+        float | None, typer.Option(help="Engine fuel power at zero output [W] [FASTSim's pwr_idle_fuel_watts].")
+    ] = None,
     generating: Annotated[Generating, typer.Option(help="Motor efficiency generating: FASTSim's rule or |P|.")] = (
         Generating.fastsim),
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
@@ -435,7 +438,8 @@ def import_fastsim(
     from pareto_shev.model.fastsim_import import FastsimImportOptions
 
     opts = FastsimImportOptions(generator_efficiency=generator_efficiency, pack_voltage_v=pack_voltage_v,
-                                c_rate=c_rate, start_fuel_g=start_fuel_g, generating=generating.value)  # fmt: skip
+                                c_rate=c_rate, start_fuel_g=start_fuel_g, generating=generating.value,
+                                idle_fuel_w=idle_fuel_w)  # fmt: skip
     path, imported = ps.import_fastsim(vehicle, out, options=opts, overwrite=overwrite)
     if imported.warning:
         typer.echo(f"warning: {imported.warning}", err=True)

@@ -78,12 +78,16 @@ class FastsimImportOptions:
     fuel_lhv_mj_per_kg: float = FASTSIM_LHV_MJ_PER_KG
     generating: str = "fastsim"
     speed_max_mps: float = 45.0
+    idle_fuel_w: float | None = None
+    """Fuel power of the engine on at zero output [W] (None: FASTSim's ``fc.pwr_idle_fuel_watts``)."""
 
     def __post_init__(self) -> None:
         check_number("generator_efficiency", self.generator_efficiency, low=0.0, high=1.0, open_low=True)
         for name in ("pack_voltage_v", "c_rate", "air_density_kg_per_m3", "fuel_lhv_mj_per_kg", "speed_max_mps"):
             check_number(name, getattr(self, name), low=0.0, open_low=True)
         check_number("start_fuel_g", self.start_fuel_g, low=0.0)
+        if self.idle_fuel_w is not None:
+            check_number("idle_fuel_w", self.idle_fuel_w, low=0.0)
         if self.generating not in ("fastsim", "mirrored"):
             raise ConfigError(f"generating: must be 'fastsim' or 'mirrored', got {self.generating!r}")
 
@@ -267,14 +271,15 @@ def _motor_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions
     return lines, p_rated / eff[-1]  # the rated electric power: what the battery must be able to give
 
 
-def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions) -> list[str]:
+def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions) -> tuple[list[str], list[str]]:
     fc = doc.sub(parts, "fc")
     p_rated = fc.number("pwr_out_max_watts", low=0.0, open_low=True)
     x, eff = fc.curve("eff_interp_from_pwr_out")
     if x[0] != 0 or x[-1] > 1.0 + 1e-12:
         raise fc.fail("eff_interp_from_pwr_out.data.grid", f"fractions must run from 0 to at most 1, got {x[0]!r} "
                                                            f".. {x[-1]!r}")  # fmt: skip
-    idle_w = fc.number("pwr_idle_fuel_watts", low=0.0)
+    idle_w = fc.number("pwr_idle_fuel_watts", low=0.0) if opts.idle_fuel_w is None else opts.idle_fuel_w
+    idle_from = "fc.pwr_idle_fuel_watts" if opts.idle_fuel_w is None else "importer option idle_fuel_w"
     lhv = opts.fuel_lhv_mj_per_kg * 1000.0  # J/g
     shaft = np.asarray(x) * p_rated
     fuel = np.maximum(shaft / np.asarray(eff), idle_w) / lhv
@@ -285,7 +290,7 @@ def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOption
         'model = "table"',
         f"# fc.eff_interp_from_pwr_out against fc output / fc.pwr_out_max_watts {p_rated:g} W; electric power = "
         f"generator efficiency {opts.generator_efficiency:g} (importer option) x engine power; fuel = max(engine "
-        f"power / efficiency, fc.pwr_idle_fuel_watts {idle_w:g} W) / {opts.fuel_lhv_mj_per_kg:.5g} MJ/kg.",
+        f"power / efficiency, {idle_from} {idle_w:g} W) / {opts.fuel_lhv_mj_per_kg:.5g} MJ/kg.",
         _convexity_comment(electric, fuel),
         f"power_kw = {_list(electric)}",
         f"fuel_gps = {_list(fuel)}",
@@ -297,9 +302,12 @@ def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOption
         "power_min_kw = 0.0",
         "",
     ]
+    notes = []
     if idle_w == 0:
-        lines.insert(6, "# fc.pwr_idle_fuel_watts is 0: the engine on at zero power burns nothing (FASTSim's data).")
-    return lines
+        notes.append("the engine on at zero power burns nothing (fc.pwr_idle_fuel_watts is 0): stopping it saves "
+                     "nothing but its start fuel; give an idle fuel (idle_fuel_w, --idle-fuel-w) for one that does")
+        lines.insert(6, f"# Note: {notes[-1]}.")
+    return lines, notes
 
 
 def _convexity_comment(power_kw: np.ndarray, fuel_gps: np.ndarray) -> str:
@@ -415,6 +423,8 @@ def fastsim_to_powertrain(data: Mapping[str, Any], source: str, raw: bytes,
     parts = hybrid_components(doc)
     motor, motor_electric_w = _motor_lines(doc, parts, opts)
     battery, notes = _battery_lines(doc, parts, opts, motor_electric_w)
+    genset, genset_notes = _genset_lines(doc, parts, opts)
+    notes = genset_notes + notes
     not_carried = _not_carried(parts, data)
     stem = source.removeprefix("fastsim:") if source.startswith("fastsim:") else Path(source).stem
     name = "fastsim_" + "".join(ch if ch.isalnum() else "_" for ch in stem).strip("_")
@@ -435,7 +445,7 @@ def fastsim_to_powertrain(data: Mapping[str, Any], source: str, raw: bytes,
         "",
     ]
     body = [*_vehicle_lines(doc, parts, opts), *_road_load_lines(doc, opts), *motor,
-            *_genset_lines(doc, parts, opts), *battery]  # fmt: skip
+            *genset, *battery]  # fmt: skip
     return ImportedVehicle("\n".join(head + body), tuple(not_carried + notes))
 
 

@@ -92,8 +92,12 @@ def start_stop_sentence(energy: dict | None) -> str:
     own, on = energy.get("fuel_charge_sustaining_g"), energy.get("fuel_always_on_g")
     if own is None or on is None or not np.isfinite(on) or abs(on - own) <= 1e-9 * max(abs(on), 1.0):
         return ""
-    return (f" Start-stop is worth {on - own:.1f} g ({100 * (on - own) / on:.1f} %) on this cycle: the DP optimum with "
-            f"the engine always on is {on:.1f} g, with start-stop {own:.1f} g.")  # fmt: skip
+    if own < on:
+        return (f" Start-stop is worth {on - own:.1f} g ({100 * (on - own) / on:.1f} %) on this cycle: the DP optimum "
+                f"with the engine always on is {on:.1f} g, with start-stop {own:.1f} g.")  # fmt: skip
+    return (f" Start-stop saves nothing on this cycle: the DP optimum with start-stop ({own:.1f} g) is "
+            f"{own - on:.1f} g above the one with the engine always on ({on:.1f} g), which needs no start at t = 0; "
+            "an engine that burns little or nothing at zero power gains nothing by stopping.")  # fmt: skip
 
 
 def _engine_sentence(g: FrontView, p: pd.Series) -> str:
@@ -103,8 +107,12 @@ def _engine_sentence(g: FrontView, p: pd.Series) -> str:
         return ""
     starts = int(p.get("engine_starts", 0) or 0)
     on = cells["engine on [% of time]"]
-    return (f" Its engine starts {starts} times ({cells['engine starts per km']:.2f} per km) and runs "
-            f"{on:.0f} % of the time.")  # fmt: skip
+    times = "once" if starts == 1 else f"{starts} times"
+    on_s = float(pd.to_numeric(p.get("engine_on_s"), errors="coerce"))
+    energy = float(pd.to_numeric(p.get("engine_energy_kj"), errors="coerce"))
+    mean = f" at {energy / on_s:.1f} kW on average while on" if on_s > 0 and np.isfinite(energy) else ""
+    return (f" Its engine starts {times} ({cells['engine starts per km']:.2f} per km) and runs "
+            f"{on:.0f} % of the time{mean}.")  # fmt: skip
 
 
 def _engine_cells(g: FrontView, r: pd.Series) -> dict[str, float]:

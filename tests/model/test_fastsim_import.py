@@ -80,14 +80,19 @@ def test_every_number_comes_from_its_field():
 
 
 def test_the_mirrored_option_and_the_other_options_reach_the_file():
-    pt, _ = imported(small(), FastsimImportOptions(generating="mirrored", generator_efficiency=0.9, c_rate=2.0,
-                                                   pack_voltage_v=300.0, start_fuel_g=0.5))  # fmt: skip
+    opts = FastsimImportOptions(generating="mirrored", generator_efficiency=0.9, c_rate=2.0, pack_voltage_v=300.0,
+                                start_fuel_g=0.5, idle_fuel_w=5000.0)
+    pt, _ = imported(small(), opts)
     assert pt.motor.electric_kw(-20.0) == pytest.approx(-20.0 * 0.94)  # at |P|
     assert pt.genset.power_max_kw == pytest.approx(54.0)
     b = pt.battery.params
     assert b.open_circuit_voltage_v == 300.0
     assert 1.0 - 2.0 * b.capacity_ah * b.resistance_ohm / 300.0 == pytest.approx(0.98)
     assert pt.engine.start_fuel_g == 0.5
+    lhv_j_per_g = 33.7 * 3.6e6 / 3.785 / 0.75 / 1000.0
+    assert pt.genset.fuel_gps(0.0) == pytest.approx(5000.0 / lhv_j_per_g)  # FASTSim's rule: max(P / eta, idle)
+    _, result = imported(small(pt_type__HEV__fc__pwr_idle_fuel_watts=0.0))
+    assert "burns nothing" in result.warning
 
 
 def test_a_placeholder_battery_limit_becomes_the_motors_rated_electric_power():
@@ -167,3 +172,26 @@ def test_the_file_written_loads_unchanged_and_is_never_overwritten_by_default(tm
     res = runner.invoke(app, ["powertrain", "import-fastsim", str(SMALL), "--out", str(out), "--overwrite"])
     assert res.exit_code == 0 and "warning: FASTSim fields not carried" in res.stderr
     assert load_powertrain(str(out)).road_load.mass_kg == 1500.0
+
+
+def test_the_imported_file_runs_a_sweep_and_its_report(tmp_path):
+    from pareto_shev.report.html_report import build_report
+    from pareto_shev.studies.sweep import SweepRunner
+    from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+    path, _ = import_fastsim(SMALL, tmp_path / "small.toml")
+    spec = sweep_from_dict({
+        "name": "fastsim_small", "cycles": ["udds"], "duration_s": 60,
+        "scenario": {"powertrain": str(path), "soc_initial": 0.6,
+                     "controller": {"soc_ref": 0.6, "objectives": "energy"}},
+        "weights": {"source": "list", "triples": [[0.5, 0.5, 0.0], [0.2, 0.8, 0.0]]},
+    })  # fmt: skip
+    SweepRunner(spec, tmp_path / "out", jobs=1).run()
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "out" / "results.csv")
+    assert (table.status == "ok").all() and len(table) == 2
+    assert np.allclose(table.aux_energy_kj, 0.7 * 60)
+    assert table.dp_gap_pct.notna().all()
+    index = build_report(tmp_path / "out", tmp_path / "rep")
+    assert "small" in index.read_text()

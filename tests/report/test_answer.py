@@ -76,12 +76,16 @@ def test_the_answer_table_shows_engine_use_only_where_an_engine_started():
     g = SimpleNamespace(ok=rows, front=rows, knee=rows.iloc[0], objectives=("J1", "fuel_equivalent_g"))
     assert "engine starts per km" not in answer_table(g).columns
     rows["engine_starts"], rows["engine_starts_per_km"], rows["engine_on_s"] = [1, 3], [0.08, 0.25], [1000.0, 400.0]
+    rows["engine_energy_kj"] = [9000.0, 6000.0]
     table = answer_table(g)
     pick = table[table.run == "pick"].iloc[0]
     assert pick["engine starts per km"] == 0.25 and pick["engine on [% of time]"] == 40.0
     from pareto_shev.report.answer import answer_sentences
 
-    assert "Its engine starts 3 times (0.25 per km) and runs 40 % of the time." in answer_sentences(g)
+    assert ("Its engine starts 3 times (0.25 per km) and runs 40 % of the time at 15.0 kW on average while on."
+            in answer_sentences(g))  # 6000 kJ over 400 s
+    rows["engine_starts"] = [3, 1]
+    assert "Its engine starts once (0.25 per km)" in answer_sentences(g)
 
 
 def test_the_run_viewer_bands_the_engine_on_periods():
@@ -102,4 +106,8 @@ def test_the_answer_says_what_start_stop_is_worth_only_where_the_engine_can_stop
     assert text == (" Start-stop is worth 134.7 g (33.9 %) on this cycle: the DP optimum with the engine always on "
                     "is 396.9 g, with start-stop 262.2 g.")  # fmt: skip
     assert start_stop_sentence({"fuel_charge_sustaining_g": 396.9, "fuel_always_on_g": 396.9}) == ""
+    # an engine that burns nothing at zero power (FASTSim's Prius): the start at t = 0 is all start-stop adds
+    text = start_stop_sentence({"fuel_charge_sustaining_g": 314.95, "fuel_always_on_g": 313.65})
+    assert text.startswith(" Start-stop saves nothing on this cycle: the DP optimum with start-stop (314.9 g) is 1.3 g "
+                           "above the one with the engine always on (313.6 g)") and " -" not in text
     assert start_stop_sentence(None) == "" and start_stop_sentence({"fuel_charge_sustaining_g": 1.0}) == ""
