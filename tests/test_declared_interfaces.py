@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pareto_shev"
 LAYERS = ("control", "simulation", "studies")
 PROBES = ("affine", "has_envelope", "soc_independent")
 COMPONENT_TYPES = {
-    "AffineGenset", "PolynomialGenset", "TabulatedGenset", "ConstantEfficiencyMotor", "MappedMotor",
+    "AffineGenset", "PolynomialGenset", "TabulatedGenset", "ConstantEfficiencyMotor", "MappedMotor", "PowerCurveMotor",
     "ConstantBattery", "TabulatedBattery", "PhysicalRoadLoad", "CoastDownRoadLoad",
 }  # fmt: skip
 SET_NAMES = {"paper", "energy"}
@@ -71,3 +71,49 @@ def test_every_function_of_the_package_is_at_most_60_lines():
                 if lines > MAX_FUNCTION_LINES:
                     long.append((path.relative_to(PACKAGE).as_posix(), node.name, lines))
     assert not long, long
+
+
+def test_the_powertrain_is_resolved_from_a_scenario_at_one_place():
+    """``powertrain_of`` is called by ``resolve_case`` alone; every other layer takes the resolved case."""
+    calls = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for func in ast.walk(tree):
+            if not isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(func):
+                if isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", None)) == \
+                        "powertrain_of":
+                    calls.append((path.relative_to(PACKAGE).as_posix(), func.name))
+    assert calls == [("model/scenario_powertrain.py", "resolve_case")], calls
+
+
+def test_one_run_resolves_its_powertrain_once(monkeypatch):
+    """A sweep's run (``execute_run``) and ``run`` of a scenario each resolve the powertrain once, whatever
+    builds on it below (controller, plant, pricing, audit, DP KPI, start-stop planner)."""
+    from pareto_shev.config.scenario import default_scenario
+    from pareto_shev.config.weights import Weights
+    from pareto_shev.model import scenario_powertrain
+    from pareto_shev.simulation.energy_value import with_energy_price
+    from pareto_shev.simulation.evaluation import run
+    from pareto_shev.studies.runner import execute_run, make_spec
+    from tests.helpers import with_controller
+
+    count = {"n": 0}
+    real = scenario_powertrain.powertrain_of
+
+    def counted(scenario):
+        count["n"] += 1
+        return real(scenario)
+
+    base = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
+                                                      duration_s=30.0, weights=Weights(0.5, 0.5, 0.0)),
+                           objectives="energy", soc_ref=0.6)  # fmt: skip
+    spec = make_spec(0, with_energy_price(base), Weights(0.5, 0.5, 0.0), "test")
+    monkeypatch.setattr(scenario_powertrain, "powertrain_of", counted)
+    record, _ = execute_run(spec)
+    assert record["status"] == "ok", record.get("message")
+    assert count["n"] == 1
+    count["n"] = 0
+    assert run(base).ok
+    assert count["n"] == 1

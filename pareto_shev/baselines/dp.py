@@ -13,6 +13,7 @@ import numpy as np
 from pareto_shev.baselines.drive import drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
 from pareto_shev.simulation.closed_loop import RunResult
 
@@ -26,11 +27,13 @@ class DpResult(RunResult):
     solve_time_s: float
 
 
-def solve_dp(scenario: Scenario, trace: SpeedTrace, settings: DpSettings | None = None) -> DpResult:
-    """Fuel-optimal split for ``trace`` on ``scenario``'s plant (see module docstring)."""
+def solve_dp(subject: Scenario | Case, trace: SpeedTrace, settings: DpSettings | None = None) -> DpResult:
+    """Fuel-optimal split for ``trace`` on the scenario's plant (see module docstring)."""
     settings = settings or DpSettings()
-    policy = dp_backward(scenario, check_drivable(scenario, trace), settings)
-    driven = drive(scenario, trace, policy.command, "dp")
+    case = resolve_case(subject)
+    scenario = case.scenario
+    policy = dp_backward(case, check_drivable(case, trace), settings)
+    driven = drive(case, trace, policy.command, "dp")
     driven.summary.update(
         {
             "controller": "dp",

@@ -18,6 +18,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace
 from pareto_shev.simulation.closed_loop import RunResult
 from pareto_shev.simulation.evaluation import evaluate
@@ -43,9 +44,11 @@ def trace_from_trajectory(scenario: Scenario, trajectory: pd.DataFrame) -> Speed
     return SpeedTrace(cyc.name, cyc.dt_s, trajectory.speed_mps.to_numpy(float), cyc.grade.copy(), cyc)
 
 
-def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label: str) -> RunResult:
+def drive(subject: Scenario | Case, trace: SpeedTrace, decide: BatteryDecision, label: str) -> RunResult:
     """Drive ``trace`` on the plant with battery commands from ``decide``."""
-    plant = Plant(scenario)
+    case = resolve_case(subject)
+    scenario = case.scenario
+    plant = Plant(case)
     n = len(trace.speed_mps) - 1
     recorder = TrajectoryRecorder(n)
     ref_pos = trace.ref.ref_position_m
@@ -62,7 +65,7 @@ def drive(scenario: Scenario, trace: SpeedTrace, decide: BatteryDecision, label:
         state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]), engine_on)
         recorder.step(t, rec, accel_cmd_mps2=accel[t], status=label)
     traj = recorder.frame()
-    result = evaluate(scenario, RunResult(traj, closed_loop_summary(traj, scenario, cycle_name=trace.name)),
+    result = evaluate(case, RunResult(traj, closed_loop_summary(traj, case, cycle_name=trace.name)),
                       energy_kpi_on=False)  # fmt: skip
     result.summary["controller"] = label
     return result

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pareto_shev.baselines.drive import SpeedTrace, drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.closed_loop import RunResult
 from pareto_shev.simulation.energy_value import marginal_fuel_g_per_kj
 
@@ -31,10 +31,11 @@ class Thermostat:
         if not 0 <= self.soc_low < self.soc_high <= 1:
             raise ConfigError(f"thermostat.soc_low: must satisfy 0 <= soc_low < soc_high <= 1, got {self.soc_low!r}")
 
-    def run(self, scenario: Scenario, trace: SpeedTrace) -> RunResult:
-        genset = powertrain_of(scenario).genset
+    def run(self, subject: Scenario | Case, trace: SpeedTrace) -> RunResult:
+        case = resolve_case(subject)
+        genset = case.powertrain.genset
         p_on = genset.most_efficient_kw() if self.engine_power_kw is None else self.engine_power_kw
-        state = {"on": scenario.soc_initial < self.soc_low}
+        state = {"on": case.scenario.soc_initial < self.soc_low}
 
         def decide(t: int, soc: float, demand: float, was_on: bool) -> tuple[float, bool]:
             if soc < self.soc_low:
@@ -44,11 +45,11 @@ class Thermostat:
             # off: the engine gives nothing (it idles where it cannot stop, and stops where it can)
             return demand - (p_on if state["on"] else 0.0), state["on"]
 
-        return drive(scenario, trace, decide, "thermostat")
+        return drive(case, trace, decide, "thermostat")
 
 
 # --- ECMS ---------------------------------------------------------------------------------------
-def ecms_battery_power_kw(scenario: Scenario, s: float, demand: float, soc: float) -> float:
+def ecms_battery_power_kw(subject: Scenario | Case, s: float, demand: float, soc: float) -> float:
     """Instantaneous ECMS split: minimise fuel(P_e) + s m V_oc I_b(P_b) / 1000 with P_e + P_b = demand, m the
     genset's marginal fuel at its most efficient power (alpha for a linear map).
 
@@ -57,9 +58,10 @@ def ecms_battery_power_kw(scenario: Scenario, s: float, demand: float, soc: floa
     to the engine and battery limits; for a convex fuel curve it is found by golden section on P_b. s < 1
     values battery energy below engine energy (discharge), s > 1 above it (charge from the engine).
     """
-    pt = powertrain_of(scenario)
+    case = resolve_case(subject)
+    pt = case.powertrain
     b, genset = pt.battery, pt.genset
-    lo, hi = b.power_bounds_kw(soc, scenario.controller.dt_s)
+    lo, hi = b.power_bounds_kw(soc, case.scenario.controller.dt_s)
     if demand <= 0:  # braking: regenerate as much as the battery takes; the engine idles
         return max(demand, lo)
     left, right = max(demand - genset.power_max_kw, lo), min(hi, demand)
@@ -84,15 +86,16 @@ def ecms_battery_power_kw(scenario: Scenario, s: float, demand: float, soc: floa
     return 0.5 * (a + c)
 
 
-def ecms_decision(scenario: Scenario, s: float, demand: float, soc: float, was_on: bool) -> tuple[float, bool]:
+def ecms_decision(subject: Scenario | Case, s: float, demand: float, soc: float, was_on: bool) -> tuple[float, bool]:
     """(battery power [kW], engine on) of the instantaneous ECMS: where the engine can stop, off when the
     battery alone supplies the step at a lower equivalent cost than running (a start costs its fuel spread over
     the step: start_fuel_g / dt); an engine that cannot stop runs (:func:`ecms_battery_power_kw`)."""
-    pt = powertrain_of(scenario)
-    pb_on = ecms_battery_power_kw(scenario, s, demand, soc)
+    case = resolve_case(subject)
+    pt = case.powertrain
+    pb_on = ecms_battery_power_kw(case, s, demand, soc)
     if len(pt.engine.states) == 1:  # the engine cannot stop
         return pb_on, True
-    b, dt = pt.battery, scenario.controller.dt_s
+    b, dt = pt.battery, case.scenario.controller.dt_s
     lo, hi = b.power_bounds_kw(soc, dt)
     if demand > hi:  # the battery alone cannot supply the step
         return pb_on, True
@@ -122,23 +125,26 @@ class Ecms:
     soc_tolerance: float = 1e-4
     max_iterations: int = 40
 
-    def run_with(self, scenario: Scenario, trace: SpeedTrace, s: float) -> RunResult:
-        def decide(t: int, soc: float, demand: float, was_on: bool) -> tuple[float, bool]:
-            return ecms_decision(scenario, s, demand, soc, was_on)
+    def run_with(self, subject: Scenario | Case, trace: SpeedTrace, s: float) -> RunResult:
+        case = resolve_case(subject)
 
-        result = drive(scenario, trace, decide, "ecms")
+        def decide(t: int, soc: float, demand: float, was_on: bool) -> tuple[float, bool]:
+            return ecms_decision(case, s, demand, soc, was_on)
+
+        result = drive(case, trace, decide, "ecms")
         result.summary["equivalence_factor"] = s
         return result
 
-    def run(self, scenario: Scenario, trace: SpeedTrace) -> RunResult:
+    def run(self, subject: Scenario | Case, trace: SpeedTrace) -> RunResult:
+        case = resolve_case(subject)
         if self.equivalence_factor is not None:
-            return self.run_with(scenario, trace, self.equivalence_factor)
-        target = scenario.soc_initial if self.target_soc is None else self.target_soc
+            return self.run_with(case, trace, self.equivalence_factor)
+        target = case.scenario.soc_initial if self.target_soc is None else self.target_soc
         lo, hi = self.s_min, self.s_max
         best = None
         for _ in range(self.max_iterations):
             mid = 0.5 * (lo + hi)
-            best = self.run_with(scenario, trace, mid)
+            best = self.run_with(case, trace, mid)
             err = best.summary["soc_final"] - target
             if abs(err) <= self.soc_tolerance:
                 break

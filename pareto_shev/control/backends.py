@@ -9,9 +9,10 @@ from pareto_shev.control.condensed_qp import DenseDaqpSolver, dense_structure
 from pareto_shev.control.horizon_problem import HorizonProblem
 from pareto_shev.control.solvers import CvxpySolver, FastClarabelSolver, HorizonSolver
 from pareto_shev.errors import SolverError
+from pareto_shev.model.scenario_powertrain import Case
 
 
-def make_solver(scenario: Scenario, problem: Callable[[], HorizonProblem], backend: str) -> HorizonSolver:
+def make_solver(subject: Scenario | Case, problem: Callable[[], HorizonProblem], backend: str) -> HorizonSolver:
     """The solver for ``backend`` (``config.parameters.SOLVER_BACKENDS``).
 
     "dense" (condensed QP, DAQP) finds its compiled structure by the scenario, in this process or on
@@ -19,7 +20,7 @@ def make_solver(scenario: Scenario, problem: Callable[[], HorizonProblem], backe
     (Clarabel) and "cvxpy" always need the problem.
     """
     if backend == "dense":
-        return DenseDaqpSolver(structure=dense_structure(scenario, problem))
+        return DenseDaqpSolver(structure=dense_structure(subject, problem))
     if backend == "fast":
         return FastClarabelSolver(problem())
     if backend == "cvxpy":

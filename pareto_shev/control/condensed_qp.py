@@ -45,6 +45,7 @@ from pareto_shev.control.solvers import (
     compiled_map,
 )
 from pareto_shev.errors import SolverError
+from pareto_shev.model.scenario_powertrain import Case
 
 DAQP_INF = 1e30
 """DAQP's 'no bound' (its DAQP_INF)."""
@@ -459,7 +460,7 @@ def _structure_of(hp: HorizonProblem) -> DenseStructure:
     return STRUCTURES.get_or_build(hp.key, lambda: _compile_structure(hp))
 
 
-def dense_structure(scenario: Scenario, build: Callable[[], HorizonProblem]) -> DenseStructure:
+def dense_structure(subject: Scenario | Case, build: Callable[[], HorizonProblem]) -> DenseStructure:
     """The scenario's dense structure: from this process, else from the disk cache, else compiled.
 
     Keyed by :func:`structure_key` (no cvxpy needed to find it), so a worker process that finds it on
@@ -467,7 +468,7 @@ def dense_structure(scenario: Scenario, build: Callable[[], HorizonProblem]) -> 
     problem when it must be compiled. The disk form is ``.npz`` + JSON (``pareto_shev.cache``); an
     unreadable entry is compiled again and replaced.
     """
-    key = structure_key(scenario)
+    key = structure_key(subject)
     found = STRUCTURES.get(key)
     if found is not None:
         return found

@@ -21,7 +21,7 @@ from pareto_shev.control.engine_dp import EngineDpPolicy, engine_dp_backward
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel
 from pareto_shev.model.powertrain import Powertrain
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 PENALTY_G_PER_SOC = 1e5
 """Cost-to-go slope outside the terminal window [g per unit SOC]."""
@@ -195,13 +195,14 @@ class DpPolicy:
         return fuel, soc
 
 
-def dp_backward(scenario: Scenario, demand_kw: np.ndarray, settings: DpSettings | None = None,
-                powertrain: Powertrain | None = None) -> DpPolicy | EngineDpPolicy:  # fmt: skip
-    """The backward pass for the electric demands of steps 0..T-1 (see module docstring); ``powertrain`` the
-    scenario's own by default."""
+def dp_backward(subject: Scenario | Case, demand_kw: np.ndarray,
+                settings: DpSettings | None = None) -> DpPolicy | EngineDpPolicy:  # fmt: skip
+    """The backward pass for the electric demands of steps 0..T-1 (see module docstring), on the case's powertrain
+    (a scenario is resolved here)."""
     settings = settings or DpSettings()
     started = time.perf_counter()
-    pt = powertrain or powertrain_of(scenario)
+    case = resolve_case(subject)
+    scenario, pt = case.scenario, case.powertrain
     b = pt.battery
     target = scenario.soc_initial if settings.soc_final is None else settings.soc_final
     if not b.soc_min <= target <= b.soc_max:

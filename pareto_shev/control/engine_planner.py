@@ -19,13 +19,11 @@ import dataclasses
 import numpy as np
 
 from pareto_shev.cache import MemoryCache
-from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
 from pareto_shev.control.engine_dp import EngineDpPolicy
 from pareto_shev.control.interface import Observation
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.powertrain import Powertrain
-from pareto_shev.model.scenario_powertrain import content_parts
+from pareto_shev.model.scenario_powertrain import Case, content_parts
 
 PLANNER_DP = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.002)
 """The planner's DP grid (the energy KPI's for a curved genset)."""
@@ -46,13 +44,14 @@ class AlwaysOnPlanner:
 class DpEnginePlanner:
     """The engine-state DP's on/off on the reference cycle (see module docstring)."""
 
-    def __init__(self, scenario: Scenario, pt: Powertrain, cycle: Cycle) -> None:
+    def __init__(self, case: Case, cycle: Cycle) -> None:
         from pareto_shev.model.speed_trace import check_drivable, drivable_trace
 
-        trace = drivable_trace(scenario, cycle)
-        self.demand = check_drivable(scenario, trace)
+        scenario, pt = case.scenario, case.powertrain
+        trace = drivable_trace(case, cycle)
+        self.demand = check_drivable(case, trace)
         level = min(max(scenario.controller.soc_ref, pt.battery.soc_min + 0.01), pt.battery.soc_max - 0.01)
-        policy = dp_backward(scenario, self.demand, dataclasses.replace(PLANNER_DP, soc_final=level))
+        policy = dp_backward(case, self.demand, dataclasses.replace(PLANNER_DP, soc_final=level))
         assert isinstance(policy, EngineDpPolicy)
         self.policy: EngineDpPolicy = policy
         self.pt = pt
@@ -109,9 +108,9 @@ PLANNERS: MemoryCache[DpEnginePlanner] = MemoryCache("engine-planner", size=8)
 a sweep that differ in their weights share one DP."""
 
 
-def engine_planner(scenario: Scenario, pt: Powertrain, cycle: Cycle) -> AlwaysOnPlanner | DpEnginePlanner:
+def engine_planner(case: Case, cycle: Cycle) -> AlwaysOnPlanner | DpEnginePlanner:
     """The planner for the powertrain's engine rule: always on for an engine of one state."""
-    if len(pt.engine.states) > 1:  # the rule declares an off state: the DP plans when to use it
-        key = PLANNERS.key(content_parts(scenario, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
-        return PLANNERS.get_or_build(key, lambda: DpEnginePlanner(scenario, pt, cycle))
+    if len(case.powertrain.engine.states) > 1:  # the rule declares an off state: the DP plans when to use it
+        key = PLANNERS.key(content_parts(case, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
+        return PLANNERS.get_or_build(key, lambda: DpEnginePlanner(case, cycle))
     return AlwaysOnPlanner()

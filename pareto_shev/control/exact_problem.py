@@ -26,7 +26,7 @@ from pareto_shev.control.layout import VectorLayout
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.road_load import road_force_n
-from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.model.vehicle import speed_factor
 
 
@@ -66,11 +66,12 @@ class ExactHorizonProblem:
     otherwise P_e = max(need, the charge limit) - P_b (friction only where regeneration saturates).
     """
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, subject: Scenario | Case) -> None:
         ca = _casadi()
-        self.scenario = scenario
+        case = resolve_case(subject)
+        self.scenario = scenario = case.scenario
         c = scenario.controller
-        self.pt = pt = powertrain_of(scenario)
+        self.pt = pt = case.powertrain
         self.objectives = objectives = objective_set(c.objectives)
         self.n = n = c.horizon_steps
         decides = objectives.decides_engine_power
@@ -208,11 +209,12 @@ EXACT_PROBLEMS: MemoryCache[ExactHorizonProblem] = MemoryCache("exact-problem", 
 class ExactHorizonNlp:
     """The exact horizon problem at one observation (a thin view on :class:`ExactHorizonProblem`)."""
 
-    def __init__(self, scenario: Scenario, obs: Observation, weights: Weights) -> None:
-        parts = content_parts(scenario, exclude=("weights", "cycle", "soc_initial", "position_initial_m",
-                                                 "speed_initial_mps", "duration_s"))  # fmt: skip
+    def __init__(self, subject: Scenario | Case, obs: Observation, weights: Weights) -> None:
+        case = resolve_case(subject)
+        parts = content_parts(case, exclude=("weights", "cycle", "soc_initial", "position_initial_m",
+                                             "speed_initial_mps", "duration_s"))  # fmt: skip
         key = EXACT_PROBLEMS.key(parts)
-        self.problem = EXACT_PROBLEMS.get_or_build(key, lambda: ExactHorizonProblem(scenario))
+        self.problem = EXACT_PROBLEMS.get_or_build(key, lambda: ExactHorizonProblem(case))
         self.n = self.problem.n
         self.par = self.problem.parameters(obs, weights)
 

@@ -32,8 +32,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.layout import HORIZON_BLOCKS, VectorLayout, horizon_layout
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.control.problem_parts import ProblemParts
-from pareto_shev.model.powertrain import Powertrain
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 if TYPE_CHECKING:
     import cvxpy as cp
@@ -48,17 +47,19 @@ NONNEG = {"w1", "w2", "w3", "we", "wq", "fq"}
 WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq", "fq")
 """Parameters that enter the quadratic part of the cost (the solver's P)."""
 
-def param_names(scenario: Scenario, pt: Powertrain | None = None) -> tuple[str, ...]:
+def param_names(subject: Scenario | Case) -> tuple[str, ...]:
     """Every Parameter's name, in the compiled order."""
-    pt = pt or powertrain_of(scenario)
+    case = resolve_case(subject)
+    scenario, pt = case.scenario, case.powertrain
     return (COMMON_PARAMS + objective_set(scenario.controller.objectives).params + pt.genset.convex_fuel().params
             + pt.engine.horizon_params)  # fmt: skip
 
 
-def param_shapes(scenario: Scenario, pt: Powertrain | None = None) -> dict[str, tuple[int, ...]]:
+def param_shapes(subject: Scenario | Case) -> dict[str, tuple[int, ...]]:
     """Name -> shape of every Parameter of the scenario's horizon problem, in the compiled order (no cvxpy)."""
-    n = scenario.controller.horizon_steps
-    return {name: (() if name in SCALARS else (n,)) for name in param_names(scenario, pt)}
+    case = resolve_case(subject)
+    n = case.scenario.controller.horizon_steps
+    return {name: (() if name in SCALARS else (n,)) for name in param_names(case)}
 
 
 def block_slices(horizon: int) -> dict[str, slice]:
@@ -66,7 +67,7 @@ def block_slices(horizon: int) -> dict[str, slice]:
     return horizon_layout(horizon).slices(HORIZON_BLOCKS)
 
 
-def structure_key(scenario: Scenario) -> str:
+def structure_key(subject: Scenario | Case) -> str:
     """The key of the compiled structure of the scenario's horizon problem, without building it.
 
     :func:`pareto_shev.cache.content_key` of the powertrain (every component's numbers and tables) and
@@ -74,9 +75,10 @@ def structure_key(scenario: Scenario) -> str:
     values, and any change of the package's code, is a new key; plus the versions of cvxpy (whose
     canonicalisation the compiled map records) and of numpy, scipy and DAQP.
     """
-    controller = dataclasses.replace(scenario.controller, backend="dense")
+    case = resolve_case(subject)
+    controller = dataclasses.replace(case.scenario.controller, backend="dense")
     libraries = [version(name) for name in ("cvxpy", "numpy", "scipy", "daqp")]
-    return content_key("horizon-structure", powertrain_of(scenario), controller, libraries)
+    return content_key("horizon-structure", case.powertrain, controller, libraries)
 
 
 @dataclass
@@ -104,17 +106,18 @@ class HorizonProblem:
         return [self.params[k] for k in self.names]
 
 
-def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
-    """Build the parametrised convex horizon problem for ``scenario`` (DPP-compliant)."""
+def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
+    """Build the parametrised convex horizon problem for a case (or a scenario: resolved here; DPP-compliant)."""
     import cvxpy as cp  # here, not at import: the dense backend's cached structure needs no cvxpy
 
+    case = resolve_case(subject)
+    scenario, pt = case.scenario, case.powertrain
     c = scenario.controller
-    pt = powertrain_of(scenario)
     objectives = objective_set(c.objectives)
     n, dt = c.horizon_steps, c.dt_s
-    names = param_names(scenario, pt)
+    names = param_names(case)
     p: dict[str, cp.Parameter] = {}
-    for name, shape in param_shapes(scenario, pt).items():
+    for name, shape in param_shapes(case).items():
         p[name] = cp.Parameter(shape, name=name, nonneg=name in NONNEG)
 
     layout = horizon_layout(n, objectives.extra_decisions)
@@ -148,5 +151,5 @@ def build_horizon_problem(scenario: Scenario) -> HorizonProblem:
                          p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k))  # fmt: skip
     objective, extra = objectives.build(parts, ev_at_k)
     constraints[3:3] = extra  # the balance after the dynamics, as it always stood (row order shapes the data)
-    return HorizonProblem(cp.Problem(cp.Minimize(objective), constraints), z, p, n, structure_key(scenario), names,
+    return HorizonProblem(cp.Problem(cp.Minimize(objective), constraints), z, p, n, structure_key(case), names,
                           layout, objectives.free_blocks)  # fmt: skip

@@ -11,9 +11,9 @@ from typing import Protocol
 
 import numpy as np
 
-from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.scenario_powertrain import Case
 
 
 @dataclass(frozen=True)
@@ -66,8 +66,9 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Forget the previous plan (start of a new run)."""
 
-    def prepare(self, scenario: Scenario, cycle: Cycle) -> None:
-        """Know the run's scenario and cycle before its first step (what needs the whole reference)."""
+    def prepare(self, case: Case, cycle: Cycle) -> None:
+        """Know the run's case (``model.scenario_powertrain``) and cycle before its first step (what needs the whole
+        reference)."""
 
     def set_weights(self, weights: Weights) -> None:
         """Set the weights in force from the next step on."""

@@ -34,7 +34,7 @@ from pareto_shev.control.horizon_problem import HorizonProblem, block_slices, bu
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.vehicle import speed_factor, wheel_power_and_gradient
 
 FRICTION_MARGIN_KW = 0.05
@@ -56,20 +56,21 @@ class MompcController:
         "dense", "fast" or "cvxpy"; default ``scenario.controller.backend``.
     """
 
-    def __init__(self, scenario: Scenario, backend: str | None = None) -> None:
-        self.scenario = scenario
+    def __init__(self, subject: Scenario | Case, backend: str | None = None) -> None:
+        self.case = case = resolve_case(subject)
+        self.scenario = scenario = case.scenario
         c = scenario.controller
         self.n = c.horizon_steps
         self.dt = c.dt_s
         self.kappa = speed_factor(c.wheel_power_speed, c.dt_s)
-        self.pt = powertrain_of(scenario)
+        self.pt = case.powertrain
         self.objectives = objective_set(c.objectives)
         self.objectives.check(scenario)  # fails early, naming the field (the energy set without a price)
         self.pb_min, self.pb_max = self.pt.battery.qp_power_box_kw()
         self._hp: HorizonProblem | None = None
-        self.solver = make_solver(scenario, lambda: self.hp, backend or c.backend)
+        self.solver = make_solver(case, lambda: self.hp, backend or c.backend)
         self.slices = block_slices(self.n)
-        self._values = {name: np.zeros(shape) for name, shape in param_shapes(scenario, self.pt).items()}
+        self._values = {name: np.zeros(shape) for name, shape in param_shapes(case).items()}
         self.set_weights(scenario.weights)
         self._plan: dict[str, np.ndarray] | None = None  # u, pb, pe at k = 0..N-1; v, soc at k = 0..N
         self.planner: AlwaysOnPlanner | DpEnginePlanner = AlwaysOnPlanner()
@@ -80,7 +81,7 @@ class MompcController:
     def hp(self) -> HorizonProblem:
         """The cvxpy horizon problem (built on first use)."""
         if self._hp is None:
-            self._hp = build_horizon_problem(self.scenario)
+            self._hp = build_horizon_problem(self.case)
         return self._hp
 
     # --- parameters -------------------------------------------------------------------------
@@ -94,9 +95,9 @@ class MompcController:
         self._plan = None
         self.solver.reset()
 
-    def prepare(self, scenario: Scenario, cycle: Cycle) -> None:
+    def prepare(self, case: Case, cycle: Cycle) -> None:
         """The engine planner of the run (``control.engine_planner``: the start-stop DP on its reference cycle)."""
-        self.planner = engine_planner(scenario, self.pt, cycle)
+        self.planner = engine_planner(case, cycle)
 
     def _linearisation_point(self, obs: Observation) -> dict[str, np.ndarray]:
         """u, v (at the start of each step), P_b, P_e, SOC along the previous plan shifted by one step."""

@@ -15,14 +15,16 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.exact_problem import ExactHorizonProblem
 from pareto_shev.control.interface import Decision, Observation
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 
 class ExactNmpcController:
     """IPOPT on the exact horizon problem at every step (warm-started, fallback on failure)."""
 
-    def __init__(self, scenario: Scenario) -> None:
-        self.scenario = scenario
-        self.problem = ExactHorizonProblem(scenario)
+    def __init__(self, subject: Scenario | Case) -> None:
+        case = resolve_case(subject)
+        self.scenario = scenario = case.scenario
+        self.problem = ExactHorizonProblem(case)
         self.n = scenario.controller.horizon_steps
         self.weights = scenario.weights
         self.reset()
@@ -30,7 +32,7 @@ class ExactNmpcController:
     def reset(self) -> None:
         self._plan: tuple[np.ndarray, np.ndarray] | None = None
 
-    def prepare(self, scenario: Scenario, cycle) -> None:  # noqa: ANN001 - nothing to plan ahead
+    def prepare(self, case, cycle) -> None:  # noqa: ANN001 - nothing to plan ahead
         return None
 
     def set_weights(self, weights: Weights) -> None:

@@ -14,8 +14,7 @@ from dataclasses import dataclass
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.model.battery import next_soc
-from pareto_shev.model.powertrain import Powertrain
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.vehicle import speed_factor, traction_force_n
 
 ACCEL_CUT_REPORTED_MPS2 = 1e-9
@@ -74,13 +73,15 @@ class Plant:
 
     Parameters
     ----------
-    scenario
-        Its powertrain (``Scenario.powertrain``), and the controller's ``dt_s`` and ``wheel_power_speed``.
+    subject
+        A case (``model.scenario_powertrain``), or a scenario resolved here: its powertrain, and the controller's
+        ``dt_s`` and ``wheel_power_speed``.
     """
 
-    def __init__(self, scenario: Scenario, powertrain: Powertrain | None = None) -> None:
-        self.scenario = scenario
-        self.pt = powertrain or powertrain_of(scenario)
+    def __init__(self, subject: Scenario | Case) -> None:
+        self.case = case = resolve_case(subject)
+        self.scenario = scenario = case.scenario
+        self.pt = case.powertrain
         self.battery = self.pt.battery
         self.genset = self.pt.genset
         c = scenario.controller

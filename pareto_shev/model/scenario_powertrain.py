@@ -1,12 +1,19 @@
-"""The powertrain a scenario names (``Scenario.powertrain``), and what cache keys of things built from it cover.
+"""The powertrain a scenario names (``Scenario.powertrain``), resolved once per run into a :class:`Case`, and what
+cache keys of things built from it cover.
 
 "paper" is built from the scenario's ``vehicle``, ``engine`` and ``battery`` tables (``model.powertrain.
-paper_powertrain``: every number as before); a shipped name or a path is a powertrain file
+paper_powertrain``: every number as before); a shipped name, ``fastsim:NAME`` or a path is a powertrain file
 (``model.powertrain_file``), whose limits are checked against the scenario here.
+
+:func:`resolve_case` is the one place a scenario's powertrain is resolved. Every function below the studies
+that needs the powertrain takes a :class:`Case` (or, at the public entry points, a scenario it resolves once:
+``run``, ``simulate``, ``Plant``, ``MompcController``) and hands the case down, so one run resolves its
+powertrain once (a test counts it).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from pareto_shev.config.scenario import Scenario
@@ -15,17 +22,55 @@ from pareto_shev.model.powertrain import Powertrain, paper_powertrain
 from pareto_shev.model.powertrain_file import load_powertrain
 
 
-def content_parts(scenario: Scenario, *, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+@dataclass(frozen=True, eq=False)
+class Case:
+    """A scenario with the powertrain it names, resolved (see module docstring).
+
+    Attributes
+    ----------
+    scenario : the scenario as run.
+    powertrain : its powertrain (``model.powertrain``).
+    """
+
+    scenario: Scenario
+    powertrain: Powertrain
+
+    def with_scenario(self, scenario: Scenario) -> Case:
+        """This case for a changed scenario: the same powertrain when nothing it depends on changed (weights, a
+        price, the cycle), else resolved again."""
+        if _powertrain_parts(scenario) == _powertrain_parts(self.scenario):
+            return Case(scenario, self.powertrain)
+        return resolve_case(scenario)
+
+
+def resolve_case(subject: Scenario | Case) -> Case:
+    """The case of a scenario (its powertrain resolved: :func:`powertrain_of`), or the case given."""
+    if isinstance(subject, Case):
+        return subject
+    return Case(subject, powertrain_of(subject))
+
+
+def _powertrain_parts(scenario: Scenario) -> tuple[Any, ...]:
+    """What the resolved powertrain depends on (its tables, and the scenario fields its limits are checked
+    against)."""
+    c = scenario.controller
+    return (scenario.powertrain, scenario.vehicle, scenario.engine, scenario.battery, c.power_balance,
+            scenario.soc_initial, c.soc_ref, scenario.speed_initial_mps)  # fmt: skip
+
+
+def content_parts(subject: Scenario | Case, *, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
     """``scenario.parts`` with the powertrain's content (its every number and table, read from its file): what
     a cache key or a run id of something built from the scenario covers (``pareto_shev.cache``)."""
-    parts = scenario.parts(exclude=exclude)
-    parts["powertrain_content"] = powertrain_of(scenario)
+    case = resolve_case(subject)
+    parts = case.scenario.parts(exclude=exclude)
+    parts["powertrain_content"] = case.powertrain
     return parts
 
 
 def powertrain_of(scenario: Scenario) -> Powertrain:
-    """The scenario's powertrain: "paper" built from its tables at each call, else the powertrain file it names
-    (read once per content of the file and its tables: ``model.powertrain_file.load_powertrain``)."""
+    """The scenario's powertrain (called by :func:`resolve_case` only): "paper" built from its tables at each
+    call, else the powertrain file it names (read once per content of the file and its tables:
+    ``model.powertrain_file.load_powertrain``)."""
     name = scenario.powertrain
     if name == "paper":
         return paper_powertrain(scenario.vehicle, scenario.engine, scenario.battery, scenario.controller.power_balance)

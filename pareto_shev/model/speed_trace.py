@@ -15,7 +15,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 
 @dataclass(frozen=True)
@@ -33,22 +33,23 @@ class SpeedTrace:
         return np.diff(self.speed_mps) / self.dt_s
 
 
-def electric_demands_kw(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
+def electric_demands_kw(subject: Scenario | Case, trace: SpeedTrace) -> np.ndarray:
     """Electric power the trace asks at each step, without friction (the plant's exact map)."""
-    plant = Plant(scenario)
+    plant = Plant(subject)
     return np.array(
         [plant.electric_demand_kw(a, v, g) for a, v, g in zip(trace.accel, trace.speed_mps[:-1], trace.grade[:-1])]
     )
 
 
-def check_drivable(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
+def check_drivable(subject: Scenario | Case, trace: SpeedTrace) -> np.ndarray:
     """The demands, after checking that the powertrain can deliver every one of them at full charge.
 
     A demand above the maximum by less than 0.1 % (the rounding of a stored trajectory that ran at
     the limit) is clipped to the maximum; more is an error.
     """
-    demand = electric_demands_kw(scenario, trace)
-    pt = powertrain_of(scenario)
+    case = resolve_case(subject)
+    demand = electric_demands_kw(case, trace)
+    pt = case.powertrain
     most = pt.genset.power_max_kw + pt.battery.power_at_current_kw(pt.battery.current_max_a, pt.battery.soc_max)
     over = np.flatnonzero(demand > most * 1.001)
     if over.size:
@@ -60,9 +61,9 @@ def check_drivable(scenario: Scenario, trace: SpeedTrace) -> np.ndarray:
     return np.minimum(demand, most)
 
 
-def drivable_trace(scenario: Scenario, cycle: Cycle) -> SpeedTrace:
+def drivable_trace(subject: Scenario | Case, cycle: Cycle) -> SpeedTrace:
     """The cycle as closely as the powertrain can follow it at full charge (see module docstring)."""
-    plant = Plant(scenario)
+    plant = Plant(subject)
     soc = 0.5 * (plant.battery.soc_min + plant.battery.soc_max)  # far from the SOC box
     state = PlantState(0.0, float(cycle.speed_mps[0]), soc)
     speeds = [state.speed_mps]

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.files import write_with
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import resolve_case
 
 
 def _save_png(fig: Figure, path: Path) -> None:
@@ -63,7 +63,7 @@ def figure_powers(traj: pd.DataFrame, title: str = "") -> Figure:
 
 def figure_battery_fuel(traj: pd.DataFrame, scenario: Scenario, title: str = "") -> Figure:
     """Figure 5: SOC, battery current with its limits, fuel rate."""
-    b = powertrain_of(scenario).battery
+    b = resolve_case(scenario).powertrain.battery
     fig = Figure(figsize=(8, 6.5))
     axes = fig.subplots(3, 1, sharex=True)
     t = traj.time_s

@@ -46,7 +46,7 @@ import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.model.plant import Plant
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 REVERSAL_ACCEL_MPS2 = 0.3
 REVERSAL_MIN_REF_SPEED_MPS = 2.0
@@ -110,14 +110,15 @@ def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVE
     return int(np.sum(signs[1:] != signs[:-1]))
 
 
-def audit(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float | str]:
+def audit(traj: pd.DataFrame, subject: Scenario | Case) -> dict[str, float | str]:
     """Energy flows and gaming indicators of a trajectory (see module docstring)."""
-    pt = powertrain_of(scenario)
+    case = resolve_case(subject)
+    scenario, pt = case.scenario, case.powertrain
     dt = scenario.controller.dt_s
     v_ref = traj["ref_speed_mps"].to_numpy(float)
     a_ref = np.diff(v_ref) / dt
     forced = _recovery_steps(traj, scenario, pt)
-    friction = _friction(traj, scenario, pt, a_ref, forced)
+    friction = _friction(traj, case, a_ref, forced)
     turns = _reversals(traj, v_ref, a_ref, forced)
     flows = _flows(traj, pt, dt)
     flags = []
@@ -166,9 +167,10 @@ def _recovery_steps(traj: pd.DataFrame, scenario: Scenario, pt) -> np.ndarray:
     return recovery_window(es, saturated)
 
 
-def _friction(traj: pd.DataFrame, scenario: Scenario, pt, a_ref: np.ndarray, forced: np.ndarray) -> dict[str, float]:
+def _friction(traj: pd.DataFrame, case: Case, a_ref: np.ndarray, forced: np.ndarray) -> dict[str, float]:
     """Friction the vehicle chose (``friction_avoidable_kj``) and friction while recovering (``friction_forced_kj``)."""
-    dt = scenario.controller.dt_s
+    pt = case.powertrain
+    dt = case.scenario.controller.dt_s
     inp = traj.iloc[:-1]
     pb = inp["battery_power_kw"].to_numpy(float)
     friction = -np.minimum(inp["brake_power_kw"].to_numpy(float), 0.0)
@@ -177,7 +179,7 @@ def _friction(traj: pd.DataFrame, scenario: Scenario, pt, a_ref: np.ndarray, for
     grade = traj["grade"].to_numpy(float)[:-1] if "grade" in traj else np.zeros(len(inp))
     grade = np.nan_to_num(grade)
     pb_lo, _ = (np.asarray(x, dtype=float) for x in pt.battery.power_bounds_kw_vec(soc, dt))
-    plant = Plant(scenario, pt)
+    plant = Plant(case)
     ref_demand = np.array(
         [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
     ) if len(inp) else np.zeros(0)  # fmt: skip

@@ -23,6 +23,7 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.provenance import versions
@@ -46,7 +47,7 @@ class RunResult:
 
 
 def simulate(
-    scenario: Scenario,
+    subject: Scenario | Case,
     *,
     cycle: Cycle | None = None,
     policy: WeightPolicy | None = None,
@@ -58,8 +59,9 @@ def simulate(
 
     Parameters
     ----------
-    scenario
-        The scenario; its ``weights`` are used unless ``policy`` is given.
+    subject
+        The scenario (or its resolved case, ``model.scenario_powertrain``); its ``weights`` are used unless ``policy``
+        is given.
     cycle
         A cycle to use instead of ``scenario.cycle``.
     policy
@@ -83,13 +85,14 @@ def simulate(
         For an objective set that needs something first (the energy set's price of charge: ``run`` calibrates it).
     """
     started = time.perf_counter()
-    cyc = prepare_cycle(scenario, cycle)
-    policy = policy or FixedWeights(scenario.weights)
-    ctrl = controller or MompcController(scenario)
+    case = resolve_case(subject)
+    cyc = prepare_cycle(case, cycle)
+    policy = policy or FixedWeights(case.scenario.weights)
+    ctrl = controller or MompcController(case)
     ctrl.reset()
-    ctrl.prepare(scenario, cyc)
-    traj, error = _loop(scenario, cyc, policy, ctrl, progress, on_step)
-    summary = closed_loop_summary(traj, scenario, cycle_name=cyc.name)
+    ctrl.prepare(case, cyc)
+    traj, error = _loop(case, cyc, policy, ctrl, progress, on_step)
+    summary = closed_loop_summary(traj, case, cycle_name=cyc.name)
     summary["status"] = "ok" if error is None else "failed"
     summary["message"] = error or ""
     summary["wall_time_s"] = time.perf_counter() - started
@@ -98,11 +101,12 @@ def simulate(
     return RunResult(traj, summary)
 
 
-def _loop(scenario: Scenario, cyc: Cycle, policy: WeightPolicy, ctrl: Controller,
+def _loop(case: Case, cyc: Cycle, policy: WeightPolicy, ctrl: Controller,
           progress: Callable[[int, int], None] | None,
           on_step: Callable[[int, Any, Any, Any], None] | None) -> tuple[pd.DataFrame, str | None]:  # fmt: skip
     """The closed loop itself: the trajectory, and why it ended early (None when it did not)."""
-    plant = Plant(scenario)
+    scenario = case.scenario
+    plant = Plant(case)
     n_steps = cyc.steps
     n = scenario.controller.horizon_steps
     recorder = TrajectoryRecorder(n_steps)

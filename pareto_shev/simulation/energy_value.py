@@ -42,8 +42,7 @@ from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.engine_rules import AlwaysOn
-from pareto_shev.model.powertrain import Powertrain
-from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
 
@@ -63,10 +62,10 @@ step than the paper's, so half the SOC points do. Against 4001 x 481 on whole UD
 gave dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
 
 
-def kpi_settings(scenario: Scenario) -> DpSettings:
+def kpi_settings(subject: Scenario | Case) -> DpSettings:
     """The KPI's DP grid: the one the genset's fuel model declares (``FuelModel.dp_grid_points``: ``KPI_DP``'s
     for the paper's affine map, ``KPI_DP_CURVED``'s for a convex curve), with a +-0.002 terminal window."""
-    soc_points, engine_points = powertrain_of(scenario).genset.convex_fuel().dp_grid_points
+    soc_points, engine_points = resolve_case(subject).powertrain.genset.convex_fuel().dp_grid_points
     return DpSettings(soc_points=soc_points, engine_points=engine_points, soc_final_tolerance=0.002)
 
 
@@ -99,11 +98,12 @@ NAN_KPI = {"fuel_equivalent_g": math.nan, "dp_fuel_g": math.nan, "dp_fuel_charge
            "dp_gap_pct": math.nan}  # fmt: skip
 
 
-def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSettings | None = None) -> EnergyKpi:
+def energy_kpi(subject: Scenario | Case, trajectory: pd.DataFrame, settings: DpSettings | None = None) -> EnergyKpi:
     """The energy KPI of a run from its trajectory (speeds, grade, SOC and fuel columns); ``settings`` default
     :func:`kpi_settings`."""
-    settings = settings or kpi_settings(scenario)
-    dt = scenario.controller.dt_s
+    case = resolve_case(subject)
+    settings = settings or kpi_settings(case)
+    dt = case.scenario.controller.dt_s
     speeds = trajectory["speed_mps"].to_numpy(float)
     grade = trajectory["grade"].to_numpy(float) if "grade" in trajectory else np.zeros(len(speeds))
     trace = SpeedTrace("run", dt, speeds, np.nan_to_num(grade), None)  # type: ignore[arg-type]
@@ -111,24 +111,24 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     fuel = float(np.sum(trajectory["fuel_rate_gps"].to_numpy()[:-1]) * dt)
     if "start_fuel_g" in trajectory:  # the engine's starts (older stored trajectories have none)
         fuel += float(np.nansum(trajectory["start_fuel_g"].to_numpy(float)[:-1]))
-    demand = check_drivable(scenario, trace)
-    pt = powertrain_of(scenario)
+    demand = check_drivable(case, trace)
+    pt = case.powertrain
     fuel_bound = len(demand) * dt * float(pt.genset.fuel_gps(pt.genset.power_max_kw))
     if not pt.battery.soc_independent:
-        return _kpi_at_levels(scenario, demand, soc0, soc_t, fuel, fuel_bound, settings)
+        return _kpi_at_levels(case, demand, soc0, soc_t, fuel, fuel_bound, settings)
     # F depends on s0 - sT only, so evaluate it centred in the SOC box, as far from its limits as
     # possible: from mid + d/2 to mid - d/2, and charge-sustaining at mid - d/2 (a run that ended near
     # the box's floor could not sustain charge there).
     d = soc0 - soc_t
     mid = 0.5 * (pt.battery.soc_min + pt.battery.soc_max)
     tau = mid - d / 2
-    policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=tau))
+    policy = dp_backward(case, demand, dataclasses.replace(settings, soc_final=tau))
     fuel_own, end_own = policy.forward(demand, tau + d)
     try:
         fuel_cs, end_cs = policy.forward(demand, tau)
         cs_level = tau
     except ConfigError:  # cannot sustain charge at mid - d/2 (a long discharge): sustain it at mid
-        cs_policy = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=mid))
+        cs_policy = dp_backward(case, demand, dataclasses.replace(settings, soc_final=mid))
         fuel_cs, end_cs = cs_policy.forward(demand, mid)
         cs_level = mid
     # Both optima end inside the window around SOC(T) (usually at its lower edge, the cheaper one);
@@ -142,7 +142,7 @@ def energy_kpi(scenario: Scenario, trajectory: pd.DataFrame, settings: DpSetting
     return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
 
 
-def _kpi_at_levels(scenario: Scenario, demand: np.ndarray, soc0: float, soc_t: float, fuel: float,
+def _kpi_at_levels(case: Case, demand: np.ndarray, soc0: float, soc_t: float, fuel: float,
                    fuel_bound: float, settings: DpSettings) -> EnergyKpi:  # fmt: skip
     """The KPI where the battery depends on the SOC level (OCV(SOC), R(SOC)): the cost to go depends on the
     level, not only on the charge drawn, so the charge-sustaining reference is held at one level for every
@@ -151,13 +151,13 @@ def _kpi_at_levels(scenario: Scenario, demand: np.ndarray, soc0: float, soc_t: f
     ends at, to the grid's accuracy (a test holds DP runs ending anywhere in the SOC window within 0.5 %).
     (Sustaining charge at the run's own final SOC instead made a run ending at the floor, where sustaining
     costs more, 1.1 % dearer.)"""
-    own = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc_t))
+    own = dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc_t))
     fuel_own, end_own = own.forward(demand, soc0)
     # each optimum ends inside the terminal window; bring it to exactly its target with the local co-state
     dp_fuel = fuel_own + _local_price(own, soc_t, fuel_bound) * (soc_t - end_own)
     if abs(soc_t - soc0) <= 1e-12:
         return EnergyKpi(fuel, dp_fuel, dp_fuel)
-    sustain = dp_backward(scenario, demand, dataclasses.replace(settings, soc_final=soc0))
+    sustain = dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc0))
     fuel_cs, end_cs = sustain.forward(demand, soc0)
     return EnergyKpi(fuel, dp_fuel, fuel_cs + _local_price(sustain, soc0, fuel_bound) * (soc0 - end_cs))
 
@@ -202,7 +202,7 @@ class CycleEnergy:
 CYCLE_ENERGIES: MemoryCache[CycleEnergy] = MemoryCache("cycle-energy", size=32)
 
 
-def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
+def cycle_energy(subject: Scenario | Case, cycle: Cycle | None = None) -> CycleEnergy:
     """DP on the scenario's cycle made drivable, charge-sustaining: its fuel and its co-state.
 
     The co-state is -dF/d(s0 - sT) at s0 = sT, by a central difference of the DP optimum driven from
@@ -210,29 +210,33 @@ def cycle_energy(scenario: Scenario, cycle: Cycle | None = None) -> CycleEnergy:
     where the cycle is too short to move the charge that much, the J1711 value alpha Q_b V_oc. Cached per
     process, keyed by the scenario's content and the cycle's samples (``pareto_shev.cache``).
     """
-    cyc = prepare_cycle(scenario, cycle)
-    key = CYCLE_ENERGIES.key(content_parts(scenario, exclude=("weights", "soc_initial", "cycle")), cyc)
-    return CYCLE_ENERGIES.get_or_build(key, lambda: _cycle_energy(scenario, cyc))
+    case = resolve_case(subject)
+    cyc = prepare_cycle(case, cycle)
+    key = CYCLE_ENERGIES.key(content_parts(case, exclude=("weights", "soc_initial", "cycle")), cyc)
+    return CYCLE_ENERGIES.get_or_build(key, lambda: _cycle_energy(case, cyc))
 
 
-def _cycle_energy(scenario: Scenario, cyc: Cycle) -> CycleEnergy:
-    pt = powertrain_of(scenario)
-    own = _cycle_energy_of(scenario, cyc, pt)
+def _cycle_energy(case: Case, cyc: Cycle) -> CycleEnergy:
+    pt = case.powertrain
+    own = _cycle_energy_of(case, cyc, case)
     always_on = dataclasses.replace(pt, engine=AlwaysOn())
-    on = own if always_on == pt else _cycle_energy_of(scenario, cyc, always_on)
+    on = own if always_on == pt else _cycle_energy_of(case, cyc, Case(case.scenario, always_on))
     return dataclasses.replace(own, fuel_always_on_g=on.fuel_charge_sustaining_g)
 
 
-def _cycle_energy_of(scenario: Scenario, cyc: Cycle, pt: Powertrain) -> CycleEnergy:
-    trace = drivable_trace(scenario, cyc)
+def _cycle_energy_of(case: Case, cyc: Cycle, dp_case: Case) -> CycleEnergy:
+    """The charge-sustaining DP and its co-state on the cycle made drivable by ``case``'s powertrain, the DP on
+    ``dp_case``'s (the same, or its always-on variant)."""
+    scenario, pt = case.scenario, dp_case.powertrain
+    trace = drivable_trace(case, cyc)
     b = pt.battery
     if b.soc_independent:  # F depends on the charge drawn only: evaluate it mid-box
         mid = 0.5 * (b.soc_min + b.soc_max)
     else:  # F depends on the level: evaluate it where the controller holds the charge
         mid = min(max(scenario.controller.soc_ref, b.soc_min + 0.03), b.soc_max - 0.03)
-    demand = check_drivable(scenario, trace)
+    demand = check_drivable(case, trace)
     step = 0.02
-    policy = dp_backward(scenario, demand, dataclasses.replace(kpi_settings(scenario), soc_final=mid), pt)
+    policy = dp_backward(dp_case, demand, dataclasses.replace(kpi_settings(case), soc_final=mid))
     fuel_cs, end_cs = policy.forward(demand, mid)
     price = float("nan")
     try:
@@ -252,9 +256,9 @@ def marginal_fuel_g_per_kj(pt) -> float:
     return float(pt.genset.derivatives(pt.genset.most_efficient_kw())[0])
 
 
-def cycle_energy_price_g_per_soc(scenario: Scenario, cycle: Cycle | None = None) -> float:
+def cycle_energy_price_g_per_soc(subject: Scenario | Case, cycle: Cycle | None = None) -> float:
     """The co-state of the charge-sustaining optimum on the cycle made drivable [g per unit SOC]."""
-    return cycle_energy(scenario, cycle).price_g_per_soc
+    return cycle_energy(subject, cycle).price_g_per_soc
 
 
 def with_energy_price(scenario: Scenario, cycle: Cycle | None = None) -> Scenario:
@@ -263,6 +267,13 @@ def with_energy_price(scenario: Scenario, cycle: Cycle | None = None) -> Scenari
     The objective set decides (``control.objective_sets``): the paper set needs nothing, the energy set a price
     when ``controller.energy_price_g_per_soc`` is 0.
     """
-    return objective_set(scenario.controller.objectives).calibrate(
-        scenario, lambda: cycle_energy_price_g_per_soc(scenario, cycle)
+    return priced_case(scenario, cycle).scenario
+
+
+def priced_case(subject: Scenario | Case, cycle: Cycle | None = None) -> Case:
+    """:func:`with_energy_price` on a case (the powertrain resolved once, kept)."""
+    case = resolve_case(subject)
+    scenario = objective_set(case.scenario.controller.objectives).calibrate(
+        case.scenario, lambda: cycle_energy_price_g_per_soc(case, cycle)
     )
+    return case.with_scenario(scenario)

@@ -17,21 +17,23 @@ from pareto_shev.control.interface import Controller
 from pareto_shev.control.weight_policies import WeightPolicy
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.audit import audit
 from pareto_shev.simulation.closed_loop import RunResult, simulate
-from pareto_shev.simulation.energy_value import NAN_KPI, energy_kpi, with_energy_price
+from pareto_shev.simulation.energy_value import NAN_KPI, energy_kpi, priced_case
 
 
-def evaluate(scenario: Scenario, result: RunResult, *, energy_kpi_on: bool = True) -> RunResult:
+def evaluate(subject: Scenario | Case, result: RunResult, *, energy_kpi_on: bool = True) -> RunResult:
     """The run with its audit and energy KPI in the summary (the KPI NaN, with a message saying why, when it is
     off or cannot be computed)."""
+    case = resolve_case(subject)
     summary = dict(result.summary)
-    extra: dict[str, Any] = dict(audit(result.trajectory, scenario))
+    extra: dict[str, Any] = dict(audit(result.trajectory, case))
     extra.update(NAN_KPI)
     extra["energy_kpi_message"] = "" if energy_kpi_on else "energy KPI off"
     if energy_kpi_on:
         try:
-            extra.update(energy_kpi(scenario, result.trajectory).as_dict())
+            extra.update(energy_kpi(case, result.trajectory).as_dict())
         except (ConfigError, ValueError, ArithmeticError) as exc:  # recorded: the KPI stays NaN
             extra["energy_kpi_message"] = f"energy KPI not computed: {exc}"
     tail = {k: summary.pop(k) for k in ("weights", "scenario", "powertrain", "status", "message", "wall_time_s",
@@ -40,7 +42,7 @@ def evaluate(scenario: Scenario, result: RunResult, *, energy_kpi_on: bool = Tru
 
 
 def run(
-    scenario: Scenario,
+    subject: Scenario | Case,
     *,
     cycle: Cycle | None = None,
     policy: WeightPolicy | None = None,
@@ -54,7 +56,8 @@ def run(
     ``energy_kpi`` False leaves the DP-based KPI NaN (it costs DP passes over the run's own speed trace).
     A ``controller`` given is taken as built for its scenario (nothing is calibrated).
     """
+    case = resolve_case(subject)
     if controller is None:
-        scenario = with_energy_price(scenario, cycle)
-    result = simulate(scenario, cycle=cycle, policy=policy, controller=controller, progress=progress, on_step=on_step)
-    return evaluate(scenario, result, energy_kpi_on=energy_kpi)
+        case = priced_case(case, cycle)
+    result = simulate(case, cycle=cycle, policy=policy, controller=controller, progress=progress, on_step=on_step)
+    return evaluate(case, result, energy_kpi_on=energy_kpi)

@@ -7,7 +7,7 @@ from pathlib import Path
 from pareto_shev.config.scenario import Scenario, load_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.model.cycles import Cycle, check_speed_limit, load_cycle
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 
 def build_scenario(
@@ -33,12 +33,11 @@ def build_scenario(
     if duration_s is not None:
         changes["duration_s"] = float(duration_s)
     sc = sc.replace(**changes) if changes else sc
-    powertrain_of(sc)
-    prepare_cycle(sc)
+    prepare_cycle(resolve_case(sc))
     return sc
 
 
-def prepare_cycle(scenario: Scenario, cycle: Cycle | None = None) -> Cycle:
+def prepare_cycle(subject: Scenario | Case, cycle: Cycle | None = None) -> Cycle:
     """The scenario's cycle (or ``cycle``), resampled to dt and truncated to ``duration_s``.
 
     Raises
@@ -47,8 +46,10 @@ def prepare_cycle(scenario: Scenario, cycle: Cycle | None = None) -> Cycle:
         When the cycle asks more than the powertrain's top speed (naming the row), unless the scenario's
         ``drive_overspeed_cycle`` is set.
     """
+    case = resolve_case(subject)
+    scenario = case.scenario
     cyc = cycle if cycle is not None else load_cycle(scenario.cycle)
     cyc = cyc.resampled(scenario.controller.dt_s).truncated(scenario.duration_s)
     if not scenario.drive_overspeed_cycle:
-        check_speed_limit(cyc, powertrain_of(scenario).speed_limit_mps)
+        check_speed_limit(cyc, case.powertrain.speed_limit_mps)
     return cyc

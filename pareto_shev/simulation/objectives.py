@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.energy_value import marginal_fuel_g_per_kj
 
 CURRENT_LIMIT_FRACTION = 0.999
@@ -58,7 +58,7 @@ def objectives(traj: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     }
 
 
-def soc_correction_factor_g_per_kj(scenario: Scenario) -> float:
+def soc_correction_factor_g_per_kj(subject: Scenario | Case) -> float:
     """Fuel that replaces one kJ of battery energy: the genset's marginal fuel at its most efficient power
     (alpha for the paper's linear map) [g/kJ].
 
@@ -66,13 +66,15 @@ def soc_correction_factor_g_per_kj(scenario: Scenario) -> float:
     the fuel the engine would burn (at that marginal rate, charging losses ignored) to put
     that energy back, so runs ending at different SOC compare fairly.
     """
-    return marginal_fuel_g_per_kj(powertrain_of(scenario))
+    return marginal_fuel_g_per_kj(resolve_case(subject).powertrain)
 
 
-def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: str) -> dict[str, Any]:
+def closed_loop_summary(traj: pd.DataFrame, subject: Scenario | Case, *, cycle_name: str) -> dict[str, Any]:
     """Objectives, the KPIs read off the trajectory, and the scenario as run (the behaviour audit and the energy
     KPI are the evaluation step's: ``simulation.evaluation``)."""
-    c, batt = scenario.controller, powertrain_of(scenario).battery
+    case = resolve_case(subject)
+    scenario = case.scenario
+    c, batt = scenario.controller, case.powertrain.battery
     inputs = traj.iloc[:-1]
     current = inputs["battery_current_a"].to_numpy()
     limit = np.where(current >= 0, batt.current_max_a, -batt.current_min_a)
@@ -90,7 +92,7 @@ def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: s
             "fuel_g": fuel_g,
             **use,
             "battery_energy_used_kj": battery_kj,
-            "fuel_corrected_g": fuel_g + soc_correction_factor_g_per_kj(scenario) * battery_kj,
+            "fuel_corrected_g": fuel_g + soc_correction_factor_g_per_kj(case) * battery_kj,
             "distance_m": distance_m,
             "soc_initial": float(traj["soc"].iloc[0]),
             "soc_final": float(traj["soc"].iloc[-1]),
@@ -110,7 +112,7 @@ def closed_loop_summary(traj: pd.DataFrame, scenario: Scenario, *, cycle_name: s
     )
     out["weights"] = scenario.weights.to_dict()
     out["scenario"] = scenario_record(scenario)
-    out["powertrain"] = powertrain_of(scenario).describe()
+    out["powertrain"] = case.powertrain.describe()
     return out
 
 

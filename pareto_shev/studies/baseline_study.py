@@ -18,7 +18,7 @@ from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms, Thermostat
 from pareto_shev.control.dp import DpSettings
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.studies.results_dir import ResultsDir, group_key
 
 BASELINE_COLUMNS = (
@@ -46,18 +46,18 @@ def run_baselines(
         knee = knee_row(ok_runs(sub))
         if knee is None or key not in scenarios:
             continue
-        scenario = scenarios[key]
-        trace = trace_from_trajectory(scenario, results.read_trajectory(knee.run_id))
-        soc_ref = scenario.controller.soc_ref
+        case = resolve_case(scenarios[key])  # the group's case: its powertrain resolved once
+        trace = trace_from_trajectory(case, results.read_trajectory(knee.run_id))
+        soc_ref = case.scenario.controller.soc_ref
         thermo = thermostat or Thermostat(
-            soc_low=max(powertrain_of(scenario).battery.soc_min, soc_ref - 0.05), soc_high=soc_ref + 0.05
+            soc_low=max(case.powertrain.battery.soc_min, soc_ref - 0.05), soc_high=soc_ref + 0.05
         )
         at_knee = dataclasses.replace(dp_settings or DpSettings(), soc_final=float(knee.soc_final))
         jobs = [
-            ("dp_charge_sustaining", functools.partial(solve_dp, scenario, trace, dp_settings)),
-            ("dp_at_knee_final_soc", functools.partial(solve_dp, scenario, trace, at_knee)),
-            ("thermostat", functools.partial(thermo.run, scenario, trace)),
-            ("ecms_charge_sustaining", functools.partial(Ecms().run, scenario, trace)),
+            ("dp_charge_sustaining", functools.partial(solve_dp, case, trace, dp_settings)),
+            ("dp_at_knee_final_soc", functools.partial(solve_dp, case, trace, at_knee)),
+            ("thermostat", functools.partial(thermo.run, case, trace)),
+            ("ecms_charge_sustaining", functools.partial(Ecms().run, case, trace)),
         ]
         for name, job in jobs:
             t0 = time.perf_counter()

@@ -22,7 +22,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
-from pareto_shev.model.scenario_powertrain import content_parts, powertrain_of
+from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.simulation.evaluation import run
 from pareto_shev.simulation.summary import RESULT_KPIS
 from pareto_shev.simulation.trajectory_files import to_npz_bytes
@@ -62,7 +62,7 @@ def case_id_for(scenario: Scenario, policy: LogisticSchedule | None = None, ener
     """Hash of what a run computes whatever the code: the scenario as run (cycle and weights included), the
     policy if any (and ``energy_kpi`` when it is off, so that a run without the KPI is never taken for one
     with it)."""
-    doc: dict[str, Any] = {"scenario": canonical(scenario), "powertrain": canonical(powertrain_of(scenario))}
+    doc: dict[str, Any] = {"scenario": canonical(scenario), "powertrain": canonical(resolve_case(scenario).powertrain)}
     if policy is not None:
         doc["policy"] = canonical(policy)
     if not energy_kpi:
@@ -98,11 +98,12 @@ CONTROLLERS: MemoryCache[MompcController] = MemoryCache("controller", size=8)
 """Controllers of this worker process, keyed by every scenario field but the weights and the cycle."""
 
 
-def cached_controller(scenario: Scenario) -> MompcController:
-    """A controller for ``scenario`` from this process's cache (built and compiled once per structure)."""
-    key = CONTROLLERS.key(content_parts(scenario, exclude=("weights", "cycle")))
-    ctrl = CONTROLLERS.get_or_build(key, lambda: MompcController(scenario))
-    ctrl.set_weights(scenario.weights)
+def cached_controller(subject: Scenario | Case) -> MompcController:
+    """A controller for the case (or scenario) from this process's cache (built and compiled once per structure)."""
+    case = resolve_case(subject)
+    key = CONTROLLERS.key(content_parts(case, exclude=("weights", "cycle")))
+    ctrl = CONTROLLERS.get_or_build(key, lambda: MompcController(case))
+    ctrl.set_weights(case.scenario.weights)
     return ctrl
 
 
@@ -128,9 +129,8 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     if spec.policy is not None:
         base["policy"] = json.dumps(spec.policy.to_dict(), sort_keys=True)
     try:
-        result = run(
-            spec.scenario, policy=spec.policy, controller=cached_controller(spec.scenario), energy_kpi=spec.energy_kpi
-        )
+        case = resolve_case(spec.scenario)  # the run's one resolution of its powertrain
+        result = run(case, policy=spec.policy, controller=cached_controller(case), energy_kpi=spec.energy_kpi)
     except Exception as exc:  # noqa: BLE001 - any failure of one run is recorded, the study goes on
         record = {**base, "status": "failed", "message": f"{type(exc).__name__}: {exc}".splitlines()[0]}
         record["wall_time_s"] = time.perf_counter() - started

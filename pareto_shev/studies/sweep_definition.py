@@ -37,7 +37,7 @@ from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.config.scenario import Scenario, read_toml, scenario_from_dict
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.scenario_powertrain import powertrain_of
+from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.simulation.inputs import prepare_cycle
 from pareto_shev.studies.stop_rules import BudgetSpent, GapsClosed, NoGain, StopIfAny
 
@@ -248,11 +248,11 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
             except ConfigError as exc:
                 raise ConfigError(f"sweep.scenario: {exc}") from None
             try:
-                powertrain_of(scenario)
+                case = resolve_case(scenario)
             except ConfigError as exc:
                 raise ConfigError(f"sweep.scenario.powertrain = {scenario.powertrain!r}: {exc}") from None
             try:
-                prepare_cycle(scenario)
+                prepare_cycle(case)
             except ConfigError as exc:
                 raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
     return sweep

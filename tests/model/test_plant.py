@@ -128,12 +128,12 @@ def test_hard_braking_beyond_the_motors_envelope_goes_to_friction():
     braking at 8 m/s^2 from 20 m/s asks 0.7 x 192 kW of it: the envelope's 84 kW regenerate, friction the rest."""
     import dataclasses
 
-    from pareto_shev.model.scenario_powertrain import powertrain_of
+    from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
     sc = with_controller(default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), soc_ref=0.6)
-    pt = powertrain_of(sc)
+    pt = resolve_case(sc).powertrain
     big = dataclasses.replace(pt, battery=dataclasses.replace(pt.battery, current_min_a=-1000.0))
-    plant = Plant(sc, big)
+    plant = Plant(Case(sc, big))
     state = PlantState(0.0, 20.0, 0.6)
     _, rec = plant.step(state, -8.0, -200.0, 0.0)
     speed = big.motor_speed_radps(20.0 + plant.kappa * rec.accel_mps2)

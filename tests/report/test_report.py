@@ -81,10 +81,10 @@ def test_report_with_failed_runs(tmp_path, monkeypatch):
 
     real = cl.run
 
-    def flaky(scenario, **kwargs):
-        if scenario.weights.alpha3 == 1.0:
+    def flaky(case, **kwargs):  # the worker hands run its resolved case
+        if case.scenario.weights.alpha3 == 1.0:
             raise SolverError("synthetic failure")
-        return real(scenario, **kwargs)
+        return real(case, **kwargs)
 
     monkeypatch.setattr(cl, "run", flaky)
     SweepRunner(sweep_from_dict(TINY), tmp_path / "s", jobs=1).run()

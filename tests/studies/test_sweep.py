@@ -136,10 +136,10 @@ def test_failed_run_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
 
     real = cl.run
 
-    def flaky(scenario, **kwargs):
-        if scenario.weights.as_tuple() == (0.5, 0.5, 0.0):
+    def flaky(case, **kwargs):  # the worker hands run its resolved case
+        if case.scenario.weights.as_tuple() == (0.5, 0.5, 0.0):
             raise SolverError("synthetic failure")
-        return real(scenario, **kwargs)
+        return real(case, **kwargs)
 
     monkeypatch.setattr(cl, "run", flaky)
     res = SweepRunner(sweep_from_dict(TINY), tmp_path, jobs=1).run()
