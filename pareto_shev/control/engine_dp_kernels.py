@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pareto_shev.control.dp_kernels import INFEASIBLE_G, interp
+from pareto_shev.control.dp_kernels import INFEASIBLE_G, _battery_at, interp, power_at
 
 
 @njit(cache=True, inline="always")
@@ -18,15 +18,46 @@ def _next_soc(soc: float, pb: float, v: float, r_dis: float, r_chg: float, dt: f
     return soc - 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p)) * dt / q
 
 
+@njit(cache=True, inline="always")
+def _interp_sloped(x: float, xp: np.ndarray, fp: np.ndarray, slopes: np.ndarray, inv_step: float) -> float:
+    """``dp_kernels.interp`` with the slopes of the stage's cost-to-go computed once (the same expression, so the
+    same number to the last bit: ``np.interp``'s arithmetic) and the first guess by a multiplication."""
+    n = xp.size
+    if n == 1 or x <= xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    j = int((x - xp[0]) * inv_step)
+    if j > n - 2:
+        j = n - 2
+    while j > 0 and xp[j] > x:
+        j -= 1
+    while j < n - 2 and xp[j + 1] <= x:
+        j += 1
+    if xp[j] == x:
+        return fp[j]
+    return slopes[j] * (x - xp[j]) + fp[j]
+
+
+@njit(cache=True, inline="always")
+def _slopes(xp: np.ndarray, fp: np.ndarray, out: np.ndarray) -> None:
+    for j in range(xp.size - 1):
+        out[j] = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+
+
 @njit(cache=True)
 def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
                     lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray, dt: float,
                     q: float, start_fuel: float, off: np.ndarray, on: np.ndarray) -> None:  # fmt: skip
     """Fill ``off[k]`` and ``on[k]`` (V_k(., e_{k-1})) for k = T-1 .. 0 from their rows T (the terminal cost)."""
     n_t, n_s, n_e = demand.size, grid.size, engine.size
+    inv_step = 1.0 / step
+    s_on, s_off = np.empty(max(n_s - 1, 1)), np.empty(max(n_s - 1, 1))
     for k in range(n_t - 1, -1, -1):
         d = demand[k]
         v_on, v_off = on[k + 1], off[k + 1]
+        _slopes(grid, v_on, s_on)
+        _slopes(grid, v_off, s_off)
         for i in range(n_s):
             best = INFEASIBLE_G
             feasible = False
@@ -35,13 +66,69 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
                 if not pb_raw <= hi[i] + 1e-12:
                     continue
                 pb = min(max(pb_raw, lo[i]), hi[i])
-                cost = fuel_dt[j] + interp(_next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_on, step)
+                x = _next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q)
+                cost = fuel_dt[j] + _interp_sloped(x, grid, v_on, s_on, inv_step)
                 if not feasible or cost < best:
                     best = cost
                     feasible = True
             stop = INFEASIBLE_G
             if d <= hi[i] + 1e-12:
                 pb = min(max(d, lo[i]), hi[i])
-                stop = interp(_next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_off, step)
+                stop = _interp_sloped(_next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_off, s_off,
+                                      inv_step)  # fmt: skip
             on[k, i] = min(min(stop, best), INFEASIBLE_G)
             off[k, i] = min(min(stop, best + start_fuel), INFEASIBLE_G)
+
+
+@njit(cache=True)
+def engine_forward(off: np.ndarray, on: np.ndarray, grid: np.ndarray, step: float, engine: np.ndarray,
+                   fuel_on: np.ndarray, demand: np.ndarray, soc_start: float, on_before: bool, dt: float,
+                   capacity: float, tables: tuple, limits: tuple, start_fuel: float) -> tuple:  # fmt: skip
+    """Apply the two-state policy from ``soc_start``: (fuel [g], final SOC, starts, engine-on steps, first infeasible
+    step or -1, the engine's state before it); the arithmetic of ``control.engine_dp.EngineDpPolicy.decide`` step by step (a test holds them
+    equal to the last bit)."""
+    current_min, current_max, soc_min, soc_max = limits
+    q = capacity / dt
+    soc, fuel, was_on, starts, on_steps = soc_start, 0.0, on_before, 0, 0
+    for t in range(demand.size):
+        v, r_dis, r_chg = _battery_at(soc, tables)
+        i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
+        i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
+        lo, hi = power_at(v, r_dis, r_chg, i_lo), power_at(v, r_dis, r_chg, i_up)
+        d = demand[t]
+        pb_off = min(max(d, lo), hi)
+        off_cost = 0.0 + interp(soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, off[t + 1], step)
+        if not d <= hi + 1e-12:
+            off_cost = INFEASIBLE_G
+        best, k = np.inf, -1
+        for j in range(engine.size):  # np.argmin: the first least
+            pb_raw = d - engine[j]
+            pb = min(max(pb_raw, lo), hi)
+            cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid, on[t + 1], step)
+            if not pb_raw <= hi + 1e-12:
+                cost = INFEASIBLE_G
+            if cost < best:
+                best, k = cost, j
+        start = 0.0 if was_on else start_fuel
+        if best + start < off_cost:  # min() over (off, on): the first least, off on a tie
+            chosen, pb, step_fuel, now_on = best + start, min(max(d - engine[k], lo), hi), fuel_on[k] + start, True
+        else:
+            chosen, pb, step_fuel, now_on = off_cost, pb_off, 0.0, False
+        if chosen >= INFEASIBLE_G / 10:
+            return fuel, soc, starts, on_steps, t, was_on
+        starts += 1 if now_on and not was_on else 0
+        on_steps += 1 if now_on else 0
+        fuel += step_fuel
+        r = r_dis if pb >= 0 else r_chg
+        disc = v * v - 4.0 * r * pb * 1000.0
+        soc -= 2.0 * pb * 1000.0 / (v + math.sqrt(disc)) * dt / capacity
+        was_on = now_on
+    return fuel, soc, starts, on_steps, -1, was_on
+
+
+@njit(cache=True, inline="always")
+def _current(pb: float, v: float, r_dis: float, r_chg: float) -> float:
+    """The battery current of a candidate power, in the array path's order (P in W first)."""
+    r = r_dis if pb >= 0 else r_chg
+    p = pb * 1000.0
+    return 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))

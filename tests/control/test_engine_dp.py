@@ -136,3 +136,32 @@ def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path)
     fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
     ref = engine_dp_backward_numpy(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
     np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
+
+
+@pytest.mark.parametrize("powertrain", ["ddp_shev_start_stop", "paper_start_stop"])
+def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, tmp_path):
+    """The two-state forward pass (the KPI's, the planner's) against ``forward_detail_numpy`` on a whole UDDS, from
+    three SOCs, on an OCV(SOC) battery and on the paper's constant one (its file with a start-stop table); and a
+    trace the policy cannot finish raises the same one-line error."""
+    from pareto_shev.errors import ConfigError
+    from pareto_shev.model.cycles import load_cycle
+    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.model.speed_trace import check_drivable, drivable_trace
+
+    if powertrain == "paper_start_stop":
+        path = tmp_path / "paper_ss.toml"
+        path.write_text(shipped_path("paper").read_text() + "\n[genset.start_stop]\nstart_fuel_g = 0.4\n")
+        sc = SC.replace(powertrain=str(path), soc_initial=0.6)
+    else:
+        sc = SC
+    demand = check_drivable(sc, drivable_trace(sc, load_cycle("udds")))
+    policy = dp_backward(sc, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
+    for soc in (0.55, 0.6, 0.65):
+        fast, ref = policy.forward_detail(demand, soc), policy.forward_detail_numpy(demand, soc)
+        assert fast == ref
+    assert ref["engine_starts"] >= 1
+    with pytest.raises(ConfigError, match="no feasible split at t = ") as fast_error:
+        policy.forward_detail(demand + 500.0, 0.6)
+    with pytest.raises(ConfigError) as ref_error:
+        policy.forward_detail_numpy(demand + 500.0, 0.6)
+    assert str(fast_error.value) == str(ref_error.value)
