@@ -84,9 +84,9 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
 def engine_forward(off: np.ndarray, on: np.ndarray, grid: np.ndarray, step: float, engine: np.ndarray,
                    fuel_on: np.ndarray, demand: np.ndarray, soc_start: float, on_before: bool, dt: float,
                    capacity: float, tables: tuple, limits: tuple, start_fuel: float) -> tuple:  # fmt: skip
-    """Apply the two-state policy from ``soc_start``: (fuel [g], final SOC, starts, engine-on steps, first infeasible
-    step or -1, the engine's state before it); the arithmetic of ``control.engine_dp.EngineDpPolicy.decide`` step by step (a test holds them
-    equal to the last bit)."""
+    """Apply the two-state policy from ``soc_start``: (fuel [g], final SOC, starts, engine-on steps, first
+    infeasible step or -1, the engine's state before it); the arithmetic of
+    ``control.engine_dp.EngineDpPolicy.decide`` step by step (a test holds them equal to the last bit)."""
     current_min, current_max, soc_min, soc_max = limits
     q = capacity / dt
     soc, fuel, was_on, starts, on_steps = soc_start, 0.0, on_before, 0, 0
