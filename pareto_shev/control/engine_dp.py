@@ -105,14 +105,13 @@ class EngineDpPolicy:
         if self.states.count > 2:
             return self.forward_detail_numpy(demand_kw, soc_start)
         from pareto_shev.control import engine_dp_kernels as kernels
-        from pareto_shev.control.dp import battery_tables
 
         b, dt = self.pt.battery, self.scenario.controller.dt_s
         step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
         fuel, soc, starts, on_steps, failed, was_on = kernels.engine_forward(
             self.cost_to_go[OFF], self.cost_to_go[ON], self.soc_grid, step, self.engine_grid, self._fuel_on,
             np.asarray(demand_kw, dtype=float), float(soc_start), self.engine_before == ON, dt, b.capacity_c,
-            battery_tables(b), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
+            b.dp_tables(), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
             float(self.pt.engine.start_fuel_g))  # fmt: skip
         if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
             self.decide(int(failed), float(soc), float(demand_kw[failed]), ON if was_on else OFF)
