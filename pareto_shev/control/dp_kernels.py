@@ -27,17 +27,23 @@ def interp(x: float, xp: np.ndarray, fp: np.ndarray, step: float) -> float:
         return fp[0]  # numpy: x < xp[0] gives fp[0]; x == xp[0] too (an exact grid point)
     if x >= xp[n - 1]:
         return fp[n - 1]
-    j = int((x - xp[0]) / step)
-    if j > n - 2:
-        j = n - 2
-    while j > 0 and xp[j] > x:
-        j -= 1
-    while j < n - 2 and xp[j + 1] <= x:
-        j += 1
+    j = cell(x, xp, int((x - xp[0]) / step))
     if xp[j] == x:
         return fp[j]
     slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
     return slope * (x - xp[j]) + fp[j]
+
+
+@njit(cache=True, inline="always")
+def cell(x: float, xp: np.ndarray, guess: int) -> int:
+    """The j with xp[j] <= x < xp[j + 1] (j <= n - 2), from a guess near it (x inside the grid)."""
+    n = xp.size
+    j = guess if guess <= n - 2 else n - 2
+    while j > 0 and xp[j] > x:
+        j -= 1
+    while j < n - 2 and xp[j + 1] <= x:
+        j += 1
+    return j
 
 
 @njit(cache=True)

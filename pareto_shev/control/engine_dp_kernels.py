@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pareto_shev.control.dp_kernels import INFEASIBLE_G, _battery_at, interp, power_at
+from pareto_shev.control.dp_kernels import INFEASIBLE_G, _battery_at, cell, interp, power_at
 
 
 @njit(cache=True, inline="always")
@@ -27,13 +27,7 @@ def _interp_sloped(x: float, xp: np.ndarray, fp: np.ndarray, slopes: np.ndarray,
         return fp[0]
     if x >= xp[n - 1]:
         return fp[n - 1]
-    j = int((x - xp[0]) * inv_step)
-    if j > n - 2:
-        j = n - 2
-    while j > 0 and xp[j] > x:
-        j -= 1
-    while j < n - 2 and xp[j + 1] <= x:
-        j += 1
+    j = cell(x, xp, int((x - xp[0]) * inv_step))
     if xp[j] == x:
         return fp[j]
     return slopes[j] * (x - xp[j]) + fp[j]
