@@ -71,7 +71,8 @@ CycleOpt = Annotated[
 ]
 WeightsOpt = Annotated[str | None, typer.Option("--weights", "-w", help="Weights a1,a2,a3 (normalised to sum 1).")]
 PowertrainOpt = Annotated[
-    str | None, typer.Option("--powertrain", "-p", help="Shipped powertrain (paper, ddp_shev) or a powertrain TOML.")
+    str | None, typer.Option("--powertrain", "-p", help="Shipped powertrain (paper, ddp_shev, ddp_shev_start_stop), "
+                                                 "fastsim:NAME, or a powertrain TOML.")
 ]
 DurationOpt = Annotated[
     float | None, typer.Option("--duration", help="Simulate only the first DURATION seconds of the cycle.")

@@ -39,7 +39,8 @@ class Scenario:
     Attributes
     ----------
     powertrain : "paper" (the ``vehicle``, ``engine`` and ``battery`` tables: the paper's Table 1 by default),
-        a shipped powertrain ("ddp_shev") or the path of a powertrain file (``model.powertrain_file``).
+        a shipped powertrain ("ddp_shev"), ``fastsim:NAME`` (a vehicle of the installed ``fastsim`` package) or the
+        path of a powertrain file (``model.powertrain_file``).
     cycle : a shipped cycle name (udds, hwfet, us06, wltc3b) or a path to a CSV file.
     soc_initial : SOC(0) [-].
     position_initial_m, speed_initial_mps : x(0) = [s(0), v(0)].
