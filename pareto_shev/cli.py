@@ -379,7 +379,8 @@ def nlp_check(
         grams = "" if np.isnan(g.gap_g) else f" ({g.gap_g:.2e} g)"
         gap = f"gap {g.relative_gap:9.2e}{grams}" if g.converged else "gap   stalled"
         source = "" if g.optimum_source == "ipopt" else f"  optimum from the {g.optimum_source}"
-        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}  "
+        pattern = f"  engine {g.engine_pattern}" if g.engine_pattern else ""
+        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}{pattern}  "
                    f"u {g.accel_applied:+.3f} (IPOPT {g.accel_optimal:+.3f}) m/s^2  "
                    f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW  IPOPT: {g.status}{source}")
     ours = np.median([t[1] for t in timing])

@@ -109,6 +109,7 @@ class ExactHorizonProblem:
         w = (par["weights"][0], par["weights"][1], par["weights"][2])
         u, pb = x["u"], x["pb"]
         g, lbg, ubg, least_pe = [], [], [], []
+        self._pe_rows: list[int] = []  # where each step's engine power is bounded (an engine pattern's rows)
         cost = 0
         pb_lo, _ = batt.qp_power_box_kw()
         eta_d, share = pt.driveline_efficiency, pt.motor_brake_share
@@ -132,6 +133,7 @@ class ExactHorizonProblem:
             es = es + dt * (v - vd[k])
             v = v + dt * u[k]
             soc = soc - dt * current / batt.capacity_c
+            self._pe_rows.append(len(g))
             g += [pe, force / 1000.0, v, soc]
             lbg += [0.0, pt.force_min_n / 1000.0, 0.0, batt.soc_min]
             ubg += [pt.genset.power_max_kw, pt.qp_force_max_n / 1000.0, pt.speed_limit_mps, batt.soc_max]
@@ -165,19 +167,33 @@ class ExactHorizonProblem:
         """Exact cost of a plan (k = 1..N terms, as the convex problem)."""
         return float(self._cost_fn(self._decisions(par, accel, battery_kw), par))
 
-    def max_violation(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> float:
-        """Largest constraint violation of a plan."""
-        return self._violation(par, self._decisions(par, accel, battery_kw))
+    def max_violation(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray,
+                      engine_on: np.ndarray | None = None) -> float:  # fmt: skip
+        """Largest constraint violation of a plan (at an engine pattern: see :meth:`solve`)."""
+        return self._violation(par, self._decisions(par, accel, battery_kw), self._ubg(engine_on))
 
-    def _violation(self, par: np.ndarray, x: np.ndarray) -> float:
+    def _violation(self, par: np.ndarray, x: np.ndarray, ubg: np.ndarray | None = None) -> float:
         g = np.asarray(self._g_fn(x, par)).ravel()
-        return float(max(np.max(self.lbg - g), np.max(g - self.ubg), 0.0))
+        return float(max(np.max(self.lbg - g), np.max(g - (self.ubg if ubg is None else ubg)), 0.0))
+
+    def _ubg(self, engine_on: np.ndarray | None) -> np.ndarray:
+        """The constraints' upper bounds with each step's engine power at most P_max e_k (e_k = 0: off)."""
+        ubg = self.ubg.copy()
+        if engine_on is not None:
+            ubg[self._pe_rows] = self.pt.genset.power_max_kw * np.asarray(engine_on, dtype=float)
+        return ubg
 
     def solve(
-        self, par: np.ndarray, starts: list[tuple[np.ndarray, np.ndarray]], fix_first: tuple[float, float] | None = None
+        self, par: np.ndarray, starts: list[tuple[np.ndarray, np.ndarray]],
+        fix_first: tuple[float, float] | None = None, engine_on: np.ndarray | None = None,
     ) -> NlpSolution:
-        """Best local optimum over ``starts``; ``fix_first`` pins (u(0), P_b(0))."""
+        """Best local optimum over ``starts``; ``fix_first`` pins (u(0), P_b(0)); ``engine_on`` (one 0/1 per step)
+        holds the engine off where 0 (its power 0; the fuel of the pattern's off steps and starts is then a
+        constant of the cost, which moves no optimum)."""
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        ubg = self._ubg(engine_on)
+        if engine_on is not None and self.energy:
+            ubx[self.x_layout.slice("pe")] = self.pt.genset.power_max_kw * np.asarray(engine_on, dtype=float)
         if fix_first is not None:
             lbx[0] = ubx[0] = fix_first[0]
             lbx[self.x_layout.slice("pb").start] = ubx[self.x_layout.slice("pb").start] = fix_first[1]
@@ -186,12 +202,12 @@ class ExactHorizonProblem:
         for accel, battery in starts:
             x0 = np.clip(self._decisions(par, accel, battery), lbx, ubx)
             t0 = time.perf_counter()
-            sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
+            sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=ubg)
             total += time.perf_counter() - t0
             stats = self._solver.stats()
             ok = bool(stats["success"])
             xs = np.asarray(sol["x"]).ravel()
-            if not ok and self._violation(par, xs) > 1e-6:
+            if not ok and self._violation(par, xs, ubg) > 1e-6:
                 continue
             if best is None or float(sol["f"]) < best[0]:
                 best = (float(sol["f"]), xs, ok, str(stats.get("return_status", "")))
@@ -207,10 +223,13 @@ EXACT_PROBLEMS: MemoryCache[ExactHorizonProblem] = MemoryCache("exact-problem", 
 
 
 class ExactHorizonNlp:
-    """The exact horizon problem at one observation (a thin view on :class:`ExactHorizonProblem`)."""
+    """The exact horizon problem at one observation (a thin view on :class:`ExactHorizonProblem`), at the engine
+    pattern ``engine_on`` (one 0/1 per step; None: the engine may run at every step)."""
 
-    def __init__(self, subject: Scenario | Case, obs: Observation, weights: Weights) -> None:
+    def __init__(self, subject: Scenario | Case, obs: Observation, weights: Weights,
+                 engine_on: np.ndarray | None = None) -> None:  # fmt: skip
         case = resolve_case(subject)
+        self.engine_on = engine_on
         parts = content_parts(case, exclude=("weights", "cycle", "soc_initial", "position_initial_m",
                                              "speed_initial_mps", "duration_s"))  # fmt: skip
         key = EXACT_PROBLEMS.key(parts)
@@ -222,9 +241,9 @@ class ExactHorizonNlp:
         return self.problem.cost(self.par, accel, battery_kw)
 
     def max_violation(self, accel: np.ndarray, battery_kw: np.ndarray) -> float:
-        return self.problem.max_violation(self.par, accel, battery_kw)
+        return self.problem.max_violation(self.par, accel, battery_kw, self.engine_on)
 
     def solve(
         self, starts: list[tuple[np.ndarray, np.ndarray]], fix_first: tuple[float, float] | None = None
     ) -> NlpSolution:
-        return self.problem.solve(self.par, starts, fix_first)
+        return self.problem.solve(self.par, starts, fix_first, self.engine_on)

@@ -56,6 +56,8 @@ class Decision:
     plan_battery_kw: np.ndarray = field(repr=False)
     engine_on: bool = True
     """The engine's state the controller wants for the step (an always-on engine ignores it)."""
+    plan_engine_on: np.ndarray | None = field(default=None, repr=False)
+    """The engine pattern the plan was solved at (one 0/1 per step), where the engine may switch off; else None."""
 
 
 class Controller(Protocol):

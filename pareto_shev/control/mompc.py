@@ -208,6 +208,7 @@ class MompcController:
             plan_accel=self._plan["u"],
             plan_battery_kw=self._plan["pb"],
             engine_on=engine_on,
+            plan_engine_on=(self._values["pe_hi"] > 0).astype(float) if "pe_hi" in self._values else None,
         )
 
     def _fallback(self, status: str, solve_time: float, iterations: int, obs: Observation) -> Decision:

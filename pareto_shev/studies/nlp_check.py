@@ -47,6 +47,9 @@ class GapRecord:
     """IPOPT's return status on the free problem (its best start)."""
     pinned_status: str = ""
     """IPOPT's return status on the problem with the applied first move pinned."""
+    engine_pattern: str = ""
+    """The engine pattern the controller's plan was solved at, one 0/1 per step (the exact problem is solved at
+    the same pattern), on a powertrain whose engine may switch off; else ""."""
     optimum_source: str = "ipopt"
     """Where ``cost_optimal`` comes from: "ipopt" (the free problem), "pinned ipopt" (the pinned problem found a
     lower cost than the free one, which then stopped short), or "controller plan" (the controller's own plan,
@@ -55,10 +58,12 @@ class GapRecord:
 
 def applied_move_gap(
     scenario: Scenario, obs: Observation, weights: Weights, applied: tuple[float, float],
-    plan: tuple[np.ndarray, np.ndarray], t: int = 0,
+    plan: tuple[np.ndarray, np.ndarray], t: int = 0, engine_on: np.ndarray | None = None,
 ) -> GapRecord:  # fmt: skip
-    """Relative cost gap of ``applied`` = (u(0), P_b(0)) at ``obs`` (IPOPT from several starts)."""
-    nlp = ExactHorizonNlp(scenario, obs, weights)
+    """Relative cost gap of ``applied`` = (u(0), P_b(0)) at ``obs`` (IPOPT from several starts), both at the
+    engine pattern ``engine_on`` where the engine may switch off (the controller's on/off is not checked here:
+    its continuous moves at its own pattern are)."""
+    nlp = ExactHorizonNlp(scenario, obs, weights, engine_on)
     n = nlp.n
     ref_accel = np.diff(obs.ref_speed_mps) / scenario.controller.dt_s
     starts = [plan, (ref_accel, np.zeros(n)), (np.zeros(n), np.zeros(n)), (ref_accel, np.full(n, 5.0))]
@@ -96,6 +101,7 @@ def applied_move_gap(
         converged=free.success,
         status=free.status,
         pinned_status=fixed.status,
+        engine_pattern="" if engine_on is None else "".join(str(int(e)) for e in engine_on),
         optimum_source=source,
     )
 
@@ -116,7 +122,8 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
     for t, obs, decision, rec in captured:
         applied = (rec.accel_mps2, rec.battery_power_kw)
         plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
-        out.append(applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t))
+        out.append(applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t,
+                                    engine_on=decision.plan_engine_on))  # fmt: skip
     return out
 
 

@@ -144,3 +144,34 @@ def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
     ok = dataclasses.replace(record, converged=True, relative_gap=2e-4, optimum_source="ipopt")
     text = _gap_summary([ok, record])
     assert "max relative cost gap 2.00e-04" in text and "stalled at 1 (no gap claimed there)" in text
+
+
+def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controllers_engine_pattern():
+    """The controller's plan and IPOPT's optimum share the engine pattern: off steps give no engine power (the
+    battery meets the whole demand), and the record carries the pattern; the gaps at converged states are small."""
+    from pareto_shev.model.plant import Plant
+
+    sc = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
+                                                    duration_s=170.0, weights=Weights(0.5, 0.5, 0.0)),
+                         objectives="energy", soc_ref=0.6)  # fmt: skip
+    records = gap_study(sc, [29, 163])
+    assert [len(r.engine_pattern) for r in records] == [sc.controller.horizon_steps] * 2
+    assert records[0].engine_pattern[0] == "0" and "1" in records[1].engine_pattern  # off, then starting
+    for r in records:
+        if r.converged:
+            assert r.relative_gap < 1e-3, r
+    # an all-off pattern: IPOPT's first battery power is the whole electric demand of its first move
+    from pareto_shev.simulation.energy_value import with_energy_price
+
+    priced = with_energy_price(sc)
+    obs = Observation(speed_mps=8.0, position_error_m=0.0, soc=0.6, ref_speed_mps=np.linspace(8.0, 9.0, 11),
+                      grade=np.zeros(11))  # fmt: skip
+    off = np.zeros(10)
+    free = applied_move_gap(priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)),
+                            engine_on=off)  # fmt: skip
+    assert free.converged and free.engine_pattern == "0" * 10
+    demand = Plant(priced).electric_demand_kw(free.accel_optimal, 8.0, 0.0)
+    assert free.battery_optimal_kw == pytest.approx(demand, abs=1e-5)
+    on = applied_move_gap(priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)),
+                          engine_on=np.ones(10))  # fmt: skip
+    assert on.battery_optimal_kw < demand - 1.0  # with the engine allowed, it supplies part of the demand
