@@ -201,8 +201,8 @@ def _road_load_lines(doc: _Doc, opts: FastsimImportOptions) -> list[str]:
     mass = doc.number("mass_kilograms", low=0.0, open_low=True)
     cd, area = doc.number(f"{c}.drag_coef", low=0.0), doc.number(f"{c}.frontal_area_square_meters", low=0.0)
     rr = doc.number(f"{c}.wheel_rr_coef", low=0.0)
-    inertia, wheels = doc.number(f"{c}.wheel_inertia_kilogram_square_meters", low=0.0), doc.number(f"{c}.num_wheels",
-                                                                                                    low=0.0)
+    inertia = doc.number(f"{c}.wheel_inertia_kilogram_square_meters", low=0.0)
+    wheels = doc.number(f"{c}.num_wheels", low=0.0)
     radius = doc.number(f"{c}.wheel_radius_meters", low=0.0, open_low=True)
     rho = opts.air_density_kg_per_m3
     return [
@@ -229,8 +229,8 @@ def _vehicle_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptio
         eff = eff.get("Constant", eff)
     if isinstance(eff, bool) or not isinstance(eff, (int, float)) or not 0 < eff <= 1:
         raise trans.fail("eff_interp", f"must be one efficiency in (0, 1], got {eff!r}")
-    fric, share = doc.number(f"{c}.wheel_fric_coef", low=0.0, open_low=True), doc.number(
-        f"{c}.drive_axle_weight_frac", low=0.0, high=1.0, open_low=True)
+    fric = doc.number(f"{c}.wheel_fric_coef", low=0.0, open_low=True)
+    share = doc.number(f"{c}.drive_axle_weight_frac", low=0.0, high=1.0, open_low=True)
     aux = doc.number("pwr_aux_base_watts", low=0.0)
     return [
         "[vehicle]",
@@ -405,7 +405,15 @@ def _not_carried(parts: Mapping[str, Any], data: Mapping[str, Any]) -> list[str]
     for key in ("cabin", "hvac"):
         if data.get(key) not in (None, "None"):
             found.append(NOT_CARRIED[key])
-    found += [NOT_CARRIED[k] for k in ("pt_cntrl", "transmission_path", "ramp", "fs", "eff_interp_at_max_input")]
+    if "pt_cntrl" in parts:
+        found.append(NOT_CARRIED["pt_cntrl"])
+    found.append(NOT_CARRIED["transmission_path"])  # every FASTSim hybrid is a parallel one
+    if any(isinstance(p, Mapping) and "pwr_ramp_lag_seconds" in p for p in parts.values()):
+        found.append(NOT_CARRIED["ramp"])
+    if "fs" in parts:
+        found.append(NOT_CARRIED["fs"])
+    if isinstance(parts.get("em"), Mapping) and "eff_interp_at_max_input" in parts["em"]:
+        found.append(NOT_CARRIED["eff_interp_at_max_input"])
     return found
 
 
