@@ -389,6 +389,10 @@ def nlp_check(
                f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)")  # fmt: skip
 
 
+NEAR_ZERO_COST = 1e-6
+"""An optimal horizon cost below this (a vehicle at rest, nothing to pay) makes a relative gap meaningless."""
+
+
 def _gap_summary(gaps: list) -> str:
     """The largest gap over the states where IPOPT converged, and how many it did not (no gap is claimed there)."""
     import numpy as np
@@ -397,12 +401,16 @@ def _gap_summary(gaps: list) -> str:
     stalled = len(gaps) - len(converged)
     if not converged:
         return f"IPOPT converged at none of {len(gaps)} states: no gap is claimed"
-    worst = max(g.relative_gap for g in converged)
+    at = max(converged, key=lambda g: g.relative_gap)
+    worst = at.relative_gap
     grams = [g.gap_g for g in converged if not np.isnan(g.gap_g)]
     in_g = f" (max {max(grams):.2e} g of fuel)" if grams else ""
     others = sum(g.optimum_source != "ipopt" for g in converged)
     text = (f"max relative cost gap {worst:.2e}{in_g} at the {len(converged)} of {len(gaps)} states where IPOPT "
             "converged")  # fmt: skip
+    if abs(at.cost_optimal) < NEAR_ZERO_COST:  # a ratio to a cost near zero says nothing: say where it is
+        text += (f" (the largest at t = {at.t} s, where the optimal cost is {at.cost_optimal:.1e}: its absolute gap "
+                 f"is {at.absolute_gap:.1e})")  # fmt: skip
     if stalled:
         text += f"; stalled at {stalled} (no gap claimed there)"
     if others:

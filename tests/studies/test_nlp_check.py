@@ -144,6 +144,10 @@ def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
     ok = dataclasses.replace(record, converged=True, relative_gap=2e-4, optimum_source="ipopt")
     text = _gap_summary([ok, record])
     assert "max relative cost gap 2.00e-04" in text and "stalled at 1 (no gap claimed there)" in text
+    assert "where the optimal cost is" not in text  # a cost of its size: the ratio stands alone
+    tiny = dataclasses.replace(ok, t=5, relative_gap=0.1, cost_optimal=6e-9, absolute_gap=6e-10)
+    text = _gap_summary([ok, tiny])
+    assert "max relative cost gap 1.00e-01" in text and "at t = 5 s, where the optimal cost is 6.0e-09" in text
 
 
 def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controllers_engine_pattern():
