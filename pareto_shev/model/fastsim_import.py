@@ -126,12 +126,11 @@ class _Doc:
         return node
 
     def number(self, path: str, *, low: float = -math.inf, high: float = math.inf, open_low: bool = False) -> float:
-        v = self.get(path)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.fail(path, f"must be a finite number, got {v!r}")
-        if v < low or (open_low and v == low) or v > high:
-            raise self.fail(path, f"{v!r} is outside {'(' if open_low else '['}{low:g}, {high:g}]")
-        return float(v)
+        """The number at ``path`` (``config.checks.check_number``'s checks, the message naming the source)."""
+        try:
+            return check_number(f"{self.prefix}{path}", self.get(path), low=low, high=high, open_low=open_low)
+        except ConfigError as exc:
+            raise ConfigError(f"fastsim {self.source}: {exc}") from None
 
     def curve(self, path: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """A FASTSim 1-D interpolator (``data.grid`` [[x...]], ``data.values``): x increasing, values in (0, 1]."""

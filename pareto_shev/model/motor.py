@@ -175,8 +175,7 @@ class MappedMotor:
                    speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
         """:meth:`lines` at the plan: the motor's mechanical power from the wheel power [W] (through the driveline
         motoring, the blending's share of it generating) and its speed."""
-        mech = np.where(wheel_power_w >= 0, wheel_power_w / 1000.0 / driveline_efficiency,
-                        brake_share * driveline_efficiency * wheel_power_w / 1000.0)  # fmt: skip
+        mech = plan_mech_kw(driveline_efficiency, brake_share, wheel_power_w)
         return self.lines(driveline_efficiency, brake_share, mech, speed_radps)
 
     def lines_numpy(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
@@ -191,6 +190,13 @@ class MappedMotor:
         mirrored = self.efficiency.y[0] >= 0
         e = eta(w, ca.fabs(torque) if mirrored else torque)
         return mech_kw / e, mech_kw * e
+
+
+def plan_mech_kw(driveline_efficiency: float, brake_share: float, wheel_power_w: Any) -> Any:
+    """The motor's mechanical power along the plan [kW] from its wheel power [W]: through the driveline motoring,
+    the blending's share of it generating (the controller's linearisation point)."""
+    return np.where(wheel_power_w >= 0, wheel_power_w / 1000.0 / driveline_efficiency,
+                    brake_share * driveline_efficiency * wheel_power_w / 1000.0)  # fmt: skip
 
 
 def tangent_lines(electric_kw: Any, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,

@@ -24,7 +24,7 @@ import numpy as np
 
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.motor import MIN_SPEED_RADPS, mechanical_by_bisection, tangent_lines
+from pareto_shev.model.motor import MIN_SPEED_RADPS, mechanical_by_bisection, plan_mech_kw, tangent_lines
 from pareto_shev.model.tables import Table1D
 
 
@@ -87,8 +87,7 @@ class PowerCurveMotor:
     def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                    speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
         """The tangents of P_el at the plan's mechanical power on each branch, against wheel power [W]."""
-        mech = np.where(wheel_power_w >= 0, wheel_power_w / 1000.0 / driveline_efficiency,
-                        brake_share * driveline_efficiency * wheel_power_w / 1000.0)  # fmt: skip
+        mech = plan_mech_kw(driveline_efficiency, brake_share, wheel_power_w)
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech, speed_radps)
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:

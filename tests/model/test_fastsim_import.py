@@ -127,7 +127,7 @@ BAD = {
                         "eff_interp_from_pwr_out.data.values: row 1: efficiency 0.0 is outside (0, 1]"),
     "efficiency above one": (dict(pt_type__HEV__em__eff_interp_achieved__data__values=[0.85, 1.2, 0.94, 0.92]),
                              "eff_interp_achieved.data.values: row 2: efficiency 1.2 is outside (0, 1]"),
-    "text for a number": (dict(chassis__wheel_rr_coef="low"), "chassis.wheel_rr_coef: must be a finite number"),
+    "text for a number": (dict(chassis__wheel_rr_coef="low"), "chassis.wheel_rr_coef: must be a number, got 'low'"),
     "no engine": (dict(pt_type__HEV__fc=None), "has no engine (fuel converter, fc)"),
     "battery efficiency form": (dict(pt_type__HEV__res__eff_interp={"SOCTemperature": {}}),
                                 "pt_type.HEV.res.eff_interp: 'SOCTemperature' is not read"),
