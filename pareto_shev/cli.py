@@ -366,6 +366,9 @@ def nlp_check(
     until: Annotated[
         int | None, typer.Option(help="Check only states within the first UNTIL seconds of the run [all of it].")
     ] = None,
+    enumerate_patterns: Annotated[bool, typer.Option(
+        "--enumerate/--no-enumerate",
+        help="Where the engine may switch off: cost every on/off sequence of the horizon at the same states.")] = True,
 ) -> None:
     """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp])."""
     import numpy as np
@@ -387,6 +390,24 @@ def nlp_check(
     ipopt = np.median([t[2] for t in timing])
     typer.echo(_gap_summary(gaps) + f"; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
                f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)")  # fmt: skip
+    if enumerate_patterns:
+        _print_patterns(sc, times)
+
+
+def _print_patterns(sc, times: list[int]) -> None:
+    """The on/off enumeration at ``times`` (nothing for an engine that cannot stop; a set without on/off terms is
+    said in one line)."""
+    try:
+        checks = ps.pattern_study(sc, times)
+    except ps.ConfigError as exc:
+        typer.echo(f"on/off enumeration not done: {exc}", err=True)
+        return
+    if not checks:
+        return
+    for c in checks:
+        typer.echo(f"t {c.t:5d} s  applied {c.applied_pattern}  best {c.best_pattern}  gap {c.gap:9.2e} "
+                   f"({c.gap_g:.3g} g)  {c.patterns} sequences, {c.infeasible} infeasible")  # fmt: skip
+    typer.echo(ps.pattern_summary(checks))
 
 
 NEAR_ZERO_COST = 1e-6

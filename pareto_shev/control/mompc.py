@@ -73,6 +73,7 @@ class MompcController:
         self._values = {name: np.zeros(shape) for name, shape in param_shapes(case).items()}
         self.set_weights(scenario.weights)
         self._plan: dict[str, np.ndarray] | None = None  # u, pb, pe at k = 0..N-1; v, soc at k = 0..N
+        self.linearised_at: dict[str, np.ndarray] = {}
         self.planner: AlwaysOnPlanner | DpEnginePlanner = AlwaysOnPlanner()
         if "pe_hi" in self._values:  # the horizon bounds the engine per step: open until a run is prepared
             self._values["pe_hi"] = np.full(self.n, self.pt.genset.power_max_kw)
@@ -83,6 +84,12 @@ class MompcController:
         if self._hp is None:
             self._hp = build_horizon_problem(self.case)
         return self._hp
+
+    def last_problem(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Copies of the horizon problem's parameter values at the last solve and of the plan it was linearised at
+        (u, v, P_b, P_e, SOC): the controller's own problem, for a check to solve again (``studies``)."""
+        return ({k: np.array(v, copy=True) for k, v in self._values.items()},
+                {k: np.array(v, copy=True) for k, v in self.linearised_at.items()})  # fmt: skip
 
     # --- parameters -------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -115,6 +122,7 @@ class MompcController:
         }
 
     def _set_linearisation(self, obs: Observation, bar: dict[str, np.ndarray]) -> None:
+        self.linearised_at = bar
         pt, vals = self.pt, self._values
         u_bar, v_bar = bar["u"], bar["v"]
         vd = obs.ref_speed_mps

@@ -69,6 +69,12 @@ class PaperObjectives:
         """Grams of fuel per unit of this set's horizon cost: none (J_f is a squared fuel mass), NaN."""
         return math.nan
 
+    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, float]:
+        """None: the paper's J_f squares each step's fuel mass with its idle fuel whether or not the engine runs, so
+        its horizon cost has no on/off terms to add (the issue's dt (alpha P_k + beta e_k) + start s_k is not
+        built)."""
+        return None, math.nan
+
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
         eps = scenario.controller.regularisation
         values["w1"] = weights.alpha1 + eps
@@ -152,6 +158,14 @@ class EnergyObjectives:
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float:
         """Grams of fuel per unit of this set's horizon cost: its fuel and charge are grams, weighted by w2."""
         return 1.0 / (weights.alpha2 + scenario.controller.regularisation)
+
+    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, float]:
+        """(per step, the cost of running the engine beyond the QP's fuel term: w2 dt fuel at the plan's engine power
+        less the term's value there, the idle fuel for an affine map; the cost of one start: w2 start_fuel_g), in
+        this set's cost units, after :meth:`set_terms` at ``pe_bar``."""
+        c = scenario.controller
+        on = pt.genset.convex_fuel().mass_constant(values, values["w2"], c.dt_s, pe_bar)
+        return on, values["w2"] * pt.engine.start_fuel_g
 
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
         c = scenario.controller
@@ -240,6 +254,11 @@ class ObjectiveSet(Protocol):
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any: ...
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]: ...
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float: ...
+    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, float]:
+        """(per-step cost of running the engine, cost of a start) that its horizon cost leaves to the on/off choice,
+        or (None, NaN) when its cost has no on/off terms (``studies.engine_enumeration``)."""
+        ...
+
     def check(self, scenario: Scenario) -> None: ...
     def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario: ...
 
@@ -262,7 +281,7 @@ def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
         raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
     declared = ("p1", "weight_kpis", "params", "extra_decisions", "free_blocks", "decides_engine_power", "build",
                 "set_weights", "line_values", "set_terms", "exact_cost", "exact_terminal", "exact_extra",
-                "grams_per_cost", "check", "calibrate")  # fmt: skip
+                "grams_per_cost", "engine_step_costs", "check", "calibrate")  # fmt: skip
     missing = [a for a in declared if not hasattr(objectives, a)]
     if missing:
         raise ConfigError(f"objective set {name}: missing {', '.join(missing)}")

@@ -47,6 +47,11 @@ class FuelModel(Protocol):
         """Fill this model's parameters for :meth:`mass_squared_term` at the plan's engine power."""
         ...
 
+    def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
+        """Per step, what :meth:`mass_term` leaves out (after :meth:`set_mass` at ``pe_bar``): the term plus this
+        is weight dt fuel(P_e) at ``pe_bar`` itself (the idle fuel for an affine map), the cost of running there."""
+        ...
+
 
 @dataclass(frozen=True)
 class AffineFuel:
@@ -75,6 +80,9 @@ class AffineFuel:
                          pe_bar: np.ndarray) -> None:  # fmt: skip
         return None
 
+    def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(pe_bar), weight * dt_s * self.beta_gps)
+
 
 @dataclass(frozen=True)
 class LocalQuadraticFuel:
@@ -99,6 +107,10 @@ class LocalQuadraticFuel:
         d1, d2 = self.genset.derivatives(pe_bar)
         values["fl"] = weight * dt_s * (d1 - d2 * pe_bar)
         values["fq"] = weight * dt_s * 0.5 * np.maximum(d2, 0.0)
+
+    def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
+        term = values["fl"] * pe_bar + values["fq"] * pe_bar * pe_bar
+        return weight * dt_s * self.genset.fuel_gps(pe_bar) - term
 
     def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
                          pe_bar: np.ndarray) -> None:  # fmt: skip
