@@ -55,13 +55,20 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
         for i in range(n_s):
             best = INFEASIBLE_G
             feasible = False
+            clipped = math.nan  # the cost-to-go where the battery power clips at its charge limit
             for j in range(n_e):
                 pb_raw = d - engine[j]
                 if not pb_raw <= hi[i] + 1e-12:
                     continue
-                pb = min(max(pb_raw, lo[i]), hi[i])
-                x = _next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q)
-                cost = fuel_dt[j] + _interp_sloped(x, grid, v_on, s_on, inv_step)
+                if pb_raw < lo[i] and clipped == clipped:  # every power that clips there gives the same next SOC
+                    cost = fuel_dt[j] + clipped
+                else:
+                    pb = min(max(pb_raw, lo[i]), hi[i])
+                    to_go = _interp_sloped(_next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_on,
+                                           s_on, inv_step)  # fmt: skip
+                    if pb_raw < lo[i]:
+                        clipped = to_go
+                    cost = fuel_dt[j] + to_go
                 if not feasible or cost < best:
                     best = cost
                     feasible = True
