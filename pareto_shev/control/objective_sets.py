@@ -4,10 +4,11 @@ An objective set owns everything that makes it what it is: the terms of its cost
 balance in the horizon QP (:meth:`build`), its extra parameters and how they are set every step
 (:meth:`set_weights`, :meth:`set_terms`), the same cost on the exact problem that IPOPT solves
 (:meth:`exact_cost`), its P1 pair (:attr:`p1`), and what it must know before a run (:meth:`calibrate`).
-A third set is one class here and an entry in :data:`OBJECTIVE_SETS`, but today also its name in
-``config.parameters`` (the allowed names, and its settings there), the shared QP builder, the P1 pair in
-``analysis.fronts``, ``studies.nlp_check`` and the sweep's corner normalisation (issue "Components and
-objective sets that declare what they contribute" moves those into the class).
+A third set is one class (the :class:`ObjectiveSet` protocol) registered by :func:`register_objective_set`:
+tests/control/test_objective_set_plugin.py adds one from outside the package and runs it through run, sweep,
+pareto and report. Still outside the class: the shared QP builder's lists of scalar, non-negative and weight
+parameters (``control.horizon_problem``) name the energy set's ``we`` and ``wq``, and the energy set's settings
+are fields of ``ControllerSettings``.
 
 * :class:`PaperObjectives` ("paper"): w1 J_m + w2 J_f + w3 J_b, the paper's P2; the drivetrain as the
   equality of the branch the linearisation point lies on, so that J_b (which pays for getting rid of
