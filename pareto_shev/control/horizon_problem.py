@@ -42,10 +42,23 @@ COMMON_PARAMS = (
     "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
     "w1", "w2", "w3",
 )  # fmt: skip
-SCALARS = {"ev0", "es0", "soc0", "w1", "w2", "w3", "we"}
-NONNEG = {"w1", "w2", "w3", "we", "wq", "fq"}
-WEIGHT_PARAMS = ("w1", "w2", "w3", "we", "wq", "fq")
-"""Parameters that enter the quadratic part of the cost (the solver's P)."""
+COMMON_SCALARS = ("ev0", "es0", "soc0", "w1", "w2", "w3")
+COMMON_WEIGHTS = ("w1", "w2", "w3")
+
+
+def scalar_params(subject: Scenario | Case) -> frozenset[str]:
+    """The Parameters of one value (the rest have one per horizon step)."""
+    case = resolve_case(subject)
+    return frozenset(COMMON_SCALARS + objective_set(case.scenario.controller.objectives).scalar_params)
+
+
+def weight_params(subject: Scenario | Case) -> frozenset[str]:
+    """The Parameters that enter the quadratic part of the cost (the solver's P): non-negative, as their owners
+    (the objective set, the genset's fuel model) declare them."""
+    case = resolve_case(subject)
+    objectives = objective_set(case.scenario.controller.objectives)
+    return frozenset(COMMON_WEIGHTS + objectives.weight_params + case.powertrain.genset.convex_fuel().weight_params)
+
 
 def param_names(subject: Scenario | Case) -> tuple[str, ...]:
     """Every Parameter's name, in the compiled order."""
@@ -59,7 +72,8 @@ def param_shapes(subject: Scenario | Case) -> dict[str, tuple[int, ...]]:
     """Name -> shape of every Parameter of the scenario's horizon problem, in the compiled order (no cvxpy)."""
     case = resolve_case(subject)
     n = case.scenario.controller.horizon_steps
-    return {name: (() if name in SCALARS else (n,)) for name in param_names(case)}
+    scalars = scalar_params(case)
+    return {name: (() if name in scalars else (n,)) for name in param_names(case)}
 
 
 def block_slices(horizon: int) -> dict[str, slice]:
@@ -96,6 +110,8 @@ class HorizonProblem:
     """The decision vector's named segments (the horizon blocks, then the objective set's own decisions)."""
     free_blocks: tuple[str, ...] = ("u", "pb")
     """The blocks the equality rows do not determine (the energy set's engine power is free: P_e + P_b >= need)."""
+    weight_params: frozenset[str] = frozenset(COMMON_WEIGHTS)
+    """:func:`weight_params` of its case: the Parameters in the quadratic part of the cost."""
 
     def slices(self) -> dict[str, slice]:
         return self.layout.slices(HORIZON_BLOCKS)
@@ -117,8 +133,9 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     n, dt = c.horizon_steps, c.dt_s
     names = param_names(case)
     p: dict[str, cp.Parameter] = {}
+    weights = weight_params(case)
     for name, shape in param_shapes(case).items():
-        p[name] = cp.Parameter(shape, name=name, nonneg=name in NONNEG)
+        p[name] = cp.Parameter(shape, name=name, nonneg=name in weights)
 
     layout = horizon_layout(n, objectives.extra_decisions)
     z = cp.Variable(layout.size, name="z")
@@ -152,4 +169,4 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     objective, extra = objectives.build(parts, ev_at_k)
     constraints[3:3] = extra  # the balance after the dynamics, as it always stood (row order shapes the data)
     return HorizonProblem(cp.Problem(cp.Minimize(objective), constraints), z, p, n, structure_key(case), names,
-                          layout, objectives.free_blocks)  # fmt: skip
+                          layout, objectives.free_blocks, weights)  # fmt: skip

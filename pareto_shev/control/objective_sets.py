@@ -6,9 +6,7 @@ balance in the horizon QP (:meth:`build`), its extra parameters and how they are
 (:meth:`exact_cost`), its P1 pair (:attr:`p1`), and what it must know before a run (:meth:`calibrate`).
 A third set is one class (the :class:`ObjectiveSet` protocol) registered by :func:`register_objective_set`:
 tests/control/test_objective_set_plugin.py adds one from outside the package and runs it through run, sweep,
-pareto and report. Still outside the class: the shared QP builder's lists of scalar, non-negative and weight
-parameters (``control.horizon_problem``) name the energy set's ``we`` and ``wq``, and the energy set's settings
-are fields of ``ControllerSettings``.
+pareto and report. Still outside the class: the energy set's settings are fields of ``ControllerSettings``.
 
 * :class:`PaperObjectives` ("paper"): w1 J_m + w2 J_f + w3 J_b, the paper's P2; the drivetrain as the
   equality of the branch the linearisation point lies on, so that J_b (which pays for getting rid of
@@ -51,6 +49,8 @@ class PaperObjectives:
     weight_kpis = ("J_m", "J_f", "J_b")
     """The run KPI each weight scales (a sweep's corner normalisation divides each weight by its KPI's span)."""
     params: tuple[str, ...] = ()
+    scalar_params: tuple[str, ...] = ()
+    weight_params: tuple[str, ...] = ()
     extra_decisions: tuple[str, ...] = ()
     free_blocks = ("u", "pb")
 
@@ -134,6 +134,8 @@ class EnergyObjectives:
     """As the paper set's: its own terms (fuel mass with charge at its price, the one-sided floor) have no run KPI
     of their own that a corner run spans; kept so that a corner-normalised sweep's numbers stay as they were."""
     params = ("we", "ql", "wq", "b0", "bu", "bv")
+    scalar_params = ("we",)
+    weight_params = ("we", "wq")  # the effort weight and the charge's curvature: in the cost's quadratic part
     extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
     free_blocks = ("u", "pb", "pe")
     decides_engine_power = True
@@ -237,7 +239,11 @@ class ObjectiveSet(Protocol):
     weight_kpis: tuple[str, str, str]
     """The run KPI each weight scales (corner normalisation)."""
     params: tuple[str, ...]
-    """Its own horizon-problem Parameters (each of N entries unless listed in ``horizon_problem.SCALARS``)."""
+    """Its own horizon-problem Parameters (each of N entries unless listed in ``scalar_params``)."""
+    scalar_params: tuple[str, ...]
+    """Those of its ``params`` that are one value, not one per step."""
+    weight_params: tuple[str, ...]
+    """Those of its ``params`` that enter the quadratic part of its cost (non-negative)."""
     extra_decisions: tuple[str, ...]
     """Its own scalar decisions after the horizon blocks, by name (``control.layout``)."""
     free_blocks: tuple[str, ...]
@@ -280,7 +286,7 @@ def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
     name = getattr(objectives, "name", None)
     if not isinstance(name, str) or not name or name in OBJECTIVE_SETS:
         raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
-    declared = ("p1", "weight_kpis", "params", "extra_decisions", "free_blocks", "decides_engine_power", "build",
+    declared = ("p1", "weight_kpis", "params", "scalar_params", "weight_params", "extra_decisions", "free_blocks", "decides_engine_power", "build",
                 "set_weights", "line_values", "set_terms", "exact_cost", "exact_terminal", "exact_extra",
                 "grams_per_cost", "engine_step_costs", "check", "calibrate")  # fmt: skip
     missing = [a for a in declared if not hasattr(objectives, a)]

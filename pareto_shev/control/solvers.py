@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from pareto_shev.cache import MemoryCache
-from pareto_shev.control.horizon_problem import WEIGHT_PARAMS, HorizonProblem
+from pareto_shev.control.horizon_problem import HorizonProblem
 from pareto_shev.errors import SolverError
 
 CLARABEL_SETTINGS = {
@@ -169,7 +169,7 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
     Tb, _ = tensor(probes["b"], None)
     if dims.soc or dims.exp or dims.psd or dims.p3d:
         raise SolverError("the horizon problem unexpectedly needs cones beyond zero and nonnegative")
-    weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in WEIGHT_PARAMS])
+    weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in hp.weight_params])
     cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, n_x, weight_cols, int(dims.zero))
 
     rng = np.random.default_rng(seed)

@@ -26,6 +26,8 @@ class FuelModel(Protocol):
 
     params: tuple[str, ...]
     """Per-step Parameters the terms use (filled by :meth:`set_mass` or :meth:`set_mass_squared`)."""
+    weight_params: tuple[str, ...]
+    """Those of ``params`` in the quadratic part of the cost (non-negative)."""
     dp_grid_points: tuple[int, int]
     """(SOC points, engine-power points) of a DP that resolves this fuel model to 0.05 % (the energy KPI's grid,
     ``simulation.energy_value``), as measured against a 2001 x 61 DP on whole UDDS, US06 and WLTC 3b runs."""
@@ -60,6 +62,7 @@ class AffineFuel:
     alpha_gps_per_kw: float
     beta_gps: float
     params: tuple[str, ...] = ()
+    weight_params: tuple[str, ...] = ()
     dp_grid_points: tuple[int, int] = (1501, 41)
     """Within 0.044 % of the fine DP (the earlier 1001 x 31 was 0.12 % off on US06 with the energy set, 1001 x 61
     0.066 %, 2001 x 31 0.13 %: the engine grid matters where the battery limits bind; 501 x 61 0.44 %)."""
@@ -90,6 +93,7 @@ class LocalQuadraticFuel:
 
     genset: Any
     params: tuple[str, ...] = ("fl", "fq")
+    weight_params: tuple[str, ...] = ("fq",)
     dp_grid_points: tuple[int, int] = (501, 61)
     """The engine grid matters (the DP can only mix neighbouring grid powers): on ddp_shev within 0.013 % (1001 x 61
     0.007 %, 1001 x 41 0.049 %, 1001 x 31 0.18 %); against 4001 x 481 on whole UDDS (energy set) 1001 x 61 gave
