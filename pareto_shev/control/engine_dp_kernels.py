@@ -39,6 +39,32 @@ def _slopes(xp: np.ndarray, fp: np.ndarray, out: np.ndarray) -> None:
         out[j] = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
 
 
+@njit(cache=True, inline="always")
+def _grid_index(x: float, grid: np.ndarray, inv_step: float) -> int:
+    n = grid.size
+    if x <= grid[0]:
+        return 0
+    if x >= grid[n - 1]:
+        return n - 1
+    return cell(x, grid, int((x - grid[0]) * inv_step))
+
+
+@njit(cache=True, inline="always")
+def _floor_to_go(grid: np.ndarray, fp: np.ndarray, inv_step: float, x_low: float, x_high: float) -> float:
+    """A lower bound on the cost-to-go interpolated anywhere in [x_low, x_high], as computed: the least grid value
+    over the cells that span it, widened by a cell each side, less 1e-12 of the largest there and 1e-9 g (more
+    than an interpolation's rounding). The next SOC of every battery power of the step lies in that range, so an
+    engine power whose fuel plus this exceeds the best found cannot be the least, and is skipped: the minimum is
+    the full loop's to the last bit."""
+    a, b = _grid_index(x_low, grid, inv_step), _grid_index(x_high, grid, inv_step)
+    lo_i, hi_i = max(min(a, b) - 1, 0), min(max(a, b) + 2, grid.size - 1)
+    least, largest = fp[lo_i], abs(fp[lo_i])
+    for k in range(lo_i + 1, hi_i + 1):
+        least = fp[k] if fp[k] < least else least
+        largest = abs(fp[k]) if abs(fp[k]) > largest else largest
+    return least - 1e-12 * largest - 1e-9
+
+
 @njit(cache=True)
 def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
                     lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray, dt: float,
@@ -56,9 +82,13 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
             best = INFEASIBLE_G
             feasible = False
             clipped = math.nan  # the cost-to-go where the battery power clips at its charge limit
+            floor = _floor_to_go(grid, v_on, inv_step, _next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
+                                 _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q))  # fmt: skip
             for j in range(n_e):
                 pb_raw = d - engine[j]
                 if not pb_raw <= hi[i] + 1e-12:
+                    continue
+                if feasible and fuel_dt[j] + floor > best:  # it cannot be the least: not computed
                     continue
                 if pb_raw < lo[i] and clipped == clipped:  # every power that clips there gives the same next SOC
                     cost = fuel_dt[j] + clipped
