@@ -75,10 +75,12 @@ class PatternCoster:
         The horizon solver to use (default: a new dense one; any ``control.solvers.HorizonSolver``).
     cold
         Reset the solver before every sequence (no warm start from the one solved before).
+    terminal
+        ``terminal(z, pattern)``: a cost added to a sequence's (a terminal value; default none).
     """
 
     def __init__(self, ctrl: MompcController, obs: Observation, solver: object | None = None,
-                 cold: bool = True) -> None:  # fmt: skip
+                 cold: bool = True, terminal=None) -> None:  # fmt: skip
         self.ctrl, self.obs = ctrl, obs
         self.values, bar = ctrl.last_problem()
         pt = ctrl.pt
@@ -86,6 +88,7 @@ class PatternCoster:
         self.on_cost, self.start_cost = engine_costs(ctrl, self.values, pe_bar)
         self.solver = solver if solver is not None else make_solver(ctrl.case, lambda: ctrl.hp, "dense")
         self.cold = cold
+        self.terminal = terminal
         self.hp = ctrl.hp
         for name, param in self.hp.params.items():
             param.value = self.values[name]
@@ -103,6 +106,8 @@ class PatternCoster:
         self.hp.z.value = result.z
         qp = float(self.hp.problem.objective.value)
         extra = float(self.on_cost @ np.asarray(pattern, dtype=float))
+        if self.terminal is not None:
+            extra += self.terminal(result.z, pattern)
         return qp + extra + self.start_cost * starts_of(pattern, self.obs.engine_on), result.z
 
 
@@ -127,9 +132,39 @@ class EnumeratingController(MompcController):
 
     Each step solves at the DP planner's sequence first (its linearisation is the one every sequence is costed
     at), then, when another sequence costs less, solves again at that one from the same previous plan.
+
+    Parameters
+    ----------
+    subject, backend
+        As :class:`MompcController`.
+    terminal_engine_value
+        Add to each sequence's cost the start-stop DP's value of the engine's state at the horizon's end,
+        w2 (V(SOC_N, on) - V(SOC_N, off)) e_{N-1} (between minus a start's fuel and 0: running at the end may save
+        a later start), V the planner's cost-to-go at step t + N and SOC_N the sequence's own prediction.
     """
 
     _enumerator: object | None = None
+
+    def __init__(self, subject, backend: str | None = None, terminal_engine_value: bool = False) -> None:
+        super().__init__(subject, backend)
+        self.terminal_engine_value = terminal_engine_value
+
+    def _terminal(self, obs: Observation):
+        """The engine-state terminal value of a solution z at ``obs`` (None when not asked for)."""
+        if not self.terminal_engine_value:
+            return None
+        policy = self.planner.policy
+        st, soc_slice, w2 = policy.states, self.slices["soc"], self._values["w2"]
+        k = min(obs.t + self.n, policy.cost_to_go.shape[1] - 1)
+        on_row, off_row = policy.cost_to_go[st.on(st.m_on), k], policy.cost_to_go[st.off(st.m_off), k]
+
+        def value(z: np.ndarray, pattern: tuple[int, ...]) -> float:
+            if not pattern[-1]:
+                return 0.0
+            soc = float(z[soc_slice][-1])
+            return w2 * float(np.interp(soc, policy.soc_grid, on_row) - np.interp(soc, policy.soc_grid, off_row))
+
+        return value
 
     def step(self, obs: Observation) -> Decision:
         previous = self._plan
@@ -139,7 +174,7 @@ class EnumeratingController(MompcController):
         applied = tuple(int(e > 0.5) for e in decision.plan_engine_on)
         if self._enumerator is None:
             self._enumerator = make_solver(self.case, lambda: self.hp, "dense")
-        coster = PatternCoster(self, obs, self._enumerator, cold=False)
+        coster = PatternCoster(self, obs, self._enumerator, cold=False, terminal=self._terminal(obs))
         patterns = allowed_patterns(self.pt.engine, self.dt, self.n, obs.engine_on, obs.engine_steps)
         costs = {p: coster.solve(p)[0] for p in patterns}
         best = min(costs, key=costs.__getitem__)

@@ -286,9 +286,10 @@ def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
     name = getattr(objectives, "name", None)
     if not isinstance(name, str) or not name or name in OBJECTIVE_SETS:
         raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
-    declared = ("p1", "weight_kpis", "params", "scalar_params", "weight_params", "extra_decisions", "free_blocks", "decides_engine_power", "build",
-                "set_weights", "line_values", "set_terms", "exact_cost", "exact_terminal", "exact_extra",
-                "grams_per_cost", "engine_step_costs", "check", "calibrate")  # fmt: skip
+    declared = ("p1", "weight_kpis", "params", "scalar_params", "weight_params", "extra_decisions", "free_blocks",
+                "decides_engine_power", "build", "set_weights", "line_values", "set_terms", "exact_cost",
+                "exact_terminal", "exact_extra", "grams_per_cost", "engine_step_costs", "check",
+                "calibrate")  # fmt: skip
     missing = [a for a in declared if not hasattr(objectives, a)]
     if missing:
         raise ConfigError(f"objective set {name}: missing {', '.join(missing)}")
