@@ -16,16 +16,20 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 
 import numpy as np
 
+from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.backends import make_solver
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.powertrain import EngineRule
+from pareto_shev.model.scenario_powertrain import Case
 
 
-def allowed_patterns(rule, dt_s: float, n: int, was_on: bool, steps_in_state: int) -> list[tuple[int, ...]]:
+def allowed_patterns(rule: EngineRule, dt_s: float, n: int, was_on: bool, steps_in_state: int) -> list[tuple[int, ...]]:
     """Every e_0..e_{n-1} in {0, 1}^n the engine rule's minimum times allow after e_{-1} = ``was_on`` held for
     ``steps_in_state`` steps (the plant's ``decide`` without forced starts)."""
     out = []
@@ -80,7 +84,8 @@ class PatternCoster:
     """
 
     def __init__(self, ctrl: MompcController, obs: Observation, solver: object | None = None,
-                 cold: bool = True, terminal=None) -> None:  # fmt: skip
+                 cold: bool = True, terminal: Callable[[np.ndarray, tuple[int, ...]], float] | None = None,
+                 ) -> None:  # fmt: skip
         self.ctrl, self.obs = ctrl, obs
         self.values, bar = ctrl.last_problem()
         pt = ctrl.pt
@@ -145,11 +150,12 @@ class EnumeratingController(MompcController):
 
     _enumerator: object | None = None
 
-    def __init__(self, subject, backend: str | None = None, terminal_engine_value: bool = False) -> None:
+    def __init__(self, subject: Scenario | Case, backend: str | None = None, terminal_engine_value: bool = False,
+                 ) -> None:  # fmt: skip
         super().__init__(subject, backend)
         self.terminal_engine_value = terminal_engine_value
 
-    def _terminal(self, obs: Observation):
+    def _terminal(self, obs: Observation) -> Callable[[np.ndarray, tuple[int, ...]], float] | None:
         """The engine-state terminal value of a solution z at ``obs`` (None when not asked for)."""
         if not self.terminal_engine_value:
             return None
