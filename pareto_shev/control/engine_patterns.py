@@ -116,8 +116,6 @@ class PatternCoster:
         return qp + extra + self.start_cost * starts_of(pattern, self.obs.engine_on), result.z
 
 
-
-
 class _FixedPattern:
     """A planner that holds one sequence for a step (``EnumeratingController``)."""
 

@@ -70,8 +70,9 @@ def check_patterns(ctrl: MompcController, obs: Observation, t: int, applied: tup
     coster = PatternCoster(ctrl, obs, solver)
     rule, dt = ctrl.pt.engine, ctrl.scenario.controller.dt_s
     patterns = allowed_patterns(rule, dt, ctrl.n, obs.engine_on, obs.engine_steps)
-    costs = {p: coster.solve(p)[0] for p in patterns}
-    cost_applied, z = coster.solve(applied)
+    solved = {p: coster.solve(p) for p in patterns}
+    costs = {p: cost for p, (cost, _) in solved.items()}
+    cost_applied, z = solved[applied] if applied in solved else coster.solve(applied)
     reproduced = z is not None and abs(float(z[ctrl.slices["u"]][0]) - applied_move) <= 1e-6
     best = min(costs, key=costs.__getitem__)
     j_star = costs[best]
