@@ -16,6 +16,7 @@ from pareto_shev.errors import ConfigError
 POWER_BALANCES = ("physical", "paper")
 WHEEL_POWER_SPEEDS = ("midpoint", "start")
 SOLVER_BACKENDS = ("dense", "fast", "cvxpy")
+ENGINE_ONOFF = ("auto", "miqp", "dp-plan")
 OBJECTIVE_SETS = ["paper", "energy"]
 """The names ``controller.objectives`` accepts: the shipped sets, and any registered through
 ``pareto_shev.control.objective_sets.register_objective_set`` (which appends here)."""
@@ -276,6 +277,10 @@ class ControllerSettings:
         of it (adaptive ECMS: charge looks cheaper above SOC_r, dearer below) [1 / unit SOC].
     effort_weight_min : "energy" set: floor of the effort weight, so smoothing stays as a1 -> 0 [-].
     soc_floor_weight : "energy" set: weight of max(0, SOC_r - SOC(N))^2 at the horizon's end [-].
+    engine_onoff : on a powertrain whose engine may stop, who decides its on/off over the horizon: "miqp" (one
+        binary per step in the horizon QP, solved exactly by DAQP's branch and bound, with the start-stop DP's
+        value of the engine's state at the horizon's end), "dp-plan" (the start-stop DP's plan on the reference
+        cycle) or "auto" (the MIQP where the objective set's cost prices the on/off: the energy set).
     """
 
     dt_s: float = 1.0
@@ -297,6 +302,7 @@ class ControllerSettings:
     price_feedback_per_soc: float = 1.0
     effort_weight_min: float = 0.1
     soc_floor_weight: float = 1.0e4
+    engine_onoff: str = "auto"
 
     def __post_init__(self) -> None:
         _positive(self, "dt_s", "regularisation", "sqp_tolerance_mps2")
@@ -320,6 +326,7 @@ class ControllerSettings:
             ("wheel_power_speed", WHEEL_POWER_SPEEDS),
             ("backend", SOLVER_BACKENDS),
             ("objectives", OBJECTIVE_SETS),
+            ("engine_onoff", ENGINE_ONOFF),
         ):
             if getattr(self, name) not in allowed:
                 raise ConfigError(

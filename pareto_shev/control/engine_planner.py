@@ -7,23 +7,26 @@ SOC and engine state (e_0 by its policy at the measured state, the later steps a
 has them); the horizon QP then optimises the powers with the engine power bounded by P_max e_k. Where a planned
 stop makes the horizon problem infeasible (the run off the reference), the engine may run on every step.
 
-This is an approximate method: the on/off pattern comes from the DP on the reference, not from a mixed-integer QP
-on the controller's own problem. Its loss is bounded by the run's DP gap against the start-stop DP on its own
-trace (``dp_gap_pct``), measured in docs/powertrain.md.
+This is an approximate method (``controller.engine_onoff = "dp-plan"``, and the paper set's, whose cost has no
+on/off terms): the on/off pattern comes from the DP on the reference, not from the controller's own problem. Its
+loss is bounded by the run's DP gap against the start-stop DP on its own trace (``dp_gap_pct``), measured in
+docs/powertrain.md. The exact on/off of the controller's own problem, a mixed-integer QP: ``control.engine_miqp``
+(the default for the energy set). Which one a run gets: ``control.engine_choice``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Protocol
 
 import numpy as np
 
-from pareto_shev.cache import MemoryCache
 from pareto_shev.control.dp import DpSettings, dp_backward
 from pareto_shev.control.engine_dp import EngineDpPolicy
 from pareto_shev.control.interface import Observation
+from pareto_shev.control.solvers import HorizonSolver, SolveResult
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.scenario_powertrain import Case, content_parts
+from pareto_shev.model.scenario_powertrain import Case
 
 PLANNER_DP = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.002)
 """The planner's DP grid (the energy KPI's for a curved genset)."""
@@ -39,6 +42,10 @@ class AlwaysOnPlanner:
     def release(self, values: dict, power_max_kw: float) -> bool:
         """Lift the pattern (every step may run the engine) after a failed solve; whether anything changed."""
         return False
+
+    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
+        """One solve of the horizon problem at ``values`` (linearised at ``bar``): the QP as set."""
+        return solver.solve(values)
 
 
 class DpEnginePlanner:
@@ -70,6 +77,19 @@ class DpEnginePlanner:
             return False
         values["pe_hi"] = np.full_like(values["pe_hi"], power_max_kw)
         return True
+
+    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
+        """One solve of the horizon problem at ``values``: the QP at the planned sequence."""
+        return solver.solve(values)
+
+    def terminal_value(self, t: int, soc: float, w2: float) -> float:
+        """w2 (V(SOC, on) - V(SOC, off)) at step ``t`` (clipped to the cycle): the DP's value of having the engine on
+        rather than off there (between minus a start's fuel and 0)."""
+        policy = self.policy
+        st = policy.states
+        k = min(t, policy.cost_to_go.shape[1] - 1)
+        on, off = policy.cost_to_go[st.on(st.m_on), k], policy.cost_to_go[st.off(st.m_off), k]
+        return w2 * float(np.interp(soc, policy.soc_grid, on) - np.interp(soc, policy.soc_grid, off))
 
     def pattern(self, obs: Observation, horizon: int) -> np.ndarray:
         """e_k (1 on, 0 off) for k = 0 .. horizon-1 from step ``obs.t``: e_0 by the DP's policy at the measured SOC
@@ -103,14 +123,11 @@ class DpEnginePlanner:
         return out
 
 
-PLANNERS: MemoryCache[DpEnginePlanner] = MemoryCache("engine-planner", size=8)
-"""Planners of this process, keyed by the scenario's content but its weights, and the cycle's samples: the runs of
-a sweep that differ in their weights share one DP."""
+class EnginePlanner(Protocol):
+    """Who decides the engine's on/off over the horizon (module docstring)."""
 
+    def apply(self, values: dict, obs: Observation, horizon: int, power_max_kw: float) -> bool: ...
 
-def engine_planner(case: Case, cycle: Cycle) -> AlwaysOnPlanner | DpEnginePlanner:
-    """The planner for the powertrain's engine rule: always on for an engine of one state."""
-    if len(case.powertrain.engine.states) > 1:  # the rule declares an off state: the DP plans when to use it
-        key = PLANNERS.key(content_parts(case, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
-        return PLANNERS.get_or_build(key, lambda: DpEnginePlanner(case, cycle))
-    return AlwaysOnPlanner()
+    def release(self, values: dict, power_max_kw: float) -> bool: ...
+
+    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult: ...

@@ -29,7 +29,8 @@ import numpy as np
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.backends import make_solver
-from pareto_shev.control.engine_planner import AlwaysOnPlanner, DpEnginePlanner, engine_planner
+from pareto_shev.control.engine_choice import engine_planner
+from pareto_shev.control.engine_planner import AlwaysOnPlanner, EnginePlanner
 from pareto_shev.control.horizon_problem import HorizonProblem, block_slices, build_horizon_problem, param_shapes
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.objective_sets import objective_set
@@ -74,9 +75,10 @@ class MompcController:
         self.set_weights(scenario.weights)
         self._plan: dict[str, np.ndarray] | None = None  # u, pb, pe at k = 0..N-1; v, soc at k = 0..N
         self.linearised_at: dict[str, np.ndarray] = {}
-        self.planner: AlwaysOnPlanner | DpEnginePlanner = AlwaysOnPlanner()
+        self.planner: EnginePlanner = AlwaysOnPlanner()
         if "pe_hi" in self._values:  # the horizon bounds the engine per step: open until a run is prepared
             self._values["pe_hi"] = np.full(self.n, self.pt.genset.power_max_kw)
+            self._values["engine_terminal"] = 0.0  # the on/off's terminal value (set by an MIQP planner)
 
     @property
     def hp(self) -> HorizonProblem:
@@ -112,13 +114,15 @@ class MompcController:
         if plan is None:
             u_bar = np.diff(obs.ref_speed_mps) / self.dt
             v_bar = np.concatenate(([obs.speed_mps], np.maximum(0.0, obs.speed_mps + np.cumsum(u_bar[:-1]) * self.dt)))
-            return {"u": u_bar, "v": v_bar, "pb": np.zeros(n), "pe": np.zeros(n), "soc": np.full(n, obs.soc)}
+            return {"u": u_bar, "v": v_bar, "pb": np.zeros(n), "pe": np.zeros(n), "soc": np.full(n, obs.soc),
+                    "soc_end": np.array(obs.soc)}  # fmt: skip
         return {
             "u": np.concatenate((plan["u"][1:], plan["u"][-1:])),
             "v": np.concatenate(([obs.speed_mps], plan["v"][2:], plan["v"][-1:]))[:n],
             "pb": np.concatenate((plan["pb"][1:], plan["pb"][-1:])),
             "pe": np.concatenate((plan["pe"][1:], plan["pe"][-1:])),
             "soc": np.concatenate(([obs.soc], plan["soc"][2:], plan["soc"][-1:]))[:n],
+            "soc_end": np.array(plan["soc"][-1]),
         }
 
     def _set_linearisation(self, obs: Observation, bar: dict[str, np.ndarray]) -> None:
@@ -166,7 +170,7 @@ class MompcController:
         for _ in range(self.scenario.controller.sqp_iterations):
             self._set_linearisation(obs, bar)
             t0 = time.perf_counter()
-            result = self.solver.solve(self._values)
+            result = self.planner.solve(self.solver, self._values, obs, bar)
             solve_time += time.perf_counter() - t0
             iterations += 1
             status = result.status
@@ -181,6 +185,7 @@ class MompcController:
                 "pb": solved[sl["pb"]],
                 "pe": solved[sl["pe"]],
                 "soc": np.concatenate(([obs.soc], solved[sl["soc"]][:-1])),
+                "soc_end": np.array(solved[sl["soc"]][-1]),
             }
             if moved <= self.scenario.controller.sqp_tolerance_mps2:
                 break
@@ -198,6 +203,8 @@ class MompcController:
         sl = self.slices
         if solved is None:
             return self._fallback(status, solve_time, iterations, obs)
+        if "pe_hi" in self._values:  # the sequence solved (the MIQP decides it in the solve)
+            engine_on = bool(self._values["pe_hi"][0] > 0)
         self._plan = {
             "u": solved[sl["u"]].copy(),
             "v": np.concatenate(([obs.speed_mps], solved[sl["ev"]] + obs.ref_speed_mps[1:])),

@@ -54,6 +54,9 @@ class PaperObjectives:
     extra_decisions: tuple[str, ...] = ()
     free_blocks = ("u", "pb")
 
+    prices_onoff = False
+    """Its horizon cost has no on/off terms (:meth:`engine_step_costs`): the DP plans its engine's on/off."""
+
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
         """(the cost, the constraints it adds: the drivetrain balance on the plan's branch)."""
         c, idx, p = parts.scenario.controller, parts.index, parts.p
@@ -139,6 +142,9 @@ class EnergyObjectives:
     extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
     free_blocks = ("u", "pb", "pe")
     decides_engine_power = True
+
+    prices_onoff = True
+    """Its horizon cost prices the on/off (:meth:`engine_step_costs`): the engine's states are binaries of its QP."""
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
         import cvxpy as cp
@@ -250,6 +256,9 @@ class ObjectiveSet(Protocol):
     """The horizon blocks the equality rows leave free (the dense backend condenses onto them)."""
     decides_engine_power: bool
     """Whether the engine power is a decision of the exact problem (else the balance gives it)."""
+
+    prices_onoff: bool
+    """Whether :meth:`engine_step_costs` gives on/off terms (the controller may then decide the on/off exactly)."""
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]: ...
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None: ...

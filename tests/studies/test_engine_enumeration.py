@@ -151,24 +151,6 @@ def test_the_start_cost_is_the_start_fuel_in_the_sets_units_and_the_paper_set_ha
     assert pattern_study(default_scenario().replace(duration_s=10.0), [5]) == []  # always on: nothing to enumerate
 
 
-def test_the_enumerating_controller_runs_the_closed_loop_at_sequences_the_minimum_times_allow():
-    from pareto_shev.control.engine_patterns import EnumeratingController
-
-    case = _start_stop_case(horizon=3, duration_s=40.0)
-    ctrl = EnumeratingController(case)
-    seen = []
-
-    def grab(t, obs, decision, rec):
-        pattern = tuple(int(e > 0.5) for e in decision.plan_engine_on)
-        assert not decision.fallback
-        assert pattern in allowed_patterns(case.powertrain.engine, 1.0, 3, obs.engine_on, obs.engine_steps)
-        assert rec.engine_on == bool(pattern[0]) or rec.engine_forced_start
-        seen.append(t)
-
-    result = run(case, controller=ctrl, on_step=grab, energy_kpi=False)
-    assert result.summary["status"] == "ok" and len(seen) == 40
-
-
 def test_nlp_check_enumerates_where_the_engine_may_stop_and_says_when_it_cannot(tmp_path):
     pytest.importorskip("casadi")
     from typer.testing import CliRunner
@@ -188,26 +170,3 @@ def test_nlp_check_enumerates_where_the_engine_may_stop_and_says_when_it_cannot(
     assert "on/off enumeration not done: controller.objectives = 'paper'" in res.output
     res = CliRunner().invoke(app, ["nlp-check", "--duration", "30", "--count", "2"])
     assert res.exit_code == 0 and "enumeration" not in res.output  # always on: nothing to enumerate
-
-
-def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero():
-    """V(s, on) - V(s, off) of the start-stop DP is in [-start fuel, 0] (on, a later start may be saved; never
-    worse than off, which may stay off): the term the enumerating controller may add is that, times w2."""
-    from pareto_shev.control.engine_patterns import EnumeratingController
-
-    case = _start_stop_case(horizon=3, duration_s=30.0)
-    ctrl = EnumeratingController(case, terminal_engine_value=True)
-    values = []
-
-    def grab(t, obs, decision, rec):
-        value = ctrl._terminal(obs)
-        z = np.zeros(ctrl.hp.layout.size)
-        for soc in np.linspace(case.powertrain.battery.soc_min, case.powertrain.battery.soc_max, 41):
-            z[ctrl.slices["soc"]] = soc
-            values.append((value(z, (0, 0, 1)), value(z, (1, 1, 0))))
-
-    run(case, controller=ctrl, on_step=grab, energy_kpi=False)
-    on_end = np.array([v[0] for v in values])
-    w2 = ctrl._values["w2"]
-    assert np.all(on_end <= 1e-9) and np.all(on_end >= -w2 * 1.3 - 1e-9) and np.any(on_end < -1e-6)
-    assert all(v[1] == 0.0 for v in values)  # off at the end: nothing added

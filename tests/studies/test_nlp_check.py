@@ -158,9 +158,9 @@ def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controlle
     sc = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
                                                     duration_s=170.0, weights=Weights(0.5, 0.5, 0.0)),
                          objectives="energy", soc_ref=0.6)  # fmt: skip
-    records = gap_study(sc, [29, 163])
+    records = gap_study(sc, [29, 140])
     assert [len(r.engine_pattern) for r in records] == [sc.controller.horizon_steps] * 2
-    assert records[0].engine_pattern[0] == "0" and "1" in records[1].engine_pattern  # off, then starting
+    assert records[0].engine_pattern[0] == "0" and "1" in records[1].engine_pattern  # off, then running
     for r in records:
         if r.converged:
             assert r.relative_gap < 1e-3, r

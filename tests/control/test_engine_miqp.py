@@ -1,0 +1,124 @@
+"""The engine's on/off as binaries of the horizon QP (``control.engine_miqp``), against brute force: every on/off
+sequence the minimum times allow, each solved as a QP and costed on the controller's own problem
+(``control.engine_patterns.PatternCoster``, written for the enumeration study, not for the MIQP)."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from pareto_shev.config.scenario import default_scenario
+from pareto_shev.config.weights import Weights
+from pareto_shev.control.engine_miqp import EngineTerms, MiqpEnginePlanner
+from pareto_shev.control.engine_patterns import PatternCoster, allowed_patterns
+from pareto_shev.control.mompc import MompcController
+from pareto_shev.errors import ConfigError
+from pareto_shev.simulation.energy_value import priced_case
+from pareto_shev.simulation.evaluation import run
+from tests.helpers import with_controller
+
+
+def _case(tmp_path, horizon: int, duration_s: float, min_on_s: float = 0.0, min_off_s: float = 0.0,
+          weights=(0.5, 0.5, 0.0)):  # fmt: skip
+    from pareto_shev.model.powertrain_file import shipped_path
+
+    text = shipped_path("ddp_shev_start_stop").read_text()
+    text = text.replace("min_on_s = 0.0", f"min_on_s = {min_on_s}")
+    text = text.replace("min_off_s = 0.0", f"min_off_s = {min_off_s}")
+    for f in shipped_path("ddp_shev").parent.glob("*.csv"):
+        (tmp_path / f.name).write_bytes(f.read_bytes())
+    (tmp_path / "car.toml").write_text(text)
+    sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=0.6,
+                                                    duration_s=duration_s, weights=Weights(*weights)),
+                         objectives="energy", soc_ref=0.6, horizon_steps=horizon)  # fmt: skip
+    return priced_case(sc)
+
+
+@pytest.mark.parametrize(("min_on_s", "min_off_s", "weights"),
+                         [(0.0, 0.0, (0.5, 0.5, 0.0)), (0.0, 0.0, (0.2, 0.8, 0.0)), (3.0, 2.0, (0.5, 0.5, 0.0))])
+def test_the_applied_sequence_is_the_enumerated_optimum_of_the_controllers_own_problem(tmp_path, min_on_s, min_off_s,
+                                                                                       weights):  # fmt: skip
+    case = _case(tmp_path, horizon=6, duration_s=130.0, min_on_s=min_on_s, min_off_s=min_off_s, weights=weights)
+    ctrl = MompcController(case)
+    seen, on_states = [], 0
+
+    def grab(t, obs, decision, rec):
+        nonlocal on_states
+        if t % 4 or decision.fallback:
+            return
+        assert isinstance(ctrl.planner, MiqpEnginePlanner)
+        coster = PatternCoster(ctrl, obs)
+        rule = case.powertrain.engine
+        patterns = allowed_patterns(rule, 1.0, 6, obs.engine_on, obs.engine_steps)
+        costs = {p: coster.solve(p)[0] for p in patterns}
+        best = min(costs.values())
+        applied = tuple(int(e > 0.5) for e in decision.plan_engine_on)
+        assert applied in costs, (t, applied)  # the minimum times hold
+        assert costs[applied] - best <= 1e-6 * max(1.0, abs(best)), (t, applied, costs[applied], best)
+        cost, z = coster.solve(applied)
+        assert z[ctrl.slices["u"]][0] == pytest.approx(decision.accel_mps2, abs=1e-6)
+        on_states += int(any(applied))
+        seen.append(t)
+
+    result = run(case, controller=ctrl, on_step=grab, energy_kpi=False)
+    assert result.summary["status"] == "ok"
+    assert len(seen) >= 30 and on_states >= 3  # states with the engine running somewhere in the horizon, too
+    assert ctrl.planner.fallbacks == 0
+
+
+def test_the_terms_cost_a_sequence_as_its_running_steps_starts_and_end():
+    terms = EngineTerms(np.array([0.1, 0.2, 0.3, 0.4]), 1.5, -0.25, False, 1, 0, 0, 60.0)
+    assert terms.cost(np.array([1, 1, 0, 1])) == pytest.approx(0.1 + 0.2 + 0.4 + 2 * 1.5 - 0.25)
+    assert dataclasses.replace(terms, was_on=True).cost(np.array([1, 1, 0, 0])) == pytest.approx(0.3)
+    assert terms.cost(np.zeros(4)) == 0.0
+
+
+def test_the_minimum_time_rows_allow_exactly_the_sequences_the_engine_rule_allows(tmp_path):
+    """The MIQP's rows on the binaries against the plant's own rule: each sequence fixed by the bounds is feasible
+    in the rows exactly when ``allowed_patterns`` has it."""
+    from pareto_shev.control.engine_miqp import MiqpEngineSolver
+
+    solver = MiqpEngineSolver(dense=None, horizon=5)  # the rows need no QP
+    for m_on, m_off, was_on, steps in itertools.product((0, 2, 3), (0, 2), (False, True), (1, 2, 3)):
+        terms = EngineTerms(np.zeros(5), 1.0, 0.0, was_on, steps, m_on, m_off, 60.0)
+        rows, lo, hi = solver._binary_rows(terms)
+        e_lo, e_hi = solver._fixed(terms)
+        from pareto_shev.model.engine_rules import StartStop
+
+        rule = StartStop(start_fuel_g=1.0, min_on_s=float(m_on), min_off_s=float(m_off))
+        allowed = set(allowed_patterns(rule, 1.0, 5, was_on, steps))
+        prev = 1.0 if was_on else 0.0
+        for pattern in itertools.product((0, 1), repeat=5):
+            e = np.array(pattern, dtype=float)
+            s = np.maximum(e - np.concatenate(([prev], e[:-1])), 0.0)
+            y = np.concatenate([e, s])
+            feasible = all(low - 1e-12 <= r @ y <= high + 1e-12 for r, low, high in zip(rows, lo, hi))
+            feasible = feasible and bool(np.all(e >= e_lo) and np.all(e <= e_hi))
+            assert feasible == (pattern in allowed), (m_on, m_off, was_on, steps, pattern)
+
+
+def test_engine_onoff_is_checked_and_the_paper_set_cannot_ask_for_the_miqp():
+    sc = default_scenario().replace(powertrain="ddp_shev_start_stop", duration_s=5.0)
+    with pytest.raises(ConfigError, match="controller.engine_onoff: must be one of auto, miqp, dp-plan, got 'exact'"):
+        with_controller(sc, engine_onoff="exact")
+    with pytest.raises(ConfigError, match="controller.engine_onoff = 'miqp': the 'paper' objective set"):
+        run(with_controller(sc, engine_onoff="miqp"), energy_kpi=False)
+    res = run(sc, energy_kpi=False)  # auto: the paper set's engine follows the DP's plan
+    assert res.summary["status"] == "ok"
+
+
+def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero(tmp_path):
+    """w2 (V(s, on) - V(s, off)) of the start-stop DP is in [-w2 start fuel, 0] (on, a later start may be saved;
+    never worse than off, which may stay off), and it is not zero everywhere (else the term would carry nothing)."""
+    case = _case(tmp_path, horizon=3, duration_s=200.0)
+    ctrl = MompcController(case)
+    run(case, controller=ctrl, energy_kpi=False)
+    planned = ctrl.planner.planned
+    b = case.powertrain.battery
+    w2 = 0.5
+    values = np.array([[planned.terminal_value(t, soc, w2) for soc in np.linspace(b.soc_min, b.soc_max, 41)]
+                       for t in range(0, 200, 7)])  # fmt: skip
+    assert np.all(values <= 1e-9) and np.all(values >= -w2 * 1.3 - 1e-9) and np.any(values < -1e-6)
