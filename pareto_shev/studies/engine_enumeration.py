@@ -4,8 +4,10 @@ the horizon that the minimum times allow is solved and costed exactly, at states
 The controller's own problem and how a sequence is costed: ``control.engine_patterns``; a sequence whose QP is
 infeasible is counted apart.
 
-The controller itself does not enumerate (``control.engine_planner``: the start-stop DP on the reference plans its
-sequence); this study measures what that costs it in its own terms.
+The controller does not enumerate: the energy set solves its on/off as binaries of the same problem (a mixed-integer
+QP, ``control.engine_miqp``), so this study is the brute-force check of that solver on whole runs; with
+``controller.engine_onoff = "dp-plan"`` (the start-stop DP on the reference plans the sequence) it measures what the
+plan costs in the controller's own terms.
 """
 
 from __future__ import annotations
