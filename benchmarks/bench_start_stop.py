@@ -76,7 +76,8 @@ def main() -> None:
                 p95s[label].append(float(np.percentile(steps, 95)))
                 node_counts += nodes
         base = statistics.median(medians["ddp_shev"])
-        print(f"whole {cycle.upper()} ({len(cyc.speed_mps)} samples), energy set, one core, {ROUNDS} interleaved rounds:")
+        print(f"whole {cycle.upper()} ({len(cyc.speed_mps)} samples), energy set, one core, {ROUNDS} interleaved "
+              "rounds:")
         for label in setups:
             med, p95 = statistics.median(medians[label]), statistics.median(p95s[label])
             print(f"  {label:20s} per step median {1e3 * med:.3f} ms (p95 {1e3 * p95:.3f} ms, p95/median "
