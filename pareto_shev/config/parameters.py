@@ -280,7 +280,7 @@ class ControllerSettings:
     engine_onoff : on a powertrain whose engine may stop, who decides its on/off over the horizon: "miqp" (one
         binary per step in the horizon QP, solved exactly by DAQP's branch and bound, with the start-stop DP's
         value of the engine's state at the horizon's end), "dp-plan" (the start-stop DP's plan on the reference
-        cycle) or "auto" (the MIQP where the objective set's cost prices the on/off: the energy set).
+        cycle) or "auto" (the MIQP where the objective set's cost prices the on/off: both shipped sets).
     """
 
     dt_s: float = 1.0

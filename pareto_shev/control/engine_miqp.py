@@ -51,7 +51,8 @@ class EngineTerms:
 
     on_cost: np.ndarray
     """Per step, the cost of running the engine beyond the QP's fuel term."""
-    start_cost: float
+    start_cost: float | np.ndarray
+    """The cost of a start (per step, or one for every step)."""
     terminal: float
     """Added to the cost when e_{N-1} = 1 (the value of ending with the engine on)."""
     was_on: bool
@@ -67,8 +68,9 @@ class EngineTerms:
         """The on/off's own cost of a sequence (its running, starts and terminal terms)."""
         e = np.asarray(pattern, dtype=float)
         previous = np.concatenate(([1.0 if self.was_on else 0.0], e[:-1]))
-        starts = float(np.sum(np.maximum(e - previous, 0.0)))
-        return float(self.on_cost @ e) + self.start_cost * starts + self.terminal * float(e[-1])
+        starts = np.maximum(e - previous, 0.0)
+        start = np.broadcast_to(np.asarray(self.start_cost, dtype=float), e.shape)
+        return float(self.on_cost @ e) + float(start @ starts) + self.terminal * float(e[-1])
 
 
 class MiqpEngineSolver:
@@ -94,27 +96,32 @@ class MiqpEngineSolver:
     def reset(self) -> None:
         """Nothing is warm-started between solves."""
 
-    def _engine_rows(self, values: dict) -> np.ndarray:
-        """The general rows P_e,k <= pe_hi_k of the condensed QP, k = 0..N-1 (found once, from the data)."""
+    def _engine_rows(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The general rows of the condensed QP that hold P_e,k <= pe_hi_k, k = 0..N-1, and their orientation sigma:
+        +1 where the row's upper bound is pe_hi_k less a constant (P_e,k = G_r z + c), -1 where its lower bound is
+        minus pe_hi_k plus a constant (P_e,k = -G_r z + c; cvxpy may merge P_e <= pe_hi with P_e >= 0 either way).
+        Found once, from the data."""
         if self._pe_rows is None:
-            n_f = self.dense._n_f
-            probe = dict(values)
-            probe["pe_hi"] = np.zeros(self.n)
-            base = self.dense.condense(_theta(self.dense.layout, probe))[3][n_f:].copy()
-            probe["pe_hi"] = np.arange(1.0, self.n + 1.0)
-            moved = self.dense.condense(_theta(self.dense.layout, probe))[3][n_f:] - base
-            probe["pe_hi"] = probe["pe_hi"][::-1].copy()
-            mirrored = self.dense.condense(_theta(self.dense.layout, probe))[3][n_f:] - base
-            rows = np.full(self.n, -1)
-            for r in np.flatnonzero(np.abs(moved) > 1e-12):
-                k = int(round(moved[r])) - 1
-                unit = 0 <= k < self.n and abs(moved[r] - (k + 1)) < 1e-9 and abs(mirrored[r] - (self.n - k)) < 1e-9
-                if not unit or rows[k] >= 0:
-                    raise SolverError("the engine power bound is not one row per step of the condensed QP")
-                rows[k] = r
+            n_f, n = self.dense._n_f, self.n
+
+            def bounds(pe_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                out = self.dense.condense(_theta(self.dense.layout, {**values, "pe_hi": pe_hi}))
+                return out[3][n_f:].copy(), out[4][n_f:].copy()
+
+            up0, lo0 = bounds(np.zeros(n))
+            ramp = np.arange(1.0, n + 1.0)
+            (up1, lo1), (up2, lo2) = bounds(ramp), bounds(ramp[::-1].copy())
+            rows, sigma = np.full(n, -1), np.zeros(n)
+            for moved, mirrored, sign in ((up1 - up0, up2 - up0, 1.0), (lo0 - lo1, lo0 - lo2, -1.0)):
+                for r in np.flatnonzero(np.abs(moved) > 1e-12):
+                    k = int(round(moved[r])) - 1
+                    unit = 0 <= k < n and abs(moved[r] - (k + 1)) < 1e-9 and abs(mirrored[r] - (n - k)) < 1e-9
+                    if not unit or rows[k] >= 0:
+                        raise SolverError("the engine power bound is not one row per step of the condensed QP")
+                    rows[k], sigma[k] = r, sign
             if np.any(rows < 0):
                 raise SolverError("the engine power bound is not one row per step of the condensed QP")
-            self._pe_rows = rows
+            self._pe_rows = (rows, sigma)
         return self._pe_rows
 
     def _binary_rows(self, terms: EngineTerms) -> tuple[list[np.ndarray], list[float], list[float]]:
@@ -165,7 +172,7 @@ class MiqpEngineSolver:
         where the condensed Hessian is singular."""
         n, dense = self.n, self.dense
         n_f = dense._n_f
-        rows_pe = self._engine_rows(values)
+        pe = self._engine_rows(values)
         at_zero = dict(values)
         at_zero["pe_hi"] = np.zeros(n)  # the bound rows read P_e,k <= 0 + P_max e_k
         H, f, G, upper, lower, T_d, t_d = dense.condense(_theta(dense.layout, at_zero))
@@ -173,41 +180,61 @@ class MiqpEngineSolver:
         if not np.all(diag > 0.0):
             return None
         d = 1.0 / np.sqrt(diag)
-        m, n_y = G.shape[0], n_f + 2 * n
-        eps_e = BINARY_CURVATURE
-        # a start's curvature no larger than its cost keeps s at its bound; with no start cost s has no rows
-        eps_s = min(BINARY_CURVATURE, terms.start_cost) if terms.start_cost > 0 else BINARY_CURVATURE
-        H_all = np.zeros((n_y, n_y))
-        H_all[:n_f, :n_f] = H * d[:, None] * d[None, :]
-        H_all[np.arange(n_f, n_f + n), np.arange(n_f, n_f + n)] = eps_e
-        H_all[np.arange(n_f + n, n_y), np.arange(n_f + n, n_y)] = eps_s
-        s_linear = terms.start_cost - 0.5 * eps_s if terms.start_cost > 0 else 0.0
-        f_all = np.concatenate([f * d, terms.on_cost - 0.5 * eps_e, np.full(n, s_linear)])
-        f_all[n_f + n - 1] += terms.terminal
-        rows, rows_lo, rows_hi = self._binary_rows(terms)
-        if terms.start_cost <= 0:
-            rows, rows_lo, rows_hi = rows[n:], rows_lo[n:], rows_hi[n:]  # the start rows are the first n
-        n_min = n if terms.power_min_kw > 0 else 0
-        A = np.zeros((m + len(rows) + n_min, n_y))
-        A[:m, :n_f] = G * d[None, :]
-        A[rows_pe, n_f + np.arange(n)] = -terms.power_max_kw
-        if rows:
-            A[m : m + len(rows), n_f:] = np.array(rows)
-        general_hi, general_lo = upper[n_f:], lower[n_f:]
-        hi = [general_hi, np.asarray(rows_hi, dtype=float)]
-        lo = [general_lo, np.asarray(rows_lo, dtype=float)]
-        if n_min:  # P_e,k - P_min e_k >= 0: the bound row's own constant, from below
-            base = m + len(rows)
-            A[base : base + n, :n_f] = A[rows_pe, :n_f]
-            A[base + np.arange(n), n_f + np.arange(n)] = -terms.power_min_kw
-            hi.append(np.full(n, DAQP_INF))
-            lo.append(general_hi[rows_pe])
+        H_all, f_all = self._cost(H * d[:, None] * d[None, :], f * d, terms)
+        A, row_lo, row_hi = self._rows(G * d[None, :], lower[n_f:], upper[n_f:], pe, terms)
         e_lo, e_hi = self._fixed(terms)
-        bupper = np.concatenate([upper[:n_f] / d, e_hi, np.full(n, DAQP_INF), *hi])
-        blower = np.concatenate([lower[:n_f] / d, e_lo, np.zeros(n), *lo])
+        bupper = np.concatenate([upper[:n_f] / d, e_hi, np.full(n, DAQP_INF), row_hi])
+        blower = np.concatenate([lower[:n_f] / d, e_lo, np.zeros(n), row_lo])
         sense = np.zeros(bupper.size, dtype=np.int32)
         sense[n_f : n_f + n] = DAQP_BINARY
         return (H_all, f_all, A, bupper, blower, sense), d, T_d, t_d
+
+    def _cost(self, H: np.ndarray, f: np.ndarray, terms: EngineTerms) -> tuple[np.ndarray, np.ndarray]:
+        """The cost over y: the scaled QP's, the binaries' and the starts' (eps x^2 / 2 - eps x / 2: exact at 0, 1)."""
+        n, n_f = self.n, H.shape[0]
+        n_y = n_f + 2 * n
+        start = np.broadcast_to(np.asarray(terms.start_cost, dtype=float), (n,))
+        # a start's curvature no larger than its cost keeps s at its bound; with no start cost s has no rows
+        eps_s = np.where(start > 0, np.minimum(BINARY_CURVATURE, start), BINARY_CURVATURE)
+        H_all = np.zeros((n_y, n_y))
+        H_all[:n_f, :n_f] = H
+        H_all[np.arange(n_f, n_f + n), np.arange(n_f, n_f + n)] = BINARY_CURVATURE
+        H_all[np.arange(n_f + n, n_y), np.arange(n_f + n, n_y)] = eps_s
+        f_all = np.concatenate([f, terms.on_cost - 0.5 * BINARY_CURVATURE, np.where(start > 0, start - 0.5 * eps_s, 0)])
+        f_all[n_f + n - 1] += terms.terminal
+        return H_all, f_all
+
+    def _rows(self, G: np.ndarray, lower: np.ndarray, upper: np.ndarray, pe: tuple[np.ndarray, np.ndarray],
+              terms: EngineTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """The general rows over y and their bounds: the QP's, but each engine power bound row replaced by
+        P_e,k - P_max e_k <= 0 and, where the row also bounded P_e,k from below (a dependent engine power) or
+        P_min > 0, P_e,k - P_min e_k >= 0; then the starts' and minimum times' rows."""
+        n, (m, n_f) = self.n, G.shape
+        rows_pe, sigma = pe
+        rows, rows_lo, rows_hi = self._binary_rows(terms)
+        if not np.any(np.asarray(terms.start_cost) > 0):
+            rows, rows_lo, rows_hi = rows[n:], rows_lo[n:], rows_hi[n:]  # the start rows are the first n
+        # P_e,k = sigma G_r z + c_k (at pe_hi = 0 the bound side reads P_e,k <= 0)
+        c = np.where(sigma > 0, -upper[rows_pe], lower[rows_pe])
+        other = np.where(sigma > 0, lower[rows_pe], -upper[rows_pe])  # the row's other side: -c if P_e,k >= 0
+        bounded = other > -DAQP_INF / 2
+        if np.any(bounded & (np.abs(other + c) > 1e-9 * np.maximum(1.0, np.abs(c)))):
+            raise SolverError("an engine power bound row bounds the power from below by other than 0")
+        below = np.flatnonzero(bounded | (terms.power_min_kw > 0))
+        G_pe = sigma[:, None] * G[rows_pe]
+        A = np.zeros((m + n + len(rows) + below.size, n_f + 2 * n))
+        A[:m, :n_f] = G
+        row_lo, row_hi = lower.copy(), upper.copy()
+        row_lo[rows_pe], row_hi[rows_pe] = -DAQP_INF, DAQP_INF  # replaced by the rows below
+        A[m : m + n, :n_f] = G_pe
+        A[m + np.arange(n), n_f + np.arange(n)] = -terms.power_max_kw
+        if rows:
+            A[m + n : m + n + len(rows), n_f:] = np.array(rows)
+        base = m + n + len(rows)
+        A[base:, :n_f] = G_pe[below]
+        A[base + np.arange(below.size), n_f + below] = -terms.power_min_kw
+        return (A, np.concatenate([row_lo, np.full(n, -DAQP_INF), rows_lo, -c[below]]),
+                np.concatenate([row_hi, -c, rows_hi, np.full(below.size, DAQP_INF)]))  # fmt: skip
 
     def solve(self, values: dict, terms: EngineTerms) -> SolveResult:
         """The MIQP at ``values`` (``pe_hi`` ignored: the binaries bound the engine power) and ``terms``; the
@@ -271,12 +298,21 @@ class MiqpEnginePlanner:
         return self.planned.release(values, power_max_kw)
 
     def terms(self, values: dict, obs: Observation, bar: dict) -> EngineTerms:
-        """The on/off's terms at ``values`` linearised at ``bar`` (its ``pe`` and ``soc_end``)."""
+        """The on/off's terms at ``values`` linearised at ``bar`` (its ``pe`` and ``soc_end``).
+
+        The terminal value: the DP's V(SOC_N, on) - V(SOC_N, off), in grams between minus a start's fuel and 0,
+        is that fraction of a start saved; it is priced as that fraction of the set's own cost of a start at the
+        horizon's last step (for the energy set, w2 times the grams).
+        """
         pt, rule = self.pt, self.pt.engine
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
         on_cost, start_cost = self.objectives.engine_step_costs(values, self.case.scenario, pt, pe_bar)
-        terminal = self.planned.terminal_value(obs.t + self.n, float(bar["soc_end"]), float(values["w2"]))
-        return EngineTerms(np.asarray(on_cost, dtype=float), float(start_cost), terminal, obs.engine_on,
+        start = np.broadcast_to(np.asarray(start_cost, dtype=float), (self.n,))
+        terminal = 0.0
+        if rule.start_fuel_g > 0:
+            saved_g = self.planned.terminal_value(obs.t + self.n, float(bar["soc_end"]), 1.0)
+            terminal = saved_g / rule.start_fuel_g * float(start[-1])
+        return EngineTerms(np.asarray(on_cost, dtype=float), start.copy(), terminal, obs.engine_on,
                            obs.engine_steps, rule.min_on_steps(self.dt), rule.min_off_steps(self.dt),
                            pt.genset.power_max_kw, rule.power_min_kw)  # fmt: skip
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -49,8 +48,8 @@ def starts_of(pattern: tuple[int, ...], was_on: bool) -> int:
     return int(np.sum((np.asarray(pattern) == 1) & (previous == 0)))
 
 
-def engine_costs(ctrl: MompcController, values: dict, pe_bar: np.ndarray) -> tuple[np.ndarray, float]:
-    """The objective set's (per-step cost of running the engine, cost of a start) at ``values``.
+def engine_costs(ctrl: MompcController, values: dict, pe_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The objective set's (per-step cost of running the engine, per-step cost of a start) at ``values``.
 
     Raises
     ------
@@ -61,7 +60,8 @@ def engine_costs(ctrl: MompcController, values: dict, pe_bar: np.ndarray) -> tup
     if on_cost is None:
         raise ConfigError(f"controller.objectives = {ctrl.scenario.controller.objectives!r}: its horizon cost has no "
                           "on/off terms, so no on/off sequence can be costed (the energy set has them)")  # fmt: skip
-    return np.asarray(on_cost, dtype=float), float(start_cost)
+    on = np.asarray(on_cost, dtype=float)
+    return on, np.broadcast_to(np.asarray(start_cost, dtype=float), on.shape).copy()
 
 
 class PatternCoster:
@@ -75,13 +75,10 @@ class PatternCoster:
         The horizon solver to use (default: a new dense one; any ``control.solvers.HorizonSolver``).
     cold
         Reset the solver before every sequence (no warm start from the one solved before).
-    terminal
-        ``terminal(z, pattern)``: a cost added to a sequence's (a terminal value; default none).
     """
 
     def __init__(self, ctrl: MompcController, obs: Observation, solver: object | None = None,
-                 cold: bool = True, terminal: Callable[[np.ndarray, tuple[int, ...]], float] | None = None,
-                 ) -> None:  # fmt: skip
+                 cold: bool = True) -> None:  # fmt: skip
         self.ctrl, self.obs = ctrl, obs
         self.values, bar = ctrl.last_problem()
         pt = ctrl.pt
@@ -89,7 +86,6 @@ class PatternCoster:
         self.on_cost, self.start_cost = engine_costs(ctrl, self.values, pe_bar)
         self.solver = solver if solver is not None else make_solver(ctrl.case, lambda: ctrl.hp, "dense")
         self.cold = cold
-        self.terminal = terminal
         self.hp = ctrl.hp
         for name, param in self.hp.params.items():
             param.value = self.values[name]
@@ -106,8 +102,7 @@ class PatternCoster:
         self.hp.params["pe_hi"].value = values["pe_hi"]
         self.hp.z.value = result.z
         qp = float(self.hp.problem.objective.value)
-        extra = float(self.on_cost @ np.asarray(pattern, dtype=float))
-        extra += float(self.values["engine_terminal"]) * pattern[-1]
-        if self.terminal is not None:
-            extra += self.terminal(result.z, pattern)
-        return qp + extra + self.start_cost * starts_of(pattern, self.obs.engine_on), result.z
+        e = np.asarray(pattern, dtype=float)
+        starts = np.maximum(e - np.concatenate(([1.0 if self.obs.engine_on else 0.0], e[:-1])), 0.0)
+        extra = float(self.on_cost @ e) + float(self.start_cost @ starts)
+        return qp + extra + float(self.values["engine_terminal"]) * pattern[-1], result.z

@@ -54,8 +54,8 @@ class PaperObjectives:
     extra_decisions: tuple[str, ...] = ()
     free_blocks = ("u", "pb")
 
-    prices_onoff = False
-    """Its horizon cost has no on/off terms (:meth:`engine_step_costs`): the DP plans its engine's on/off."""
+    prices_onoff = True
+    """Its horizon cost prices the on/off (:meth:`engine_step_costs`): the engine's states are binaries of its QP."""
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]:
         """(the cost, the constraints it adds: the drivetrain balance on the plan's branch)."""
@@ -73,11 +73,15 @@ class PaperObjectives:
         """Grams of fuel per unit of this set's horizon cost: none (J_f is a squared fuel mass), NaN."""
         return math.nan
 
-    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, float]:
-        """None: the paper's J_f squares each step's fuel mass with its idle fuel whether or not the engine runs, so
-        its horizon cost has no on/off terms to add (the issue's dt (alpha P_k + beta e_k) + start s_k is not
-        built)."""
-        return None, math.nan
+    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
+        """The step's fuel mass m_k = e_k dt fuel(P_e,k) + start_fuel s_k inside J_f's square, R m_k^2: with e_k,
+        s_k in {0, 1} and P_e,k = 0 where e_k = 0, R m_k^2 = e_k R (dt fuel)^2 + s_k R (S^2 + 2 S dt fuel). Per step
+        (the cost of running beyond the QP's squared-fuel term, its idle part for an affine map; the cost of a
+        start, its cross term at the plan's engine power), after :meth:`set_terms` at ``pe_bar``."""
+        c = scenario.controller
+        w2, r, dt, start = values["w2"], c.r_fuel_per_g2, c.dt_s, pt.engine.start_fuel_g
+        on = pt.genset.convex_fuel().mass_squared_constant(values, w2, r, dt, pe_bar)
+        return on, w2 * r * (start * start + 2.0 * start * dt * pt.genset.fuel_gps(pe_bar))
 
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
         eps = scenario.controller.regularisation
@@ -270,9 +274,9 @@ class ObjectiveSet(Protocol):
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any: ...
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]: ...
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float: ...
-    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, float]:
-        """(per-step cost of running the engine, cost of a start) that its horizon cost leaves to the on/off choice,
-        or (None, NaN) when its cost has no on/off terms (``studies.engine_enumeration``)."""
+    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
+        """(per-step cost of running the engine, cost of a start: one, or per step) that its horizon cost leaves to
+        the on/off choice, or (None, NaN) when its cost has no on/off terms (``studies.engine_enumeration``)."""
         ...
 
     def check(self, scenario: Scenario) -> None: ...

@@ -54,6 +54,12 @@ class FuelModel(Protocol):
         is weight dt fuel(P_e) at ``pe_bar`` itself (the idle fuel for an affine map), the cost of running there."""
         ...
 
+    def mass_squared_constant(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
+                              pe_bar: np.ndarray) -> np.ndarray:  # fmt: skip
+        """Per step, what :meth:`mass_squared_term` leaves out (after :meth:`set_mass_squared` at ``pe_bar``): the
+        term plus this is weight R (dt fuel(P_e))^2 at ``pe_bar`` (weight R (dt idle)^2 for an affine map)."""
+        ...
+
 
 @dataclass(frozen=True)
 class AffineFuel:
@@ -86,6 +92,10 @@ class AffineFuel:
     def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
         return np.full(np.shape(pe_bar), weight * dt_s * self.beta_gps)
 
+    def mass_squared_constant(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
+                              pe_bar: np.ndarray) -> np.ndarray:  # fmt: skip
+        return np.full(np.shape(pe_bar), weight * r_per_g2 * (dt_s * self.beta_gps) ** 2)
+
 
 @dataclass(frozen=True)
 class LocalQuadraticFuel:
@@ -115,6 +125,11 @@ class LocalQuadraticFuel:
     def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
         term = values["fl"] * pe_bar + values["fq"] * pe_bar * pe_bar
         return weight * dt_s * self.genset.fuel_gps(pe_bar) - term
+
+    def mass_squared_constant(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
+                              pe_bar: np.ndarray) -> np.ndarray:  # fmt: skip
+        term = values["fl"] * pe_bar + values["fq"] * pe_bar * pe_bar
+        return weight * r_per_g2 * (dt_s * self.genset.fuel_gps(pe_bar)) ** 2 - term
 
     def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
                          pe_bar: np.ndarray) -> None:  # fmt: skip

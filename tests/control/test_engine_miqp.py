@@ -22,7 +22,7 @@ from tests.helpers import with_controller
 
 
 def _case(tmp_path, horizon: int, duration_s: float, min_on_s: float = 0.0, min_off_s: float = 0.0,
-          weights=(0.5, 0.5, 0.0)):  # fmt: skip
+          weights=(0.5, 0.5, 0.0), objectives: str = "energy", soc_initial: float = 0.6):  # fmt: skip
     from pareto_shev.model.powertrain_file import shipped_path
 
     text = shipped_path("ddp_shev_start_stop").read_text()
@@ -31,17 +31,21 @@ def _case(tmp_path, horizon: int, duration_s: float, min_on_s: float = 0.0, min_
     for f in shipped_path("ddp_shev").parent.glob("*.csv"):
         (tmp_path / f.name).write_bytes(f.read_bytes())
     (tmp_path / "car.toml").write_text(text)
-    sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=0.6,
+    sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=soc_initial,
                                                     duration_s=duration_s, weights=Weights(*weights)),
-                         objectives="energy", soc_ref=0.6, horizon_steps=horizon)  # fmt: skip
+                         objectives=objectives, soc_ref=0.6, horizon_steps=horizon)  # fmt: skip
     return priced_case(sc)
 
 
-@pytest.mark.parametrize(("min_on_s", "min_off_s", "weights"),
-                         [(0.0, 0.0, (0.5, 0.5, 0.0)), (0.0, 0.0, (0.2, 0.8, 0.0)), (3.0, 2.0, (0.5, 0.5, 0.0))])
-def test_the_applied_sequence_is_the_enumerated_optimum_of_the_controllers_own_problem(tmp_path, min_on_s, min_off_s,
-                                                                                       weights):  # fmt: skip
-    case = _case(tmp_path, horizon=6, duration_s=130.0, min_on_s=min_on_s, min_off_s=min_off_s, weights=weights)
+@pytest.mark.parametrize(("min_on_s", "min_off_s", "weights", "objectives"),
+                         [(0.0, 0.0, (0.5, 0.5, 0.0), "energy"), (0.0, 0.0, (0.2, 0.8, 0.0), "energy"),
+                          (3.0, 2.0, (0.5, 0.5, 0.0), "energy"), (0.0, 0.0, (0.2, 0.05, 0.75), "paper"),
+                          (2.0, 3.0, (0.2, 0.05, 0.75), "paper")])  # fmt: skip
+def test_the_applied_sequence_is_the_enumerated_optimum_of_the_controllers_own_problem(
+        tmp_path, min_on_s, min_off_s, weights, objectives):  # fmt: skip
+    # the paper set below its SOC reference and weighting J_b, so that the engine runs and stops within the segment
+    case = _case(tmp_path, horizon=6, duration_s=130.0, min_on_s=min_on_s, min_off_s=min_off_s, weights=weights,
+                 objectives=objectives, soc_initial=0.6 if objectives == "energy" else 0.55)  # fmt: skip
     ctrl = MompcController(case)
     seen, on_states = [], 0
 
@@ -100,14 +104,17 @@ def test_the_minimum_time_rows_allow_exactly_the_sequences_the_engine_rule_allow
             assert feasible == (pattern in allowed), (m_on, m_off, was_on, steps, pattern)
 
 
-def test_engine_onoff_is_checked_and_the_paper_set_cannot_ask_for_the_miqp():
-    sc = default_scenario().replace(powertrain="ddp_shev_start_stop", duration_s=5.0)
+def test_engine_onoff_is_checked_and_dp_plan_follows_the_dps_sequence():
+    sc = default_scenario().replace(powertrain="ddp_shev_start_stop", duration_s=40.0)
     with pytest.raises(ConfigError, match="controller.engine_onoff: must be one of auto, miqp, dp-plan, got 'exact'"):
         with_controller(sc, engine_onoff="exact")
-    with pytest.raises(ConfigError, match="controller.engine_onoff = 'miqp': the 'paper' objective set"):
-        run(with_controller(sc, engine_onoff="miqp"), energy_kpi=False)
-    res = run(sc, energy_kpi=False)  # auto: the paper set's engine follows the DP's plan
-    assert res.summary["status"] == "ok"
+    planned = with_controller(sc, engine_onoff="dp-plan")
+    ctrl = MompcController(planned)
+    patterns = []
+    run(planned, controller=ctrl, energy_kpi=False,
+        on_step=lambda t, obs, d, rec: patterns.append(tuple(d.plan_engine_on)))  # fmt: skip
+    assert not isinstance(ctrl.planner, MiqpEnginePlanner) and hasattr(ctrl.planner, "policy")
+    assert patterns and all(len(p) == sc.controller.horizon_steps for p in patterns)
 
 
 def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero(tmp_path):

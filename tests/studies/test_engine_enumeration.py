@@ -17,7 +17,6 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.engine_patterns import PatternCoster, allowed_patterns, engine_costs, starts_of
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers import CvxpySolver
-from pareto_shev.errors import ConfigError
 from pareto_shev.model.engine_rules import StartStop
 from pareto_shev.model.fuel_models import AffineFuel
 from pareto_shev.model.scenario_powertrain import resolve_case
@@ -139,15 +138,26 @@ def test_the_study_reports_every_state_with_the_best_sequence_no_worse_than_the_
     assert f"of {len(checks)} states" in text
 
 
-def test_the_start_cost_is_the_start_fuel_in_the_sets_units_and_the_paper_set_has_none():
+def test_the_start_cost_is_the_start_fuel_in_each_sets_units():
+    """Energy set: w2 times the start fuel. Paper set: its J_f squares the step's fuel mass m = e dt fuel + S s, so
+    a start adds w2 R (S^2 + 2 S dt fuel(P_e)) (checked against that square written out) and running adds w2 R
+    (dt fuel)^2 less what the QP's term already has."""
     case = _start_stop_case(horizon=3, duration_s=10.0)
     ctrl = MompcController(case)
     values, _ = ctrl.last_problem()
     on, start = engine_costs(ctrl, values, np.zeros(3))
-    assert start == pytest.approx(values["w2"] * 1.3)
+    assert np.allclose(start, values["w2"] * 1.3)
     assert on.shape == (3,) and np.all(on > 0)
-    with pytest.raises(ConfigError, match="controller.objectives = 'paper'"):
-        pattern_study(with_controller(case.scenario, objectives="paper"), [5])
+    paper = MompcController(with_controller(case.scenario, objectives="paper"))
+    c, genset = paper.scenario.controller, paper.pt.genset
+    pe_bar = np.array([0.0, 8.0, 20.0])
+    values = dict(paper._values)
+    paper.objectives.set_terms(values, paper.scenario, paper.pt, 0.6, np.zeros(3), np.zeros(3), pe_bar)
+    on, start = engine_costs(paper, values, pe_bar)
+    m = c.dt_s * genset.fuel_gps(pe_bar)
+    assert np.allclose(start, values["w2"] * c.r_fuel_per_g2 * ((m + 1.3) ** 2 - m**2), rtol=1e-12)
+    term = values["fl"] * pe_bar + values["fq"] * pe_bar**2
+    assert np.allclose(on + term, values["w2"] * c.r_fuel_per_g2 * m**2, rtol=1e-12)
     assert pattern_study(default_scenario().replace(duration_s=10.0), [5]) == []  # always on: nothing to enumerate
 
 
@@ -167,6 +177,6 @@ def test_nlp_check_enumerates_where_the_engine_may_stop_and_says_when_it_cannot(
     res = CliRunner().invoke(app, ["nlp-check", "--powertrain", "ddp_shev_start_stop", "--duration", "30",
                                    "--count", "2"])  # fmt: skip
     assert res.exit_code == 0, res.output
-    assert "on/off enumeration not done: controller.objectives = 'paper'" in res.output
+    assert "on/off enumeration: the applied sequence" in res.output  # the paper set's on/off too
     res = CliRunner().invoke(app, ["nlp-check", "--duration", "30", "--count", "2"])
     assert res.exit_code == 0 and "enumeration" not in res.output  # always on: nothing to enumerate
