@@ -23,6 +23,7 @@ import numpy as np
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.engine_miqp import MiqpEnginePlanner
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.energy_value import priced_case
@@ -43,12 +44,11 @@ def case_of(powertrain: str, onoff: str, cycle: str):
 def timed_loop(case, ctrl: MompcController) -> tuple[np.ndarray, list[int]]:
     """Per-step wall times [s] of one closed loop, and the MIQP's nodes per step (empty without one)."""
     marks, nodes = [], []
-    miqp = getattr(ctrl.planner, "_miqp", None)
 
     def on_step(t, obs, decision, rec):
         marks.append(time.perf_counter())
-        if miqp is not None:
-            nodes.append(miqp.last_nodes)
+        if isinstance(ctrl.planner, MiqpEnginePlanner):  # the run's own planner (each run prepares a new one)
+            nodes.append(ctrl.planner.miqp.last_nodes)
 
     t0 = time.perf_counter()
     run(case, controller=ctrl, on_step=on_step, energy_kpi=False)

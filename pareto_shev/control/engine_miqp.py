@@ -87,14 +87,17 @@ class MiqpEngineSolver:
     def __init__(self, dense: DenseDaqpSolver, horizon: int) -> None:
         self.dense = dense
         self.n = horizon
-        self._pe_rows: np.ndarray | None = None
+        self._pe_rows: tuple[np.ndarray, np.ndarray] | None = None
+        self._binary: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._model: daqp.Model | None = None
+        self._shape: tuple[int, int] | None = None
         self.last_pattern: np.ndarray | None = None
         self.last_nodes = 0
         self.last_qp_s = 0.0
         self.last_iterations = 0
 
     def reset(self) -> None:
-        """Nothing is warm-started between solves."""
+        """Nothing is warm-started between solves (each update gives DAQP fresh sense flags)."""
 
     def _engine_rows(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
         """The general rows of the condensed QP that hold P_e,k <= pe_hi_k, k = 0..N-1, and their orientation sigma:
@@ -124,8 +127,15 @@ class MiqpEngineSolver:
             self._pe_rows = (rows, sigma)
         return self._pe_rows
 
-    def _binary_rows(self, terms: EngineTerms) -> tuple[list[np.ndarray], list[float], list[float]]:
-        """Rows over (e, s) of the starts and the minimum times: (coefficients, lower, upper)."""
+    def _binary_rows(self, terms: EngineTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows over (e, s) of the starts (the first N) and the minimum times: (coefficients, lower, upper)."""
+        key = (terms.was_on, terms.min_on_steps, terms.min_off_steps)
+        if key not in self._binary:
+            rows, lo, hi = self._build_binary_rows(terms)
+            self._binary[key] = (np.array(rows).reshape(len(rows), 2 * self.n), np.array(lo), np.array(hi))
+        return self._binary[key]
+
+    def _build_binary_rows(self, terms: EngineTerms) -> tuple[list[np.ndarray], list[float], list[float]]:
         n, prev = self.n, 1.0 if terms.was_on else 0.0
         rows, lo, hi = [], [], []
 
@@ -228,8 +238,7 @@ class MiqpEngineSolver:
         row_lo[rows_pe], row_hi[rows_pe] = -DAQP_INF, DAQP_INF  # replaced by the rows below
         A[m : m + n, :n_f] = G_pe
         A[m + np.arange(n), n_f + np.arange(n)] = -terms.power_max_kw
-        if rows:
-            A[m + n : m + n + len(rows), n_f:] = np.array(rows)
+        A[m + n : m + n + len(rows), n_f:] = rows
         base = m + n + len(rows)
         A[base:, :n_f] = G_pe[below]
         A[base + np.arange(below.size), n_f + below] = -terms.power_min_kw
@@ -244,16 +253,22 @@ class MiqpEngineSolver:
             return SolveResult(False, "miqp_semidefinite", None)
         data, d, T_d, t_d = assembled
         t0 = time.perf_counter()
-        model = daqp.Model()
-        model.settings = DAQP_SETTINGS
-        flag, _ = model.setup(*data)
+        shape = data[2].shape
+        if self._model is not None and shape == self._shape:  # the workspace reused; the sense flags start afresh
+            flag = self._model.update(*data)
+        else:
+            self._model, self._shape = daqp.Model(), shape
+            self._model.settings = DAQP_SETTINGS
+            flag, _ = self._model.setup(*data)
         if flag < 0:
+            self._model = None
             return SolveResult(False, f"daqp_setup_{flag}", None)
-        y, _, exitflag, info = model.solve()
+        y, _, exitflag, info = self._model.solve()
         self.last_qp_s = time.perf_counter() - t0
         self.last_iterations = int(info["iterations"])
         self.last_nodes = int(info.get("nodes", 0))
         if exitflag != 1:
+            self._model = None
             return SolveResult(False, f"daqp_miqp_exitflag_{exitflag}", None)
         n_f, n = self.dense._n_f, self.n
         z = y[:n_f] * d
@@ -317,15 +332,18 @@ class MiqpEnginePlanner:
                            pt.genset.power_max_kw, rule.power_min_kw)  # fmt: skip
 
     def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
-        """The MIQP; ``values["pe_hi"]`` set to P_max e_k of its answer and ``values["engine_terminal"]`` to the
-        terminal value it carried (the controller's own problem, for a check to cost sequences on)."""
+        """The MIQP for the sequence, then the controller's own QP at that sequence for the moves (the branch and
+        bound's leaf solves agree with it to about 1e-5 m/s^2 only); ``values["pe_hi"]`` set to P_max e_k of the
+        sequence and ``values["engine_terminal"]`` to the terminal value it carried (the controller's own problem,
+        for a check to cost sequences on)."""
         terms = self.terms(values, obs, bar)
         pmax = self.pt.genset.power_max_kw
         result = self.miqp.solve(values, terms)
         if result.ok:
             values["pe_hi"] = pmax * self.miqp.last_pattern
             values["engine_terminal"] = terms.terminal
-            return result
+            polished = solver.solve(values)
+            return polished if polished.ok else result
         self.fallbacks += 1
         self.planned.apply(values, obs, self.n, pmax)
         values["engine_terminal"] = 0.0
