@@ -15,7 +15,8 @@ The condensed horizon QP (``control.condensed_qp``) over the free decisions z ga
 DAQP needs a positive definite Hessian (without it, it stops with exit flag 4): the binaries and starts get
 eps x^2 / 2 with -eps x / 2 in their linear cost, zero at 0 and at 1, so the cost at every integer point is the
 problem's own; a start's eps no larger than its cost keeps s at its bound. The answer is checked against every
-on/off sequence (``control.engine_patterns``) in tests.
+on/off sequence (``control.engine_patterns``) in tests. :class:`MiqpEnginePlanner` solves it for the controller,
+then the controller's own QP at the sequence found for the moves.
 """
 
 from __future__ import annotations
@@ -74,7 +75,8 @@ class EngineTerms:
 
 
 class MiqpEngineSolver:
-    """The dense horizon QP with the engine's on/off as binaries (module docstring); one DAQP model per solve.
+    """The dense horizon QP with the engine's on/off as binaries (module docstring); one DAQP workspace, set up
+    again only when the problem's size changes.
 
     Parameters
     ----------
@@ -283,7 +285,7 @@ class MiqpEnginePlanner:
     """The on/off as binaries of the controller's own horizon QP (module docstring), valued at the horizon's end by
     the start-stop DP of ``planned`` (its V(SOC, on) - V(SOC, off) at step t + N, at the SOC the linearisation
     predicts there). Where the MIQP has no solution (a minimum time the battery cannot keep), the DP's sequence is
-    solved instead and counted in ``fallbacks``.
+    solved instead, counted in ``fallbacks`` and said in the step's ``solver_status``.
     """
 
     def __init__(self, case: Case, planned: DpEnginePlanner) -> None:
@@ -347,4 +349,7 @@ class MiqpEnginePlanner:
         self.fallbacks += 1
         self.planned.apply(values, obs, self.n, pmax)
         values["engine_terminal"] = 0.0
-        return solver.solve(values)
+        planned = solver.solve(values)
+        if not planned.ok:
+            return planned
+        return SolveResult(True, f"optimal, on/off by the DP plan ({result.status})", planned.z)  # the step says so

@@ -165,7 +165,7 @@ class MompcController:
         sl = self.slices
         solve_time = 0.0
         solved: np.ndarray | None = None
-        status = "not_run"
+        status = solved_status = "not_run"
         iterations = 0
         for _ in range(self.scenario.controller.sqp_iterations):
             self._set_linearisation(obs, bar)
@@ -176,7 +176,7 @@ class MompcController:
             status = result.status
             if not result.ok:
                 break
-            solved = result.z
+            solved, solved_status = result.z, result.status
             u_new = solved[sl["u"]]
             moved = float(np.max(np.abs(u_new - bar["u"])))
             bar = {
@@ -189,7 +189,7 @@ class MompcController:
             }
             if moved <= self.scenario.controller.sqp_tolerance_mps2:
                 break
-        return solved, status, solve_time, iterations
+        return solved, (status if solved is None else solved_status), solve_time, iterations
 
     def step(self, obs: Observation) -> Decision:
         """Solve P2 at the observed state and return the first move of the plan."""
@@ -216,7 +216,7 @@ class MompcController:
             accel_mps2=float(self._plan["u"][0]),
             battery_power_kw=float(self._plan["pb"][0]),
             engine_power_kw=float(solved[sl["pe"]][0]),
-            status="optimal",
+            status=status,  # "optimal", or what the engine planner says of how it got there
             solve_time_s=solve_time,
             iterations=iterations,
             fallback=False,

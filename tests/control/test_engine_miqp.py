@@ -129,3 +129,18 @@ def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero(tmp_path)
     values = np.array([[planned.terminal_value(t, soc, w2) for soc in np.linspace(b.soc_min, b.soc_max, 41)]
                        for t in range(0, 200, 7)])  # fmt: skip
     assert np.all(values <= 1e-9) and np.all(values >= -w2 * 1.3 - 1e-9) and np.any(values < -1e-6)
+
+
+def test_a_failed_miqp_falls_back_to_the_dps_sequence_and_the_step_says_so(tmp_path, monkeypatch):
+    from pareto_shev.control import engine_miqp
+    from pareto_shev.control.solvers import SolveResult
+
+    monkeypatch.setattr(engine_miqp.MiqpEngineSolver, "solve",
+                        lambda self, values, terms: SolveResult(False, "daqp_miqp_exitflag_-7", None))  # fmt: skip
+    case = _case(tmp_path, horizon=4, duration_s=30.0)
+    ctrl = MompcController(case)
+    result = run(case, controller=ctrl, energy_kpi=False)
+    statuses = result.trajectory["solver_status"].iloc[:-1]
+    assert result.summary["status"] == "ok" and result.summary["fallbacks"] == 0
+    assert (statuses == "optimal, on/off by the DP plan (daqp_miqp_exitflag_-7)").all()
+    assert ctrl.planner.fallbacks >= 30
