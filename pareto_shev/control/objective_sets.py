@@ -3,7 +3,9 @@
 An objective set owns everything that makes it what it is: the terms of its cost and its drivetrain
 balance in the horizon QP (:meth:`build`), its extra parameters and how they are set every step
 (:meth:`set_weights`, :meth:`set_terms`), the same cost on the exact problem that IPOPT solves
-(:meth:`exact_cost`), its P1 pair (:attr:`p1`), and what it must know before a run (:meth:`calibrate`).
+(:meth:`exact_cost`), its P1 pair (:attr:`p1`), what it must know before a run (:meth:`calibrate`), and, for an
+engine that may stop, what its cost leaves to the on/off choice (:meth:`engine_step_costs`: the controller's
+mixed-integer QP, ``control.engine_miqp``, adds these to the binaries).
 A third set is one class (the :class:`ObjectiveSet` protocol) registered by :func:`register_objective_set`:
 tests/control/test_objective_set_plugin.py adds one from outside the package and runs it through run, sweep,
 pareto and report. Still outside the class: the energy set's settings are fields of ``ControllerSettings``.
