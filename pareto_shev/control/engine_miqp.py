@@ -335,7 +335,8 @@ class MiqpEnginePlanner:
 
     def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
         """The MIQP for the sequence, then the controller's own QP at that sequence for the moves (the branch and
-        bound's leaf solves agree with it to about 1e-5 m/s^2 only); ``values["pe_hi"]`` set to P_max e_k of the
+        bound's leaf solves agree with it to about 1e-5 m/s^2 only; not where the engine has a least power while on,
+        which the QP does not know); ``values["pe_hi"]`` set to P_max e_k of the
         sequence and ``values["engine_terminal"]`` to the terminal value it carried (the controller's own problem,
         for a check to cost sequences on)."""
         terms = self.terms(values, obs, bar)
@@ -344,6 +345,8 @@ class MiqpEnginePlanner:
         if result.ok:
             values["pe_hi"] = pmax * self.miqp.last_pattern
             values["engine_terminal"] = terms.terminal
+            if terms.power_min_kw > 0:  # the QP has no least engine power while on: the MIQP's own moves keep it
+                return result
             polished = solver.solve(values)
             return polished if polished.ok else result
         self.fallbacks += 1

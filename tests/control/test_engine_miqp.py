@@ -144,3 +144,26 @@ def test_a_failed_miqp_falls_back_to_the_dps_sequence_and_the_step_says_so(tmp_p
     assert result.summary["status"] == "ok" and result.summary["fallbacks"] == 0
     assert (statuses == "optimal, on/off by the DP plan (daqp_miqp_exitflag_-7)").all()
     assert ctrl.planner.fallbacks >= 30
+
+
+def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
+    """``power_min_kw``: P_e,k >= P_min e_k in the MIQP, so every planned running step gives at least that."""
+    from pareto_shev.model.powertrain_file import shipped_path
+
+    text = shipped_path("ddp_shev_start_stop").read_text()
+    assert "power_min_kw = 0.0" in text
+    for f in shipped_path("ddp_shev").parent.glob("*.csv"):
+        (tmp_path / f.name).write_bytes(f.read_bytes())
+    (tmp_path / "car.toml").write_text(text.replace("power_min_kw = 0.0", "power_min_kw = 25.0"))
+    sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=0.45,
+                                                    duration_s=60.0, weights=Weights(0.5, 0.5, 0.0)),
+                         objectives="energy", soc_ref=0.6, horizon_steps=5)  # fmt: skip
+    ctrl = MompcController(priced_case(sc))
+    running = []
+
+    def grab(t, obs, decision, rec):
+        if decision.engine_on and not decision.fallback:
+            running.append(decision.engine_power_kw)
+
+    run(ctrl.case, controller=ctrl, on_step=grab, energy_kpi=False)
+    assert len(running) >= 10 and min(running) >= 25.0 - 1e-6
