@@ -59,7 +59,7 @@ def engine_costs(ctrl: MompcController, values: dict, pe_bar: np.ndarray) -> tup
     on_cost, start_cost = ctrl.objectives.engine_step_costs(values, ctrl.scenario, ctrl.pt, pe_bar)
     if on_cost is None:
         raise ConfigError(f"controller.objectives = {ctrl.scenario.controller.objectives!r}: its horizon cost has no "
-                          "on/off terms, so no on/off sequence can be costed (the energy set has them)")  # fmt: skip
+                          "on/off terms, so no on/off sequence can be costed (the shipped sets have them)")  # fmt: skip
     on = np.asarray(on_cost, dtype=float)
     return on, np.broadcast_to(np.asarray(start_cost, dtype=float), on.shape).copy()
 

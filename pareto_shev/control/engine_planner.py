@@ -7,11 +7,12 @@ SOC and engine state (e_0 by its policy at the measured state, the later steps a
 has them); the horizon QP then optimises the powers with the engine power bounded by P_max e_k. Where a planned
 stop makes the horizon problem infeasible (the run off the reference), the engine may run on every step.
 
-This is an approximate method (``controller.engine_onoff = "dp-plan"``, and the paper set's, whose cost has no
+This is an approximate method (``controller.engine_onoff = "dp-plan"``, or an objective set whose cost has no
 on/off terms): the on/off pattern comes from the DP on the reference, not from the controller's own problem. Its
 loss is bounded by the run's DP gap against the start-stop DP on its own trace (``dp_gap_pct``), measured in
 docs/powertrain.md. The exact on/off of the controller's own problem, a mixed-integer QP: ``control.engine_miqp``
-(the default for the energy set). Which one a run gets: ``control.engine_choice``.
+(the default for both shipped sets; it uses this planner's DP for its terminal value). Which one a run gets:
+``control.engine_choice``.
 """
 
 from __future__ import annotations

@@ -96,7 +96,7 @@ def pattern_study(scenario: Scenario, times: list[int]) -> list[PatternCheck]:
     Raises
     ------
     ConfigError
-        When the objective set's horizon cost has no on/off terms (the paper set).
+        When the objective set's horizon cost has no on/off terms (a registered set without them).
     """
     case = priced_case(scenario)
     if len(case.powertrain.engine.states) == 1:  # an engine of one state: one sequence, nothing to enumerate
