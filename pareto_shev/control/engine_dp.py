@@ -12,8 +12,9 @@ surplus). With V_k(s, e) the least fuel from step k at SOC s after state e::
 
 with the always-on DP's SOC grid, its linear interpolation of the cost-to-go, exact currents and terminal
 window (``control.dp``); the final engine state is free. Minimum on and off times are timer states
-(:class:`EngineStates`: off for 1 .. m_off steps, on for 1 .. m_on steps), solved in numpy; without them
-the two states' pass is compiled (``control.engine_dp_kernels``).
+(:class:`EngineStates`: off for 1 .. m_off steps, on for 1 .. m_on steps). The backward pass is compiled
+(``control.engine_dp_kernels``) with and without them, equal to its numpy reference to the last bit; the forward
+pass is compiled for the two states of an engine without minimum times, in numpy with them.
 """
 
 from __future__ import annotations
@@ -190,12 +191,12 @@ def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarra
 def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
                        engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
     """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid; compiled
-    (``control.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` to the last bit."""
+    (``control.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` (two states) and to
+    :func:`engine_dp_backward_timed` (minimum times as timer states) to the last bit."""
     from pareto_shev.control import engine_dp_kernels as kernels  # numba: imported when a DP runs
 
-    if EngineStates.of(pt.engine, scenario.controller.dt_s).count > 2:
-        return engine_dp_backward_timed(scenario, pt, demand_kw, grid, engine_points, terminal, target)
     started = time.perf_counter()
+    st = EngineStates.of(pt.engine, scenario.controller.dt_s)
     b, dt = pt.battery, scenario.controller.dt_s
     engine = np.linspace(pt.engine.power_min_kw, pt.genset.power_max_kw, engine_points)
     fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float) * dt
@@ -204,11 +205,16 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
     r_dis = np.asarray(b.resistance_ohm(grid, np.ones(grid.size)), dtype=float) * np.ones(grid.size)
     r_chg = np.asarray(b.resistance_ohm(grid, -np.ones(grid.size)), dtype=float) * np.ones(grid.size)
     n = len(demand_kw)
-    ctg = np.empty((2, n + 1, grid.size))
+    ctg = np.empty((st.count, n + 1, grid.size))
     ctg[:, n] = terminal
     step = float(grid[1] - grid[0]) if grid.size > 1 else 1.0
-    kernels.engine_backward(grid, step, np.asarray(demand_kw, dtype=float), engine, fuel, lo, hi, v, r_dis, r_chg,
-                            dt, b.capacity_c, float(pt.engine.start_fuel_g), ctg[OFF], ctg[ON])  # fmt: skip
+    common = (grid, step, np.asarray(demand_kw, dtype=float), engine, fuel, lo, hi, v, r_dis, r_chg, dt, b.capacity_c,
+              float(pt.engine.start_fuel_g))  # fmt: skip
+    if st.count > 2:
+        kernels.engine_backward_timed(*common, st.m_off, st.m_on, ctg)
+        before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
+        return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, st)
+    kernels.engine_backward(*common, ctg[OFF], ctg[ON])
     before = ON if scenario.engine_on_initial else OFF
     return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before)
 
@@ -224,7 +230,8 @@ def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.n
 def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
                              engine_points: int, terminal: np.ndarray, target: float,
                              states: EngineStates | None = None) -> EngineDpPolicy:  # fmt: skip
-    """The backward pass with minimum on and off times as timer states (:class:`EngineStates`), in numpy.
+    """The backward pass with minimum on and off times as timer states (:class:`EngineStates`), in numpy (the
+    reference of the compiled pass, :func:`engine_dp_backward`).
 
     A stopped engine younger than its minimum off time starts only where the battery alone cannot supply the
     step (a forced start, as the plant makes it); a running one younger than its minimum on time cannot stop.

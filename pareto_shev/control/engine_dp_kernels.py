@@ -111,6 +111,78 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
             off[k, i] = min(min(stop, best + start_fuel), INFEASIBLE_G)
 
 
+@njit(cache=True, inline="always")
+def _best_running(engine_ok: np.ndarray, soc_next: np.ndarray, fuel_dt: np.ndarray, grid: np.ndarray,
+                  v_to: np.ndarray, slopes: np.ndarray, inv_step: float, floor_range: tuple) -> float:  # fmt: skip
+    """The least cost of running the step into the cost-to-go ``v_to``, over the engine powers allowed
+    (``engine_ok``) with their next SOCs (``soc_next``): the minimum of :func:`engine_backward`'s loop, with its
+    pruning (a power whose fuel plus a lower bound of the cost-to-go exceeds the best is not interpolated)."""
+    best = INFEASIBLE_G
+    feasible = False
+    floor = _floor_to_go(grid, v_to, inv_step, floor_range[0], floor_range[1])
+    for j in range(fuel_dt.size):
+        if not engine_ok[j]:
+            continue
+        if feasible and fuel_dt[j] + floor > best:
+            continue
+        cost = fuel_dt[j] + _interp_sloped(soc_next[j], grid, v_to, slopes, inv_step)
+        if not feasible or cost < best:
+            best = cost
+            feasible = True
+    return best
+
+
+@njit(cache=True)
+def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
+                          lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray,
+                          dt: float, q: float, start_fuel: float, m_off: int, m_on: int,
+                          ctg: np.ndarray) -> None:  # fmt: skip
+    """Fill ``ctg[state, k]`` for k = T-1 .. 0 from its rows T, with minimum times as timer states (off for
+    1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off .. m_off + m_on - 1): the arithmetic of
+    ``control.engine_dp.engine_dp_backward_timed`` (a test holds them equal to the last bit)."""
+    n_t, n_s = demand.size, grid.size
+    inv_step = 1.0 / step
+    slopes = np.empty((m_off + m_on, max(n_s - 1, 1)))
+    on_to = np.empty(m_on + 1)  # index a: running the step into "on for a steps"
+    off_to = np.empty(m_off + 1)
+    engine_ok = np.empty(engine.size, dtype=np.bool_)
+    soc_next = np.empty(engine.size)
+    for k in range(n_t - 1, -1, -1):
+        d = demand[k]
+        for state in range(m_off + m_on):
+            _slopes(grid, ctg[state, k + 1], slopes[state])
+        for i in range(n_s):
+            for j in range(engine.size):  # the step's battery power and next SOC of each engine power, once
+                pb_raw = d - engine[j]
+                engine_ok[j] = pb_raw <= hi[i] + 1e-12
+                soc_next[j] = _next_soc(grid[i], min(max(pb_raw, lo[i]), hi[i]), v[i], r_dis[i], r_chg[i], dt, q)
+            span = (_next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
+                    _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q))
+            for a in range(1, m_on + 1):
+                row = m_off + a - 1
+                on_to[a] = _best_running(engine_ok, soc_next, fuel_dt, grid, ctg[row, k + 1], slopes[row], inv_step,
+                                         span)  # fmt: skip
+            can_off = d <= hi[i] + 1e-12
+            pb0 = min(max(d, lo[i]), hi[i])
+            soc0 = _next_soc(grid[i], pb0, v[i], r_dis[i], r_chg[i], dt, q)
+            for a in range(1, m_off + 1):
+                off_to[a] = _interp_sloped(soc0, grid, ctg[a - 1, k + 1], slopes[a - 1], inv_step) if can_off \
+                    else INFEASIBLE_G
+            for age in range(1, m_on + 1):  # running, for ``age`` steps
+                value = on_to[min(age + 1, m_on)]
+                if age >= m_on:
+                    value = min(value, off_to[1])
+                ctg[m_off + age - 1, k, i] = min(value, INFEASIBLE_G)
+            start = on_to[1] + start_fuel
+            for age in range(1, m_off + 1):  # stopped, for ``age`` steps
+                stay = off_to[min(age + 1, m_off)]
+                if age >= m_off:
+                    value = min(stay, start)
+                else:  # too young to start: only where the battery alone cannot supply the step (forced)
+                    value = stay if can_off else start
+                ctg[age - 1, k, i] = min(value, INFEASIBLE_G)
+
+
 @njit(cache=True)
 def engine_forward(off: np.ndarray, on: np.ndarray, grid: np.ndarray, step: float, engine: np.ndarray,
                    fuel_on: np.ndarray, demand: np.ndarray, soc_start: float, on_before: bool, dt: float,

@@ -165,3 +165,22 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
     with pytest.raises(ConfigError) as ref_error:
         policy.forward_detail_numpy(demand + 500.0, 0.6)
     assert str(fast_error.value) == str(ref_error.value)
+
+
+@pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (2.0, 3.0), (5.0, 3.0)])
+def test_the_compiled_timed_pass_equals_its_numpy_reference(tmp_path, min_on_s, min_off_s):
+    """With minimum times (timer states), the compiled backward pass against the numpy one, to the last bit."""
+    from pareto_shev.control.dp import PENALTY_G_PER_SOC
+    from pareto_shev.control.engine_dp import EngineStates, engine_dp_backward, engine_dp_backward_timed
+
+    sc = edited(tmp_path, "min_on_s = 0.0\nmin_off_s = 0.0", f"min_on_s = {min_on_s}\nmin_off_s = {min_off_s}")
+    pt = powertrain_of(sc)
+    assert EngineStates.of(pt.engine, 1.0).count > 2
+    rng = np.random.default_rng(5)
+    demand = rng.uniform(-30.0, 70.0, 120)
+    grid = np.linspace(pt.battery.soc_min, pt.battery.soc_max, 301)
+    terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - sc.soc_initial) - 0.01)
+    fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+    ref = engine_dp_backward_timed(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+    assert fast.states == ref.states and fast.engine_before == ref.engine_before
+    np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
