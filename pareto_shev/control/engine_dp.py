@@ -13,8 +13,8 @@ surplus). With V_k(s, e) the least fuel from step k at SOC s after state e::
 with the always-on DP's SOC grid, its linear interpolation of the cost-to-go, exact currents and terminal
 window (``control.dp``); the final engine state is free. Minimum on and off times are timer states
 (:class:`EngineStates`: off for 1 .. m_off steps, on for 1 .. m_on steps). The backward pass is compiled
-(``control.engine_dp_kernels``) with and without them, equal to its numpy reference to the last bit; the forward
-pass is compiled for the two states of an engine without minimum times, in numpy with them.
+(``control.engine_dp_kernels``) with and without them, and so is the forward pass, each equal to its numpy
+reference to the last bit.
 """
 
 from __future__ import annotations
@@ -101,14 +101,23 @@ class EngineDpPolicy:
 
     def forward_detail(self, demand_kw: np.ndarray, soc_start: float) -> dict[str, float]:
         """Apply the policy from ``soc_start``: fuel (starts included) [g], final SOC, starts, engine-on steps
-        (compiled for the two states of an engine without minimum times: ``engine_dp_kernels.engine_forward``,
-        equal to :meth:`forward_detail_numpy` to the last bit)."""
-        if self.states.count > 2:
-            return self.forward_detail_numpy(demand_kw, soc_start)
+        (compiled: ``engine_dp_kernels.engine_forward`` for the two states of an engine without minimum times,
+        ``engine_forward_timed`` with them; equal to :meth:`forward_detail_numpy` to the last bit)."""
         from pareto_shev.control import engine_dp_kernels as kernels
 
         b, dt = self.pt.battery, self.scenario.controller.dt_s
         step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
+        if self.states.count > 2:
+            st = self.states
+            fuel, soc, starts, on_steps, failed, state = kernels.engine_forward_timed(
+                self.cost_to_go, st.m_off, st.m_on, self.soc_grid, step, self.engine_grid, self._fuel_on,
+                np.asarray(demand_kw, dtype=float), float(soc_start), int(self.engine_before), dt, b.capacity_c,
+                b.dp_tables(), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
+                float(self.pt.engine.start_fuel_g))  # fmt: skip
+            if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
+                self.decide(int(failed), float(soc), float(demand_kw[failed]), int(state))
+            return {"fuel_g": float(fuel), "soc_final": float(soc), "engine_starts": int(starts),
+                    "engine_on_s": int(on_steps) * dt}  # fmt: skip
         fuel, soc, starts, on_steps, failed, was_on = kernels.engine_forward(
             self.cost_to_go[OFF], self.cost_to_go[ON], self.soc_grid, step, self.engine_grid, self._fuel_on,
             np.asarray(demand_kw, dtype=float), float(soc_start), self.engine_before == ON, dt, b.capacity_c,

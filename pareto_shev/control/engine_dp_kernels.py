@@ -229,6 +229,66 @@ def engine_forward(off: np.ndarray, on: np.ndarray, grid: np.ndarray, step: floa
     return fuel, soc, starts, on_steps, -1, was_on
 
 
+@njit(cache=True)
+def engine_forward_timed(ctg: np.ndarray, m_off: int, m_on: int, grid: np.ndarray, step: float,
+                         engine: np.ndarray, fuel_on: np.ndarray, demand: np.ndarray, soc_start: float,
+                         before: int, dt: float, capacity: float, tables: tuple, limits: tuple,
+                         start_fuel: float) -> tuple:  # fmt: skip
+    """:func:`engine_forward` over the timer states of minimum on and off times (``control.engine_dp.EngineStates``:
+    off for 1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..): (fuel [g], final SOC, starts,
+    engine-on steps, first infeasible step or -1, the state before it); the arithmetic of
+    ``EngineDpPolicy.decide`` step by step (a test holds them equal to the last bit)."""
+    current_min, current_max, soc_min, soc_max = limits
+    q = capacity / dt
+    soc, fuel, state, starts, on_steps = soc_start, 0.0, before, 0, 0
+    for t in range(demand.size):
+        was_on = state >= m_off
+        age = state - m_off + 1 if was_on else state + 1
+        off_target = 0 if was_on else min(age + 1, m_off) - 1
+        on_target = m_off + (min(age + 1, m_on) if was_on else 1) - 1
+        may_start, may_stop = (not was_on) and age >= m_off, was_on and age >= m_on
+        v, r_dis, r_chg = _battery_at(soc, tables)
+        i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
+        i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
+        lo, hi = power_at(v, r_dis, r_chg, i_lo), power_at(v, r_dis, r_chg, i_up)
+        d = demand[t]
+        pb_off = min(max(d, lo), hi)
+        off_cost = 0.0 + interp(soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, ctg[off_target, t + 1],
+                                step)  # fmt: skip
+        if not d <= hi + 1e-12:
+            off_cost = INFEASIBLE_G
+        best, k = np.inf, -1
+        for j in range(engine.size):  # np.argmin: the first least
+            pb_raw = d - engine[j]
+            pb = min(max(pb_raw, lo), hi)
+            cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid,
+                                       ctg[on_target, t + 1], step)  # fmt: skip
+            if not pb_raw <= hi + 1e-12:
+                cost = INFEASIBLE_G
+            if cost < best:
+                best, k = cost, j
+        start = 0.0 if was_on else start_fuel
+        forced = (not was_on) and off_cost >= INFEASIBLE_G / 10
+        off_ok = (not was_on) or may_stop
+        on_ok = was_on or may_start or forced
+        chosen = np.inf
+        if off_ok:  # min() over the options in order (off, on): the first least, off on a tie
+            chosen, pb, step_fuel, nxt = off_cost, pb_off, 0.0, off_target
+        if on_ok and (not off_ok or best + start < chosen):
+            chosen, pb, step_fuel, nxt = best + start, min(max(d - engine[k], lo), hi), fuel_on[k] + start, on_target
+        if chosen >= INFEASIBLE_G / 10:
+            return fuel, soc, starts, on_steps, t, state
+        now_on = nxt >= m_off
+        starts += 1 if now_on and not was_on else 0
+        on_steps += 1 if now_on else 0
+        fuel += step_fuel
+        r = r_dis if pb >= 0 else r_chg
+        disc = v * v - 4.0 * r * pb * 1000.0
+        soc -= 2.0 * pb * 1000.0 / (v + math.sqrt(disc)) * dt / capacity
+        state = nxt
+    return fuel, soc, starts, on_steps, -1, state
+
+
 @njit(cache=True, inline="always")
 def _current(pb: float, v: float, r_dis: float, r_chg: float) -> float:
     """The battery current of a candidate power, in the array path's order (P in W first)."""

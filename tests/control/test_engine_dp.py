@@ -184,3 +184,32 @@ def test_the_compiled_timed_pass_equals_its_numpy_reference(tmp_path, min_on_s, 
     ref = engine_dp_backward_timed(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
     assert fast.states == ref.states and fast.engine_before == ref.engine_before
     np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
+
+
+@pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (5.0, 3.0)])
+def test_the_compiled_timed_forward_pass_is_the_numpy_one_to_the_last_bit(tmp_path, min_on_s, min_off_s):
+    """With minimum times, ``forward_detail`` (compiled) against ``forward_detail_numpy`` on a whole UDDS from three
+    SOCs and both initial engine states; a trace it cannot finish raises the same one-line error."""
+    from pareto_shev.errors import ConfigError
+    from pareto_shev.model.cycles import load_cycle
+    from pareto_shev.model.speed_trace import check_drivable, drivable_trace
+
+    sc = edited(tmp_path, "min_on_s = 0.0\nmin_off_s = 0.0", f"min_on_s = {min_on_s}\nmin_off_s = {min_off_s}")
+    demand = check_drivable(sc, drivable_trace(sc, load_cycle("udds")))
+    # and a demand the battery alone cannot meet every 9 s, nothing between: a young engine would rather stop
+    bursts = np.tile(np.concatenate(([60.0], np.zeros(8))), 30)
+    bursty = dp_backward(sc, bursts, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
+    assert bursty.forward_detail(bursts, 0.6) == bursty.forward_detail_numpy(bursts, 0.6)
+    for engine_on in (False, True):
+        s = sc.replace(engine_on_initial=engine_on)
+        policy = dp_backward(s, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
+        assert policy.states.count > 2
+        for soc in (0.55, 0.6, 0.65):
+            fast, ref = policy.forward_detail(demand, soc), policy.forward_detail_numpy(demand, soc)
+            assert fast == ref
+        assert ref["engine_starts"] >= 1
+    with pytest.raises(ConfigError, match="no feasible split at t = ") as fast_error:
+        policy.forward_detail(demand + 500.0, 0.6)
+    with pytest.raises(ConfigError) as ref_error:
+        policy.forward_detail_numpy(demand + 500.0, 0.6)
+    assert str(fast_error.value) == str(ref_error.value)
