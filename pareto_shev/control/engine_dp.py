@@ -101,30 +101,20 @@ class EngineDpPolicy:
 
     def forward_detail(self, demand_kw: np.ndarray, soc_start: float) -> dict[str, float]:
         """Apply the policy from ``soc_start``: fuel (starts included) [g], final SOC, starts, engine-on steps
-        (compiled: ``engine_dp_kernels.engine_forward`` for the two states of an engine without minimum times,
-        ``engine_forward_timed`` with them; equal to :meth:`forward_detail_numpy` to the last bit)."""
+        (compiled, ``engine_dp_kernels.engine_forward``, with and without minimum times; equal to
+        :meth:`forward_detail_numpy` to the last bit)."""
         from pareto_shev.control import engine_dp_kernels as kernels
 
         b, dt = self.pt.battery, self.scenario.controller.dt_s
         step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
-        if self.states.count > 2:
-            st = self.states
-            fuel, soc, starts, on_steps, failed, state = kernels.engine_forward_timed(
-                self.cost_to_go, st.m_off, st.m_on, self.soc_grid, step, self.engine_grid, self._fuel_on,
-                np.asarray(demand_kw, dtype=float), float(soc_start), int(self.engine_before), dt, b.capacity_c,
-                b.dp_tables(), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
-                float(self.pt.engine.start_fuel_g))  # fmt: skip
-            if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
-                self.decide(int(failed), float(soc), float(demand_kw[failed]), int(state))
-            return {"fuel_g": float(fuel), "soc_final": float(soc), "engine_starts": int(starts),
-                    "engine_on_s": int(on_steps) * dt}  # fmt: skip
-        fuel, soc, starts, on_steps, failed, was_on = kernels.engine_forward(
-            self.cost_to_go[OFF], self.cost_to_go[ON], self.soc_grid, step, self.engine_grid, self._fuel_on,
-            np.asarray(demand_kw, dtype=float), float(soc_start), self.engine_before == ON, dt, b.capacity_c,
+        st = self.states
+        fuel, soc, starts, on_steps, failed, state = kernels.engine_forward(
+            self.cost_to_go, st.m_off, st.m_on, self.soc_grid, step, self.engine_grid, self._fuel_on,
+            np.asarray(demand_kw, dtype=float), float(soc_start), int(self.engine_before), dt, b.capacity_c,
             b.dp_tables(), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
             float(self.pt.engine.start_fuel_g))  # fmt: skip
         if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
-            self.decide(int(failed), float(soc), float(demand_kw[failed]), ON if was_on else OFF)
+            self.decide(int(failed), float(soc), float(demand_kw[failed]), int(state))
         return {"fuel_g": float(fuel), "soc_final": float(soc), "engine_starts": int(starts),
                 "engine_on_s": int(on_steps) * dt}  # fmt: skip
 

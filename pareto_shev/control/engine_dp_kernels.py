@@ -184,60 +184,14 @@ def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, eng
 
 
 @njit(cache=True)
-def engine_forward(off: np.ndarray, on: np.ndarray, grid: np.ndarray, step: float, engine: np.ndarray,
-                   fuel_on: np.ndarray, demand: np.ndarray, soc_start: float, on_before: bool, dt: float,
-                   capacity: float, tables: tuple, limits: tuple, start_fuel: float) -> tuple:  # fmt: skip
-    """Apply the two-state policy from ``soc_start``: (fuel [g], final SOC, starts, engine-on steps, first
-    infeasible step or -1, the engine's state before it); the arithmetic of
-    ``control.engine_dp.EngineDpPolicy.decide`` step by step (a test holds them equal to the last bit)."""
-    current_min, current_max, soc_min, soc_max = limits
-    q = capacity / dt
-    soc, fuel, was_on, starts, on_steps = soc_start, 0.0, on_before, 0, 0
-    for t in range(demand.size):
-        v, r_dis, r_chg = _battery_at(soc, tables)
-        i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
-        i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
-        lo, hi = power_at(v, r_dis, r_chg, i_lo), power_at(v, r_dis, r_chg, i_up)
-        d = demand[t]
-        pb_off = min(max(d, lo), hi)
-        off_cost = 0.0 + interp(soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, off[t + 1], step)
-        if not d <= hi + 1e-12:
-            off_cost = INFEASIBLE_G
-        best, k = np.inf, -1
-        for j in range(engine.size):  # np.argmin: the first least
-            pb_raw = d - engine[j]
-            pb = min(max(pb_raw, lo), hi)
-            cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid, on[t + 1], step)
-            if not pb_raw <= hi + 1e-12:
-                cost = INFEASIBLE_G
-            if cost < best:
-                best, k = cost, j
-        start = 0.0 if was_on else start_fuel
-        if best + start < off_cost:  # min() over (off, on): the first least, off on a tie
-            chosen, pb, step_fuel, now_on = best + start, min(max(d - engine[k], lo), hi), fuel_on[k] + start, True
-        else:
-            chosen, pb, step_fuel, now_on = off_cost, pb_off, 0.0, False
-        if chosen >= INFEASIBLE_G / 10:
-            return fuel, soc, starts, on_steps, t, was_on
-        starts += 1 if now_on and not was_on else 0
-        on_steps += 1 if now_on else 0
-        fuel += step_fuel
-        r = r_dis if pb >= 0 else r_chg
-        disc = v * v - 4.0 * r * pb * 1000.0
-        soc -= 2.0 * pb * 1000.0 / (v + math.sqrt(disc)) * dt / capacity
-        was_on = now_on
-    return fuel, soc, starts, on_steps, -1, was_on
-
-
-@njit(cache=True)
-def engine_forward_timed(ctg: np.ndarray, m_off: int, m_on: int, grid: np.ndarray, step: float,
+def engine_forward(ctg: np.ndarray, m_off: int, m_on: int, grid: np.ndarray, step: float,
                          engine: np.ndarray, fuel_on: np.ndarray, demand: np.ndarray, soc_start: float,
                          before: int, dt: float, capacity: float, tables: tuple, limits: tuple,
                          start_fuel: float) -> tuple:  # fmt: skip
-    """:func:`engine_forward` over the timer states of minimum on and off times (``control.engine_dp.EngineStates``:
-    off for 1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..): (fuel [g], final SOC, starts,
-    engine-on steps, first infeasible step or -1, the state before it); the arithmetic of
-    ``EngineDpPolicy.decide`` step by step (a test holds them equal to the last bit)."""
+    """Apply the policy from ``soc_start`` over the engine states (``control.engine_dp.EngineStates``: off for
+    1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..; one each without minimum times): (fuel [g],
+    final SOC, starts, engine-on steps, first infeasible step or -1, the state before it); the arithmetic of
+    ``EngineDpPolicy.decide`` step by step (a test holds them equal to the last bit, with and without timers)."""
     current_min, current_max, soc_min, soc_max = limits
     q = capacity / dt
     soc, fuel, state, starts, on_steps = soc_start, 0.0, before, 0, 0

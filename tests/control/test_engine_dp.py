@@ -117,8 +117,7 @@ def test_minimum_times_as_timer_states_find_the_brute_force_optimum(tmp_path, mi
 
 @pytest.mark.parametrize("powertrain", ["ddp_shev_start_stop", "paper_start_stop"])
 def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path):
-    from pareto_shev.control.dp import PENALTY_G_PER_SOC
-    from pareto_shev.control.engine_dp import engine_dp_backward, engine_dp_backward_numpy
+    from pareto_shev.control.engine_dp import engine_dp_backward_numpy
     from pareto_shev.model.powertrain_file import shipped_path
 
     sc = SC
@@ -128,13 +127,21 @@ def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path)
         (tmp_path / "p.toml").write_text(text)
         sc = default_scenario().replace(powertrain=str(tmp_path / "p.toml"), controller=dataclasses.replace(
             default_scenario().controller, power_balance="physical"))  # fmt: skip
+    _assert_backward_passes_agree(sc, engine_dp_backward_numpy, seed=3)
+
+
+def _assert_backward_passes_agree(sc, reference, seed: int) -> None:
+    """The compiled backward pass against ``reference`` on random demands, to the last bit."""
+    from pareto_shev.control.dp import PENALTY_G_PER_SOC
+    from pareto_shev.control.engine_dp import engine_dp_backward
+
     pt = powertrain_of(sc)
-    rng = np.random.default_rng(3)
-    demand = rng.uniform(-30.0, 70.0, 120)
+    demand = np.random.default_rng(seed).uniform(-30.0, 70.0, 120)
     grid = np.linspace(pt.battery.soc_min, pt.battery.soc_max, 301)
     terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - sc.soc_initial) - 0.01)
     fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
-    ref = engine_dp_backward_numpy(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+    ref = reference(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+    assert fast.states == ref.states and fast.engine_before == ref.engine_before
     np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
 
 
@@ -143,7 +150,6 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
     """The two-state forward pass (the KPI's, the planner's) against ``forward_detail_numpy`` on a whole UDDS, from
     three SOCs, on an OCV(SOC) battery and on the paper's constant one (its file with a start-stop table); and a
     trace the policy cannot finish raises the same one-line error."""
-    from pareto_shev.errors import ConfigError
     from pareto_shev.model.cycles import load_cycle
     from pareto_shev.model.powertrain_file import shipped_path
     from pareto_shev.model.speed_trace import check_drivable, drivable_trace
@@ -155,7 +161,15 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
     else:
         sc = SC
     demand = check_drivable(sc, drivable_trace(sc, load_cycle("udds")))
-    policy = dp_backward(sc, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
+    _assert_forward_passes_agree(dp_backward(sc, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6)),
+                                 demand)  # fmt: skip
+
+
+def _assert_forward_passes_agree(policy, demand: np.ndarray) -> None:
+    """``forward_detail`` (compiled) equals ``forward_detail_numpy`` from three SOCs, the engine starts at least
+    once, and a trace the policy cannot finish raises the same one-line error from both."""
+    from pareto_shev.errors import ConfigError
+
     for soc in (0.55, 0.6, 0.65):
         fast, ref = policy.forward_detail(demand, soc), policy.forward_detail_numpy(demand, soc)
         assert fast == ref
@@ -170,27 +184,17 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
 @pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (2.0, 3.0), (5.0, 3.0)])
 def test_the_compiled_timed_pass_equals_its_numpy_reference(tmp_path, min_on_s, min_off_s):
     """With minimum times (timer states), the compiled backward pass against the numpy one, to the last bit."""
-    from pareto_shev.control.dp import PENALTY_G_PER_SOC
-    from pareto_shev.control.engine_dp import EngineStates, engine_dp_backward, engine_dp_backward_timed
+    from pareto_shev.control.engine_dp import EngineStates, engine_dp_backward_timed
 
     sc = edited(tmp_path, "min_on_s = 0.0\nmin_off_s = 0.0", f"min_on_s = {min_on_s}\nmin_off_s = {min_off_s}")
-    pt = powertrain_of(sc)
-    assert EngineStates.of(pt.engine, 1.0).count > 2
-    rng = np.random.default_rng(5)
-    demand = rng.uniform(-30.0, 70.0, 120)
-    grid = np.linspace(pt.battery.soc_min, pt.battery.soc_max, 301)
-    terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - sc.soc_initial) - 0.01)
-    fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
-    ref = engine_dp_backward_timed(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
-    assert fast.states == ref.states and fast.engine_before == ref.engine_before
-    np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
+    assert EngineStates.of(powertrain_of(sc).engine, 1.0).count > 2
+    _assert_backward_passes_agree(sc, engine_dp_backward_timed, seed=5)
 
 
 @pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (5.0, 3.0)])
 def test_the_compiled_timed_forward_pass_is_the_numpy_one_to_the_last_bit(tmp_path, min_on_s, min_off_s):
     """With minimum times, ``forward_detail`` (compiled) against ``forward_detail_numpy`` on a whole UDDS from three
     SOCs and both initial engine states; a trace it cannot finish raises the same one-line error."""
-    from pareto_shev.errors import ConfigError
     from pareto_shev.model.cycles import load_cycle
     from pareto_shev.model.speed_trace import check_drivable, drivable_trace
 
@@ -204,12 +208,4 @@ def test_the_compiled_timed_forward_pass_is_the_numpy_one_to_the_last_bit(tmp_pa
         s = sc.replace(engine_on_initial=engine_on)
         policy = dp_backward(s, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
         assert policy.states.count > 2
-        for soc in (0.55, 0.6, 0.65):
-            fast, ref = policy.forward_detail(demand, soc), policy.forward_detail_numpy(demand, soc)
-            assert fast == ref
-        assert ref["engine_starts"] >= 1
-    with pytest.raises(ConfigError, match="no feasible split at t = ") as fast_error:
-        policy.forward_detail(demand + 500.0, 0.6)
-    with pytest.raises(ConfigError) as ref_error:
-        policy.forward_detail_numpy(demand + 500.0, 0.6)
-    assert str(fast_error.value) == str(ref_error.value)
+        _assert_forward_passes_agree(policy, demand)
