@@ -21,7 +21,6 @@ then the controller's own QP at the sequence found for the moves.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import daqp
@@ -95,11 +94,7 @@ class MiqpEngineSolver:
         self._shape: tuple[int, int] | None = None
         self.last_pattern: np.ndarray | None = None
         self.last_nodes = 0
-        self.last_qp_s = 0.0
-        self.last_iterations = 0
-
-    def reset(self) -> None:
-        """Nothing is warm-started between solves (each update gives DAQP fresh sense flags)."""
+        """Branch-and-bound nodes of the last solve."""
 
     def _engine_rows(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
         """The general rows of the condensed QP that hold P_e,k <= pe_hi_k, k = 0..N-1, and their orientation sigma:
@@ -173,7 +168,6 @@ class MiqpEngineSolver:
         """Bounds of e from the measured engine's age: (lower, upper)."""
         lower, upper = np.zeros(self.n), np.ones(self.n)
         if terms.was_on:
-            upper[:] = 1.0
             lower[: max(0, terms.min_on_steps - terms.steps_in_state)] = 1.0
         else:
             upper[: max(0, terms.min_off_steps - terms.steps_in_state)] = 0.0
@@ -254,7 +248,6 @@ class MiqpEngineSolver:
         if assembled is None:
             return SolveResult(False, "miqp_semidefinite", None)
         data, d, T_d, t_d = assembled
-        t0 = time.perf_counter()
         shape = data[2].shape
         if self._model is not None and shape == self._shape:  # the workspace reused; the sense flags start afresh
             flag = self._model.update(*data)
@@ -266,8 +259,6 @@ class MiqpEngineSolver:
             self._model = None
             return SolveResult(False, f"daqp_setup_{flag}", None)
         y, _, exitflag, info = self._model.solve()
-        self.last_qp_s = time.perf_counter() - t0
-        self.last_iterations = int(info["iterations"])
         self.last_nodes = int(info.get("nodes", 0))
         if exitflag != 1:
             self._model = None
@@ -327,7 +318,7 @@ class MiqpEnginePlanner:
         start = np.broadcast_to(np.asarray(start_cost, dtype=float), (self.n,))
         terminal = 0.0
         if rule.start_fuel_g > 0:
-            saved_g = self.planned.terminal_value(obs.t + self.n, float(bar["soc_end"]), 1.0)
+            saved_g = self.planned.terminal_value(obs.t + self.n, float(bar["soc_end"]))
             terminal = saved_g / rule.start_fuel_g * float(start[-1])
         return EngineTerms(np.asarray(on_cost, dtype=float), start.copy(), terminal, obs.engine_on,
                            obs.engine_steps, rule.min_on_steps(self.dt), rule.min_off_steps(self.dt),

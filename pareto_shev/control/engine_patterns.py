@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from pareto_shev.control.backends import make_solver
+from pareto_shev.control.engine_miqp import EngineTerms
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.errors import ConfigError
@@ -84,6 +85,10 @@ class PatternCoster:
         pt = ctrl.pt
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
         self.on_cost, self.start_cost = engine_costs(ctrl, self.values, pe_bar)
+        rule, dt = pt.engine, ctrl.scenario.controller.dt_s
+        self.terms = EngineTerms(self.on_cost, self.start_cost, float(self.values["engine_terminal"]), obs.engine_on,
+                                 obs.engine_steps, rule.min_on_steps(dt), rule.min_off_steps(dt),
+                                 pt.genset.power_max_kw, rule.power_min_kw)  # fmt: skip
         self.solver = solver if solver is not None else make_solver(ctrl.case, lambda: ctrl.hp, "dense")
         self.cold = cold
         self.hp = ctrl.hp
@@ -102,7 +107,4 @@ class PatternCoster:
         self.hp.params["pe_hi"].value = values["pe_hi"]
         self.hp.z.value = result.z
         qp = float(self.hp.problem.objective.value)
-        e = np.asarray(pattern, dtype=float)
-        starts = np.maximum(e - np.concatenate(([1.0 if self.obs.engine_on else 0.0], e[:-1])), 0.0)
-        extra = float(self.on_cost @ e) + float(self.start_cost @ starts)
-        return qp + extra + float(self.values["engine_terminal"]) * pattern[-1], result.z
+        return qp + self.terms.cost(np.asarray(pattern, dtype=float)), result.z

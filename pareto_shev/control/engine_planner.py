@@ -83,14 +83,14 @@ class DpEnginePlanner:
         """One solve of the horizon problem at ``values``: the QP at the planned sequence."""
         return solver.solve(values)
 
-    def terminal_value(self, t: int, soc: float, w2: float) -> float:
-        """w2 (V(SOC, on) - V(SOC, off)) at step ``t`` (clipped to the cycle): the DP's value of having the engine on
+    def terminal_value(self, t: int, soc: float) -> float:
+        """V(SOC, on) - V(SOC, off) at step ``t`` (clipped to the cycle) [g]: the DP's value of having the engine on
         rather than off there (between minus a start's fuel and 0)."""
         policy = self.policy
         st = policy.states
         k = min(t, policy.cost_to_go.shape[1] - 1)
         on, off = policy.cost_to_go[st.on(st.m_on), k], policy.cost_to_go[st.off(st.m_off), k]
-        return w2 * float(np.interp(soc, policy.soc_grid, on) - np.interp(soc, policy.soc_grid, off))
+        return float(np.interp(soc, policy.soc_grid, on) - np.interp(soc, policy.soc_grid, off))
 
     def pattern(self, obs: Observation, horizon: int) -> np.ndarray:
         """e_k (1 on, 0 off) for k = 0 .. horizon-1 from step ``obs.t``: e_0 by the DP's policy at the measured SOC

@@ -118,17 +118,16 @@ def test_engine_onoff_is_checked_and_dp_plan_follows_the_dps_sequence():
 
 
 def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero(tmp_path):
-    """w2 (V(s, on) - V(s, off)) of the start-stop DP is in [-w2 start fuel, 0] (on, a later start may be saved;
+    """V(s, on) - V(s, off) of the start-stop DP is in [-start fuel, 0] (on, a later start may be saved;
     never worse than off, which may stay off), and it is not zero everywhere (else the term would carry nothing)."""
     case = _case(tmp_path, horizon=3, duration_s=200.0)
     ctrl = MompcController(case)
     run(case, controller=ctrl, energy_kpi=False)
     planned = ctrl.planner.planned
     b = case.powertrain.battery
-    w2 = 0.5
-    values = np.array([[planned.terminal_value(t, soc, w2) for soc in np.linspace(b.soc_min, b.soc_max, 41)]
+    values = np.array([[planned.terminal_value(t, soc) for soc in np.linspace(b.soc_min, b.soc_max, 41)]
                        for t in range(0, 200, 7)])  # fmt: skip
-    assert np.all(values <= 1e-9) and np.all(values >= -w2 * 1.3 - 1e-9) and np.any(values < -1e-6)
+    assert np.all(values <= 1e-9) and np.all(values >= -1.3 - 1e-9) and np.any(values < -1e-6)
 
 
 def test_a_failed_miqp_falls_back_to_the_dps_sequence_and_the_step_says_so(tmp_path, monkeypatch):
