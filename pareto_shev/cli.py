@@ -385,7 +385,8 @@ def nlp_check(
         pattern = f"  engine {g.engine_pattern}" if g.engine_pattern else ""
         typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}{pattern}  "
                    f"u {g.accel_applied:+.3f} (IPOPT {g.accel_optimal:+.3f}) m/s^2  "
-                   f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW  IPOPT: {g.status}{source}")
+                   f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW  IPOPT: {g.status}"
+                   f" ({g.patterns} cell patterns){source}")
     ours = np.median([t[1] for t in timing])
     ipopt = np.median([t[2] for t in timing])
     typer.echo(_gap_summary(gaps) + f"; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "

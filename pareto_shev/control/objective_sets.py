@@ -115,7 +115,7 @@ class PaperObjectives:
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         """The stage cost of step k on the exact problem (``control.exact_problem``)."""
         c = scenario.controller
-        fuel = c.dt_s * pt.genset.casadi_fuel(ca, step["pe"])
+        fuel = c.dt_s * step["fuel_gps"]
         return (w[0] * (step["track"] + c.s_accel * step["u"] ** 2) + w[1] * c.r_fuel_per_g2 * fuel**2
                 + w[2] * c.p_soc * (step["soc"] - c.soc_ref) ** 2)  # fmt: skip
 
@@ -215,7 +215,7 @@ class EnergyObjectives:
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         c = scenario.controller
         we, price = extra[0], extra[1]
-        fuel = c.dt_s * (pt.genset.casadi_fuel(ca, step["pe"]) - pt.genset.fuel_gps(0.0))  # idle fuel: a constant
+        fuel = c.dt_s * (step["fuel_gps"] - pt.genset.fuel_gps(0.0))  # idle fuel: a constant
         return (w[0] * step["track"] + we * c.s_accel * step["u"] ** 2
                 + w[1] * (fuel + price * c.dt_s * step["current"] / pt.battery.capacity_c))  # fmt: skip
 
@@ -272,7 +272,11 @@ class ObjectiveSet(Protocol):
                     margin_kw: float) -> None: ...  # fmt: skip
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None: ...  # fmt: skip
-    def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any: ...
+    def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
+        """Step k's cost on the exact problem; ``step`` holds casadi expressions of the step: "u", "pe", "current",
+        "soc" (after the step), "track" and "fuel_gps" (the genset's fuel rate at "pe", its tables as the problem
+        reads them)."""
+        ...
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any: ...
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]: ...
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float: ...

@@ -22,7 +22,7 @@ import numpy as np
 
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.tables import Table1D
+from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -141,7 +141,7 @@ class ConstantBattery:
         """Internal loss over a run, sum R_b I^2 dt [kJ]."""
         return float(np.sum(self.params.resistance_ohm * np.asarray(current_a, dtype=float) ** 2) * dt_s / 1000.0)
 
-    def casadi_current(self, ca: Any, power_kw: Any, soc: Any) -> Any:
+    def casadi_current(self, ca: Any, power_kw: Any, soc: Any, tables: CasadiTables = INTERPOLANTS) -> Any:
         v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
         return 2000.0 * power_kw / (v + ca.sqrt(v**2 - 4000.0 * r * power_kw))
 
@@ -298,10 +298,15 @@ class TabulatedBattery:
         r = np.where(i >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
         return float(np.sum(r * i * i) * dt_s / 1000.0)
 
-    def casadi_current(self, ca: Any, power_kw: Any, soc: Any) -> Any:
-        v = self.ocv.casadi(ca, "ocv")(soc)
-        r = ca.if_else(power_kw >= 0, self.resistance_discharge.casadi(ca, "r_dis")(soc),
-                       self.resistance_charge.casadi(ca, "r_chg")(soc))  # fmt: skip
+    def casadi_current(self, ca: Any, power_kw: Any, soc: Any, tables: CasadiTables = INTERPOLANTS) -> Any:
+        """The exact current, its tables read through ``tables`` (one resistance where charge and discharge share
+        it: no switch at zero power)."""
+        v = tables.line(ca, self.ocv, "ocv")(soc)
+        r_dis = tables.line(ca, self.resistance_discharge, "r_dis")(soc)
+        if self.resistance_charge == self.resistance_discharge:
+            r = r_dis
+        else:
+            r = ca.if_else(power_kw >= 0, r_dis, tables.line(ca, self.resistance_charge, "r_chg")(soc))
         return 2000.0 * power_kw / (v + ca.sqrt(v**2 - 4000.0 * r * power_kw))
 
 
@@ -325,7 +330,7 @@ class BatteryModel(Protocol):
     def qp_power_box_kw(self) -> tuple[float, float]: ...
     def chemical_energy_kj(self, soc: np.ndarray, current: np.ndarray, dt_s: float) -> float: ...
     def loss_kj(self, current_a: np.ndarray, soc: np.ndarray, dt_s: float) -> float: ...
-    def casadi_current(self, ca: Any, power_kw: Any, soc: Any) -> Any: ...
+    def casadi_current(self, ca: Any, power_kw: Any, soc: Any, tables: CasadiTables = INTERPOLANTS) -> Any: ...
     def dp_rows(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
     def dp_tables(self) -> tuple[np.ndarray, ...]: ...
 

@@ -30,7 +30,7 @@ import numpy as np
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.fuel_models import AffineFuel, FuelModel, LocalQuadraticFuel
-from pareto_shev.model.tables import Table1D, Table2D, check_values
+from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D, Table2D, check_values
 
 
 def _positive(name: str, value: float) -> None:
@@ -129,7 +129,7 @@ class AffineGenset:
         tau = p * 1000.0 / w if w > 0 else 0.0
         return w, tau
 
-    def casadi_fuel(self, ca: Any, power_kw: Any) -> Any:
+    def casadi_fuel(self, ca: Any, power_kw: Any, tables: CasadiTables = INTERPOLANTS) -> Any:
         return self.fuel_gps(power_kw)
 
 
@@ -198,7 +198,7 @@ class PolynomialGenset:
     def operating_point(self, power_kw: float) -> tuple[float, float]:
         return math.nan, math.nan
 
-    def casadi_fuel(self, ca: Any, power_kw: Any) -> Any:
+    def casadi_fuel(self, ca: Any, power_kw: Any, tables: CasadiTables = INTERPOLANTS) -> Any:
         x = power_kw / self.power_scale_kw
         out = 0
         for c in reversed(self.coefficients_gps):  # Horner
@@ -282,8 +282,8 @@ class TabulatedGenset:
         p = min(max(power_kw, 0.0), self.power_max_kw)
         return float(np.interp(p, self.fuel.x, self.speed_radps)), float(np.interp(p, self.fuel.x, self.torque_nm))
 
-    def casadi_fuel(self, ca: Any, power_kw: Any) -> Any:
-        return self.fuel.casadi(ca, "genset_fuel")(power_kw)
+    def casadi_fuel(self, ca: Any, power_kw: Any, tables: CasadiTables = INTERPOLANTS) -> Any:
+        return tables.line(ca, self.fuel, "genset_fuel")(power_kw)
 
 
 class Genset(Protocol):
@@ -295,7 +295,7 @@ class Genset(Protocol):
     def derivatives(self, power_kw: Any) -> tuple[Any, Any]: ...
     def most_efficient_kw(self) -> float: ...
     def operating_point(self, power_kw: float) -> tuple[float, float]: ...
-    def casadi_fuel(self, ca: Any, power_kw: Any) -> Any: ...
+    def casadi_fuel(self, ca: Any, power_kw: Any, tables: CasadiTables = INTERPOLANTS) -> Any: ...
     def convex_fuel(self) -> FuelModel: ...
 
 

@@ -26,7 +26,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.tables import Table2D
+from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table2D
 
 TANGENT_STEP_KW = 0.05
 """Half step of the central differences that give a mapped motor's tangent slopes [kW]."""
@@ -94,9 +94,10 @@ class ConstantEfficiencyMotor:
         """:meth:`lines` for the plan's wheel power [W] and motor speed: constant, whatever the plan."""
         return self.lines(driveline_efficiency, brake_share)
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
+                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
         """(motoring, generating) branch expressions of P_el: each the exact map on its own side and below it on
-        the other, so that their maximum is the map."""
+        the other, so that their maximum is the map (no table: ``tables`` is not read)."""
         eta = self.efficiency
         return mech_kw / eta, (mech_kw / eta if self.paper_balance else mech_kw * eta)
 
@@ -183,12 +184,12 @@ class MappedMotor:
         """:meth:`lines` in numpy (the reference of the compiled path)."""
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech_bar_kw, speed_radps)
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
-        eta = self.efficiency.casadi(ca, "motor_eta")
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
+                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
+        """(motoring, generating) branch expressions of P_el at the map's efficiency (read through ``tables``)."""
+        eta = tables.grid(ca, self.efficiency, "motor_eta", mirrored=self.efficiency.y[0] >= 0)
         w = ca.fmax(speed_radps, MIN_SPEED_RADPS)
-        torque = mech_kw * 1000.0 / w
-        mirrored = self.efficiency.y[0] >= 0
-        e = eta(w, ca.fabs(torque) if mirrored else torque)
+        e = eta(w, mech_kw * 1000.0 / w)
         return mech_kw / e, mech_kw * e
 
 
@@ -248,4 +249,5 @@ class Motor(Protocol):
     def power_limit_kw(self, speed_radps: float) -> float: ...
     def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                    speed_radps: Any) -> tuple[Any, Any, Any, Any]: ...  # fmt: skip
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]: ...
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
+                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]: ...  # fmt: skip

@@ -25,7 +25,7 @@ import numpy as np
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.motor import MIN_SPEED_RADPS, mechanical_by_bisection, plan_mech_kw, tangent_lines
-from pareto_shev.model.tables import Table1D
+from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -90,9 +90,8 @@ class PowerCurveMotor:
         mech = plan_mech_kw(driveline_efficiency, brake_share, wheel_power_w)
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech, speed_radps)
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any) -> tuple[Any, Any]:
-        """(motoring, generating) branch expressions of P_el (the exact curve)."""
-        eta = self.efficiency.casadi(ca, "motor_eta")
-        frac = mech_kw / self.power_max_kw
-        e = eta(ca.fabs(frac) if self.mirrored else frac)
+    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
+                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
+        """(motoring, generating) branch expressions of P_el (the exact curve, read through ``tables``)."""
+        e = tables.line(ca, self.efficiency, "motor_eta", mirrored=self.mirrored)(mech_kw / self.power_max_kw)
         return mech_kw / e, mech_kw * e

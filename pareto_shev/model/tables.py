@@ -12,7 +12,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -121,3 +121,100 @@ class Table2D:
         f = ca.interpolant(name, "linear", [list(self.x), list(self.y)], list(values))
         (x0, x1), (y0, y1) = (self.x[0], self.x[-1]), (self.y[0], self.y[-1])
         return lambda a, b: f(ca.vertcat(ca.fmin(ca.fmax(a, x0), x1), ca.fmin(ca.fmax(b, y0), y1)))
+
+
+def axis_cell(axis: tuple[float, ...], value: float) -> int:
+    """The cell of ``value`` on ``axis`` (n points): 0 below the first point (the table held constant), c in
+    1..n-1 between points c-1 and c, n above the last (held constant); a point on a grid line is in the cell
+    above it."""
+    return bisect.bisect_right(axis, value)
+
+
+def axis_cell_bounds(axis: tuple[float, ...], cell: int) -> tuple[float, float]:
+    """The interval of ``cell`` on ``axis`` (see :func:`axis_cell`)."""
+    n = len(axis)
+    if not 0 <= cell <= n:
+        raise ValueError(f"axis cell {cell} outside 0..{n}")
+    lo = -math.inf if cell == 0 else axis[cell - 1]
+    hi = math.inf if cell == n else axis[cell]
+    return lo, hi
+
+
+def _axis_factor(axis: tuple[float, ...], cell: int) -> tuple[int, int, float, float]:
+    """(lower point, upper point, p, q) of ``cell``: the interpolation factor t = p + q x between the two points
+    (an outer cell: one point, t = 0: the table held constant)."""
+    n = len(axis)
+    if cell == 0:
+        return 0, 0, 0.0, 0.0
+    if cell == n:
+        return n - 1, n - 1, 0.0, 0.0
+    lo, hi = axis[cell - 1], axis[cell]
+    return cell - 1, cell, -lo / (hi - lo), 1.0 / (hi - lo)
+
+
+def line_cell_coefficients(table: Table1D, cell: int) -> tuple[float, float]:
+    """(a, b) with ``table(x)`` = a + b x for every x in ``cell`` (see :func:`axis_cell`)."""
+    i0, i1, p, q = _axis_factor(table.x, cell)
+    y0, y1 = table.y[i0], table.y[i1]
+    return y0 + (y1 - y0) * p, (y1 - y0) * q
+
+
+def bilinear_cell_coefficients(table: Table2D, cell: tuple[int, int]) -> tuple[float, float, float, float]:
+    """(a, b, c, d) with ``table(x, y)`` = a + b x + c y + d x y for every (x, y) in the cell (one cell per axis,
+    see :func:`axis_cell`): the bilinear interpolation of that cell written as one polynomial."""
+    i0, i1, px, qx = _axis_factor(table.x, cell[0])
+    j0, j1, py, qy = _axis_factor(table.y, cell[1])
+    z = table.z
+    z00, z10, z01, z11 = z[i0][j0], z[i1][j0], z[i0][j1], z[i1][j1]
+    a1, a2, a3 = z10 - z00, z01 - z00, z00 - z10 - z01 + z11
+    # z = z00 + a1 tx + a2 ty + a3 tx ty with tx = px + qx x, ty = py + qy y
+    return (z00 + a1 * px + a2 * py + a3 * px * py, (a1 + a3 * py) * qx, (a2 + a3 * px) * qy, a3 * qx * qy)
+
+
+def mirrored_line(table: Table1D) -> Table1D:
+    """The table over signed inputs whose value at -x is its value at x (a table given for x >= 0 only), equal to
+    evaluating ``table`` at |x|: the points below zero are the mirror images of those above."""
+    xs, ys = table.x, table.y
+    if xs[0] < 0:
+        return table
+    start = 1 if xs[0] == 0 else 0
+    return Table1D(tuple(-v for v in reversed(xs[start:])) + xs, tuple(reversed(ys[start:])) + ys)
+
+
+def mirrored_grid(table: Table2D) -> Table2D:
+    """:func:`mirrored_line` for the second axis of a 2-D table (a motor map given for torques >= 0)."""
+    ys = table.y
+    if ys[0] < 0:
+        return table
+    start = 1 if ys[0] == 0 else 0
+    rows = tuple(tuple(reversed(row[start:])) + tuple(row) for row in table.z)
+    return Table2D(table.x, tuple(-v for v in reversed(ys[start:])) + ys, rows)
+
+
+class CasadiTables(Protocol):
+    """How the exact problem evaluates a component's tables in casadi: the shared interpolants (the default), or
+    one smooth polynomial per table cell (``control.exact_cells``, which records where each table is read)."""
+
+    def line(self, ca: Any, table: Table1D, name: str, mirrored: bool = False) -> Any:
+        """A function of one casadi expression equal to ``table`` (at |x| where ``mirrored``)."""
+        ...
+
+    def grid(self, ca: Any, table: Table2D, name: str, mirrored: bool = False) -> Any:
+        """A function of two casadi expressions equal to ``table`` (at (x, |y|) where ``mirrored``)."""
+        ...
+
+
+class Interpolants:
+    """The tables as casadi's linear interpolants, inputs clamped to the grid (equal to the numpy evaluation)."""
+
+    def line(self, ca: Any, table: Table1D, name: str, mirrored: bool = False) -> Any:
+        f = table.casadi(ca, name)
+        return (lambda s: f(ca.fabs(s))) if mirrored else f
+
+    def grid(self, ca: Any, table: Table2D, name: str, mirrored: bool = False) -> Any:
+        f = table.casadi(ca, name)
+        return (lambda a, b: f(a, ca.fabs(b))) if mirrored else f
+
+
+INTERPOLANTS = Interpolants()
+"""The default :class:`CasadiTables`."""

@@ -1,6 +1,9 @@
 """The IPOPT check of the convexified controller: the applied move's cost gap against the ORIGINAL
 nonconvex horizon problem (``control.exact_problem``) at states along a closed loop, and the time per
 solve against warm-started IPOPT. Needs the ``[nlp]`` extra (casadi).
+
+The exact problem is solved one pattern of map cells at a time with a search across the cells' edges
+(``control.exact_cells``): a tabulated map's optimum on a grid line is found and converged, not stalled at.
 """
 
 from __future__ import annotations
@@ -54,6 +57,9 @@ class GapRecord:
     """Where ``cost_optimal`` comes from: "ipopt" (the free problem), "pinned ipopt" (the pinned problem found a
     lower cost than the free one, which then stopped short), or "controller plan" (the controller's own plan,
     exact-feasible, is the lowest cost found: IPOPT did not beat it)."""
+    patterns: int = 0
+    """Patterns of map cells solved for the free and the pinned problem (the search across cells,
+    ``control.exact_cells``)."""
 
 
 def applied_move_gap(
@@ -103,6 +109,7 @@ def applied_move_gap(
         pinned_status=fixed.status,
         engine_pattern="" if engine_on is None else "".join(str(int(e)) for e in engine_on),
         optimum_source=source,
+        patterns=free.patterns + fixed.patterns,
     )
 
 
@@ -151,7 +158,7 @@ def warm_ipopt_times(scenario: Scenario, times: list[int]) -> list[tuple[int, fl
     run(scenario, on_step=grab, energy_kpi=False)
     out = []
     for t, obs, decision in captured:
-        nlp = ExactHorizonNlp(scenario, obs, scenario.weights)
+        nlp = ExactHorizonNlp(scenario, obs, scenario.weights, cells=False)  # IPOPT as a controller would use it
         plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
         sol = nlp.solve([plan])
         ours = nlp.cost(*plan) if nlp.max_violation(*plan) < 1e-6 else float("nan")
