@@ -181,7 +181,7 @@ def pressed_edges(read: TableRead, cell: tuple[int, ...], value: np.ndarray) -> 
     return out
 
 
-MAX_MOVES = 60
+MAX_MOVES = 300
 """Moves across edges one search may make before it stops (and says so)."""
 IMPROVEMENT = 1e-8
 """A move is taken when it lowers the cost by more than this, relative to max(1, |J|) (below it: IPOPT's own

@@ -94,8 +94,9 @@ class PaperObjectives:
     def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
         """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
-        where generating would exceed the battery's charge limit (the electric side then absorbs exactly that)."""
-        slope_t, icpt_t, slope_r, icpt_r = lines
+        where generating would exceed the battery's charge limit (the electric side then absorbs exactly that). An
+        equality has one line: the kink line (the last two of ``lines``) is not used."""
+        slope_t, icpt_t, slope_r, icpt_r = lines[:4]
         wheel0, dp_du, dp_dv = wheel
         traction = power >= 0.0
         sigma = np.where(traction, slope_t, slope_r)
@@ -142,7 +143,7 @@ class EnergyObjectives:
     weight_kpis = ("J_m", "J_f", "J_b")
     """As the paper set's: its own terms (fuel mass with charge at its price, the one-sided floor) have no run KPI
     of their own that a corner run spans; kept so that a corner-normalised sweep's numbers stay as they were."""
-    params = ("we", "ql", "wq", "b0", "bu", "bv")
+    params = ("we", "ql", "wq", "b0", "bu", "bv", "k0", "ku", "kv")
     scalar_params = ("we",)
     weight_params = ("we", "wq")  # the effort weight and the charge's curvature: in the cost's quadratic part
     extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
@@ -158,8 +159,9 @@ class EnergyObjectives:
         c, idx, p, b, n = parts.scenario.controller, parts.index, parts.p, parts.blocks, parts.n
         slack = parts.z[parts.layout.position("floor_slack")]
         regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
-        extra = [slack >= 0.0, slack >= c.soc_ref - b["soc"][n - 1],
-                 b["pe"] + b["pb"] >= parts.wheel_line, b["pe"] + b["pb"] >= regen_line]  # fmt: skip
+        kink_line = p["k0"] + cp.multiply(p["ku"], b["u"]) + cp.multiply(p["kv"], ev_at_k)
+        extra = [slack >= 0.0, slack >= c.soc_ref - b["soc"][n - 1], b["pe"] + b["pb"] >= parts.wheel_line,
+                 b["pe"] + b["pb"] >= regen_line, b["pe"] + b["pb"] >= kink_line]  # fmt: skip
         track = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0)])
         effort = parts.quadratic([(idx("u"), c.s_accel, 1.0, 0.0)])
         curvature = parts.quadratic([(idx("pe"), ENGINE_CURVATURE, 1.0, 0.0)])
@@ -192,11 +194,13 @@ class EnergyObjectives:
 
     def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
-        """P_e + P_b >= both lines of the drivetrain map: its exact convex epigraph in P_w (constant
-        efficiencies); for a map, the tangents at the plan on each branch."""
-        slope_t, icpt_t, slope_r, icpt_r = lines
+        """P_e + P_b >= every line of the drivetrain map: its exact convex epigraph in P_w (constant
+        efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
+        nearest the plan (``Powertrain.plan_lines``)."""
+        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines
         wheel0, dp_du, dp_dv = wheel
-        for names, s, icpt in ((("a0", "au", "av"), slope_t, icpt_t), (("b0", "bu", "bv"), slope_r, icpt_r)):
+        for names, s, icpt in ((("a0", "au", "av"), slope_t, icpt_t), (("b0", "bu", "bv"), slope_r, icpt_r),
+                               (("k0", "ku", "kv"), slope_k, icpt_k)):  # fmt: skip
             values[names[0]] = s / 1000.0 * wheel0 + icpt
             values[names[1]] = s / 1000.0 * dp_du
             values[names[2]] = s / 1000.0 * dp_dv

@@ -26,7 +26,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table2D
+from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table2D, mirrored_grid
 
 TANGENT_STEP_KW = 0.05
 """Half step of the central differences that give a mapped motor's tangent slopes [kW]."""
@@ -93,6 +93,17 @@ class ConstantEfficiencyMotor:
                    speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
         """:meth:`lines` for the plan's wheel power [W] and motor speed: constant, whatever the plan."""
         return self.lines(driveline_efficiency, brake_share)
+
+    def power_breaks_kw(self, speed_radps: Any) -> np.ndarray:
+        """No kinks of P_el(P_m) but at 0: an empty (steps, 0) array."""
+        return np.zeros((np.size(speed_radps), 0))
+
+    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+        """``lines`` and a kink line (:func:`with_kink_line`): none here, the plan's branch tangent lowered."""
+        mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
+        return with_kink_line(lines, self.electric_kw, self.power_breaks_kw(speed_radps), driveline_efficiency,
+                              brake_share, mech, speed_radps)  # fmt: skip
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
@@ -184,6 +195,44 @@ class MappedMotor:
         """:meth:`lines` in numpy (the reference of the compiled path)."""
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech_bar_kw, speed_radps)
 
+    @property
+    def signed_torques_nm(self) -> np.ndarray:
+        """The map's torque grid lines over both signs (mirrored where the table starts at 0), 0 aside [N m]."""
+        t = np.asarray(mirrored_grid(self.efficiency).y if self.efficiency.y[0] >= 0 else self.efficiency.y)
+        return t[t != 0.0]
+
+    def power_breaks_kw(self, speed_radps: Any) -> np.ndarray:
+        """The mechanical powers where P_el(P_m) has a kink at each speed: the map's torque grid lines (both signs
+        for a mirrored map, torque 0 aside) times the speed [kW], one row per speed."""
+        w = np.maximum(np.asarray(speed_radps, dtype=float).reshape(-1), MIN_SPEED_RADPS)
+        return w[:, None] * self.signed_torques_nm[None, :] / 1000.0
+
+    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+        """``lines`` and the line across the map's kink nearest the plan (:func:`with_kink_line`), compiled
+        (``model.motor_kernels.kink_lines``; :meth:`plan_kink_lines_numpy` is its reference)."""
+        from pareto_shev.model import motor_kernels
+
+        t = self.efficiency
+        torques = self.__dict__.get("_torques")
+        if torques is None:
+            torques = np.ascontiguousarray(self.signed_torques_nm)
+            object.__setattr__(self, "_torques", torques)
+        mech = np.ascontiguousarray(plan_mech_kw(driveline_efficiency, brake_share,
+                                                 np.asarray(wheel_power_w, dtype=float)), dtype=float).reshape(-1)
+        w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float).reshape(-1), mech.shape))
+        st, it, sr, ir = (np.array(x, dtype=float).reshape(-1) for x in lines)
+        return motor_kernels.kink_lines(t._xa, t._ya, t._za, t.y[0] >= 0, torques, mech, w, st, it, sr, ir,  # type: ignore[attr-defined]
+                                        KINK_STEP_KW, TANGENT_STEP_KW, INACTIVE_MARGIN_KW, driveline_efficiency,
+                                        brake_share, MIN_SPEED_RADPS)  # fmt: skip
+
+    def plan_kink_lines_numpy(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                              speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+        """:meth:`plan_kink_lines` in numpy (:func:`with_kink_line`)."""
+        mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
+        return with_kink_line(lines, self.electric_kw, self.power_breaks_kw(speed_radps), driveline_efficiency,
+                              brake_share, mech, speed_radps)  # fmt: skip
+
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
         """(motoring, generating) branch expressions of P_el at the map's efficiency (read through ``tables``)."""
@@ -220,6 +269,57 @@ def tangent_lines(electric_kw: Any, driveline_efficiency: float, brake_share: fl
     return slope_t / eta_d, icpt_t, slope_r * brake_share * eta_d, icpt_r
 
 
+KINK_STEP_KW = 1e-3
+"""Step of the one-sided differences that give the slopes either side of a kink [kW]."""
+INACTIVE_MARGIN_KW = 1.0
+"""A step without a kink line gets its own branch's tangent lowered by this [kW]: a row the tangent's own row
+implies, never active, and scaled like the others (a far-away constant troubles an interior-point solver)."""
+
+
+def with_kink_line(lines: tuple[Any, Any, Any, Any], electric_kw: Any, breaks_kw: np.ndarray,
+                   driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
+                   speed_radps: Any) -> tuple[Any, Any, Any, Any, Any, Any]:  # fmt: skip
+    """``lines`` (the plan's tangents on each branch) and a line across the kink of P_el(P_m) nearest the plan on
+    its branch, all against wheel power: (traction slope, intercept, regeneration slope, intercept, kink slope,
+    kink intercept).
+
+    A map's P_el(P_m) has a kink at every grid line; where its slope rises across the kink nearest the plan's
+    mechanical power (a convex kink: an optimum may sit on it), the tangent of the cell across it, at the kink,
+    joins the plan's own tangent, so that their maximum sees the kink; where the plan is on the kink itself
+    (within the tangents' step ``TANGENT_STEP_KW``: exact there to second order) the plan's tangent becomes the
+    one from the cell below (more negative) and the kink line the one from above. A kink line is kept only
+    where it lies below P_el at the plan (the model stays exact there); elsewhere it is the plan's branch
+    tangent lowered by ``INACTIVE_MARGIN_KW``.
+    """
+    st, it, sr, ir = (np.array(x, dtype=float).reshape(-1) for x in lines)
+    m = np.asarray(mech_bar_kw, dtype=float).reshape(-1)
+    w = np.broadcast_to(np.asarray(speed_radps, dtype=float).reshape(-1), m.shape)
+    sk, ik = np.where(m >= 0, st, sr), np.where(m >= 0, it, ir) - INACTIVE_MARGIN_KW
+    if breaks_kw.shape[1] == 0:
+        return st, it, sr, ir, sk, ik
+    same_side = np.where(m[:, None] >= 0, breaks_kw > 0, breaks_kw < 0)
+    dist = np.where(same_side, np.abs(breaks_kw - m[:, None]), np.inf)
+    rows, j = np.arange(m.size), np.argmin(dist, axis=1)
+    b = breaks_kw[rows, j]
+    gaps = np.abs(breaks_kw - b[:, None])
+    width = np.min(np.where(gaps > 0, gaps, np.inf), axis=1)
+    h = np.minimum(KINK_STEP_KW, 0.25 * np.minimum(width, np.abs(b)))
+    e = electric_kw(np.concatenate([b - h, b, b + h, m]), np.tile(w, 4)).reshape(4, -1)
+    s_lo, s_hi = (e[1] - e[0]) / h, (e[2] - e[1]) / h
+    convex = np.isfinite(dist[rows, j]) & (s_hi > s_lo + 1e-9 * np.abs(s_lo) + 1e-12)
+    at_kink = convex & (np.abs(m - b) <= TANGENT_STEP_KW)
+    s = np.where(at_kink | (m < b), s_hi, s_lo)
+    keep = convex & (at_kink | (e[1] + s * (m - b) <= e[3] + 1e-9))
+    per_wheel = np.where(m >= 0, 1.0 / driveline_efficiency, brake_share * driveline_efficiency)
+    sk = np.where(keep, s * per_wheel, sk)
+    ik = np.where(keep, e[1] - s * b, ik)
+    motoring = at_kink & (m >= 0)  # on the kink: the plan's own tangent is the one from below
+    generating = at_kink & (m < 0)
+    st, it = np.where(motoring, s_lo * per_wheel, st), np.where(motoring, e[1] - s_lo * b, it)
+    sr, ir = np.where(generating, s_lo * per_wheel, sr), np.where(generating, e[1] - s_lo * b, ir)
+    return st, it, sr, ir, sk, ik
+
+
 def mechanical_by_bisection(electric_kw: Any, target_kw: float, speed_radps: float) -> float:
     """The P_m with ``electric_kw(P_m, w)`` = ``target_kw`` (bisection: P_el is increasing in P_m)."""
     if target_kw == 0:
@@ -249,5 +349,8 @@ class Motor(Protocol):
     def power_limit_kw(self, speed_radps: float) -> float: ...
     def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                    speed_radps: Any) -> tuple[Any, Any, Any, Any]: ...  # fmt: skip
+    def power_breaks_kw(self, speed_radps: Any) -> np.ndarray: ...
+    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]: ...  # fmt: skip
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]: ...  # fmt: skip

@@ -55,3 +55,54 @@ def lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, mech_b
         sr[k] = slope_r * share * eta_d
         ir[k] = e5 - slope_r * on_r
     return st, it, sr, ir
+
+
+@njit(cache=True)
+def kink_lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, torques: np.ndarray,
+               mech_bar: np.ndarray, speed: np.ndarray, st: np.ndarray, it: np.ndarray, sr: np.ndarray,
+               ir: np.ndarray, h_kink: float, h_tangent: float, margin: float, eta_d: float, share: float,
+               min_speed: float) -> tuple:  # fmt: skip
+    """``motor.with_kink_line`` for a map (``torques``: its signed grid torques, 0 aside, increasing), the same
+    steps per horizon point; ``st``, ``it``, ``sr``, ``ir`` are overwritten where the plan is on a kink."""
+    n, nb = mech_bar.size, torques.size
+    sk, ik = np.empty(n), np.empty(n)
+    for k in range(n):
+        m = mech_bar[k]
+        w = max(speed[k], min_speed)
+        per_wheel = 1.0 / eta_d if m >= 0 else share * eta_d
+        sk[k] = st[k] if m >= 0 else sr[k]
+        ik[k] = (it[k] if m >= 0 else ir[k]) - margin
+        best, j = np.inf, -1
+        for i in range(nb):
+            b = torques[i] * w / 1000.0
+            if (m >= 0 and b > 0) or (m < 0 and b < 0):
+                d = abs(b - m)
+                if d < best:
+                    best, j = d, i
+        if j < 0:
+            continue
+        b = torques[j] * w / 1000.0
+        width = abs(b)
+        if j > 0:
+            width = min(width, b - torques[j - 1] * w / 1000.0)
+        if j < nb - 1:
+            width = min(width, torques[j + 1] * w / 1000.0 - b)
+        h = min(h_kink, 0.25 * width)
+        e0 = _electric(xa, ya, za, mirrored, b - h, w, min_speed)
+        e1 = _electric(xa, ya, za, mirrored, b, w, min_speed)
+        e2 = _electric(xa, ya, za, mirrored, b + h, w, min_speed)
+        e3 = _electric(xa, ya, za, mirrored, m, w, min_speed)
+        s_lo, s_hi = (e1 - e0) / h, (e2 - e1) / h
+        if not s_hi > s_lo + 1e-9 * abs(s_lo) + 1e-12:
+            continue
+        at_kink = abs(m - b) <= h_tangent
+        s = s_hi if (at_kink or m < b) else s_lo
+        if not (at_kink or e1 + s * (m - b) <= e3 + 1e-9):
+            continue
+        sk[k] = s * per_wheel
+        ik[k] = e1 - s * b
+        if at_kink and m >= 0:
+            st[k], it[k] = s_lo * per_wheel, e1 - s_lo * b
+        elif at_kink:
+            sr[k], ir[k] = s_lo * per_wheel, e1 - s_lo * b
+    return st, it, sr, ir, sk, ik

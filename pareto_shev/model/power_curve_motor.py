@@ -24,8 +24,14 @@ import numpy as np
 
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.motor import MIN_SPEED_RADPS, mechanical_by_bisection, plan_mech_kw, tangent_lines
-from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D
+from pareto_shev.model.motor import (
+    MIN_SPEED_RADPS,
+    mechanical_by_bisection,
+    plan_mech_kw,
+    tangent_lines,
+    with_kink_line,
+)
+from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D, mirrored_line
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -89,6 +95,20 @@ class PowerCurveMotor:
         """The tangents of P_el at the plan's mechanical power on each branch, against wheel power [W]."""
         mech = plan_mech_kw(driveline_efficiency, brake_share, wheel_power_w)
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech, speed_radps)
+
+    def power_breaks_kw(self, speed_radps: Any) -> np.ndarray:
+        """The mechanical powers of the curve's grid points (both signs where mirrored, 0 aside) [kW], one row
+        per speed (the same at every speed)."""
+        x = np.asarray(mirrored_line(self.efficiency).x if self.mirrored else self.efficiency.x) * self.power_max_kw
+        x = x[x != 0.0]
+        return np.broadcast_to(x, (np.size(speed_radps), x.size)).copy()
+
+    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+        """``lines`` and the line across the curve's kink nearest the plan (``motor.with_kink_line``)."""
+        mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
+        return with_kink_line(lines, self.electric_kw, self.power_breaks_kw(speed_radps), driveline_efficiency,
+                              brake_share, mech, speed_radps)  # fmt: skip
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip

@@ -164,12 +164,15 @@ class Powertrain:
         """The motor's mechanical power when P_e + P_b = ``electric_kw`` (the auxiliary load served first) [kW]."""
         return self.motor.mechanical_kw(electric_kw - self.aux_load_kw, self.motor_speed_radps(speed_mps))
 
-    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> tuple[Any, Any, Any, Any]:
-        """The motor's lines of P_el against wheel power at the plan (``Motor.plan_lines``), their intercepts
-        raised by the auxiliary load: the controller's convex model of P_e + P_b."""
-        st, it, sr, ir = self.motor.plan_lines(self.driveline_efficiency, self.motor_brake_share, wheel_power_w,
-                                               speed_radps)  # fmt: skip
-        return st, it + self.aux_load_kw, sr, ir + self.aux_load_kw
+    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> tuple[Any, Any, Any, Any, Any, Any]:
+        """The motor's lines of P_el against wheel power at the plan (``Motor.plan_lines``) and the line across
+        the map's kink nearest the plan (``motor.with_kink_line``), their intercepts raised by the auxiliary
+        load: the controller's convex model of P_e + P_b."""
+        eta_d, share = self.driveline_efficiency, self.motor_brake_share
+        lines = self.motor.plan_lines(eta_d, share, wheel_power_w, speed_radps)
+        st, it, sr, ir, sk, ik = self.motor.plan_kink_lines(eta_d, share, wheel_power_w, speed_radps, lines)
+        aux = self.aux_load_kw
+        return st, it + aux, sr, ir + aux, sk, ik + aux
 
     @property
     def electric_max_kw(self) -> float:

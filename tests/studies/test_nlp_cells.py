@@ -108,7 +108,8 @@ def test_on_a_grid_line_the_cells_converge_where_ipopt_on_the_interpolants_stops
     cells = nlp.solve([plan])
     on_interpolants = nlp.problem.solve(nlp.par, [plan])
     assert cells.success and cells.status == "Solve_Succeeded" and cells.patterns > 1
-    assert cells.cost < on_interpolants.cost - 1e-3 * abs(cells.cost)  # the interpolants' IPOPT: far from it
+    # IPOPT on the interpolants, from the same start: no answer, or one far above
+    assert not on_interpolants.success or cells.cost < on_interpolants.cost - 1e-3 * abs(cells.cost)
     assert nlp.max_violation(cells.accel, cells.battery_kw) <= 1e-6
     grid = np.asarray(resolve_case(sc).powertrain.motor.efficiency.y)
     torques = motor_torques(sc, obs, cells.accel)
