@@ -95,8 +95,8 @@ class PaperObjectives:
                     margin_kw: float) -> None:  # fmt: skip
         """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
         where generating would exceed the battery's charge limit (the electric side then absorbs exactly that). An
-        equality has one line: the kink line (the last two of ``lines``) is not used."""
-        slope_t, icpt_t, slope_r, icpt_r = lines[:4]
+        equality has one line: the plan's tangents (the first of ``lines``), not the kink line."""
+        slope_t, icpt_t, slope_r, icpt_r = lines[0]
         wheel0, dp_du, dp_dv = wheel
         traction = power >= 0.0
         sigma = np.where(traction, slope_t, slope_r)
@@ -197,7 +197,7 @@ class EnergyObjectives:
         """P_e + P_b >= every line of the drivetrain map: its exact convex epigraph in P_w (constant
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
         nearest the plan (``Powertrain.plan_lines``)."""
-        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines
+        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines[1]
         wheel0, dp_du, dp_dv = wheel
         for names, s, icpt in ((("a0", "au", "av"), slope_t, icpt_t), (("b0", "bu", "bv"), slope_r, icpt_r),
                                (("k0", "ku", "kv"), slope_k, icpt_k)):  # fmt: skip

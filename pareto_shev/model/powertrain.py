@@ -164,15 +164,17 @@ class Powertrain:
         """The motor's mechanical power when P_e + P_b = ``electric_kw`` (the auxiliary load served first) [kW]."""
         return self.motor.mechanical_kw(electric_kw - self.aux_load_kw, self.motor_speed_radps(speed_mps))
 
-    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> tuple[Any, Any, Any, Any, Any, Any]:
-        """The motor's lines of P_el against wheel power at the plan (``Motor.plan_lines``) and the line across
-        the map's kink nearest the plan (``motor.with_kink_line``), their intercepts raised by the auxiliary
-        load: the controller's convex model of P_e + P_b."""
-        eta_d, share = self.driveline_efficiency, self.motor_brake_share
-        lines = self.motor.plan_lines(eta_d, share, wheel_power_w, speed_radps)
-        st, it, sr, ir, sk, ik = self.motor.plan_kink_lines(eta_d, share, wheel_power_w, speed_radps, lines)
-        aux = self.aux_load_kw
-        return st, it + aux, sr, ir + aux, sk, ik + aux
+    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+        """The motor's lines of P_el against wheel power at the plan, their intercepts raised by the auxiliary
+        load: the controller's convex model of P_e + P_b. A pair: the plan's tangents on each branch (traction
+        slope, intercept, regeneration slope, intercept: ``Motor.plan_lines``), and the same with the line
+        across the map's kink nearest the plan (``motor.with_kink_line``: six numbers per step, the plan's
+        tangent replaced by the one from below where the plan is on the kink)."""
+        eta_d, share, aux = self.driveline_efficiency, self.motor_brake_share, self.aux_load_kw
+        st, it, sr, ir = self.motor.plan_lines(eta_d, share, wheel_power_w, speed_radps)
+        kt, ki, kr, kri, sk, ik = self.motor.plan_kink_lines(eta_d, share, wheel_power_w, speed_radps,
+                                                             (st, it, sr, ir))  # fmt: skip
+        return (st, it + aux, sr, ir + aux), (kt, ki + aux, kr, kri + aux, sk, ik + aux)
 
     @property
     def electric_max_kw(self) -> float:
