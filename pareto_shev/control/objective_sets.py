@@ -91,12 +91,12 @@ class PaperObjectives:
         values["w2"] = weights.alpha2 + eps
         values["w3"] = weights.alpha3 + eps
 
-    def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
+    def line_values(self, values: dict, lines: Any, wheel: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
         """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
         where generating would exceed the battery's charge limit (the electric side then absorbs exactly that). An
-        equality has one line: the plan's tangents (the first of ``lines``), not the kink line."""
-        slope_t, icpt_t, slope_r, icpt_r = lines[0]
+        equality has one line: the plan's tangents (``lines.tangents``), not the kink line."""
+        slope_t, icpt_t, slope_r, icpt_r = lines.tangents
         wheel0, dp_du, dp_dv = wheel
         traction = power >= 0.0
         sigma = np.where(traction, slope_t, slope_r)
@@ -192,12 +192,12 @@ class EnergyObjectives:
         values["w3"] = weights.alpha3 + eps
         values["we"] = max(weights.alpha1, c.effort_weight_min) + eps
 
-    def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
+    def line_values(self, values: dict, lines: Any, wheel: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
         """P_e + P_b >= every line of the drivetrain map: its exact convex epigraph in P_w (constant
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
         nearest the plan (``Powertrain.plan_lines``)."""
-        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines[1]
+        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines.kinked
         wheel0, dp_du, dp_dv = wheel
         for names, s, icpt in ((("a0", "au", "av"), slope_t, icpt_t), (("b0", "bu", "bv"), slope_r, icpt_r),
                                (("k0", "ku", "kv"), slope_k, icpt_k)):  # fmt: skip
@@ -272,7 +272,7 @@ class ObjectiveSet(Protocol):
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]: ...
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None: ...
-    def line_values(self, values: dict, lines: tuple, wheel: tuple, power: np.ndarray, pb_min: float,
+    def line_values(self, values: dict, lines: Any, wheel: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None: ...  # fmt: skip
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None: ...  # fmt: skip

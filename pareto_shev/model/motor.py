@@ -101,9 +101,9 @@ class ConstantEfficiencyMotor:
     def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                         speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
         """``lines`` and a kink line (:func:`with_kink_line`): none here, the plan's branch tangent lowered."""
-        mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
-        return with_kink_line(lines, self.electric_kw, self.power_breaks_kw(speed_radps), driveline_efficiency,
-                              brake_share, mech, speed_radps)  # fmt: skip
+        st, it, sr, ir = lines
+        motoring = np.asarray(wheel_power_w) >= 0
+        return st, it, sr, ir, np.where(motoring, st, sr), np.where(motoring, it, ir) - INACTIVE_MARGIN_KW
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip

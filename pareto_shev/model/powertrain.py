@@ -164,22 +164,43 @@ class Powertrain:
         """The motor's mechanical power when P_e + P_b = ``electric_kw`` (the auxiliary load served first) [kW]."""
         return self.motor.mechanical_kw(electric_kw - self.aux_load_kw, self.motor_speed_radps(speed_mps))
 
-    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    def plan_lines(self, wheel_power_w: Any, speed_radps: Any) -> PlanLines:
         """The motor's lines of P_el against wheel power at the plan, their intercepts raised by the auxiliary
-        load: the controller's convex model of P_e + P_b. A pair: the plan's tangents on each branch (traction
-        slope, intercept, regeneration slope, intercept: ``Motor.plan_lines``), and the same with the line
-        across the map's kink nearest the plan (``motor.with_kink_line``: six numbers per step, the plan's
-        tangent replaced by the one from below where the plan is on the kink)."""
-        eta_d, share, aux = self.driveline_efficiency, self.motor_brake_share, self.aux_load_kw
-        st, it, sr, ir = self.motor.plan_lines(eta_d, share, wheel_power_w, speed_radps)
-        kt, ki, kr, kri, sk, ik = self.motor.plan_kink_lines(eta_d, share, wheel_power_w, speed_radps,
-                                                             (st, it, sr, ir))  # fmt: skip
-        return (st, it + aux, sr, ir + aux), (kt, ki + aux, kr, kri + aux, sk, ik + aux)
+        load: the controller's convex model of P_e + P_b (:class:`PlanLines`)."""
+        return PlanLines(self, np.asarray(wheel_power_w, dtype=float), speed_radps)
 
     @property
     def electric_max_kw(self) -> float:
         """Engine plus battery at the qp box's battery maximum [kW]."""
         return self.genset.power_max_kw + self.battery.qp_power_box_kw()[1]
+
+
+class PlanLines:
+    """The motor's lines at a plan, intercepts raised by the auxiliary load.
+
+    ``tangents``: the plan's tangents on each branch (traction slope, intercept, regeneration slope, intercept:
+    ``Motor.plan_lines``); ``kinked`` (computed when first asked: an objective set whose drivetrain is one
+    equality never pays for it): the same with the line across the map's kink nearest the plan
+    (``Motor.plan_kink_lines``: six numbers per step, the plan's tangent replaced by the one from below where the
+    plan is on the kink).
+    """
+
+    def __init__(self, powertrain: Powertrain, wheel_power_w: np.ndarray, speed_radps: Any) -> None:
+        self._pt, self._wheel, self._speed = powertrain, wheel_power_w, speed_radps
+        pt, aux = powertrain, powertrain.aux_load_kw
+        self._raw = pt.motor.plan_lines(pt.driveline_efficiency, pt.motor_brake_share, wheel_power_w, speed_radps)
+        st, it, sr, ir = self._raw
+        self.tangents = (st, it + aux, sr, ir + aux)
+        self._kinked: tuple[Any, ...] | None = None
+
+    @property
+    def kinked(self) -> tuple[Any, ...]:
+        if self._kinked is None:
+            pt, aux = self._pt, self._pt.aux_load_kw
+            kt, ki, kr, kri, sk, ik = pt.motor.plan_kink_lines(pt.driveline_efficiency, pt.motor_brake_share,
+                                                               self._wheel, self._speed, self._raw)  # fmt: skip
+            self._kinked = (kt, ki + aux, kr, kri + aux, sk, ik + aux)
+        return self._kinked
 
 
 def paper_powertrain(vehicle: Vehicle, engine: Engine, battery: Battery, power_balance: str = "physical") -> Powertrain:

@@ -75,12 +75,14 @@ def test_a_motor_without_kinks_gets_a_line_its_tangent_implies():
 @given(p=st.floats(-40.0, 60.0), w=st.floats(20.0, 800.0))
 def test_the_model_is_exact_at_the_plan_on_either_branch(p, w):
     """The maximum of the lines (as the energy set's QP bounds P_e + P_b) equals P_el at the plan's point: the kink
-    line never cuts it off (within 0.05 kW of a kink both lines pass through the kink: second order there)."""
+    line never cuts it off (within 0.05 kW of a kink both lines pass through the kink: exact to second order)."""
     if abs(p) > MOTOR.power_limit_kw(w) or abs(p) < 0.2:
         return
     st_, it, sr, ir, sk, ik = lines_at(MOTOR, p, w)
     model = max(st_ * p + it, sr * p + ir, sk * p + ik)
-    assert model == pytest.approx(MOTOR.electric_kw(p, w), rel=1e-6, abs=1e-5)
+    d = float(np.min(np.abs(MOTOR.power_breaks_kw(np.array([w]))[0] - p)))
+    second_order = 0.1 * d * d if d <= 0.05 else 0.0  # on a kink: both lines pass through the kink, not the plan
+    assert model == pytest.approx(MOTOR.electric_kw(p, w), rel=1e-6, abs=1e-9 + second_order)
 
 
 def test_the_compiled_kink_lines_equal_their_numpy_reference_to_the_last_bit():
