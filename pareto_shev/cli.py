@@ -370,7 +370,8 @@ def nlp_check(
         "--enumerate/--no-enumerate",
         help="Where the engine may switch off: cost every on/off sequence of the horizon at the same states.")] = True,
 ) -> None:
-    """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp])."""
+    """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp]); on maps one
+    pattern of map cells at a time, with a search across the cells' edges."""
     import numpy as np
 
     sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration, powertrain=powertrain)

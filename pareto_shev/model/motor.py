@@ -229,9 +229,7 @@ class MappedMotor:
     def plan_kink_lines_numpy(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                               speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
         """:meth:`plan_kink_lines` in numpy (:func:`with_kink_line`)."""
-        mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
-        return with_kink_line(lines, self.electric_kw, self.power_breaks_kw(speed_radps), driveline_efficiency,
-                              brake_share, mech, speed_radps)  # fmt: skip
+        return kink_lines_of(self, driveline_efficiency, brake_share, wheel_power_w, speed_radps, lines)
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
@@ -318,6 +316,15 @@ def with_kink_line(lines: tuple[Any, Any, Any, Any], electric_kw: Any, breaks_kw
     st, it = np.where(motoring, s_lo * per_wheel, st), np.where(motoring, e[1] - s_lo * b, it)
     sr, ir = np.where(generating, s_lo * per_wheel, sr), np.where(generating, e[1] - s_lo * b, ir)
     return st, it, sr, ir, sk, ik
+
+
+def kink_lines_of(motor: Any, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                  speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+    """:func:`with_kink_line` of a motor's own curve and kinks (``electric_kw``, ``power_breaks_kw``) at the plan's
+    wheel power [W] and motor speed."""
+    mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
+    return with_kink_line(lines, motor.electric_kw, motor.power_breaks_kw(speed_radps), driveline_efficiency,
+                          brake_share, mech, speed_radps)  # fmt: skip
 
 
 def mechanical_by_bisection(electric_kw: Any, target_kw: float, speed_radps: float) -> float:

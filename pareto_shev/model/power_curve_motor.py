@@ -26,10 +26,10 @@ from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.motor import (
     MIN_SPEED_RADPS,
+    kink_lines_of,
     mechanical_by_bisection,
     plan_mech_kw,
     tangent_lines,
-    with_kink_line,
 )
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D, mirrored_line
 
@@ -106,9 +106,7 @@ class PowerCurveMotor:
     def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                         speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
         """``lines`` and the line across the curve's kink nearest the plan (``motor.with_kink_line``)."""
-        mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
-        return with_kink_line(lines, self.electric_kw, self.power_breaks_kw(speed_radps), driveline_efficiency,
-                              brake_share, mech, speed_radps)  # fmt: skip
+        return kink_lines_of(self, driveline_efficiency, brake_share, wheel_power_w, speed_radps, lines)
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
