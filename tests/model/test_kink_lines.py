@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from pareto_shev.model.motor import INACTIVE_MARGIN_KW, ConstantEfficiencyMotor, with_kink_line
@@ -71,8 +71,9 @@ def test_a_motor_without_kinks_gets_a_line_its_tangent_implies():
         assert sk == s and ik == i - INACTIVE_MARGIN_KW
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=400, deadline=None)
 @given(p=st.floats(-40.0, 60.0), w=st.floats(20.0, 800.0))
+@example(p=0.5625, w=20.0)  # found by hypothesis: 28 N m at 20 rad/s, 0.0375 kW below the 30 N m kink
 def test_the_model_is_exact_at_the_plan_on_either_branch(p, w):
     """The maximum of the lines (as the energy set's QP bounds P_e + P_b) equals P_el at the plan's point: the kink
     line never cuts it off (within 0.05 kW of a kink both lines pass through the kink: exact to second order)."""
@@ -80,8 +81,12 @@ def test_the_model_is_exact_at_the_plan_on_either_branch(p, w):
         return
     st_, it, sr, ir, sk, ik = lines_at(MOTOR, p, w)
     model = max(st_ * p + it, sr * p + ir, sk * p + ik)
-    d = float(np.min(np.abs(MOTOR.power_breaks_kw(np.array([w]))[0] - p)))
-    second_order = 0.1 * d * d if d <= 0.05 else 0.0  # on a kink: both lines pass through the kink, not the plan
+    breaks = MOTOR.power_breaks_kw(np.array([w]))[0]
+    b = float(breaks[np.argmin(np.abs(breaks - p))])
+    second_order = 0.0
+    if abs(p - b) <= 0.05:  # on a kink: both lines pass through the kink, not the plan: the curve's own bend
+        e_b, e_mid, e_p = (MOTOR.electric_kw(x, w) for x in (b, 0.5 * (b + p), p))
+        second_order = 3.0 * abs(e_p - 2.0 * e_mid + e_b)  # 1.5 x e" (p - b)^2 / 2 (the bend on the plan side)
     assert model == pytest.approx(MOTOR.electric_kw(p, w), rel=1e-6, abs=1e-9 + second_order)
 
 
@@ -101,3 +106,4 @@ def test_the_compiled_kink_lines_equal_their_numpy_reference_to_the_last_bit():
         reference = MOTOR.plan_kink_lines_numpy(eta_d, share, wheel, speed, lines)
         for a, b in zip(compiled, reference):
             np.testing.assert_array_equal(a, b)
+
