@@ -92,7 +92,8 @@ class ExactHorizonProblem:
         cost, g, lbg, ubg, least_pe = self._horizon(ca, self.x_layout.split(x), self.par_layout.split(par))
         if self.tables is not None:  # every pattern's parameters after the solve's own
             self.read_rows = []
-            self.tables.fixed = [not any(ca.depends_on(e, x) for e in inputs) for inputs in self.tables.inputs]
+            # a read of measured values only (the SOC now) has one cell: the search never moves it
+            movable = [any(ca.depends_on(e, x) for e in inputs) for inputs in self.tables.inputs]
             for inputs in self.tables.inputs:
                 self.read_rows.append(list(range(len(g), len(g) + len(inputs))))
                 g += inputs
@@ -103,7 +104,6 @@ class ExactHorizonProblem:
                 extra.append(ca.reshape(self.selectors, -1, 1))
             par = ca.vertcat(par, *extra)
         self._cost_fn = ca.Function("cost", [x, par], [cost])
-        self.g_size = len(g)
         self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if decides else None
         self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
@@ -113,7 +113,6 @@ class ExactHorizonProblem:
         self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
         self.search = None
         if self.tables is not None:
-            movable = [not f for f in self.tables.fixed]  # a read of measured inputs only (the SOC now) stays put
             self.search = CellSearch(self._solver, self._g_fn, self.tables.reads, self.read_rows, self.branch_rows,
                                      movable,
                                      clipped=self.selectors is not None, coefficient_count=self.tables.size)
