@@ -138,14 +138,17 @@ class CellPattern:
         cells = list(self.cells)
         for i, read in enumerate(reads):
             if read.step == k and read.branch:
-                cells[i] = cell_of(read, values[i]) if read.branch == ("t" if branch == "t" else "r") else None
+                cells[i] = cell_of(read, values[i]) if reads_on(read, branch) else None
         return CellPattern(branches, tuple(cells))
 
     def with_cell(self, i: int, cell: tuple[int, ...]) -> CellPattern:
         return CellPattern(self.branches, self.cells[:i] + (cell,) + self.cells[i + 1 :])
 
-    def label(self) -> str:
-        return "".join(self.branches)
+
+def reads_on(read: TableRead, branch: str) -> bool:
+    """Whether a step on ``branch`` uses ``read`` (a read of no branch: always; a clipped step its generating
+    need)."""
+    return not read.branch or read.branch == ("t" if branch == "t" else "r")
 
 
 def cell_of(read: TableRead, value: np.ndarray) -> tuple[int, ...]:
@@ -286,8 +289,7 @@ class CellSearch:
             branches.append(b)
         cells = []
         for read, rows in zip(self.reads, self.read_rows):
-            active = not read.branch or read.branch == ("t" if branches[read.step] == "t" else "r")
-            cells.append(cell_of(read, g[rows]) if active else None)
+            cells.append(cell_of(read, g[rows]) if reads_on(read, branches[read.step]) else None)
         return CellPattern(tuple(branches), tuple(cells))
 
     def neighbours(self, at: PatternSolve) -> list[CellPattern]:
