@@ -140,6 +140,9 @@ class MappedMotor:
             for j, e in enumerate(row):
                 if not (math.isfinite(e) and 0 < e <= 1):
                     raise ConfigError(f"motor.efficiency: row {i + 1}, column {j + 1}: {e!r} is outside (0, 1]")
+        t = self.efficiency
+        torques = np.asarray(mirrored_grid(t).y if t.y[0] >= 0 else t.y, dtype=float)
+        object.__setattr__(self, "_torques", np.ascontiguousarray(torques[torques != 0.0]))  # not a field
 
     def eta(self, speed_radps: Any, torque_nm: Any) -> Any:
         t = self.efficiency
@@ -198,8 +201,7 @@ class MappedMotor:
     @property
     def signed_torques_nm(self) -> np.ndarray:
         """The map's torque grid lines over both signs (mirrored where the table starts at 0), 0 aside [N m]."""
-        t = np.asarray(mirrored_grid(self.efficiency).y if self.efficiency.y[0] >= 0 else self.efficiency.y)
-        return t[t != 0.0]
+        return self._torques  # type: ignore[attr-defined]
 
     def power_breaks_kw(self, speed_radps: Any) -> np.ndarray:
         """The mechanical powers where P_el(P_m) has a kink at each speed: the map's torque grid lines (both signs
@@ -213,11 +215,7 @@ class MappedMotor:
         (``model.motor_kernels.kink_lines``; :meth:`plan_kink_lines_numpy` is its reference)."""
         from pareto_shev.model import motor_kernels
 
-        t = self.efficiency
-        torques = self.__dict__.get("_torques")
-        if torques is None:
-            torques = np.ascontiguousarray(self.signed_torques_nm)
-            object.__setattr__(self, "_torques", torques)
+        t, torques = self.efficiency, self.signed_torques_nm
         mech = np.ascontiguousarray(plan_mech_kw(driveline_efficiency, brake_share,
                                                  np.asarray(wheel_power_w, dtype=float)), dtype=float).reshape(-1)
         w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float).reshape(-1), mech.shape))
