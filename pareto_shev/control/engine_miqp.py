@@ -14,8 +14,11 @@ The condensed horizon QP (``control.condensed_qp``) over the free decisions z ga
 
 DAQP needs a positive definite Hessian (without it, it stops with exit flag 4): the binaries and starts get
 eps x^2 / 2 with -eps x / 2 in their linear cost, zero at 0 and at 1, so the cost at every integer point is the
-problem's own; a start's eps no larger than its cost keeps s at its bound. The answer is checked against every
-on/off sequence (``control.engine_patterns``) in tests. :class:`MiqpEnginePlanner` solves it for the controller,
+problem's own; a start's eps no larger than its cost keeps s at its bound. A known sequence (the previous solve's,
+shifted by a step) is solved first with its binaries fixed, and its cost, a little raised, bounds the branch and
+bound (DAQP's ``fval_bound``): nodes that cannot beat it are pruned (on whole WLTC 3b 20 nodes a solve instead of
+33, the same sequences); where nothing beats it, it is the answer. The answer is checked against every on/off
+sequence (``control.engine_patterns``) in tests. :class:`MiqpEnginePlanner` solves it for the controller,
 then the controller's own QP at the sequence found for the moves.
 """
 
@@ -43,6 +46,11 @@ BINARY_CURVATURE = 1e-2
 """eps of the binaries' eps e^2 / 2 (the continuous part is Jacobi-scaled to a unit diagonal). Exact at 0 and 1
 whatever its size; measured on UDDS states, 1e-2 solves in about 0.7 of the time 1e-6 takes (fewer refactorings),
 1 needs five times the nodes (a looser relaxation)."""
+
+INCUMBENT_MARGIN = 1e-9
+"""The known sequence's cost raised by this times max(1, |cost|) bounds the branch and bound: a sequence that ties
+with it is still found, and one the leaf solves cost a few digits differently is not cut off."""
+DAQP_INFEASIBLE = -1
 
 
 @dataclass(frozen=True)
@@ -95,6 +103,8 @@ class MiqpEngineSolver:
         self.last_pattern: np.ndarray | None = None
         self.last_nodes = 0
         """Branch-and-bound nodes of the last solve."""
+        self.last_was_incumbent = False
+        """Whether the last solve's answer is its incumbent (the branch and bound found nothing better)."""
 
     def _engine_rows(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
         """The general rows of the condensed QP that hold P_e,k <= pe_hi_k, k = 0..N-1, and their orientation sigma:
@@ -241,25 +251,56 @@ class MiqpEngineSolver:
         return (A, np.concatenate([row_lo, np.full(n, -DAQP_INF), rows_lo, -c[below]]),
                 np.concatenate([row_hi, -c, rows_hi, np.full(below.size, DAQP_INF)]))  # fmt: skip
 
-    def solve(self, values: dict, terms: EngineTerms) -> SolveResult:
+    def _load(self, data: tuple, bound: float = DAQP_INF, same_matrices: bool = False) -> int:
+        """``data`` into the workspace (set up again only when its shape changes), with ``bound`` on the cost;
+        ``same_matrices``: H, f and A are those loaded last (only the bounds and sense flags are sent)."""
+        shape = data[2].shape
+        if self._model is not None and shape == self._shape:  # the workspace reused; the sense flags start afresh
+            self._model.settings = {**DAQP_SETTINGS, "fval_bound": bound}
+            if same_matrices:
+                return self._model.update(None, None, None, *data[3:])
+            return self._model.update(*data)
+        self._model, self._shape = daqp.Model(), shape
+        self._model.settings = {**DAQP_SETTINGS, "fval_bound": bound}
+        return self._model.setup(*data)[0]
+
+    def _incumbent_bound(self, data: tuple, incumbent: np.ndarray) -> tuple[float, np.ndarray | None]:
+        """The MIQP's cost at ``incumbent`` (its binaries fixed, within the bounds the engine's age sets), raised by
+        :data:`INCUMBENT_MARGIN`, and the solution there; (DAQP_INF, None) where that sequence is infeasible."""
+        H, f, A, bupper, blower, sense = data
+        n_f, n = self.dense._n_f, self.n
+        e = slice(n_f, n_f + n)
+        fixed_upper, fixed_lower = bupper.copy(), blower.copy()
+        fixed_upper[e] = np.minimum(bupper[e], incumbent)
+        fixed_lower[e] = np.maximum(blower[e], incumbent)
+        if self._load((H, f, A, fixed_upper, fixed_lower, np.zeros_like(sense))) < 0:
+            self._model = None
+            return DAQP_INF, None
+        y, cost, exitflag, _ = self._model.solve()
+        if exitflag != 1:
+            return DAQP_INF, None
+        return cost + INCUMBENT_MARGIN * max(1.0, abs(cost)), y
+
+    def solve(self, values: dict, terms: EngineTerms, incumbent: np.ndarray | None = None) -> SolveResult:
         """The MIQP at ``values`` (``pe_hi`` ignored: the binaries bound the engine power) and ``terms``; the
-        sequence found in :attr:`last_pattern`."""
+        sequence found in :attr:`last_pattern`. ``incumbent``: a sequence to bound the search with (module
+        docstring); it does not change the answer."""
         assembled = self._assemble(values, terms)
         if assembled is None:
             return SolveResult(False, "miqp_semidefinite", None)
         data, d, T_d, t_d = assembled
-        shape = data[2].shape
-        if self._model is not None and shape == self._shape:  # the workspace reused; the sense flags start afresh
-            flag = self._model.update(*data)
-        else:
-            self._model, self._shape = daqp.Model(), shape
-            self._model.settings = DAQP_SETTINGS
-            flag, _ = self._model.setup(*data)
+        bound, known = DAQP_INF, None
+        if incumbent is not None:
+            bound, known = self._incumbent_bound(data, incumbent)
+        flag = self._load(data, bound, same_matrices=known is not None)
         if flag < 0:
             self._model = None
             return SolveResult(False, f"daqp_setup_{flag}", None)
         y, _, exitflag, info = self._model.solve()
         self.last_nodes = int(info.get("nodes", 0))
+        self.last_was_incumbent = exitflag == DAQP_INFEASIBLE and known is not None
+        if self.last_was_incumbent:  # nothing beats the known sequence: it is the optimum
+            y, exitflag = known, 1
         if exitflag != 1:
             self._model = None
             return SolveResult(False, f"daqp_miqp_exitflag_{exitflag}", None)
@@ -289,6 +330,19 @@ class MiqpEnginePlanner:
         self._miqp: MiqpEngineSolver | None = None
         self.fallbacks = 0
         """Solves where the MIQP failed and the DP's sequence was solved instead."""
+        self._solved: tuple[int, np.ndarray] | None = None  # (step, sequence) of the last solve
+
+    def incumbent(self, t: int) -> np.ndarray | None:
+        """A known sequence for the solve at step ``t``: the last solve's, as it was (another SQP iteration of the
+        same step) or shifted by one step (the step after); None otherwise."""
+        if self._solved is None:
+            return None
+        step, pattern = self._solved
+        if step == t:
+            return pattern
+        if step == t - 1:
+            return np.concatenate((pattern[1:], pattern[-1:]))
+        return None
 
     @property
     def miqp(self) -> MiqpEngineSolver:
@@ -332,8 +386,9 @@ class MiqpEnginePlanner:
         for a check to cost sequences on)."""
         terms = self.terms(values, obs, bar)
         pmax = self.pt.genset.power_max_kw
-        result = self.miqp.solve(values, terms)
+        result = self.miqp.solve(values, terms, self.incumbent(obs.t))
         if result.ok:
+            self._solved = (obs.t, self.miqp.last_pattern)
             values["pe_hi"] = pmax * self.miqp.last_pattern
             values["engine_terminal"] = terms.terminal
             if terms.power_min_kw > 0:  # the QP has no least engine power while on: the MIQP's own moves keep it
@@ -342,6 +397,7 @@ class MiqpEnginePlanner:
             return polished if polished.ok else result
         self.fallbacks += 1
         self.planned.apply(values, obs, self.n, pmax)
+        self._solved = (obs.t, (np.asarray(values["pe_hi"]) > 0).astype(float))
         values["engine_terminal"] = 0.0
         planned = solver.solve(values)
         if not planned.ok:

@@ -134,8 +134,10 @@ def test_a_failed_miqp_falls_back_to_the_dps_sequence_and_the_step_says_so(tmp_p
     from pareto_shev.control import engine_miqp
     from pareto_shev.control.solvers import SolveResult
 
-    monkeypatch.setattr(engine_miqp.MiqpEngineSolver, "solve",
-                        lambda self, values, terms: SolveResult(False, "daqp_miqp_exitflag_-7", None))  # fmt: skip
+    def failed(self, values, terms, incumbent=None):
+        return SolveResult(False, "daqp_miqp_exitflag_-7", None)
+
+    monkeypatch.setattr(engine_miqp.MiqpEngineSolver, "solve", failed)
     case = _case(tmp_path, horizon=4, duration_s=30.0)
     ctrl = MompcController(case)
     result = run(case, controller=ctrl, energy_kpi=False)
@@ -166,3 +168,46 @@ def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
 
     run(ctrl.case, controller=ctrl, on_step=grab, energy_kpi=False)
     assert len(running) >= 10 and min(running) >= 25.0 - 1e-6
+
+
+def test_a_known_sequence_bounds_the_search_without_changing_its_answer(tmp_path, monkeypatch):
+    # every sequence the engine may take, handed to the solver as its incumbent, at states of a closed loop: the
+    # answer costs what the unbounded search's does (to the margin), also where the incumbent is the optimum itself
+    from pareto_shev.control import engine_miqp
+
+    case = _case(tmp_path, horizon=5, duration_s=90.0)
+    ctrl = MompcController(case)
+    recorded = []
+    original = engine_miqp.MiqpEngineSolver.solve
+
+    def record(self, values, terms, incumbent=None):
+        if len(recorded) < 40:
+            recorded.append(({k: np.array(v, copy=True) for k, v in values.items()}, terms))
+        return original(self, values, terms, incumbent)
+
+    monkeypatch.setattr(engine_miqp.MiqpEngineSolver, "solve", record)
+    run(case, controller=ctrl, energy_kpi=False)
+    monkeypatch.setattr(engine_miqp.MiqpEngineSolver, "solve", original)
+    solver = ctrl.planner.miqp
+    rule = case.powertrain.engine
+    bounded_answers = 0
+    for values, terms in recorded[::4]:
+        assert solver.solve(values, terms).ok
+        best = solver.last_pattern.copy()
+        data = solver._assemble(values, terms)[0]
+        best_cost = solver._incumbent_bound(data, best)[0]
+        for pattern in allowed_patterns(rule, 1.0, 5, terms.was_on, terms.steps_in_state):
+            known = np.array(pattern, dtype=float)
+            result = solver.solve(values, terms, known)
+            assert result.ok
+            found = solver.last_pattern.copy()
+            assert solver._incumbent_bound(data, found)[0] <= best_cost + 1e-9 * max(1.0, abs(best_cost))
+            if np.array_equal(known, best):
+                assert np.array_equal(found, best)
+        # a bound the leaves cannot reach (the margin below the incumbent's cost): nothing beats it, it is returned
+        monkeypatch.setattr(engine_miqp, "INCUMBENT_MARGIN", -1e-6)
+        assert solver.solve(values, terms, best).ok and solver.last_was_incumbent
+        assert np.array_equal(solver.last_pattern, best)
+        monkeypatch.setattr(engine_miqp, "INCUMBENT_MARGIN", 1e-9)
+        bounded_answers += 1
+    assert bounded_answers >= 5
