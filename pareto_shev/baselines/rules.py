@@ -53,10 +53,11 @@ def ecms_battery_power_kw(subject: Scenario | Case, s: float, demand: float, soc
     """Instantaneous ECMS split: minimise fuel(P_e) + s m V_oc I_b(P_b) / 1000 with P_e + P_b = demand, m the
     genset's marginal fuel at its most efficient power (alpha for a linear map).
 
-    The battery's chemical power V_oc I_b(P_b) is convex. For a linear fuel map the optimum is where its
-    slope V_oc / sqrt(V_oc^2 - 4000 R_b P_b) equals 1 / s: P_b* = V_oc^2 (1 - s^2) / (4000 R_b) (kW), clipped
-    to the engine and battery limits; for a convex fuel curve it is found by golden section on P_b. s < 1
-    values battery energy below engine energy (discharge), s > 1 above it (charge from the engine).
+    The battery's chemical power V_oc I_b(P_b) is convex, and so is the fuel curve: the optimum within the engine
+    and battery limits is found by golden section on P_b, for every genset alike (for a linear map it is the
+    closed form P_b* = V_oc^2 (1 - s^2) / (4000 R_b) kW, clipped, where the chemical power's slope
+    V_oc / sqrt(V_oc^2 - 4000 R_b P_b) equals 1 / s: a test). s < 1 values battery energy below engine energy
+    (discharge), s > 1 above it (charge from the engine).
     """
     case = resolve_case(subject)
     pt = case.powertrain
@@ -65,10 +66,8 @@ def ecms_battery_power_kw(subject: Scenario | Case, s: float, demand: float, soc
     if demand <= 0:  # braking: regenerate as much as the battery takes; the engine idles
         return max(demand, lo)
     left, right = max(demand - genset.power_max_kw, lo), min(hi, demand)
-    if genset.affine() is not None:
-        v, r = float(b.ocv_v(soc)), float(b.resistance_ohm(soc, 1.0))
-        pb_star = v * v * (1.0 - s * s) / (4000.0 * r)
-        return min(max(pb_star, left), right)
+    if left >= right:  # the demand beyond both sources: the battery at its limit, never a command beyond it
+        return right
     m = marginal_fuel_g_per_kj(pt)
     v = float(b.ocv_v(soc))
 

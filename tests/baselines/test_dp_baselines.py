@@ -133,3 +133,22 @@ def test_baselines_command_and_report_section(tmp_path):
     assert base.fuel_g.notna().all()
     page = build_report(tmp_path, tmp_path / "rep").read_text()
     assert 'id="baselines"' in page and "baselines_0.png" in page
+
+
+@pytest.mark.parametrize(("s", "demand", "soc"), [(0.9, 12.0, 0.6), (1.2, 20.0, 0.5), (0.97, 5.0, 0.45),
+                                                  (0.5, 30.0, 0.6), (1.8, 8.0, 0.55), (1.0, 0.0, 0.5)])  # fmt: skip
+def test_the_ecms_split_on_a_linear_map_is_the_closed_form(s, demand, soc):
+    # the paper's genset is affine in P_e: the optimum of alpha (D - P_b) + s alpha V_oc I_b(P_b) is where
+    # V_oc / sqrt(V_oc^2 - 4000 R P_b) = 1 / s, clipped to the limits; the library finds it by golden section
+    from pareto_shev.baselines.rules import ecms_battery_power_kw
+
+    sc = default_scenario()
+    pt = powertrain_of(sc)
+    b = pt.battery
+    assert pt.genset.affine() is not None
+    v, r = float(b.ocv_v(soc)), float(b.resistance_ohm(soc, 1.0))
+    assert float(b.resistance_ohm(soc, -1.0)) == r  # one resistance both ways: the closed form holds charging too
+    lo, hi = b.power_bounds_kw(soc, sc.controller.dt_s)
+    left, right = max(demand - pt.genset.power_max_kw, lo), min(hi, demand)
+    closed = min(max(v * v * (1.0 - s * s) / (4000.0 * r), left), right)
+    assert ecms_battery_power_kw(sc, s, demand, soc) == pytest.approx(closed, abs=1e-6)
