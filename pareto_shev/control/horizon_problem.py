@@ -9,7 +9,10 @@ An objective set may add decisions after these six blocks (the energy set's floo
 Everything that changes from step to step is a Parameter: the measured state (as errors), the
 reference window, the linearisation along the previous plan of the wheel power, of the drivetrain
 map (``a*`` and ``b*``: its motoring and generating lines in the wheel power), of the battery current
-(``i0``, ``i1``: at the plan's battery power and predicted SOC) and, for a genset that is not affine,
+(``i0``, ``i1``, ``is``: at the plan's battery power and predicted SOC, I_b = i0 + i1 P_b + is SOC_k with SOC_k
+the SOC at the step's start, so that the predicted SOC feeds back on the current as the OCV(SOC) table makes it;
+``is`` is 0 at k = 0, where SOC_k is measured, and for a battery whose OCV and resistance are constants) and,
+for a genset that is not affine,
 of its fuel curve (``fl``, ``fq``: the objective set's fuel term to second order at the plan's engine
 power, the weight folded in); and the weights. Terms at k = 0 are constants and are left out.
 
@@ -39,7 +42,7 @@ if TYPE_CHECKING:
 
 COMMON_PARAMS = (
     "ev0", "es0", "soc0", "dvd", "vd_next",
-    "a0", "au", "av", "f0", "fu", "fv", "i0", "i1",
+    "a0", "au", "av", "f0", "fu", "fv", "i0", "i1", "is",
     "w1", "w2", "w3",
 )  # fmt: skip
 COMMON_SCALARS = ("ev0", "es0", "soc0", "w1", "w2", "w3")
@@ -152,7 +155,8 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     constraints = [
         ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
         es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
-        soc == shift @ soc + p["soc0"] * e0 - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb)),
+        soc == shift @ soc + p["soc0"] * e0 - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb)
+                                                          + cp.multiply(p["is"], shift @ soc)),
         ev >= -p["vd_next"],
         ev <= pt.speed_limit_mps - p["vd_next"],
         force <= pt.qp_force_max_n / 1000.0,

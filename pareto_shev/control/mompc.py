@@ -145,8 +145,11 @@ class MompcController:
         pb_bar = np.clip(bar["pb"], self.pb_min, self.pb_max)
         soc_bar = bar["soc"]
         current, i1, curvature = pt.battery.current_terms(pb_bar, soc_bar)
+        # the current's SOC slope acts from k = 1 on (the SOC at k = 0 is measured: soc_bar[0] is it)
+        slope = pt.battery.current_soc_slope(pb_bar, soc_bar) * (np.arange(self.n) > 0)
         vals["i1"] = i1
-        vals["i0"] = current - i1 * pb_bar
+        vals["is"] = slope
+        vals["i0"] = current - i1 * pb_bar - slope * soc_bar
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
         self.objectives.set_terms(vals, self.scenario, pt, obs.soc, pb_bar, curvature, pe_bar)
 

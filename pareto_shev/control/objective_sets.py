@@ -36,12 +36,6 @@ from pareto_shev.control.charge_price import charge_price_g_per_soc
 from pareto_shev.control.problem_parts import ProblemParts
 from pareto_shev.errors import ConfigError
 
-ENGINE_CURVATURE = 1e-5
-"""[g/kW^2] added to the energy set's fuel per step: a linear fuel map leaves the engine power without curvature,
-which an active-set QP cannot factor, and the split between engine and battery so flat that two exact solvers
-disagree by 0.4 kW on US06 (1e-6 was measured too small for that); at 20 kW it adds 4e-3 g to a step's 1.2 g.
-The exact problem (``control.exact_problem``) has no such term; the measured gaps against it stay below 1e-4."""
-
 
 class PaperObjectives:
     """The paper's P2 (see module docstring)."""
@@ -143,7 +137,7 @@ class EnergyObjectives:
     weight_kpis = ("J_m", "J_f", "J_b")
     """As the paper set's: its own terms (fuel mass with charge at its price, the one-sided floor) have no run KPI
     of their own that a corner run spans; kept so that a corner-normalised sweep's numbers stay as they were."""
-    params = ("we", "ql", "wq", "b0", "bu", "bv", "k0", "ku", "kv")
+    params = ("we", "ql", "wq", "qs", "b0", "bu", "bv", "k0", "ku", "kv")
     scalar_params = ("we",)
     weight_params = ("we", "wq")  # the effort weight and the charge's curvature: in the cost's quadratic part
     extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
@@ -164,10 +158,11 @@ class EnergyObjectives:
                  b["pe"] + b["pb"] >= regen_line, b["pe"] + b["pb"] >= kink_line]  # fmt: skip
         track = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0)])
         effort = parts.quadratic([(idx("u"), c.s_accel, 1.0, 0.0)])
-        curvature = parts.quadratic([(idx("pe"), ENGINE_CURVATURE, 1.0, 0.0)])
-        # fuel mass dt fuel(P_e) as the genset's convex model gives it (the idle fuel is a constant)
-        fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p["w2"], c.dt_s, plus=curvature)
-        charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb")
+        # fuel mass dt fuel(P_e) as the genset's convex model gives it (the idle fuel is a constant), with the least
+        # curvature an active-set QP needs (``model.fuel_models.ENGINE_CURVATURE``)
+        fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p["w2"], c.dt_s)
+        soc_at_k = np.eye(n, k=-1) @ b["soc"]  # the SOC at each step's start (k = 0: measured, a constant)
+        charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb") + p["qs"] @ soc_at_k
         floor = parts.quadratic([(idx("floor_slack"), c.soc_floor_weight, 1.0, 0.0)])
         objective = p["w1"] * track + p["we"] * effort + fuel_term + charge + p["w3"] * floor
         return objective, extra
@@ -207,13 +202,15 @@ class EnergyObjectives:
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
-        """The charge at its price (I_b to second order at the plan's battery power and SOC) and, for a genset that
+        """The charge at its price (I_b to second order in P_b at the plan, to first order in the SOC at each step's
+        start: ``qs``) and, for a genset that
         is not affine, dt fuel(P_e) to second order at the plan's engine power; w2 folded into both."""
         c, b = scenario.controller, pt.battery
         scale = values["w2"] * charge_price_g_per_soc(c, soc) * c.dt_s / b.capacity_c
         i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
         values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
         values["wq"] = scale * curvature
+        values["qs"] = scale * values["is"]  # the current's SOC slope (0 for a battery of constant OCV)
         pt.genset.convex_fuel().set_mass(values, values["w2"], c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:

@@ -24,6 +24,9 @@ from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D
 
+SOC_STEP = 1e-6
+"""The half step of a tabulated battery's dI_b / dSOC by central differences [unit SOC]."""
+
 
 @dataclass(frozen=True, kw_only=True)
 class ConstantBattery:
@@ -104,6 +107,10 @@ class ConstantBattery:
         """(current, its derivative, half its second derivative) at each P_b (the three methods, to the bit)."""
         return (self.current_a(power_kw), self.current_derivative_a_per_kw(power_kw),
                 self.current_curvature_a_per_kw2(power_kw))  # fmt: skip
+
+    def current_soc_slope(self, power_kw: np.ndarray, soc: Any = None) -> np.ndarray:
+        """dI_b / dSOC at each P_b [A per unit SOC]: 0, the OCV and resistance being constants."""
+        return np.zeros(np.shape(power_kw))
 
     def power_at_current_kw(self, current_a: Any, soc: Any = None) -> Any:
         """P_b = V_oc I - R_b I^2 [kW]."""
@@ -241,6 +248,13 @@ class TabulatedBattery:
         v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
         return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
 
+    def current_soc_slope(self, power_kw: np.ndarray, soc: np.ndarray) -> np.ndarray:
+        """dI_b / dSOC at each (P_b, SOC) [A per unit SOC], by central differences over +-:data:`SOC_STEP` (the
+        tables are linear in SOC between grid points; on a grid point the mean of its two cells' slopes)."""
+        p = np.asarray(power_kw, dtype=float)
+        soc = np.asarray(soc, dtype=float)
+        return (self.current_terms(p, soc + SOC_STEP)[0] - self.current_terms(p, soc - SOC_STEP)[0]) / (2 * SOC_STEP)
+
     def current_terms(self, power_kw: np.ndarray, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(current, its derivative, half its second derivative) at each (P_b, SOC): the three methods' values,
         the OCV and resistance looked up once (the controller's linearisation, every solve)."""
@@ -325,6 +339,9 @@ class BatteryModel(Protocol):
     def resistance_ohm(self, soc: Any, power_kw: Any) -> Any: ...
     def current_a(self, power_kw: Any, soc: Any) -> Any: ...
     def current_terms(self, power_kw: np.ndarray, soc: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def current_soc_slope(self, power_kw: np.ndarray, soc: Any) -> np.ndarray:
+        """dI_b / dSOC at each (P_b, SOC) [A per unit SOC] (the controller's SOC dynamics to first order in SOC)."""
+        ...
     def power_bounds_kw(self, soc: float, dt_s: float) -> tuple[float, float]: ...
     def power_bounds_kw_vec(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]: ...
     def qp_power_box_kw(self) -> tuple[float, float]: ...

@@ -20,6 +20,16 @@ from typing import Any, Protocol
 
 import numpy as np
 
+ENGINE_CURVATURE = 1e-5
+"""[g/kW^2] The least curvature of the fuel mass term per step (times its weight): a linear fuel map leaves the
+engine power without curvature, which an active-set QP cannot factor, and the split between engine and battery so
+flat that two exact solvers disagree by 0.4 kW on US06 (1e-6 was measured too small for that); at 20 kW it adds
+4e-3 g to a step's 1.2 g. :class:`AffineFuel` adds it as weight * ENGINE_CURVATURE P_e^2; :class:`LocalQuadraticFuel`
+raises its own second-order term to it only where the curve is flatter, around the plan (its slope there kept), so
+a curved genset's model is its exact second-order one: added on top, on ``ddp_shev``'s genset (curvature 1.06e-3
+g/kW^2 a step) it moved the split by about 0.1 kW from the exact optimum's. The exact problem
+(``control.exact_problem``) has no such term."""
+
 
 class FuelModel(Protocol):
     """The convex model of a genset's fuel in the horizon QP (see module docstring)."""
@@ -32,8 +42,9 @@ class FuelModel(Protocol):
     """(SOC points, engine-power points) of a DP that resolves this fuel model to 0.05 % (the energy KPI's grid,
     ``simulation.energy_value``), as measured against a 2001 x 61 DP on whole UDDS, US06 and WLTC 3b runs."""
 
-    def mass_term(self, parts: Any, weight: Any, dt_s: float, plus: Any = 0) -> Any:
-        """weight (sum_k dt fuel(P_e,k) + plus), up to a constant."""
+    def mass_term(self, parts: Any, weight: Any, dt_s: float) -> Any:
+        """weight sum_k dt fuel(P_e,k), up to a constant, with at least weight * :data:`ENGINE_CURVATURE` of
+        curvature in each P_e,k."""
         ...
 
     def mass_squared_term(self, parts: Any, weight: Any, r_per_g2: float, dt_s: float) -> Any:
@@ -73,10 +84,11 @@ class AffineFuel:
     """Within 0.044 % of the fine DP (the earlier 1001 x 31 was 0.12 % off on US06 with the energy set, 1001 x 61
     0.066 %, 2001 x 31 0.13 %: the engine grid matters where the battery limits bind; 501 x 61 0.44 %)."""
 
-    def mass_term(self, parts: Any, weight: Any, dt_s: float, plus: Any = 0) -> Any:
+    def mass_term(self, parts: Any, weight: Any, dt_s: float) -> Any:
         import cvxpy as cp
 
-        return weight * (dt_s * self.alpha_gps_per_kw * cp.sum(parts.blocks["pe"]) + plus)
+        curvature = parts.quadratic([(parts.index("pe"), ENGINE_CURVATURE, 1.0, 0.0)])  # at P_e = 0: no parameter
+        return weight * (dt_s * self.alpha_gps_per_kw * cp.sum(parts.blocks["pe"]) + curvature)
 
     def mass_squared_term(self, parts: Any, weight: Any, r_per_g2: float, dt_s: float) -> Any:
         a, b = dt_s * self.alpha_gps_per_kw, dt_s * self.beta_gps
@@ -109,18 +121,20 @@ class LocalQuadraticFuel:
     0.007 %, 1001 x 41 0.049 %, 1001 x 31 0.18 %); against 4001 x 481 on whole UDDS (energy set) 1001 x 61 gave
     dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
 
-    def mass_term(self, parts: Any, weight: Any, dt_s: float, plus: Any = 0) -> Any:
+    def mass_term(self, parts: Any, weight: Any, dt_s: float) -> Any:
         p = parts.p
-        return p["fl"] @ parts.blocks["pe"] + parts.per_step_square(p["fq"], "pe") + weight * plus
+        return p["fl"] @ parts.blocks["pe"] + parts.per_step_square(p["fq"], "pe")
 
     def mass_squared_term(self, parts: Any, weight: Any, r_per_g2: float, dt_s: float) -> Any:
         p = parts.p
         return p["fl"] @ parts.blocks["pe"] + parts.per_step_square(p["fq"], "pe")
 
     def set_mass(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> None:
+        """Second order at the plan, the curvature at least :data:`ENGINE_CURVATURE` (the slope at the plan kept)."""
         d1, d2 = self.genset.derivatives(pe_bar)
-        values["fl"] = weight * dt_s * (d1 - d2 * pe_bar)
-        values["fq"] = weight * dt_s * 0.5 * np.maximum(d2, 0.0)
+        fq = weight * np.maximum(dt_s * 0.5 * np.maximum(d2, 0.0), ENGINE_CURVATURE)
+        values["fl"] = weight * dt_s * d1 - 2.0 * fq * pe_bar
+        values["fq"] = fq
 
     def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
         term = values["fl"] * pe_bar + values["fq"] * pe_bar * pe_bar
