@@ -74,6 +74,27 @@ def test_current_derivatives_match_finite_differences(battery):
     np.testing.assert_allclose(battery.current_curvature_a_per_kw2(away, s), fd2 / 2, rtol=1e-4)
 
 
+def test_the_currents_soc_slope_is_the_chain_rule_through_the_tables():
+    # I = (V - sqrt(V^2 - 4 R P)) / (2 R): dI/dSOC = dI/dV V'(SOC) + dI/dR R'(SOC), the tables' cell slopes
+    b = DDP.battery
+    p = np.array([-20.0, -8.0, -1.0, 0.5, 6.0, 15.0])
+    soc = np.array([0.41, 0.52, 0.6113, 0.645, 0.6987, 0.58])  # inside cells, not on grid points
+
+    def cell_slope(table, x):
+        xs, ys = np.asarray(table.x), np.asarray(table.y)
+        i = np.searchsorted(xs, x) - 1
+        return (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])
+
+    v = b.ocv_v(soc)
+    r = np.where(p >= 0, b.resistance_discharge(soc), b.resistance_charge(soc))
+    r_slope = np.where(p >= 0, cell_slope(b.resistance_discharge, soc), cell_slope(b.resistance_charge, soc))
+    root = np.sqrt(v * v - 4.0 * r * p * 1000.0)
+    current = (v - root) / (2.0 * r)
+    expected = (1.0 - v / root) / (2.0 * r) * cell_slope(b.ocv, soc) + (p * 1000.0 / (r * root) - current / r) * r_slope
+    np.testing.assert_allclose(b.current_soc_slope(p, soc), expected, rtol=1e-5)
+    assert np.all(CB.current_soc_slope(p, soc) == 0.0)  # the paper's battery: constant OCV and resistance
+
+
 def test_ddp_battery_is_the_source_pack():
     b = DDP.battery
     assert b.ocv_v(0.6) == pytest.approx(51 * 3.35957734516711)

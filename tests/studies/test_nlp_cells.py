@@ -127,8 +127,9 @@ def test_a_search_stopped_before_it_ends_is_not_claimed(cruise_state, monkeypatc
 
 def test_charging_at_rest_the_split_is_the_exact_optimums():
     # ddp_shev, UDDS t = 152 s: standing, the engine charging; the split between engine and battery is flat in
-    # cost, so any bias of the QP's fuel model moves it (a fixed 1e-5 g/kW^2 on top of the genset's own curvature
-    # did by 0.023 kW here, 0.1 kW at launches); the controller's move is within 5 W of the exact optimum's
+    # cost, so any error of the QP's model at the plan moves it (a fixed 1e-5 g/kW^2 on top of the genset's own
+    # curvature did by 0.023 kW here, 0.1 kW at launches; without the current's SOC slope 1.3e-3 kW remained);
+    # the controller's move is within 1e-3 kW of the exact optimum's (8e-5 kW measured)
     sc = ddp_scenario("energy", Weights(0.5, 0.5, 0.0)).replace(duration_s=153)
     captured = {}
 
@@ -142,4 +143,4 @@ def test_charging_at_rest_the_split_is_the_exact_optimums():
     plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
     record = applied_move_gap(sc, obs, sc.weights, (decision.accel_mps2, decision.battery_power_kw), plan)
     assert record.converged, record.status
-    assert abs(record.battery_applied_kw - record.battery_optimal_kw) < 5e-3, record  # was 0.023 kW
+    assert abs(record.battery_applied_kw - record.battery_optimal_kw) < 1e-3, record
