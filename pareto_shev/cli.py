@@ -385,13 +385,17 @@ def nlp_check(
         source = "" if g.optimum_source == "ipopt" else f"  optimum from the {g.optimum_source}"
         pattern = f"  engine {g.engine_pattern}" if g.engine_pattern else ""
         typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}{pattern}  "
-                   f"u {g.accel_applied:+.3f} (IPOPT {g.accel_optimal:+.3f}) m/s^2  "
-                   f"P_b {g.battery_applied_kw:+.3f} (IPOPT {g.battery_optimal_kw:+.3f}) kW  IPOPT: {g.status}"
+                   f"u {g.accel_applied:+.4f} (IPOPT {g.accel_optimal:+.4f}) m/s^2  "
+                   f"P_b {g.battery_applied_kw:+.4f} (IPOPT {g.battery_optimal_kw:+.4f}) kW  IPOPT: {g.status}"
                    f" ({g.patterns} cell patterns){source}")
     ours = np.median([t[1] for t in timing])
     ipopt = np.median([t[2] for t in timing])
     typer.echo(_gap_summary(gaps) + f"; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
                f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)")  # fmt: skip
+    moves = ps.move_summary(gaps)
+    beyond = ", ".join(str(t) for t in moves.beyond) or "none"
+    typer.echo(f"first moves within {moves.max_accel_mps2:.2e} m/s^2 and {moves.max_battery_kw:.2e} kW of the exact "
+               f"optimum's at the {moves.states} converged states; beyond 1e-3 at {len(moves.beyond)} (t = {beyond})")
     if enumerate_patterns:
         _print_patterns(sc, times)
 

@@ -134,6 +134,31 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
     return out
 
 
+MOVE_TOLERANCE = 1e-3
+"""How close the applied first move should be to the exact optimum's, in m/s^2 and in kW."""
+
+
+@dataclass(frozen=True)
+class MoveSummary:
+    """The applied first moves against the exact optimum's, over the states where IPOPT converged."""
+
+    states: int
+    max_accel_mps2: float
+    max_battery_kw: float
+    beyond: tuple[int, ...]
+    """The steps where either differs by more than :data:`MOVE_TOLERANCE`."""
+
+
+def move_summary(gaps: list[GapRecord]) -> MoveSummary:
+    """The largest differences of the applied u(0) and P_b(0) from the exact optimum's, and where they exceed
+    :data:`MOVE_TOLERANCE` (converged states only)."""
+    converged = [g for g in gaps if g.converged]
+    du = [abs(g.accel_applied - g.accel_optimal) for g in converged]
+    dp = [abs(g.battery_applied_kw - g.battery_optimal_kw) for g in converged]
+    beyond = tuple(g.t for g, a, b in zip(converged, du, dp) if a > MOVE_TOLERANCE or b > MOVE_TOLERANCE)
+    return MoveSummary(len(converged), max(du, default=math.nan), max(dp, default=math.nan), beyond)
+
+
 def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None) -> list[int]:
     """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations)."""
     steps = len(cycle_speed) - 1 if until is None else min(until, len(cycle_speed) - 1)

@@ -113,6 +113,21 @@ def test_nlp_check_command():
     res = CliRunner().invoke(app, ["nlp-check", "--count", "3", "--duration", "60"])
     assert res.exit_code == 0, res.output
     assert "max relative cost gap" in res.output and "states" in res.output
+    assert "first moves within" in res.output and "beyond 1e-3 at" in res.output
+
+
+def test_the_move_summary_names_the_states_beyond_the_tolerance():
+    from pareto_shev.studies.nlp_check import GapRecord, move_summary
+
+    def record(t, du, dp, converged=True):
+        return GapRecord(t=t, speed_mps=1.0, cost_optimal=1.0, cost_applied=1.0, relative_gap=0.0, absolute_gap=0.0,
+                         gap_g=0.0, accel_applied=0.5 + du, accel_optimal=0.5, battery_applied_kw=3.0 - dp,
+                         battery_optimal_kw=3.0, nlp_time_s=0.0, converged=converged)  # fmt: skip
+
+    summary = move_summary([record(1, 2e-4, 5e-4), record(2, 0.0, 0.02), record(3, 4e-3, 0.0),
+                            record(4, 0.5, 0.5, converged=False)])  # fmt: skip
+    assert summary.states == 3 and summary.beyond == (2, 3)
+    assert summary.max_accel_mps2 == pytest.approx(4e-3) and summary.max_battery_kw == pytest.approx(0.02)
 
 
 def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
