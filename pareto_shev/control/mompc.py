@@ -62,6 +62,7 @@ class MompcController:
         self.scenario = scenario = case.scenario
         c = scenario.controller
         self.n = c.horizon_steps
+        self._after_first = (np.arange(self.n) > 0).astype(float)  # the steps whose starting SOC is predicted
         self.dt = c.dt_s
         self.kappa = speed_factor(c.wheel_power_speed, c.dt_s)
         self.pt = case.powertrain
@@ -144,9 +145,8 @@ class MompcController:
         vals["fv"] = df_dv / 1000.0
         pb_bar = np.clip(bar["pb"], self.pb_min, self.pb_max)
         soc_bar = bar["soc"]
-        current, i1, curvature = pt.battery.current_terms(pb_bar, soc_bar)
-        # the current's SOC slope acts from k = 1 on (the SOC at k = 0 is measured: soc_bar[0] is it)
-        slope = pt.battery.current_soc_slope(pb_bar, soc_bar) * (np.arange(self.n) > 0)
+        current, i1, curvature, soc_slope = pt.battery.current_terms(pb_bar, soc_bar)
+        slope = soc_slope * self._after_first  # from k = 1 on: the SOC at k = 0 is measured (soc_bar[0] is it)
         vals["i1"] = i1
         vals["is"] = slope
         vals["i0"] = current - i1 * pb_bar - slope * soc_bar

@@ -14,6 +14,7 @@ exact for a constant battery; the plant applies the exact box at the actual SOC)
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -24,8 +25,11 @@ from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D
 
-SOC_STEP = 1e-6
-"""The half step of a tabulated battery's dI_b / dSOC by central differences [unit SOC]."""
+
+def _cell_slope(table: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> np.ndarray:
+    """The slope of a linear interpolation's cell holding each x (the outer cells' beyond the grid)."""
+    grid, slope = table
+    return slope[np.minimum(np.maximum(np.searchsorted(grid, x, side="right") - 1, 0), slope.size - 1)]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -103,14 +107,15 @@ class ConstantBattery:
         v, r = self.params.open_circuit_voltage_v, self.params.resistance_ohm
         return 1e6 * r / (v**2 - 4000.0 * r * np.asarray(power_kw, dtype=float)) ** 1.5
 
-    def current_terms(self, power_kw: np.ndarray, soc: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(current, its derivative, half its second derivative) at each P_b (the three methods, to the bit)."""
+    def current_terms(self, power_kw: np.ndarray, soc: Any = None) -> tuple[np.ndarray, ...]:
+        """(current, its derivative, half its second derivative, its SOC slope: 0) at each P_b (the methods, to the
+        bit)."""
         return (self.current_a(power_kw), self.current_derivative_a_per_kw(power_kw),
-                self.current_curvature_a_per_kw2(power_kw))  # fmt: skip
+                self.current_curvature_a_per_kw2(power_kw), np.zeros(len(power_kw)))  # fmt: skip
 
     def current_soc_slope(self, power_kw: np.ndarray, soc: Any = None) -> np.ndarray:
         """dI_b / dSOC at each P_b [A per unit SOC]: 0, the OCV and resistance being constants."""
-        return np.zeros(np.shape(power_kw))
+        return np.zeros(len(power_kw))
 
     def power_at_current_kw(self, current_a: Any, soc: Any = None) -> Any:
         """P_b = V_oc I - R_b I^2 [kW]."""
@@ -249,21 +254,35 @@ class TabulatedBattery:
         return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
 
     def current_soc_slope(self, power_kw: np.ndarray, soc: np.ndarray) -> np.ndarray:
-        """dI_b / dSOC at each (P_b, SOC) [A per unit SOC], by central differences over +-:data:`SOC_STEP` (the
-        tables are linear in SOC between grid points; on a grid point the mean of its two cells' slopes)."""
+        """dI_b / dSOC at each (P_b, SOC) [A per unit SOC] (:meth:`current_terms`' fourth)."""
+        return self.current_terms(power_kw, soc)[3]
+
+    @functools.cached_property
+    def _slopes(self) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+        """(grid, per-cell slope) of the OCV, discharge and charge resistance tables (made once)."""
+        out = []
+        for table in (self.ocv, self.resistance_discharge, self.resistance_charge):
+            x, y = np.asarray(table.x, dtype=float), np.asarray(table.y, dtype=float)
+            out.append((x, np.diff(y) / np.diff(x)))
+        return tuple(out)
+
+    def current_terms(self, power_kw: np.ndarray, soc: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(current, its derivative, half its second derivative, its SOC slope) at each (P_b, SOC): the first three
+        the methods' values, the OCV and resistance looked up once (the controller's linearisation, every solve);
+        the slope dI/dV_oc V_oc'(SOC) + dI/dR R'(SOC), the tables' slopes in the cell the SOC lies in (on a grid
+        point, the cell above it)."""
         p = np.asarray(power_kw, dtype=float)
         soc = np.asarray(soc, dtype=float)
-        return (self.current_terms(p, soc + SOC_STEP)[0] - self.current_terms(p, soc - SOC_STEP)[0]) / (2 * SOC_STEP)
-
-    def current_terms(self, power_kw: np.ndarray, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(current, its derivative, half its second derivative) at each (P_b, SOC): the three methods' values,
-        the OCV and resistance looked up once (the controller's linearisation, every solve)."""
-        p = np.asarray(power_kw, dtype=float)
         v = self.ocv(soc)
-        r = np.where(p >= 0, self.resistance_discharge(soc), self.resistance_charge(soc))
+        discharging = p >= 0
+        r = np.where(discharging, self.resistance_discharge(soc), self.resistance_charge(soc))
         disc = v * v - 4.0 * r * p * 1000.0
-        current = 2.0 * (p * 1000.0) / (v + np.sqrt(v * v - 4.0 * r * (p * 1000.0)))
-        return current, 1000.0 / np.sqrt(disc), 1e6 * r / (v**2 - 4000.0 * r * p) ** 1.5
+        root = np.sqrt(v * v - 4.0 * r * (p * 1000.0))
+        current = 2.0 * (p * 1000.0) / (v + root)
+        dv = _cell_slope(self._slopes[0], soc)
+        dr = np.where(discharging, _cell_slope(self._slopes[1], soc), _cell_slope(self._slopes[2], soc))
+        slope = (1.0 - v / root) / (2.0 * r) * dv + (p * 1000.0 / (r * root) - current / r) * dr
+        return current, 1000.0 / np.sqrt(disc), 1e6 * r / (v**2 - 4000.0 * r * p) ** 1.5, slope
 
     def current_curvature_a_per_kw2(self, power_kw: Any, soc: Any) -> Any:
         v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
@@ -338,7 +357,9 @@ class BatteryModel(Protocol):
     def ocv_v(self, soc: Any) -> Any: ...
     def resistance_ohm(self, soc: Any, power_kw: Any) -> Any: ...
     def current_a(self, power_kw: Any, soc: Any) -> Any: ...
-    def current_terms(self, power_kw: np.ndarray, soc: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def current_terms(self, power_kw: np.ndarray, soc: Any) -> tuple[np.ndarray, ...]:
+        """(I_b, dI_b/dP_b, half d^2I_b/dP_b^2, dI_b/dSOC) at each (P_b, SOC): the controller's linearisation."""
+        ...
     def current_soc_slope(self, power_kw: np.ndarray, soc: Any) -> np.ndarray:
         """dI_b / dSOC at each (P_b, SOC) [A per unit SOC] (the controller's SOC dynamics to first order in SOC)."""
         ...
