@@ -203,8 +203,8 @@ class EnergyObjectives:
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
         """The charge at its price (I_b to second order in P_b at the plan, to first order in the SOC at each step's
-        start: ``qs``) and, for a genset that
-        is not affine, dt fuel(P_e) to second order at the plan's engine power; w2 folded into both."""
+        start: ``qs``) and, for a genset that is not affine, dt fuel(P_e) to second order at the plan's engine power;
+        w2 folded into both."""
         c, b = scenario.controller, pt.battery
         scale = values["w2"] * charge_price_g_per_soc(c, soc) * c.dt_s / b.capacity_c
         i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
