@@ -113,10 +113,6 @@ class ConstantBattery:
         return (self.current_a(power_kw), self.current_derivative_a_per_kw(power_kw),
                 self.current_curvature_a_per_kw2(power_kw), np.zeros(len(power_kw)))  # fmt: skip
 
-    def current_soc_slope(self, power_kw: np.ndarray, soc: Any = None) -> np.ndarray:
-        """dI_b / dSOC at each P_b [A per unit SOC]: 0, the OCV and resistance being constants."""
-        return np.zeros(len(power_kw))
-
     def power_at_current_kw(self, current_a: Any, soc: Any = None) -> Any:
         """P_b = V_oc I - R_b I^2 [kW]."""
         return self.params.power_at_current_kw(current_a)
@@ -253,10 +249,6 @@ class TabulatedBattery:
         v, r = self.ocv_v(soc), self.resistance_ohm(soc, power_kw)
         return 1000.0 / np.sqrt(v * v - 4.0 * r * np.asarray(power_kw, dtype=float) * 1000.0)
 
-    def current_soc_slope(self, power_kw: np.ndarray, soc: np.ndarray) -> np.ndarray:
-        """dI_b / dSOC at each (P_b, SOC) [A per unit SOC] (:meth:`current_terms`' fourth)."""
-        return self.current_terms(power_kw, soc)[3]
-
     @functools.cached_property
     def _slopes(self) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
         """(grid, per-cell slope) of the OCV, discharge and charge resistance tables (made once)."""
@@ -359,9 +351,6 @@ class BatteryModel(Protocol):
     def current_a(self, power_kw: Any, soc: Any) -> Any: ...
     def current_terms(self, power_kw: np.ndarray, soc: Any) -> tuple[np.ndarray, ...]:
         """(I_b, dI_b/dP_b, half d^2I_b/dP_b^2, dI_b/dSOC) at each (P_b, SOC): the controller's linearisation."""
-        ...
-    def current_soc_slope(self, power_kw: np.ndarray, soc: Any) -> np.ndarray:
-        """dI_b / dSOC at each (P_b, SOC) [A per unit SOC] (the controller's SOC dynamics to first order in SOC)."""
         ...
     def power_bounds_kw(self, soc: float, dt_s: float) -> tuple[float, float]: ...
     def power_bounds_kw_vec(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]: ...

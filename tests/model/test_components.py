@@ -91,8 +91,8 @@ def test_the_currents_soc_slope_is_the_chain_rule_through_the_tables():
     root = np.sqrt(v * v - 4.0 * r * p * 1000.0)
     current = (v - root) / (2.0 * r)
     expected = (1.0 - v / root) / (2.0 * r) * cell_slope(b.ocv, soc) + (p * 1000.0 / (r * root) - current / r) * r_slope
-    np.testing.assert_allclose(b.current_soc_slope(p, soc), expected, rtol=1e-5)
-    assert np.all(CB.current_soc_slope(p, soc) == 0.0)  # the paper's battery: constant OCV and resistance
+    np.testing.assert_allclose(b.current_terms(p, soc)[3], expected, rtol=1e-5)
+    assert np.all(CB.current_terms(p, soc)[3] == 0.0)  # the paper's battery: constant OCV and resistance
 
 
 def test_ddp_battery_is_the_source_pack():
