@@ -40,7 +40,9 @@ def solve_dp(subject: Scenario | Case, trace: SpeedTrace, settings: DpSettings |
             "dp_soc_points": settings.soc_points,
             "dp_engine_points": settings.engine_points,
             "dp_soc_final_target": policy.target_soc,
-            "dp_predicted_fuel_g": float(policy.fuel_to_go_g(0, scenario.soc_initial)),
+            # the cost-to-go less its end condition's cost where the drive ended (0 inside a window)
+            "dp_predicted_fuel_g": float(policy.fuel_to_go_g(0, scenario.soc_initial))
+            - float(policy.end.cost_g(np.array([driven.summary["soc_final"]]), policy.target_soc, case.powertrain)[0]),
             "dp_solve_time_s": policy.solve_time_s,
         }
     )

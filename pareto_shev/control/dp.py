@@ -3,10 +3,11 @@
 The backward pass over a SOC grid (linear interpolation of the cost-to-go) and an engine power grid
 minimises total fuel sum fuel(P_e) dt on the powertrain's exact battery and genset (exact current at
 each grid SOC, with OCV(SOC) and R(SOC) where the battery has them, current and SOC limits, friction
-for any braking surplus), with a terminal SOC window
-|SOC(T) - target| <= tolerance enforced by a steep penalty outside it. :class:`DpPolicy` then gives
-the optimal battery command at any (t, SOC), re-evaluated at the actual SOC. Driving a speed trace
-with it is ``baselines.dp.solve_dp``; the value of stored energy is ``simulation.energy_value``.
+for any braking surplus), with an end condition (``control.dp_terminal``): a terminal SOC window
+|SOC(T) - target| <= tolerance enforced by a steep penalty outside it, or (the engine-state DP's own) the
+final charge valued at a price. :class:`DpPolicy` then gives the optimal battery command at any (t, SOC),
+re-evaluated at the actual SOC. Driving a speed trace with it is ``baselines.dp.solve_dp``; the value of
+stored energy is ``simulation.energy_value``.
 """
 
 from __future__ import annotations
@@ -17,14 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.dp_terminal import PENALTY_G_PER_SOC as PENALTY_G_PER_SOC  # re-exported
+from pareto_shev.control.dp_terminal import DpTerminal, PricedSoc, SocWindow
 from pareto_shev.control.engine_dp import EngineDpPolicy, engine_dp_backward
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel
 from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
-PENALTY_G_PER_SOC = 1e5
-"""Cost-to-go slope outside the terminal window [g per unit SOC]."""
 INFEASIBLE_G = 1e9
 """Cost of a state with no feasible control (finite, so that interpolation between grid points stays defined)."""
 
@@ -38,13 +39,16 @@ class DpSettings:
     soc_points : SOC grid points between soc_min and soc_max.
     engine_points : engine power grid points between 0 and P_e,max.
     soc_final : target final SOC (None: the initial SOC).
-    soc_final_tolerance : half width of the terminal window.
+    soc_final_tolerance : half width of the terminal window (of :class:`SocWindow`, the always-on DP's own).
+    terminal : the end condition (``control.dp_terminal``); None: each DP's own, a window of
+        ``soc_final_tolerance`` for the always-on DP, :class:`PricedSoc` for the engine-state DP.
     """
 
     soc_points: int = 1201
     engine_points: int = 61
     soc_final: float | None = None
     soc_final_tolerance: float = 0.002
+    terminal: DpTerminal | None = None
 
     def __post_init__(self) -> None:
         for name in ("soc_points", "engine_points"):
@@ -134,10 +138,16 @@ class DpPolicy:
     target_soc: float
     solve_time_s: float
     pt: Powertrain
+    end: DpTerminal = SocWindow()
+    """The end condition the cost-to-go holds."""
 
     def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
-        """Optimal fuel from (t, SOC) to the end within the terminal window [g] (penalty outside it)."""
+        """Optimal fuel from (t, SOC) to the end, with the end condition's cost [g]."""
         return np.interp(soc, self.soc_grid, self.cost_to_go[t])
+
+    def end_price(self, end_soc: float, fuel_bound_g: float) -> float:
+        """The price that brings a forward pass ending at ``end_soc`` to the target (``DpTerminal.end_price``)."""
+        return self.end.end_price(self, end_soc, fuel_bound_g)
 
     def split_kw(self, t: int, soc: float, demand_kw: float) -> tuple[float, float]:
         """The optimal (battery power, engine power) at step t and this SOC for electric demand ``demand_kw``."""
@@ -210,9 +220,12 @@ def dp_backward(subject: Scenario | Case, demand_kw: np.ndarray,
     grid = np.linspace(b.soc_min, b.soc_max, settings.soc_points)
     engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)
     n = len(demand_kw)
-    terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - settings.soc_final_tolerance)
     if len(pt.engine.states) > 1:  # the engine may switch off: its state is a DP state too
-        return engine_dp_backward(scenario, pt, demand_kw, grid, settings.engine_points, terminal, target)
+        end = settings.terminal or PricedSoc()
+        return engine_dp_backward(scenario, pt, demand_kw, grid, settings.engine_points, end.cost_g(grid, target, pt),
+                                  target, end)  # fmt: skip
+    end = settings.terminal or SocWindow(settings.soc_final_tolerance)
+    terminal = end.cost_g(grid, target, pt)
     ctg = np.empty((n + 1, grid.size))
     ctg[n] = terminal
     bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
@@ -224,4 +237,4 @@ def dp_backward(subject: Scenario | Case, demand_kw: np.ndarray,
     step = float(grid[1] - grid[0])
     kernels.backward_pass(grid, step, np.asarray(demand_kw, dtype=float), engine, fuel[0], bounds.lo, bounds.hi,
                           *rows, bounds.row, dt, capacity, ctg)  # fmt: skip
-    return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt)
+    return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, end)

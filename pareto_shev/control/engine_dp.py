@@ -10,11 +10,12 @@ surplus). With V_k(s, e) the least fuel from step k at SOC s after state e::
     V_k(s, on)  = min(off_k(s), on_k(s))
     V_k(s, off) = min(off_k(s), on_k(s) + start_fuel_g)
 
-with the always-on DP's SOC grid, its linear interpolation of the cost-to-go, exact currents and terminal
-window (``control.dp``); the final engine state is free. Minimum on and off times are timer states
-(:class:`EngineStates`: off for 1 .. m_off steps, on for 1 .. m_on steps). The backward pass is compiled
-(``control.engine_dp_kernels``) with and without them, and so is the forward pass, each equal to its numpy
-reference to the last bit.
+with the always-on DP's SOC grid, its linear interpolation of the cost-to-go and exact currents (``control.dp``),
+and an end condition (``control.dp_terminal``: its own the final charge valued at a price, since a window's edge
+makes an engine that is off at the end start again for the last 1e-4 of charge); the final engine state is free.
+Minimum on and off times are timer states (:class:`EngineStates`: off for 1 .. m_off steps, on for 1 .. m_on
+steps). The backward pass is compiled (``control.engine_dp_kernels``) with and without them, and so is the
+forward pass, each equal to its numpy reference to the last bit.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.dp_terminal import DpTerminal, SocWindow
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.powertrain import Powertrain
 
@@ -50,6 +52,8 @@ class EngineDpPolicy:
     engine_before: int
     """The state before t = 0: off (free to start), unless the scenario's ``engine_on_initial`` (free to stop)."""
     states: EngineStates | None = None
+    end: DpTerminal = SocWindow()
+    """The end condition the cost-to-go holds (``control.dp_terminal``)."""
 
     def __post_init__(self) -> None:
         if self.states is None:
@@ -63,6 +67,10 @@ class EngineDpPolicy:
         """Optimal fuel from (t, SOC) to the end [g], the engine in its state before t = 0 (at t = 0) or off."""
         state = self.engine_before if t == 0 else self.states.off(self.states.m_off)
         return np.interp(soc, self.soc_grid, self.cost_to_go[state, t])
+
+    def end_price(self, end_soc: float, fuel_bound_g: float) -> float:
+        """The price that brings a forward pass ending at ``end_soc`` to the target (``DpTerminal.end_price``)."""
+        return self.end.end_price(self, end_soc, fuel_bound_g)
 
     def decide(self, t: int, soc: float, demand_kw: float, before: int) -> tuple[int, float, float, float]:
         """(state after step t, battery power [kW], engine power [kW], fuel of the step incl. a start [g]) at
@@ -188,13 +196,15 @@ def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarra
 
 
 def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
-                       engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
+                       engine_points: int, terminal: np.ndarray, target: float,
+                       end: DpTerminal | None = None) -> EngineDpPolicy:  # fmt: skip
     """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid; compiled
     (``control.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` (two states) and to
     :func:`engine_dp_backward_timed` (minimum times as timer states) to the last bit."""
     from pareto_shev.control import engine_dp_kernels as kernels  # numba: imported when a DP runs
 
     started = time.perf_counter()
+    end = end or SocWindow()
     st = EngineStates.of(pt.engine, scenario.controller.dt_s)
     b, dt = pt.battery, scenario.controller.dt_s
     engine = np.linspace(pt.engine.power_min_kw, pt.genset.power_max_kw, engine_points)
@@ -212,10 +222,10 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
     if st.count > 2:
         kernels.engine_backward_timed(*common, st.m_off, st.m_on, ctg)
         before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
-        return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, st)
+        return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, st, end)
     kernels.engine_backward(*common, ctg[OFF], ctg[ON])
     before = ON if scenario.engine_on_initial else OFF
-    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before)
+    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, end=end)
 
 
 def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,

@@ -30,7 +30,9 @@ from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case
 
 PLANNER_DP = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.002)
-"""The planner's DP grid (the energy KPI's for a curved genset)."""
+"""The planner's DP grid (the energy KPI's for a curved genset) and its end condition, the engine-state DP's own
+(the final charge priced; with a window the plan on UDDS started the engine a second time at t = 1335 to end in
+it, priced it starts once, and the runs came 0.2 to 2.2 g closer to the DP on their own traces)."""
 
 
 class AlwaysOnPlanner:

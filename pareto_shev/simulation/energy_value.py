@@ -64,7 +64,9 @@ gave dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
 
 def kpi_settings(subject: Scenario | Case) -> DpSettings:
     """The KPI's DP grid: the one the genset's fuel model declares (``FuelModel.dp_grid_points``: ``KPI_DP``'s
-    for the paper's affine map, ``KPI_DP_CURVED``'s for a convex curve), with a +-0.002 terminal window."""
+    for the paper's affine map, ``KPI_DP_CURVED``'s for a convex curve), with a +-0.002 terminal window for the
+    always-on DP; the engine-state DP values the final charge at a price instead (its own end condition,
+    ``control.dp_terminal.PricedSoc``)."""
     soc_points, engine_points = resolve_case(subject).powertrain.genset.convex_fuel().dp_grid_points
     return DpSettings(soc_points=soc_points, engine_points=engine_points, soc_final_tolerance=0.002)
 
@@ -131,14 +133,14 @@ def energy_kpi(subject: Scenario | Case, trajectory: pd.DataFrame, settings: DpS
         cs_policy = dp_backward(case, demand, dataclasses.replace(settings, soc_final=mid))
         fuel_cs, end_cs = cs_policy.forward(demand, mid)
         cs_level = mid
-    # Both optima end inside the window around SOC(T) (usually at its lower edge, the cheaper one);
-    # bring each to exactly SOC(T) with the co-state, the average one between them where they differ
-    # enough in charge drawn, else the local one of the cost-to-go.
+    # Both optima end near SOC(T) (inside the window, usually at its lower edge, the cheaper one; or where
+    # the price of a priced end puts them); bring each to exactly SOC(T) with the co-state, the average one
+    # between them where they differ enough in charge drawn, else the local one of the end condition.
     drawn = (tau + d - end_own) - (cs_level - end_cs)
     if abs(drawn) > 0.01:
         price = (fuel_cs - fuel_own) / drawn
     else:
-        price = _local_price(policy, tau, fuel_bound)
+        price = policy.end_price(end_own, fuel_bound)
     return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
 
 
@@ -153,28 +155,13 @@ def _kpi_at_levels(case: Case, demand: np.ndarray, soc0: float, soc_t: float, fu
     costs more, 1.1 % dearer.)"""
     own = dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc_t))
     fuel_own, end_own = own.forward(demand, soc0)
-    # each optimum ends inside the terminal window; bring it to exactly its target with the local co-state
-    dp_fuel = fuel_own + _local_price(own, soc_t, fuel_bound) * (soc_t - end_own)
+    # each optimum ends near its target (the window, or a priced end); bring it there with the local co-state
+    dp_fuel = fuel_own + own.end_price(end_own, fuel_bound) * (soc_t - end_own)
     if abs(soc_t - soc0) <= 1e-12:
         return EnergyKpi(fuel, dp_fuel, dp_fuel)
     sustain = dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc0))
     fuel_cs, end_cs = sustain.forward(demand, soc0)
-    return EnergyKpi(fuel, dp_fuel, fuel_cs + _local_price(sustain, soc0, fuel_bound) * (soc0 - end_cs))
-
-
-def _local_price(policy, tau: float, fuel_bound_g: float) -> float:
-    """The cost-to-go's slope at (0, tau) [g per unit SOC], by central differences.
-
-    The widest step (0.01, then narrower) at which both ends are reachable: a value above the most
-    fuel the trace could burn (``fuel_bound_g``) holds the terminal penalty, and a slope through it
-    is the penalty's, not the co-state (a 40 s segment cannot move its SOC by 0.01). None reachable:
-    0, no correction (the window is +-0.002 SOC wide).
-    """
-    for step in (0.01, 0.005, 0.002, 0.001):
-        lo, hi = policy.fuel_to_go_g(0, tau - step), policy.fuel_to_go_g(0, tau + step)
-        if max(lo, hi) <= fuel_bound_g:
-            return float((lo - hi) / (2 * step))
-    return 0.0
+    return EnergyKpi(fuel, dp_fuel, fuel_cs + sustain.end_price(end_cs, fuel_bound) * (soc0 - end_cs))
 
 
 @dataclass(frozen=True)

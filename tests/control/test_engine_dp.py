@@ -10,8 +10,11 @@ import pytest
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.control.dp_terminal import PricedSoc, SocWindow
 from pareto_shev.model.scenario_powertrain import powertrain_of
 
+WINDOW_401 = DpSettings(soc_points=401, engine_points=21, soc_final=0.6, terminal=SocWindow())
+"""A window end (the passes' arithmetic is what these tests compare, whatever the end)."""
 SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
                                 controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
 
@@ -43,10 +46,64 @@ def brute_force(sc, demand, engine_grid):
 @pytest.mark.parametrize("demand", [[20.0, 80.0, 20.0, 80.0], [5.0, 60.0, 60.0, -20.0], [-10.0, 10.0, 45.0, 0.0]])
 def test_the_engine_dp_finds_the_brute_force_optimum(demand):
     demand = np.array(demand)
-    settings = DpSettings(soc_points=4001, engine_points=6, soc_final=0.6, soc_final_tolerance=0.3)
+    settings = DpSettings(soc_points=4001, engine_points=6, soc_final=0.6, terminal=SocWindow(0.3))
     policy = dp_backward(SC, demand, settings)
     fuel, _ = policy.forward(demand, SC.soc_initial)
     assert fuel == pytest.approx(brute_force(SC, demand, policy.engine_grid), rel=1e-6, abs=1e-6)
+
+
+def brute_force_priced(sc, demand, engine_grid, end):
+    """The least fuel + end cost (``end.cost_g``) over every engine on/off sequence and grid power, e_{-1} = off."""
+    pt, dt = powertrain_of(sc), sc.controller.dt_s
+    b, start = pt.battery, pt.engine.start_fuel_g
+    best = np.inf
+    for seq in itertools.product([None, *engine_grid], repeat=len(demand)):
+        soc, fuel, before_on, ok = sc.soc_initial, 0.0, False, True
+        for d, p in zip(demand, seq):
+            lo, hi = b.power_bounds_kw(soc, dt)
+            pe = 0.0 if p is None else p
+            if d - pe > hi + 1e-12:
+                ok = False
+                break
+            if p is not None:
+                fuel += float(pt.genset.fuel_gps(p)) * dt + (0.0 if before_on else start)
+            soc -= b.current_a(min(max(d - pe, lo), hi), soc) * dt / b.capacity_c
+            before_on = p is not None
+        if ok and b.soc_min <= soc <= b.soc_max:
+            best = min(best, fuel + float(end.cost_g(np.array([soc]), 0.6, pt)[0]))
+    return best
+
+
+@pytest.mark.parametrize("end", [PricedSoc(), PricedSoc(stiffness_g_per_soc2=3e4, price_g_per_soc=900.0)])
+@pytest.mark.parametrize("demand", [[20.0, 80.0, 20.0, 80.0], [5.0, 60.0, 60.0, -20.0], [-10.0, 10.0, 45.0, 0.0]])
+def test_a_priced_end_is_the_brute_force_optimum_of_fuel_plus_its_price(demand, end):
+    """The engine-state DP's own end (the final charge priced, no window) against brute force over every sequence,
+    fuel plus the end's cost; and the default is that end."""
+    demand = np.array(demand)
+    policy = dp_backward(SC, demand, DpSettings(soc_points=4001, engine_points=6, soc_final=0.6, terminal=end))
+    assert dp_backward(SC, demand, DpSettings(soc_points=11, engine_points=2, soc_final=0.6)).end == PricedSoc()
+    d = policy.forward_detail(demand, SC.soc_initial)
+    total = d["fuel_g"] + float(end.cost_g(np.array([d["soc_final"]]), 0.6, policy.pt)[0])
+    assert total == pytest.approx(brute_force_priced(SC, demand, policy.engine_grid, end), rel=1e-6, abs=1e-5)
+
+
+def test_a_priced_end_brings_the_fuel_to_its_target_with_the_slope_at_the_end():
+    """``end_price`` (lambda + 2 c (target - end)) brings the optimum's fuel at its own end to the fuel at the
+    target: the priced DP's value at 0.6 equals a window DP's held at 0.6 +- 1e-4 (on a grid fine enough for so
+    narrow a window), on 300 s of UDDS."""
+    from pareto_shev.model.cycles import load_cycle
+    from pareto_shev.model.speed_trace import check_drivable, drivable_trace
+
+    demand = check_drivable(SC, drivable_trace(SC, load_cycle("udds")))[:300]
+    priced = dp_backward(SC, demand, DpSettings(soc_points=2001, engine_points=61, soc_final=0.6))
+    fuel, end = priced.forward(demand, 0.6)
+    bound = len(demand) * float(priced.pt.genset.fuel_gps(priced.pt.genset.power_max_kw))
+    at_target = fuel + priced.end_price(end, bound) * (0.6 - end)
+    window = dp_backward(SC, demand, DpSettings(soc_points=6001, engine_points=61, soc_final=0.6,
+                                                terminal=SocWindow(1e-4)))  # fmt: skip
+    w_fuel, w_end = window.forward(demand, 0.6)
+    assert abs(end - 0.6) > 5e-4  # the price moved the end, so the correction is exercised
+    assert at_target == pytest.approx(w_fuel + 800.0 * (0.6 - w_end), rel=5e-4)
 
 
 def edited(tmp_path, old, new):
@@ -65,7 +122,7 @@ def test_a_start_costs_its_fuel_and_staying_on_can_be_cheaper(tmp_path):
     """Between two demands the battery cannot supply, idling (0.18 g/s) beats stopping and restarting (1.3 g);
     with starts free the engine stops in between."""
     demand = np.array([80.0, 10.0, 80.0])
-    settings = DpSettings(soc_points=4001, engine_points=12, soc_final=0.6, soc_final_tolerance=0.3)
+    settings = DpSettings(soc_points=4001, engine_points=12, soc_final=0.6, terminal=SocWindow(0.3))
     detail = dp_backward(SC, demand, settings).forward_detail(demand, 0.6)
     assert detail["engine_starts"] == 1 and detail["engine_on_s"] == 3.0
     free = edited(tmp_path, "start_fuel_g = 1.3", "start_fuel_g = 0.0")
@@ -106,7 +163,7 @@ def brute_force_timed(sc, demand, engine_grid, min_on, min_off):
 @pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (2.0, 3.0)])
 def test_minimum_times_as_timer_states_find_the_brute_force_optimum(tmp_path, min_on_s, min_off_s):
     sc = edited(tmp_path, "min_on_s = 0.0\nmin_off_s = 0.0", f"min_on_s = {min_on_s}\nmin_off_s = {min_off_s}")
-    settings = DpSettings(soc_points=4001, engine_points=5, soc_final=0.6, soc_final_tolerance=0.3)
+    settings = DpSettings(soc_points=4001, engine_points=5, soc_final=0.6, terminal=SocWindow(0.3))
     for demand in ([80.0, 10.0, 10.0, 80.0, 5.0], [5.0, 60.0, 0.0, 60.0, -10.0]):
         demand = np.array(demand)
         policy = dp_backward(sc, demand, settings)
@@ -161,7 +218,7 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
     else:
         sc = SC
     demand = check_drivable(sc, drivable_trace(sc, load_cycle("udds")))
-    _assert_forward_passes_agree(dp_backward(sc, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6)),
+    _assert_forward_passes_agree(dp_backward(sc, demand, WINDOW_401),
                                  demand)  # fmt: skip
 
 
@@ -202,10 +259,10 @@ def test_the_compiled_timed_forward_pass_is_the_numpy_one_to_the_last_bit(tmp_pa
     demand = check_drivable(sc, drivable_trace(sc, load_cycle("udds")))
     # and a demand the battery alone cannot meet every 9 s, nothing between: a young engine would rather stop
     bursts = np.tile(np.concatenate(([60.0], np.zeros(8))), 30)
-    bursty = dp_backward(sc, bursts, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
+    bursty = dp_backward(sc, bursts, WINDOW_401)
     assert bursty.forward_detail(bursts, 0.6) == bursty.forward_detail_numpy(bursts, 0.6)
     for engine_on in (False, True):
         s = sc.replace(engine_on_initial=engine_on)
-        policy = dp_backward(s, demand, DpSettings(soc_points=401, engine_points=21, soc_final=0.6))
+        policy = dp_backward(s, demand, WINDOW_401)
         assert policy.states.count > 2
         _assert_forward_passes_agree(policy, demand)

@@ -42,17 +42,36 @@ def test_with_an_ocv_that_depends_on_the_soc_too():
                                                                        b.soc_max - 0.002))  # fmt: skip
 
 
-def check_consistency(sc, trace, targets):
+def test_with_an_engine_that_can_stop_too():
+    """ddp_shev_start_stop (whole UDDS): DP runs aimed at five final SOCs score within 0.5 % of each other. They are
+    the engine-state DP's own, whose end is priced (a window DP made a late start for the window's last 1e-4 of
+    charge in one of them, 0.54 % apart), so they end within 0.01 of their aims, not 0.003."""
+    sc = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
+                                    weights=Weights(0.9, 0.0, 0.1),
+                                    controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+    run = run_loop(sc, energy_kpi=False)
+    spread, j1711 = check_consistency(sc, trace_from_trajectory(sc, run.trajectory), (0.45, 0.55, 0.6, 0.65, 0.75),
+                                      within=0.01, j1711_spread=0.0)  # fmt: skip
+    # the engine runs near its most efficient power, so the J1711 price (its marginal fuel there) is near the
+    # optimum's and its figure only 1.7 % inconsistent; the KPI is still the more consistent
+    assert spread < j1711 / 3
+
+
+def check_consistency(sc, trace, targets, within=0.003, j1711_spread=0.02):
+    """The spread of the KPI over DP runs aimed at ``targets`` (< 0.5 %) and of the J1711 figure (above
+    ``j1711_spread``)."""
     equivalent, corrected = [], []
     for target in targets:
         dp = solve_dp(sc, trace, DpSettings(soc_final=target))
-        assert abs(dp.summary["soc_final"] - target) < 0.003
+        assert abs(dp.summary["soc_final"] - target) < within
         equivalent.append(energy_kpi(sc, dp.trajectory).fuel_equivalent_g)
         corrected.append(dp.summary["fuel_corrected_g"])
     spread = (max(equivalent) - min(equivalent)) / np.mean(equivalent)
     assert spread < 0.005, equivalent
     # the J1711-style figure is not consistent: that is why the KPI exists
-    assert (max(corrected) - min(corrected)) / np.mean(corrected) > 0.02
+    j1711 = (max(corrected) - min(corrected)) / np.mean(corrected)
+    assert j1711 > j1711_spread
+    return spread, j1711
 
 
 def test_closed_loop_kpi_is_bounded_by_the_optimum(udds_tracking_run):
@@ -113,7 +132,8 @@ def _fine_agreement(powertrain: str, cycle: str, objectives: str, weights: tuple
 
 @pytest.mark.parametrize(("powertrain", "objectives", "weights"),
                          [("paper", "paper", (0.33, 0.33, 0.33)), ("paper", "energy", (0.2, 0.8, 0.0)),
-                          ("ddp_shev", "energy", (0.2, 0.8, 0.0))])  # fmt: skip
+                          ("ddp_shev", "energy", (0.2, 0.8, 0.0)),
+                          ("ddp_shev_start_stop", "energy", (0.2, 0.8, 0.0))])  # fmt: skip
 def test_the_kpi_grid_agrees_with_a_fine_dp_on_a_segment(powertrain, objectives, weights):
     """The quick version of the whole-cycle test below: 400 s burn about a third of UDDS's fuel for about the
     same absolute grid error, so the bound is 0.1 % here (measured 0.054 % for the paper set)."""
@@ -122,8 +142,9 @@ def test_the_kpi_grid_agrees_with_a_fine_dp_on_a_segment(powertrain, objectives,
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cycle", ["udds", "us06", "wltc3b"])
-@pytest.mark.parametrize("powertrain", ["paper", "ddp_shev"])
+@pytest.mark.parametrize("powertrain", ["paper", "ddp_shev", "ddp_shev_start_stop"])
 @pytest.mark.parametrize(("objectives", "weights"), [("paper", (0.33, 0.33, 0.33)), ("energy", (0.2, 0.8, 0.0))])
 def test_the_kpi_grid_agrees_with_a_fine_dp_on_whole_cycles(cycle, powertrain, objectives, weights):
-    """Issue #20's bound: within 0.05 % of 2001 x 61 on UDDS, US06 and WLTC 3b runs of both objective sets."""
+    """Issue #20's bound: within 0.05 % of 2001 x 61 on UDDS, US06 and WLTC 3b runs of both objective sets (and
+    issue #27's, on the start-stop powertrain)."""
     assert _fine_agreement(powertrain, cycle, objectives, weights) < 5e-4

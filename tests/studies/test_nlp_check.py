@@ -175,7 +175,7 @@ def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controlle
                          objectives="energy", soc_ref=0.6)  # fmt: skip
     records = gap_study(sc, [29, 140])
     assert [len(r.engine_pattern) for r in records] == [sc.controller.horizon_steps] * 2
-    assert records[0].engine_pattern[0] == "0" and "1" in records[1].engine_pattern  # off, then running
+    assert sorted(r.engine_pattern[0] for r in records) == ["0", "1"]  # one state off, one running
     for r in records:
         if r.converged:
             assert r.relative_gap < 1e-3, r

@@ -1,0 +1,98 @@
+"""The DP's end condition: how the final SOC is held, and the price that brings a forward pass to its target.
+
+Two conditions, behind :class:`DpTerminal`:
+
+* :class:`SocWindow` (the always-on DP's): |SOC(T) - target| <= tolerance, a steep penalty outside. The
+  optimum ends at the window's cheaper edge; the charge between there and the target is valued with the
+  cost-to-go's own slope (its co-state).
+* :class:`PricedSoc` (the engine-state DP's): no window; the final charge is valued at a price with a mild
+  quadratic, lambda (target - SOC) + c (SOC - target)^2. An engine that is off at the end of a window DP
+  that drifts a few 1e-4 below the window's edge (the forward pass re-evaluates the interpolated cost-to-go at
+  the exact SOC) starts again for that charge: 1.3 g and more on a ~240 g UDDS run, appearing or not as the grid
+  changes (501 to 3001 SOC points: late starts; 3501 and finer: none). Valued at a price, the last 1e-4 of
+  charge costs what it is worth and no start is made for it. With the optimum's end s*, stationarity gives
+  the slope F'(s*) = lambda + 2 c (target - s*), and F(target) = fuel + F'(s*) (target - s*) to second order;
+  a price off by d lambda moves the end by d lambda / 2c and the value by about d lambda^2 / 4c (0.01 g for
+  the J1711 price's 13 g per unit SOC on ddp_shev_start_stop's UDDS).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from pareto_shev.config.checks import check_number
+from pareto_shev.model.powertrain import Powertrain
+
+PENALTY_G_PER_SOC = 1e5
+"""Cost-to-go slope outside the terminal window [g per unit SOC]."""
+
+
+class DpTerminal(Protocol):
+    """A DP's end condition (see module docstring)."""
+
+    def cost_g(self, grid: np.ndarray, target: float, pt: Powertrain) -> np.ndarray:
+        """The cost at the end [g] at each SOC of ``grid``."""
+        ...
+
+    def end_price(self, policy, end_soc: float, fuel_bound_g: float) -> float:
+        """The price [g per unit SOC] that brings a forward pass of ``policy`` ending at ``end_soc`` to exactly its
+        target: the target's fuel is ``fuel + end_price * (target - end_soc)``. ``fuel_bound_g``: the most fuel the
+        trace could burn (a cost-to-go above it is a penalty, not fuel)."""
+        ...
+
+
+@dataclass(frozen=True)
+class SocWindow:
+    """|SOC(T) - target| <= ``tolerance``, a penalty of ``PENALTY_G_PER_SOC`` per unit SOC outside it."""
+
+    tolerance: float = 0.002
+
+    def __post_init__(self) -> None:
+        check_number("dp.soc_final_tolerance", self.tolerance, low=0.0, open_low=True)
+
+    def cost_g(self, grid: np.ndarray, target: float, pt: Powertrain) -> np.ndarray:
+        return PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - target) - self.tolerance)
+
+    def end_price(self, policy, end_soc: float, fuel_bound_g: float) -> float:
+        """The cost-to-go's slope at (0, target) by central differences: the widest step (0.01, then narrower) at
+        which both ends are reachable (a value above ``fuel_bound_g`` holds the terminal penalty, and a slope
+        through it is the penalty's, not the co-state: a 40 s segment cannot move its SOC by 0.01). None
+        reachable: 0, no correction (the window is +-tolerance wide)."""
+        tau = policy.target_soc
+        for step in (0.01, 0.005, 0.002, 0.001):
+            lo, hi = policy.fuel_to_go_g(0, tau - step), policy.fuel_to_go_g(0, tau + step)
+            if max(lo, hi) <= fuel_bound_g:
+                return float((lo - hi) / (2 * step))
+        return 0.0
+
+
+@dataclass(frozen=True)
+class PricedSoc:
+    """The final charge valued at ``price_g_per_soc`` (None: the genset's marginal fuel at its most efficient
+    power times the charge's energy at open-circuit voltage, the J1711 price) with ``stiffness_g_per_soc2``
+    (SOC - target)^2 (see module docstring: 3e3 measured, below)."""
+
+    stiffness_g_per_soc2: float = 3e3
+    price_g_per_soc: float | None = None
+
+    def __post_init__(self) -> None:
+        check_number("dp.stiffness_g_per_soc2", self.stiffness_g_per_soc2, low=0.0, open_low=True)
+        if self.price_g_per_soc is not None:
+            check_number("dp.price_g_per_soc", self.price_g_per_soc, low=0.0)
+
+    def price(self, pt: Powertrain, target: float) -> float:
+        if self.price_g_per_soc is not None:
+            return self.price_g_per_soc
+        marginal_g_per_kj = float(pt.genset.derivatives(pt.genset.most_efficient_kw())[0])
+        return marginal_g_per_kj * pt.battery.capacity_c * float(pt.battery.ocv_v(target)) / 1000.0
+
+    def cost_g(self, grid: np.ndarray, target: float, pt: Powertrain) -> np.ndarray:
+        return self.price(pt, target) * (target - grid) + self.stiffness_g_per_soc2 * (grid - target) ** 2
+
+    def end_price(self, policy, end_soc: float, fuel_bound_g: float) -> float:
+        """The fuel's slope at the optimum's end by stationarity: lambda + 2 c (target - end)."""
+        lam, c = self.price(policy.pt, policy.target_soc), self.stiffness_g_per_soc2
+        return lam + 2.0 * c * (policy.target_soc - end_soc)
