@@ -19,8 +19,9 @@ SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.
                                 controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
 
 
-def brute_force(sc, demand, engine_grid):
-    """The least fuel over every engine on/off sequence and every grid power, exact currents, e_{-1} = off."""
+def brute_force(sc, demand, engine_grid, end_cost=lambda soc: 0.0):
+    """The least fuel (+ ``end_cost`` of the final SOC) over every engine on/off sequence and every grid power, exact
+    currents, e_{-1} = off."""
     pt, dt = powertrain_of(sc), sc.controller.dt_s
     b, start = pt.battery, pt.engine.start_fuel_g
     options = [None, *engine_grid]  # None: engine off
@@ -39,7 +40,7 @@ def brute_force(sc, demand, engine_grid):
             soc -= b.current_a(pb, soc) * dt / b.capacity_c
             before_on = p is not None
         if ok and b.soc_min <= soc <= b.soc_max:
-            best = min(best, fuel)
+            best = min(best, fuel + end_cost(soc))
     return best
 
 
@@ -52,28 +53,6 @@ def test_the_engine_dp_finds_the_brute_force_optimum(demand):
     assert fuel == pytest.approx(brute_force(SC, demand, policy.engine_grid), rel=1e-6, abs=1e-6)
 
 
-def brute_force_priced(sc, demand, engine_grid, end):
-    """The least fuel + end cost (``end.cost_g``) over every engine on/off sequence and grid power, e_{-1} = off."""
-    pt, dt = powertrain_of(sc), sc.controller.dt_s
-    b, start = pt.battery, pt.engine.start_fuel_g
-    best = np.inf
-    for seq in itertools.product([None, *engine_grid], repeat=len(demand)):
-        soc, fuel, before_on, ok = sc.soc_initial, 0.0, False, True
-        for d, p in zip(demand, seq):
-            lo, hi = b.power_bounds_kw(soc, dt)
-            pe = 0.0 if p is None else p
-            if d - pe > hi + 1e-12:
-                ok = False
-                break
-            if p is not None:
-                fuel += float(pt.genset.fuel_gps(p)) * dt + (0.0 if before_on else start)
-            soc -= b.current_a(min(max(d - pe, lo), hi), soc) * dt / b.capacity_c
-            before_on = p is not None
-        if ok and b.soc_min <= soc <= b.soc_max:
-            best = min(best, fuel + float(end.cost_g(np.array([soc]), 0.6, pt)[0]))
-    return best
-
-
 @pytest.mark.parametrize("end", [PricedSoc(), PricedSoc(stiffness_g_per_soc2=3e4, price_g_per_soc=900.0)])
 @pytest.mark.parametrize("demand", [[20.0, 80.0, 20.0, 80.0], [5.0, 60.0, 60.0, -20.0], [-10.0, 10.0, 45.0, 0.0]])
 def test_a_priced_end_is_the_brute_force_optimum_of_fuel_plus_its_price(demand, end):
@@ -83,8 +62,11 @@ def test_a_priced_end_is_the_brute_force_optimum_of_fuel_plus_its_price(demand, 
     policy = dp_backward(SC, demand, DpSettings(soc_points=4001, engine_points=6, soc_final=0.6, terminal=end))
     assert dp_backward(SC, demand, DpSettings(soc_points=11, engine_points=2, soc_final=0.6)).end == PricedSoc()
     d = policy.forward_detail(demand, SC.soc_initial)
-    total = d["fuel_g"] + float(end.cost_g(np.array([d["soc_final"]]), 0.6, policy.pt)[0])
-    assert total == pytest.approx(brute_force_priced(SC, demand, policy.engine_grid, end), rel=1e-6, abs=1e-5)
+    def end_cost(soc: float) -> float:
+        return float(end.cost_g(np.array([soc]), 0.6, policy.pt)[0])
+
+    total = d["fuel_g"] + end_cost(d["soc_final"])
+    assert total == pytest.approx(brute_force(SC, demand, policy.engine_grid, end_cost), rel=1e-6, abs=1e-5)
 
 
 def test_a_priced_end_brings_the_fuel_to_its_target_with_the_slope_at_the_end():
