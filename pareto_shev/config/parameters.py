@@ -274,7 +274,10 @@ class ControllerSettings:
     energy_price_g_per_soc : "energy" set: price of charge at SOC_r [g per unit SOC]; 0 = the co-state
         of the DP's charge-sustaining optimum on the cycle made drivable (calibrated when the run starts).
     price_feedback_per_soc : "energy" set: the price is price (1 - k (SOC - SOC_r)), at least a quarter
-        of it (adaptive ECMS: charge looks cheaper above SOC_r, dearer below) [1 / unit SOC].
+        of it (adaptive ECMS: charge looks cheaper above SOC_r, dearer below) [1 / unit SOC]. None: the
+        engine rule's (``model.engine_rules``: 1 for an engine that is always on, 0 for one that may stop, whose
+        DP plan values the charge at the horizon's end), resolved when the run's price is
+        (``simulation.energy_value.priced_case``).
     effort_weight_min : "energy" set: floor of the effort weight, so smoothing stays as a1 -> 0 [-].
     soc_floor_weight : "energy" set: weight of max(0, SOC_r - SOC(N))^2 at the horizon's end [-].
     engine_onoff : on a powertrain whose engine may stop, who decides its on/off over the horizon: "miqp" (one
@@ -299,15 +302,17 @@ class ControllerSettings:
     backend: str = "dense"
     objectives: str = "paper"
     energy_price_g_per_soc: float = 0.0
-    price_feedback_per_soc: float = 1.0
+    price_feedback_per_soc: float | None = None
     effort_weight_min: float = 0.1
     soc_floor_weight: float = 1.0e4
     engine_onoff: str = "auto"
 
     def __post_init__(self) -> None:
         _positive(self, "dt_s", "regularisation", "sqp_tolerance_mps2")
-        check_finite(self, "energy_price_g_per_soc", "price_feedback_per_soc", "effort_weight_min", "soc_floor_weight")
-        for name in ("energy_price_g_per_soc", "price_feedback_per_soc", "effort_weight_min", "soc_floor_weight"):
+        energy = ("energy_price_g_per_soc", "effort_weight_min", "soc_floor_weight")
+        energy += ("price_feedback_per_soc",) if self.price_feedback_per_soc is not None else ()
+        check_finite(self, *energy)
+        for name in energy:
             if getattr(self, name) < 0:
                 raise ConfigError(f"controller.{name}: must be >= 0, got {getattr(self, name)!r}")
         check_finite(self, "q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc")

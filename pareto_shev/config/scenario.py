@@ -240,16 +240,17 @@ def _toml_value(value: Any) -> str:
 
 
 def scenario_to_toml(scenario: Scenario) -> str:
-    """The full scenario as a TOML scenario file (every field, units in the names); inverse of load_scenario."""
+    """The full scenario as a TOML scenario file (every field, units in the names; a field left to its default None,
+    which TOML cannot write, is left out); inverse of load_scenario."""
     data = scenario.to_dict()
     lines = ["# pareto-shev scenario: every field, SI units in the names (see README)"]
     tables = {}
     for key, value in data.items():
         if isinstance(value, dict):
             tables[key] = value
-        else:
+        elif value is not None:
             lines.append(f"{key} = {_toml_value(value)}")
     for name, table in tables.items():
         lines.append(f"\n[{name}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items() if v is not None]
     return "\n".join(lines) + "\n"

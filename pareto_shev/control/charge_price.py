@@ -16,5 +16,10 @@ def charge_price_g_per_soc(settings: ControllerSettings, soc: float) -> float:
             "controller.energy_price_g_per_soc: the energy objective set needs a price of charge > 0 "
             "(0 = calibrate it on the cycle; simulate and sweep do that before the run starts)"
         )
+    if settings.price_feedback_per_soc is None:
+        raise ConfigError(
+            "controller.price_feedback_per_soc: not resolved (None: the engine rule's; "
+            "simulation.energy_value.priced_case resolves it before a run)"
+        )
     factor = 1.0 - settings.price_feedback_per_soc * (soc - settings.soc_ref)
     return settings.energy_price_g_per_soc * max(PRICE_FLOOR_FRACTION, factor)

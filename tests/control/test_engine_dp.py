@@ -170,18 +170,19 @@ def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path)
 
 
 def _assert_backward_passes_agree(sc, reference, seed: int) -> None:
-    """The compiled backward pass against ``reference`` on random demands, to the last bit."""
-    from pareto_shev.control.dp import PENALTY_G_PER_SOC
+    """The compiled backward pass against ``reference`` on random demands, to the last bit, with a window end and
+    with the priced one (negative end costs above the target: the pass's pruning by a lower bound must hold)."""
     from pareto_shev.control.engine_dp import engine_dp_backward
 
     pt = powertrain_of(sc)
     demand = np.random.default_rng(seed).uniform(-30.0, 70.0, 120)
     grid = np.linspace(pt.battery.soc_min, pt.battery.soc_max, 301)
-    terminal = PENALTY_G_PER_SOC * np.maximum(0.0, np.abs(grid - sc.soc_initial) - 0.01)
-    fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
-    ref = reference(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
-    assert fast.states == ref.states and fast.engine_before == ref.engine_before
-    np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
+    for end in (SocWindow(0.01), PricedSoc()):
+        terminal = end.cost_g(grid, sc.soc_initial, pt)
+        fast = engine_dp_backward(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+        ref = reference(sc, pt, demand, grid, 21, terminal, sc.soc_initial)
+        assert fast.states == ref.states and fast.engine_before == ref.engine_before
+        np.testing.assert_array_equal(fast.cost_to_go, ref.cost_to_go)
 
 
 @pytest.mark.parametrize("powertrain", ["ddp_shev_start_stop", "paper_start_stop"])

@@ -158,7 +158,8 @@ def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
     (tmp_path / "car.toml").write_text(text.replace("power_min_kw = 0.0", "power_min_kw = 25.0"))
     sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=0.45,
                                                     duration_s=60.0, weights=Weights(0.5, 0.5, 0.0)),
-                         objectives="energy", soc_ref=0.6, horizon_steps=5)  # fmt: skip
+                         objectives="energy", soc_ref=0.6, horizon_steps=5,
+                         price_feedback_per_soc=1.0)  # fmt: skip  (charge dearer below SOC_r: it runs from 0.45)
     ctrl = MompcController(priced_case(sc))
     running = []
 

@@ -148,3 +148,26 @@ def test_the_kpi_grid_agrees_with_a_fine_dp_on_whole_cycles(cycle, powertrain, o
     """Issue #20's bound: within 0.05 % of 2001 x 61 on UDDS, US06 and WLTC 3b runs of both objective sets (and
     issue #27's, on the start-stop powertrain)."""
     assert _fine_agreement(powertrain, cycle, objectives, weights) < 5e-4
+
+
+def test_the_price_feedback_left_to_the_engine_rule_is_resolved_with_the_price():
+    """``price_feedback_per_soc`` None: 1 for an always-on engine, 0 where the engine may stop; a value given is
+    kept; a run's scenario never leaves it unresolved, and a bad value names the field."""
+    from pareto_shev.control.charge_price import charge_price_g_per_soc
+    from pareto_shev.errors import ConfigError
+    from pareto_shev.simulation.energy_value import priced_case
+
+    base = default_scenario().replace(soc_initial=0.6, duration_s=60.0)
+    energy = dataclasses.replace(base.controller, objectives="energy", soc_ref=0.6)
+    assert energy.price_feedback_per_soc is None
+    for powertrain, expected in (("ddp_shev", 1.0), ("ddp_shev_start_stop", 0.0), ("paper", 1.0)):
+        sc = base.replace(powertrain=powertrain, controller=energy)
+        assert priced_case(sc).scenario.controller.price_feedback_per_soc == expected
+    given = base.replace(powertrain="ddp_shev_start_stop",
+                         controller=dataclasses.replace(energy, price_feedback_per_soc=0.5))  # fmt: skip
+    assert priced_case(given).scenario.controller.price_feedback_per_soc == 0.5
+    with pytest.raises(ConfigError, match="controller.price_feedback_per_soc: not resolved"):
+        charge_price_g_per_soc(dataclasses.replace(energy, energy_price_g_per_soc=800.0), 0.6)
+    for bad in (-1.0, float("nan"), "one"):
+        with pytest.raises(ConfigError, match="controller.price_feedback_per_soc"):
+            dataclasses.replace(energy, price_feedback_per_soc=bad)
