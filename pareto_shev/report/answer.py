@@ -174,13 +174,15 @@ def _tracking_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
 
 def _split_words(driving_g: float, management_g: float) -> str:
     """The split of an extra fuel into driving style and energy management in words, never as a negative cost:
-    a part that is negative says which run does better at it."""
+    a part that is negative says which run does better at it, one that rounds to 0.0 g says they are equal."""
     if driving_g >= 0:
         drive = f"{driving_g:.1f} g for its closer driving (the DP optimum on each trace)"
     else:
         drive = (f"its closer driving is itself the more economical by {-driving_g:.1f} g (the DP optimum on its "
                  "trace is lower)")  # fmt: skip
-    if management_g >= 0:
+    if abs(management_g) < 0.05:
+        manage = "its energy management is as good as the pick's (within 0.05 g)"
+    elif management_g >= 0:
         manage = f"{management_g:.1f} g more energy-management loss"
     else:
         manage = f"its energy management is {-management_g:.1f} g better than the pick's"

@@ -33,6 +33,13 @@ def test_a_negative_part_of_the_split_says_who_does_better_never_a_negative_cost
     assert "-3.0" not in text
 
 
+def test_an_equal_energy_management_is_said_so_not_as_0_0_g_better():
+    # both runs at the DP on their own traces: the whole 8.0 g is driving
+    pool = pd.DataFrame([_run("a", 0.9, 0.06, 310.0, 308.02), _run("b", 0.05, 0.12, 302.0, 300.0)])
+    text = _tracking_sentence(pool, pool.iloc[1])
+    assert "its energy management is as good as the pick's (within 0.05 g)" in text and "0.0 g" not in text
+
+
 def test_tracking_cost_when_the_pick_tracks_best():
     pool = pd.DataFrame([_run("a", 0.9, 0.06, 300.0, 299.0), _run("b", 0.05, 0.12, 302.0, 300.0)])
     assert "tracking closer costs nothing here" in _tracking_sentence(pool, pool.iloc[0])
