@@ -10,7 +10,6 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.closed_loop import RunResult
-from pareto_shev.simulation.energy_value import marginal_fuel_g_per_kj
 
 
 # --- thermostat ---------------------------------------------------------------------------------
@@ -68,7 +67,7 @@ def ecms_battery_power_kw(subject: Scenario | Case, s: float, demand: float, soc
     left, right = max(demand - genset.power_max_kw, lo), min(hi, demand)
     if left >= right:  # the demand beyond both sources: the battery at its limit, never a command beyond it
         return right
-    m = marginal_fuel_g_per_kj(pt)
+    m = pt.marginal_fuel_g_per_kj()
     v = float(b.ocv_v(soc))
 
     def cost(pb: float) -> float:
@@ -98,7 +97,7 @@ def ecms_decision(subject: Scenario | Case, s: float, demand: float, soc: float,
     lo, hi = b.power_bounds_kw(soc, dt)
     if demand > hi:  # the battery alone cannot supply the step
         return pb_on, True
-    m, v = marginal_fuel_g_per_kj(pt), float(b.ocv_v(soc))
+    m, v = pt.marginal_fuel_g_per_kj(), float(b.ocv_v(soc))
 
     def charge(pb: float) -> float:
         return s * m * v * float(b.current_a(pb, soc)) / 1000.0

@@ -84,10 +84,7 @@ class PricedSoc:
             check_number("dp.price_g_per_soc", self.price_g_per_soc, low=0.0)
 
     def price(self, pt: Powertrain, target: float) -> float:
-        if self.price_g_per_soc is not None:
-            return self.price_g_per_soc
-        marginal_g_per_kj = float(pt.genset.derivatives(pt.genset.most_efficient_kw())[0])
-        return marginal_g_per_kj * pt.battery.capacity_c * float(pt.battery.ocv_v(target)) / 1000.0
+        return self.price_g_per_soc if self.price_g_per_soc is not None else pt.j1711_price_g_per_soc(target)
 
     def cost_g(self, grid: np.ndarray, target: float, pt: Powertrain) -> np.ndarray:
         return self.price(pt, target) * (target - grid) + self.stiffness_g_per_soc2 * (grid - target) ** 2

@@ -169,6 +169,15 @@ class Powertrain:
         load: the controller's convex model of P_e + P_b (:class:`PlanLines`)."""
         return PlanLines(self, np.asarray(wheel_power_w, dtype=float), speed_radps)
 
+    def marginal_fuel_g_per_kj(self) -> float:
+        """The genset's marginal fuel at its most efficient power [g/kJ]: alpha for the paper's affine map."""
+        return float(self.genset.derivatives(self.genset.most_efficient_kw())[0])
+
+    def j1711_price_g_per_soc(self, soc: float) -> float:
+        """A unit of SOC at :meth:`marginal_fuel_g_per_kj` and the open-circuit voltage at ``soc`` [g] (SAE J1711's
+        constant valuation of charge)."""
+        return self.marginal_fuel_g_per_kj() * self.battery.capacity_c * float(self.battery.ocv_v(soc)) / 1000.0
+
     @property
     def electric_max_kw(self) -> float:
         """Engine plus battery at the qp box's battery maximum [kW]."""

@@ -234,13 +234,8 @@ def _cycle_energy_of(case: Case, cyc: Cycle, dp_case: Case) -> CycleEnergy:
     except ConfigError:
         pass
     if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
-        price = marginal_fuel_g_per_kj(pt) * b.capacity_c * float(b.ocv_v(mid)) / 1000.0
+        price = pt.j1711_price_g_per_soc(mid)
     return CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name)
-
-
-def marginal_fuel_g_per_kj(pt) -> float:
-    """The genset's marginal fuel at its most efficient power [g/kJ]: alpha for the paper's affine map."""
-    return float(pt.genset.derivatives(pt.genset.most_efficient_kw())[0])
 
 
 def cycle_energy_price_g_per_soc(subject: Scenario | Case, cycle: Cycle | None = None) -> float:

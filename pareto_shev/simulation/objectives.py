@@ -15,7 +15,6 @@ import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
-from pareto_shev.simulation.energy_value import marginal_fuel_g_per_kj
 
 CURRENT_LIMIT_FRACTION = 0.999
 """A step counts as 'at the current limit' when |I_b| >= this fraction of the limit."""
@@ -66,7 +65,7 @@ def soc_correction_factor_g_per_kj(subject: Scenario | Case) -> float:
     the fuel the engine would burn (at that marginal rate, charging losses ignored) to put
     that energy back, so runs ending at different SOC compare fairly.
     """
-    return marginal_fuel_g_per_kj(resolve_case(subject).powertrain)
+    return resolve_case(subject).powertrain.marginal_fuel_g_per_kj()
 
 
 def closed_loop_summary(traj: pd.DataFrame, subject: Scenario | Case, *, cycle_name: str) -> dict[str, Any]:
