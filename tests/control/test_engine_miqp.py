@@ -212,3 +212,23 @@ def test_a_known_sequence_bounds_the_search_without_changing_its_answer(tmp_path
         monkeypatch.setattr(engine_miqp, "INCUMBENT_MARGIN", 1e-9)
         bounded_answers += 1
     assert bounded_answers >= 5
+
+
+def test_on_whole_udds_the_planner_starts_once_and_the_controller_drives_at_the_dp():
+    """ddp_shev_start_stop, whole UDDS, energy (0.5, 0.5, 0): the planner's DP (its priced end) runs the engine once
+    along the reference (a window end started it again at t = 1335 for the window's charge), and the closed loop
+    (MIQP, no SOC feedback of the price) starts once too and comes within 0.1 % of the start-stop DP on its own trace
+    (measured -0.004 %; with the feedback 0.93 % and two starts)."""
+    from pareto_shev.control.engine_planner import DpEnginePlanner
+    from pareto_shev.model.cycles import load_cycle
+
+    sc = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
+                                                    weights=Weights(0.5, 0.5, 0.0)),
+                         objectives="energy", soc_ref=0.6)  # fmt: skip
+    case = priced_case(sc)
+    plan = DpEnginePlanner(case, load_cycle("udds")).nominal
+    assert int(np.sum(plan[1:] & ~plan[:-1]) + plan[0]) == 1
+    result = run(case)
+    s = result.summary
+    assert s["engine_starts"] == 1 and s["status"] == "ok"
+    assert abs(s["dp_gap_pct"]) < 0.1, s["dp_gap_pct"]
