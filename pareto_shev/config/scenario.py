@@ -113,6 +113,9 @@ def default_scenario() -> Scenario:
 
 
 def _coerce(path: str, value: Any, annotation: Any) -> Any:
+    args = set(typing.get_args(annotation))
+    if type(None) in args and len(args) == 2:  # ``X | None``: a file gives X (TOML has no null)
+        annotation = (args - {type(None)}).pop()
     kind = typing.get_origin(annotation) or annotation
     if annotation in (bool, "bool"):
         if not isinstance(value, bool):

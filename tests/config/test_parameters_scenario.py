@@ -90,3 +90,14 @@ def test_small_weights_print_with_significant_digits():
     assert format_weights(0.90, 0.0, 0.10) == "(0.90, 0.00, 0.10)"
     assert format_weights(0.0033333, 0.99666, 0.0) == "(0.0033, 1.00, 0.00)"
     assert format_weights(0.0173, 0.2457, 0.737) == "(0.017, 0.25, 0.74)"
+
+
+def test_a_field_that_may_be_none_is_read_from_a_file_as_its_type():
+    """``controller.price_feedback_per_soc`` (float | None): a file's integer becomes a float, a string is refused
+    naming the field."""
+    from pareto_shev.config.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"controller": {"price_feedback_per_soc": 1}})
+    assert sc.controller.price_feedback_per_soc == 1.0 and isinstance(sc.controller.price_feedback_per_soc, float)
+    with pytest.raises(ConfigError, match="controller.price_feedback_per_soc: must be a number, got 'x'"):
+        scenario_from_dict({"controller": {"price_feedback_per_soc": "x"}})
