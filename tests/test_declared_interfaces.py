@@ -16,11 +16,8 @@ COMPONENT_TYPES = {
 }  # fmt: skip
 SET_NAMES = {"paper", "energy"}
 OFFSETS = re.compile(r"\b6\s*\*\s*(n|hp\.horizon|self\.n|horizon)\b|par\[\s*\d+\s*\+\s*\d*\s*\*?\s*n")
-KNOWN_REMAINING = {
-    ("simulation/energy_value.py", "soc_independent"),  # the KPI's two algorithms (by charge drawn, by level)
-}
-"""Probes still to be turned into declarations (the closing note of the issue names them); a new probe, or one
-of these removed without updating this list, fails the test."""
+KNOWN_REMAINING: set[tuple[str, str]] = set()
+"""Probes still to be turned into declarations (none left); a new probe fails the test."""
 
 
 def sources():

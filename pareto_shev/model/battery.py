@@ -23,6 +23,7 @@ import numpy as np
 
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.charge_valuation import ByChargeDrawn, ByLevel, ChargeValuation
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D
 
 
@@ -38,8 +39,10 @@ class ConstantBattery:
 
     params: Battery
 
-    soc_independent = True
-    """Nothing of it depends on the SOC level, so the fuel to move the charge depends on the charge alone."""
+    @property
+    def charge_valuation(self) -> ChargeValuation:
+        """Nothing of it depends on the SOC level, so the fuel to move the charge depends on the charge alone."""
+        return ByChargeDrawn(self.soc_min, self.soc_max)
 
     def dp_rows(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """A DP grid's battery power intervals as their distinct rows: (lo, hi) per row [kW], each grid point's row,
@@ -176,7 +179,10 @@ class TabulatedBattery:
     soc_min: float
     soc_max: float
 
-    soc_independent = False
+    @property
+    def charge_valuation(self) -> ChargeValuation:
+        """The fuel to move the charge depends on the SOC level (OCV and resistance tables)."""
+        return ByLevel(self.soc_min, self.soc_max)
 
     def dp_rows(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """As :meth:`ConstantBattery.dp_rows`; the interval's powers move with the OCV: one row per grid point."""
@@ -360,6 +366,10 @@ class BatteryModel(Protocol):
     def casadi_current(self, ca: Any, power_kw: Any, soc: Any, tables: CasadiTables = INTERPOLANTS) -> Any: ...
     def dp_rows(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
     def dp_tables(self) -> tuple[np.ndarray, ...]: ...
+    @property
+    def charge_valuation(self) -> ChargeValuation:
+        """Where the DP's optima of a run are evaluated for its energy KPI (``model.charge_valuation``)."""
+        ...
 
 
 def next_soc(battery: BatteryModel, soc: float, current: float, dt_s: float) -> float:

@@ -7,7 +7,8 @@ F(s0 -> sT) is the least fuel that drives the trace from SOC s0 to SOC sT. With 
 the plant does not depend on the SOC level away from the SOC box, so F depends on d = s0 - sT only, and
 one backward pass (to mid - d/2, with mid the middle of the SOC box, as far from its limits as possible)
 gives both numbers needed; with OCV(SOC) it depends on the level, and the charge-sustaining reference is
-held at the run's SOC(0) (s = SOC(0) below; two backward passes, ``_kpi_at_levels``):
+held at the run's SOC(0) (s = SOC(0) below; two backward passes). The battery declares which
+(``battery.charge_valuation``, ``model.charge_valuation``):
 
     dp_fuel_g                    = F(SOC(0) -> SOC(T))   the optimum at the run's own final SOC
     dp_fuel_charge_sustaining_g  = F(s -> s)             the optimum that draws no net charge
@@ -37,7 +38,8 @@ import pandas as pd
 
 from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.control.dp import DpPolicy, DpSettings, dp_backward
+from pareto_shev.control.engine_dp import EngineDpPolicy
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
@@ -116,52 +118,28 @@ def energy_kpi(subject: Scenario | Case, trajectory: pd.DataFrame, settings: DpS
     demand = check_drivable(case, trace)
     pt = case.powertrain
     fuel_bound = len(demand) * dt * float(pt.genset.fuel_gps(pt.genset.power_max_kw))
-    if not pt.battery.soc_independent:
-        return _kpi_at_levels(case, demand, soc0, soc_t, fuel, fuel_bound, settings)
-    # F depends on s0 - sT only, so evaluate it centred in the SOC box, as far from its limits as
-    # possible: from mid + d/2 to mid - d/2, and charge-sustaining at mid - d/2 (a run that ended near
-    # the box's floor could not sustain charge there).
-    d = soc0 - soc_t
-    mid = 0.5 * (pt.battery.soc_min + pt.battery.soc_max)
-    tau = mid - d / 2
-    policy = dp_backward(case, demand, dataclasses.replace(settings, soc_final=tau))
-    fuel_own, end_own = policy.forward(demand, tau + d)
-    try:
-        fuel_cs, end_cs = policy.forward(demand, tau)
-        cs_level = tau
-    except ConfigError:  # cannot sustain charge at mid - d/2 (a long discharge): sustain it at mid
-        cs_policy = dp_backward(case, demand, dataclasses.replace(settings, soc_final=mid))
-        fuel_cs, end_cs = cs_policy.forward(demand, mid)
-        cs_level = mid
-    # Both optima end near SOC(T) (inside the window, usually at its lower edge, the cheaper one; or where
-    # the price of a priced end puts them); bring each to exactly SOC(T) with the co-state, the average one
-    # between them where they differ enough in charge drawn, else the local one of the end condition.
-    drawn = (tau + d - end_own) - (cs_level - end_cs)
-    if abs(drawn) > 0.01:
-        price = (fuel_cs - fuel_own) / drawn
-    else:
-        price = policy.end_price(end_own, fuel_bound)
-    return EnergyKpi(fuel, fuel_own + price * (tau - end_own), fuel_cs + price * (cs_level - end_cs))
+
+    def solve(soc_final: float) -> _Optimum:
+        return _Optimum(dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc_final)), demand,
+                        fuel_bound)  # fmt: skip
+
+    dp_fuel, dp_fuel_cs = pt.battery.charge_valuation.optimum_fuel_g(solve, soc0, soc_t)
+    return EnergyKpi(fuel, dp_fuel, dp_fuel_cs)
 
 
-def _kpi_at_levels(case: Case, demand: np.ndarray, soc0: float, soc_t: float, fuel: float,
-                   fuel_bound: float, settings: DpSettings) -> EnergyKpi:  # fmt: skip
-    """The KPI where the battery depends on the SOC level (OCV(SOC), R(SOC)): the cost to go depends on the
-    level, not only on the charge drawn, so the charge-sustaining reference is held at one level for every
-    run of a scenario, its SOC(0): ``dp_fuel_charge_sustaining_g`` = F(SOC(0) -> SOC(0)), ``dp_fuel_g`` =
-    F(SOC(0) -> SOC(T)) (a backward pass to each). A DP run then scores F(SOC(0) -> SOC(0)) whatever SOC it
-    ends at, to the grid's accuracy (a test holds DP runs ending anywhere in the SOC window within 0.5 %).
-    (Sustaining charge at the run's own final SOC instead made a run ending at the floor, where sustaining
-    costs more, 1.1 % dearer.)"""
-    own = dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc_t))
-    fuel_own, end_own = own.forward(demand, soc0)
-    # each optimum ends near its target (the window, or a priced end); bring it there with the local co-state
-    dp_fuel = fuel_own + own.end_price(end_own, fuel_bound) * (soc_t - end_own)
-    if abs(soc_t - soc0) <= 1e-12:
-        return EnergyKpi(fuel, dp_fuel, dp_fuel)
-    sustain = dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc0))
-    fuel_cs, end_cs = sustain.forward(demand, soc0)
-    return EnergyKpi(fuel, dp_fuel, fuel_cs + sustain.end_price(end_cs, fuel_bound) * (soc0 - end_cs))
+@dataclass(frozen=True)
+class _Optimum:
+    """A DP policy on one run's demands, as ``model.charge_valuation.ChargeOptimum``."""
+
+    policy: DpPolicy | EngineDpPolicy
+    demand: np.ndarray
+    fuel_bound_g: float
+
+    def forward(self, soc_start: float) -> tuple[float, float]:
+        return self.policy.forward(self.demand, soc_start)
+
+    def end_price(self, end_soc: float) -> float:
+        return self.policy.end_price(end_soc, self.fuel_bound_g)
 
 
 @dataclass(frozen=True)
@@ -216,11 +194,7 @@ def _cycle_energy_of(case: Case, cyc: Cycle, dp_case: Case) -> CycleEnergy:
     ``dp_case``'s (the same, or its always-on variant)."""
     scenario, pt = case.scenario, dp_case.powertrain
     trace = drivable_trace(case, cyc)
-    b = pt.battery
-    if b.soc_independent:  # F depends on the charge drawn only: evaluate it mid-box
-        mid = 0.5 * (b.soc_min + b.soc_max)
-    else:  # F depends on the level: evaluate it where the controller holds the charge
-        mid = min(max(scenario.controller.soc_ref, b.soc_min + 0.03), b.soc_max - 0.03)
+    mid = pt.battery.charge_valuation.cycle_soc(scenario.controller.soc_ref)
     demand = check_drivable(case, trace)
     step = 0.02
     policy = dp_backward(dp_case, demand, dataclasses.replace(kpi_settings(case), soc_final=mid))
