@@ -1,7 +1,8 @@
 """Parameters of the vehicle, engine, battery and controller (the scenario bundles them: ``config.scenario``).
 
 All parameter sets are frozen, keyword-only dataclasses with SI units in their field names.
-Defaults are the paper's Table 1 and Section 4 (see README, "Model and deviations").
+The vehicle's, engine's and battery's defaults are the paper's Table 1 and Section 4, read from the shipped
+powertrain file ``paper.toml`` (``config.paper_numbers``: its one source; README, "Model and deviations").
 Each class validates itself in ``__post_init__`` and raises :class:`ConfigError` naming the field.
 """
 
@@ -11,6 +12,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
+from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.errors import ConfigError
 
 POWER_BALANCES = ("physical", "paper")
@@ -72,15 +74,15 @@ class Vehicle:
         |F_t| <= mu m g (the paper's F_min <= F_d <= F_max, Table 1 gives no values) [-].
     """
 
-    mass_kg: float = 1405.0
-    driveline_efficiency: float = 0.96
-    wheel_radius_m: float = 0.305
-    drag_coeff_n_per_mps2: float = 0.5063
-    rolling_coeff: float = 0.01
-    gravity_mps2: float = 9.81
-    motor_efficiency: float = 0.96
-    speed_max_mps: float = 40.0
-    adhesion_coeff: float = 0.9
+    mass_kg: float = paper_number("road_load", "mass_kg")
+    driveline_efficiency: float = paper_number("vehicle", "driveline_efficiency")
+    wheel_radius_m: float = paper_number("vehicle", "wheel_radius_m")
+    drag_coeff_n_per_mps2: float = paper_number("road_load", "drag_coeff_n_per_mps2")
+    rolling_coeff: float = paper_number("road_load", "rolling_coeff")
+    gravity_mps2: float = paper_number("road_load", "gravity_mps2")
+    motor_efficiency: float = paper_number("motor", "efficiency")
+    speed_max_mps: float = paper_number("vehicle", "speed_max_mps")
+    adhesion_coeff: float = paper_number("vehicle", "adhesion_coeff")
 
     def __post_init__(self) -> None:
         _positive(self, "mass_kg", "wheel_radius_m", "gravity_mps2", "speed_max_mps", "adhesion_coeff")
@@ -119,12 +121,12 @@ class Engine:
         which satisfies w tau = P and both limits at every power.
     """
 
-    fuel_alpha_gps_per_kw: float = 0.0614
-    fuel_beta_gps: float = 0.0583
+    fuel_alpha_gps_per_kw: float = paper_number("genset", "alpha_gps_per_kw")
+    fuel_beta_gps: float = paper_number("genset", "beta_gps")
     speed_min_radps: float = 0.0
-    speed_max_radps: float = 105.0
+    speed_max_radps: float = paper_number("genset", "speed_max_radps")
     torque_min_nm: float = 0.0
-    torque_max_nm: float = 112.0
+    torque_max_nm: float = paper_number("genset", "torque_max_nm")
     operating_line_power_kw: tuple[float, ...] = ()
     operating_line_speed_radps: tuple[float, ...] = ()
 
@@ -196,13 +198,13 @@ class Battery:
     current_min_a, current_max_a : battery current box [A]; negative current charges.
     """
 
-    open_circuit_voltage_v: float = 220.64
-    resistance_ohm: float = 0.3757
-    capacity_ah: float = 23.4
-    soc_min: float = 0.3
-    soc_max: float = 0.8
-    current_min_a: float = -90.0
-    current_max_a: float = 90.0
+    open_circuit_voltage_v: float = paper_number("battery", "open_circuit_voltage_v")
+    resistance_ohm: float = paper_number("battery", "resistance_ohm")
+    capacity_ah: float = paper_number("battery", "capacity_ah")
+    soc_min: float = paper_number("battery", "soc_min")
+    soc_max: float = paper_number("battery", "soc_max")
+    current_min_a: float = paper_number("battery", "current_min_a")
+    current_max_a: float = paper_number("battery", "current_max_a")
 
     def __post_init__(self) -> None:
         _positive(self, "open_circuit_voltage_v", "resistance_ohm", "capacity_ah")

@@ -30,6 +30,7 @@ import numpy as np
 
 from pareto_shev.cache import canonical
 from pareto_shev.config.checks import check_number
+from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.battery import BatteryModel, ConstantBattery
@@ -214,15 +215,16 @@ class PlanLines:
 
 def paper_powertrain(vehicle: Vehicle, engine: Engine, battery: Battery, power_balance: str = "physical") -> Powertrain:
     """The paper's Table 1 (a physical road load, constant efficiencies, an affine genset, a constant battery),
-    from the scenario's ``vehicle``, ``engine`` and ``battery`` tables."""
+    from the scenario's ``vehicle``, ``engine`` and ``battery`` tables (whose defaults are the shipped ``paper.toml``,
+    ``config.paper_numbers``; the two fields no table has, the final drive and the motor's brake share, from it)."""
     return Powertrain(
         name="paper",
         road_load=PhysicalRoadLoad(mass_kg=vehicle.mass_kg, drag_coeff_n_per_mps2=vehicle.drag_coeff_n_per_mps2,
                                    rolling_coeff=vehicle.rolling_coeff, gravity_mps2=vehicle.gravity_mps2),
         wheel_radius_m=vehicle.wheel_radius_m,
-        final_drive_ratio=1.0,
+        final_drive_ratio=paper_number("vehicle", "final_drive_ratio"),
         driveline_efficiency=vehicle.driveline_efficiency,
-        motor_brake_share=1.0,
+        motor_brake_share=paper_number("vehicle", "motor_brake_share"),
         motor=ConstantEfficiencyMotor(efficiency=vehicle.motor_efficiency, paper_balance=power_balance == "paper"),
         genset=AffineGenset(alpha_gps_per_kw=engine.fuel_alpha_gps_per_kw, beta_gps=engine.fuel_beta_gps,
                             power_max_kw=engine.power_max_kw, speed_min_radps=engine.speed_min_radps,

@@ -231,6 +231,20 @@ def test_the_paper_file_is_the_paper_tables():
     assert load_powertrain(str(shipped_path("paper"))) == powertrain_of(default_scenario())
 
 
+def test_a_scenario_table_is_an_edit_of_the_paper_file():
+    """The tables' defaults are read from ``paper.toml`` (its one source); an edited field changes that field only."""
+    import dataclasses
+
+    from pareto_shev.config.scenario import scenario_from_dict
+
+    edited = powertrain_of(scenario_from_dict({"vehicle": {"mass_kg": 1500.0}, "battery": {"capacity_ah": 30.0}}))
+    file = load_powertrain(str(shipped_path("paper")))
+    expected = dataclasses.replace(
+        file, road_load=dataclasses.replace(file.road_load, mass_kg=1500.0),
+        battery=dataclasses.replace(file.battery, params=dataclasses.replace(file.battery.params, capacity_ah=30.0)))
+    assert edited == expected and edited != file
+
+
 def test_compiled_motor_lines_equal_numpy_to_the_bit():
     from pareto_shev.model.powertrain_file import load_powertrain
 
