@@ -67,12 +67,12 @@ class ByChargeDrawn:
         tau = mid - d / 2
         policy = solve(tau)
         fuel_own, end_own = policy.forward(tau + d)
-        sustain, cs_level = policy, tau
+        cs_level = tau
         try:
             fuel_cs, end_cs = policy.forward(tau)
         except ConfigError:  # cannot sustain charge at mid - d/2 (a long discharge): sustain it at mid
-            sustain, cs_level = solve(mid), mid
-            fuel_cs, end_cs = sustain.forward(mid)
+            cs_level = mid
+            fuel_cs, end_cs = solve(mid).forward(mid)
         # one price for both: the average co-state between the two optima where they differ enough in charge
         # drawn, else the local one of the end condition
         drawn = (tau + d - end_own) - (cs_level - end_cs)
