@@ -139,7 +139,10 @@ class MompcController:
         wheel0 = power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref  # P_w = wheel0 + dp_du u + dp_dv ev [W]
         speed = pt.motor_speed_radps(v_bar + self.kappa * u_bar)  # a mapped motor's lines are tangents there
         lines = pt.plan_lines(power, speed)
-        self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), power, self.pb_min, FRICTION_MARGIN_KW)
+        gear = pt.motor_speed_radps(1.0)  # w = gear (v + kappa u): its change from the plan in (u, ev)
+        dspeed = (gear * (v_ref - v_bar - self.kappa * u_bar), gear * self.kappa, gear)
+        self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), dspeed, power, self.pb_min,
+                                    FRICTION_MARGIN_KW)  # fmt: skip
         vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
         vals["fu"] = df_du / 1000.0
         vals["fv"] = df_dv / 1000.0

@@ -85,21 +85,25 @@ class PaperObjectives:
         values["w2"] = weights.alpha2 + eps
         values["w3"] = weights.alpha3 + eps
 
-    def line_values(self, values: dict, lines: Any, wheel: tuple, power: np.ndarray, pb_min: float,
+    def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
         """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
         where generating would exceed the battery's charge limit (the electric side then absorbs exactly that). An
-        equality has one line: the plan's tangents (``lines.tangents``), not the kink line."""
+        equality has one line: the plan's tangents (``lines.tangents``), not the kink line; with its change in the
+        motor speed (``lines.speed_slopes``; none on friction, where the electric side is the limit)."""
         slope_t, icpt_t, slope_r, icpt_r = lines.tangents
+        speed_t, speed_r = lines.speed_slopes(kinked=False)
         wheel0, dp_du, dp_dv = wheel
+        w0, wu, wv = speed
         traction = power >= 0.0
         sigma = np.where(traction, slope_t, slope_r)
         icpt = np.where(traction, icpt_t, icpt_r)
         friction = sigma * power / 1000.0 + icpt < pb_min + margin_kw
+        gamma = np.where(friction, 0.0, np.where(traction, speed_t, speed_r))
         sigma = np.where(friction, 0.0, sigma) / 1000.0
-        values["a0"] = sigma * wheel0 + np.where(friction, pb_min, icpt)
-        values["au"] = sigma * dp_du
-        values["av"] = sigma * dp_dv
+        values["a0"] = sigma * wheel0 + np.where(friction, pb_min, icpt) + gamma * w0
+        values["au"] = sigma * dp_du + gamma * wu
+        values["av"] = sigma * dp_dv + gamma * wv
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
@@ -187,18 +191,22 @@ class EnergyObjectives:
         values["w3"] = weights.alpha3 + eps
         values["we"] = max(weights.alpha1, c.effort_weight_min) + eps
 
-    def line_values(self, values: dict, lines: Any, wheel: tuple, power: np.ndarray, pb_min: float,
+    def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
         """P_e + P_b >= every line of the drivetrain map: its exact convex epigraph in P_w (constant
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
-        nearest the plan (``Powertrain.plan_lines``)."""
+        nearest the plan (``Powertrain.plan_lines``), each with its change in the motor speed
+        (``lines.speed_slopes``)."""
         slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines.kinked
+        speed_t, speed_r, speed_k = lines.speed_slopes(kinked=True)
         wheel0, dp_du, dp_dv = wheel
-        for names, s, icpt in ((("a0", "au", "av"), slope_t, icpt_t), (("b0", "bu", "bv"), slope_r, icpt_r),
-                               (("k0", "ku", "kv"), slope_k, icpt_k)):  # fmt: skip
-            values[names[0]] = s / 1000.0 * wheel0 + icpt
-            values[names[1]] = s / 1000.0 * dp_du
-            values[names[2]] = s / 1000.0 * dp_dv
+        w0, wu, wv = speed
+        for names, s, icpt, g in ((("a0", "au", "av"), slope_t, icpt_t, speed_t),
+                                  (("b0", "bu", "bv"), slope_r, icpt_r, speed_r),
+                                  (("k0", "ku", "kv"), slope_k, icpt_k, speed_k)):  # fmt: skip
+            values[names[0]] = s / 1000.0 * wheel0 + icpt + g * w0
+            values[names[1]] = s / 1000.0 * dp_du + g * wu
+            values[names[2]] = s / 1000.0 * dp_dv + g * wv
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
@@ -269,8 +277,11 @@ class ObjectiveSet(Protocol):
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]: ...
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None: ...
-    def line_values(self, values: dict, lines: Any, wheel: tuple, power: np.ndarray, pb_min: float,
-                    margin_kw: float) -> None: ...  # fmt: skip
+    def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
+                    margin_kw: float) -> None:  # fmt: skip
+        """The drivetrain's lines as affine in (u, ev) at each step: ``wheel`` = (P_w0, dP_w/du, dP_w/dev) [W, W per
+        unit] and ``speed`` = (w0, dw/du, dw/dev) the motor speed's change from the plan [rad/s, per unit]."""
+        ...
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None: ...  # fmt: skip
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:

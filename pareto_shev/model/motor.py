@@ -105,6 +105,11 @@ class ConstantEfficiencyMotor:
         motoring = np.asarray(wheel_power_w) >= 0
         return st, it, sr, ir, np.where(motoring, st, sr), np.where(motoring, it, ir) - INACTIVE_MARGIN_KW
 
+    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+        """Constant efficiencies do not depend on the speed: zeros, one array per line."""
+        return speed_independent_slopes(wheel_power_w, kinked)
+
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
         """(motoring, generating) branch expressions of P_el: each the exact map on its own side and below it on
@@ -229,6 +234,22 @@ class MappedMotor:
         """:meth:`plan_kink_lines` in numpy (:func:`with_kink_line`)."""
         return kink_lines_of(self, driveline_efficiency, brake_share, wheel_power_w, speed_radps, lines)
 
+    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+        """How the value of each of :meth:`plan_lines` (and, ``kinked``, :meth:`plan_kink_lines`) at the plan's wheel
+        power changes with the motor speed [kW per rad/s]: the map's P_el depends on the speed at a given power.
+        Central differences of half step :data:`SPEED_STEP_RADPS` (forward ones near standstill), compiled
+        (``model.motor_kernels.line_speed_slopes``)."""
+        from pareto_shev.model import motor_kernels
+
+        t = self.efficiency
+        p = np.ascontiguousarray(wheel_power_w, dtype=float).reshape(-1)
+        w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float).reshape(-1), p.shape))
+        return tuple(motor_kernels.line_speed_slopes(t._xa, t._ya, t._za, t.y[0] >= 0, self.signed_torques_nm, p, w,  # type: ignore[attr-defined]
+                                                     SPEED_STEP_RADPS, kinked, KINK_STEP_KW, TANGENT_STEP_KW,
+                                                     INACTIVE_MARGIN_KW, driveline_efficiency, brake_share,
+                                                     MIN_SPEED_RADPS))  # fmt: skip
+
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
         """(motoring, generating) branch expressions of P_el at the map's efficiency (read through ``tables``)."""
@@ -236,6 +257,16 @@ class MappedMotor:
         w = ca.fmax(speed_radps, MIN_SPEED_RADPS)
         e = eta(w, mech_kw * 1000.0 / w)
         return mech_kw / e, mech_kw * e
+
+
+SPEED_STEP_RADPS = 0.05
+"""Half step of the central differences in the motor speed that give a map's line speed slopes [rad/s]."""
+
+
+def speed_independent_slopes(wheel_power_w: Any, kinked: bool) -> tuple[np.ndarray, ...]:
+    """The line speed slopes of a motor whose P_el does not depend on the speed: zeros, one array per line."""
+    zero = np.zeros(np.size(wheel_power_w))
+    return (zero, zero, zero) if kinked else (zero, zero)
 
 
 def plan_mech_kw(driveline_efficiency: float, brake_share: float, wheel_power_w: Any) -> Any:
@@ -357,5 +388,11 @@ class Motor(Protocol):
     def power_breaks_kw(self, speed_radps: Any) -> np.ndarray: ...
     def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                         speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]: ...  # fmt: skip
+    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+        """d(value of each plan line at the plan's wheel power)/d(motor speed) [kW per rad/s]: the horizon problem
+        adds it times its speed's change, so that its model of P_el is exact to first order in the speed too."""
+        ...
+
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]: ...  # fmt: skip

@@ -106,3 +106,33 @@ def kink_lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, t
         elif at_kink:
             sr[k], ir[k] = s_lo * per_wheel, e1 - s_lo * b
     return st, it, sr, ir, sk, ik
+
+
+@njit(cache=True)
+def line_speed_slopes(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, torques: np.ndarray,
+                      wheel_w: np.ndarray, speed: np.ndarray, step: float, kinked: bool, h_kink: float,
+                      h_tangent: float, margin: float, eta_d: float, share: float,
+                      min_speed: float) -> np.ndarray:  # fmt: skip
+    """``MappedMotor.plan_line_speed_slopes``: rows traction, regeneration (and kink line), one column per horizon
+    point [kW per rad/s]: :func:`lines` (and :func:`kink_lines`) at the speeds either side, in one pass."""
+    n = wheel_w.size
+    m, w = np.empty(2 * n), np.empty(2 * n)
+    for k in range(n):
+        p = wheel_w[k]
+        m[k] = p / 1000.0 / eta_d if p >= 0 else share * eta_d * p / 1000.0
+        m[k + n] = m[k]
+        lo = max(speed[k] - step, 0.0)
+        w[k], w[k + n] = lo + 2.0 * step, lo
+    st, it, sr, ir = lines(xa, ya, za, mirrored, m, w, h_tangent, eta_d, share, min_speed)
+    rows = 3 if kinked else 2
+    if kinked:
+        st, it, sr, ir, sk, ik = kink_lines(xa, ya, za, mirrored, torques, m, w, st, it, sr, ir, h_kink, h_tangent,
+                                            margin, eta_d, share, min_speed)  # fmt: skip
+    out = np.empty((rows, n))
+    for k in range(n):
+        p, width = wheel_w[k] / 1000.0, w[k] - w[k + n]
+        out[0, k] = ((st[k] * p + it[k]) - (st[k + n] * p + it[k + n])) / width
+        out[1, k] = ((sr[k] * p + ir[k]) - (sr[k + n] * p + ir[k + n])) / width
+        if kinked:
+            out[2, k] = ((sk[k] * p + ik[k]) - (sk[k + n] * p + ik[k + n])) / width
+    return out

@@ -29,6 +29,7 @@ from pareto_shev.model.motor import (
     kink_lines_of,
     mechanical_by_bisection,
     plan_mech_kw,
+    speed_independent_slopes,
     tangent_lines,
 )
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D, mirrored_line
@@ -107,6 +108,11 @@ class PowerCurveMotor:
                         speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
         """``lines`` and the line across the curve's kink nearest the plan (``motor.with_kink_line``)."""
         return kink_lines_of(self, driveline_efficiency, brake_share, wheel_power_w, speed_radps, lines)
+
+    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
+                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+        """The curve does not depend on the speed: zeros, one array per line."""
+        return speed_independent_slopes(wheel_power_w, kinked)
 
     def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
                         tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip

@@ -197,6 +197,7 @@ class PlanLines:
 
     def __init__(self, powertrain: Powertrain, wheel_power_w: np.ndarray, speed_radps: Any) -> None:
         self._pt, self._wheel, self._speed = powertrain, wheel_power_w, speed_radps
+        self._speed_slopes: dict[bool, tuple[np.ndarray, ...]] = {}
         pt, aux = powertrain, powertrain.aux_load_kw
         self._raw = pt.motor.plan_lines(pt.driveline_efficiency, pt.motor_brake_share, wheel_power_w, speed_radps)
         st, it, sr, ir = self._raw
@@ -211,6 +212,20 @@ class PlanLines:
                                                                self._wheel, self._speed, self._raw)  # fmt: skip
             self._kinked = (kt, ki + aux, kr, kri + aux, sk, ik + aux)
         return self._kinked
+
+    def speed_slopes(self, kinked: bool) -> tuple[np.ndarray, ...]:
+        """How each line's value at the plan's wheel power changes with the motor speed [kW per rad/s]: one per line
+        of ``tangents`` (traction, regeneration) or of ``kinked`` (and the kink line); ``Motor.plan_line_speed_slopes``.
+
+        A mapped motor's lines are tangents in the wheel power at the plan's speed, but its P_el also depends on the
+        speed at a given power; the horizon problem adds these slopes times its speed's change, so that its model
+        is exact to first order in the acceleration and the speed (0 for a motor that does not depend on the speed).
+        """
+        if kinked not in self._speed_slopes:
+            pt = self._pt
+            self._speed_slopes[kinked] = pt.motor.plan_line_speed_slopes(
+                pt.driveline_efficiency, pt.motor_brake_share, self._wheel, self._speed, kinked)
+        return self._speed_slopes[kinked]
 
 
 def paper_powertrain(vehicle: Vehicle, engine: Engine, battery: Battery, power_balance: str = "physical") -> Powertrain:

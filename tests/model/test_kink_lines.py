@@ -107,3 +107,35 @@ def test_the_compiled_kink_lines_equal_their_numpy_reference_to_the_last_bit():
         for a, b in zip(compiled, reference):
             np.testing.assert_array_equal(a, b)
 
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-20e3, 40e3), st.floats(0.0, 600.0)), min_size=1, max_size=12),
+       st.booleans())  # fmt: skip
+def test_a_maps_line_speed_slopes_are_the_differences_of_its_lines_in_the_speed(points, kinked):
+    """The compiled slopes are the numpy path's lines (``plan_lines``, ``plan_kink_lines_numpy``) at the speeds either
+    side, each line's value at the plan's wheel power differenced (forward near standstill)."""
+    from pareto_shev.model.motor import SPEED_STEP_RADPS
+
+    eta_d, share = 0.95, 0.8
+    p = np.array([x for x, _ in points])
+    w = np.array([y for _, y in points])
+    got = MOTOR.plan_line_speed_slopes(eta_d, share, p, w, kinked)
+    lo = np.maximum(w - SPEED_STEP_RADPS, 0.0)
+    hi = lo + 2 * SPEED_STEP_RADPS
+    values = []
+    for at in (hi, lo):
+        lines = MOTOR.plan_lines(eta_d, share, p, at)
+        if kinked:
+            lines = MOTOR.plan_kink_lines_numpy(eta_d, share, p, at, lines)
+        values.append([lines[i] * p / 1000.0 + lines[i + 1] for i in range(0, len(lines), 2)])
+    assert len(got) == (3 if kinked else 2)
+    for g, a, b in zip(got, *values):
+        np.testing.assert_allclose(g, (a - b) / (hi - lo), rtol=1e-7, atol=1e-9)
+
+
+def test_a_motor_that_does_not_depend_on_the_speed_has_no_line_speed_slopes():
+    m = ConstantEfficiencyMotor(efficiency=0.9)
+    for kinked in (False, True):
+        slopes = m.plan_line_speed_slopes(0.95, 0.8, np.array([5e3, -3e3]), np.array([100.0, 50.0]), kinked)
+        assert len(slopes) == (3 if kinked else 2) and all((s == 0).all() for s in slopes)
