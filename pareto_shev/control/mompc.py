@@ -66,6 +66,7 @@ class MompcController:
         self.dt = c.dt_s
         self.kappa = speed_factor(c.wheel_power_speed, c.dt_s)
         self.pt = case.powertrain
+        self._gear = self.pt.motor_speed_radps(1.0)  # motor speed per vehicle speed [rad/s per m/s]
         self.objectives = objective_set(c.objectives)
         self.objectives.check(scenario)  # fails early, naming the field (the energy set without a price)
         self.pb_min, self.pb_max = self.pt.battery.qp_power_box_kw()
@@ -139,7 +140,7 @@ class MompcController:
         wheel0 = power - dp_du * u_bar - dp_dv * v_bar + dp_dv * v_ref  # P_w = wheel0 + dp_du u + dp_dv ev [W]
         speed = pt.motor_speed_radps(v_bar + self.kappa * u_bar)  # a mapped motor's lines are tangents there
         lines = pt.plan_lines(power, speed)
-        gear = pt.motor_speed_radps(1.0)  # w = gear (v + kappa u): its change from the plan in (u, ev)
+        gear = self._gear  # w = gear (v + kappa u): its change from the plan in (u, ev)
         dspeed = (gear * (v_ref - v_bar - self.kappa * u_bar), gear * self.kappa, gear)
         self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), dspeed, power, self.pb_min,
                                     FRICTION_MARGIN_KW)  # fmt: skip
