@@ -9,6 +9,13 @@ def with_controller(scenario, **changes):
     return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, **changes))
 
 
+def with_energy_settings(scenario, **changes):
+    """``scenario`` with the energy objective set's settings (``[controller.energy]``) changed."""
+    c = scenario.controller
+    own = dataclasses.replace(c.set_settings("energy"), **changes)
+    return dataclasses.replace(scenario, controller=c.with_set_settings("energy", own))
+
+
 def assert_plant_limits(traj, sc):
     """Every limit of the run's own powertrain holds on its trajectory (the paper's tables for "paper", the file's
     numbers for a powertrain file)."""

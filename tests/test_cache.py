@@ -31,6 +31,7 @@ from pareto_shev.cache import (
     load_arrays,
     save_arrays,
 )
+from pareto_shev.config.objective_settings import EnergySettings
 from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.control.horizon_problem import structure_key
@@ -39,14 +40,25 @@ from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = {"vehicle": Vehicle, "engine": Engine, "battery": Battery, "controller": ControllerSettings}
+PARTS = {"vehicle": Vehicle, "engine": Engine, "battery": Battery, "controller": ControllerSettings,
+         "controller.energy": EnergySettings}  # fmt: skip
+
+
+def _part(sc, part):
+    return sc.controller.set_settings("energy") if part == "controller.energy" else getattr(sc, part)
+
+
+def _with_part(sc, part, obj):
+    if part == "controller.energy":
+        return sc.replace(controller=sc.controller.with_set_settings("energy", obj))
+    return sc.replace(**{part: obj})
 
 
 def numeric_fields():
     out = []
     for part, cls in PARTS.items():
         for f in dataclasses.fields(cls):
-            value = getattr(getattr(default_scenario(), part), f.name)
+            value = getattr(_part(default_scenario(), part), f.name)
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 out.append((part, f.name))
     return out
@@ -54,7 +66,7 @@ def numeric_fields():
 
 def perturbed(part: str, name: str, factor: float):
     sc = default_scenario()
-    obj = getattr(sc, part)
+    obj = _part(sc, part)
     value = getattr(obj, name)
     if isinstance(value, int):
         new = value + 1
@@ -63,10 +75,10 @@ def perturbed(part: str, name: str, factor: float):
     else:
         new = math.nextafter(value, math.inf) if factor == 0 else value * (1 + 1e-12 * factor)
     try:
-        return sc.replace(**{part: dataclasses.replace(obj, **{name: new})})
+        return _with_part(sc, part, dataclasses.replace(obj, **{name: new}))
     except ValueError:  # at a bound of its validity (a fraction of exactly 1): perturb downwards
         new = math.nextafter(value, -math.inf)
-        return sc.replace(**{part: dataclasses.replace(obj, **{name: new})})
+        return _with_part(sc, part, dataclasses.replace(obj, **{name: new}))
 
 
 @pytest.mark.parametrize(("part", "name"), numeric_fields())
@@ -74,7 +86,7 @@ def perturbed(part: str, name: str, factor: float):
 @given(factor=st.sampled_from([0.0, 1.0, 1e3, 1e6]))
 def test_perturbing_any_numeric_field_changes_every_structure_key(part, name, factor):
     base, moved = default_scenario(), perturbed(part, name, factor)
-    assert getattr(getattr(moved, part), name) != getattr(getattr(base, part), name)
+    assert getattr(_part(moved, part), name) != getattr(_part(base, part), name)
     assert structure_key(moved) != structure_key(base)
     exclude = ("weights", "cycle")
     assert CONTROLLERS.key(moved.parts(exclude=exclude)) != CONTROLLERS.key(base.parts(exclude=exclude))

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
+from pareto_shev.config.objective_settings import SET_SETTINGS, normal_set_settings
 from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.errors import ConfigError
 
@@ -273,15 +275,9 @@ class ControllerSettings:
         updated in place) or "cvxpy" (``problem.solve`` every step; the reference).
     objectives : the controller's objective set: "paper" (P2: a1 J_m + a2 J_f + a3 J_b) or "energy"
         (a1 tracking + max(a1, effort_weight_min) effort + a2 equivalent fuel + a3 charge floor; README).
-    energy_price_g_per_soc : "energy" set: price of charge at SOC_r [g per unit SOC]; 0 = the co-state
-        of the DP's charge-sustaining optimum on the cycle made drivable (calibrated when the run starts).
-    price_feedback_per_soc : "energy" set: the price is price (1 - k (SOC - SOC_r)), at least a quarter
-        of it (adaptive ECMS: charge looks cheaper above SOC_r, dearer below) [1 / unit SOC]. None: the
-        engine rule's (``model.engine_rules``: 1 for an engine that is always on, 0 for one that may stop, whose
-        DP plan values the charge at the horizon's end), resolved when the run's price is
-        (``simulation.energy_value.priced_case``).
-    effort_weight_min : "energy" set: floor of the effort weight, so smoothing stays as a1 -> 0 [-].
-    soc_floor_weight : "energy" set: weight of max(0, SOC_r - SOC(N))^2 at the horizon's end [-].
+    objective_settings : the objective sets' own settings where they differ from the set's defaults, by the
+        set's name (``config.objective_settings``; a scenario file's ``[controller.energy]``): read with
+        :meth:`set_settings`, changed with :meth:`with_set_settings`.
     engine_onoff : on a powertrain whose engine may stop, who decides its on/off over the horizon: "miqp" (one
         binary per step in the horizon QP, solved exactly by DAQP's branch and bound, with the start-stop DP's
         value of the engine's state at the horizon's end), "dp-plan" (the start-stop DP's plan on the reference
@@ -303,20 +299,12 @@ class ControllerSettings:
     wheel_power_speed: str = "midpoint"
     backend: str = "dense"
     objectives: str = "paper"
-    energy_price_g_per_soc: float = 0.0
-    price_feedback_per_soc: float | None = None
-    effort_weight_min: float = 0.1
-    soc_floor_weight: float = 1.0e4
     engine_onoff: str = "auto"
+    objective_settings: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         _positive(self, "dt_s", "regularisation", "sqp_tolerance_mps2")
-        energy = ("energy_price_g_per_soc", "effort_weight_min", "soc_floor_weight")
-        energy += ("price_feedback_per_soc",) if self.price_feedback_per_soc is not None else ()
-        check_finite(self, *energy)
-        for name in energy:
-            if getattr(self, name) < 0:
-                raise ConfigError(f"controller.{name}: must be >= 0, got {getattr(self, name)!r}")
+        object.__setattr__(self, "objective_settings", normal_set_settings(self.objective_settings))
         check_finite(self, "q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc")
         for name in ("horizon_steps", "sqp_iterations"):
             value = getattr(self, name)
@@ -339,3 +327,13 @@ class ControllerSettings:
                 raise ConfigError(
                     f"controller.{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
                 )
+
+    def set_settings(self, name: str) -> Any:
+        """The settings of objective set ``name`` (its registered default where these settings predate it), or
+        None for a set without settings."""
+        return dict(self.objective_settings).get(name, SET_SETTINGS.get(name))
+
+    def with_set_settings(self, name: str, settings: Any) -> ControllerSettings:
+        """A copy whose objective set ``name`` has ``settings``."""
+        pairs = dict(self.objective_settings) | {name: settings}
+        return replace(self, objective_settings=tuple(pairs.items()))

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pareto_shev.config.objective_settings import SET_SETTINGS
 from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle, check_finite
 from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
@@ -98,9 +99,14 @@ class Scenario:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in exclude}
 
     def to_dict(self) -> dict[str, Any]:
-        """Nested plain-dict form (JSON and TOML friendly), the inverse of ``scenario_from_dict``."""
+        """Nested plain-dict form (JSON and TOML friendly), the inverse of ``scenario_from_dict``: an objective
+        set's settings (every registered set's, defaults included) are the controller's sub-table of the set's name
+        (``controller.energy``)."""
         out = dataclasses.asdict(self)
         out["weights"] = self.weights.to_dict()
+        del out["controller"]["objective_settings"]
+        for name in sorted(SET_SETTINGS):
+            out["controller"][name] = dataclasses.asdict(self.controller.set_settings(name))
         return out
 
 
@@ -114,7 +120,9 @@ def default_scenario() -> Scenario:
 
 def _coerce(path: str, value: Any, annotation: Any) -> Any:
     args = set(typing.get_args(annotation))
-    if type(None) in args and len(args) == 2:  # ``X | None``: a file gives X (TOML has no null)
+    if type(None) in args and len(args) == 2:  # ``X | None``: a TOML file gives X (it has no null), JSON may give null
+        if value is None:
+            return None
         annotation = (args - {type(None)}).pop()
     kind = typing.get_origin(annotation) or annotation
     if annotation in (bool, "bool"):
@@ -156,6 +164,28 @@ def _override_dataclass(obj: Any, changes: Mapping[str, Any], prefix: str) -> An
             raise ConfigError(f"{prefix}{key}: unknown field (known: {', '.join(sorted(known))})")
         kwargs[key] = _coerce(prefix + key, value, hints[key])
     return dataclasses.replace(obj, **kwargs)
+
+
+def _override_controller(c: ControllerSettings, changes: Mapping[str, Any]) -> ControllerSettings:
+    """``[controller]``: its own fields, and each objective set's settings as the sub-table of the set's name."""
+    if not isinstance(changes, Mapping):
+        raise ConfigError(f"controller: must be a table of fields, got {changes!r}")
+    own = {k: v for k, v in changes.items() if k not in SET_SETTINGS}
+    for key in own:
+        moved = [name for name, default in SET_SETTINGS.items() if key in {f.name for f in dataclasses.fields(default)}]
+        if moved:
+            raise ConfigError(f"controller.{key}: a setting of the {moved[0]} objective set: give it in "
+                              f"[controller.{moved[0]}]")  # fmt: skip
+    known = {f.name for f in dataclasses.fields(c)} - {"objective_settings"}
+    unknown = sorted(own.keys() - known)
+    if unknown:
+        names = ", ".join(sorted(known | SET_SETTINGS.keys()))
+        raise ConfigError(f"controller.{unknown[0]}: unknown field (known: {names})")
+    out = _override_dataclass(c, own, "controller.")
+    for name in sorted(changes.keys() & SET_SETTINGS.keys()):
+        settings = _override_dataclass(out.set_settings(name), changes[name], f"controller.{name}.")
+        out = out.with_set_settings(name, settings)
+    return out
 
 
 def _weights_from(value: Any) -> Weights:
@@ -200,7 +230,9 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
             f"powertrain = {chosen!r} change its file instead"
         )
     for key, value in overrides.items():
-        if key in _NESTED:
+        if key == "controller":
+            top[key] = _override_controller(scenario.controller, value)
+        elif key in _NESTED:
             top[key] = _override_dataclass(getattr(scenario, key), value, key + ".")
         elif key == "weights":
             top[key] = _weights_from(value)
@@ -245,15 +277,15 @@ def _toml_value(value: Any) -> str:
 def scenario_to_toml(scenario: Scenario) -> str:
     """The full scenario as a TOML scenario file (every field, units in the names; a field left to its default None,
     which TOML cannot write, is left out); inverse of load_scenario."""
-    data = scenario.to_dict()
     lines = ["# pareto-shev scenario: every field, SI units in the names (see README)"]
-    tables = {}
+    _toml_table(scenario.to_dict(), "", lines)
+    return "\n".join(lines) + "\n"
+
+
+def _toml_table(data: Mapping[str, Any], name: str, lines: list[str]) -> None:
+    if name:
+        lines.append(f"\n[{name}]")
+    lines += [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict) and v is not None]
     for key, value in data.items():
         if isinstance(value, dict):
-            tables[key] = value
-        elif value is not None:
-            lines.append(f"{key} = {_toml_value(value)}")
-    for name, table in tables.items():
-        lines.append(f"\n[{name}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items() if v is not None]
-    return "\n".join(lines) + "\n"
+            _toml_table(value, f"{name}.{key}" if name else key, lines)

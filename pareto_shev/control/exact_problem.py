@@ -82,8 +82,7 @@ class ExactHorizonProblem:
         self.energy = decides
         self.x_layout = VectorLayout((("u", n), ("pb", n), ("pe", n if decides else 0)))
         x = ca.SX.sym("x", self.x_layout.size)
-        n_extra = len(objectives.exact_extra(scenario.replace(controller=replace(c, energy_price_g_per_soc=1.0)),
-                                             scenario.weights, c.soc_ref))  # fmt: skip
+        n_extra = len(objectives.exact_extras)
         self.par_layout = VectorLayout((("speed", 1), ("position_error", 1), ("soc", 1), ("ref_speed", n + 1),
                                         ("road_constant", n), ("weights", 3), ("extra", n_extra)))  # fmt: skip
         par = ca.SX.sym("p", self.par_layout.size)

@@ -8,7 +8,9 @@ engine that may stop, what its cost leaves to the on/off choice (:meth:`engine_s
 mixed-integer QP, ``control.engine_miqp``, adds these to the binaries).
 A third set is one class (the :class:`ObjectiveSet` protocol) registered by :func:`register_objective_set`:
 tests/control/test_objective_set_plugin.py adds one from outside the package and runs it through run, sweep,
-pareto and report. Still outside the class: the energy set's settings are fields of ``ControllerSettings``.
+pareto and report. A set's own settings are a frozen dataclass it declares (:attr:`default_settings`,
+``config.objective_settings``: a scenario file's ``[controller.NAME]``), read with
+``scenario.controller.set_settings(name)``.
 
 * :class:`PaperObjectives` ("paper"): w1 J_m + w2 J_f + w3 J_b, the paper's P2; the drivetrain as the
   equality of the branch the linearisation point lies on, so that J_b (which pays for getting rid of
@@ -29,6 +31,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from pareto_shev.config.objective_settings import SET_SETTINGS, EnergySettings, register_set_settings
 from pareto_shev.config.parameters import OBJECTIVE_SETS as SET_NAMES
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
@@ -49,6 +52,8 @@ class PaperObjectives:
     weight_params: tuple[str, ...] = ()
     extra_decisions: tuple[str, ...] = ()
     free_blocks = ("u", "pb")
+    default_settings = None
+    """None: its R and P are the paper's J_f and J_b, which every run reports (``ControllerSettings``)."""
 
     prices_onoff = True
     """Its horizon cost prices the on/off (:meth:`engine_step_costs`): the engine's states are binaries of its QP."""
@@ -121,6 +126,8 @@ class PaperObjectives:
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
         return 0
 
+    exact_extras: tuple[str, ...] = ()
+
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]:
         return []
 
@@ -129,7 +136,7 @@ class PaperObjectives:
     def check(self, scenario: Scenario) -> None:
         """Nothing to know before a run."""
 
-    def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario:
+    def calibrate(self, scenario: Scenario, pt: Any, price: Callable[[], float]) -> Scenario:
         return scenario
 
 
@@ -147,6 +154,7 @@ class EnergyObjectives:
     extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
     free_blocks = ("u", "pb", "pe")
     decides_engine_power = True
+    default_settings = EnergySettings()
 
     prices_onoff = True
     """Its horizon cost prices the on/off (:meth:`engine_step_costs`): the engine's states are binaries of its QP."""
@@ -155,6 +163,7 @@ class EnergyObjectives:
         import cvxpy as cp
 
         c, idx, p, b, n = parts.scenario.controller, parts.index, parts.p, parts.blocks, parts.n
+        own = _own(parts.scenario)
         slack = parts.z[parts.layout.position("floor_slack")]
         regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
         kink_line = p["k0"] + cp.multiply(p["ku"], b["u"]) + cp.multiply(p["kv"], ev_at_k)
@@ -167,7 +176,7 @@ class EnergyObjectives:
         fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p["w2"], c.dt_s)
         soc_at_k = np.eye(n, k=-1) @ b["soc"]  # the SOC at each step's start (k = 0: measured, a constant)
         charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb") + p["qs"] @ soc_at_k
-        floor = parts.quadratic([(idx("floor_slack"), c.soc_floor_weight, 1.0, 0.0)])
+        floor = parts.quadratic([(idx("floor_slack"), own.soc_floor_weight, 1.0, 0.0)])
         objective = p["w1"] * track + p["we"] * effort + fuel_term + charge + p["w3"] * floor
         return objective, extra
 
@@ -189,7 +198,7 @@ class EnergyObjectives:
         values["w1"] = weights.alpha1 + eps
         values["w2"] = weights.alpha2 + eps
         values["w3"] = weights.alpha3 + eps
-        values["we"] = max(weights.alpha1, c.effort_weight_min) + eps
+        values["we"] = max(weights.alpha1, _own(scenario).effort_weight_min) + eps
 
     def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
@@ -214,7 +223,7 @@ class EnergyObjectives:
         start: ``qs``) and, for a genset that is not affine, dt fuel(P_e) to second order at the plan's engine power;
         w2 folded into both."""
         c, b = scenario.controller, pt.battery
-        scale = values["w2"] * charge_price_g_per_soc(c, soc) * c.dt_s / b.capacity_c
+        scale = values["w2"] * charge_price_g_per_soc(_own(scenario), c.soc_ref, soc) * c.dt_s / b.capacity_c
         i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
         values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
         values["wq"] = scale * curvature
@@ -230,25 +239,39 @@ class EnergyObjectives:
 
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
         c = scenario.controller
-        return w[2] * c.soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc_end) ** 2
+        return w[2] * _own(scenario).soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc_end) ** 2
+
+    exact_extras = ("effort_weight", "charge_price_g_per_soc")
 
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]:
-        c = scenario.controller
-        return [max(weights.alpha1, c.effort_weight_min) + c.regularisation, charge_price_g_per_soc(c, soc)]
+        """(:attr:`exact_extras`) at this state: the effort weight and the price of charge at the SOC."""
+        c, own = scenario.controller, _own(scenario)
+        return [max(weights.alpha1, own.effort_weight_min) + c.regularisation,
+                charge_price_g_per_soc(own, c.soc_ref, soc)]  # fmt: skip
 
     def check(self, scenario: Scenario) -> None:
         """Fails, naming the field, when there is no price of charge yet."""
-        charge_price_g_per_soc(scenario.controller, scenario.controller.soc_ref)
+        charge_price_g_per_soc(_own(scenario), scenario.controller.soc_ref, scenario.controller.soc_ref)
 
-    def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario:
-        """The scenario with its price of charge, from ``price()`` when the settings leave it at 0."""
-        c = scenario.controller
-        if c.energy_price_g_per_soc > 0:
-            return scenario
-        value = price()
-        if not (math.isfinite(value) and value > 0):
-            raise ConfigError(f"controller.energy_price_g_per_soc: the calibrated price is not positive ({value!r})")
-        return scenario.replace(controller=replace(c, energy_price_g_per_soc=value))
+    def calibrate(self, scenario: Scenario, pt: Any, price: Callable[[], float]) -> Scenario:
+        """The scenario with the SOC feedback of its price resolved (None: the engine rule's, ``pt.engine``: 1 for
+        an engine that is always on, 0 for one that may stop) and its price of charge, from ``price()`` when the
+        settings leave it at 0."""
+        own = _own(scenario)
+        if own.price_feedback_per_soc is None:
+            own = replace(own, price_feedback_per_soc=pt.engine.charge_price_feedback_per_soc)
+        if own.energy_price_g_per_soc <= 0:
+            value = price()
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(
+                    f"controller.energy.energy_price_g_per_soc: the calibrated price is not positive ({value!r})"
+                )
+            own = replace(own, energy_price_g_per_soc=value)
+        return scenario.replace(controller=scenario.controller.with_set_settings(self.name, own))
+
+
+def _own(scenario: Scenario) -> EnergySettings:
+    return scenario.controller.set_settings(EnergyObjectives.name)
 
 
 class ObjectiveSet(Protocol):
@@ -271,6 +294,8 @@ class ObjectiveSet(Protocol):
     """The horizon blocks the equality rows leave free (the dense backend condenses onto them)."""
     decides_engine_power: bool
     """Whether the engine power is a decision of the exact problem (else the balance gives it)."""
+    default_settings: Any
+    """Its own settings (a frozen dataclass instance: ``[controller.NAME]``), or None for a set without any."""
 
     prices_onoff: bool
     """Whether :meth:`engine_step_costs` gives on/off terms (the controller may then decide the on/off exactly)."""
@@ -290,6 +315,9 @@ class ObjectiveSet(Protocol):
         reads them)."""
         ...
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any: ...
+    exact_extras: tuple[str, ...]
+    """The names of the values :meth:`exact_extra` gives, in order (parameters of the exact problem)."""
+
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]: ...
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float: ...
     def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
@@ -298,11 +326,15 @@ class ObjectiveSet(Protocol):
         ...
 
     def check(self, scenario: Scenario) -> None: ...
-    def calibrate(self, scenario: Scenario, price: Callable[[], float]) -> Scenario: ...
+    def calibrate(self, scenario: Scenario, pt: Any, price: Callable[[], float]) -> Scenario:
+        """The scenario with what the set must know before a run resolved (``pt``: the run's powertrain; ``price``:
+        the cycle's price of charge, computed only when called)."""
+        ...
 
 
 OBJECTIVE_SETS: dict[str, ObjectiveSet] = {"paper": PaperObjectives(), "energy": EnergyObjectives()}
 assert tuple(OBJECTIVE_SETS) == tuple(SET_NAMES), "config.parameters.OBJECTIVE_SETS names the sets defined here"
+assert SET_SETTINGS == {n: o.default_settings for n, o in OBJECTIVE_SETS.items() if o.default_settings is not None}
 
 
 def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
@@ -318,12 +350,14 @@ def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
     if not isinstance(name, str) or not name or name in OBJECTIVE_SETS:
         raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
     declared = ("p1", "weight_kpis", "params", "scalar_params", "weight_params", "extra_decisions", "free_blocks",
-                "decides_engine_power", "build", "set_weights", "line_values", "set_terms", "exact_cost",
-                "exact_terminal", "exact_extra", "grams_per_cost", "engine_step_costs", "check",
-                "calibrate")  # fmt: skip
+                "decides_engine_power", "default_settings", "build", "set_weights", "line_values", "set_terms",
+                "exact_cost", "exact_terminal", "exact_extras", "exact_extra", "grams_per_cost", "engine_step_costs",
+                "check", "calibrate")  # fmt: skip
     missing = [a for a in declared if not hasattr(objectives, a)]
     if missing:
         raise ConfigError(f"objective set {name}: missing {', '.join(missing)}")
+    if objectives.default_settings is not None:
+        register_set_settings(name, objectives.default_settings)
     OBJECTIVE_SETS[name] = objectives
     SET_NAMES.append(name)
     return objectives

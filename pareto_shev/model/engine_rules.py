@@ -29,8 +29,8 @@ class AlwaysOn:
     horizon_params: tuple[str, ...] = ()
     """Its parameters of the controller's horizon problem (none: the engine may always run)."""
     charge_price_feedback_per_soc: float = 1.0
-    """The energy set's default SOC feedback of its charge price (``controller.price_feedback_per_soc``): 1, adaptive
-    ECMS, which keeps the paper's affine genset from a bang-bang split."""
+    """The energy set's default SOC feedback of its charge price (``controller.energy.price_feedback_per_soc``): 1,
+    adaptive ECMS, which keeps the paper's affine genset from a bang-bang split."""
 
     def engine_max(self, params: dict, power_max_kw: float) -> object:
         """The horizon's engine power bound at each step: the genset's maximum."""

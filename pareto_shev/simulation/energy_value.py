@@ -221,8 +221,8 @@ def with_energy_price(scenario: Scenario, cycle: Cycle | None = None) -> Scenari
     """``scenario`` with its energy objective set's price of charge calibrated, when it needs one.
 
     The objective set decides (``control.objective_sets``): the paper set needs nothing, the energy set a price
-    when ``controller.energy_price_g_per_soc`` is 0. ``controller.price_feedback_per_soc`` None becomes the engine
-    rule's (1 always on, 0 where the engine may stop).
+    when ``controller.energy.energy_price_g_per_soc`` is 0, and its ``price_feedback_per_soc`` None becomes the
+    engine rule's (1 always on, 0 where the engine may stop).
     """
     return priced_case(scenario, cycle).scenario
 
@@ -231,9 +231,7 @@ def priced_case(subject: Scenario | Case, cycle: Cycle | None = None) -> Case:
     """:func:`with_energy_price` on a case (the powertrain resolved once, kept), and the energy set's SOC feedback of
     its price resolved where the settings leave it to the engine rule (None)."""
     case = resolve_case(subject)
-    scenario, c = case.scenario, case.scenario.controller
-    if c.price_feedback_per_soc is None:  # the engine rule's default (``model.engine_rules``)
-        feedback = case.powertrain.engine.charge_price_feedback_per_soc
-        scenario = scenario.replace(controller=dataclasses.replace(c, price_feedback_per_soc=feedback))
-    scenario = objective_set(c.objectives).calibrate(scenario, lambda: cycle_energy_price_g_per_soc(case, cycle))
+    scenario = case.scenario
+    scenario = objective_set(scenario.controller.objectives).calibrate(
+        scenario, case.powertrain, lambda: cycle_energy_price_g_per_soc(case, cycle))
     return case.with_scenario(scenario)

@@ -362,19 +362,3 @@ def default_sweep() -> SweepDefinition:
         },
         "default",
     )
-
-
-def dataclass_fields_flat(scenario: Scenario) -> dict[str, Any]:
-    """Scenario as {dotted field: value} (for provenance tables)."""
-    out: dict[str, Any] = {}
-
-    def walk(obj: Any, prefix: str) -> None:
-        for f in dataclasses.fields(obj):
-            value = getattr(obj, f.name)
-            if dataclasses.is_dataclass(value):
-                walk(value, prefix + f.name + ".")
-            else:
-                out[prefix + f.name] = value
-
-    walk(scenario, "")
-    return out

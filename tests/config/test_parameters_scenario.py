@@ -76,12 +76,31 @@ def test_scenario_toml_round_trip(tmp_path):
     from pareto_shev.cli import app
     from pareto_shev.config.scenario import scenario_to_toml
 
-    sc = scenario_from_dict({"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1]})
+    sc = scenario_from_dict({"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1],
+                             "controller": {"energy": {"soc_floor_weight": 50, "price_feedback_per_soc": 0.5}}})  # fmt: skip
     p = tmp_path / "s.toml"
     p.write_text(scenario_to_toml(sc))
-    assert load_scenario(p) == sc
+    assert "[controller.energy]" in p.read_text() and load_scenario(p) == sc
+    assert sc.controller.set_settings("energy").soc_floor_weight == 50.0
     res = CliRunner().invoke(app, ["scenario", "--cycle", "hwfet"])
     assert res.exit_code == 0 and 'cycle = "hwfet"' in res.output and "[battery]" in res.output
+
+
+def test_the_energy_sets_settings_are_its_own_table(tmp_path):
+    """``[controller.energy]`` holds the energy set's settings; given as fields of ``[controller]`` (where they used to
+    be) they are refused naming the table; the defaults given explicitly are the same scenario as none given."""
+    p = tmp_path / "e.toml"
+    p.write_text('[controller]\nobjectives = "energy"\n[controller.energy]\nenergy_price_g_per_soc = 900.0\n')
+    own = load_scenario(p).controller.set_settings("energy")
+    assert own.energy_price_g_per_soc == 900.0 and own.effort_weight_min == 0.1
+    p.write_text('[controller]\nobjectives = "energy"\neffort_weight_min = 0.2\n')
+    with pytest.raises(ConfigError, match=r"controller.effort_weight_min: a setting of the energy objective set: "
+                                          r"give it in \[controller.energy\]"):  # fmt: skip
+        load_scenario(p)
+    defaults = {"energy_price_g_per_soc": 0.0, "effort_weight_min": 0.1, "soc_floor_weight": 1e4}
+    assert scenario_from_dict({"controller": {"energy": defaults}}) == default_scenario()
+    with pytest.raises(ConfigError, match="controller.energy: must be a table of fields, got 3"):
+        scenario_from_dict({"controller": {"energy": 3}})
 
 
 def test_small_weights_print_with_significant_digits():
@@ -93,11 +112,12 @@ def test_small_weights_print_with_significant_digits():
 
 
 def test_a_field_that_may_be_none_is_read_from_a_file_as_its_type():
-    """``controller.price_feedback_per_soc`` (float | None): a file's integer becomes a float, a string is refused
-    naming the field."""
+    """``controller.energy.price_feedback_per_soc`` (float | None): a file's integer becomes a float, a string is
+    refused naming the field."""
     from pareto_shev.config.scenario import scenario_from_dict
 
-    sc = scenario_from_dict({"controller": {"price_feedback_per_soc": 1}})
-    assert sc.controller.price_feedback_per_soc == 1.0 and isinstance(sc.controller.price_feedback_per_soc, float)
-    with pytest.raises(ConfigError, match="controller.price_feedback_per_soc: must be a number, got 'x'"):
-        scenario_from_dict({"controller": {"price_feedback_per_soc": "x"}})
+    sc = scenario_from_dict({"controller": {"energy": {"price_feedback_per_soc": 1}}})
+    k = sc.controller.set_settings("energy").price_feedback_per_soc
+    assert k == 1.0 and isinstance(k, float)
+    with pytest.raises(ConfigError, match="controller.energy.price_feedback_per_soc: must be a number, got 'x'"):
+        scenario_from_dict({"controller": {"energy": {"price_feedback_per_soc": "x"}}})

@@ -11,7 +11,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.horizon_problem import build_horizon_problem
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.evaluation import run as run_loop
-from tests.helpers import assert_plant_limits, with_controller
+from tests.helpers import assert_plant_limits, with_controller, with_energy_settings
 
 ENERGY = with_controller(default_scenario().replace(duration_s=300), objectives="energy")
 
@@ -20,7 +20,7 @@ def test_energy_problem_is_dpp_and_needs_a_price():
     assert build_horizon_problem(ENERGY).problem.is_dpp()
     from pareto_shev.control.mompc import MompcController
 
-    with pytest.raises(ConfigError, match="controller.energy_price_g_per_soc"):
+    with pytest.raises(ConfigError, match="controller.energy.energy_price_g_per_soc"):
         MompcController(ENERGY)
     with pytest.raises(ConfigError, match="controller.objectives: must be one of paper, energy"):
         with_controller(ENERGY, objectives="fuel")
@@ -33,11 +33,12 @@ def test_energy_set_does_not_game_where_the_paper_set_does(weights):
     assert_plant_limits(run.trajectory, ENERGY)
     assert s["audit_flags"] == "" and s["friction_avoidable_kj"] < 1.0 and s["accel_reversals_per_km"] < 1.0
     assert s["dp_gap_pct"] < 1.0
-    assert s["scenario"]["controller"]["energy_price_g_per_soc"] > 0  # calibrated before the run, recorded
+    assert s["scenario"]["controller"]["energy"]["energy_price_g_per_soc"] > 0  # calibrated before the run, recorded
 
 
 def test_fast_backend_matches_cvxpy_for_the_energy_set():
-    sc = with_controller(ENERGY.replace(duration_s=80, weights=Weights(0.5, 0.4, 0.1)), energy_price_g_per_soc=1100.0)
+    sc = ENERGY.replace(duration_s=80, weights=Weights(0.5, 0.4, 0.1))
+    sc = with_energy_settings(sc, energy_price_g_per_soc=1100.0)
     fast = run_loop(sc, energy_kpi=False).trajectory
     ref = run_loop(with_controller(sc, backend="cvxpy"), energy_kpi=False).trajectory
     assert fast.accel_mps2.iloc[:-1].to_numpy() == pytest.approx(ref.accel_mps2.iloc[:-1].to_numpy(), abs=1e-5)

@@ -18,7 +18,7 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import priced_case
 from pareto_shev.simulation.evaluation import run
-from tests.helpers import with_controller
+from tests.helpers import with_controller, with_energy_settings
 
 
 def _case(tmp_path, horizon: int, duration_s: float, min_on_s: float = 0.0, min_off_s: float = 0.0,
@@ -158,8 +158,8 @@ def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
     (tmp_path / "car.toml").write_text(text.replace("power_min_kw = 0.0", "power_min_kw = 25.0"))
     sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=0.45,
                                                     duration_s=60.0, weights=Weights(0.5, 0.5, 0.0)),
-                         objectives="energy", soc_ref=0.6, horizon_steps=5,
-                         price_feedback_per_soc=1.0)  # fmt: skip  (charge dearer below SOC_r: it runs from 0.45)
+                         objectives="energy", soc_ref=0.6, horizon_steps=5)  # fmt: skip
+    sc = with_energy_settings(sc, price_feedback_per_soc=1.0)  # charge dearer below SOC_r: it runs from 0.45
     ctrl = MompcController(priced_case(sc))
     running = []
 

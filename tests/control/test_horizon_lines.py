@@ -13,7 +13,7 @@ from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.model.vehicle import speed_factor, wheel_power_and_gradient
 from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.energy_value import with_energy_price
-from tests.helpers import with_controller
+from tests.helpers import with_controller, with_energy_settings
 
 STEP = 1e-4  # of the differences of the exact function [m/s^2, m/s]
 
@@ -21,7 +21,8 @@ STEP = 1e-4  # of the differences of the exact function [m/s^2, m/s]
 def _scenario(powertrain: str, objectives: str):
     sc = default_scenario().replace(powertrain=powertrain, duration_s=75, soc_initial=0.6,
                                     weights=Weights(0.5, 0.5, 0.0))  # fmt: skip
-    return with_energy_price(with_controller(sc, objectives=objectives, soc_ref=0.6, energy_price_g_per_soc=900.0))
+    sc = with_energy_settings(with_controller(sc, objectives=objectives, soc_ref=0.6), energy_price_g_per_soc=900.0)
+    return with_energy_price(sc)
 
 
 def _exact_electric_kw(pt, kappa, c0, u, v):

@@ -4,6 +4,8 @@ tracking and fuel only (a1 J_m + a2 J_f, no SOC term), run through ``run``, a sm
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,25 +15,36 @@ import pareto_shev as ps
 from pareto_shev.cli import app
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrackScale:
+    """The set's own setting (``[controller.tracking_fuel]``): a factor on Q, the weight of the tracking errors [-]."""
+
+    track_scale: float = 1.0
+
+
 class TrackingAndFuel(ps.PaperObjectives):
-    """a1 J_m + a2 J_f: the paper's P2 without its SOC term (its P1 pair is J1 against the fuel term)."""
+    """a1 J_m + a2 J_f, Q scaled by its own setting: the paper's P2 without its SOC term (its P1 pair is J1 against
+    the fuel term)."""
 
     name = "tracking_fuel"
     p1 = ("J1", "J_f")
+    default_settings = TrackScale()
 
     def build(self, parts, ev_at_k):
         c, idx, p = parts.scenario.controller, parts.index, parts.p
         b = parts.blocks
         balance = [b["pe"] + b["pb"] == parts.wheel_line]
-        j_m = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0),
-                               (idx("u"), c.s_accel, 1.0, 0.0)])  # fmt: skip
+        q = c.set_settings(self.name).track_scale
+        errors = [(idx("es"), q * c.q_position_per_m2, 1.0, 0.0), (idx("ev"), q * c.q_speed_per_mps2, 1.0, 0.0)]
+        j_m = parts.quadratic([*errors, (idx("u"), c.s_accel, 1.0, 0.0)])
         fuel = parts.pt.genset.convex_fuel().mass_squared_term(parts, p["w2"], c.r_fuel_per_g2, c.dt_s)
         return p["w1"] * j_m + fuel, balance
 
     def exact_cost(self, ca, scenario, pt, w, extra, step):
         c = scenario.controller
         fuel = c.dt_s * pt.genset.casadi_fuel(ca, step["pe"])
-        return w[0] * (step["track"] + c.s_accel * step["u"] ** 2) + w[1] * c.r_fuel_per_g2 * fuel**2
+        track = c.set_settings(self.name).track_scale * step["track"]
+        return w[0] * (track + c.s_accel * step["u"] ** 2) + w[1] * c.r_fuel_per_g2 * fuel**2
 
 
 @pytest.fixture(scope="module")
@@ -71,3 +84,24 @@ def test_a_registered_objective_set_goes_through_sweep_pareto_and_report(registe
     assert len(front) >= 1
     page = ps.build_report(out, tmp_path / "rep").read_text()
     assert "J_f" in page
+
+
+def test_a_registered_objective_set_reads_its_own_settings_from_a_scenario(registered):
+    """``[controller.tracking_fuel]`` holds the set's own dataclass: read from a file's table, bad values refused
+    naming the field, no other scenario changed by the registration, and the setting reaches the controller."""
+    base = {"duration_s": 120, "soc_initial": 0.45, "weights": [0.3, 0.6, 0.1]}
+    plain = ps.scenario_from_dict({**base, "controller": {"objectives": registered}})
+    heavy = ps.scenario_from_dict({**base, "controller": {"objectives": registered,
+                                                          "tracking_fuel": {"track_scale": 20}}})  # fmt: skip
+    assert heavy.controller.set_settings(registered) == TrackScale(track_scale=20.0)
+    assert plain.controller.objective_settings == () and ps.default_scenario().controller.objective_settings == ()
+    assert heavy.to_dict()["controller"]["tracking_fuel"] == {"track_scale": 20.0}
+    for bad, match in (({"track_scale": "x"}, "controller.tracking_fuel.track_scale: must be a number"),
+                       ({"scale": 2.0}, "controller.tracking_fuel.scale: unknown field")):  # fmt: skip
+        with pytest.raises(ps.ConfigError, match=match):
+            ps.scenario_from_dict({"controller": {"objectives": registered, "tracking_fuel": bad}})
+    loose, tight = ps.run(plain), ps.run(heavy)
+    assert loose.ok and tight.ok
+    # a dearer tracking error is tracked more closely
+    rms = (tight.summary["rms_speed_error_mps"], loose.summary["rms_speed_error_mps"])
+    assert rms[0] < 0.7 * rms[1], rms

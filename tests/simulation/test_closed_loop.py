@@ -14,7 +14,7 @@ from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.evaluation import run as run_loop
 from pareto_shev.simulation.objectives import objectives
 from pareto_shev.simulation.recording import TRAJECTORY_COLUMNS
-from tests.helpers import assert_plant_limits, with_controller
+from tests.helpers import assert_plant_limits, with_controller, with_energy_settings
 
 REQUIRED = (
     "time_s, ref_position_m, ref_speed_mps, position_m, speed_mps, accel_mps2, power_request_kw, "
@@ -110,8 +110,8 @@ def test_compiled_map_reproduces_problem_data_at_random_parameters(powertrain):
     a mapped motor and a curved genset)."""
     from pareto_shev.control.solvers import _data_at, _param_layout
 
-    sc = default_scenario() if powertrain == "paper" else with_controller(
-        default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), objectives="energy", soc_ref=0.6,
+    sc = default_scenario() if powertrain == "paper" else with_energy_settings(with_controller(
+        default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), objectives="energy", soc_ref=0.6),
         energy_price_g_per_soc=500.0)  # fmt: skip
     hp = build_horizon_problem(sc)
     cmap = compile_map(hp, seed=7)

@@ -159,15 +159,18 @@ def test_the_price_feedback_left_to_the_engine_rule_is_resolved_with_the_price()
 
     base = default_scenario().replace(soc_initial=0.6, duration_s=60.0)
     energy = dataclasses.replace(base.controller, objectives="energy", soc_ref=0.6)
-    assert energy.price_feedback_per_soc is None
+    own = energy.set_settings("energy")
+    assert own.price_feedback_per_soc is None
+
+    def feedback(sc):
+        return priced_case(sc).scenario.controller.set_settings("energy").price_feedback_per_soc
+
     for powertrain, expected in (("ddp_shev", 1.0), ("ddp_shev_start_stop", 0.0), ("paper", 1.0)):
-        sc = base.replace(powertrain=powertrain, controller=energy)
-        assert priced_case(sc).scenario.controller.price_feedback_per_soc == expected
-    given = base.replace(powertrain="ddp_shev_start_stop",
-                         controller=dataclasses.replace(energy, price_feedback_per_soc=0.5))  # fmt: skip
-    assert priced_case(given).scenario.controller.price_feedback_per_soc == 0.5
-    with pytest.raises(ConfigError, match="controller.price_feedback_per_soc: not resolved"):
-        charge_price_g_per_soc(dataclasses.replace(energy, energy_price_g_per_soc=800.0), 0.6)
+        assert feedback(base.replace(powertrain=powertrain, controller=energy)) == expected
+    given = energy.with_set_settings("energy", dataclasses.replace(own, price_feedback_per_soc=0.5))
+    assert feedback(base.replace(powertrain="ddp_shev_start_stop", controller=given)) == 0.5
+    with pytest.raises(ConfigError, match="controller.energy.price_feedback_per_soc: not resolved"):
+        charge_price_g_per_soc(dataclasses.replace(own, energy_price_g_per_soc=800.0), 0.6, 0.6)
     for bad in (-1.0, float("nan"), "one"):
-        with pytest.raises(ConfigError, match="controller.price_feedback_per_soc"):
-            dataclasses.replace(energy, price_feedback_per_soc=bad)
+        with pytest.raises(ConfigError, match="controller.energy.price_feedback_per_soc"):
+            dataclasses.replace(own, price_feedback_per_soc=bad)
