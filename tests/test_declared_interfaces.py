@@ -114,3 +114,17 @@ def test_one_run_resolves_its_powertrain_once(monkeypatch):
     count["n"] = 0
     assert run(base).ok
     assert count["n"] == 1
+
+
+def test_every_parameter_and_component_checks_its_numbers_with_the_one_validator():
+    """No ``__post_init__`` of a component (model) or a parameter set (config) tests finiteness itself: each calls
+    ``config.checks.check_number`` (directly or through its table's helper), so a bad value reads the same whatever
+    built the object."""
+    own_checks = []
+    for path in sorted((PACKAGE / "model").rglob("*.py")) + sorted((PACKAGE / "config").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and node.name == "__post_init__":
+                for sub in ast.walk(node):
+                    if isinstance(sub, ast.Attribute) and sub.attr in ("isfinite", "isnan"):
+                        own_checks.append(f"{path.relative_to(PACKAGE)}:{sub.lineno}")
+    assert own_checks == []

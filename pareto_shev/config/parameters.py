@@ -9,10 +9,10 @@ Each class validates itself in ``__post_init__`` and raises :class:`ConfigError`
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, replace
 from typing import Any
 
+from pareto_shev.config.checks import check_number
 from pareto_shev.config.objective_settings import SET_SETTINGS, normal_set_settings
 from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.errors import ConfigError
@@ -28,24 +28,22 @@ OBJECTIVE_SETS = ["paper", "energy"]
 
 def _positive(obj: object, *names: str) -> None:
     for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-            raise ConfigError(f"{_prefix(obj)}{name}: must be a finite number > 0, got {value!r}")
+        check_number(_prefix(obj) + name, getattr(obj, name), low=0.0, open_low=True)
+
+
+def _non_negative(obj: object, *names: str) -> None:
+    for name in names:
+        check_number(_prefix(obj) + name, getattr(obj, name), low=0.0)
 
 
 def check_finite(obj: object, *names: str) -> None:
+    """Each of ``names`` a finite number (``config.checks.check_number``, the field named with its table)."""
     for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not (isinstance(value, numbers.Real) and math.isfinite(value)):
-            raise ConfigError(f"{_prefix(obj)}{name}: must be a finite number, got {value!r}")
+        check_number(_prefix(obj) + name, getattr(obj, name))
 
 
 def _fraction(obj: object, name: str, *, open_low: bool = True) -> None:
-    value = getattr(obj, name)
-    check_finite(obj, name)
-    low_ok = value > 0 if open_low else value >= 0
-    if not (low_ok and value <= 1):
-        raise ConfigError(f"{_prefix(obj)}{name}: must lie in (0, 1], got {value!r}")
+    check_number(_prefix(obj) + name, getattr(obj, name), low=0.0, high=1.0, open_low=open_low)
 
 
 def _prefix(obj: object) -> str:
@@ -90,11 +88,7 @@ class Vehicle:
         _positive(self, "mass_kg", "wheel_radius_m", "gravity_mps2", "speed_max_mps", "adhesion_coeff")
         _fraction(self, "driveline_efficiency")
         _fraction(self, "motor_efficiency")
-        check_finite(self, "drag_coeff_n_per_mps2", "rolling_coeff")
-        if self.drag_coeff_n_per_mps2 < 0:
-            raise ConfigError(f"vehicle.drag_coeff_n_per_mps2: must be >= 0, got {self.drag_coeff_n_per_mps2!r}")
-        if self.rolling_coeff < 0:
-            raise ConfigError(f"vehicle.rolling_coeff: must be >= 0, got {self.rolling_coeff!r}")
+        _non_negative(self, "drag_coeff_n_per_mps2", "rolling_coeff")
 
     @property
     def force_max_n(self) -> float:
@@ -133,12 +127,9 @@ class Engine:
     operating_line_speed_radps: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        check_finite(self, "fuel_alpha_gps_per_kw", "fuel_beta_gps", "speed_min_radps", "torque_min_nm")
+        _non_negative(self, "fuel_alpha_gps_per_kw", "fuel_beta_gps")
+        check_finite(self, "speed_min_radps", "torque_min_nm")
         _positive(self, "speed_max_radps", "torque_max_nm")
-        if self.fuel_alpha_gps_per_kw < 0:
-            raise ConfigError(f"engine.fuel_alpha_gps_per_kw: must be >= 0, got {self.fuel_alpha_gps_per_kw!r}")
-        if self.fuel_beta_gps < 0:
-            raise ConfigError(f"engine.fuel_beta_gps: must be >= 0, got {self.fuel_beta_gps!r}")
         if not 0 <= self.speed_min_radps < self.speed_max_radps:
             raise ConfigError(
                 "engine.speed_min_radps: must satisfy 0 <= speed_min_radps < speed_max_radps, "
@@ -305,14 +296,11 @@ class ControllerSettings:
     def __post_init__(self) -> None:
         _positive(self, "dt_s", "regularisation", "sqp_tolerance_mps2")
         object.__setattr__(self, "objective_settings", normal_set_settings(self.objective_settings))
-        check_finite(self, "q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc")
+        _non_negative(self, "q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc")
         for name in ("horizon_steps", "sqp_iterations"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"controller.{name}: must be an integer >= 1, got {value!r}")
-        for name in ("q_position_per_m2", "q_speed_per_mps2", "r_fuel_per_g2", "p_soc"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"controller.{name}: must be >= 0, got {getattr(self, name)!r}")
         _positive(self, "s_accel")
         if not 0 < self.soc_ref < 1:
             raise ConfigError(f"controller.soc_ref: must lie in (0, 1), got {self.soc_ref!r}")

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import math
 import numbers
 from dataclasses import dataclass
 
+from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
 
 
@@ -29,10 +29,8 @@ class Weights:
     def __post_init__(self) -> None:
         values = (self.alpha1, self.alpha2, self.alpha3)
         for i, value in enumerate(values, start=1):
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-                raise ConfigError(f"weights.alpha{i}: must be a finite number, got {value!r}")
-            if value < 0:
-                raise ConfigError(f"weights.alpha{i}: must be >= 0, got {value!r}")
+            plain = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else value
+            check_number(f"weights.alpha{i}", plain, low=0.0)
         total = sum(values)
         if total <= 0:
             raise ConfigError(f"weights: at least one weight must be > 0, got {values!r}")

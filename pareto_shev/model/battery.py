@@ -21,6 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from pareto_shev.config.checks import check_number
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.charge_valuation import ByChargeDrawn, ByLevel, ChargeValuation
@@ -195,22 +196,17 @@ class TabulatedBattery:
         return tuple(np.asarray(a, dtype=float) for t in tables for a in (t.x, t.y))
 
     def __post_init__(self) -> None:
-        for name in ("capacity_ah",):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"battery.{name}: must be a finite number > 0, got {v!r}")
+        check_number("battery.capacity_ah", self.capacity_ah, low=0.0, open_low=True)
         if not 0 <= self.soc_min < self.soc_max <= 1:
             raise ConfigError(f"battery.soc_min: must satisfy 0 <= soc_min < soc_max <= 1, got {self.soc_min!r}, "
                               f"{self.soc_max!r}")  # fmt: skip
         if not self.current_min_a < 0 < self.current_max_a:
             raise ConfigError(f"battery.current_min_a: must satisfy current_min_a < 0 < current_max_a, got "
                               f"{self.current_min_a!r}, {self.current_max_a!r}")  # fmt: skip
-        for name, table, positive in (("ocv_v", self.ocv, True), ("resistance_discharge_ohm",
-                                      self.resistance_discharge, True), ("resistance_charge_ohm",
-                                      self.resistance_charge, True)):  # fmt: skip
+        for name, table in (("ocv_v", self.ocv), ("resistance_discharge_ohm", self.resistance_discharge),
+                            ("resistance_charge_ohm", self.resistance_charge)):  # fmt: skip
             for i, y in enumerate(table.y):
-                if not (math.isfinite(y) and (y > 0 if positive else True)):
-                    raise ConfigError(f"battery.{name}: row {i + 1}: must be a finite number > 0, got {y!r}")
+                check_number(f"battery.{name}: row {i + 1}", float(y), low=0.0, open_low=True)
         falls = np.flatnonzero(np.diff(self.ocv.y) < 0)
         if falls.size:
             i = int(falls[0])

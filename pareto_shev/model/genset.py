@@ -34,8 +34,7 @@ from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D, Table2
 
 
 def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ConfigError(f"{name}: must be a finite number > 0, got {value!r}")
+    check_number(name, value, low=0.0, open_low=True)
 
 
 def check_convex(power_kw: np.ndarray, fuel_gps: np.ndarray, where: str) -> None:

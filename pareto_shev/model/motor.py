@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pareto_shev.errors import ConfigError
+from pareto_shev.config.checks import check_number
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table2D, mirrored_grid
 
 TANGENT_STEP_KW = 0.05
@@ -48,9 +48,7 @@ class ConstantEfficiencyMotor:
     paper_balance: bool = False
 
     def __post_init__(self) -> None:
-        e = self.efficiency
-        if isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e) or not 0 < e <= 1:
-            raise ConfigError(f"motor.efficiency: must lie in (0, 1], got {e!r}")
+        check_number("motor.efficiency", self.efficiency, low=0.0, high=1.0, open_low=True)
 
     speed_max_radps: float = field(default=math.inf, init=False)
 
@@ -138,13 +136,11 @@ class MappedMotor:
 
     def __post_init__(self) -> None:
         for name in ("torque_max_nm", "power_max_kw", "speed_max_radps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"motor.{name}: must be a finite number > 0, got {v!r}")
+            check_number(f"motor.{name}", getattr(self, name), low=0.0, open_low=True)
         for i, row in enumerate(self.efficiency.z):
             for j, e in enumerate(row):
-                if not (math.isfinite(e) and 0 < e <= 1):
-                    raise ConfigError(f"motor.efficiency: row {i + 1}, column {j + 1}: {e!r} is outside (0, 1]")
+                check_number(f"motor.efficiency: row {i + 1}, column {j + 1}", float(e), low=0.0, high=1.0,
+                             open_low=True)  # fmt: skip
         t = self.efficiency
         torques = np.asarray(mirrored_grid(t).y if t.y[0] >= 0 else t.y, dtype=float)
         object.__setattr__(self, "_torques", np.ascontiguousarray(torques[torques != 0.0]))  # not a field

@@ -56,8 +56,7 @@ class PowerCurveMotor:
             raise ConfigError(f"motor.power_fraction: must span 0 (from 0, or from below 0 for generating), got "
                               f"{x[0]!r} .. {x[-1]!r}")  # fmt: skip
         for i, e in enumerate(self.efficiency.y):
-            if not (math.isfinite(e) and 0 < e <= 1):
-                raise ConfigError(f"motor.efficiency: row {i + 1}: {e!r} is outside (0, 1]")
+            check_number(f"motor.efficiency: row {i + 1}", float(e), low=0.0, high=1.0, open_low=True)
 
     @property
     def mirrored(self) -> bool:

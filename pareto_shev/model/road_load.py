@@ -19,17 +19,15 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pareto_shev.errors import ConfigError
+from pareto_shev.config.checks import check_number
 
 
 def _nonneg(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ConfigError(f"{name}: must be a finite number >= 0, got {value!r}")
+    check_number(name, value, low=0.0)
 
 
 def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ConfigError(f"{name}: must be a finite number > 0, got {value!r}")
+    check_number(name, value, low=0.0, open_low=True)
 
 
 def road_force_n(road_load: Any, accel: Any, vp: Any, constant_n: Any) -> Any:

@@ -76,8 +76,9 @@ def test_scenario_toml_round_trip(tmp_path):
     from pareto_shev.cli import app
     from pareto_shev.config.scenario import scenario_to_toml
 
+    energy = {"soc_floor_weight": 50, "price_feedback_per_soc": 0.5}
     sc = scenario_from_dict({"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1],
-                             "controller": {"energy": {"soc_floor_weight": 50, "price_feedback_per_soc": 0.5}}})  # fmt: skip
+                             "controller": {"energy": energy}})  # fmt: skip
     p = tmp_path / "s.toml"
     p.write_text(scenario_to_toml(sc))
     assert "[controller.energy]" in p.read_text() and load_scenario(p) == sc
