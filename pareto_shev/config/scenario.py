@@ -100,13 +100,16 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON and TOML friendly), the inverse of ``scenario_from_dict``: an objective
-        set's settings (every registered set's, defaults included) are the controller's sub-table of the set's name
-        (``controller.energy``)."""
+        set's settings are the controller's sub-table of the set's name (``controller.energy``): the chosen set's
+        (its defaults included) and any other set's that differ from its defaults, so that the form never names a
+        set registered in this process only unless the scenario uses it."""
         out = dataclasses.asdict(self)
         out["weights"] = self.weights.to_dict()
-        del out["controller"]["objective_settings"]
-        for name in sorted(SET_SETTINGS):
-            out["controller"][name] = dataclasses.asdict(self.controller.set_settings(name))
+        c = out["controller"]
+        del c["objective_settings"]
+        own = {self.controller.objectives} & SET_SETTINGS.keys()
+        for name in sorted(own | {name for name, _ in self.controller.objective_settings}):
+            c[name] = dataclasses.asdict(self.controller.set_settings(name))
         return out
 
 

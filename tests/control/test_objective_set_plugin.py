@@ -96,6 +96,9 @@ def test_a_registered_objective_set_reads_its_own_settings_from_a_scenario(regis
     assert heavy.controller.set_settings(registered) == TrackScale(track_scale=20.0)
     assert plain.controller.objective_settings == () and ps.default_scenario().controller.objective_settings == ()
     assert heavy.to_dict()["controller"]["tracking_fuel"] == {"track_scale": 20.0}
+    # a scenario of another set never names this one (a process without the registration must read it back)
+    assert "tracking_fuel" not in ps.default_scenario().to_dict()["controller"]
+    assert ps.scenario_from_dict(ps.default_scenario().to_dict()) == ps.default_scenario()
     for bad, match in (({"track_scale": "x"}, "controller.tracking_fuel.track_scale: must be a number"),
                        ({"scale": 2.0}, "controller.tracking_fuel.scale: unknown field")):  # fmt: skip
         with pytest.raises(ps.ConfigError, match=match):
