@@ -47,3 +47,17 @@ def test_docs_pages_link_only_to_what_exists():
         for link in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
             if not link.startswith("http"):
                 assert (page.parent / link).exists(), f"{page.name} links {link}, which does not exist"
+
+
+def test_the_readmes_scenario_and_sweep_examples_load():
+    """The README's TOML examples are valid as written: the scenario file and the sweep definition."""
+    import tomllib
+
+    import pareto_shev as ps
+
+    scenario_text, sweep_text = re.findall(r"```toml\n(.*?)```", (ROOT / "README.md").read_text(), re.S)[:2]
+    sc = ps.scenario_from_dict(tomllib.loads(scenario_text))
+    assert sc.cycle == "us06" and sc.controller.objectives == "energy"
+    assert sc.controller.set_settings("energy").soc_floor_weight == 1.0e4
+    sweep = ps.sweep_from_dict(tomllib.loads(sweep_text))
+    assert len(sweep.groups()) == 2
