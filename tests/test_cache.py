@@ -210,13 +210,16 @@ COMPARED = ("J_m", "J_f", "J_b", "fuel_g", "rms_speed_error_mps", "soc_final", "
 
 def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alone(tmp_path):
     """The issue's case (Q on speed and position varied together, a sweep run in one process) plus S, R,
-    P and the mass, each varied in a sweep of its own, all in this process after one another."""
+    P, the mass and an energy-set setting, each varied in a sweep of its own, all in this process after one
+    another."""
     definitions = [
         {"scenario": {"controller": {"q_speed_per_mps2": [1.0, 7.0], "q_position_per_m2": [1.0, 3.0]}}},
         {"scenario": {"controller": {"s_accel": [1.0, 4.0]}}},
         {"scenario": {"controller": {"r_fuel_per_g2": [5.0, 50.0]}}},
         {"scenario": {"controller": {"p_soc": [300.0, 30.0]}}},
         {"scenario": {"vehicle": {"mass_kg": [1405.0, 1700.0]}}},
+        {"scenario": {"controller": {"objectives": "energy",  # an objective set's own settings ([controller.energy])
+                                     "energy": {"energy_price_g_per_soc": 900.0, "effort_weight_min": [0.1, 0.6]}}}},
     ]
     records = {}
     for i, extra in enumerate(definitions):
@@ -227,7 +230,7 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
         for _, row in result.table.iterrows():
             sc = dict(scenarios[f"{row.group}:udds"], weights=[row.alpha1, row.alpha2, row.alpha3])
             records[json.dumps(sc, sort_keys=True)] = row
-    assert len(records) == 8  # distinct scenarios (the default one recurs)
+    assert len(records) == 10  # distinct scenarios (the default one recurs)
     env = {**os.environ, "PARETO_SHEV_CACHE_DIR": ""}  # fresh: no disk cache either
     procs = {}
     pending = list(records)

@@ -48,10 +48,12 @@ def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def knee_row(ok: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVES) -> pd.Series | None:
-    """The knee run (``analysis.pareto.knee_index``) among successful runs ``ok``; None when there are none."""
-    if ok.empty:
+    """The knee run (``analysis.pareto.knee_index``) among successful runs ``ok``; None when no run has both
+    objectives (none ran, or a KPI was not computed: ``fuel_equivalent_g`` without the energy KPI)."""
+    points = np.array(ok[list(objectives)], dtype=float)
+    if not np.isfinite(points).all(axis=1).any():
         return None
-    return ok.iloc[knee_index(np.array(ok[list(objectives)], dtype=float))]
+    return ok.iloc[knee_index(points)]
 
 
 def front_rows(ok: pd.DataFrame, objectives: tuple[str, ...] = PAPER_OBJECTIVES) -> pd.DataFrame:
@@ -96,6 +98,10 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
         return {"front_size": 0, "runs_failed": int((sub.status != "ok").sum()), "runs_admissible": 0}
     pts = ok[list(objectives)].to_numpy(dtype=float)
     knee = knee_row(ok, objectives)
+    if knee is None:
+        return {"objectives": list(objectives), "front_size": 0, "runs_failed": int((sub.status != "ok").sum()),
+                "runs_admissible": int(len(ok)),
+                "note": f"no run has both {objectives[0]} and {objectives[1]} (a KPI that was not computed)"}
     return {
         "objectives": list(objectives),
         "front_size": int(is_nondominated(pts).sum()),

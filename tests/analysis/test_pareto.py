@@ -133,3 +133,21 @@ def test_knee_and_spacing():
     even = np.array([[0.0, 3.0], [1.0, 2.0], [2.0, 1.0], [3.0, 0.0]])
     assert spacing(even) == pytest.approx(0.0)
     assert spacing(np.array([[0.0, 3.0], [0.1, 2.9], [3.0, 0.0]])) > 0.5
+
+
+def test_front_stats_without_the_kpi_its_pair_needs_say_so_instead_of_failing():
+    """An energy-set group whose runs have no ``fuel_equivalent_g`` (the energy KPI off) has no front and no knee,
+    said in a note; with the KPI, the same rows have both."""
+    import pandas as pd
+
+    from pareto_shev.analysis.fronts import ENERGY_OBJECTIVES, front_stats, knee_row
+
+    rows = pd.DataFrame({"run_id": ["a", "b", "c"], "status": "ok", "J1": [1.0, 2.0, 3.0],
+                         "fuel_equivalent_g": [float("nan")] * 3, "alpha1_nominal": 0.5, "alpha2_nominal": 0.5,
+                         "alpha3_nominal": 0.0})  # fmt: skip
+    stats = front_stats(rows, ENERGY_OBJECTIVES)
+    assert stats["front_size"] == 0 and "knee_run_id" not in stats and "fuel_equivalent_g" in stats["note"]
+    assert knee_row(rows, ENERGY_OBJECTIVES) is None
+    rows["fuel_equivalent_g"] = [3.0, 1.5, 1.0]
+    stats = front_stats(rows, ENERGY_OBJECTIVES)
+    assert stats["front_size"] == 3 and stats["knee_run_id"] == "b" and "note" not in stats
