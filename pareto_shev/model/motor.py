@@ -144,6 +144,8 @@ class MappedMotor:
         t = self.efficiency
         torques = np.asarray(mirrored_grid(t).y if t.y[0] >= 0 else t.y, dtype=float)
         object.__setattr__(self, "_torques", np.ascontiguousarray(torques[torques != 0.0]))  # not a field
+        # the compiled kernels' view of the map, read once (not fields)
+        object.__setattr__(self, "_kernel_map", (t._xa, t._ya, t._za, bool(t.y[0] >= 0)))  # type: ignore[attr-defined]
 
     def eta(self, speed_radps: Any, torque_nm: Any) -> Any:
         t = self.efficiency
@@ -181,17 +183,17 @@ class MappedMotor:
         compiled (``model.motor_kernels``), equal to :meth:`lines_numpy` to the last bit."""
         from pareto_shev.model import motor_kernels  # numba: imported when a mapped motor is linearised
 
-        t = self.efficiency
-        m = np.ascontiguousarray(mech_bar_kw, dtype=float).reshape(-1)
-        w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float), m.shape))
-        return motor_kernels.lines(t._xa, t._ya, t._za, t.y[0] >= 0, m, w, TANGENT_STEP_KW,  # type: ignore[attr-defined]
+        m = _flat(mech_bar_kw)
+        return motor_kernels.lines(*self._kernel_map, m, _along(speed_radps, m), TANGENT_STEP_KW,  # type: ignore[attr-defined]
                                    driveline_efficiency, brake_share, MIN_SPEED_RADPS)  # fmt: skip
 
     def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                    speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
         """:meth:`lines` at the plan: the motor's mechanical power from the wheel power [W] (through the driveline
-        motoring, the blending's share of it generating) and its speed."""
-        mech = plan_mech_kw(driveline_efficiency, brake_share, wheel_power_w)
+        motoring, the blending's share of it generating: ``plan_mech_kw``, compiled) and its speed."""
+        from pareto_shev.model import motor_kernels
+
+        mech = motor_kernels.plan_mech(_flat(wheel_power_w), driveline_efficiency, brake_share)
         return self.lines(driveline_efficiency, brake_share, mech, speed_radps)
 
     def lines_numpy(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
@@ -216,14 +218,11 @@ class MappedMotor:
         (``model.motor_kernels.kink_lines``; :meth:`plan_kink_lines_numpy` is its reference)."""
         from pareto_shev.model import motor_kernels
 
-        t, torques = self.efficiency, self.signed_torques_nm
-        mech = np.ascontiguousarray(plan_mech_kw(driveline_efficiency, brake_share,
-                                                 np.asarray(wheel_power_w, dtype=float)), dtype=float).reshape(-1)
-        w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float).reshape(-1), mech.shape))
-        st, it, sr, ir = (np.array(x, dtype=float).reshape(-1) for x in lines)
-        return motor_kernels.kink_lines(t._xa, t._ya, t._za, t.y[0] >= 0, torques, mech, w, st, it, sr, ir,  # type: ignore[attr-defined]
-                                        KINK_STEP_KW, TANGENT_STEP_KW, INACTIVE_MARGIN_KW, driveline_efficiency,
-                                        brake_share, MIN_SPEED_RADPS)  # fmt: skip
+        mech = motor_kernels.plan_mech(_flat(wheel_power_w), driveline_efficiency, brake_share)
+        st, it, sr, ir = (np.array(x, dtype=float).reshape(-1) for x in lines)  # copies: the kernel overwrites them
+        return motor_kernels.kink_lines(*self._kernel_map, self.signed_torques_nm, mech, _along(speed_radps, mech),  # type: ignore[attr-defined]
+                                        st, it, sr, ir, KINK_STEP_KW, TANGENT_STEP_KW, INACTIVE_MARGIN_KW,
+                                        driveline_efficiency, brake_share, MIN_SPEED_RADPS)  # fmt: skip
 
     def plan_kink_lines_numpy(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
                               speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
@@ -238,10 +237,9 @@ class MappedMotor:
         (``model.motor_kernels.line_speed_slopes``)."""
         from pareto_shev.model import motor_kernels
 
-        t = self.efficiency
-        p = np.ascontiguousarray(wheel_power_w, dtype=float).reshape(-1)
-        w = np.ascontiguousarray(np.broadcast_to(np.asarray(speed_radps, dtype=float).reshape(-1), p.shape))
-        return tuple(motor_kernels.line_speed_slopes(t._xa, t._ya, t._za, t.y[0] >= 0, self.signed_torques_nm, p, w,  # type: ignore[attr-defined]
+        p = _flat(wheel_power_w)
+        w = _along(speed_radps, p)
+        return tuple(motor_kernels.line_speed_slopes(*self._kernel_map, self.signed_torques_nm, p, w,  # type: ignore[attr-defined]
                                                      SPEED_STEP_RADPS, kinked, KINK_STEP_KW, TANGENT_STEP_KW,
                                                      INACTIVE_MARGIN_KW, driveline_efficiency, brake_share,
                                                      MIN_SPEED_RADPS))  # fmt: skip
@@ -253,6 +251,20 @@ class MappedMotor:
         w = ca.fmax(speed_radps, MIN_SPEED_RADPS)
         e = eta(w, mech_kw * 1000.0 / w)
         return mech_kw / e, mech_kw * e
+
+
+def _flat(values: Any) -> np.ndarray:
+    """``values`` as a contiguous 1-D float array, without a copy where it is one already (the compiled kernels'
+    input)."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1 and values.flags.c_contiguous:
+        return values
+    return np.ascontiguousarray(values, dtype=float).reshape(-1)
+
+
+def _along(speed_radps: Any, points: np.ndarray) -> np.ndarray:
+    """The speed at each of ``points`` (a scalar broadcast), contiguous float."""
+    w = _flat(speed_radps)
+    return w if w.shape == points.shape else np.ascontiguousarray(np.broadcast_to(w, points.shape))
 
 
 SPEED_STEP_RADPS = 0.05

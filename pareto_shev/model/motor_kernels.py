@@ -33,6 +33,16 @@ def _electric(xa, ya, za, mirrored: bool, m: float, w: float, min_speed: float) 
 
 
 @njit(cache=True)
+def plan_mech(wheel_w: np.ndarray, eta_d: float, share: float) -> np.ndarray:
+    """``motor.plan_mech_kw``: the plan's mechanical power [kW] from its wheel power [W], the same arithmetic."""
+    m = np.empty(wheel_w.size)
+    for k in range(wheel_w.size):
+        p = wheel_w[k]
+        m[k] = p / 1000.0 / eta_d if p >= 0 else share * eta_d * p / 1000.0
+    return m
+
+
+@njit(cache=True)
 def lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, mech_bar: np.ndarray, speed: np.ndarray,
           h: float, eta_d: float, share: float, min_speed: float) -> tuple:  # fmt: skip
     """(motoring slope, intercept, generating slope, intercept) per horizon point, in wheel power."""
@@ -117,10 +127,9 @@ def line_speed_slopes(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: 
     point [kW per rad/s]: :func:`lines` (and :func:`kink_lines`) at the speeds either side, in one pass."""
     n = wheel_w.size
     m, w = np.empty(2 * n), np.empty(2 * n)
+    mech = plan_mech(wheel_w, eta_d, share)
     for k in range(n):
-        p = wheel_w[k]
-        m[k] = p / 1000.0 / eta_d if p >= 0 else share * eta_d * p / 1000.0
-        m[k + n] = m[k]
+        m[k] = m[k + n] = mech[k]
         lo = max(speed[k] - step, 0.0)
         w[k], w[k + n] = lo + 2.0 * step, lo
     st, it, sr, ir = lines(xa, ya, za, mirrored, m, w, h_tangent, eta_d, share, min_speed)
