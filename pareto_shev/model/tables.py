@@ -50,6 +50,11 @@ class Table1D:
     x: tuple[float, ...]
     y: tuple[float, ...]
 
+    def __post_init__(self) -> None:
+        # np.interp's arrays, made once (not fields): converting the tuples cost more than the interpolation
+        object.__setattr__(self, "_xa", np.asarray(self.x, dtype=float))
+        object.__setattr__(self, "_ya", np.asarray(self.y, dtype=float))
+
     def __call__(self, x: Any) -> Any:
         if isinstance(x, float):  # one point: plain Python, np.interp's arithmetic
             xs, ys = self.x, self.y
@@ -61,7 +66,7 @@ class Table1D:
             if xs[j] == x:
                 return float(ys[j])
             return (ys[j + 1] - ys[j]) / (xs[j + 1] - xs[j]) * (x - xs[j]) + ys[j]
-        out = np.interp(x, self.x, self.y)
+        out = np.interp(x, self._xa, self._ya)  # type: ignore[attr-defined]
         return float(out) if np.ndim(out) == 0 else out
 
     def casadi(self, ca: Any, name: str) -> Any:
