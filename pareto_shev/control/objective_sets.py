@@ -156,6 +156,10 @@ class EnergyObjectives:
     decides_engine_power = True
     default_settings = EnergySettings()
 
+    def settings(self, scenario: Scenario) -> EnergySettings:
+        """Its own settings in ``scenario`` (under its name: a subclass registered under another name reads its own)."""
+        return scenario.controller.set_settings(self.name)
+
     prices_onoff = True
     """Its horizon cost prices the on/off (:meth:`engine_step_costs`): the engine's states are binaries of its QP."""
 
@@ -163,7 +167,7 @@ class EnergyObjectives:
         import cvxpy as cp
 
         c, idx, p, b, n = parts.scenario.controller, parts.index, parts.p, parts.blocks, parts.n
-        own = _own(parts.scenario)
+        own = self.settings(parts.scenario)
         slack = parts.z[parts.layout.position("floor_slack")]
         regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
         kink_line = p["k0"] + cp.multiply(p["ku"], b["u"]) + cp.multiply(p["kv"], ev_at_k)
@@ -198,7 +202,7 @@ class EnergyObjectives:
         values["w1"] = weights.alpha1 + eps
         values["w2"] = weights.alpha2 + eps
         values["w3"] = weights.alpha3 + eps
-        values["we"] = max(weights.alpha1, _own(scenario).effort_weight_min) + eps
+        values["we"] = max(weights.alpha1, self.settings(scenario).effort_weight_min) + eps
 
     def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
                     margin_kw: float) -> None:  # fmt: skip
@@ -223,7 +227,7 @@ class EnergyObjectives:
         start: ``qs``) and, for a genset that is not affine, dt fuel(P_e) to second order at the plan's engine power;
         w2 folded into both."""
         c, b = scenario.controller, pt.battery
-        scale = values["w2"] * charge_price_g_per_soc(_own(scenario), c.soc_ref, soc) * c.dt_s / b.capacity_c
+        scale = values["w2"] * charge_price_g_per_soc(self.settings(scenario), c.soc_ref, soc) * c.dt_s / b.capacity_c
         i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
         values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
         values["wq"] = scale * curvature
@@ -239,25 +243,25 @@ class EnergyObjectives:
 
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
         c = scenario.controller
-        return w[2] * _own(scenario).soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc_end) ** 2
+        return w[2] * self.settings(scenario).soc_floor_weight * ca.fmax(0.0, c.soc_ref - soc_end) ** 2
 
     exact_extras = ("effort_weight", "charge_price_g_per_soc")
 
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]:
         """(:attr:`exact_extras`) at this state: the effort weight and the price of charge at the SOC."""
-        c, own = scenario.controller, _own(scenario)
+        c, own = scenario.controller, self.settings(scenario)
         return [max(weights.alpha1, own.effort_weight_min) + c.regularisation,
                 charge_price_g_per_soc(own, c.soc_ref, soc)]  # fmt: skip
 
     def check(self, scenario: Scenario) -> None:
         """Fails, naming the field, when there is no price of charge yet."""
-        charge_price_g_per_soc(_own(scenario), scenario.controller.soc_ref, scenario.controller.soc_ref)
+        charge_price_g_per_soc(self.settings(scenario), scenario.controller.soc_ref, scenario.controller.soc_ref)
 
     def calibrate(self, scenario: Scenario, pt: Any, price: Callable[[], float]) -> Scenario:
         """The scenario with the SOC feedback of its price resolved (None: the engine rule's, ``pt.engine``: 1 for
         an engine that is always on, 0 for one that may stop) and its price of charge, from ``price()`` when the
         settings leave it at 0."""
-        own = _own(scenario)
+        own = self.settings(scenario)
         if own.price_feedback_per_soc is None:
             own = replace(own, price_feedback_per_soc=pt.engine.charge_price_feedback_per_soc)
         if own.energy_price_g_per_soc <= 0:
@@ -269,9 +273,6 @@ class EnergyObjectives:
             own = replace(own, energy_price_g_per_soc=value)
         return scenario.replace(controller=scenario.controller.with_set_settings(self.name, own))
 
-
-def _own(scenario: Scenario) -> EnergySettings:
-    return scenario.controller.set_settings(EnergyObjectives.name)
 
 
 class ObjectiveSet(Protocol):

@@ -108,3 +108,22 @@ def test_a_registered_objective_set_reads_its_own_settings_from_a_scenario(regis
     # a dearer tracking error is tracked more closely
     rms = (tight.summary["rms_speed_error_mps"], loose.summary["rms_speed_error_mps"])
     assert rms[0] < 0.7 * rms[1], rms
+
+
+def test_a_subclass_of_the_energy_set_under_its_own_name_reads_its_own_settings():
+    """A set subclassing the energy set and registered under another name gets ``[controller.NAME]`` and reads it,
+    not the energy set's table."""
+    from pareto_shev.control.objective_sets import OBJECTIVE_SETS
+
+    class EnergyCopy(ps.EnergyObjectives):
+        name = "energy_copy"
+
+    if "energy_copy" not in OBJECTIVE_SETS:
+        ps.register_objective_set(EnergyCopy())
+    copy = OBJECTIVE_SETS["energy_copy"]
+    sc = ps.scenario_from_dict({"weights": [0.3, 0.6, 0.1], "controller": {
+        "objectives": "energy_copy", "energy_copy": {"effort_weight_min": 0.6}, "energy": {"effort_weight_min": 0.2}}})
+    assert copy.settings(sc).effort_weight_min == 0.6
+    values: dict = {}
+    copy.set_weights(values, sc.weights, sc)
+    assert values["we"] == pytest.approx(0.6 + sc.controller.regularisation, rel=1e-12)
