@@ -30,3 +30,13 @@ def check_number(field: str, value: Any, *, low: float = -math.inf, high: float 
         lo, hi = "(" if open_low else "[", ")" if open_high else "]"
         raise ConfigError(f"{field}: {value!r} is outside {lo}{low:g}, {high:g}{hi}")
     return v
+
+
+def check_positive(field: str, value: Any) -> float:
+    """:func:`check_number` for a field that must be finite and > 0."""
+    return check_number(field, value, low=0.0, open_low=True)
+
+
+def check_non_negative(field: str, value: Any) -> float:
+    """:func:`check_number` for a field that must be finite and >= 0."""
+    return check_number(field, value, low=0.0)

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from pareto_shev.config.checks import check_number
+from pareto_shev.config.checks import check_non_negative, check_number, check_positive
 from pareto_shev.config.objective_settings import SET_SETTINGS, normal_set_settings
 from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.errors import ConfigError
@@ -28,12 +28,12 @@ OBJECTIVE_SETS = ["paper", "energy"]
 
 def _positive(obj: object, *names: str) -> None:
     for name in names:
-        check_number(_prefix(obj) + name, getattr(obj, name), low=0.0, open_low=True)
+        check_positive(_prefix(obj) + name, getattr(obj, name))
 
 
 def _non_negative(obj: object, *names: str) -> None:
     for name in names:
-        check_number(_prefix(obj) + name, getattr(obj, name), low=0.0)
+        check_non_negative(_prefix(obj) + name, getattr(obj, name))
 
 
 def check_finite(obj: object, *names: str) -> None:

@@ -27,14 +27,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pareto_shev.config.checks import check_number
+from pareto_shev.config.checks import check_number, check_positive
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.fuel_models import AffineFuel, FuelModel, LocalQuadraticFuel
 from pareto_shev.model.tables import INTERPOLANTS, CasadiTables, Table1D, Table2D, check_values
-
-
-def _positive(name: str, value: float) -> None:
-    check_number(name, value, low=0.0, open_low=True)
 
 
 def check_convex(power_kw: np.ndarray, fuel_gps: np.ndarray, where: str) -> None:
@@ -148,8 +144,8 @@ class PolynomialGenset:
     power_max_kw: float
 
     def __post_init__(self) -> None:
-        _positive("genset.power_scale_kw", self.power_scale_kw)
-        _positive("genset.power_max_kw", self.power_max_kw)
+        check_positive("genset.power_scale_kw", self.power_scale_kw)
+        check_positive("genset.power_max_kw", self.power_max_kw)
         if not self.coefficients_gps:
             raise ConfigError("genset.coefficients_gps: give at least one coefficient")
         check_values(self.coefficients_gps, "genset.coefficients_gps")

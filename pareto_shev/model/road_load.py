@@ -19,15 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pareto_shev.config.checks import check_number
-
-
-def _nonneg(name: str, value: float) -> None:
-    check_number(name, value, low=0.0)
-
-
-def _positive(name: str, value: float) -> None:
-    check_number(name, value, low=0.0, open_low=True)
+from pareto_shev.config.checks import check_non_negative, check_positive
 
 
 def road_force_n(road_load: Any, accel: Any, vp: Any, constant_n: Any) -> Any:
@@ -59,11 +51,11 @@ class PhysicalRoadLoad:
     rotating_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive("road_load.mass_kg", self.mass_kg)
-        _positive("road_load.gravity_mps2", self.gravity_mps2)
-        _nonneg("road_load.drag_coeff_n_per_mps2", self.drag_coeff_n_per_mps2)
-        _nonneg("road_load.rolling_coeff", self.rolling_coeff)
-        _nonneg("road_load.rotating_mass_kg", self.rotating_mass_kg)
+        check_positive("road_load.mass_kg", self.mass_kg)
+        check_positive("road_load.gravity_mps2", self.gravity_mps2)
+        check_non_negative("road_load.drag_coeff_n_per_mps2", self.drag_coeff_n_per_mps2)
+        check_non_negative("road_load.rolling_coeff", self.rolling_coeff)
+        check_non_negative("road_load.rotating_mass_kg", self.rotating_mass_kg)
 
     @property
     def inertial_mass_kg(self) -> float:
@@ -109,10 +101,10 @@ class CoastDownRoadLoad:
     rotating_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive("road_load.mass_kg", self.mass_kg)
-        _positive("road_load.gravity_mps2", self.gravity_mps2)
+        check_positive("road_load.mass_kg", self.mass_kg)
+        check_positive("road_load.gravity_mps2", self.gravity_mps2)
         for name in ("f0_n", "f1_n_per_mps", "f2_n_per_mps2", "rotating_mass_kg"):
-            _nonneg(f"road_load.{name}", getattr(self, name))
+            check_non_negative(f"road_load.{name}", getattr(self, name))
 
     @property
     def inertial_mass_kg(self) -> float:
