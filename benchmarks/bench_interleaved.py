@@ -3,7 +3,8 @@
 Compares an old and a new tree (each a folder holding ``pareto_shev/``, e.g. ``git archive COMMIT pareto_shev``
 unpacked) on whole UDDS for the paper powertrain (paper set) and ``ddp_shev`` (energy set): ``--rounds``
 rounds, each running old then new (then new then old, alternately), and prints per configuration the median
-per-step time of each round, the median over rounds, and the ratio new / old of those medians. Usage::
+per-step time of each round, the median over rounds, the ratio new / old of those medians, and the median of
+the rounds' own ratios (robust when the machine's speed changes between rounds). Usage::
 
     python benchmarks/bench_interleaved.py OLD_TREE NEW_TREE [--rounds 3] [--cycle udds]
 """
@@ -63,8 +64,11 @@ def main() -> None:
         med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
         rounds = ", ".join(f"{o * 1e3:.3f}/{n * 1e3:.3f}" for o, n in zip(times["old"], times["new"]))
         ratio = med["new"] / med["old"]
+        # this machine's speed flips about 2x within minutes; the two runs of one round are seconds apart
+        paired = sorted(n / o for o, n in zip(times["old"], times["new"]))
         print(f"{case} on {args.cycle}: per-step median old/new by round [ms]: {rounds}; "
-              f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {ratio:.3f}")
+              f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {ratio:.3f}; "
+              f"median of the rounds' ratios {paired[len(paired) // 2]:.3f}")
 
 
 if __name__ == "__main__":

@@ -264,7 +264,24 @@ class TabulatedBattery:
         """(current, its derivative, half its second derivative, its SOC slope) at each (P_b, SOC): the first three
         the methods' values, the OCV and resistance looked up once (the controller's linearisation, every solve);
         the slope dI/dV_oc V_oc'(SOC) + dI/dR R'(SOC), the tables' slopes in the cell the SOC lies in (on a grid
-        point, the cell above it)."""
+        point, the cell above it). Compiled (``model.battery_kernels``), equal to :meth:`current_terms_numpy` to
+        the last bit."""
+        from pareto_shev.model import battery_kernels  # numba: imported when a tabulated battery is linearised
+
+        p = np.asarray(power_kw, dtype=float).reshape(-1)
+        s = np.asarray(soc, dtype=float).reshape(-1)
+        current, i1, slope, r, base = battery_kernels.current_terms(p, s, *self._kernel_tables)
+        return current, i1, 1e6 * r / base**1.5, slope
+
+    @functools.cached_property
+    def _kernel_tables(self) -> tuple[np.ndarray, ...]:
+        """The three tables' grids and values, then their per-cell slopes, as the compiled kernel takes them."""
+        (gv, sv), (gd, sd), (gc, sc) = self._slopes
+        return (gv, np.asarray(self.ocv.y, dtype=float), gd, np.asarray(self.resistance_discharge.y, dtype=float),
+                gc, np.asarray(self.resistance_charge.y, dtype=float), sv, sd, sc)  # fmt: skip
+
+    def current_terms_numpy(self, power_kw: np.ndarray, soc: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`current_terms` in numpy (its reference)."""
         p = np.asarray(power_kw, dtype=float)
         soc = np.asarray(soc, dtype=float)
         v = self.ocv(soc)

@@ -256,3 +256,19 @@ def test_compiled_motor_lines_equal_numpy_to_the_bit():
     reference = motor.lines_numpy(0.95, 0.7, mech, speed)
     for a, b in zip(compiled, reference):
         assert np.array_equal(a, b)
+
+
+_GRID_SOC = tuple(float(x) for x in DDP.battery.ocv.x)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.one_of(st.floats(-30.0, 20.0), st.sampled_from([0.0, -0.0, 1e-300, -1e-300])),
+                          st.one_of(st.floats(0.0, 1.0), st.sampled_from(_GRID_SOC))),
+                min_size=1, max_size=12))  # fmt: skip
+def test_the_compiled_current_terms_are_the_numpy_ones_to_the_last_bit(points):
+    # the controller's linearisation of a tabulated battery, every solve: compiled, it must not move a run
+    p = np.array([a for a, _ in points])
+    soc = np.array([b for _, b in points])
+    fast, ref = DDP.battery.current_terms(p, soc), DDP.battery.current_terms_numpy(p, soc)
+    for a, b in zip(fast, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
