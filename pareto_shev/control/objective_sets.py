@@ -40,6 +40,13 @@ from pareto_shev.control.problem_parts import ProblemParts
 from pareto_shev.errors import ConfigError
 
 
+def _per_step(x: Any, n: int) -> np.ndarray:
+    """``x`` as one float per horizon step (a constant-efficiency motor's lines are numbers)."""
+    if isinstance(x, np.ndarray) and x.shape == (n,) and x.dtype == np.float64:
+        return x
+    return np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
+
+
 class PaperObjectives:
     """The paper's P2 (see module docstring)."""
 
@@ -210,16 +217,18 @@ class EnergyObjectives:
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
         nearest the plan (``Powertrain.plan_lines``), each with its change in the motor speed
         (``lines.speed_slopes``)."""
-        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = lines.kinked
-        speed_t, speed_r, speed_k = lines.speed_slopes(kinked=True)
-        wheel0, dp_du, dp_dv = wheel
-        w0, wu, wv = speed
+        from pareto_shev.control import line_kernels  # numba, compiled once (cached on disk)
+
+        n = power.size
+        slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = (_per_step(x, n) for x in lines.kinked)
+        speed_t, speed_r, speed_k = (_per_step(x, n) for x in lines.speed_slopes(kinked=True))
+        wheel0, dp_du, dp_dv = (_per_step(x, n) for x in wheel)
+        w0, wu, wv = _per_step(speed[0], n), float(speed[1]), float(speed[2])
         for names, s, icpt, g in ((("a0", "au", "av"), slope_t, icpt_t, speed_t),
                                   (("b0", "bu", "bv"), slope_r, icpt_r, speed_r),
                                   (("k0", "ku", "kv"), slope_k, icpt_k, speed_k)):  # fmt: skip
-            values[names[0]] = s / 1000.0 * wheel0 + icpt + g * w0
-            values[names[1]] = s / 1000.0 * dp_du + g * wu
-            values[names[2]] = s / 1000.0 * dp_dv + g * wv
+            coefficients = line_kernels.bound_line(s, icpt, g, wheel0, dp_du, dp_dv, w0, wu, wv)
+            values[names[0]], values[names[1]], values[names[2]] = coefficients
 
     def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
                   curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip

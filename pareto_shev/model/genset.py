@@ -60,6 +60,15 @@ def lower_hull_indices(x: np.ndarray, y: np.ndarray) -> list[int]:
     return keep
 
 
+def _horner(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``np.polynomial.polynomial.polyval(x, c)``, its arithmetic to the bit, without its checks and reshapes
+    (the controller's linearisation asks every solve)."""
+    out = c[-1] + x * 0
+    for a in c[-2::-1]:
+        out = a + out * x
+    return out
+
+
 @dataclass(frozen=True, kw_only=True)
 class AffineGenset:
     """dm_f/dt = alpha P_e + beta, the engine on its operating line (the paper's Engine).
@@ -172,8 +181,7 @@ class PolynomialGenset:
     def derivatives(self, power_kw: Any) -> tuple[Any, Any]:
         x = np.asarray(power_kw, dtype=float) / self.power_scale_kw
         s = self.power_scale_kw
-        return (np.polynomial.polynomial.polyval(x, self._d1) / s,  # type: ignore[attr-defined]
-                np.polynomial.polynomial.polyval(x, self._d2) / s**2)  # type: ignore[attr-defined]
+        return (_horner(x, self._d1) / s, _horner(x, self._d2) / s**2)  # type: ignore[attr-defined]
 
     def affine(self) -> tuple[float, float] | None:
         return None

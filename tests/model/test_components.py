@@ -272,3 +272,12 @@ def test_the_compiled_current_terms_are_the_numpy_ones_to_the_last_bit(points):
     fast, ref = DDP.battery.current_terms(p, soc), DDP.battery.current_terms_numpy(p, soc)
     for a, b in zip(fast, ref, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=8), st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=12))
+def test_the_gensets_horner_is_numpys_polyval_to_the_last_bit(coefficients, x):
+    from pareto_shev.model.genset import _horner
+
+    c, xs = np.array(coefficients), np.array(x)
+    np.testing.assert_array_equal(_horner(xs, c), np.polynomial.polynomial.polyval(xs, c))
