@@ -369,13 +369,15 @@ def nlp_check(
     enumerate_patterns: Annotated[bool, typer.Option(
         "--enumerate/--no-enumerate",
         help="Where the engine may switch off: cost every on/off sequence of the horizon at the same states.")] = True,
+    seed: Annotated[int | None, typer.Option(
+        help="Draw COUNT distinct states of the run at random with this seed (no launches added) instead.")] = None,
 ) -> None:
     """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp]); on maps one
     pattern of map cells at a time, with a search across the cells' edges."""
     import numpy as np
 
     sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration, powertrain=powertrain)
-    times = ps.check_times(ps.prepare_cycle(sc).speed_mps, count, until)
+    times = ps.check_times(ps.prepare_cycle(sc).speed_mps, count, until, seed)
     typer.echo(f"checking {len(times)} states along {sc.cycle}", err=True)
     gaps = ps.gap_study(sc, times)
     timing = ps.warm_ipopt_times(sc, times)

@@ -18,6 +18,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.exact_problem import ExactHorizonNlp
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.objective_sets import objective_set
+from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.evaluation import run
 
@@ -159,9 +160,14 @@ def move_summary(gaps: list[GapRecord]) -> MoveSummary:
     return MoveSummary(len(converged), max(du, default=math.nan), max(dp, default=math.nan), beyond)
 
 
-def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None) -> list[int]:
-    """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations)."""
+def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None, seed: int | None = None) -> list[int]:
+    """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations); with ``seed``,
+    ``count`` distinct steps drawn uniformly at random instead (numpy's default generator), nothing added."""
     steps = len(cycle_speed) - 1 if until is None else min(until, len(cycle_speed) - 1)
+    if seed is not None:
+        if not 0 < count <= steps:
+            raise ConfigError(f"count: {count!r} states cannot be drawn from the run's {steps} steps")
+        return sorted(int(t) for t in np.random.default_rng(seed).choice(steps, size=count, replace=False))
     launches = [t for t in range(1, steps) if cycle_speed[t] == 0 and cycle_speed[t + 1] > 0]
     even = list(np.linspace(5, steps - 1, count).astype(int))
     return sorted(set(even + launches + [t + 1 for t in launches if t + 1 < steps]))

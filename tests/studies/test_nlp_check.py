@@ -20,6 +20,7 @@ from scipy.optimize import minimize  # noqa: E402
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.config.weights import Weights  # noqa: E402
 from pareto_shev.control.interface import Observation  # noqa: E402
+from pareto_shev.errors import ConfigError  # noqa: E402
 from pareto_shev.model.cycles import load_cycle  # noqa: E402
 from pareto_shev.studies.nlp_check import applied_move_gap, check_times, gap_study  # noqa: E402
 from tests.helpers import with_controller  # noqa: E402
@@ -194,3 +195,14 @@ def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controlle
     on = applied_move_gap(priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)),
                           engine_on=np.ones(10))  # fmt: skip
     assert on.battery_optimal_kw < demand - 1.0  # with the engine allowed, it supplies part of the demand
+
+
+def test_seeded_states_are_distinct_reproducible_and_within_the_run():
+    speed = load_cycle("udds").speed_mps
+    a, b = check_times(speed, 25, seed=7), check_times(speed, 25, seed=7)
+    assert a == b and len(set(a)) == 25 and a == sorted(a)
+    assert 0 <= a[0] and a[-1] < len(speed) - 1
+    assert check_times(speed, 25, seed=8) != a
+    assert max(check_times(speed, 10, until=100, seed=1)) < 100
+    with pytest.raises(ConfigError, match="count: 200"):
+        check_times(speed, 200, until=100, seed=1)
