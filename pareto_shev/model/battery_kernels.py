@@ -54,6 +54,7 @@ def current_terms(power_kw: np.ndarray, soc: np.ndarray, ocv_x: np.ndarray, ocv_
         dv = _cell_slope(ocv_x, ocv_slope, s)
         dr = _cell_slope(rd_x, rd_slope, s) if discharging else _cell_slope(rc_x, rc_slope, s)
         current[k] = cur
+        # the numpy path groups 4 R P 1000 three ways (root, dI/dP, the curvature's base): each kept, for its bits
         i1[k] = 1000.0 / np.sqrt(v * v - 4.0 * r * p * 1000.0)
         resistance[k] = r
         base[k] = v * v - 4000.0 * r * p
