@@ -165,6 +165,8 @@ def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None, s
     ``count`` distinct steps drawn uniformly at random instead (numpy's default generator), nothing added."""
     steps = len(cycle_speed) - 1 if until is None else min(until, len(cycle_speed) - 1)
     if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ConfigError(f"seed: must be a non-negative integer, got {seed!r}")
         if not 0 < count <= steps:
             raise ConfigError(f"count: {count!r} states cannot be drawn from the run's {steps} steps")
         return sorted(int(t) for t in np.random.default_rng(seed).choice(steps, size=count, replace=False))

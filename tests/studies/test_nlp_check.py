@@ -206,3 +206,16 @@ def test_seeded_states_are_distinct_reproducible_and_within_the_run():
     assert max(check_times(speed, 10, until=100, seed=1)) < 100
     with pytest.raises(ConfigError, match="count: 200"):
         check_times(speed, 200, until=100, seed=1)
+    with pytest.raises(ConfigError, match="seed: must be a non-negative integer, got -1"):
+        check_times(speed, 5, seed=-1)
+
+
+def test_a_negative_seed_is_one_line_and_exit_2():
+    from typer.testing import CliRunner
+
+    from pareto_shev.cli import app
+
+    result = CliRunner().invoke(app, ["nlp-check", "--seed", "-1", "--duration", "30", "--count", "3"])
+    assert result.exit_code == 2, result.output
+    assert "seed: must be a non-negative integer, got -1" in result.output
+    assert "Traceback" not in result.output
