@@ -18,8 +18,11 @@ Two conditions, behind :class:`DpTerminal`:
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -28,6 +31,11 @@ from pareto_shev.model.powertrain import Powertrain
 
 PENALTY_G_PER_SOC = 1e5
 """Cost-to-go slope outside the terminal window [g per unit SOC]."""
+
+Resolve = Callable[["DpTerminal"], Any]
+"""The DP's backward pass solved again with another end condition (same trace, grid and target)."""
+Forward = Callable[[Any], tuple[float, float]]
+"""A policy's forward pass from the run's start: (fuel [g], final SOC)."""
 
 
 class DpTerminal(Protocol):
@@ -68,6 +76,11 @@ class SocWindow:
                 return float((lo - hi) / (2 * step))
         return 0.0
 
+    def land(self, policy, resolve: Resolve, forward: Forward) -> tuple[Any, float, float]:
+        """The policy's own pass: the window's penalty holds its end within ``tolerance`` of the target."""
+        fuel, end = forward(policy)
+        return policy, fuel, end
+
 
 @dataclass(frozen=True)
 class PricedSoc:
@@ -77,9 +90,15 @@ class PricedSoc:
 
     stiffness_g_per_soc2: float = 3e3
     price_g_per_soc: float | None = None
+    landing_tolerance: float = 0.002
+    """How far from the target a forward pass may end before :meth:`land` prices the end again [-] (the always-on
+    DP's window)."""
+    landing_passes: int = 12
+    """Backward passes :meth:`land` may add (bisection on the price; the closest end is kept after them)."""
 
     def __post_init__(self) -> None:
         check_number("dp.stiffness_g_per_soc2", self.stiffness_g_per_soc2, low=0.0, open_low=True)
+        check_number("dp.landing_tolerance", self.landing_tolerance, low=0.0, open_low=True)
         if self.price_g_per_soc is not None:
             check_number("dp.price_g_per_soc", self.price_g_per_soc, low=0.0)
 
@@ -93,3 +112,28 @@ class PricedSoc:
         """The fuel's slope at the optimum's end by stationarity: lambda + 2 c (target - end)."""
         lam, c = self.price(policy.pt, policy.target_soc), self.stiffness_g_per_soc2
         return lam + 2.0 * c * (policy.target_soc - end_soc)
+
+    def land(self, policy, resolve: Resolve, forward: Forward) -> tuple[Any, float, float]:
+        """The policy's own pass where it ends within ``landing_tolerance`` of the target; else the price is
+        bisected (doubled until the end brackets the target) so that the end lands there.
+
+        The stationarity slope of :meth:`end_price` is the fuel's slope at the end; carried over a long miss it
+        is wrong wherever the fuel is not smooth in the final SOC (an engine with a least power, whose charge
+        comes in lumps, ends 0.09 short of its target at the J1711 price and the slope there over-values the
+        missing charge by half). The end moves monotonically with the price (a higher price pays more for
+        charge), so bisection finds it."""
+        fuel, end = forward(policy)
+        target = policy.target_soc
+        best = (abs(end - target), policy, fuel, end)
+        price = self.price(policy.pt, target)
+        lo, hi = (price, math.inf) if end < target else (0.0, price)
+        for _ in range(self.landing_passes):
+            if best[0] <= self.landing_tolerance:
+                break
+            trial = max(2.0 * lo, 1.0) if math.isinf(hi) else 0.5 * (lo + hi)
+            candidate = resolve(dataclasses.replace(self, price_g_per_soc=trial))
+            f, e = forward(candidate)
+            if abs(e - target) < best[0]:
+                best = (abs(e - target), candidate, f, e)
+            lo, hi = (trial, hi) if e < target else (lo, trial)
+        return best[1], best[2], best[3]

@@ -20,6 +20,7 @@ forward pass, each equal to its numpy reference to the last bit.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -85,7 +86,7 @@ class EngineDpPolicy:
             options.append((off_cost[0], st.off(1) if st.is_on(before) else off_next, off_pb[0], 0.0, 0.0))
         target = st.on(1) if not st.is_on(before) else on_next
         on_cost, on_pb = _row(pt, dt, soc, demand_kw, self.engine_grid, fuel_on, self.soc_grid,
-                              self.cost_to_go[target, t + 1])  # fmt: skip
+                              self.cost_to_go[target, t + 1], pt.engine.power_min_kw)  # fmt: skip
         k = int(np.argmin(on_cost))
         start = pt.engine.start_fuel_g if not st.is_on(before) else 0.0
         forced = not st.is_on(before) and off_cost[0] >= INFEASIBLE_G / 10
@@ -120,7 +121,7 @@ class EngineDpPolicy:
             self.cost_to_go, st.m_off, st.m_on, self.soc_grid, step, self.engine_grid, self._fuel_on,
             np.asarray(demand_kw, dtype=float), float(soc_start), int(self.engine_before), dt, b.capacity_c,
             b.dp_tables(), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
-            float(self.pt.engine.start_fuel_g))  # fmt: skip
+            float(self.pt.engine.start_fuel_g), float(self.pt.engine.power_min_kw))  # fmt: skip
         if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
             self.decide(int(failed), float(soc), float(demand_kw[failed]), int(state))
         return {"fuel_g": float(fuel), "soc_final": float(soc), "engine_starts": int(starts),
@@ -184,15 +185,27 @@ INFEASIBLE_G = 1e9
 
 
 def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarray, fuel: np.ndarray,
-         grid: np.ndarray, v_next: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """Cost of each engine power at one SOC: fuel + interpolated cost-to-go, and the battery powers."""
+         grid: np.ndarray, v_next: np.ndarray, p_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Cost of each engine power at one SOC: fuel + interpolated cost-to-go, and the battery powers (a power below
+    ``p_min`` only where the battery clips at its charge limit: :func:`engine_grid`)."""
     b = pt.battery
     lo, hi = b.power_bounds_kw(soc, dt)
     pb_raw = demand - engine
     pb = np.minimum(np.maximum(pb_raw, lo), hi)
     soc_next = soc - np.asarray(b.current_a(pb, np.full(pb.shape, soc)), dtype=float) * dt / b.capacity_c
     cost = fuel + np.interp(soc_next, grid, v_next)
-    return np.where(pb_raw <= hi + 1e-12, cost, INFEASIBLE_G), pb
+    return np.where((pb_raw <= hi + 1e-12) & ((engine >= p_min) | (pb_raw < lo)), cost, INFEASIBLE_G), pb
+
+
+def engine_grid(power_min_kw: float, power_max_kw: float, points: int) -> np.ndarray:
+    """The DP's engine powers while on [kW]: ``points`` from the least power to the most, and below the least power
+    as many at the same spacing down to 0 (ceil(points x least / most) of them). The plant's least power yields
+    where the battery cannot take the surplus (``model.plant``), so a power below it is the DP's only where the
+    battery's power clips at its charge limit: without them, a rule with a least power made the DP dearer than the
+    plant (UDDS, least power = most: 4 % above the run it should bound)."""
+    below = math.ceil(points * power_min_kw / power_max_kw - 1e-12) if power_max_kw > 0 else 0
+    low = np.linspace(0.0, power_min_kw, below, endpoint=False)
+    return np.concatenate([low, np.linspace(power_min_kw, power_max_kw, points)])
 
 
 def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
@@ -207,7 +220,7 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
     end = end or SocWindow()
     st = EngineStates.of(pt.engine, scenario.controller.dt_s)
     b, dt = pt.battery, scenario.controller.dt_s
-    engine = np.linspace(pt.engine.power_min_kw, pt.genset.power_max_kw, engine_points)
+    engine = engine_grid(pt.engine.power_min_kw, pt.genset.power_max_kw, engine_points)
     fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float) * dt
     lo, hi = (np.asarray(x, dtype=float) for x in b.power_bounds_kw_vec(grid, dt))
     v = np.asarray(b.ocv_v(grid), dtype=float) * np.ones(grid.size)
@@ -218,7 +231,7 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
     ctg[:, n] = terminal
     step = float(grid[1] - grid[0]) if grid.size > 1 else 1.0
     common = (grid, step, np.asarray(demand_kw, dtype=float), engine, fuel, lo, hi, v, r_dis, r_chg, dt, b.capacity_c,
-              float(pt.engine.start_fuel_g))  # fmt: skip
+              float(pt.engine.start_fuel_g), float(pt.engine.power_min_kw))  # fmt: skip
     if st.count > 2:
         kernels.engine_backward_timed(*common, st.m_off, st.m_on, ctg)
         before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
@@ -249,7 +262,7 @@ def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.n
     st = states or EngineStates.of(rule, dt)
     started = time.perf_counter()
     b, q = pt.battery, pt.battery.capacity_c
-    engine = np.linspace(rule.power_min_kw, pt.genset.power_max_kw, engine_points)
+    engine = engine_grid(rule.power_min_kw, pt.genset.power_max_kw, engine_points)
     fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float)[None, :] * dt
     lo, hi = b.power_bounds_kw_vec(grid, dt)
     lo, hi = lo[:, None], hi[:, None]
@@ -262,7 +275,7 @@ def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.n
         pb_raw = d - engine[None, :]
         pb = np.minimum(np.maximum(pb_raw, lo), hi)
         soc_next = soc_col - b.current_a(pb, np.broadcast_to(soc_col, pb.shape)) * dt / q
-        feasible = pb_raw <= hi + 1e-12
+        feasible = (pb_raw <= hi + 1e-12) & ((engine[None, :] >= rule.power_min_kw) | (pb_raw < lo))
         on_to = {}  # cost of running this step into each on state
         for a in range(1, st.m_on + 1):
             cost = fuel + np.interp(soc_next.ravel(), grid, ctg[st.on(a), k + 1]).reshape(soc_next.shape)

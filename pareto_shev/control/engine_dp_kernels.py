@@ -68,8 +68,10 @@ def _floor_to_go(grid: np.ndarray, fp: np.ndarray, inv_step: float, x_low: float
 @njit(cache=True)
 def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
                     lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray, dt: float,
-                    q: float, start_fuel: float, off: np.ndarray, on: np.ndarray) -> None:  # fmt: skip
-    """Fill ``off[k]`` and ``on[k]`` (V_k(., e_{k-1})) for k = T-1 .. 0 from their rows T (the terminal cost)."""
+                    q: float, start_fuel: float, p_min: float, off: np.ndarray, on: np.ndarray) -> None:  # fmt: skip
+    """Fill ``off[k]`` and ``on[k]`` (V_k(., e_{k-1})) for k = T-1 .. 0 from their rows T (the terminal cost); an
+    engine power below ``p_min`` (the rule's least power while on) only where the battery clips at its charge
+    limit (the plant's least power yields there)."""
     n_t, n_s, n_e = demand.size, grid.size, engine.size
     inv_step = 1.0 / step
     s_on, s_off = np.empty(max(n_s - 1, 1)), np.empty(max(n_s - 1, 1))
@@ -86,7 +88,7 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
                                  _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q))  # fmt: skip
             for j in range(n_e):
                 pb_raw = d - engine[j]
-                if not pb_raw <= hi[i] + 1e-12:
+                if not pb_raw <= hi[i] + 1e-12 or (engine[j] < p_min and not pb_raw < lo[i]):
                     continue
                 if feasible and fuel_dt[j] + floor > best:  # it cannot be the least: not computed
                     continue
@@ -135,7 +137,7 @@ def _best_running(engine_ok: np.ndarray, soc_next: np.ndarray, fuel_dt: np.ndarr
 @njit(cache=True)
 def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
                           lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray,
-                          dt: float, q: float, start_fuel: float, m_off: int, m_on: int,
+                          dt: float, q: float, start_fuel: float, p_min: float, m_off: int, m_on: int,
                           ctg: np.ndarray) -> None:  # fmt: skip
     """Fill ``ctg[state, k]`` for k = T-1 .. 0 from its rows T, with minimum times as timer states (off for
     1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off .. m_off + m_on - 1): the arithmetic of
@@ -154,7 +156,7 @@ def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, eng
         for i in range(n_s):
             for j in range(engine.size):  # the step's battery power and next SOC of each engine power, once
                 pb_raw = d - engine[j]
-                engine_ok[j] = pb_raw <= hi[i] + 1e-12
+                engine_ok[j] = pb_raw <= hi[i] + 1e-12 and (engine[j] >= p_min or pb_raw < lo[i])
                 soc_next[j] = _next_soc(grid[i], min(max(pb_raw, lo[i]), hi[i]), v[i], r_dis[i], r_chg[i], dt, q)
             span = (_next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
                     _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q))
@@ -187,7 +189,7 @@ def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, eng
 def engine_forward(ctg: np.ndarray, m_off: int, m_on: int, grid: np.ndarray, step: float,
                          engine: np.ndarray, fuel_on: np.ndarray, demand: np.ndarray, soc_start: float,
                          before: int, dt: float, capacity: float, tables: tuple, limits: tuple,
-                         start_fuel: float) -> tuple:  # fmt: skip
+                         start_fuel: float, p_min: float) -> tuple:  # fmt: skip
     """Apply the policy from ``soc_start`` over the engine states (``control.engine_dp.EngineStates``: off for
     1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..; one each without minimum times): (fuel [g],
     final SOC, starts, engine-on steps, first infeasible step or -1, the state before it); the arithmetic of
@@ -217,7 +219,7 @@ def engine_forward(ctg: np.ndarray, m_off: int, m_on: int, grid: np.ndarray, ste
             pb = min(max(pb_raw, lo), hi)
             cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid,
                                        ctg[on_target, t + 1], step)  # fmt: skip
-            if not pb_raw <= hi + 1e-12:
+            if not pb_raw <= hi + 1e-12 or (engine[j] < p_min and not pb_raw < lo):
                 cost = INFEASIBLE_G
             if cost < best:
                 best, k = cost, j

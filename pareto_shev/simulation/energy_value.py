@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,7 @@ import pandas as pd
 from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp import DpPolicy, DpSettings, dp_backward
+from pareto_shev.control.dp_terminal import DpTerminal
 from pareto_shev.control.engine_dp import EngineDpPolicy
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
@@ -87,7 +89,19 @@ class EnergyKpi:
 
     @property
     def dp_gap_pct(self) -> float:
-        return 100.0 * (self.fuel_g - self.dp_fuel_g) / self.dp_fuel_g
+        """100 (fuel - dp_fuel) / dp_fuel; 0 where neither burns fuel, NaN where only the run does (no ratio to
+        0 g: :attr:`message` says so)."""
+        if self.dp_fuel_g > 0:
+            return 100.0 * (self.fuel_g - self.dp_fuel_g) / self.dp_fuel_g
+        return 0.0 if self.fuel_g <= 0 else math.nan
+
+    @property
+    def message(self) -> str:
+        """'' when every figure is defined, else what is not and why."""
+        if math.isnan(self.dp_gap_pct):
+            return (f"dp_gap_pct undefined: the DP optimum burns no fuel on this trace and the run burnt "
+                    f"{self.fuel_g:.4g} g (dp_fuel_g is 0: compare in grams)")
+        return ""
 
     def as_dict(self) -> dict[str, float]:
         return {
@@ -95,6 +109,7 @@ class EnergyKpi:
             "dp_fuel_g": self.dp_fuel_g,
             "dp_fuel_charge_sustaining_g": self.dp_fuel_charge_sustaining_g,
             "dp_gap_pct": self.dp_gap_pct,
+            "energy_kpi_message": self.message,
         }
 
 
@@ -120,26 +135,38 @@ def energy_kpi(subject: Scenario | Case, trajectory: pd.DataFrame, settings: DpS
     fuel_bound = len(demand) * dt * float(pt.genset.fuel_gps(pt.genset.power_max_kw))
 
     def solve(soc_final: float) -> _Optimum:
-        return _Optimum(dp_backward(case, demand, dataclasses.replace(settings, soc_final=soc_final)), demand,
-                        fuel_bound)  # fmt: skip
+        aimed = dataclasses.replace(settings, soc_final=soc_final)
+
+        def resolve(end: DpTerminal) -> DpPolicy | EngineDpPolicy:
+            return dp_backward(case, demand, dataclasses.replace(aimed, terminal=end))
+
+        return _Optimum(dp_backward(case, demand, aimed), demand, fuel_bound, resolve)
 
     dp_fuel, dp_fuel_cs = pt.battery.charge_valuation.optimum_fuel_g(solve, soc0, soc_t)
-    return EnergyKpi(fuel, dp_fuel, dp_fuel_cs)
+    # the least fuel that drives a trace is never negative: a value below 0 is the linear correction to the target
+    # carried past the point where the optimum burns nothing
+    return EnergyKpi(fuel, max(dp_fuel, 0.0), max(dp_fuel_cs, 0.0))
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Optimum:
-    """A DP policy on one run's demands, as ``model.charge_valuation.ChargeOptimum``."""
+    """A DP policy on one run's demands, as ``model.charge_valuation.ChargeOptimum``: each forward pass lands near
+    the target (``DpTerminal.land``, which may solve again with the end priced anew) and its end is valued with
+    the policy that made it."""
 
     policy: DpPolicy | EngineDpPolicy
     demand: np.ndarray
     fuel_bound_g: float
+    resolve: Callable[[DpTerminal], DpPolicy | EngineDpPolicy]
+    landed: dict[float, DpPolicy | EngineDpPolicy] = dataclasses.field(default_factory=dict)
 
     def forward(self, soc_start: float) -> tuple[float, float]:
-        return self.policy.forward(self.demand, soc_start)
+        policy, fuel, end = self.policy.end.land(self.policy, self.resolve, lambda p: p.forward(self.demand, soc_start))
+        self.landed[end] = policy
+        return fuel, end
 
     def end_price(self, end_soc: float) -> float:
-        return self.policy.end_price(end_soc, self.fuel_bound_g)
+        return self.landed.get(end_soc, self.policy).end_price(end_soc, self.fuel_bound_g)
 
 
 @dataclass(frozen=True)
