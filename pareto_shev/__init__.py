@@ -47,6 +47,9 @@ _API = {
     "prepare_cycle": "pareto_shev.simulation.inputs",
     "write_run": "pareto_shev.simulation.run_files",
     "check_writable": "pareto_shev.simulation.run_files",
+    "writing_folder": "pareto_shev.simulation.run_files",
+    "run_warnings": "pareto_shev.simulation.summary",
+    "with_energy_price": "pareto_shev.simulation.energy_value",
     # analysis
     "pareto_front": "pareto_shev.analysis.fronts",
     "is_nondominated": "pareto_shev.analysis.pareto",

@@ -136,22 +136,25 @@ def run(
     """Run the closed loop once (one weight triple) and write trajectory.csv, summary.json and figures."""
 
     sc = ps.build_scenario(scenario, cycle=cycle, weights=weights, duration_s=duration, powertrain=powertrain)
-    ps.check_writable(out)  # before the closed loop
-    w = sc.weights
-    typer.echo(
-        f"running {sc.cycle} with weights ({w.alpha1:.3f}, {w.alpha2:.3f}, {w.alpha3:.3f}), "
-        f"N = {sc.controller.horizon_steps}, dt = {sc.controller.dt_s} s",
-        err=True,
-    )
-    ctrl = None
-    if controller == ControllerKind.nmpc:
-        ctrl = ps.ExactNmpcController(sc)
-    with _progress("closed loop", "steps") as update:
-        result = ps.run(sc, controller=ctrl, progress=update)
-    paths = ps.write_run(result, out)
-    if figures:
-        ps.write_run_figures(result.trajectory, sc, out)
+    with ps.writing_folder(out):  # checked before the closed loop; removed again if the command fails
+        w = sc.weights
+        typer.echo(
+            f"running {sc.cycle} with weights ({w.alpha1:.3f}, {w.alpha2:.3f}, {w.alpha3:.3f}), "
+            f"N = {sc.controller.horizon_steps}, dt = {sc.controller.dt_s} s",
+            err=True,
+        )
+        ctrl = None
+        if controller == ControllerKind.nmpc:  # calibrated as the convex controller's run calibrates it
+            sc = ps.with_energy_price(sc)
+            ctrl = ps.ExactNmpcController(sc)
+        with _progress("closed loop", "steps") as update:
+            result = ps.run(sc, controller=ctrl, progress=update)
+        paths = ps.write_run(result, out)
+        if figures:
+            ps.write_run_figures(result.trajectory, sc, out)
     s = result.summary
+    for note in ps.run_warnings(s):
+        typer.echo(f"warning: {note}", err=True)
     typer.echo(
         f"J1 = J_m = {s['J_m']:.4g}  J2 = J_f + J_b = {s['J2']:.4g}  (J_f {s['J_f']:.4g}, J_b {s['J_b']:.4g})\n"
         f"fuel {s['fuel_g']:.2f} g, final SOC {s['soc_final']:.4f}, max |I_b| {s['max_abs_current_a']:.1f} A, "

@@ -7,9 +7,19 @@ is refused the same way whatever built the object (a powertrain file, a scenario
 from __future__ import annotations
 
 import math
+import reprlib
 from typing import Any
 
 from pareto_shev.errors import ConfigError
+
+_BRIEF = reprlib.Repr()
+_BRIEF.maxlevel, _BRIEF.maxstring, _BRIEF.maxother, _BRIEF.maxlist, _BRIEF.maxdict = 3, 60, 60, 6, 4
+
+
+def brief(value: Any) -> str:
+    """``repr(value)`` cut short: at most a few levels and items of a container, never the whole of a large one (an
+    error message that quoted a YAML alias bomb in full would build gigabytes)."""
+    return _BRIEF.repr(value)
 
 
 def check_number(field: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
@@ -20,7 +30,7 @@ def check_number(field: str, value: Any, *, low: float = -math.inf, high: float 
     "not given" (an engine box the paper does not state).
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{field}: must be a number, got {value!r}")
+        raise ConfigError(f"{field}: must be a number, got {brief(value)}")
     v = float(value)
     if math.isnan(v) and nan_ok:
         return v

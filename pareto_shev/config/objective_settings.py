@@ -44,7 +44,16 @@ class EnergySettings:
         if self.price_feedback_per_soc is not None:
             names.append("price_feedback_per_soc")
         for name in names:
-            check_number(f"controller.energy.{name}", getattr(self, name), low=0.0)
+            check_number(f"controller.energy.{name}", getattr(self, name), low=0.0, high=ENERGY_SETTING_MAX[name])
+
+
+ENERGY_SETTING_MAX = {
+    "energy_price_g_per_soc": 1.0e6,  # a 2 MWh pack at 500 g of fuel per kWh; beyond, every horizon QP fails
+    "price_feedback_per_soc": 1.0e3,
+    "effort_weight_min": 1.0,  # a weight: the weights sum to 1
+    "soc_floor_weight": 1.0e8,
+}
+"""The largest value each energy-set setting may take (past these the horizon QP is numerically singular)."""
 
 
 SET_SETTINGS: dict[str, Any] = {"energy": EnergySettings()}

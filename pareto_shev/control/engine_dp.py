@@ -183,6 +183,33 @@ class EngineStates:
 
 INFEASIBLE_G = 1e9
 
+MAX_DP_VALUES = 250_000_000
+"""The most cost-to-go values an engine-state DP may hold (2 GB of float64): states x (steps + 1) x SOC points."""
+
+
+def check_engine_states(pt: Powertrain, dt_s: float, steps: int, soc_points: int) -> None:
+    """Refuse, before anything is allocated, minimum on or off times that the DP of a run of ``steps`` steps cannot
+    hold: longer than the run, or a state space above :data:`MAX_DP_VALUES`.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``genset.start_stop.min_on_s`` or ``min_off_s`` and the limit.
+    """
+    rule = pt.engine
+    for field, held, never in (("min_on_s", rule.min_on_steps(dt_s), "stop"),
+                               ("min_off_s", rule.min_off_steps(dt_s), "start")):  # fmt: skip
+        if held > steps:
+            raise ConfigError(f"genset.start_stop.{field}: {held * dt_s:g} s is longer than the run "
+                              f"({steps * dt_s:g} s of the cycle): the engine could never {never} after it switches")
+    states = EngineStates.of(rule, dt_s).count
+    values = states * (steps + 1) * soc_points
+    if values > MAX_DP_VALUES:
+        raise ConfigError(f"genset.start_stop.min_on_s, min_off_s: {rule.min_on_steps(dt_s)} + "
+                          f"{rule.min_off_steps(dt_s)} steps of minimum times make the DP's state space {states} x "
+                          f"{steps + 1} x {soc_points} = {values:.3g} values, above its limit of {MAX_DP_VALUES:.3g} "
+                          f"({MAX_DP_VALUES * 8 / 1e9:g} GB): shorten them or the cycle")  # fmt: skip
+
 
 def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarray, fuel: np.ndarray,
          grid: np.ndarray, v_next: np.ndarray, p_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip

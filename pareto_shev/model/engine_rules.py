@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 from pareto_shev.config.checks import check_number
+from pareto_shev.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,16 @@ class AlwaysOn:
 
     def describe(self) -> str:
         return "always on"
+
+    def check_scenario(self, scenario) -> None:
+        """Refuse the scenario's engine settings that only an engine that may stop reads (they would be ignored)."""
+        c = scenario.controller
+        if scenario.engine_on_initial:
+            raise ConfigError("engine_on_initial: true, but this powertrain's engine is always on (no "
+                              "[genset.start_stop]): it would be ignored")
+        if c.engine_onoff != "auto":
+            raise ConfigError(f"controller.engine_onoff: {c.engine_onoff!r}, but this powertrain's engine is always on "
+                              "(no [genset.start_stop]): it would be ignored")
 
     def decide(self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool,
                dt_s: float) -> tuple[bool, bool, bool]:  # fmt: skip
@@ -111,6 +122,9 @@ class StartStop:
         if want_on and allowed:
             return True, True, False
         return False, False, False
+
+    def check_scenario(self, scenario) -> None:
+        """Every engine setting of a scenario applies to an engine that may stop."""
 
     def describe(self) -> str:
         return (f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"

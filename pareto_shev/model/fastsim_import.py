@@ -35,8 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from pareto_shev.config.checks import check_number
+from pareto_shev.config.checks import brief, check_number
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.road_load import MASS_MAX_KG
 
 FASTSIM_GRAVITY_MPS2 = 9.8
 FASTSIM_AIR_DENSITY_KG_PER_M3 = 1.17285
@@ -52,6 +53,13 @@ NOT_CARRIED = {
     "ramp": "power ramp lags (pwr_ramp_lag_seconds)", "fs": "the fuel tank (fs)",
     "eff_interp_at_max_input": "the motor's efficiency at maximum input (FASTSim's power-limit bookkeeping)",
 }  # fmt: skip
+
+
+MIN_ON_MAX_S = 3600.0
+"""The longest minimum engine-on time read [s] (longer than every standard cycle; a run refuses one longer than its
+own cycle)."""
+GENERATOR_EFFICIENCY_MIN = 0.1
+"""The least generator efficiency the importer takes [-] (real ones are 0.85 to 0.97)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -82,7 +90,7 @@ class FastsimImportOptions:
     """Fuel power of the engine on at zero output [W] (None: FASTSim's ``fc.pwr_idle_fuel_watts``)."""
 
     def __post_init__(self) -> None:
-        check_number("generator_efficiency", self.generator_efficiency, low=0.0, high=1.0, open_low=True)
+        check_number("generator_efficiency", self.generator_efficiency, low=GENERATOR_EFFICIENCY_MIN, high=1.0)
         for name in ("pack_voltage_v", "c_rate", "air_density_kg_per_m3", "fuel_lhv_mj_per_kg", "speed_max_mps"):
             check_number(name, getattr(self, name), low=0.0, open_low=True)
         check_number("start_fuel_g", self.start_fuel_g, low=0.0)
@@ -127,8 +135,9 @@ class _Doc:
 
     def number(self, path: str, *, low: float = -math.inf, high: float = math.inf, open_low: bool = False) -> float:
         """The number at ``path`` (``config.checks.check_number``'s checks, the message naming the source)."""
+        value = self.get(path)  # its own error names the source once
         try:
-            return check_number(f"{self.prefix}{path}", self.get(path), low=low, high=high, open_low=open_low)
+            return check_number(f"{self.prefix}{path}", value, low=low, high=high, open_low=open_low)
         except ConfigError as exc:
             raise ConfigError(f"fastsim {self.source}: {exc}") from None
 
@@ -136,18 +145,19 @@ class _Doc:
         """A FASTSim 1-D interpolator (``data.grid`` [[x...]], ``data.values``): x increasing, values in (0, 1]."""
         grid, values = self.get(f"{path}.data.grid"), self.get(f"{path}.data.values")
         if not (isinstance(grid, list) and len(grid) == 1 and isinstance(grid[0], list)):
-            raise self.fail(f"{path}.data.grid", f"must be one list of fractions, got {grid!r}")
+            raise self.fail(f"{path}.data.grid", f"must be one list of fractions, got {brief(grid)}")
         x = grid[0]
         if not isinstance(values, list) or len(values) != len(x) or len(x) < 2:
-            raise self.fail(f"{path}.data.values", f"needs one value per grid point ({len(x)}), got {values!r}")
+            raise self.fail(f"{path}.data.values", f"needs one value per grid point ({len(x)}), got {brief(values)}")
         for i, v in enumerate(x):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise self.fail(f"{path}.data.grid", f"row {i + 1}: must be a finite number, got {v!r}")
+                raise self.fail(f"{path}.data.grid", f"row {i + 1}: must be a finite number, got {brief(v)}")
             if i and not v > x[i - 1]:
-                raise self.fail(f"{path}.data.grid", f"row {i + 1}: must increase strictly ({v!r} after {x[i - 1]!r})")
+                raise self.fail(f"{path}.data.grid",
+                                f"row {i + 1}: must increase strictly ({brief(v)} after {brief(x[i - 1])})")
         for i, v in enumerate(values):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1):
-                raise self.fail(f"{path}.data.values", f"row {i + 1}: efficiency {v!r} is outside (0, 1]")
+                raise self.fail(f"{path}.data.values", f"row {i + 1}: efficiency {brief(v)} is outside (0, 1]")
         return tuple(float(v) for v in x), tuple(float(v) for v in values)
 
 
@@ -156,11 +166,15 @@ def read_fastsim_yaml(path: Path) -> tuple[dict[str, Any], bytes]:
     import yaml
 
     try:
+        size = path.stat().st_size
+        if size > YAML_MAX_BYTES:
+            raise ConfigError(f"fastsim {path}: {size} bytes is above the limit of {YAML_MAX_BYTES} for a vehicle file "
+                              "(FASTSim's own are about 20 kB)")  # fmt: skip
         raw = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"fastsim {path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
     try:
-        data = yaml.safe_load(raw.decode("utf-8"))
+        data = bounded_yaml(raw.decode("utf-8"), str(path))
     except UnicodeDecodeError as exc:
         raise ConfigError(f"fastsim {path}: not UTF-8 text (byte {exc.start + 1})") from None
     except yaml.YAMLError as exc:
@@ -172,11 +186,118 @@ def read_fastsim_yaml(path: Path) -> tuple[dict[str, Any], bytes]:
     return dict(data), raw
 
 
+YAML_MAX_BYTES = 5_000_000
+"""The largest FASTSim vehicle file read [bytes]."""
+YAML_MAX_DEPTH = 64
+"""The deepest nesting of mappings and lists read (FASTSim's files nest about 8 deep)."""
+YAML_MAX_NODES = 1_000_000
+"""The most values a file may hold with its aliases expanded (an alias names a value again: a few lines of aliases
+can name 10^9 of them)."""
+
+
+def bounded_yaml(text: str, source: str) -> Any:
+    """``yaml.safe_load`` of ``text`` after checking, without building anything, that its nesting is at most
+    :data:`YAML_MAX_DEPTH` deep and that it holds at most :data:`YAML_MAX_NODES` values with its aliases expanded.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source`` and the limit.
+    """
+    import yaml
+
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):  # the parser is iterative: no recursion
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > YAML_MAX_DEPTH:
+                line = event.start_mark.line + 1 if event.start_mark is not None else "?"
+                raise ConfigError(f"fastsim {source}: nested deeper than {YAML_MAX_DEPTH} levels (line {line})")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+    node = yaml.compose(text, Loader=yaml.SafeLoader)
+    if node is not None and _expanded_size(node) > YAML_MAX_NODES:
+        raise ConfigError(f"fastsim {source}: its aliases expand to more than {YAML_MAX_NODES} values (an alias bomb?)")
+    return yaml.safe_load(text)
+
+
+def _expanded_size(root: Any) -> int:
+    """The number of values of a composed YAML graph with every alias expanded (each shared node counted once per
+    use), computed over the graph's distinct nodes without recursion, stopping early past the limit."""
+    import yaml
+
+    sizes: dict[int, int] = {}
+    stack = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in sizes:
+            continue
+        if isinstance(node, yaml.ScalarNode):
+            sizes[id(node)] = 1
+            continue
+        kids = [k for pair in node.value for k in pair] if isinstance(node, yaml.MappingNode) else list(node.value)
+        if children_done:
+            sizes[id(node)] = min(1 + sum(sizes[id(k)] for k in kids), YAML_MAX_NODES + 1)
+        else:
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if id(k) not in sizes)
+    return sizes[id(root)]
+
+
+def toml_string(text: str, field: str) -> str:
+    """``text`` as a TOML basic string (quotes, backslashes and control characters escaped), so that reading it back
+    gives ``text``.
+
+    Raises
+    ------
+    ConfigError
+        For a lone surrogate (not text), naming ``field``.
+    """
+    out = ['"']
+    for ch in text:
+        code = ord(ch)
+        if ch in _TOML_ESCAPES:
+            out.append(_TOML_ESCAPES[ch])
+        elif code < 0x20 or code == 0x7F:
+            out.append(f"\\u{code:04X}")
+        elif 0xD800 <= code <= 0xDFFF:
+            raise ConfigError(f"{field}: not text (a lone surrogate U+{code:04X})")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
+def _comment(text: str, field: str) -> str:
+    """``text`` for a comment line: one line, its control characters escaped as in :func:`toml_string`."""
+    return toml_string(text, field)[1:-1]
+
+
+NAME_MAX_CHARS = 1000
+"""The longest vehicle name or version text copied from a FASTSim file."""
+
+
+def _text_field(doc: _Doc, key: str, default: str) -> str:
+    """A FASTSim text field (``name``, ``min_fastsim_version``): a string (a version may be a number), at most
+    :data:`NAME_MAX_CHARS` long."""
+    value = doc.data.get(key, default)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and key == "min_fastsim_version":
+        value = str(value)
+    if not isinstance(value, str):
+        raise doc.fail(key, f"must be text, got {brief(value)}")
+    if len(value) > NAME_MAX_CHARS:
+        raise doc.fail(key, f"{len(value)} characters is above the limit of {NAME_MAX_CHARS}")
+    return value
+
+
 def hybrid_components(doc: _Doc) -> dict[str, Any]:
     """The powertrain of a vehicle with an engine, a motor and a battery, or why it cannot be a series hybrid."""
     pt_type = doc.get("pt_type")
     if not isinstance(pt_type, Mapping) or len(pt_type) != 1:
-        raise doc.fail("pt_type", f"must name one powertrain type, got {pt_type!r}")
+        raise doc.fail("pt_type", f"must name one powertrain type, got {brief(pt_type)}")
     kind, parts = next(iter(pt_type.items()))
     parts = parts if isinstance(parts, Mapping) else {}
     lacks = [what for key, what in (("fc", "no engine (fuel converter, fc)"), ("em", "no motor (em)"),
@@ -197,11 +318,13 @@ def _list(xs: Any) -> str:
 
 def _road_load_lines(doc: _Doc, opts: FastsimImportOptions) -> list[str]:
     c = "chassis"
-    mass = doc.number("mass_kilograms", low=0.0, open_low=True)
+    mass = doc.number("mass_kilograms", low=0.0, high=MASS_MAX_KG, open_low=True)
     cd, area = doc.number(f"{c}.drag_coef", low=0.0), doc.number(f"{c}.frontal_area_square_meters", low=0.0)
     rr = doc.number(f"{c}.wheel_rr_coef", low=0.0)
     inertia = doc.number(f"{c}.wheel_inertia_kilogram_square_meters", low=0.0)
-    wheels = doc.number(f"{c}.num_wheels", low=0.0)
+    wheels = doc.number(f"{c}.num_wheels", low=1.0)
+    if wheels != int(wheels):
+        raise doc.fail(f"{c}.num_wheels", f"must be a whole number of wheels, got {wheels:g}")
     radius = doc.number(f"{c}.wheel_radius_meters", low=0.0, open_low=True)
     rho = opts.air_density_kg_per_m3
     return [
@@ -227,7 +350,7 @@ def _vehicle_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptio
     if isinstance(eff, Mapping):
         eff = eff.get("Constant", eff)
     if isinstance(eff, bool) or not isinstance(eff, (int, float)) or not 0 < eff <= 1:
-        raise trans.fail("eff_interp", f"must be one efficiency in (0, 1], got {eff!r}")
+        raise trans.fail("eff_interp", f"must be one efficiency in (0, 1], got {brief(eff)}")
     fric = doc.number(f"{c}.wheel_fric_coef", low=0.0, open_low=True)
     share = doc.number(f"{c}.drive_axle_weight_frac", low=0.0, high=1.0, open_low=True)
     aux = doc.number("pwr_aux_base_watts", low=0.0)
@@ -251,7 +374,8 @@ def _motor_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions
     p_rated = em.number("pwr_out_max_watts", low=0.0, open_low=True)
     x, eff = em.curve("eff_interp_achieved")
     if x[0] < 0 or x[-1] > 1.0 + 1e-12:
-        raise em.fail("eff_interp_achieved.data.grid", f"fractions must lie in [0, 1], got {x[0]!r} .. {x[-1]!r}")
+        raise em.fail("eff_interp_achieved.data.grid",
+                      f"fractions must lie in [0, 1], got {brief(x[0])} .. {brief(x[-1])}")
     if opts.generating == "fastsim" and x[0] == 0:
         x, eff = (-1.0, *x), (eff[0], *eff)
         rule = ("generating at the efficiency of zero power (FASTSim 3.1 clamps a negative fraction to 0); "
@@ -325,8 +449,8 @@ def _min_on_s(doc: _Doc, parts: Mapping[str, Any]) -> float:
     if isinstance(cntrl, Mapping):
         for rule in cntrl.values():
             if isinstance(rule, Mapping) and "fc_min_time_on_seconds" in rule:
-                return _Doc(rule, doc.source, f"{parts['__path__']}.pt_cntrl.").number("fc_min_time_on_seconds",
-                                                                                        low=0.0)
+                return _Doc(rule, doc.source, f"{parts['__path__']}.pt_cntrl.").number(
+                    "fc_min_time_on_seconds", low=0.0, high=MIN_ON_MAX_S)
     return 0.0
 
 
@@ -336,13 +460,13 @@ def _battery_efficiency(res: _Doc, c_rate: float) -> tuple[float, str]:
     if isinstance(form, (int, float)) and not isinstance(form, bool):
         form = {"Constant": form}
     if not isinstance(form, Mapping) or len(form) != 1:
-        raise res.fail("eff_interp", f"must be Constant or CRateTemperature, got {form!r}")
+        raise res.fail("eff_interp", f"must be Constant or CRateTemperature, got {brief(form)}")
     kind, body = next(iter(form.items()))
     if kind == "Constant":
         eff = res.number("eff_interp.Constant", low=0.0, high=1.0, open_low=True)
         return eff, f"res.eff_interp Constant {eff:g}"
     if kind != "CRateTemperature":
-        raise res.fail("eff_interp", f"{kind!r} is not read (Constant or CRateTemperature)")
+        raise res.fail("eff_interp", f"{brief(kind)} is not read (Constant or CRateTemperature)")
     grid, values = res.get("eff_interp.CRateTemperature.data.grid"), res.get("eff_interp.CRateTemperature.data.values")
     try:
         c_axis, t_axis = (np.asarray(g, dtype=float) for g in grid)
@@ -434,21 +558,22 @@ def fastsim_to_powertrain(data: Mapping[str, Any], source: str, raw: bytes,
     notes = genset_notes + notes
     not_carried = _not_carried(parts, data)
     stem = source.removeprefix("fastsim:") if source.startswith("fastsim:") else Path(source).stem
-    name = "fastsim_" + "".join(ch if ch.isalnum() else "_" for ch in stem).strip("_")
+    name = "fastsim_" + "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in stem).strip("_")
+    title = _text_field(doc, "name", source)
     head = [
-        f"# {data.get('name', source)}: a FASTSim vehicle read as a series hybrid "
+        f"# {_comment(title, 'name')}: a FASTSim vehicle read as a series hybrid "
         "(pareto-shev powertrain import-fastsim).",
         "# The engine drives a generator only; the motor alone drives the wheels. Every number names the FASTSim",
         "# field it came from; importer options are marked. Not carried: " + "; ".join(not_carried) + ".",
         *(f"# Note: {n}." for n in notes),
-        f'name = "{name}"',
-        f'description = "{data.get("name", source)} (FASTSim) as a series hybrid"',
+        f"name = {toml_string(name, 'name')}",
+        f"description = {toml_string(f'{title} (FASTSim) as a series hybrid', 'name')}",
         "",
         "[provenance]",
-        f'source = "{source}"',
-        f'fastsim_version = "{_fastsim_version(data)}"',
+        f"source = {toml_string(source, 'source')}",
+        f"fastsim_version = {toml_string(_fastsim_version(doc), 'min_fastsim_version')}",
         f'source_sha256 = "{hashlib.sha256(raw).hexdigest()}"',
-        f'importer_options = "{_options_text(opts)}"',
+        f"importer_options = {toml_string(_options_text(opts), 'importer options')}",
         "",
     ]
     body = [*_vehicle_lines(doc, parts, opts), *_road_load_lines(doc, opts), *motor,
@@ -462,14 +587,14 @@ def _options_text(opts: FastsimImportOptions) -> str:
     return ", ".join(f"{k}={v}" for k, v in asdict(opts).items())
 
 
-def _fastsim_version(data: Mapping[str, Any]) -> str:
+def _fastsim_version(doc: _Doc) -> str:
     try:
         from importlib.metadata import version
 
         installed = version("fastsim")
     except Exception:  # noqa: BLE001 - any failure: not installed
         installed = "not installed"
-    return f"{installed} (the file asks >= {data.get('min_fastsim_version', '?')})"
+    return f"{installed} (the file asks >= {_text_field(doc, 'min_fastsim_version', '?')})"
 
 
 def fastsim_resource(name: str) -> tuple[dict[str, Any], bytes, str]:

@@ -3,6 +3,7 @@ edit (``model.fastsim_import`` makes the text; this checks that it loads before 
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -45,7 +46,7 @@ def import_fastsim(
     imported = fastsim_to_powertrain(data, source, raw, options)
     parsed = tomllib.loads(imported.toml)
     path = Path(out) if out is not None else Path(f"{parsed['name']}.toml")
-    if path.exists() and not overwrite:
+    if os.path.lexists(path) and not overwrite:  # a dangling link too: writing would replace it
         raise ConfigError(f"out: {str(path)!r} exists (give another file, or overwrite it on purpose)")
     powertrain_from_data(parsed, path)  # the file a user gets loads: checked before it is written
     write_text(path, imported.toml + "\n")

@@ -19,7 +19,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pareto_shev.config.checks import check_non_negative, check_positive
+from pareto_shev.config.checks import check_non_negative, check_number, check_positive
+
+MASS_MAX_KG = 1.0e5
+"""The heaviest vehicle a road load takes [kg] (a road tractor with its trailer is 4e4 kg)."""
 
 
 def road_force_n(road_load: Any, accel: Any, vp: Any, constant_n: Any) -> Any:
@@ -51,7 +54,7 @@ class PhysicalRoadLoad:
     rotating_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
-        check_positive("road_load.mass_kg", self.mass_kg)
+        check_number("road_load.mass_kg", self.mass_kg, low=0.0, high=MASS_MAX_KG, open_low=True)
         check_positive("road_load.gravity_mps2", self.gravity_mps2)
         check_non_negative("road_load.drag_coeff_n_per_mps2", self.drag_coeff_n_per_mps2)
         check_non_negative("road_load.rolling_coeff", self.rolling_coeff)
@@ -101,7 +104,7 @@ class CoastDownRoadLoad:
     rotating_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
-        check_positive("road_load.mass_kg", self.mass_kg)
+        check_number("road_load.mass_kg", self.mass_kg, low=0.0, high=MASS_MAX_KG, open_low=True)
         check_positive("road_load.gravity_mps2", self.gravity_mps2)
         for name in ("f0_n", "f1_n_per_mps", "f2_n_per_mps2", "rotating_mass_kg"):
             check_non_negative(f"road_load.{name}", getattr(self, name))

@@ -73,7 +73,9 @@ def powertrain_of(scenario: Scenario) -> Powertrain:
     ``model.powertrain_file.load_powertrain``)."""
     name = scenario.powertrain
     if name == "paper":
-        return paper_powertrain(scenario.vehicle, scenario.engine, scenario.battery, scenario.controller.power_balance)
+        pt = paper_powertrain(scenario.vehicle, scenario.engine, scenario.battery, scenario.controller.power_balance)
+        pt.engine.check_scenario(scenario)
+        return pt
     if scenario.controller.power_balance == "paper":
         raise ConfigError("controller.power_balance: 'paper' (108 % efficient regeneration) applies to the paper "
                           f"powertrain only, not to {name!r}")  # fmt: skip
@@ -86,4 +88,5 @@ def powertrain_of(scenario: Scenario) -> Powertrain:
     if not 0 <= scenario.speed_initial_mps <= pt.speed_limit_mps:
         raise ConfigError(f"speed_initial_mps: must lie in [0, {pt.speed_limit_mps:g}] for {pt.name}, "
                           f"got {scenario.speed_initial_mps!r}")  # fmt: skip
+    pt.engine.check_scenario(scenario)
     return pt

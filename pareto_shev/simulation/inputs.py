@@ -6,6 +6,8 @@ from pathlib import Path
 
 from pareto_shev.config.scenario import Scenario, load_scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.engine_dp import check_engine_states
+from pareto_shev.control.engine_planner import PLANNER_DP
 from pareto_shev.model.cycles import Cycle, check_speed_limit, load_cycle
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
@@ -52,4 +54,6 @@ def prepare_cycle(subject: Scenario | Case, cycle: Cycle | None = None) -> Cycle
     cyc = cyc.resampled(scenario.controller.dt_s).truncated(scenario.duration_s)
     if not scenario.drive_overspeed_cycle:
         check_speed_limit(cyc, case.powertrain.speed_limit_mps)
+    soc_points = max(case.powertrain.genset.convex_fuel().dp_grid_points[0], PLANNER_DP.soc_points)
+    check_engine_states(case.powertrain, scenario.controller.dt_s, len(cyc.speed_mps) - 1, soc_points)
     return cyc

@@ -3,9 +3,11 @@ through ``studies.results_dir``)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,22 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     """Write JSON atomically (``pareto_shev.files``: a failed write names the file and leaves no temporary), NaN as
     null."""
     write_text(path, json.dumps(_json_safe(data), indent=2, sort_keys=False) + "\n")
+
+
+@contextlib.contextmanager
+def writing_folder(folder: str | Path, field: str = "out") -> Iterator[Path]:
+    """:func:`check_writable` for the block's writes into ``folder``: a block that fails removes the folders it
+    created (those still empty), so a failed command leaves no empty output directory behind."""
+    folder = Path(folder)
+    created = [p for p in (folder, *folder.parents) if not os.path.lexists(p)]
+    check_writable(folder, field)
+    try:
+        yield folder
+    except BaseException:
+        for p in created:  # the deepest first
+            with contextlib.suppress(OSError):
+                p.rmdir()
+        raise
 
 
 def check_writable(folder: str | Path, field: str = "out") -> None:

@@ -104,3 +104,21 @@ RUN_OUTCOME = ("status", "message", "wall_time_s")
 def unit_of(name: str) -> str:
     """The unit of a summary field ('' when ``name`` is not one)."""
     return next((f.unit for f in SUMMARY_FIELDS if f.name == name), "")
+
+
+FALLBACK_WARNING_FRACTION = 0.01
+"""A run whose controller fell back at more than this share of its steps is said so (the admissible rule's
+default bound)."""
+
+
+def run_warnings(summary: dict) -> list[str]:
+    """What a person reading a run's summary must be told in one line each: a controller that fell back at more than
+    1 % of its steps, an energy KPI not computed or partly undefined."""
+    notes = []
+    steps, fallbacks = summary.get("steps") or 0, summary.get("fallbacks") or 0
+    if steps and fallbacks > FALLBACK_WARNING_FRACTION * steps:
+        notes.append(f"the controller's horizon problem failed at {fallbacks} of {steps} steps (it applied its shifted "
+                     "plan there): this run does not show what the weights do")
+    if summary.get("energy_kpi_message"):
+        notes.append(str(summary["energy_kpi_message"]))
+    return notes

@@ -163,15 +163,19 @@ def move_summary(gaps: list[GapRecord]) -> MoveSummary:
 def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None, seed: int | None = None) -> list[int]:
     """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations); with ``seed``,
     ``count`` distinct steps drawn uniformly at random instead (numpy's default generator), nothing added."""
-    steps = len(cycle_speed) - 1 if until is None else min(until, len(cycle_speed) - 1)
+    total = len(cycle_speed) - 1
+    if until is not None and (isinstance(until, bool) or not isinstance(until, (int, np.integer))
+                              or not 1 <= until):  # fmt: skip
+        raise ConfigError(f"until: must be a whole number of seconds >= 1, got {until!r}")
+    steps = total if until is None else min(until, total)
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= steps:
+        raise ConfigError(f"count: must be a whole number of states from 1 to the {steps} steps checked, got {count!r}")
     if seed is not None:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ConfigError(f"seed: must be a non-negative integer, got {seed!r}")
-        if not 0 < count <= steps:
-            raise ConfigError(f"count: {count!r} states cannot be drawn from the run's {steps} steps")
         return sorted(int(t) for t in np.random.default_rng(seed).choice(steps, size=count, replace=False))
     launches = [t for t in range(1, steps) if cycle_speed[t] == 0 and cycle_speed[t + 1] > 0]
-    even = list(np.linspace(5, steps - 1, count).astype(int))
+    even = list(np.linspace(min(5, steps - 1), steps - 1, count).astype(int))
     return sorted(set(even + launches + [t + 1 for t in launches if t + 1 < steps]))
 
 

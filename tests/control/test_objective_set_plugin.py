@@ -122,7 +122,9 @@ def test_a_subclass_of_the_energy_set_under_its_own_name_reads_its_own_settings(
         ps.register_objective_set(EnergyCopy())
     copy = OBJECTIVE_SETS["energy_copy"]
     sc = ps.scenario_from_dict({"weights": [0.3, 0.6, 0.1], "controller": {
-        "objectives": "energy_copy", "energy_copy": {"effort_weight_min": 0.6}, "energy": {"effort_weight_min": 0.2}}})
+        "objectives": "energy_copy", "energy_copy": {"effort_weight_min": 0.6}}})
+    energy = dataclasses.replace(sc.controller.set_settings("energy"), effort_weight_min=0.2)  # the other set's table
+    sc = sc.replace(controller=sc.controller.with_set_settings("energy", energy))
     assert copy.settings(sc).effort_weight_min == 0.6
     values: dict = {}
     copy.set_weights(values, sc.weights, sc)
