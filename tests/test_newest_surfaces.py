@@ -132,11 +132,10 @@ def test_an_engine_whose_least_power_is_its_most_is_valued_at_what_its_charge_co
     [
         ('[controller.energy]\nenergy_price_g_per_soc = 1e300\n[controller]\nobjectives = "energy"\n',
          "controller.energy.energy_price_g_per_soc: 1e+300 is outside [0, 1e+06]"),
-        ("[controller.energy]\nsoc_floor_weight = 5.0\n", "controller.energy: the 'energy' objective set's settings"),
         ('powertrain = "ddp_shev"\nsoc_initial = 0.6\nengine_on_initial = true\n', "engine_on_initial: true"),
         ('[controller]\nengine_onoff = "dp-plan"\n', "controller.engine_onoff: 'dp-plan'"),
     ],
-    ids=["price", "energy-table-with-paper-set", "engine-on-initial", "dp-plan-always-on"],
+    ids=["price", "engine-on-initial", "dp-plan-always-on"],
 )
 def test_a_setting_that_cannot_apply_or_be_afforded_is_one_line(scenario, message, tmp_path):
     path = tmp_path / "sc.toml"
@@ -144,6 +143,17 @@ def test_a_setting_that_cannot_apply_or_be_afforded_is_one_line(scenario, messag
     res = cli("run", "-s", path, "--duration", "10", "-o", tmp_path / "run")
     assert res.exit_code == 2 and message in one_line(res)
     assert not (tmp_path / "run").exists()
+
+
+def test_another_sets_settings_are_kept_but_the_run_says_they_are_ignored(tmp_path):
+    """A scenario may carry another objective set's settings (``Scenario.to_dict`` writes them, a sweep over both sets
+    shares them), so they are not refused: the run says in one line that it ignores them."""
+    path = tmp_path / "sc.toml"
+    path.write_text("[controller.energy]\nsoc_floor_weight = 5.0\n")
+    res = cli("scenario", "-s", path)
+    assert res.exit_code == 0 and "soc_floor_weight = 5.0" in res.stdout
+    assert res.stderr.strip() == ("warning: controller.energy: the 'energy' objective set's settings are ignored: "
+                                  "controller.objectives is 'paper'")  # fmt: skip
 
 
 def test_a_failed_command_leaves_no_output_folder_it_made(tmp_path):
@@ -208,13 +218,13 @@ def imported_toml(data: dict, source: str = "v.yaml", **opts) -> dict:
     [
         (dict(chassis__num_wheels=3.5), "chassis.num_wheels: must be a whole number of wheels, got 3.5"),
         (dict(mass_kilograms=1e300), "mass_kilograms: 1e+300 is outside (0, 100000]"),
-        (dict(pt_type__HEV__pt_cntrl__RGWDB__fc_min_time_on_seconds=1e9), "fc_min_time_on_seconds: 1000000000.0 is outside [0, 3600]"),
+        (dict(min_on=1e9), "pt_cntrl.fc_min_time_on_seconds: 1000000000.0 is outside [0, 3600]"),
         (dict(name={"a": 1}), "name: must be text, got {'a': 1}"),
     ],
     ids=["wheels", "mass", "min-on", "name-mapping"],
 )
 def test_a_fastsim_value_that_cannot_be_a_vehicle_is_refused(edits, message):
-    data = small(**edits) if "pt_cntrl" not in next(iter(edits)) else _with_min_on(1e9)
+    data = _with_min_on(edits["min_on"]) if "min_on" in edits else small(**edits)
     with pytest.raises(ConfigError, match="^fastsim v.yaml: ") as caught:
         imported_toml(data)
     assert message in str(caught.value) and str(caught.value).count("fastsim v.yaml") == 1

@@ -232,7 +232,6 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
             f"{tables[0]}: the [vehicle], [engine] and [battery] tables describe the paper powertrain; with "
             f"powertrain = {chosen!r} change its file instead"
         )
-    _check_set_tables(overrides.get("controller"), scenario.controller.objectives)
     for key, value in overrides.items():
         if key == "controller":
             top[key] = _override_controller(scenario.controller, value)
@@ -243,18 +242,6 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
         else:
             top[key] = _coerce(key, value, hints[key])
     return dataclasses.replace(scenario, **top)
-
-
-def _check_set_tables(controller: Any, objectives: str) -> None:
-    """An objective set's settings table (``[controller.energy]``) given while the controller uses another set would
-    be ignored: refused, as the paper powertrain's tables are with another powertrain."""
-    if not isinstance(controller, Mapping):
-        return
-    chosen = controller.get("objectives", objectives)
-    for name in SET_SETTINGS:
-        if name in controller and name != chosen:
-            raise ConfigError(f"controller.{name}: the {name!r} objective set's settings, but controller.objectives is "
-                              f"{chosen!r}: they would be ignored (set objectives = {name!r} or drop the table)")
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:

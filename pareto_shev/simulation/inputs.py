@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from pareto_shev.config.scenario import Scenario, load_scenario
@@ -36,6 +37,11 @@ def build_scenario(
         changes["duration_s"] = float(duration_s)
     sc = sc.replace(**changes) if changes else sc
     prepare_cycle(resolve_case(sc))
+    c = sc.controller
+    for name, _ in c.objective_settings:
+        if name != c.objectives:  # kept (a scenario may carry them for another run), but this run ignores them
+            warnings.warn(f"controller.{name}: the {name!r} objective set's settings are ignored: "
+                          f"controller.objectives is {c.objectives!r}", stacklevel=2)  # fmt: skip
     return sc
 
 

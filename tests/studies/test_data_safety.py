@@ -159,7 +159,7 @@ def test_a_full_disk_names_the_file_and_leaves_no_temporary(sweep_dir, tmp_path,
     r = cli("run", "--duration", "5", "--out", out, "--no-figures")
     no_traceback(r)
     assert r.exit_code == 1 and f"No space left on device: {out / 'trajectory.csv'}" in r.output
-    assert not [p for p in out.iterdir() if "tmp" in p.name]
+    assert not out.exists()  # the failed run removed the folder it made (and so no temporary is left in it)
 
 
 def test_a_full_disk_while_storing_a_run_leaves_no_temporary(sweep_dir, monkeypatch):

@@ -204,7 +204,7 @@ def test_seeded_states_are_distinct_reproducible_and_within_the_run():
     assert 0 <= a[0] and a[-1] < len(speed) - 1
     assert check_times(speed, 25, seed=8) != a
     assert max(check_times(speed, 10, until=100, seed=1)) < 100
-    with pytest.raises(ConfigError, match="count: 200"):
+    with pytest.raises(ConfigError, match="count: must be a whole number of states from 1 to the 100 steps"):
         check_times(speed, 200, until=100, seed=1)
     with pytest.raises(ConfigError, match="seed: must be a non-negative integer, got -1"):
         check_times(speed, 5, seed=-1)
