@@ -25,9 +25,9 @@ from pareto_shev.model.powertrain_file import shipped_path
 from pareto_shev.simulation.energy_value import EnergyKpi
 from pareto_shev.simulation.run_files import writing_folder
 from pareto_shev.studies.nlp_check import check_times
+from tests.model.test_fastsim_import import SMALL, small
 
 runner = CliRunner()
-SMALL = Path(__file__).parent / "data" / "fastsim_small_hybrid.yaml"
 
 
 def cli(*args):
@@ -196,17 +196,6 @@ def test_nlp_check_states_lie_within_the_window():
 
 
 # --- FASTSim files -----------------------------------------------------------------------------------------------
-
-
-def small(**edits) -> dict:
-    data = yaml.safe_load(SMALL.read_text())
-    for path, value in edits.items():
-        node = data
-        *head, last = path.split("__")
-        for part in head:
-            node = node[part]
-        node[last] = value
-    return data
 
 
 def imported_toml(data: dict, source: str = "v.yaml", **opts) -> dict:
