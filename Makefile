@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test test-all lint bench screenshot clean
+.PHONY: setup demo test test-all lint format bench screenshot clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,14 +17,20 @@ demo: setup
 	$(BIN)/pareto-shev sweep sweeps/default.toml --out sweeps/out/default
 	$(BIN)/pareto-shev report sweeps/out/default --out reports/default
 
-test: setup  # two test processes, one per core (tests/conftest.py keeps each to one thread)
+test: setup  # lint and format checks, then two test processes, one per core (tests/conftest.py: one thread each)
+	$(BIN)/ruff format --check pareto_shev tests benchmarks
+	$(BIN)/ruff check pareto_shev tests benchmarks
 	$(BIN)/python -m pytest -q -n 2
 
 test-all: setup  # the slow tests too (whole cycles that other tests already cover in part)
 	$(BIN)/python -m pytest -q -n 2 -m "slow or not slow"
 
-lint: setup
+lint: setup  # also run by `make test`; `make format` rewrites what --check refuses
+	$(BIN)/ruff format --check pareto_shev tests benchmarks
 	$(BIN)/ruff check pareto_shev tests benchmarks
+
+format: setup
+	$(BIN)/ruff format pareto_shev tests benchmarks
 
 bench: setup
 	$(BIN)/python benchmarks/bench_closed_loop.py

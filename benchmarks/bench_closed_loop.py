@@ -137,8 +137,9 @@ def run_parts(sc) -> dict[str, float]:
     t0 = time.perf_counter()
     audit(result.trajectory, sc)
     aud = time.perf_counter() - t0
-    spec = RunSpec(run_id="bench", case_id="bench", group=0, cycle=sc.cycle, nominal=sc.weights, source="bench",
-                   scenario=sc)  # fmt: skip
+    spec = RunSpec(
+        run_id="bench", case_id="bench", group=0, cycle=sc.cycle, nominal=sc.weights, source="bench", scenario=sc
+    )
     t0 = time.perf_counter()
     record, blob = execute_run(spec)
     whole = time.perf_counter() - t0
@@ -215,30 +216,39 @@ def main() -> None:
             "(Clarabel at its default tolerances)"
         )
 
-    print(f"\nddp_shev (mapped motor, quadratic genset, OCV(SOC) battery), whole UDDS and WLTC 3b, dense, best of "
-          f"{args.repeats} (ms per step, median):")
+    print(
+        f"\nddp_shev (mapped motor, quadratic genset, OCV(SOC) battery), whole UDDS and WLTC 3b, dense, best of "
+        f"{args.repeats} (ms per step, median):"
+    )
     ddp = base.replace(powertrain="ddp_shev", soc_initial=0.6)
     for objectives in ("paper", "energy"):
         sc = with_energy_price(variant(ddp, objectives=objectives, soc_ref=0.6))
         for cycle_name in ("udds", "wltc3b"):
             ctrl = MompcController(sc)
-            r = min((timed_run(sc, load_cycle(cycle_name), ctrl) for _ in range(args.repeats)),
-                    key=lambda x: x["total_s"])  # fmt: skip
+            r = min(
+                (timed_run(sc, load_cycle(cycle_name), ctrl) for _ in range(args.repeats)), key=lambda x: x["total_s"]
+            )
             paper = results.get((cycle_name, "dense"))
             against = f" ({r['step_median_ms'] / paper['step_median_ms']:.2f}x the paper powertrain)" if paper else ""
-            print(f"  {objectives:6s} {cycle_name:6s} total {r['total_s']:.3f} s | step {r['step_median_ms']:.3f} "
-                  f"(p95 {r['step_p95_ms']:.3f}){against} | solver call {r['call_median_ms']:.3f} | linearisation "
-                  f"{r['lin_median_ms']:.3f} | plant {r['plant_median_ms']:.3f} | "
-                  f"{r['solves_per_step']:.2f} solves/step")  # fmt: skip
+            print(
+                f"  {objectives:6s} {cycle_name:6s} total {r['total_s']:.3f} s | step {r['step_median_ms']:.3f} "
+                f"(p95 {r['step_p95_ms']:.3f}){against} | solver call {r['call_median_ms']:.3f} | linearisation "
+                f"{r['lin_median_ms']:.3f} | plant {r['plant_median_ms']:.3f} | "
+                f"{r['solves_per_step']:.2f} solves/step"
+            )
 
-    print(f"\nwhole UDDS run as a sweep worker does it (closed loop, energy KPI, audit, record and npz), one core, "
-          f"best of {args.repeats}:")
+    print(
+        f"\nwhole UDDS run as a sweep worker does it (closed loop, energy KPI, audit, record and npz), one core, "
+        f"best of {args.repeats}:"
+    )
     for label, sc in (("paper", base), ("ddp_shev", variant(ddp, soc_ref=0.6))):
         parts = min((run_parts(sc) for _ in range(args.repeats)), key=lambda x: x["run_s"])
-        print(f"  {label:8s} closed loop {parts['loop_s']:.3f} s | energy KPI {parts['kpi_s']:.3f} s | audit "
-              f"{parts['audit_s']:.3f} s | files {parts['files_s']:.3f} s | whole run {parts['run_s']:.3f} s = "
-              f"{parts['run_s'] / parts['loop_s']:.2f}x the closed loop (target 1.4x; KPI target "
-              f"{'0.1' if label == 'paper' else '0.2'} s)")  # fmt: skip
+        print(
+            f"  {label:8s} closed loop {parts['loop_s']:.3f} s | energy KPI {parts['kpi_s']:.3f} s | audit "
+            f"{parts['audit_s']:.3f} s | files {parts['files_s']:.3f} s | whole run {parts['run_s']:.3f} s = "
+            f"{parts['run_s'] / parts['loop_s']:.2f}x the closed loop (target 1.4x; KPI target "
+            f"{'0.1' if label == 'paper' else '0.2'} s)"
+        )
 
     seg = base.replace(duration_s=args.steps)
     udds = load_cycle("udds")
@@ -246,8 +256,10 @@ def main() -> None:
     for backend in ("dense", "fast", "cvxpy"):
         sc = variant(seg, backend=backend)
         seg_rows[backend] = timed_run(sc, udds, MompcController(sc))
-    print(f"\nfirst {args.steps} s of UDDS, per step median: " + ", ".join(
-        f"{b} {r['step_median_ms']:.3f} ms" for b, r in seg_rows.items()))  # fmt: skip
+    print(
+        f"\nfirst {args.steps} s of UDDS, per step median: "
+        + ", ".join(f"{b} {r['step_median_ms']:.3f} ms" for b, r in seg_rows.items())
+    )
     print(
         f"  ratio cvxpy/dense {seg_rows['cvxpy']['step_median_ms'] / seg_rows['dense']['step_median_ms']:.1f}x, "
         f"fast/dense {seg_rows['fast']['step_median_ms'] / seg_rows['dense']['step_median_ms']:.2f}x"

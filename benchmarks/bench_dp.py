@@ -31,8 +31,10 @@ def main() -> None:
         elapsed = time.perf_counter() - t0
         fuel = res.summary["fuel_corrected_g"]
         change = "" if previous is None else f", change {100 * (fuel - previous) / previous:+.2f} %"
-        print(f"DP {soc_points:5d} SOC points x 61 engine points: {elapsed:5.2f} s (backward pass "
-              f"{res.solve_time_s:.2f} s), SOC-corrected fuel {fuel:.2f} g{change}")  # fmt: skip
+        print(
+            f"DP {soc_points:5d} SOC points x 61 engine points: {elapsed:5.2f} s (backward pass "
+            f"{res.solve_time_s:.2f} s), SOC-corrected fuel {fuel:.2f} g{change}"
+        )
         previous = fuel
 
 

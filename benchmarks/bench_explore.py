@@ -69,8 +69,9 @@ def library_runs(
 
     executor = RunExecutor(ResultsDir(out), jobs=jobs)
     base = default_scenario()
-    base = dataclasses.replace(base, cycle=cycle,
-                               controller=dataclasses.replace(base.controller, objectives=objectives))  # fmt: skip
+    base = dataclasses.replace(
+        base, cycle=cycle, controller=dataclasses.replace(base.controller, objectives=objectives)
+    )
     from pareto_shev.simulation.energy_value import with_energy_price
 
     base = with_energy_price(base, None)
@@ -100,8 +101,10 @@ def library_runs(
             extra = {"population_size": 10} if method == "optuna_nsga2" else {}
             sampler = kind(seed=seed, constraints_func=lambda t: [t.user_attrs["g"]], **extra)
         study = optuna.create_study(directions=["minimize", "minimize"], sampler=sampler)
-        dists = {"log10_a1": optuna.distributions.FloatDistribution(-3.0, 0.0),
-                 "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
+        dists = {
+            "log10_a1": optuna.distributions.FloatDistribution(-3.0, 0.0),
+            "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0),
+        }
         while len(rows) < LIBRARY_RUNS:
             trials = [study.ask(dists) for _ in range(min(batch, LIBRARY_RUNS - len(rows)))]
             xs = [np.array([t.params["log10_a1"], t.params["fuel_share"]]) for t in trials]
@@ -139,7 +142,11 @@ def scaled_points(
 
 
 def score(
-    table: pd.DataFrame, lo: np.ndarray, span: np.ndarray, ref_hv: float, pair: tuple[str, str],
+    table: pd.DataFrame,
+    lo: np.ndarray,
+    span: np.ndarray,
+    ref_hv: float,
+    pair: tuple[str, str],
     rms_max: float = SCORE_RMS,
 ) -> float:
     z = scaled_points(table, lo, span, pair, rms_max)
@@ -161,10 +168,12 @@ def main() -> None:
     out = args.out / args.objectives if args.cycle == "udds" else args.out / args.cycle / args.objectives
     base = {"cycles": [args.cycle], "scenario": {"controller": {"objectives": args.objectives}}}
     edge = [[float(a), 0.0, float(1 - a)] for a in np.logspace(-2.5, 0, 40)]
-    reference, t_ref = run({**base, "name": "reference", "weights": {"source": "lattice", "step": 0.05}},
-                           out / "reference", args.jobs)  # fmt: skip
-    edge_t, t_edge = run({**base, "name": "reference_edge", "weights": {"source": "list", "triples": edge}},
-                         out / "reference", args.jobs)  # fmt: skip
+    reference, t_ref = run(
+        {**base, "name": "reference", "weights": {"source": "lattice", "step": 0.05}}, out / "reference", args.jobs
+    )
+    edge_t, t_edge = run(
+        {**base, "name": "reference_edge", "weights": {"source": "list", "triples": edge}}, out / "reference", args.jobs
+    )
     dense = pd.concat([reference, edge_t], ignore_index=True).drop_duplicates("run_id")
     best = float(dense.loc[dense.status == "ok", "rms_speed_error_mps"].min())
     rms_max, rms_bound = (SCORE_RMS, RMS_BOUND) if args.cycle == "udds" else (best + 0.5, best + 0.5)
@@ -182,37 +191,67 @@ def main() -> None:
 
     rows = []
     for step, n in ((0.25, 15), (0.2, 21), (0.125, 45), (0.1, 66)):
-        t, wall = run({**base, "name": f"lattice_{step}", "weights": {"source": "lattice", "step": step}},
-                      out / "lattice", args.jobs)  # fmt: skip
+        t, wall = run(
+            {**base, "name": f"lattice_{step}", "weights": {"source": "lattice", "step": step}},
+            out / "lattice",
+            args.jobs,
+        )
         rows.append(("lattice", n, sc(t), float(t.wall_time_s.sum())))
     for count in COUNTS:
         for seed in range(args.seeds):
-            t, wall = run({**base, "name": f"random_{count}_{seed}",
-                           "weights": {"source": "random", "count": count, "seed": seed}},
-                          out / f"random_{seed}", args.jobs)  # fmt: skip
+            t, wall = run(
+                {
+                    **base,
+                    "name": f"random_{count}_{seed}",
+                    "weights": {"source": "random", "count": count, "seed": seed},
+                },
+                out / f"random_{seed}",
+                args.jobs,
+            )
             rows.append(("random", count, sc(t), float(t.wall_time_s.sum())))
     for rule, plane in ADAPTIVE_VARIANTS:
-        t, wall = run({**base, "name": f"adaptive_{rule}_{plane}",
-                       "weights": {"source": "adaptive", "budget": max(COUNTS), "rule": rule, "refine_on": plane,
-                                   "max_gap": 0.0, "patience": 1000}},
-                      out / f"adaptive_{rule}_{plane}", args.jobs)  # fmt: skip
+        t, wall = run(
+            {
+                **base,
+                "name": f"adaptive_{rule}_{plane}",
+                "weights": {
+                    "source": "adaptive",
+                    "budget": max(COUNTS),
+                    "rule": rule,
+                    "refine_on": plane,
+                    "max_gap": 0.0,
+                    "patience": 1000,
+                },
+            },
+            out / f"adaptive_{rule}_{plane}",
+            args.jobs,
+        )
         for count in COUNTS:  # an adaptive sweep's first n runs are its sweep with budget n
             first = t.iloc[:count]
-            rows.append((f"adaptive {rule} ({plane})", count, sc(first),
-                         float(first.wall_time_s.sum())))  # fmt: skip
+            rows.append((f"adaptive {rule} ({plane})", count, sc(first), float(first.wall_time_s.sum())))
     for method in ("optuna_tpe", "optuna_nsga2", "pymoo_nsga2"):
         for seed in range(args.seeds):
-            t = library_runs(method, seed, out / f"{method}_{args.pair}_{seed}", args.jobs, args.objectives, pair,
-                             args.cycle, rms_bound)  # fmt: skip
+            t = library_runs(
+                method,
+                seed,
+                out / f"{method}_{args.pair}_{seed}",
+                args.jobs,
+                args.objectives,
+                pair,
+                args.cycle,
+                rms_bound,
+            )
             for count in COUNTS:
                 first = t.iloc[:count]
                 rows.append((method, count, sc(first), float(first.wall_time_s.sum())))
     # wall_s: the closed loops' own wall time summed (one core), so cached strategies are not free
     df = pd.DataFrame(rows, columns=["strategy", "runs", "hv_ratio", "wall_s"])
     summary = df.groupby(["strategy", "runs"]).agg(
-        hv_median=("hv_ratio", "median"), hv_min=("hv_ratio", "min"), hv_max=("hv_ratio", "max"),
+        hv_median=("hv_ratio", "median"),
+        hv_min=("hv_ratio", "min"),
+        hv_max=("hv_ratio", "max"),
         wall_median_s=("wall_s", "median"),
-    )  # fmt: skip
+    )
     print(summary.to_string(float_format=lambda x: f"{x:.3f}"))
     summary.to_csv(out / f"summary_{args.pair}.csv")
 

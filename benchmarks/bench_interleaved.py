@@ -41,10 +41,21 @@ print(json.dumps({"median_s": steps[len(steps) // 2], "p95_s": steps[int(0.95 * 
 
 
 def one(tree: str, case: str, cycle: str) -> dict:
-    env = {**os.environ, "PYTHONPATH": os.path.abspath(tree), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           "NUMBA_NUM_THREADS": "1"}  # fmt: skip
-    out = subprocess.run([sys.executable, "-c", CHILD, case, cycle], env=env, capture_output=True, text=True,
-                         check=True, cwd=os.path.abspath(tree))  # fmt: skip
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.path.abspath(tree),
+        "OMP_NUM_THREADS": "1",
+        "OPENBLAS_NUM_THREADS": "1",
+        "NUMBA_NUM_THREADS": "1",
+    }
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, case, cycle],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=os.path.abspath(tree),
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -66,9 +77,11 @@ def main() -> None:
         ratio = med["new"] / med["old"]
         # this machine's speed flips about 2x within minutes; the two runs of one round are seconds apart
         paired = sorted(n / o for o, n in zip(times["old"], times["new"]))
-        print(f"{case} on {args.cycle}: per-step median old/new by round [ms]: {rounds}; "
-              f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {ratio:.3f}; "
-              f"median of the rounds' ratios {paired[len(paired) // 2]:.3f}")
+        print(
+            f"{case} on {args.cycle}: per-step median old/new by round [ms]: {rounds}; "
+            f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {ratio:.3f}; "
+            f"median of the rounds' ratios {paired[len(paired) // 2]:.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -24,8 +24,9 @@ ROUNDS = 5
 def case_of(powertrain: str, cycle: str):
     base = default_scenario()
     controller = base.controller.__class__(**{**base.controller.__dict__, "objectives": "energy", "soc_ref": 0.6})
-    sc = base.replace(powertrain=powertrain, soc_initial=0.6, cycle=cycle, weights=Weights(0.5, 0.5, 0.0),
-                      controller=controller)  # fmt: skip
+    sc = base.replace(
+        powertrain=powertrain, soc_initial=0.6, cycle=cycle, weights=Weights(0.5, 0.5, 0.0), controller=controller
+    )
     return resolve_case(sc)
 
 

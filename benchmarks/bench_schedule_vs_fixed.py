@@ -43,31 +43,42 @@ def main() -> None:
         for cycle in CYCLES:
             out = args.out / f"{objectives}_{cycle}"
             t0 = time.perf_counter()
-            definition = {"name": f"{objectives}_{cycle}", "cycles": [cycle],
-                          "weights": {"source": "list", "triples": START},
-                          "scenario": {"controller": {"objectives": objectives}}}  # fmt: skip
+            definition = {
+                "name": f"{objectives}_{cycle}",
+                "cycles": [cycle],
+                "weights": {"source": "list", "triples": START},
+                "scenario": {"controller": {"objectives": objectives}},
+            }
             start = SweepRunner(sweep_from_dict(definition), out, jobs=args.jobs).run().table
             ok = start[start.status == "ok"]
             bound = round(max(0.10, 1.1 * float(ok.rms_speed_error_mps.min())), 3)
             criterion = {"minimise": "fuel_equivalent_g", "subject_to": [f"rms_speed_error_mps<={bound}"]}
             for seed in range(args.seeds):
                 fixed = Tuner(out, **criterion, budget=args.budget, seed=seed, jobs=args.jobs).run()
-                sched = Tuner(out, **criterion, policy="schedule", budget=args.budget + len(START), seed=seed,
-                              jobs=args.jobs).run()  # fmt: skip
+                sched = Tuner(
+                    out, **criterion, policy="schedule", budget=args.budget + len(START), seed=seed, jobs=args.jobs
+                ).run()
                 control = sched["control_fixed_mean"]["objective"]
                 p = sched["schedule"]
-                rows.append({
-                    "objectives": objectives, "cycle": cycle, "seed": seed, "rms_bound_mps": bound,
-                    "fixed_g": fixed["objective"], "fixed_weights": tuple(round(w, 4) for w in fixed["weights"]),
-                    "schedule_g": sched["objective"],
-                    "schedule_mean_weights": tuple(round(w, 4) for w in sched["weights"]),
-                    "control_fixed_mean_g": control,
-                    "schedule_vs_fixed_pct": 100 * (sched["objective"] - fixed["objective"]) / fixed["objective"],
-                    "schedule_vs_control_pct": 100 * (sched["objective"] - control) / control,
-                    "alpha1_range": (round(p["alpha1_low"], 3), round(p["alpha1_high"], 3)),
-                    "runs_fixed": len(START) + args.budget, "runs_schedule": len(START) + args.budget,
-                    "wall_s": time.perf_counter() - t0,
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "objectives": objectives,
+                        "cycle": cycle,
+                        "seed": seed,
+                        "rms_bound_mps": bound,
+                        "fixed_g": fixed["objective"],
+                        "fixed_weights": tuple(round(w, 4) for w in fixed["weights"]),
+                        "schedule_g": sched["objective"],
+                        "schedule_mean_weights": tuple(round(w, 4) for w in sched["weights"]),
+                        "control_fixed_mean_g": control,
+                        "schedule_vs_fixed_pct": 100 * (sched["objective"] - fixed["objective"]) / fixed["objective"],
+                        "schedule_vs_control_pct": 100 * (sched["objective"] - control) / control,
+                        "alpha1_range": (round(p["alpha1_low"], 3), round(p["alpha1_high"], 3)),
+                        "runs_fixed": len(START) + args.budget,
+                        "runs_schedule": len(START) + args.budget,
+                        "wall_s": time.perf_counter() - t0,
+                    }
+                )
                 r = rows[-1]
                 print(
                     f"{objectives:6s} {cycle:6s} seed {seed}: RMS <= {bound} m/s | fixed {r['fixed_g']:.2f} g "

@@ -30,15 +30,21 @@ from pareto_shev.simulation.energy_value import priced_case
 from pareto_shev.simulation.evaluation import run
 
 ROUNDS = 5
-CONFIGS = (("ddp_shev", "ddp_shev", "auto"), ("start-stop miqp", "ddp_shev_start_stop", "miqp"),
-           ("start-stop dp-plan", "ddp_shev_start_stop", "dp-plan"))  # fmt: skip
+CONFIGS = (
+    ("ddp_shev", "ddp_shev", "auto"),
+    ("start-stop miqp", "ddp_shev_start_stop", "miqp"),
+    ("start-stop dp-plan", "ddp_shev_start_stop", "dp-plan"),
+)
 
 
 def case_of(powertrain: str, onoff: str, cycle: str):
     base = default_scenario()
     controller = dataclasses.replace(base.controller, objectives="energy", soc_ref=0.6, engine_onoff=onoff)
-    return priced_case(base.replace(powertrain=powertrain, soc_initial=0.6, cycle=cycle,
-                                    weights=Weights(0.5, 0.5, 0.0), controller=controller))  # fmt: skip
+    return priced_case(
+        base.replace(
+            powertrain=powertrain, soc_initial=0.6, cycle=cycle, weights=Weights(0.5, 0.5, 0.0), controller=controller
+        )
+    )
 
 
 def timed_loop(case, ctrl: MompcController) -> tuple[np.ndarray, list[int]]:
@@ -76,15 +82,20 @@ def main() -> None:
                 p95s[label].append(float(np.percentile(steps, 95)))
                 node_counts += nodes
         base = statistics.median(medians["ddp_shev"])
-        print(f"whole {cycle.upper()} ({len(cyc.speed_mps)} samples), energy set, one core, {ROUNDS} interleaved "
-              "rounds:")
+        print(
+            f"whole {cycle.upper()} ({len(cyc.speed_mps)} samples), energy set, one core, {ROUNDS} interleaved rounds:"
+        )
         for label in setups:
             med, p95 = statistics.median(medians[label]), statistics.median(p95s[label])
-            print(f"  {label:20s} per step median {1e3 * med:.3f} ms (p95 {1e3 * p95:.3f} ms, p95/median "
-                  f"{p95 / med:.2f}) | {med / base:.2f}x ddp_shev")  # fmt: skip
+            print(
+                f"  {label:20s} per step median {1e3 * med:.3f} ms (p95 {1e3 * p95:.3f} ms, p95/median "
+                f"{p95 / med:.2f}) | {med / base:.2f}x ddp_shev"
+            )
         if node_counts:
-            print(f"  MIQP branch-and-bound nodes per step: median {np.median(node_counts):.0f}, "
-                  f"p95 {np.percentile(node_counts, 95):.0f}, max {max(node_counts)}")
+            print(
+                f"  MIQP branch-and-bound nodes per step: median {np.median(node_counts):.0f}, "
+                f"p95 {np.percentile(node_counts, 95):.0f}, max {max(node_counts)}"
+            )
 
 
 if __name__ == "__main__":

@@ -49,8 +49,11 @@ def default_sweep_in_fresh_processes() -> None:
         for label, jobs in (("warm-up (fills the disk cache)", 2), ("1 job", 1), ("2 jobs", 2)):
             out = Path(tmp) / label.replace(" ", "_")
             t0 = time.perf_counter()
-            subprocess.run([*cmd, "sweep", str(root / "sweeps" / "default.toml"), "--out", str(out), "--jobs",
-                            str(jobs)], check=True, capture_output=True)  # fmt: skip
+            subprocess.run(
+                [*cmd, "sweep", str(root / "sweeps" / "default.toml"), "--out", str(out), "--jobs", str(jobs)],
+                check=True,
+                capture_output=True,
+            )
             times[label] = time.perf_counter() - t0
             print(f"  {label}: {times[label]:.1f} s")
     t1, t2 = times["1 job"], times["2 jobs"]

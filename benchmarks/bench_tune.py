@@ -43,33 +43,68 @@ def main() -> None:
     if not (work / "results.csv").exists():
         shutil.copytree(seed_dir, work)
     t0 = time.perf_counter()
-    doc = Tuner(work, minimise="fuel_equivalent_g", subject_to=[f"rms_speed_error_mps<={BOUND}"], budget=25,
-                jobs=args.jobs, seed=0).run()  # fmt: skip
+    doc = Tuner(
+        work,
+        minimise="fuel_equivalent_g",
+        subject_to=[f"rms_speed_error_mps<={BOUND}"],
+        budget=25,
+        jobs=args.jobs,
+        seed=0,
+    ).run()
     t_tune = time.perf_counter() - t0
-    dense = SweepRunner(sweep_from_dict({**ENERGY, "name": "dense", "weights": {"source": "lattice", "step": 0.05}}),
-                        args.out / "dense", jobs=args.jobs).run().table  # fmt: skip
+    dense = (
+        SweepRunner(
+            sweep_from_dict({**ENERGY, "name": "dense", "weights": {"source": "lattice", "step": 0.05}}),
+            args.out / "dense",
+            jobs=args.jobs,
+        )
+        .run()
+        .table
+    )
     ref = best_under_bound(dense)
-    grid = SweepRunner(sweep_from_dict({**ENERGY, "name": "grid", "weights": {"source": "lattice", "step": 1 / 6}}),
-                       args.out / "grid", jobs=args.jobs).run().table  # fmt: skip
+    grid = (
+        SweepRunner(
+            sweep_from_dict({**ENERGY, "name": "grid", "weights": {"source": "lattice", "step": 1 / 6}}),
+            args.out / "grid",
+            jobs=args.jobs,
+        )
+        .run()
+        .table
+    )
     g = best_under_bound(grid)
     # Optuna's defaults, no seeds: an empty results directory with one run (the tuner needs a group)
     blank = args.out / "blank"
-    SweepRunner(sweep_from_dict({**ENERGY, "name": "blank", "weights": {"source": "list", "triples": [[1, 0, 0]]}}),
-                blank, jobs=args.jobs).run()  # fmt: skip
-    plain = Tuner(blank, minimise="fuel_equivalent_g", subject_to=[f"rms_speed_error_mps<={BOUND}"], budget=25,
-                  jobs=args.jobs, seed=0).run()  # fmt: skip
+    SweepRunner(
+        sweep_from_dict({**ENERGY, "name": "blank", "weights": {"source": "list", "triples": [[1, 0, 0]]}}),
+        blank,
+        jobs=args.jobs,
+    ).run()
+    plain = Tuner(
+        blank,
+        minimise="fuel_equivalent_g",
+        subject_to=[f"rms_speed_error_mps<={BOUND}"],
+        budget=25,
+        jobs=args.jobs,
+        seed=0,
+    ).run()
     k = doc["kpis"]["udds"]
 
     def gap(value: float) -> str:
         return f"{100 * (value / ref.fuel_equivalent_g - 1):+.3f} %"
 
-    print(f"dense scan ({len(dense)} runs): best {ref.fuel_equivalent_g:.3f} g at ({ref.alpha1:.3g}, {ref.alpha2:.3g}, "
-          f"{ref.alpha3:.3g}), RMS {ref.rms_speed_error_mps:.4f} m/s")  # fmt: skip
-    print(f"tune (seeded by 21 runs, {doc['new_runs']} new runs, {t_tune:.0f} s): {k['fuel_equivalent_g']:.3f} g, "
-          f"RMS {k['rms_speed_error_mps']:.4f} m/s, gap to dense {gap(k['fuel_equivalent_g'])}")  # fmt: skip
+    print(
+        f"dense scan ({len(dense)} runs): best {ref.fuel_equivalent_g:.3f} g at ({ref.alpha1:.3g}, {ref.alpha2:.3g}, "
+        f"{ref.alpha3:.3g}), RMS {ref.rms_speed_error_mps:.4f} m/s"
+    )
+    print(
+        f"tune (seeded by 21 runs, {doc['new_runs']} new runs, {t_tune:.0f} s): {k['fuel_equivalent_g']:.3f} g, "
+        f"RMS {k['rms_speed_error_mps']:.4f} m/s, gap to dense {gap(k['fuel_equivalent_g'])}"
+    )
     pk = plain["kpis"]["udds"]
-    print(f"Optuna TPE without seeds ({plain['new_runs']} runs): {pk['fuel_equivalent_g']:.3f} g, gap "
-          f"{gap(pk['fuel_equivalent_g'])}")  # fmt: skip
+    print(
+        f"Optuna TPE without seeds ({plain['new_runs']} runs): {pk['fuel_equivalent_g']:.3f} g, gap "
+        f"{gap(pk['fuel_equivalent_g'])}"
+    )
     print(f"grid ({len(grid)} runs): {g.fuel_equivalent_g:.3f} g, gap {gap(g.fuel_equivalent_g)}")
 
 

@@ -76,6 +76,7 @@ _API = {
     "gap_study": "pareto_shev.studies.nlp_check",
     "check_times": "pareto_shev.studies.nlp_check",
     "move_summary": "pareto_shev.studies.nlp_check",
+    "gap_summary": "pareto_shev.studies.nlp_check",
     "pattern_study": "pareto_shev.studies.engine_enumeration",
     "pattern_summary": "pareto_shev.studies.engine_enumeration",
     "PatternCheck": "pareto_shev.studies.engine_enumeration",

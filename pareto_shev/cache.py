@@ -268,8 +268,9 @@ def discard_entry(name: str, why: str) -> None:
     folder = entries_dir()
     if folder is None or not ENTRY_NAME.match(name):
         return
-    warnings.warn(f"cache: discarded damaged entry {folder / name}.npz ({why}); it is rebuilt", CacheWarning,
-                  stacklevel=3)  # fmt: skip
+    warnings.warn(
+        f"cache: discarded damaged entry {folder / name}.npz ({why}); it is rebuilt", CacheWarning, stacklevel=3
+    )
     for suffix in (".npz", ".json"):
         with contextlib.suppress(OSError):
             (folder / f"{name}{suffix}").unlink()

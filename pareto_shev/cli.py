@@ -71,8 +71,12 @@ CycleOpt = Annotated[
 ]
 WeightsOpt = Annotated[str | None, typer.Option("--weights", "-w", help="Weights a1,a2,a3 (normalised to sum 1).")]
 PowertrainOpt = Annotated[
-    str | None, typer.Option("--powertrain", "-p", help="Shipped powertrain (paper, ddp_shev, ddp_shev_start_stop), "
-                                                 "fastsim:NAME, or a powertrain TOML.")
+    str | None,
+    typer.Option(
+        "--powertrain",
+        "-p",
+        help="Shipped powertrain (paper, ddp_shev, ddp_shev_start_stop), fastsim:NAME, or a powertrain TOML.",
+    ),
 ]
 DurationOpt = Annotated[
     float | None, typer.Option("--duration", help="Simulate only the first DURATION seconds of the cycle.")
@@ -99,9 +103,16 @@ def _progress(label: str, unit: str) -> Iterator[Callable[..., None]]:
     )
 
     columns = (
-        TextColumn(f"{label}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit), TaskProgressColumn(),
-        TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), TextColumn("{task.fields[extra]}"),
-    )  # fmt: skip
+        TextColumn(f"{label}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn(unit),
+        TaskProgressColumn(),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[extra]}"),
+    )
     bar = Progress(*columns, console=Console(stderr=True), transient=False)
     task = None
 
@@ -217,10 +228,15 @@ def sweep(
     )
     with _progress("sweep", "runs") as update:
         runner = ps.SweepRunner(
-            sw, out_dir, jobs=jobs, backend=backend.value, scheduler=scheduler,
+            sw,
+            out_dir,
+            jobs=jobs,
+            backend=backend.value,
+            scheduler=scheduler,
             progress=lambda done, total, eta, stage: update(done, total, note=stage),
-            retry_failed=retry_failed, waiting=lambda message: typer.echo(message, err=True),
-        )  # fmt: skip
+            retry_failed=retry_failed,
+            waiting=lambda message: typer.echo(message, err=True),
+        )
         result = runner.run(refine=refine)
     _print_sweep(result, out_dir, prune)
 
@@ -248,9 +264,7 @@ def _print_sweep(result: Any, out_dir: Path, prune: bool) -> None:
             )
     failed = result.table[result.table.status == "failed"]
     for _, row in failed.head(5).iterrows():
-        typer.echo(
-            f"failed {row.run_id} {format_weights(row.alpha1, row.alpha2, row.alpha3)}: {row.message}", err=True
-        )
+        typer.echo(f"failed {row.run_id} {format_weights(row.alpha1, row.alpha2, row.alpha3)}: {row.message}", err=True)
     typer.echo(f"wrote {out_dir / 'results.csv'}")
 
 
@@ -279,36 +293,57 @@ def pareto(
     typer.echo(f"wrote {path} ({len(front)} runs)")
 
 
+TuneDirArg = Annotated[Path, typer.Argument(help="A sweep's results directory (its runs seed the search).")]
+SubjectToOpt = Annotated[
+    list[str] | None, typer.Option(help='Constraint "KPI<=VALUE" or "KPI>=VALUE" (repeat for several).')
+]
+TuneCyclesOpt = Annotated[str | None, typer.Option(help="Comma-separated cycles to hold it on [the group's].")]
+AggregateOpt = Annotated[str, typer.Option(help="worst or mean of the KPI over the cycles.")]
+TuneGroupOpt = Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenario is tuned [the first].")]
+BudgetOpt = Annotated[int, typer.Option(help="Closed-loop runs the search may propose beyond the seeds.")]
+JobsOpt = Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")]
+SeedOpt = Annotated[int, typer.Option(help="Seed of the sampler.")]
+"""The options ``tune`` and ``fit-schedule`` share (one declaration, one help text)."""
+
+
 @app.command()
 @domain_errors
 def tune(
-    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory (its runs seed the search).")],
+    results_dir: TuneDirArg,
     minimise: Annotated[str, typer.Option(help="KPI to minimise, e.g. fuel_equivalent_g.")],
-    subject_to: Annotated[
-        list[str] | None, typer.Option(help='Constraint "KPI<=VALUE" or "KPI>=VALUE" (repeat for several).')
-    ] = None,
-    cycles: Annotated[str | None, typer.Option(help="Comma-separated cycles to hold it on [the group's].")] = None,
-    aggregate: Annotated[str, typer.Option(help="worst or mean of the KPI over the cycles.")] = "worst",
+    subject_to: SubjectToOpt = None,
+    cycles: TuneCyclesOpt = None,
+    aggregate: AggregateOpt = "worst",
     policy: Annotated[
         str, typer.Option(help="fixed (weights held) or schedule (logistic, Shen et al. 2018).")
     ] = "fixed",
-    group: Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenario is tuned [the first].")] = None,
-    budget: Annotated[int, typer.Option(help="Closed-loop runs the search may propose beyond the seeds.")] = 25,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")] = -1,
-    seed: Annotated[int, typer.Option(help="Seed of the sampler.")] = 0,
+    group: TuneGroupOpt = None,
+    budget: BudgetOpt = 25,
+    jobs: JobsOpt = -1,
+    seed: SeedOpt = 0,
 ) -> None:
     """Weights that minimise a KPI subject to KPI bounds (Optuna TPE through the sweep's runner); writes tune.json."""
     names = [c.strip() for c in cycles.split(",")] if cycles is not None else None
     with _progress("tune", "runs") as update:
         doc = ps.tune(
-            results_dir, minimise=minimise, subject_to=subject_to or [], cycles=names, aggregate=aggregate,
-            policy=policy, group=group, budget=budget, jobs=jobs, seed=seed,
+            results_dir,
+            minimise=minimise,
+            subject_to=subject_to or [],
+            cycles=names,
+            aggregate=aggregate,
+            policy=policy,
+            group=group,
+            budget=budget,
+            jobs=jobs,
+            seed=seed,
             progress=lambda done, total, best: update(done, total, note=f"best {best:.5g}"),
-        )  # fmt: skip
+        )
     w = doc["weights"]
-    typer.echo(f"weights ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}): {doc['minimise']} {doc['objective']:.5g} "
-               f"({doc['aggregate']} over {', '.join(doc['cycles'])}); binding: {doc['binding_constraint']}; "
-               f"{doc['new_runs']} new runs, {doc['runs_evaluated']} evaluated; {doc['stopping_reason']}")  # fmt: skip
+    typer.echo(
+        f"weights ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g}): {doc['minimise']} {doc['objective']:.5g} "
+        f"({doc['aggregate']} over {', '.join(doc['cycles'])}); binding: {doc['binding_constraint']}; "
+        f"{doc['new_runs']} new runs, {doc['runs_evaluated']} evaluated; {doc['stopping_reason']}"
+    )
     if "schedule" in doc:
         p, m = doc["schedule"], doc["control_fixed_mean"]
         typer.echo(
@@ -322,23 +357,31 @@ def tune(
 @app.command("fit-schedule")
 @domain_errors
 def fit_schedule(
-    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
+    results_dir: TuneDirArg,
     minimise: Annotated[str, typer.Option(help="KPI to minimise.")] = "fuel_equivalent_g",
-    subject_to: Annotated[
-        list[str] | None, typer.Option(help='Constraint "KPI<=VALUE" [rms_speed_error_mps<=0.10].')
-    ] = None,
-    cycles: Annotated[str | None, typer.Option(help="Comma-separated cycles to hold it on [the group's].")] = None,
-    aggregate: Annotated[str, typer.Option(help="worst or mean of the KPI over the cycles.")] = "worst",
-    group: Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenario is tuned [the first].")] = None,
-    budget: Annotated[int, typer.Option(help="Closed-loop runs the search may propose.")] = 25,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")] = -1,
-    seed: Annotated[int, typer.Option(help="Seed of the sampler.")] = 0,
+    subject_to: SubjectToOpt = None,
+    cycles: TuneCyclesOpt = None,
+    aggregate: AggregateOpt = "worst",
+    group: TuneGroupOpt = None,
+    budget: BudgetOpt = 25,
+    jobs: JobsOpt = -1,
+    seed: SeedOpt = 0,
 ) -> None:
-    """Alias of `tune --policy schedule`: a logistic weight schedule (Shen et al. 2018); writes tune_schedule.json."""
+    """Alias of `tune --policy schedule`: a logistic weight schedule (Shen et al. 2018); writes tune_schedule.json.
+
+    Without --subject-to it holds rms_speed_error_mps<=0.10."""
     tune(
-        results_dir, minimise=minimise, subject_to=subject_to or ["rms_speed_error_mps<=0.10"], cycles=cycles,
-        aggregate=aggregate, policy="schedule", group=group, budget=budget, jobs=jobs, seed=seed,
-    )  # fmt: skip
+        results_dir,
+        minimise=minimise,
+        subject_to=subject_to or ["rms_speed_error_mps<=0.10"],
+        cycles=cycles,
+        aggregate=aggregate,
+        policy="schedule",
+        group=group,
+        budget=budget,
+        jobs=jobs,
+        seed=seed,
+    )
 
 
 @app.command()
@@ -369,11 +412,19 @@ def nlp_check(
     until: Annotated[
         int | None, typer.Option(help="Check only states within the first UNTIL seconds of the run [all of it].")
     ] = None,
-    enumerate_patterns: Annotated[bool, typer.Option(
-        "--enumerate/--no-enumerate",
-        help="Where the engine may switch off: cost every on/off sequence of the horizon at the same states.")] = True,
-    seed: Annotated[int | None, typer.Option(
-        help="Draw COUNT distinct states of the run at random with this seed (no launches added) instead.")] = None,
+    enumerate_patterns: Annotated[
+        bool,
+        typer.Option(
+            "--enumerate/--no-enumerate",
+            help="Where the engine may switch off: cost every on/off sequence of the horizon at the same states.",
+        ),
+    ] = True,
+    seed: Annotated[
+        int | None,
+        typer.Option(
+            help="Draw COUNT distinct states of the run at random with this seed (no launches added) instead."
+        ),
+    ] = None,
 ) -> None:
     """Check the convexified controller against IPOPT on the ORIGINAL nonconvex P2 (needs [nlp]); on maps one
     pattern of map cells at a time, with a search across the cells' edges."""
@@ -389,18 +440,24 @@ def nlp_check(
         gap = f"gap {g.relative_gap:9.2e}{grams}" if g.converged else "gap   stalled"
         source = "" if g.optimum_source == "ipopt" else f"  optimum from the {g.optimum_source}"
         pattern = f"  engine {g.engine_pattern}" if g.engine_pattern else ""
-        typer.echo(f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}{pattern}  "
-                   f"u {g.accel_applied:+.4f} (IPOPT {g.accel_optimal:+.4f}) m/s^2  "
-                   f"P_b {g.battery_applied_kw:+.4f} (IPOPT {g.battery_optimal_kw:+.4f}) kW  IPOPT: {g.status}"
-                   f" ({g.patterns} cell patterns){source}")
+        typer.echo(
+            f"t {g.t:5d} s  v {g.speed_mps:6.2f} m/s  {gap}{pattern}  "
+            f"u {g.accel_applied:+.4f} (IPOPT {g.accel_optimal:+.4f}) m/s^2  "
+            f"P_b {g.battery_applied_kw:+.4f} (IPOPT {g.battery_optimal_kw:+.4f}) kW  IPOPT: {g.status}"
+            f" ({g.patterns} cell patterns){source}"
+        )
     ours = np.median([t[1] for t in timing])
     ipopt = np.median([t[2] for t in timing])
-    typer.echo(_gap_summary(gaps) + f"; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
-               f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)")  # fmt: skip
+    typer.echo(
+        ps.gap_summary(gaps) + f"; step time median ours {1e3 * ours:.3f} ms, warm-started IPOPT "
+        f"{1e3 * ipopt:.3f} ms ({ipopt / ours:.1f}x)"
+    )
     moves = ps.move_summary(gaps)
     beyond = ", ".join(str(t) for t in moves.beyond) or "none"
-    typer.echo(f"first moves within {moves.max_accel_mps2:.2e} m/s^2 and {moves.max_battery_kw:.2e} kW of the exact "
-               f"optimum's at the {moves.states} converged states; beyond 1e-3 at {len(moves.beyond)} (t = {beyond})")
+    typer.echo(
+        f"first moves within {moves.max_accel_mps2:.2e} m/s^2 and {moves.max_battery_kw:.2e} kW of the exact "
+        f"optimum's at the {moves.states} converged states; beyond 1e-3 at {len(moves.beyond)} (t = {beyond})"
+    )
     if enumerate_patterns:
         _print_patterns(sc, times)
 
@@ -416,42 +473,16 @@ def _print_patterns(sc, times: list[int]) -> None:
     if not checks:
         return
     for c in checks:
-        typer.echo(f"t {c.t:5d} s  applied {c.applied_pattern}  best {c.best_pattern}  gap {c.gap:9.2e} "
-                   f"({c.gap_g:.3g} g)  {c.patterns} sequences, {c.infeasible} infeasible")  # fmt: skip
+        typer.echo(
+            f"t {c.t:5d} s  applied {c.applied_pattern}  best {c.best_pattern}  gap {c.gap:9.2e} "
+            f"({c.gap_g:.3g} g)  {c.patterns} sequences, {c.infeasible} infeasible"
+        )
     typer.echo(ps.pattern_summary(checks))
 
 
-NEAR_ZERO_COST = 1e-6
-"""An optimal horizon cost below this (a vehicle at rest, nothing to pay) makes a relative gap meaningless."""
-
-
-def _gap_summary(gaps: list) -> str:
-    """The largest gap over the states where IPOPT converged, and how many it did not (no gap is claimed there)."""
-    import numpy as np
-
-    converged = [g for g in gaps if g.converged]
-    stalled = len(gaps) - len(converged)
-    if not converged:
-        return f"IPOPT converged at none of {len(gaps)} states: no gap is claimed"
-    at = max(converged, key=lambda g: g.relative_gap)
-    worst = at.relative_gap
-    grams = [g.gap_g for g in converged if not np.isnan(g.gap_g)]
-    in_g = f" (max {max(grams):.2e} g of fuel)" if grams else ""
-    others = sum(g.optimum_source != "ipopt" for g in converged)
-    text = (f"max relative cost gap {worst:.2e}{in_g} at the {len(converged)} of {len(gaps)} states where IPOPT "
-            "converged")  # fmt: skip
-    if abs(at.cost_optimal) < NEAR_ZERO_COST:  # a ratio to a cost near zero says nothing: say where it is
-        text += (f" (the largest at t = {at.t} s, where the optimal cost is {at.cost_optimal:.1e}: its absolute gap "
-                 f"is {at.absolute_gap:.1e})")  # fmt: skip
-    if stalled:
-        text += f"; stalled at {stalled} (no gap claimed there)"
-    if others:
-        text += f"; at {others} the optimum is not IPOPT's free solve (said per state)"
-    return text
-
-
-powertrain_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
-                             help="Powertrain files: import a vehicle from another tool.")
+powertrain_app = typer.Typer(
+    no_args_is_help=True, rich_markup_mode=None, help="Powertrain files: import a vehicle from another tool."
+)
 app.add_typer(powertrain_app, name="powertrain")
 
 
@@ -473,15 +504,21 @@ def import_fastsim(
         float | None, typer.Option(help="Engine fuel power at zero output [W] [FASTSim's pwr_idle_fuel_watts].")
     ] = None,
     generating: Annotated[Generating, typer.Option(help="Motor efficiency generating: FASTSim's rule or |P|.")] = (
-        Generating.fastsim),
+        Generating.fastsim
+    ),
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
     """Write a FASTSim hybrid as a series-hybrid powertrain file (every number with its FASTSim field)."""
     from pareto_shev.model.fastsim_import import FastsimImportOptions
 
-    opts = FastsimImportOptions(generator_efficiency=generator_efficiency, pack_voltage_v=pack_voltage_v,
-                                c_rate=c_rate, start_fuel_g=start_fuel_g, generating=generating.value,
-                                idle_fuel_w=idle_fuel_w)  # fmt: skip
+    opts = FastsimImportOptions(
+        generator_efficiency=generator_efficiency,
+        pack_voltage_v=pack_voltage_v,
+        c_rate=c_rate,
+        start_fuel_g=start_fuel_g,
+        generating=generating.value,
+        idle_fuel_w=idle_fuel_w,
+    )
     path, imported = ps.import_fastsim(vehicle, out, options=opts, overwrite=overwrite)
     if imported.warning:
         typer.echo(f"warning: {imported.warning}", err=True)

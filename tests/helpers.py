@@ -29,8 +29,10 @@ def assert_plant_limits(traj, sc):
     assert inp.battery_current_a.between(b.current_min_a - 1e-7, b.current_max_a + 1e-7).all()
     assert traj.soc.between(b.soc_min - 1e-9, b.soc_max + 1e-9).all()
     assert inp.engine_power_kw.between(-1e-9, g.power_max_kw + 1e-9).all()
-    for column, low, high in (("engine_speed_radps", "speed_min_radps", "speed_max_radps"),
-                              ("engine_torque_nm", "torque_min_nm", "torque_max_nm")):  # fmt: skip
+    for column, low, high in (
+        ("engine_speed_radps", "speed_min_radps", "speed_max_radps"),
+        ("engine_torque_nm", "torque_min_nm", "torque_max_nm"),
+    ):
         lo, hi = getattr(g, low, 0.0), getattr(g, high, math.nan)  # a genset without that box states none
         if column in inp and math.isfinite(hi):
             assert inp[column].between(lo - 1e-9, hi + 1e-9).all(), column

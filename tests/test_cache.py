@@ -40,8 +40,13 @@ from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = {"vehicle": Vehicle, "engine": Engine, "battery": Battery, "controller": ControllerSettings,
-         "controller.energy": EnergySettings}  # fmt: skip
+PARTS = {
+    "vehicle": Vehicle,
+    "engine": Engine,
+    "battery": Battery,
+    "controller": ControllerSettings,
+    "controller.energy": EnergySettings,
+}
 
 
 def _part(sc, part):
@@ -102,8 +107,12 @@ def test_keys_see_every_bit_and_the_code():
     assert content_key("a", 1) != content_key("b", 1)
     with pytest.raises(TypeError):
         canonical(object())
-    other = subprocess.run([sys.executable, "-c", "from pareto_shev.cache import code_fingerprint as f; print(f())"],
-                           capture_output=True, text=True, timeout=120)  # fmt: skip
+    other = subprocess.run(
+        [sys.executable, "-c", "from pareto_shev.cache import code_fingerprint as f; print(f())"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert len(code_fingerprint()) == 16 and other.stdout.strip() == code_fingerprint()  # the same in every process
 
 
@@ -218,13 +227,26 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
         {"scenario": {"controller": {"r_fuel_per_g2": [5.0, 50.0]}}},
         {"scenario": {"controller": {"p_soc": [300.0, 30.0]}}},
         {"scenario": {"vehicle": {"mass_kg": [1405.0, 1700.0]}}},
-        {"scenario": {"controller": {"objectives": "energy",  # an objective set's own settings ([controller.energy])
-                                     "energy": {"energy_price_g_per_soc": 900.0, "effort_weight_min": [0.1, 0.6]}}}},
+        {
+            "scenario": {
+                "controller": {
+                    "objectives": "energy",  # an objective set's own settings ([controller.energy])
+                    "energy": {"energy_price_g_per_soc": 900.0, "effort_weight_min": [0.1, 0.6]},
+                }
+            }
+        },
     ]
     records = {}
     for i, extra in enumerate(definitions):
-        d = sweep_from_dict({"name": f"k{i}", "cycles": ["udds"], "duration_s": 60,
-                             "weights": {"source": "list", "triples": [[0.5, 0.25, 0.25]]}, **extra})  # fmt: skip
+        d = sweep_from_dict(
+            {
+                "name": f"k{i}",
+                "cycles": ["udds"],
+                "duration_s": 60,
+                "weights": {"source": "list", "triples": [[0.5, 0.25, 0.25]]},
+                **extra,
+            }
+        )
         result = SweepRunner(d, tmp_path / f"k{i}", jobs=1, energy_kpi=False).run()
         scenarios = result.meta["group_scenarios"]
         for _, row in result.table.iterrows():
@@ -237,8 +259,13 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
     while pending or procs:
         while pending and len(procs) < 2:
             key = pending.pop()
-            procs[key] = subprocess.Popen([sys.executable, "-c", FRESH, key, ",".join(COMPARED)], env=env,
-                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+            procs[key] = subprocess.Popen(
+                [sys.executable, "-c", FRESH, key, ",".join(COMPARED)],
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
         key, proc = next(iter(procs.items()))
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, err
@@ -265,8 +292,9 @@ def test_a_source_edit_makes_stored_runs_not_reused(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(copy)}
 
     def sweep() -> dict:
-        done = subprocess.run([sys.executable, "-c", code, str(out)], env=env, capture_output=True, text=True,
-                              check=True, cwd=tmp_path)  # fmt: skip
+        done = subprocess.run(
+            [sys.executable, "-c", code, str(out)], env=env, capture_output=True, text=True, check=True, cwd=tmp_path
+        )
         return json.loads(done.stdout)
 
     assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 0}

@@ -11,9 +11,17 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pareto_shev"
 LAYERS = ("control", "simulation", "studies")
 PROBES = ("affine", "has_envelope", "soc_independent")
 COMPONENT_TYPES = {
-    "AffineGenset", "PolynomialGenset", "TabulatedGenset", "ConstantEfficiencyMotor", "MappedMotor", "PowerCurveMotor",
-    "ConstantBattery", "TabulatedBattery", "PhysicalRoadLoad", "CoastDownRoadLoad",
-}  # fmt: skip
+    "AffineGenset",
+    "PolynomialGenset",
+    "TabulatedGenset",
+    "ConstantEfficiencyMotor",
+    "MappedMotor",
+    "PowerCurveMotor",
+    "ConstantBattery",
+    "TabulatedBattery",
+    "PhysicalRoadLoad",
+    "CoastDownRoadLoad",
+}
 SET_NAMES = {"paper", "energy"}
 OFFSETS = re.compile(r"\b6\s*\*\s*(n|hp\.horizon|self\.n|horizon)\b|par\[\s*\d+\s*\+\s*\d*\s*\*?\s*n")
 KNOWN_REMAINING: set[tuple[str, str]] = set()
@@ -79,8 +87,10 @@ def test_the_powertrain_is_resolved_from_a_scenario_at_one_place():
             if not isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 continue
             for node in ast.walk(func):
-                if isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", None)) == \
-                        "powertrain_of":
+                if (
+                    isinstance(node, ast.Call)
+                    and getattr(node.func, "id", getattr(node.func, "attr", None)) == "powertrain_of"
+                ):
                     calls.append((path.relative_to(PACKAGE).as_posix(), func.name))
     assert calls == [("model/scenario_powertrain.py", "resolve_case")], calls
 
@@ -103,9 +113,13 @@ def test_one_run_resolves_its_powertrain_once(monkeypatch):
         count["n"] += 1
         return real(scenario)
 
-    base = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                                      duration_s=30.0, weights=Weights(0.5, 0.5, 0.0)),
-                           objectives="energy", soc_ref=0.6)  # fmt: skip
+    base = with_controller(
+        default_scenario().replace(
+            powertrain="ddp_shev_start_stop", soc_initial=0.6, duration_s=30.0, weights=Weights(0.5, 0.5, 0.0)
+        ),
+        objectives="energy",
+        soc_ref=0.6,
+    )
     spec = make_spec(0, with_energy_price(base), Weights(0.5, 0.5, 0.0), "test")
     monkeypatch.setattr(scenario_powertrain, "powertrain_of", counted)
     record, _ = execute_run(spec)

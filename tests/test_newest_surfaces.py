@@ -63,8 +63,10 @@ def test_a_minimum_time_longer_than_the_cycle_is_refused_before_anything_is_writ
     assert res.exit_code == 2 and f"genset.start_stop.{field}: 1e+09 s is longer than the run (60 s" in err
     assert not out.exists()
     sweep = tmp_path / "s.toml"
-    sweep.write_text(f'name = "s"\ncycles = ["udds"]\nduration_s = 60\n[scenario]\npowertrain = "{car}"\n'
-                     '[weights]\nsource = "lattice"\nstep = 0.5\n')  # fmt: skip
+    sweep.write_text(
+        f'name = "s"\ncycles = ["udds"]\nduration_s = 60\n[scenario]\npowertrain = "{car}"\n'
+        '[weights]\nsource = "lattice"\nstep = 0.5\n'
+    )
     for attempt in ([], ["--retry-failed"]):
         res = cli("sweep", sweep, "-o", tmp_path / "sw", "-j", 1, *attempt)
         assert res.exit_code == 2 and field in one_line(res)
@@ -116,8 +118,14 @@ def test_an_engine_whose_least_power_is_its_most_is_valued_at_what_its_charge_co
     and the DP had no power below the least, which the plant's engine yields to where the battery cannot take the
     surplus. Before: fuel_equivalent_g -16.8 g with 204.9 g burnt, dp_fuel_g 250.4 g (dp_gap_pct -18.1 %)."""
     car = start_stop_file(tmp_path, "power_min_kw = 0.0", "power_min_kw = 54.74358974358974")
-    sc = ps.scenario_from_dict({"powertrain": str(car), "soc_initial": 0.42, "duration_s": 150.0,
-                                "controller": {"objectives": "energy", "soc_ref": 0.6}})  # fmt: skip
+    sc = ps.scenario_from_dict(
+        {
+            "powertrain": str(car),
+            "soc_initial": 0.42,
+            "duration_s": 150.0,
+            "controller": {"objectives": "energy", "soc_ref": 0.6},
+        }
+    )
     s = ps.run(sc).summary
     assert s["fuel_g"] > 150.0
     assert s["dp_gap_pct"] >= -0.05, s
@@ -130,8 +138,10 @@ def test_an_engine_whose_least_power_is_its_most_is_valued_at_what_its_charge_co
 @pytest.mark.parametrize(
     ("scenario", "message"),
     [
-        ('[controller.energy]\nenergy_price_g_per_soc = 1e300\n[controller]\nobjectives = "energy"\n',
-         "controller.energy.energy_price_g_per_soc: 1e+300 is outside [0, 1e+06]"),
+        (
+            '[controller.energy]\nenergy_price_g_per_soc = 1e300\n[controller]\nobjectives = "energy"\n',
+            "controller.energy.energy_price_g_per_soc: 1e+300 is outside [0, 1e+06]",
+        ),
         ('powertrain = "ddp_shev"\nsoc_initial = 0.6\nengine_on_initial = true\n', "engine_on_initial: true"),
         ('[controller]\nengine_onoff = "dp-plan"\n', "controller.engine_onoff: 'dp-plan'"),
     ],
@@ -152,8 +162,10 @@ def test_another_sets_settings_are_kept_but_the_run_says_they_are_ignored(tmp_pa
     path.write_text("[controller.energy]\nsoc_floor_weight = 5.0\n")
     res = cli("scenario", "-s", path)
     assert res.exit_code == 0 and "soc_floor_weight = 5.0" in res.stdout
-    assert res.stderr.strip() == ("warning: controller.energy: the 'energy' objective set's settings are ignored: "
-                                  "controller.objectives is 'paper'")  # fmt: skip
+    assert res.stderr.strip() == (
+        "warning: controller.energy: the 'energy' objective set's settings are ignored: "
+        "controller.objectives is 'paper'"
+    )
 
 
 def test_a_failed_command_leaves_no_output_folder_it_made(tmp_path):
@@ -179,8 +191,10 @@ def test_nmpc_calibrates_the_energy_price_as_run_does(tmp_path):
 # --- nlp-check's options ---------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("count", "until", "field"), [(-1, None, "count"), (0, None, "count"),
-                                                       (10**10, None, "count"), (5, -5, "until"), (5, 0, "until")])
+@pytest.mark.parametrize(
+    ("count", "until", "field"),
+    [(-1, None, "count"), (0, None, "count"), (10**10, None, "count"), (5, -5, "until"), (5, 0, "until")],
+)
 def test_nlp_check_counts_and_windows_it_cannot_hold_are_one_line(count, until, field):
     speed = ps.prepare_cycle(ps.default_scenario()).speed_mps
     with pytest.raises(ConfigError, match=f"^{field}: "):

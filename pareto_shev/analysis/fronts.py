@@ -99,9 +99,13 @@ def front_stats(sub: pd.DataFrame, objectives: tuple[str, str] = PAPER_OBJECTIVE
     pts = ok[list(objectives)].to_numpy(dtype=float)
     knee = knee_row(ok, objectives)
     if knee is None:
-        return {"objectives": list(objectives), "front_size": 0, "runs_failed": int((sub.status != "ok").sum()),
-                "runs_admissible": int(len(ok)),
-                "note": f"no run has both {objectives[0]} and {objectives[1]} (a KPI that was not computed)"}
+        return {
+            "objectives": list(objectives),
+            "front_size": 0,
+            "runs_failed": int((sub.status != "ok").sum()),
+            "runs_admissible": int(len(ok)),
+            "note": f"no run has both {objectives[0]} and {objectives[1]} (a KPI that was not computed)",
+        }
     return {
         "objectives": list(objectives),
         "front_size": int(is_nondominated(pts).sum()),

@@ -65,7 +65,8 @@ def drive(subject: Scenario | Case, trace: SpeedTrace, decide: BatteryDecision, 
         state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]), engine_on)
         recorder.step(t, rec, accel_cmd_mps2=accel[t], status=label)
     traj = recorder.frame()
-    result = evaluate(case, RunResult(traj, closed_loop_summary(traj, case, cycle_name=trace.name)),
-                      energy_kpi_on=False)  # fmt: skip
+    result = evaluate(
+        case, RunResult(traj, closed_loop_summary(traj, case, cycle_name=trace.name)), energy_kpi_on=False
+    )
     result.summary["controller"] = label
     return result

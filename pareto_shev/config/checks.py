@@ -22,8 +22,16 @@ def brief(value: Any) -> str:
     return _BRIEF.repr(value)
 
 
-def check_number(field: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
-                 open_low: bool = False, open_high: bool = False, nan_ok: bool = False) -> float:  # fmt: skip
+def check_number(
+    field: str,
+    value: Any,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    open_low: bool = False,
+    open_high: bool = False,
+    nan_ok: bool = False,
+) -> float:
     """``value`` as a float, or a :class:`ConfigError` naming ``field`` and the value.
 
     ``low``/``high`` bound it (closed unless ``open_low``/``open_high``); ``nan_ok`` lets NaN stand for

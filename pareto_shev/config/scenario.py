@@ -177,8 +177,9 @@ def _override_controller(c: ControllerSettings, changes: Mapping[str, Any]) -> C
     for key in own:
         moved = [name for name, default in SET_SETTINGS.items() if key in {f.name for f in dataclasses.fields(default)}]
         if moved:
-            raise ConfigError(f"controller.{key}: a setting of the {moved[0]} objective set: give it in "
-                              f"[controller.{moved[0]}]")  # fmt: skip
+            raise ConfigError(
+                f"controller.{key}: a setting of the {moved[0]} objective set: give it in [controller.{moved[0]}]"
+            )
     known = {f.name for f in dataclasses.fields(c)} - {"objective_settings"}
     unknown = sorted(own.keys() - known)
     if unknown:
@@ -225,8 +226,11 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
         if key not in top_known:
             raise ConfigError(f"{key}: unknown scenario field (known: {', '.join(sorted(top_known))})")
     chosen = overrides.get("powertrain", scenario.powertrain)
-    tables = [k for k in _NESTED[:3] if k in overrides
-              and _override_dataclass(getattr(scenario, k), overrides[k], k + ".") != getattr(scenario, k)]  # fmt: skip
+    tables = [
+        k
+        for k in _NESTED[:3]
+        if k in overrides and _override_dataclass(getattr(scenario, k), overrides[k], k + ".") != getattr(scenario, k)
+    ]
     if chosen != "paper" and tables:  # they would be ignored: say so
         raise ConfigError(
             f"{tables[0]}: the [vehicle], [engine] and [battery] tables describe the paper powertrain; with "

@@ -107,13 +107,21 @@ def condensed_layout(hp: HorizonProblem, cmap: CompiledMap, seed: int = 1) -> Co
     for A, _ in samples:
         structure |= A[np.ix_(eq_rows, dep)] != 0.0
     return CondensedLayout(
-        free, dep, eq_rows, np.array(uppers), np.array(lowers), simple_upper, simple_lower, n_x,
+        free,
+        dep,
+        eq_rows,
+        np.array(uppers),
+        np.array(lowers),
+        simple_upper,
+        simple_lower,
+        n_x,
         triangular_order(structure),
-    )  # fmt: skip
+    )
 
 
-def _checked_samples(cmap: CompiledMap, eq_rows: np.ndarray, dep: np.ndarray,
-                     rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+def _checked_samples(
+    cmap: CompiledMap, eq_rows: np.ndarray, dep: np.ndarray, rng: np.random.Generator
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """The constraint data (A, b) at two random parameter points, after checking what the dense backend assumes:
     a regular dependent block and a diagonal cost Hessian."""
     n_theta = cmap.A.shape[1]
@@ -236,8 +244,9 @@ def condensing_map(cmap: CompiledMap, lay: CondensedLayout) -> CondensingMap:
     two_sided = lay.lower_rows >= 0
 
     def a_block(rows: np.ndarray, columns: np.ndarray) -> list:
-        return [cmap.A[nnz_at[(int(r), int(c))]] if (int(r), int(c)) in nnz_at else empty
-                for r in rows for c in columns]  # fmt: skip
+        return [
+            cmap.A[nnz_at[(int(r), int(c))]] if (int(r), int(c)) in nnz_at else empty for r in rows for c in columns
+        ]
 
     p_pattern = cmap.P_pattern
     p_cols = np.repeat(np.arange(p_pattern.shape[1]), np.diff(p_pattern.indptr))
@@ -249,18 +258,22 @@ def condensing_map(cmap: CompiledMap, lay: CondensedLayout) -> CondensingMap:
     # L and R column-major, so that LAPACK gets them without a copy
     pieces: dict[str, tuple[list, tuple[int, ...]]] = {
         "L": ([row for c in dep for row in a_block(eq_rows, np.array([c]))], (dep.size, dep.size)),
-        "R": ([row for c in lay.free for row in a_block(eq_rows, np.array([c]))] + [cmap.b[int(r)] for r in eq_rows],
-              (dep.size, lay.free.size + 1)),
+        "R": (
+            [row for c in lay.free for row in a_block(eq_rows, np.array([c]))] + [cmap.b[int(r)] for r in eq_rows],
+            (dep.size, lay.free.size + 1),
+        ),
         "G_f": (a_block(lay.upper_rows, lay.free), (lay.upper_rows.size, lay.free.size)),
         "G_d": (a_block(lay.upper_rows, dep), (lay.upper_rows.size, dep.size)),
         "upper": ([cmap.b[int(r)] for r in lay.upper_rows], (lay.upper_rows.size,)),
-        "lower": ([-cmap.b[int(r)] if two else -DAQP_INF * const for r, two in zip(lay.lower_rows, two_sided)],
-                  (lay.upper_rows.size,)),
+        "lower": (
+            [-cmap.b[int(r)] if two else -DAQP_INF * const for r, two in zip(lay.lower_rows, two_sided)],
+            (lay.upper_rows.size,),
+        ),
         "q_f": ([cmap.q[int(c)] for c in lay.free], (lay.free.size,)),
         "q_d": ([cmap.q[int(c)] for c in dep], (dep.size,)),
         "p_f": (p_block(lay.free), (lay.free.size,)),
         "p_d": (p_block(dep), (dep.size,)),
-    }  # fmt: skip
+    }
     rows, blocks, offset = [], {}, 0
     for name, (block_rows, shape) in pieces.items():
         rows.extend(block_rows)
@@ -417,10 +430,12 @@ class DenseStructure:
         if lay.triangular is not None:
             arrays["lay.triangular_rows"], arrays["lay.triangular_cols"] = lay.triangular
         meta = {
-            "n_z": c.n_z, "n_eq": c.n_eq, "n_x": lay.n_x,
+            "n_z": c.n_z,
+            "n_eq": c.n_eq,
+            "n_x": lay.n_x,
             "param_layout": [list(x) for x in self.param_layout],
             "blocks": {k: [o, list(shape)] for k, (o, shape) in self.cond.blocks.items()},
-        }  # fmt: skip
+        }
         return arrays, meta
 
     @classmethod
@@ -433,9 +448,12 @@ class DenseStructure:
 
         cmap = CompiledMap(
             *(sparse(f"cmap.{n}", sp.csr_matrix) for n in ("P", "q", "A", "b")),
-            sparse("cmap.P_pattern", sp.csc_matrix), sparse("cmap.A_pattern", sp.csc_matrix),
-            int(meta["n_z"]), arrays["cmap.weight_columns"], int(meta["n_eq"]),
-        )  # fmt: skip
+            sparse("cmap.P_pattern", sp.csc_matrix),
+            sparse("cmap.A_pattern", sp.csc_matrix),
+            int(meta["n_z"]),
+            arrays["cmap.weight_columns"],
+            int(meta["n_eq"]),
+        )
         triangular = None
         if "lay.triangular_rows" in arrays:
             triangular = (arrays["lay.triangular_rows"], arrays["lay.triangular_cols"])

@@ -76,9 +76,15 @@ class _Bounds:
 
 
 def _stage(
-    pt: Powertrain, dt: float, soc: np.ndarray, demand: float, engine: np.ndarray, soc_grid, v_next,
+    pt: Powertrain,
+    dt: float,
+    soc: np.ndarray,
+    demand: float,
+    engine: np.ndarray,
+    soc_grid,
+    v_next,
     bounds: _Bounds | None = None,
-):  # fmt: skip
+):
     """Cost of every (soc, engine power) pair at one step: fuel + interpolated cost-to-go."""
     battery = pt.battery
     b = bounds or _Bounds.of(battery, soc, dt)
@@ -94,9 +100,16 @@ def _stage(
 
 
 def _backward_stage(
-    soc: np.ndarray, demand: float, engine: np.ndarray, fuel: np.ndarray, v_next: np.ndarray, b: _Bounds,
-    battery: BatteryModel, dt: float, capacity: float,
-) -> np.ndarray:  # fmt: skip
+    soc: np.ndarray,
+    demand: float,
+    engine: np.ndarray,
+    fuel: np.ndarray,
+    v_next: np.ndarray,
+    b: _Bounds,
+    battery: BatteryModel,
+    dt: float,
+    capacity: float,
+) -> np.ndarray:
     """:func:`_stage`'s cost alone, with every per-interval quantity computed before the gather.
 
     The same operations on the same numbers as :func:`_stage` (so the same cost to the last bit), without
@@ -153,8 +166,15 @@ class DpPolicy:
         """The optimal (battery power, engine power) at step t and this SOC for electric demand ``demand_kw``."""
         pt = self.pt
         most = pt.genset.power_max_kw + pt.battery.power_at_current_kw(pt.battery.current_max_a, soc)
-        cost, pb = _stage(pt, self.scenario.controller.dt_s, np.array([soc]), min(demand_kw, most), self.engine_grid,
-                          self.soc_grid, self.cost_to_go[t + 1])  # fmt: skip
+        cost, pb = _stage(
+            pt,
+            self.scenario.controller.dt_s,
+            np.array([soc]),
+            min(demand_kw, most),
+            self.engine_grid,
+            self.soc_grid,
+            self.cost_to_go[t + 1],
+        )
         k = int(np.argmin(cost[0]))
         if cost[0, k] >= INFEASIBLE_G / 10:
             raise ConfigError(
@@ -179,10 +199,19 @@ class DpPolicy:
         b = pt.battery
         step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
         fuel, soc, failed = kernels.forward(
-            self.cost_to_go, self.soc_grid, step, self.engine_grid, np.asarray(pt.genset.fuel_gps(self.engine_grid)),
-            np.asarray(demand_kw, dtype=float), float(soc_start), self.scenario.controller.dt_s, b.capacity_c,
-            battery_tables(b), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max), pt.genset.power_max_kw,
-        )  # fmt: skip
+            self.cost_to_go,
+            self.soc_grid,
+            step,
+            self.engine_grid,
+            np.asarray(pt.genset.fuel_gps(self.engine_grid)),
+            np.asarray(demand_kw, dtype=float),
+            float(soc_start),
+            self.scenario.controller.dt_s,
+            b.capacity_c,
+            battery_tables(b),
+            (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
+            pt.genset.power_max_kw,
+        )
         if failed >= 0:
             self.split_kw(int(failed), soc, float(demand_kw[failed]))  # raises, naming the step and the SOC
         return float(fuel), float(soc)
@@ -205,8 +234,9 @@ class DpPolicy:
         return fuel, soc
 
 
-def dp_backward(subject: Scenario | Case, demand_kw: np.ndarray,
-                settings: DpSettings | None = None) -> DpPolicy | EngineDpPolicy:  # fmt: skip
+def dp_backward(
+    subject: Scenario | Case, demand_kw: np.ndarray, settings: DpSettings | None = None
+) -> DpPolicy | EngineDpPolicy:
     """The backward pass for the electric demands of steps 0..T-1 (see module docstring), on the case's powertrain
     (a scenario is resolved here)."""
     settings = settings or DpSettings()
@@ -222,8 +252,9 @@ def dp_backward(subject: Scenario | Case, demand_kw: np.ndarray,
     n = len(demand_kw)
     if len(pt.engine.states) > 1:  # the engine may switch off: its state is a DP state too
         end = settings.terminal or PricedSoc()
-        return engine_dp_backward(scenario, pt, demand_kw, grid, settings.engine_points, end.cost_g(grid, target, pt),
-                                  target, end)  # fmt: skip
+        return engine_dp_backward(
+            scenario, pt, demand_kw, grid, settings.engine_points, end.cost_g(grid, target, pt), target, end
+        )
     end = settings.terminal or SocWindow(settings.soc_final_tolerance)
     terminal = end.cost_g(grid, target, pt)
     ctg = np.empty((n + 1, grid.size))
@@ -235,6 +266,18 @@ def dp_backward(subject: Scenario | Case, demand_kw: np.ndarray,
 
     rows = battery_rows(b, grid, bounds)
     step = float(grid[1] - grid[0])
-    kernels.backward_pass(grid, step, np.asarray(demand_kw, dtype=float), engine, fuel[0], bounds.lo, bounds.hi,
-                          *rows, bounds.row, dt, capacity, ctg)  # fmt: skip
+    kernels.backward_pass(
+        grid,
+        step,
+        np.asarray(demand_kw, dtype=float),
+        engine,
+        fuel[0],
+        bounds.lo,
+        bounds.hi,
+        *rows,
+        bounds.row,
+        dt,
+        capacity,
+        ctg,
+    )
     return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, end)

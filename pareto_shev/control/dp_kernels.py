@@ -47,9 +47,22 @@ def cell(x: float, xp: np.ndarray, guess: int) -> int:
 
 
 @njit(cache=True)
-def backward_pass(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
-                  lo: np.ndarray, hi: np.ndarray, ocv: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray,
-                  row: np.ndarray, dt: float, capacity: float, ctg: np.ndarray) -> None:  # fmt: skip
+def backward_pass(
+    grid: np.ndarray,
+    step: float,
+    demand: np.ndarray,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ocv: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    row: np.ndarray,
+    dt: float,
+    capacity: float,
+    ctg: np.ndarray,
+) -> None:
     """Fill ``ctg[t]`` for t = T-1..0 from ``ctg[T]``: the min over engine powers of fuel + the cost-to-go at
     the next SOC, linearly interpolated on the uniform grid (see ``control.dp._stage``, its numpy reference).
 
@@ -93,8 +106,15 @@ def backward_pass(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.
 
 
 @njit(cache=True)
-def _runs_min(v: np.ndarray, starts: np.ndarray, row: np.ndarray, delta: np.ndarray, cap: np.ndarray,
-              fuel_dt: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
+def _runs_min(
+    v: np.ndarray,
+    starts: np.ndarray,
+    row: np.ndarray,
+    delta: np.ndarray,
+    cap: np.ndarray,
+    fuel_dt: np.ndarray,
+    out: np.ndarray,
+) -> None:
     """One stage's minimum where runs of grid points share a battery row: within a run the shift is the same
     at every point, so its whole steps and weight are computed once and the run is one shifted, weighted sum
     (a loop the compiler vectorises), the points whose neighbours fall off the grid clamped apart."""
@@ -120,8 +140,9 @@ def _runs_min(v: np.ndarray, starts: np.ndarray, row: np.ndarray, delta: np.ndar
 
 
 @njit(cache=True)
-def _points_min(v: np.ndarray, row: np.ndarray, delta: np.ndarray, cap: np.ndarray, fuel_dt: np.ndarray,
-                out: np.ndarray) -> None:  # fmt: skip
+def _points_min(
+    v: np.ndarray, row: np.ndarray, delta: np.ndarray, cap: np.ndarray, fuel_dt: np.ndarray, out: np.ndarray
+) -> None:
     """One stage's minimum where every grid point has its own battery row: per engine power one branch-free
     pass, the two neighbours clamped at the grid's ends (where both are the end point)."""
     n = v.size
@@ -152,9 +173,20 @@ def _battery_at(soc: float, tables: tuple) -> tuple:
 
 
 @njit(cache=True)
-def forward(cost_to_go: np.ndarray, grid: np.ndarray, step: float, engine: np.ndarray, fuel_rate: np.ndarray,
-            demand: np.ndarray, soc_start: float, dt: float, capacity: float, tables: tuple, limits: tuple,
-            p_engine_max: float) -> tuple:  # fmt: skip
+def forward(
+    cost_to_go: np.ndarray,
+    grid: np.ndarray,
+    step: float,
+    engine: np.ndarray,
+    fuel_rate: np.ndarray,
+    demand: np.ndarray,
+    soc_start: float,
+    dt: float,
+    capacity: float,
+    tables: tuple,
+    limits: tuple,
+    p_engine_max: float,
+) -> tuple:
     """Apply the policy of ``cost_to_go`` from ``soc_start``: (fuel [g], final SOC, first infeasible step or -1).
 
     The step of ``control.dp.DpPolicy.split_kw`` then the exact battery current at the actual SOC, every step.

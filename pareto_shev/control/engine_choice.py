@@ -29,7 +29,7 @@ def engine_planner(case: Case, cycle: Cycle) -> EnginePlanner:
 
 
 def onoff_method(case: Case) -> str:
-    """"miqp" or "dp-plan": ``controller.engine_onoff``, "auto" resolved (the MIQP where the objective set's horizon
+    """ "miqp" or "dp-plan": ``controller.engine_onoff``, "auto" resolved (the MIQP where the objective set's horizon
     cost has on/off terms).
 
     Raises
@@ -40,8 +40,10 @@ def onoff_method(case: Case) -> str:
     c = case.scenario.controller
     priced = objective_set(c.objectives).prices_onoff
     if c.engine_onoff == "miqp" and not priced:
-        raise ConfigError(f"controller.engine_onoff = 'miqp': the {c.objectives!r} objective set's horizon cost has no "
-                          "on/off terms (use 'dp-plan' or 'auto')")  # fmt: skip
+        raise ConfigError(
+            f"controller.engine_onoff = 'miqp': the {c.objectives!r} objective set's horizon cost has no "
+            "on/off terms (use 'dp-plan' or 'auto')"
+        )
     if c.engine_onoff == "auto":
         return "miqp" if priced else "dp-plan"
     return c.engine_onoff

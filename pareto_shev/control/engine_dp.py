@@ -80,13 +80,30 @@ class EngineDpPolicy:
         fuel_on = self._fuel_on
         options = []  # (cost, next state, battery power, engine power, step fuel)
         off_next, on_next, start_allowed, stop_allowed = st.moves(before)
-        off_cost, off_pb = _row(pt, dt, soc, demand_kw, np.zeros(1), np.zeros(1), self.soc_grid,
-                                self.cost_to_go[st.off(1) if st.is_on(before) else off_next, t + 1])  # fmt: skip
+        off_cost, off_pb = _row(
+            pt,
+            dt,
+            soc,
+            demand_kw,
+            np.zeros(1),
+            np.zeros(1),
+            self.soc_grid,
+            self.cost_to_go[st.off(1) if st.is_on(before) else off_next, t + 1],
+        )
         if not st.is_on(before) or stop_allowed:
             options.append((off_cost[0], st.off(1) if st.is_on(before) else off_next, off_pb[0], 0.0, 0.0))
         target = st.on(1) if not st.is_on(before) else on_next
-        on_cost, on_pb = _row(pt, dt, soc, demand_kw, self.engine_grid, fuel_on, self.soc_grid,
-                              self.cost_to_go[target, t + 1], pt.engine.power_min_kw)  # fmt: skip
+        on_cost, on_pb = _row(
+            pt,
+            dt,
+            soc,
+            demand_kw,
+            self.engine_grid,
+            fuel_on,
+            self.soc_grid,
+            self.cost_to_go[target, t + 1],
+            pt.engine.power_min_kw,
+        )
         k = int(np.argmin(on_cost))
         start = pt.engine.start_fuel_g if not st.is_on(before) else 0.0
         forced = not st.is_on(before) and off_cost[0] >= INFEASIBLE_G / 10
@@ -95,8 +112,9 @@ class EngineDpPolicy:
             options.append((on_cost[k] + start, target, on_pb[k], pe, float(fuel_on[k]) + start))
         cost, nxt, pb, pe, fuel = min(options, key=lambda o: o[0])
         if cost >= INFEASIBLE_G / 10:
-            raise ConfigError(f"dp: no feasible split at t = {t} (SOC {soc:.4f}): the trace or the terminal window "
-                              "cannot be met")  # fmt: skip
+            raise ConfigError(
+                f"dp: no feasible split at t = {t} (SOC {soc:.4f}): the trace or the terminal window cannot be met"
+            )
         return nxt, float(pb), pe, fuel
 
     def command(self, t: int, soc: float, demand_kw: float, was_on: bool) -> tuple[float, bool]:
@@ -118,14 +136,31 @@ class EngineDpPolicy:
         step = float(self.soc_grid[1] - self.soc_grid[0]) if self.soc_grid.size > 1 else 1.0
         st = self.states
         fuel, soc, starts, on_steps, failed, state = kernels.engine_forward(
-            self.cost_to_go, st.m_off, st.m_on, self.soc_grid, step, self.engine_grid, self._fuel_on,
-            np.asarray(demand_kw, dtype=float), float(soc_start), int(self.engine_before), dt, b.capacity_c,
-            b.dp_tables(), (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
-            float(self.pt.engine.start_fuel_g), float(self.pt.engine.power_min_kw))  # fmt: skip
+            self.cost_to_go,
+            st.m_off,
+            st.m_on,
+            self.soc_grid,
+            step,
+            self.engine_grid,
+            self._fuel_on,
+            np.asarray(demand_kw, dtype=float),
+            float(soc_start),
+            int(self.engine_before),
+            dt,
+            b.capacity_c,
+            b.dp_tables(),
+            (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
+            float(self.pt.engine.start_fuel_g),
+            float(self.pt.engine.power_min_kw),
+        )
         if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
             self.decide(int(failed), float(soc), float(demand_kw[failed]), int(state))
-        return {"fuel_g": float(fuel), "soc_final": float(soc), "engine_starts": int(starts),
-                "engine_on_s": int(on_steps) * dt}  # fmt: skip
+        return {
+            "fuel_g": float(fuel),
+            "soc_final": float(soc),
+            "engine_starts": int(starts),
+            "engine_on_s": int(on_steps) * dt,
+        }
 
     def forward_detail_numpy(self, demand_kw: np.ndarray, soc_start: float) -> dict[str, float]:
         """:meth:`forward_detail` step by step in numpy (the reference; the timer states' path)."""
@@ -197,22 +232,37 @@ def check_engine_states(pt: Powertrain, dt_s: float, steps: int, soc_points: int
         Naming ``genset.start_stop.min_on_s`` or ``min_off_s`` and the limit.
     """
     rule = pt.engine
-    for field, held, never in (("min_on_s", rule.min_on_steps(dt_s), "stop"),
-                               ("min_off_s", rule.min_off_steps(dt_s), "start")):  # fmt: skip
+    for field, held, never in (
+        ("min_on_s", rule.min_on_steps(dt_s), "stop"),
+        ("min_off_s", rule.min_off_steps(dt_s), "start"),
+    ):
         if held > steps:
-            raise ConfigError(f"genset.start_stop.{field}: {held * dt_s:g} s is longer than the run "
-                              f"({steps * dt_s:g} s of the cycle): the engine could never {never} after it switches")
+            raise ConfigError(
+                f"genset.start_stop.{field}: {held * dt_s:g} s is longer than the run "
+                f"({steps * dt_s:g} s of the cycle): the engine could never {never} after it switches"
+            )
     states = EngineStates.of(rule, dt_s).count
     values = states * (steps + 1) * soc_points
     if values > MAX_DP_VALUES:
-        raise ConfigError(f"genset.start_stop.min_on_s, min_off_s: {rule.min_on_steps(dt_s)} + "
-                          f"{rule.min_off_steps(dt_s)} steps of minimum times make the DP's state space {states} x "
-                          f"{steps + 1} x {soc_points} = {values:.3g} values, above its limit of {MAX_DP_VALUES:.3g} "
-                          f"({MAX_DP_VALUES * 8 / 1e9:g} GB): shorten them or the cycle")  # fmt: skip
+        raise ConfigError(
+            f"genset.start_stop.min_on_s, min_off_s: {rule.min_on_steps(dt_s)} + "
+            f"{rule.min_off_steps(dt_s)} steps of minimum times make the DP's state space {states} x "
+            f"{steps + 1} x {soc_points} = {values:.3g} values, above its limit of {MAX_DP_VALUES:.3g} "
+            f"({MAX_DP_VALUES * 8 / 1e9:g} GB): shorten them or the cycle"
+        )
 
 
-def _row(pt: Powertrain, dt: float, soc: float, demand: float, engine: np.ndarray, fuel: np.ndarray,
-         grid: np.ndarray, v_next: np.ndarray, p_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def _row(
+    pt: Powertrain,
+    dt: float,
+    soc: float,
+    demand: float,
+    engine: np.ndarray,
+    fuel: np.ndarray,
+    grid: np.ndarray,
+    v_next: np.ndarray,
+    p_min: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Cost of each engine power at one SOC: fuel + interpolated cost-to-go, and the battery powers (a power below
     ``p_min`` only where the battery clips at its charge limit: :func:`engine_grid`)."""
     b = pt.battery
@@ -235,9 +285,16 @@ def engine_grid(power_min_kw: float, power_max_kw: float, points: int) -> np.nda
     return np.concatenate([low, np.linspace(power_min_kw, power_max_kw, points)])
 
 
-def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
-                       engine_points: int, terminal: np.ndarray, target: float,
-                       end: DpTerminal | None = None) -> EngineDpPolicy:  # fmt: skip
+def engine_dp_backward(
+    scenario: Scenario,
+    pt: Powertrain,
+    demand_kw: np.ndarray,
+    grid: np.ndarray,
+    engine_points: int,
+    terminal: np.ndarray,
+    target: float,
+    end: DpTerminal | None = None,
+) -> EngineDpPolicy:
     """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid; compiled
     (``control.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` (two states) and to
     :func:`engine_dp_backward_timed` (minimum times as timer states) to the last bit."""
@@ -257,8 +314,22 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
     ctg = np.empty((st.count, n + 1, grid.size))
     ctg[:, n] = terminal
     step = float(grid[1] - grid[0]) if grid.size > 1 else 1.0
-    common = (grid, step, np.asarray(demand_kw, dtype=float), engine, fuel, lo, hi, v, r_dis, r_chg, dt, b.capacity_c,
-              float(pt.engine.start_fuel_g), float(pt.engine.power_min_kw))  # fmt: skip
+    common = (
+        grid,
+        step,
+        np.asarray(demand_kw, dtype=float),
+        engine,
+        fuel,
+        lo,
+        hi,
+        v,
+        r_dis,
+        r_chg,
+        dt,
+        b.capacity_c,
+        float(pt.engine.start_fuel_g),
+        float(pt.engine.power_min_kw),
+    )
     if st.count > 2:
         kernels.engine_backward_timed(*common, st.m_off, st.m_on, ctg)
         before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
@@ -268,17 +339,30 @@ def engine_dp_backward(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray
     return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, end=end)
 
 
-def engine_dp_backward_numpy(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
-                             engine_points: int, terminal: np.ndarray, target: float) -> EngineDpPolicy:  # fmt: skip
+def engine_dp_backward_numpy(
+    scenario: Scenario,
+    pt: Powertrain,
+    demand_kw: np.ndarray,
+    grid: np.ndarray,
+    engine_points: int,
+    terminal: np.ndarray,
+    target: float,
+) -> EngineDpPolicy:
     """:func:`engine_dp_backward` in numpy (the reference of the compiled pass): the timed pass with one off and
     one on state (no minimum times), which is the same arithmetic."""
-    return engine_dp_backward_timed(scenario, pt, demand_kw, grid, engine_points, terminal, target,
-                                    EngineStates(1, 1))  # fmt: skip
+    return engine_dp_backward_timed(scenario, pt, demand_kw, grid, engine_points, terminal, target, EngineStates(1, 1))
 
 
-def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.ndarray, grid: np.ndarray,
-                             engine_points: int, terminal: np.ndarray, target: float,
-                             states: EngineStates | None = None) -> EngineDpPolicy:  # fmt: skip
+def engine_dp_backward_timed(
+    scenario: Scenario,
+    pt: Powertrain,
+    demand_kw: np.ndarray,
+    grid: np.ndarray,
+    engine_points: int,
+    terminal: np.ndarray,
+    target: float,
+    states: EngineStates | None = None,
+) -> EngineDpPolicy:
     """The backward pass with minimum on and off times as timer states (:class:`EngineStates`), in numpy (the
     reference of the compiled pass, :func:`engine_dp_backward`).
 
@@ -310,8 +394,10 @@ def engine_dp_backward_timed(scenario: Scenario, pt: Powertrain, demand_kw: np.n
         pb0 = np.minimum(np.maximum(d, lo[:, 0]), hi[:, 0])
         soc0 = grid - b.current_a(pb0, grid) * dt / q
         can_off = d <= hi[:, 0] + 1e-12
-        off_to = {a: np.where(can_off, np.interp(soc0, grid, ctg[st.off(a), k + 1]), INFEASIBLE_G)
-                  for a in range(1, st.m_off + 1)}  # fmt: skip
+        off_to = {
+            a: np.where(can_off, np.interp(soc0, grid, ctg[st.off(a), k + 1]), INFEASIBLE_G)
+            for a in range(1, st.m_off + 1)
+        }
         for state in range(st.count):
             off_next, on_next, may_start, may_stop = st.moves(state)
             if st.is_on(state):

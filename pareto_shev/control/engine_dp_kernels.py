@@ -65,14 +65,76 @@ def _floor_to_go(grid: np.ndarray, fp: np.ndarray, inv_step: float, x_low: float
     return least - 1e-12 * largest - 1e-9
 
 
+@njit(cache=True, inline="always")
+def _least_on(
+    cell_i: tuple,
+    d: float,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    p_min: float,
+    grid: np.ndarray,
+    v_on: np.ndarray,
+    s_on: np.ndarray,
+    inv_step: float,
+    dt: float,
+    q: float,
+) -> float:
+    """The least cost of running the step from grid SOC ``cell_i = (soc, lo, hi, v, r_dis, r_chg)`` into the
+    cost-to-go ``v_on``, over the engine powers (:func:`engine_backward`'s inner loop, with its pruning)."""
+    soc, lo, hi, v, r_dis, r_chg = cell_i
+    best = INFEASIBLE_G
+    feasible = False
+    clipped = math.nan  # the cost-to-go where the battery power clips at its charge limit
+    floor = _floor_to_go(
+        grid,
+        v_on,
+        inv_step,
+        _next_soc(soc, hi, v, r_dis, r_chg, dt, q),
+        _next_soc(soc, min(lo, hi), v, r_dis, r_chg, dt, q),
+    )
+    for j in range(engine.size):
+        pb_raw = d - engine[j]
+        if not pb_raw <= hi + 1e-12 or (engine[j] < p_min and not pb_raw < lo):
+            continue
+        if feasible and fuel_dt[j] + floor > best:  # it cannot be the least: not computed
+            continue
+        if pb_raw < lo and clipped == clipped:  # every power that clips there gives the same next SOC
+            cost = fuel_dt[j] + clipped
+        else:
+            pb = min(max(pb_raw, lo), hi)
+            to_go = _interp_sloped(_next_soc(soc, pb, v, r_dis, r_chg, dt, q), grid, v_on, s_on, inv_step)
+            if pb_raw < lo:
+                clipped = to_go
+            cost = fuel_dt[j] + to_go
+        if not feasible or cost < best:
+            best = cost
+            feasible = True
+    return best
+
+
 @njit(cache=True)
-def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
-                    lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray, dt: float,
-                    q: float, start_fuel: float, p_min: float, off: np.ndarray, on: np.ndarray) -> None:  # fmt: skip
+def engine_backward(
+    grid: np.ndarray,
+    step: float,
+    demand: np.ndarray,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    v: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    dt: float,
+    q: float,
+    start_fuel: float,
+    p_min: float,
+    off: np.ndarray,
+    on: np.ndarray,
+) -> None:
     """Fill ``off[k]`` and ``on[k]`` (V_k(., e_{k-1})) for k = T-1 .. 0 from their rows T (the terminal cost); an
     engine power below ``p_min`` (the rule's least power while on) only where the battery clips at its charge
     limit (the plant's least power yields there)."""
-    n_t, n_s, n_e = demand.size, grid.size, engine.size
+    n_t, n_s = demand.size, grid.size
     inv_step = 1.0 / step
     s_on, s_off = np.empty(max(n_s - 1, 1)), np.empty(max(n_s - 1, 1))
     for k in range(n_t - 1, -1, -1):
@@ -81,41 +143,29 @@ def engine_backward(grid: np.ndarray, step: float, demand: np.ndarray, engine: n
         _slopes(grid, v_on, s_on)
         _slopes(grid, v_off, s_off)
         for i in range(n_s):
-            best = INFEASIBLE_G
-            feasible = False
-            clipped = math.nan  # the cost-to-go where the battery power clips at its charge limit
-            floor = _floor_to_go(grid, v_on, inv_step, _next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
-                                 _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q))  # fmt: skip
-            for j in range(n_e):
-                pb_raw = d - engine[j]
-                if not pb_raw <= hi[i] + 1e-12 or (engine[j] < p_min and not pb_raw < lo[i]):
-                    continue
-                if feasible and fuel_dt[j] + floor > best:  # it cannot be the least: not computed
-                    continue
-                if pb_raw < lo[i] and clipped == clipped:  # every power that clips there gives the same next SOC
-                    cost = fuel_dt[j] + clipped
-                else:
-                    pb = min(max(pb_raw, lo[i]), hi[i])
-                    to_go = _interp_sloped(_next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_on,
-                                           s_on, inv_step)  # fmt: skip
-                    if pb_raw < lo[i]:
-                        clipped = to_go
-                    cost = fuel_dt[j] + to_go
-                if not feasible or cost < best:
-                    best = cost
-                    feasible = True
+            cell_i = (grid[i], lo[i], hi[i], v[i], r_dis[i], r_chg[i])
+            best = _least_on(cell_i, d, engine, fuel_dt, p_min, grid, v_on, s_on, inv_step, dt, q)
             stop = INFEASIBLE_G
             if d <= hi[i] + 1e-12:
                 pb = min(max(d, lo[i]), hi[i])
-                stop = _interp_sloped(_next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_off, s_off,
-                                      inv_step)  # fmt: skip
+                stop = _interp_sloped(
+                    _next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_off, s_off, inv_step
+                )
             on[k, i] = min(min(stop, best), INFEASIBLE_G)
             off[k, i] = min(min(stop, best + start_fuel), INFEASIBLE_G)
 
 
 @njit(cache=True, inline="always")
-def _best_running(engine_ok: np.ndarray, soc_next: np.ndarray, fuel_dt: np.ndarray, grid: np.ndarray,
-                  v_to: np.ndarray, slopes: np.ndarray, inv_step: float, floor_range: tuple) -> float:  # fmt: skip
+def _best_running(
+    engine_ok: np.ndarray,
+    soc_next: np.ndarray,
+    fuel_dt: np.ndarray,
+    grid: np.ndarray,
+    v_to: np.ndarray,
+    slopes: np.ndarray,
+    inv_step: float,
+    floor_range: tuple,
+) -> float:
     """The least cost of running the step into the cost-to-go ``v_to``, over the engine powers allowed
     (``engine_ok``) with their next SOCs (``soc_next``): the minimum of :func:`engine_backward`'s loop, with its
     pruning (a power whose fuel plus a lower bound of the cost-to-go exceeds the best is not interpolated)."""
@@ -135,10 +185,25 @@ def _best_running(engine_ok: np.ndarray, soc_next: np.ndarray, fuel_dt: np.ndarr
 
 
 @njit(cache=True)
-def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, engine: np.ndarray, fuel_dt: np.ndarray,
-                          lo: np.ndarray, hi: np.ndarray, v: np.ndarray, r_dis: np.ndarray, r_chg: np.ndarray,
-                          dt: float, q: float, start_fuel: float, p_min: float, m_off: int, m_on: int,
-                          ctg: np.ndarray) -> None:  # fmt: skip
+def engine_backward_timed(
+    grid: np.ndarray,
+    step: float,
+    demand: np.ndarray,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    v: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    dt: float,
+    q: float,
+    start_fuel: float,
+    p_min: float,
+    m_off: int,
+    m_on: int,
+    ctg: np.ndarray,
+) -> None:
     """Fill ``ctg[state, k]`` for k = T-1 .. 0 from its rows T, with minimum times as timer states (off for
     1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off .. m_off + m_on - 1): the arithmetic of
     ``control.engine_dp.engine_dp_backward_timed`` (a test holds them equal to the last bit)."""
@@ -158,71 +223,133 @@ def engine_backward_timed(grid: np.ndarray, step: float, demand: np.ndarray, eng
                 pb_raw = d - engine[j]
                 engine_ok[j] = pb_raw <= hi[i] + 1e-12 and (engine[j] >= p_min or pb_raw < lo[i])
                 soc_next[j] = _next_soc(grid[i], min(max(pb_raw, lo[i]), hi[i]), v[i], r_dis[i], r_chg[i], dt, q)
-            span = (_next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
-                    _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q))
+            span = (
+                _next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
+                _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q),
+            )
             for a in range(1, m_on + 1):
                 row = m_off + a - 1
-                on_to[a] = _best_running(engine_ok, soc_next, fuel_dt, grid, ctg[row, k + 1], slopes[row], inv_step,
-                                         span)  # fmt: skip
+                on_to[a] = _best_running(
+                    engine_ok, soc_next, fuel_dt, grid, ctg[row, k + 1], slopes[row], inv_step, span
+                )
             can_off = d <= hi[i] + 1e-12
             pb0 = min(max(d, lo[i]), hi[i])
             soc0 = _next_soc(grid[i], pb0, v[i], r_dis[i], r_chg[i], dt, q)
             for a in range(1, m_off + 1):
-                off_to[a] = _interp_sloped(soc0, grid, ctg[a - 1, k + 1], slopes[a - 1], inv_step) if can_off \
-                    else INFEASIBLE_G
-            for age in range(1, m_on + 1):  # running, for ``age`` steps
-                value = on_to[min(age + 1, m_on)]
-                if age >= m_on:
-                    value = min(value, off_to[1])
-                ctg[m_off + age - 1, k, i] = min(value, INFEASIBLE_G)
-            start = on_to[1] + start_fuel
-            for age in range(1, m_off + 1):  # stopped, for ``age`` steps
-                stay = off_to[min(age + 1, m_off)]
-                if age >= m_off:
-                    value = min(stay, start)
-                else:  # too young to start: only where the battery alone cannot supply the step (forced)
-                    value = stay if can_off else start
-                ctg[age - 1, k, i] = min(value, INFEASIBLE_G)
+                off_to[a] = (
+                    _interp_sloped(soc0, grid, ctg[a - 1, k + 1], slopes[a - 1], inv_step) if can_off else INFEASIBLE_G
+                )
+            _timer_values(ctg[:, k, i], on_to, off_to, m_off, m_on, on_to[1] + start_fuel, can_off)
+
+
+@njit(cache=True, inline="always")
+def _timer_values(
+    out: np.ndarray, on_to: np.ndarray, off_to: np.ndarray, m_off: int, m_on: int, start: float, can_off: bool
+) -> None:
+    """Each timer state's value at one (k, SOC) from the costs of running into ``on_to[a]`` and stopping into
+    ``off_to[a]`` (``start``: running from a stop, the start fuel in it)."""
+    for age in range(1, m_on + 1):  # running, for ``age`` steps
+        value = on_to[min(age + 1, m_on)]
+        if age >= m_on:
+            value = min(value, off_to[1])
+        out[m_off + age - 1] = min(value, INFEASIBLE_G)
+    for age in range(1, m_off + 1):  # stopped, for ``age`` steps
+        stay = off_to[min(age + 1, m_off)]
+        if age >= m_off:
+            value = min(stay, start)
+        else:  # too young to start: only where the battery alone cannot supply the step (forced)
+            value = stay if can_off else start
+        out[age - 1] = min(value, INFEASIBLE_G)
+
+
+@njit(cache=True, inline="always")
+def _best_power(
+    at: tuple,
+    d: float,
+    engine: np.ndarray,
+    fuel_on: np.ndarray,
+    p_min: float,
+    grid: np.ndarray,
+    to_go: np.ndarray,
+    step: float,
+    dt: float,
+    capacity: float,
+) -> tuple:
+    """(least cost, its engine power's index) of running the step at ``at = (soc, lo, hi, v, r_dis, r_chg)``
+    into the cost-to-go ``to_go``: :func:`engine_forward`'s choice, np.argmin's first least."""
+    soc, lo, hi, v, r_dis, r_chg = at
+    best, k = np.inf, -1
+    for j in range(engine.size):
+        pb_raw = d - engine[j]
+        pb = min(max(pb_raw, lo), hi)
+        cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid, to_go, step)
+        if not pb_raw <= hi + 1e-12 or (engine[j] < p_min and not pb_raw < lo):
+            cost = INFEASIBLE_G
+        if cost < best:
+            best, k = cost, j
+    return best, k
+
+
+@njit(cache=True, inline="always")
+def _timer_moves(state: int, m_off: int, m_on: int) -> tuple:
+    """(running before, the state a stop leads to, the state running leads to, may start, may stop) from a timer
+    state (off for 1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..)."""
+    was_on = state >= m_off
+    age = state - m_off + 1 if was_on else state + 1
+    off_target = 0 if was_on else min(age + 1, m_off) - 1
+    on_target = m_off + (min(age + 1, m_on) if was_on else 1) - 1
+    return was_on, off_target, on_target, (not was_on) and age >= m_off, was_on and age >= m_on
+
+
+@njit(cache=True, inline="always")
+def _power_box(soc: float, v: float, r_dis: float, r_chg: float, limits: tuple, q: float) -> tuple:
+    """The battery power box [kW] at ``soc``: the current limits, and the currents that keep the SOC in its
+    limits over the step (``q``: capacity per step [A])."""
+    current_min, current_max, soc_min, soc_max = limits
+    i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
+    i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
+    return power_at(v, r_dis, r_chg, i_lo), power_at(v, r_dis, r_chg, i_up)
 
 
 @njit(cache=True)
-def engine_forward(ctg: np.ndarray, m_off: int, m_on: int, grid: np.ndarray, step: float,
-                         engine: np.ndarray, fuel_on: np.ndarray, demand: np.ndarray, soc_start: float,
-                         before: int, dt: float, capacity: float, tables: tuple, limits: tuple,
-                         start_fuel: float, p_min: float) -> tuple:  # fmt: skip
+def engine_forward(
+    ctg: np.ndarray,
+    m_off: int,
+    m_on: int,
+    grid: np.ndarray,
+    step: float,
+    engine: np.ndarray,
+    fuel_on: np.ndarray,
+    demand: np.ndarray,
+    soc_start: float,
+    before: int,
+    dt: float,
+    capacity: float,
+    tables: tuple,
+    limits: tuple,
+    start_fuel: float,
+    p_min: float,
+) -> tuple:
     """Apply the policy from ``soc_start`` over the engine states (``control.engine_dp.EngineStates``: off for
     1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..; one each without minimum times): (fuel [g],
     final SOC, starts, engine-on steps, first infeasible step or -1, the state before it); the arithmetic of
     ``EngineDpPolicy.decide`` step by step (a test holds them equal to the last bit, with and without timers)."""
-    current_min, current_max, soc_min, soc_max = limits
     q = capacity / dt
     soc, fuel, state, starts, on_steps = soc_start, 0.0, before, 0, 0
     for t in range(demand.size):
-        was_on = state >= m_off
-        age = state - m_off + 1 if was_on else state + 1
-        off_target = 0 if was_on else min(age + 1, m_off) - 1
-        on_target = m_off + (min(age + 1, m_on) if was_on else 1) - 1
-        may_start, may_stop = (not was_on) and age >= m_off, was_on and age >= m_on
+        was_on, off_target, on_target, may_start, may_stop = _timer_moves(state, m_off, m_on)
         v, r_dis, r_chg = _battery_at(soc, tables)
-        i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
-        i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
-        lo, hi = power_at(v, r_dis, r_chg, i_lo), power_at(v, r_dis, r_chg, i_up)
+        lo, hi = _power_box(soc, v, r_dis, r_chg, limits, q)
         d = demand[t]
         pb_off = min(max(d, lo), hi)
-        off_cost = 0.0 + interp(soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, ctg[off_target, t + 1],
-                                step)  # fmt: skip
+        off_cost = 0.0 + interp(
+            soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, ctg[off_target, t + 1], step
+        )
         if not d <= hi + 1e-12:
             off_cost = INFEASIBLE_G
-        best, k = np.inf, -1
-        for j in range(engine.size):  # np.argmin: the first least
-            pb_raw = d - engine[j]
-            pb = min(max(pb_raw, lo), hi)
-            cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid,
-                                       ctg[on_target, t + 1], step)  # fmt: skip
-            if not pb_raw <= hi + 1e-12 or (engine[j] < p_min and not pb_raw < lo):
-                cost = INFEASIBLE_G
-            if cost < best:
-                best, k = cost, j
+        best, k = _best_power(
+            (soc, lo, hi, v, r_dis, r_chg), d, engine, fuel_on, p_min, grid, ctg[on_target, t + 1], step, dt, capacity
+        )
         start = 0.0 if was_on else start_fuel
         forced = (not was_on) and off_cost >= INFEASIBLE_G / 10
         off_ok = (not was_on) or may_stop

@@ -220,8 +220,9 @@ class MiqpEngineSolver:
         f_all[n_f + n - 1] += terms.terminal
         return H_all, f_all
 
-    def _rows(self, G: np.ndarray, lower: np.ndarray, upper: np.ndarray, pe: tuple[np.ndarray, np.ndarray],
-              terms: EngineTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    def _rows(
+        self, G: np.ndarray, lower: np.ndarray, upper: np.ndarray, pe: tuple[np.ndarray, np.ndarray], terms: EngineTerms
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The general rows over y and their bounds: the QP's, but each engine power bound row replaced by
         P_e,k - P_max e_k <= 0 and, where the row also bounded P_e,k from below (a dependent engine power) or
         P_min > 0, P_e,k - P_min e_k >= 0; then the starts' and minimum times' rows."""
@@ -248,8 +249,11 @@ class MiqpEngineSolver:
         base = m + n + len(rows)
         A[base:, :n_f] = G_pe[below]
         A[base + np.arange(below.size), n_f + below] = -terms.power_min_kw
-        return (A, np.concatenate([row_lo, np.full(n, -DAQP_INF), rows_lo, -c[below]]),
-                np.concatenate([row_hi, -c, rows_hi, np.full(below.size, DAQP_INF)]))  # fmt: skip
+        return (
+            A,
+            np.concatenate([row_lo, np.full(n, -DAQP_INF), rows_lo, -c[below]]),
+            np.concatenate([row_hi, -c, rows_hi, np.full(below.size, DAQP_INF)]),
+        )
 
     def _load(self, data: tuple, bound: float = DAQP_INF, same_matrices: bool = False) -> int:
         """``data`` into the workspace (set up again only when its shape changes), with ``bound`` on the cost;
@@ -374,9 +378,17 @@ class MiqpEnginePlanner:
         if rule.start_fuel_g > 0:
             saved_g = self.planned.terminal_value(obs.t + self.n, float(bar["soc_end"]))
             terminal = saved_g / rule.start_fuel_g * float(start[-1])
-        return EngineTerms(np.asarray(on_cost, dtype=float), start.copy(), terminal, obs.engine_on,
-                           obs.engine_steps, rule.min_on_steps(self.dt), rule.min_off_steps(self.dt),
-                           pt.genset.power_max_kw, rule.power_min_kw)  # fmt: skip
+        return EngineTerms(
+            np.asarray(on_cost, dtype=float),
+            start.copy(),
+            terminal,
+            obs.engine_on,
+            obs.engine_steps,
+            rule.min_on_steps(self.dt),
+            rule.min_off_steps(self.dt),
+            pt.genset.power_max_kw,
+            rule.power_min_kw,
+        )
 
     def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
         """The MIQP for the sequence, then the controller's own QP at that sequence for the moves (the branch and

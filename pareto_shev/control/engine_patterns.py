@@ -59,8 +59,10 @@ def engine_costs(ctrl: MompcController, values: dict, pe_bar: np.ndarray) -> tup
     """
     on_cost, start_cost = ctrl.objectives.engine_step_costs(values, ctrl.scenario, ctrl.pt, pe_bar)
     if on_cost is None:
-        raise ConfigError(f"controller.objectives = {ctrl.scenario.controller.objectives!r}: its horizon cost has no "
-                          "on/off terms, so no on/off sequence can be costed (the shipped sets have them)")  # fmt: skip
+        raise ConfigError(
+            f"controller.objectives = {ctrl.scenario.controller.objectives!r}: its horizon cost has no "
+            "on/off terms, so no on/off sequence can be costed (the shipped sets have them)"
+        )
     on = np.asarray(on_cost, dtype=float)
     return on, np.broadcast_to(np.asarray(start_cost, dtype=float), on.shape).copy()
 
@@ -78,17 +80,26 @@ class PatternCoster:
         Reset the solver before every sequence (no warm start from the one solved before).
     """
 
-    def __init__(self, ctrl: MompcController, obs: Observation, solver: object | None = None,
-                 cold: bool = True) -> None:  # fmt: skip
+    def __init__(
+        self, ctrl: MompcController, obs: Observation, solver: object | None = None, cold: bool = True
+    ) -> None:
         self.ctrl, self.obs = ctrl, obs
         self.values, bar = ctrl.last_problem()
         pt = ctrl.pt
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
         self.on_cost, self.start_cost = engine_costs(ctrl, self.values, pe_bar)
         rule, dt = pt.engine, ctrl.scenario.controller.dt_s
-        self.terms = EngineTerms(self.on_cost, self.start_cost, float(self.values["engine_terminal"]), obs.engine_on,
-                                 obs.engine_steps, rule.min_on_steps(dt), rule.min_off_steps(dt),
-                                 pt.genset.power_max_kw, rule.power_min_kw)  # fmt: skip
+        self.terms = EngineTerms(
+            self.on_cost,
+            self.start_cost,
+            float(self.values["engine_terminal"]),
+            obs.engine_on,
+            obs.engine_steps,
+            rule.min_on_steps(dt),
+            rule.min_off_steps(dt),
+            pt.genset.power_max_kw,
+            rule.power_min_kw,
+        )
         self.solver = solver if solver is not None else make_solver(ctrl.case, lambda: ctrl.hp, "dense")
         self.cold = cold
         self.hp = ctrl.hp

@@ -229,9 +229,17 @@ class CellSearch:
     coefficient_count : the size of the reads' coefficients in the parameters.
     """
 
-    def __init__(self, solver: Any, constraints: Any, reads: list[TableRead], read_rows: list[list[int]],
-                 branch_rows: list[dict[str, int]], movable: list[bool], clipped: bool,
-                 coefficient_count: int) -> None:  # fmt: skip
+    def __init__(
+        self,
+        solver: Any,
+        constraints: Any,
+        reads: list[TableRead],
+        read_rows: list[list[int]],
+        branch_rows: list[dict[str, int]],
+        movable: list[bool],
+        clipped: bool,
+        coefficient_count: int,
+    ) -> None:
         self.movable = movable
         self.solver, self.constraints = solver, constraints
         self.reads, self.read_rows, self.branch_rows = reads, read_rows, branch_rows
@@ -256,8 +264,11 @@ class CellSearch:
         for b, rows in zip(pattern.branches, self.branch_rows):
             lo[rows["sign"]], hi[rows["sign"]] = (0.0, np.inf) if b == "t" else (-np.inf, 0.0)
             if self.clipped:  # the rows are need_t and need_r - P_b,min, free unless the branch says
-                lo[rows["need_r"]], hi[rows["need_r"]] = {"t": (-np.inf, np.inf), "r": (0.0, np.inf),
-                                                          "s": (-np.inf, 0.0)}[b]  # fmt: skip
+                lo[rows["need_r"]], hi[rows["need_r"]] = {
+                    "t": (-np.inf, np.inf),
+                    "r": (0.0, np.inf),
+                    "s": (-np.inf, 0.0),
+                }[b]
             else:  # the rows are P_e + P_b - need >= 0: the branch's own need only
                 lo[rows["need_t" if b != "t" else "need_r"]] = -np.inf
         for rows, read, cell in zip(self.read_rows, self.reads, pattern.cells):
@@ -270,7 +281,8 @@ class CellSearch:
         found by repeating until it holds, at most once per step)."""
         branches: tuple[str, ...] = ("t",) * self.n
         cells: tuple[tuple[int, ...] | None, ...] = tuple(
-            None if r.branch else tuple(min(1, len(a)) for a in r.axes) for r in self.reads)
+            None if r.branch else tuple(min(1, len(a)) for a in r.axes) for r in self.reads
+        )
         pattern = CellPattern(branches, cells)
         for _ in range(self.n + 2):
             g = np.nan_to_num(np.asarray(self.constraints(x, np.concatenate([par, self.parameters(pattern)]))).ravel())
@@ -310,8 +322,16 @@ class CellSearch:
                 out.append(p.with_branch(k, "s" if b == "r" else "r", self.reads, values))
         return out
 
-    def solve_pattern(self, pattern: CellPattern, x0: np.ndarray, par: np.ndarray, lbx: np.ndarray,
-                      ubx: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> PatternSolve:  # fmt: skip
+    def solve_pattern(
+        self,
+        pattern: CellPattern,
+        x0: np.ndarray,
+        par: np.ndarray,
+        lbx: np.ndarray,
+        ubx: np.ndarray,
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+    ) -> PatternSolve:
         p = np.concatenate([par, self.parameters(pattern)])
         lo, hi = self.bounds(pattern, lbg, ubg)
         sol = self.solver(x0=np.clip(x0, lbx, ubx), p=p, lbx=lbx, ubx=ubx, lbg=lo, ubg=hi)
@@ -320,8 +340,16 @@ class CellSearch:
         g = np.asarray(self.constraints(x, p)).ravel()
         return PatternSolve(pattern, float(sol["f"]), x, g, bool(stats["success"]), str(stats.get("return_status")))
 
-    def search(self, x0: np.ndarray, par: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
-               ubg: np.ndarray, solved: dict[CellPattern, PatternSolve] | None = None) -> CellSearchResult:  # fmt: skip
+    def search(
+        self,
+        x0: np.ndarray,
+        par: np.ndarray,
+        lbx: np.ndarray,
+        ubx: np.ndarray,
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+        solved: dict[CellPattern, PatternSolve] | None = None,
+    ) -> CellSearchResult:
         """From the pattern of ``x0``, moves across pressed edges while the cost falls. ``solved``: the patterns
         solved before on the same problem (a search from another start), solved again only from ``x0``'s own."""
         memo = {} if solved is None else solved

@@ -26,6 +26,7 @@ from pareto_shev.control.interface import Observation
 from pareto_shev.control.layout import VectorLayout
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.road_load import road_force_n
 from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.model.tables import INTERPOLANTS
@@ -56,6 +57,27 @@ class NlpSolution:
     """Patterns of map cells solved (the search across cells; 0: the problem on the interpolants)."""
 
 
+IPOPT_OPTIONS = {
+    "ipopt.print_level": 0,
+    "print_time": 0,
+    "ipopt.tol": 1e-10,
+    "ipopt.max_iter": 500,
+    "ipopt.sb": "yes",
+    "ipopt.acceptable_tol": 1e-8,
+    "ipopt.acceptable_iter": 10,
+}
+"""IPOPT's settings for the exact problem (the acceptable level: a map's kinks stall the last digits)."""
+
+
+def _decision_box(pt: Powertrain, n: int, decides_engine: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) bounds of the decisions: accelerations, battery powers [kW], engine powers where decided."""
+    pb_lo, pb_hi = pt.battery.qp_power_box_kw()
+    engine_box = ([np.zeros(n)], [np.full(n, pt.genset.power_max_kw)]) if decides_engine else ([], [])
+    lower = np.concatenate([np.full(n, -20.0), np.full(n, pb_lo), *engine_box[0]])
+    upper = np.concatenate([np.full(n, 20.0), np.full(n, pb_hi), *engine_box[1]])
+    return lower, upper
+
+
 class ExactHorizonProblem:
     """The exact horizon problem of ``scenario``, built once with casadi parameters.
 
@@ -83,8 +105,17 @@ class ExactHorizonProblem:
         self.x_layout = VectorLayout((("u", n), ("pb", n), ("pe", n if decides else 0)))
         x = ca.SX.sym("x", self.x_layout.size)
         n_extra = len(objectives.exact_extras)
-        self.par_layout = VectorLayout((("speed", 1), ("position_error", 1), ("soc", 1), ("ref_speed", n + 1),
-                                        ("road_constant", n), ("weights", 3), ("extra", n_extra)))  # fmt: skip
+        self.par_layout = VectorLayout(
+            (
+                ("speed", 1),
+                ("position_error", 1),
+                ("soc", 1),
+                ("ref_speed", n + 1),
+                ("road_constant", n),
+                ("weights", 3),
+                ("extra", n_extra),
+            )
+        )
         par = ca.SX.sym("p", self.par_layout.size)
         self.tables = CellTables(ca) if cells else None
         self.selectors = ca.SX.sym("branch", n, 3) if cells and not decides else None
@@ -106,19 +137,21 @@ class ExactHorizonProblem:
         self._least_pe = ca.Function("least_pe", [x, par], [ca.vertcat(*least_pe)]) if decides else None
         self._g_fn = ca.Function("g", [x, par], [ca.vertcat(*g)])
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
-        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.tol": 1e-10, "ipopt.max_iter": 500, "ipopt.sb": "yes",
-                "ipopt.acceptable_tol": 1e-8, "ipopt.acceptable_iter": 10}  # a map's kinks stall the last digits
         nlp = {"x": x, "p": par, "f": cost, "g": ca.vertcat(*g)}
-        self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, opts)
+        self._solver = ca.nlpsol("exact_p2", "ipopt", nlp, dict(IPOPT_OPTIONS))
         self.search = None
         if self.tables is not None:
-            self.search = CellSearch(self._solver, self._g_fn, self.tables.reads, self.read_rows, self.branch_rows,
-                                     movable,
-                                     clipped=self.selectors is not None, coefficient_count=self.tables.size)
-        pb_lo, pb_hi = pt.battery.qp_power_box_kw()
-        engine_box = ([np.zeros(n)], [np.full(n, pt.genset.power_max_kw)]) if decides else ([], [])
-        self.lbx = np.concatenate([np.full(n, -20.0), np.full(n, pb_lo), *engine_box[0]])
-        self.ubx = np.concatenate([np.full(n, 20.0), np.full(n, pb_hi), *engine_box[1]])
+            self.search = CellSearch(
+                self._solver,
+                self._g_fn,
+                self.tables.reads,
+                self.read_rows,
+                self.branch_rows,
+                movable,
+                clipped=self.selectors is not None,
+                coefficient_count=self.tables.size,
+            )
+        self.lbx, self.ubx = _decision_box(pt, n, decides)
 
     def _horizon(self, ca: Any, x: dict[str, Any], par: dict[str, Any]) -> tuple[Any, list, list, list, list]:
         """The horizon's cost, constraints (with their bounds) and, where the engine power is a decision, the least
@@ -157,8 +190,9 @@ class ExactHorizonProblem:
         cost += objectives.exact_terminal(ca, scenario, w, soc)
         return cost, g, lbg, ubg, least_pe
 
-    def _drivetrain(self, ca: Any, k: int, pw: Any, w_motor: Any, x: dict[str, Any], rows: tuple[list, list, list],
-                    least_pe: list) -> Any:  # fmt: skip
+    def _drivetrain(
+        self, ca: Any, k: int, pw: Any, w_motor: Any, x: dict[str, Any], rows: tuple[list, list, list], least_pe: list
+    ) -> Any:
         """Step k's engine power and the drivetrain rows it adds to (g, lbg, ubg): the motor's need on each
         branch, met by P_e + P_b (the engine power a decision) or giving P_e; in cell mode one branch a pattern."""
         pt, pb = self.pt, x["pb"]
@@ -206,11 +240,17 @@ class ExactHorizonProblem:
         eps = c.regularisation
         c0 = self.pt.road_load.constant_n(obs.grade[: self.n])
         extra = self.objectives.exact_extra(self.scenario, weights, obs.soc)
-        return self.par_layout.pack({
-            "speed": obs.speed_mps, "position_error": obs.position_error_m, "soc": obs.soc,
-            "ref_speed": obs.ref_speed_mps, "road_constant": c0, "weights": [a + eps for a in weights.as_tuple()],
-            "extra": extra,
-        })  # fmt: skip
+        return self.par_layout.pack(
+            {
+                "speed": obs.speed_mps,
+                "position_error": obs.position_error_m,
+                "soc": obs.soc,
+                "ref_speed": obs.ref_speed_mps,
+                "road_constant": c0,
+                "weights": [a + eps for a in weights.as_tuple()],
+                "extra": extra,
+            }
+        )
 
     def decisions(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray) -> np.ndarray:
         """The NLP's decision vector of a plan (the energy set's engine power: the least that meets the need)."""
@@ -224,8 +264,9 @@ class ExactHorizonProblem:
         """Exact cost of a plan (k = 1..N terms, as the convex problem)."""
         return float(self._cost_fn(self.decisions(par, accel, battery_kw), par))
 
-    def max_violation(self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray,
-                      engine_on: np.ndarray | None = None) -> float:  # fmt: skip
+    def max_violation(
+        self, par: np.ndarray, accel: np.ndarray, battery_kw: np.ndarray, engine_on: np.ndarray | None = None
+    ) -> float:
         """Largest constraint violation of a plan (at an engine pattern: see :meth:`solve`)."""
         return self._violation(par, self.decisions(par, accel, battery_kw), self._ubg(engine_on))
 
@@ -240,8 +281,9 @@ class ExactHorizonProblem:
             ubg[self._pe_rows] = self.pt.genset.power_max_kw * np.asarray(engine_on, dtype=float)
         return ubg
 
-    def _boxes(self, fix_first: tuple[float, float] | None,
-               engine_on: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    def _boxes(
+        self, fix_first: tuple[float, float] | None, engine_on: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(lbx, ubx, ubg) of a solve: the first move pinned where given, the engine off where the pattern says."""
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         ubg = self._ubg(engine_on)
@@ -252,8 +294,13 @@ class ExactHorizonProblem:
             lbx[self.x_layout.slice("pb").start] = ubx[self.x_layout.slice("pb").start] = fix_first[1]
         return lbx, ubx, ubg
 
-    def solve_cells(self, par: np.ndarray, starts: list[np.ndarray], fix_first: tuple[float, float] | None = None,
-                    engine_on: np.ndarray | None = None) -> tuple[NlpSolution, int]:  # fmt: skip
+    def solve_cells(
+        self,
+        par: np.ndarray,
+        starts: list[np.ndarray],
+        fix_first: tuple[float, float] | None = None,
+        engine_on: np.ndarray | None = None,
+    ) -> tuple[NlpSolution, int]:
         """A cell-mode problem's best answer over ``starts`` (whole decision vectors) by the search across cells
         (``control.exact_cells``), and the number of patterns solved. Its ``success``: the search ended at a point
         no move improves, on a converged solve."""
@@ -285,8 +332,11 @@ class ExactHorizonProblem:
         return float(max(np.max(lo - end.g), np.max(end.g - hi), np.max(lbx - end.x), np.max(end.x - ubx), 0.0))
 
     def solve(
-        self, par: np.ndarray, starts: list[tuple[np.ndarray, np.ndarray]],
-        fix_first: tuple[float, float] | None = None, engine_on: np.ndarray | None = None,
+        self,
+        par: np.ndarray,
+        starts: list[tuple[np.ndarray, np.ndarray]],
+        fix_first: tuple[float, float] | None = None,
+        engine_on: np.ndarray | None = None,
     ) -> NlpSolution:
         """Best local optimum over ``starts``; ``fix_first`` pins (u(0), P_b(0)); ``engine_on`` (one 0/1 per step)
         holds the engine off where 0 (its power 0; the fuel of the pattern's off steps and starts is then a
@@ -307,8 +357,9 @@ class ExactHorizonProblem:
             if best is None or float(sol["f"]) < best[0]:
                 best = (float(sol["f"]), xs, ok, str(stats.get("return_status", "")))
         if best is None:
-            return NlpSolution(float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total,
-                               "no feasible start")  # fmt: skip
+            return NlpSolution(
+                float("nan"), np.full(self.n, np.nan), np.full(self.n, np.nan), False, total, "no feasible start"
+            )
         named = self.x_layout.split(best[1])
         return NlpSolution(best[0], named["u"], named["pb"], best[2], total, best[3])
 
@@ -329,18 +380,25 @@ class ExactHorizonNlp:
     costed again on the maps themselves (the interpolants: the plant's numbers); else IPOPT on the interpolants.
     """
 
-    def __init__(self, subject: Scenario | Case, obs: Observation, weights: Weights,
-                 engine_on: np.ndarray | None = None, cells: bool = True) -> None:  # fmt: skip
+    def __init__(
+        self,
+        subject: Scenario | Case,
+        obs: Observation,
+        weights: Weights,
+        engine_on: np.ndarray | None = None,
+        cells: bool = True,
+    ) -> None:
         case = resolve_case(subject)
         self.engine_on = engine_on
-        parts = content_parts(case, exclude=("weights", "cycle", "soc_initial", "position_initial_m",
-                                             "speed_initial_mps", "duration_s"))  # fmt: skip
-        self.problem = EXACT_PROBLEMS.get_or_build(EXACT_PROBLEMS.key(parts, False),
-                                                   lambda: ExactHorizonProblem(case))  # fmt: skip
+        parts = content_parts(
+            case, exclude=("weights", "cycle", "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
+        )
+        self.problem = EXACT_PROBLEMS.get_or_build(EXACT_PROBLEMS.key(parts, False), lambda: ExactHorizonProblem(case))
         self.cell_problem = None
         if cells:
-            self.cell_problem = EXACT_PROBLEMS.get_or_build(EXACT_PROBLEMS.key(parts, True),
-                                                            lambda: ExactHorizonProblem(case, cells=True))  # fmt: skip
+            self.cell_problem = EXACT_PROBLEMS.get_or_build(
+                EXACT_PROBLEMS.key(parts, True), lambda: ExactHorizonProblem(case, cells=True)
+            )
         self.n = self.problem.n
         self.par = self.problem.parameters(obs, weights)
 
@@ -363,6 +421,10 @@ class ExactHorizonNlp:
         on_map = self.cost(sol.accel, sol.battery_kw)
         violation = self.max_violation(sol.accel, sol.battery_kw)
         if abs(on_map - sol.cost) > CELL_AGREEMENT * max(1.0, abs(on_map)) or violation > 1e-6:
-            return replace(sol, success=False, status=f"{sol.status}; the cells' cost {sol.cost!r} is not the "
-                           f"map's {on_map!r} (violation {violation:.1e})")  # fmt: skip
+            return replace(
+                sol,
+                success=False,
+                status=f"{sol.status}; the cells' cost {sol.cost!r} is not the "
+                f"map's {on_map!r} (violation {violation:.1e})",
+            )
         return replace(sol, cost=on_map)

@@ -40,11 +40,27 @@ from pareto_shev.model.scenario_powertrain import Case, resolve_case
 if TYPE_CHECKING:
     import cvxpy as cp
 
+    from pareto_shev.model.powertrain import Powertrain
+
 COMMON_PARAMS = (
-    "ev0", "es0", "soc0", "dvd", "vd_next",
-    "a0", "au", "av", "f0", "fu", "fv", "i0", "i1", "is",
-    "w1", "w2", "w3",
-)  # fmt: skip
+    "ev0",
+    "es0",
+    "soc0",
+    "dvd",
+    "vd_next",
+    "a0",
+    "au",
+    "av",
+    "f0",
+    "fu",
+    "fv",
+    "i0",
+    "i1",
+    "is",
+    "w1",
+    "w2",
+    "w3",
+)
 COMMON_SCALARS = ("ev0", "es0", "soc0", "w1", "w2", "w3")
 COMMON_WEIGHTS = ("w1", "w2", "w3")
 
@@ -67,8 +83,12 @@ def param_names(subject: Scenario | Case) -> tuple[str, ...]:
     """Every Parameter's name, in the compiled order."""
     case = resolve_case(subject)
     scenario, pt = case.scenario, case.powertrain
-    return (COMMON_PARAMS + objective_set(scenario.controller.objectives).params + pt.genset.convex_fuel().params
-            + pt.engine.horizon_params)  # fmt: skip
+    return (
+        COMMON_PARAMS
+        + objective_set(scenario.controller.objectives).params
+        + pt.genset.convex_fuel().params
+        + pt.engine.horizon_params
+    )
 
 
 def param_shapes(subject: Scenario | Case) -> dict[str, tuple[int, ...]]:
@@ -125,6 +145,38 @@ class HorizonProblem:
         return [self.params[k] for k in self.names]
 
 
+def _dynamics_and_limits(p: dict, blocks: dict, pt: Powertrain, dt: float, shift: np.ndarray, ev_at_k) -> list:
+    """The prediction (speed and distance errors, SOC) and the box limits of the horizon, in their row order."""
+    import cvxpy as cp
+
+    u, pb, ev, es, soc = (blocks[name] for name in ("u", "pb", "ev", "es", "soc"))
+    pe = blocks["pe"]
+    n = shift.shape[0]
+    e0 = np.zeros(n)
+    e0[0] = 1.0
+    soc_coeff = dt / pt.battery.capacity_c
+    pb_min, pb_max = pt.battery.qp_power_box_kw()
+    force = p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k)
+    return [
+        ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
+        es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
+        soc
+        == shift @ soc
+        + p["soc0"] * e0
+        - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb) + cp.multiply(p["is"], shift @ soc)),
+        ev >= -p["vd_next"],
+        ev <= pt.speed_limit_mps - p["vd_next"],
+        force <= pt.qp_force_max_n / 1000.0,
+        force >= pt.force_min_n / 1000.0,
+        pb >= pb_min,
+        pb <= pb_max,
+        pe >= 0.0,
+        pe <= pt.engine.engine_max(p, pt.genset.power_max_kw),
+        soc >= pt.battery.soc_min,
+        soc <= pt.battery.soc_max,
+    ]
+
+
 def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     """Build the parametrised convex horizon problem for a case (or a scenario: resolved here; DPP-compliant)."""
     import cvxpy as cp  # here, not at import: the dense backend's cached structure needs no cvxpy
@@ -145,32 +197,21 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     blocks = {name: z[layout.slice(name)] for name in HORIZON_BLOCKS}
     u, pb, pe, ev, es, soc = (blocks[name] for name in HORIZON_BLOCKS)
     shift = np.eye(n, k=-1)  # (shift @ x)[k] = x[k-1], 0 at k = 0
-    e0 = np.zeros(n)
-    e0[0] = 1.0
     ev_at_k = shift @ ev  # speed error at the start of step k (k = 0 enters through a0)
-    soc_coeff = dt / pt.battery.capacity_c
-    pb_min, pb_max = pt.battery.qp_power_box_kw()
-    force = p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k)
-
-    constraints = [
-        ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
-        es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
-        soc == shift @ soc + p["soc0"] * e0 - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb)
-                                                          + cp.multiply(p["is"], shift @ soc)),
-        ev >= -p["vd_next"],
-        ev <= pt.speed_limit_mps - p["vd_next"],
-        force <= pt.qp_force_max_n / 1000.0,
-        force >= pt.force_min_n / 1000.0,
-        pb >= pb_min,
-        pb <= pb_max,
-        pe >= 0.0,
-        pe <= pt.engine.engine_max(p, pt.genset.power_max_kw),
-        soc >= pt.battery.soc_min,
-        soc <= pt.battery.soc_max,
-    ]
-    parts = ProblemParts(z, layout, n, blocks, p, scenario, pt,
-                         p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k))  # fmt: skip
+    constraints = _dynamics_and_limits(p, blocks, pt, dt, shift, ev_at_k)
+    parts = ProblemParts(
+        z, layout, n, blocks, p, scenario, pt, p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k)
+    )
     objective, extra = objectives.build(parts, ev_at_k)
     constraints[3:3] = extra  # the balance after the dynamics, as it always stood (row order shapes the data)
-    return HorizonProblem(cp.Problem(cp.Minimize(objective), constraints), z, p, n, structure_key(case), names,
-                          layout, objectives.free_blocks, weights)  # fmt: skip
+    return HorizonProblem(
+        cp.Problem(cp.Minimize(objective), constraints),
+        z,
+        p,
+        n,
+        structure_key(case),
+        names,
+        layout,
+        objectives.free_blocks,
+        weights,
+    )

@@ -79,10 +79,26 @@ class Controller(Protocol):
         """The move to apply at the observed state."""
 
 
-def observation_at(cycle: Cycle, t: int, horizon: int, speed: float, position: float, soc: float,
-                   engine_on: bool = True, engine_steps: int = 10**9) -> Observation:  # fmt: skip
+def observation_at(
+    cycle: Cycle,
+    t: int,
+    horizon: int,
+    speed: float,
+    position: float,
+    soc: float,
+    engine_on: bool = True,
+    engine_steps: int = 10**9,
+) -> Observation:
     """The controller's view at step t of ``cycle`` given the measured state."""
     vd, grade = cycle.reference_window(t, horizon)
     s_d = cycle.ref_position_m[min(t, cycle.steps)]
-    return Observation(speed_mps=speed, position_error_m=position - s_d, soc=soc, ref_speed_mps=vd, grade=grade,
-                       t=t, engine_on=engine_on, engine_steps=engine_steps)  # fmt: skip
+    return Observation(
+        speed_mps=speed,
+        position_error_m=position - s_d,
+        soc=soc,
+        ref_speed_mps=vd,
+        grade=grade,
+        t=t,
+        engine_on=engine_on,
+        engine_steps=engine_steps,
+    )

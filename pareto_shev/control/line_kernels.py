@@ -16,8 +16,17 @@ from numba import njit
 
 
 @njit(cache=True)
-def bound_line(s: np.ndarray, icpt: np.ndarray, g: np.ndarray, wheel0: np.ndarray, dp_du: np.ndarray,
-               dp_dv: np.ndarray, w0: np.ndarray, wu: float, wv: float) -> tuple:  # fmt: skip
+def bound_line(
+    s: np.ndarray,
+    icpt: np.ndarray,
+    g: np.ndarray,
+    wheel0: np.ndarray,
+    dp_du: np.ndarray,
+    dp_dv: np.ndarray,
+    w0: np.ndarray,
+    wu: float,
+    wv: float,
+) -> tuple:
     """(constant, u, ev) coefficients of one line [kW]."""
     n = s.size
     c0, cu, cv = np.empty(n), np.empty(n), np.empty(n)
@@ -28,8 +37,16 @@ def bound_line(s: np.ndarray, icpt: np.ndarray, g: np.ndarray, wheel0: np.ndarra
     return c0, cu, cv
 
 
-def bound_line_numpy(s: np.ndarray, icpt: np.ndarray, g: np.ndarray, wheel0: np.ndarray, dp_du: np.ndarray,
-                     dp_dv: np.ndarray, w0: np.ndarray, wu: float, wv: float) -> tuple:  # fmt: skip
+def bound_line_numpy(
+    s: np.ndarray,
+    icpt: np.ndarray,
+    g: np.ndarray,
+    wheel0: np.ndarray,
+    dp_du: np.ndarray,
+    dp_dv: np.ndarray,
+    w0: np.ndarray,
+    wu: float,
+    wv: float,
+) -> tuple:
     """:func:`bound_line` in numpy (its reference)."""
     return s / 1000.0 * wheel0 + icpt + g * w0, s / 1000.0 * dp_du + g * wu, s / 1000.0 * dp_dv + g * wv
-

@@ -51,8 +51,9 @@ class MompcController:
 
     Parameters
     ----------
-    scenario
-        Powertrain and controller settings; ``scenario.weights`` are the initial weights.
+    subject
+        The scenario, or the case resolved from it (powertrain, objective set, engine rule); its
+        ``weights`` are the initial weights.
     backend
         "dense", "fast" or "cvxpy"; default ``scenario.controller.backend``.
     """
@@ -92,8 +93,10 @@ class MompcController:
     def last_problem(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """Copies of the horizon problem's parameter values at the last solve and of the plan it was linearised at
         (u, v, P_b, P_e, SOC): the controller's own problem, for a check to solve again (``studies``)."""
-        return ({k: np.array(v, copy=True) for k, v in self._values.items()},
-                {k: np.array(v, copy=True) for k, v in self.linearised_at.items()})  # fmt: skip
+        return (
+            {k: np.array(v, copy=True) for k, v in self._values.items()},
+            {k: np.array(v, copy=True) for k, v in self.linearised_at.items()},
+        )
 
     # --- parameters -------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -116,8 +119,14 @@ class MompcController:
         if plan is None:
             u_bar = np.diff(obs.ref_speed_mps) / self.dt
             v_bar = np.concatenate(([obs.speed_mps], np.maximum(0.0, obs.speed_mps + np.cumsum(u_bar[:-1]) * self.dt)))
-            return {"u": u_bar, "v": v_bar, "pb": np.zeros(n), "pe": np.zeros(n), "soc": np.full(n, obs.soc),
-                    "soc_end": np.array(obs.soc)}  # fmt: skip
+            return {
+                "u": u_bar,
+                "v": v_bar,
+                "pb": np.zeros(n),
+                "pe": np.zeros(n),
+                "soc": np.full(n, obs.soc),
+                "soc_end": np.array(obs.soc),
+            }
         return {
             "u": np.concatenate((plan["u"][1:], plan["u"][-1:])),
             "v": np.concatenate(([obs.speed_mps], plan["v"][2:], plan["v"][-1:]))[:n],
@@ -142,8 +151,7 @@ class MompcController:
         lines = pt.plan_lines(power, speed)
         gear = self._gear  # w = gear (v + kappa u): its change from the plan in (u, ev)
         dspeed = (gear * (v_ref - v_bar - self.kappa * u_bar), gear * self.kappa, gear)
-        self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), dspeed, power, self.pb_min,
-                                    FRICTION_MARGIN_KW)  # fmt: skip
+        self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), dspeed, power, self.pb_min, FRICTION_MARGIN_KW)
         vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
         vals["fu"] = df_du / 1000.0
         vals["fv"] = df_dv / 1000.0
@@ -237,8 +245,13 @@ class MompcController:
         """Apply the previous plan shifted by one step (the paper's feasible u~)."""
         n, plan = self.n, self._plan
         if plan is None:  # no plan yet: hold the speed, the battery idle
-            plan = {"u": np.zeros(n), "pb": np.zeros(n), "pe": np.zeros(n), "v": np.full(n + 1, obs.speed_mps),
-                    "soc": np.full(n + 1, obs.soc)}  # fmt: skip
+            plan = {
+                "u": np.zeros(n),
+                "pb": np.zeros(n),
+                "pe": np.zeros(n),
+                "v": np.full(n + 1, obs.speed_mps),
+                "soc": np.full(n + 1, obs.soc),
+            }
         else:
             plan = {
                 "u": np.concatenate((plan["u"][1:], [0.0])),

@@ -50,14 +50,26 @@ class ExactNmpcController:
             u, pb = start
             self._plan = (u, pb)
             return Decision(
-                accel_mps2=float(u[0]), battery_power_kw=float(pb[0]), engine_power_kw=float("nan"),
-                status="ipopt_failed", solve_time_s=sol.solve_time_s, iterations=1, fallback=True,
-                plan_accel=u, plan_battery_kw=pb,
-            )  # fmt: skip
+                accel_mps2=float(u[0]),
+                battery_power_kw=float(pb[0]),
+                engine_power_kw=float("nan"),
+                status="ipopt_failed",
+                solve_time_s=sol.solve_time_s,
+                iterations=1,
+                fallback=True,
+                plan_accel=u,
+                plan_battery_kw=pb,
+            )
         self._plan = (sol.accel, sol.battery_kw)
         status = "optimal" if sol.success else "ipopt_feasible"
         return Decision(
-            accel_mps2=float(sol.accel[0]), battery_power_kw=float(sol.battery_kw[0]), engine_power_kw=float("nan"),
-            status=status, solve_time_s=sol.solve_time_s, iterations=1, fallback=False,
-            plan_accel=sol.accel, plan_battery_kw=sol.battery_kw,
-        )  # fmt: skip
+            accel_mps2=float(sol.accel[0]),
+            battery_power_kw=float(sol.battery_kw[0]),
+            engine_power_kw=float("nan"),
+            status=status,
+            solve_time_s=sol.solve_time_s,
+            iterations=1,
+            fallback=False,
+            plan_accel=sol.accel,
+            plan_battery_kw=sol.battery_kw,
+        )

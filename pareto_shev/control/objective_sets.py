@@ -70,8 +70,13 @@ class PaperObjectives:
         c, idx, p = parts.scenario.controller, parts.index, parts.p
         b = parts.blocks
         balance = [b["pe"] + b["pb"] == parts.wheel_line]
-        j_m = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0),
-                               (idx("u"), c.s_accel, 1.0, 0.0)])  # fmt: skip
+        j_m = parts.quadratic(
+            [
+                (idx("es"), c.q_position_per_m2, 1.0, 0.0),
+                (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0),
+                (idx("u"), c.s_accel, 1.0, 0.0),
+            ]
+        )
         # R (dt fuel(P_e))^2 [g^2], as the genset's convex model gives it
         fuel_term = parts.pt.genset.convex_fuel().mass_squared_term(parts, p["w2"], c.r_fuel_per_g2, c.dt_s)
         j_b = parts.quadratic([(idx("soc"), c.p_soc, 1.0, -c.soc_ref)])
@@ -97,8 +102,9 @@ class PaperObjectives:
         values["w2"] = weights.alpha2 + eps
         values["w3"] = weights.alpha3 + eps
 
-    def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
-                    margin_kw: float) -> None:  # fmt: skip
+    def line_values(
+        self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float, margin_kw: float
+    ) -> None:
         """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
         where generating would exceed the battery's charge limit (the electric side then absorbs exactly that). An
         equality has one line: the plan's tangents (``lines.tangents``), not the kink line; with its change in the
@@ -117,8 +123,16 @@ class PaperObjectives:
         values["au"] = sigma * dp_du + gamma * wu
         values["av"] = sigma * dp_dv + gamma * wv
 
-    def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
-                  curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
+    def set_terms(
+        self,
+        values: dict,
+        scenario: Scenario,
+        pt: Any,
+        soc: float,
+        pb_bar: np.ndarray,
+        curvature: np.ndarray,
+        pe_bar: np.ndarray,
+    ) -> None:
         """The genset's fuel terms R (dt f(P_e))^2 at the plan (nothing to set for an exact model)."""
         c = scenario.controller
         pt.genset.convex_fuel().set_mass_squared(values, values["w2"], c.r_fuel_per_g2, c.dt_s, pe_bar)
@@ -127,8 +141,11 @@ class PaperObjectives:
         """The stage cost of step k on the exact problem (``control.exact_problem``)."""
         c = scenario.controller
         fuel = c.dt_s * step["fuel_gps"]
-        return (w[0] * (step["track"] + c.s_accel * step["u"] ** 2) + w[1] * c.r_fuel_per_g2 * fuel**2
-                + w[2] * c.p_soc * (step["soc"] - c.soc_ref) ** 2)  # fmt: skip
+        return (
+            w[0] * (step["track"] + c.s_accel * step["u"] ** 2)
+            + w[1] * c.r_fuel_per_g2 * fuel**2
+            + w[2] * c.p_soc * (step["soc"] - c.soc_ref) ** 2
+        )
 
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
         return 0
@@ -178,8 +195,13 @@ class EnergyObjectives:
         slack = parts.z[parts.layout.position("floor_slack")]
         regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
         kink_line = p["k0"] + cp.multiply(p["ku"], b["u"]) + cp.multiply(p["kv"], ev_at_k)
-        extra = [slack >= 0.0, slack >= c.soc_ref - b["soc"][n - 1], b["pe"] + b["pb"] >= parts.wheel_line,
-                 b["pe"] + b["pb"] >= regen_line, b["pe"] + b["pb"] >= kink_line]  # fmt: skip
+        extra = [
+            slack >= 0.0,
+            slack >= c.soc_ref - b["soc"][n - 1],
+            b["pe"] + b["pb"] >= parts.wheel_line,
+            b["pe"] + b["pb"] >= regen_line,
+            b["pe"] + b["pb"] >= kink_line,
+        ]
         track = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0)])
         effort = parts.quadratic([(idx("u"), c.s_accel, 1.0, 0.0)])
         # fuel mass dt fuel(P_e) as the genset's convex model gives it (the idle fuel is a constant), with the least
@@ -211,8 +233,9 @@ class EnergyObjectives:
         values["w3"] = weights.alpha3 + eps
         values["we"] = max(weights.alpha1, self.settings(scenario).effort_weight_min) + eps
 
-    def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
-                    margin_kw: float) -> None:  # fmt: skip
+    def line_values(
+        self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float, margin_kw: float
+    ) -> None:
         """P_e + P_b >= every line of the drivetrain map: its exact convex epigraph in P_w (constant
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
         nearest the plan (``Powertrain.plan_lines``), each with its change in the motor speed
@@ -224,14 +247,24 @@ class EnergyObjectives:
         speed_t, speed_r, speed_k = (_per_step(x, n) for x in lines.speed_slopes(kinked=True))
         wheel0, dp_du, dp_dv = (_per_step(x, n) for x in wheel)
         w0, wu, wv = _per_step(speed[0], n), float(speed[1]), float(speed[2])
-        for names, s, icpt, g in ((("a0", "au", "av"), slope_t, icpt_t, speed_t),
-                                  (("b0", "bu", "bv"), slope_r, icpt_r, speed_r),
-                                  (("k0", "ku", "kv"), slope_k, icpt_k, speed_k)):  # fmt: skip
+        for names, s, icpt, g in (
+            (("a0", "au", "av"), slope_t, icpt_t, speed_t),
+            (("b0", "bu", "bv"), slope_r, icpt_r, speed_r),
+            (("k0", "ku", "kv"), slope_k, icpt_k, speed_k),
+        ):
             coefficients = line_kernels.bound_line(s, icpt, g, wheel0, dp_du, dp_dv, w0, wu, wv)
             values[names[0]], values[names[1]], values[names[2]] = coefficients
 
-    def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
-                  curvature: np.ndarray, pe_bar: np.ndarray) -> None:  # fmt: skip
+    def set_terms(
+        self,
+        values: dict,
+        scenario: Scenario,
+        pt: Any,
+        soc: float,
+        pb_bar: np.ndarray,
+        curvature: np.ndarray,
+        pe_bar: np.ndarray,
+    ) -> None:
         """The charge at its price (I_b to second order in P_b at the plan, to first order in the SOC at each step's
         start: ``qs``) and, for a genset that is not affine, dt fuel(P_e) to second order at the plan's engine power;
         w2 folded into both."""
@@ -247,8 +280,11 @@ class EnergyObjectives:
         c = scenario.controller
         we, price = extra[0], extra[1]
         fuel = c.dt_s * (step["fuel_gps"] - pt.genset.fuel_gps(0.0))  # idle fuel: a constant
-        return (w[0] * step["track"] + we * c.s_accel * step["u"] ** 2
-                + w[1] * (fuel + price * c.dt_s * step["current"] / pt.battery.capacity_c))  # fmt: skip
+        return (
+            w[0] * step["track"]
+            + we * c.s_accel * step["u"] ** 2
+            + w[1] * (fuel + price * c.dt_s * step["current"] / pt.battery.capacity_c)
+        )
 
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
         c = scenario.controller
@@ -259,8 +295,10 @@ class EnergyObjectives:
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]:
         """(:attr:`exact_extras`) at this state: the effort weight and the price of charge at the SOC."""
         c, own = scenario.controller, self.settings(scenario)
-        return [max(weights.alpha1, own.effort_weight_min) + c.regularisation,
-                charge_price_g_per_soc(own, c.soc_ref, soc)]  # fmt: skip
+        return [
+            max(weights.alpha1, own.effort_weight_min) + c.regularisation,
+            charge_price_g_per_soc(own, c.soc_ref, soc),
+        ]
 
     def check(self, scenario: Scenario) -> None:
         """Fails, naming the field, when there is no price of charge yet."""
@@ -281,7 +319,6 @@ class EnergyObjectives:
                 )
             own = replace(own, energy_price_g_per_soc=value)
         return scenario.replace(controller=scenario.controller.with_set_settings(self.name, own))
-
 
 
 class ObjectiveSet(Protocol):
@@ -312,19 +349,31 @@ class ObjectiveSet(Protocol):
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]: ...
     def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None: ...
-    def line_values(self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float,
-                    margin_kw: float) -> None:  # fmt: skip
+    def line_values(
+        self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float, margin_kw: float
+    ) -> None:
         """The drivetrain's lines as affine in (u, ev) at each step: ``wheel`` = (P_w0, dP_w/du, dP_w/dev) [W, W per
         unit] and ``speed`` = (w0, dw/du, dw/dev) the motor speed's change from the plan [rad/s, per unit]."""
         ...
-    def set_terms(self, values: dict, scenario: Scenario, pt: Any, soc: float, pb_bar: np.ndarray,
-                  curvature: np.ndarray, pe_bar: np.ndarray) -> None: ...  # fmt: skip
+
+    def set_terms(
+        self,
+        values: dict,
+        scenario: Scenario,
+        pt: Any,
+        soc: float,
+        pb_bar: np.ndarray,
+        curvature: np.ndarray,
+        pe_bar: np.ndarray,
+    ) -> None: ...
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         """Step k's cost on the exact problem; ``step`` holds casadi expressions of the step: "u", "pe", "current",
         "soc" (after the step), "track" and "fuel_gps" (the genset's fuel rate at "pe", its tables as the problem
         reads them)."""
         ...
+
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any: ...
+
     exact_extras: tuple[str, ...]
     """The names of the values :meth:`exact_extra` gives, in order (parameters of the exact problem)."""
 
@@ -359,10 +408,29 @@ def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
     name = getattr(objectives, "name", None)
     if not isinstance(name, str) or not name or name in OBJECTIVE_SETS:
         raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
-    declared = ("p1", "weight_kpis", "params", "scalar_params", "weight_params", "extra_decisions", "free_blocks",
-                "decides_engine_power", "default_settings", "build", "set_weights", "line_values", "set_terms",
-                "exact_cost", "exact_terminal", "exact_extras", "exact_extra", "grams_per_cost", "engine_step_costs",
-                "check", "calibrate")  # fmt: skip
+    declared = (
+        "p1",
+        "weight_kpis",
+        "params",
+        "scalar_params",
+        "weight_params",
+        "extra_decisions",
+        "free_blocks",
+        "decides_engine_power",
+        "default_settings",
+        "build",
+        "set_weights",
+        "line_values",
+        "set_terms",
+        "exact_cost",
+        "exact_terminal",
+        "exact_extras",
+        "exact_extra",
+        "grams_per_cost",
+        "engine_step_costs",
+        "check",
+        "calibrate",
+    )
     missing = [a for a in declared if not hasattr(objectives, a)]
     if missing:
         raise ConfigError(f"objective set {name}: missing {', '.join(missing)}")

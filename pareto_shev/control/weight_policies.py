@@ -63,8 +63,15 @@ class LogisticSchedule:
     q_speed_per_mps2: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("steepness", "midpoint", "alpha1_low", "alpha1_high", "fuel_share", "q_position_per_m2",
-                     "q_speed_per_mps2"):  # fmt: skip
+        for name in (
+            "steepness",
+            "midpoint",
+            "alpha1_low",
+            "alpha1_high",
+            "fuel_share",
+            "q_position_per_m2",
+            "q_speed_per_mps2",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ConfigError(f"schedule.{name}: must be a finite number, got {v!r}")

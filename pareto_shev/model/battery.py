@@ -114,8 +114,12 @@ class ConstantBattery:
     def current_terms(self, power_kw: np.ndarray, soc: Any = None) -> tuple[np.ndarray, ...]:
         """(current, its derivative, half its second derivative, its SOC slope: 0) at each P_b (the methods, to the
         bit)."""
-        return (self.current_a(power_kw), self.current_derivative_a_per_kw(power_kw),
-                self.current_curvature_a_per_kw2(power_kw), np.zeros(len(power_kw)))  # fmt: skip
+        return (
+            self.current_a(power_kw),
+            self.current_derivative_a_per_kw(power_kw),
+            self.current_curvature_a_per_kw2(power_kw),
+            np.zeros(len(power_kw)),
+        )
 
     def power_at_current_kw(self, current_a: Any, soc: Any = None) -> Any:
         """P_b = V_oc I - R_b I^2 [kW]."""
@@ -198,31 +202,46 @@ class TabulatedBattery:
     def __post_init__(self) -> None:
         check_number("battery.capacity_ah", self.capacity_ah, low=0.0, open_low=True)
         if not 0 <= self.soc_min < self.soc_max <= 1:
-            raise ConfigError(f"battery.soc_min: must satisfy 0 <= soc_min < soc_max <= 1, got {self.soc_min!r}, "
-                              f"{self.soc_max!r}")  # fmt: skip
+            raise ConfigError(
+                f"battery.soc_min: must satisfy 0 <= soc_min < soc_max <= 1, got {self.soc_min!r}, {self.soc_max!r}"
+            )
         if not self.current_min_a < 0 < self.current_max_a:
-            raise ConfigError(f"battery.current_min_a: must satisfy current_min_a < 0 < current_max_a, got "
-                              f"{self.current_min_a!r}, {self.current_max_a!r}")  # fmt: skip
-        for name, table in (("ocv_v", self.ocv), ("resistance_discharge_ohm", self.resistance_discharge),
-                            ("resistance_charge_ohm", self.resistance_charge)):  # fmt: skip
+            raise ConfigError(
+                f"battery.current_min_a: must satisfy current_min_a < 0 < current_max_a, got "
+                f"{self.current_min_a!r}, {self.current_max_a!r}"
+            )
+        for name, table in (
+            ("ocv_v", self.ocv),
+            ("resistance_discharge_ohm", self.resistance_discharge),
+            ("resistance_charge_ohm", self.resistance_charge),
+        ):
             for i, y in enumerate(table.y):
                 check_number(f"battery.{name}: row {i + 1}", float(y), low=0.0, open_low=True)
         falls = np.flatnonzero(np.diff(self.ocv.y) < 0)
         if falls.size:
             i = int(falls[0])
-            raise ConfigError(f"battery.ocv_v: row {i + 2}: falls with SOC ({self.ocv.y[i]:.6g} V at SOC "
-                              f"{self.ocv.x[i]:g}, {self.ocv.y[i + 1]:.6g} V at {self.ocv.x[i + 1]:g}); an OCV "
-                              "rises with SOC")  # fmt: skip
-        for name, table in (("ocv_v", self.ocv), ("resistance_discharge_ohm", self.resistance_discharge),
-                            ("resistance_charge_ohm", self.resistance_charge)):  # fmt: skip
+            raise ConfigError(
+                f"battery.ocv_v: row {i + 2}: falls with SOC ({self.ocv.y[i]:.6g} V at SOC "
+                f"{self.ocv.x[i]:g}, {self.ocv.y[i + 1]:.6g} V at {self.ocv.x[i + 1]:g}); an OCV "
+                "rises with SOC"
+            )
+        for name, table in (
+            ("ocv_v", self.ocv),
+            ("resistance_discharge_ohm", self.resistance_discharge),
+            ("resistance_charge_ohm", self.resistance_charge),
+        ):
             if self.soc_min < table.x[0] or self.soc_max > table.x[-1]:
-                raise ConfigError(f"battery.soc_min: the SOC window [{self.soc_min!r}, {self.soc_max!r}] is not "
-                                  f"inside the {name} table's SOC range [{table.x[0]!r}, {table.x[-1]!r}]")  # fmt: skip
+                raise ConfigError(
+                    f"battery.soc_min: the SOC window [{self.soc_min!r}, {self.soc_max!r}] is not "
+                    f"inside the {name} table's SOC range [{table.x[0]!r}, {table.x[-1]!r}]"
+                )
         soc = np.linspace(self.soc_min, self.soc_max, 201)
         limit = float(np.min(self.ocv(soc) / (2.0 * self.resistance_discharge(soc))))
         if self.current_max_a > limit:
-            raise ConfigError(f"battery.current_max_a: {self.current_max_a!r} A exceeds the maximum-power current "
-                              f"V_oc/(2 R) = {limit:.1f} A somewhere in the SOC window")  # fmt: skip
+            raise ConfigError(
+                f"battery.current_max_a: {self.current_max_a!r} A exceeds the maximum-power current "
+                f"V_oc/(2 R) = {limit:.1f} A somewhere in the SOC window"
+            )
 
     @property
     def capacity_c(self) -> float:
@@ -277,8 +296,17 @@ class TabulatedBattery:
     def _kernel_tables(self) -> tuple[np.ndarray, ...]:
         """The three tables' grids and values, then their per-cell slopes, as the compiled kernel takes them."""
         (gv, sv), (gd, sd), (gc, sc) = self._slopes
-        return (gv, np.asarray(self.ocv.y, dtype=float), gd, np.asarray(self.resistance_discharge.y, dtype=float),
-                gc, np.asarray(self.resistance_charge.y, dtype=float), sv, sd, sc)  # fmt: skip
+        return (
+            gv,
+            np.asarray(self.ocv.y, dtype=float),
+            gd,
+            np.asarray(self.resistance_discharge.y, dtype=float),
+            gc,
+            np.asarray(self.resistance_charge.y, dtype=float),
+            sv,
+            sd,
+            sc,
+        )
 
     def current_terms_numpy(self, power_kw: np.ndarray, soc: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`current_terms` in numpy (its reference)."""
@@ -371,6 +399,7 @@ class BatteryModel(Protocol):
     def current_terms(self, power_kw: np.ndarray, soc: Any) -> tuple[np.ndarray, ...]:
         """(I_b, dI_b/dP_b, half d^2I_b/dP_b^2, dI_b/dSOC) at each (P_b, SOC): the controller's linearisation."""
         ...
+
     def power_bounds_kw(self, soc: float, dt_s: float) -> tuple[float, float]: ...
     def power_bounds_kw_vec(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]: ...
     def qp_power_box_kw(self) -> tuple[float, float]: ...

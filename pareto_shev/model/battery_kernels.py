@@ -36,9 +36,19 @@ def _cell_slope(grid: np.ndarray, slope: np.ndarray, x: float) -> float:
 
 
 @njit(cache=True)
-def current_terms(power_kw: np.ndarray, soc: np.ndarray, ocv_x: np.ndarray, ocv_y: np.ndarray, rd_x: np.ndarray,
-                  rd_y: np.ndarray, rc_x: np.ndarray, rc_y: np.ndarray, ocv_slope: np.ndarray,
-                  rd_slope: np.ndarray, rc_slope: np.ndarray) -> tuple:  # fmt: skip
+def current_terms(
+    power_kw: np.ndarray,
+    soc: np.ndarray,
+    ocv_x: np.ndarray,
+    ocv_y: np.ndarray,
+    rd_x: np.ndarray,
+    rd_y: np.ndarray,
+    rc_x: np.ndarray,
+    rc_y: np.ndarray,
+    ocv_slope: np.ndarray,
+    rd_slope: np.ndarray,
+    rc_slope: np.ndarray,
+) -> tuple:
     """(current [A], dI/dP_b [A/kW], dI/dSOC [A], the resistance [ohm] and V_oc^2 - 4000 R P_b [V^2]) at each
     (P_b, SOC). Half d2I/dP_b^2 is 1e6 R / (V_oc^2 - 4000 R P_b)^1.5, left to the caller: numpy's array power
     (SIMD) and libm's ``pow`` differ in the last bit for about one value in twenty."""

@@ -50,14 +50,19 @@ class AlwaysOn:
         """Refuse the scenario's engine settings that only an engine that may stop reads (they would be ignored)."""
         c = scenario.controller
         if scenario.engine_on_initial:
-            raise ConfigError("engine_on_initial: true, but this powertrain's engine is always on (no "
-                              "[genset.start_stop]): it would be ignored")
+            raise ConfigError(
+                "engine_on_initial: true, but this powertrain's engine is always on (no "
+                "[genset.start_stop]): it would be ignored"
+            )
         if c.engine_onoff != "auto":
-            raise ConfigError(f"controller.engine_onoff: {c.engine_onoff!r}, but this powertrain's engine is always on "
-                              "(no [genset.start_stop]): it would be ignored")
+            raise ConfigError(
+                f"controller.engine_onoff: {c.engine_onoff!r}, but this powertrain's engine is always on "
+                "(no [genset.start_stop]): it would be ignored"
+            )
 
-    def decide(self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool,
-               dt_s: float) -> tuple[bool, bool, bool]:  # fmt: skip
+    def decide(
+        self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool, dt_s: float
+    ) -> tuple[bool, bool, bool]:
         """(on, started, forced) for the next step: always on, never a start."""
         return True, False, False
 
@@ -104,8 +109,9 @@ class StartStop:
     def min_off_steps(self, dt_s: float) -> int:
         return math.ceil(self.min_off_s / dt_s - 1e-9)
 
-    def decide(self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool,
-               dt_s: float) -> tuple[bool, bool, bool]:  # fmt: skip
+    def decide(
+        self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool, dt_s: float
+    ) -> tuple[bool, bool, bool]:
         """(on, started, forced) for the next step, from the state of the last one and how long it has held.
 
         ``want_on``: the controller's wish; ``must_run``: the battery alone cannot supply the step's demand. A
@@ -127,5 +133,7 @@ class StartStop:
         """Every engine setting of a scenario applies to an engine that may stop."""
 
     def describe(self) -> str:
-        return (f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"
-                f" at least {self.power_min_kw:g} kW while on)")  # fmt: skip
+        return (
+            f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"
+            f" at least {self.power_min_kw:g} kW while on)"
+        )

@@ -47,12 +47,15 @@ FASTSIM_LHV_MJ_PER_KG = 33.7 * 3.6 / 3.785 / 0.75
 PLACEHOLDER_POWER_W = 1.0e6
 """A battery power limit this large is FASTSim's "no limit"."""
 NOT_CARRIED = {
-    "thrml": "thermal models (engine, battery)", "cabin": "the cabin model", "hvac": "the HVAC model",
+    "thrml": "thermal models (engine, battery)",
+    "cabin": "the cabin model",
+    "hvac": "the HVAC model",
     "pt_cntrl": "FASTSim's rule-based powertrain controller (the MPC replaces it)",
     "transmission_path": "the parallel hybrid's mechanical path from engine to wheels (a series hybrid has none)",
-    "ramp": "power ramp lags (pwr_ramp_lag_seconds)", "fs": "the fuel tank (fs)",
+    "ramp": "power ramp lags (pwr_ramp_lag_seconds)",
+    "fs": "the fuel tank (fs)",
     "eff_interp_at_max_input": "the motor's efficiency at maximum input (FASTSim's power-limit bookkeeping)",
-}  # fmt: skip
+}
 
 
 MIN_ON_MAX_S = 3600.0
@@ -153,8 +156,9 @@ class _Doc:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise self.fail(f"{path}.data.grid", f"row {i + 1}: must be a finite number, got {brief(v)}")
             if i and not v > x[i - 1]:
-                raise self.fail(f"{path}.data.grid",
-                                f"row {i + 1}: must increase strictly ({brief(v)} after {brief(x[i - 1])})")
+                raise self.fail(
+                    f"{path}.data.grid", f"row {i + 1}: must increase strictly ({brief(v)} after {brief(x[i - 1])})"
+                )
         for i, v in enumerate(values):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1):
                 raise self.fail(f"{path}.data.values", f"row {i + 1}: efficiency {brief(v)} is outside (0, 1]")
@@ -168,8 +172,10 @@ def read_fastsim_yaml(path: Path) -> tuple[dict[str, Any], bytes]:
     try:
         size = path.stat().st_size
         if size > YAML_MAX_BYTES:
-            raise ConfigError(f"fastsim {path}: {size} bytes is above the limit of {YAML_MAX_BYTES} for a vehicle file "
-                              "(FASTSim's own are about 20 kB)")  # fmt: skip
+            raise ConfigError(
+                f"fastsim {path}: {size} bytes is above the limit of {YAML_MAX_BYTES} for a vehicle file "
+                "(FASTSim's own are about 20 kB)"
+            )
         raw = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"fastsim {path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
@@ -300,11 +306,20 @@ def hybrid_components(doc: _Doc) -> dict[str, Any]:
         raise doc.fail("pt_type", f"must name one powertrain type, got {brief(pt_type)}")
     kind, parts = next(iter(pt_type.items()))
     parts = parts if isinstance(parts, Mapping) else {}
-    lacks = [what for key, what in (("fc", "no engine (fuel converter, fc)"), ("em", "no motor (em)"),
-                                    ("res", "no battery (res)")) if key not in parts]  # fmt: skip
+    lacks = [
+        what
+        for key, what in (
+            ("fc", "no engine (fuel converter, fc)"),
+            ("em", "no motor (em)"),
+            ("res", "no battery (res)"),
+        )
+        if key not in parts
+    ]
     if lacks:
-        raise doc.fail("pt_type", f"{kind} vehicle has {' and '.join(lacks)}: a series hybrid needs an engine, "
-                                  "a motor and a battery")  # fmt: skip
+        raise doc.fail(
+            "pt_type",
+            f"{kind} vehicle has {' and '.join(lacks)}: a series hybrid needs an engine, a motor and a battery",
+        )
     return {**parts, "__path__": f"pt_type.{kind}"}
 
 
@@ -374,12 +389,15 @@ def _motor_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions
     p_rated = em.number("pwr_out_max_watts", low=0.0, open_low=True)
     x, eff = em.curve("eff_interp_achieved")
     if x[0] < 0 or x[-1] > 1.0 + 1e-12:
-        raise em.fail("eff_interp_achieved.data.grid",
-                      f"fractions must lie in [0, 1], got {brief(x[0])} .. {brief(x[-1])}")
+        raise em.fail(
+            "eff_interp_achieved.data.grid", f"fractions must lie in [0, 1], got {brief(x[0])} .. {brief(x[-1])}"
+        )
     if opts.generating == "fastsim" and x[0] == 0:
         x, eff = (-1.0, *x), (eff[0], *eff)
-        rule = ("generating at the efficiency of zero power (FASTSim 3.1 clamps a negative fraction to 0); "
-                "importer option generating = 'mirrored' evaluates it at |P| instead")  # fmt: skip
+        rule = (
+            "generating at the efficiency of zero power (FASTSim 3.1 clamps a negative fraction to 0); "
+            "importer option generating = 'mirrored' evaluates it at |P| instead"
+        )
     else:
         rule = "mirrored: generating at -x has the efficiency of motoring at x"
     lines = [
@@ -399,8 +417,9 @@ def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOption
     p_rated = fc.number("pwr_out_max_watts", low=0.0, open_low=True)
     x, eff = fc.curve("eff_interp_from_pwr_out")
     if x[0] != 0 or x[-1] > 1.0 + 1e-12:
-        raise fc.fail("eff_interp_from_pwr_out.data.grid", f"fractions must run from 0 to at most 1, got {x[0]!r} "
-                                                           f".. {x[-1]!r}")  # fmt: skip
+        raise fc.fail(
+            "eff_interp_from_pwr_out.data.grid", f"fractions must run from 0 to at most 1, got {x[0]!r} .. {x[-1]!r}"
+        )
     idle_w = fc.number("pwr_idle_fuel_watts", low=0.0) if opts.idle_fuel_w is None else opts.idle_fuel_w
     idle_from = "fc.pwr_idle_fuel_watts" if opts.idle_fuel_w is None else "importer option idle_fuel_w"
     lhv = opts.fuel_lhv_mj_per_kg * 1000.0  # J/g
@@ -427,8 +446,10 @@ def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOption
     ]
     notes = []
     if idle_w == 0:
-        notes.append("the engine on at zero power burns nothing (fc.pwr_idle_fuel_watts is 0): stopping it saves "
-                     "nothing but its start fuel; give an idle fuel (idle_fuel_w, --idle-fuel-w) for one that does")
+        notes.append(
+            "the engine on at zero power burns nothing (fc.pwr_idle_fuel_watts is 0): stopping it saves "
+            "nothing but its start fuel; give an idle fuel (idle_fuel_w, --idle-fuel-w) for one that does"
+        )
         lines.insert(6, f"# Note: {notes[-1]}.")
     return lines, notes
 
@@ -440,8 +461,10 @@ def _convexity_comment(power_kw: np.ndarray, fuel_gps: np.ndarray) -> str:
     genset = TabulatedGenset(fuel=Table1D(tuple(power_kw.tolist()), tuple(fuel_gps.tolist())))
     if genset.convex_hull is genset:
         return "# Convex: the controller's QP uses the table itself."
-    return (f"# Not convex (the marginal fuel falls at low power): the plant and the DP burn this table, the "
-            f"controller's QP its lower convex hull, up to {genset.hull_gap_gps:.3g} g/s below it.")
+    return (
+        f"# Not convex (the marginal fuel falls at low power): the plant and the DP burn this table, the "
+        f"controller's QP its lower convex hull, up to {genset.hull_gap_gps:.3g} g/s below it."
+    )
 
 
 def _min_on_s(doc: _Doc, parts: Mapping[str, Any]) -> float:
@@ -450,7 +473,8 @@ def _min_on_s(doc: _Doc, parts: Mapping[str, Any]) -> float:
         for rule in cntrl.values():
             if isinstance(rule, Mapping) and "fc_min_time_on_seconds" in rule:
                 return _Doc(rule, doc.source, f"{parts['__path__']}.pt_cntrl.").number(
-                    "fc_min_time_on_seconds", low=0.0, high=MIN_ON_MAX_S)
+                    "fc_min_time_on_seconds", low=0.0, high=MIN_ON_MAX_S
+                )
     return 0.0
 
 
@@ -482,8 +506,9 @@ def _battery_efficiency(res: _Doc, c_rate: float) -> tuple[float, str]:
     return eff, f"res.eff_interp CRateTemperature at 25 C, {eff:.6g}"
 
 
-def _battery_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions,
-                   motor_electric_w: float) -> tuple[list[str], list[str]]:  # fmt: skip
+def _battery_lines(
+    doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptions, motor_electric_w: float
+) -> tuple[list[str], list[str]]:
     res = doc.sub(parts, "res")
     energy = res.number("energy_capacity_joules", low=0.0, open_low=True)
     soc_min, soc_max = res.number("min_soc", low=0.0, high=1.0), res.number("max_soc", low=0.0, high=1.0)
@@ -495,15 +520,18 @@ def _battery_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOptio
     notes = []
     limit_text = "res.pwr_out_max_watts"
     if p_lim >= PLACEHOLDER_POWER_W:
-        notes.append(f"the battery's power limit ({p_lim:g} W, FASTSim's placeholder) replaced by the motor's rated "
-                     f"electric power {motor_electric_w:.0f} W")  # fmt: skip
+        notes.append(
+            f"the battery's power limit ({p_lim:g} W, FASTSim's placeholder) replaced by the motor's rated "
+            f"electric power {motor_electric_w:.0f} W"
+        )
         p_lim = motor_electric_w
         limit_text = "the motor's rated electric power (res.pwr_out_max_watts is a placeholder)"
     disc = v * v - 4.0 * r * p_lim
     i_max = (v - math.sqrt(disc)) / (2.0 * r) if disc > 0 else 0.999 * v / (2.0 * r)
     if disc <= 0:
-        notes.append(f"the pack cannot give {p_lim:.0f} W through its resistance: current limited to its "
-                     "maximum-power current")  # fmt: skip
+        notes.append(
+            f"the pack cannot give {p_lim:.0f} W through its resistance: current limited to its maximum-power current"
+        )
     lines = [
         "[battery]",
         'model = "constant"',
@@ -540,8 +568,9 @@ def _not_carried(parts: Mapping[str, Any], data: Mapping[str, Any]) -> list[str]
     return found
 
 
-def fastsim_to_powertrain(data: Mapping[str, Any], source: str, raw: bytes,
-                          opts: FastsimImportOptions | None = None) -> ImportedVehicle:  # fmt: skip
+def fastsim_to_powertrain(
+    data: Mapping[str, Any], source: str, raw: bytes, opts: FastsimImportOptions | None = None
+) -> ImportedVehicle:
     """The powertrain file (TOML text) of a FASTSim hybrid as a series hybrid (see module docstring).
 
     Raises
@@ -576,8 +605,7 @@ def fastsim_to_powertrain(data: Mapping[str, Any], source: str, raw: bytes,
         f"importer_options = {toml_string(_options_text(opts), 'importer options')}",
         "",
     ]
-    body = [*_vehicle_lines(doc, parts, opts), *_road_load_lines(doc, opts), *motor,
-            *genset, *battery]  # fmt: skip
+    body = [*_vehicle_lines(doc, parts, opts), *_road_load_lines(doc, opts), *motor, *genset, *battery]
     return ImportedVehicle("\n".join(head + body), tuple(not_carried + notes))
 
 
@@ -602,8 +630,9 @@ def fastsim_resource(name: str) -> tuple[dict[str, Any], bytes, str]:
     try:
         import fastsim
     except ImportError:
-        raise ConfigError(f"powertrain: 'fastsim:{name}' needs the fastsim package: pip install 'pareto-shev[fastsim]'"
-                          ) from None
+        raise ConfigError(
+            f"powertrain: 'fastsim:{name}' needs the fastsim package: pip install 'pareto-shev[fastsim]'"
+        ) from None
     names = sorted(str(p).removesuffix(".yaml") for p in fastsim.Vehicle.list_resources())
     if name not in names:
         raise ConfigError(f"powertrain: 'fastsim:{name}' is not a vehicle of fastsim (known: {', '.join(names)})")
@@ -611,4 +640,3 @@ def fastsim_resource(name: str) -> tuple[dict[str, Any], bytes, str]:
 
     text = fastsim.Vehicle.from_resource(f"{name}.yaml").to_yaml()
     return yaml.safe_load(text), text.encode(), f"fastsim:{name}"
-

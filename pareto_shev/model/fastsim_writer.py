@@ -20,7 +20,10 @@ from pareto_shev.model.powertrain_file import FASTSIM_PREFIX, powertrain_from_da
 
 
 def import_fastsim(
-    vehicle: str | Path, out: str | Path | None = None, *, options: FastsimImportOptions | None = None,
+    vehicle: str | Path,
+    out: str | Path | None = None,
+    *,
+    options: FastsimImportOptions | None = None,
     overwrite: bool = False,
 ) -> tuple[Path, ImportedVehicle]:
     """Write the powertrain file of a FASTSim vehicle (a YAML path, or ``fastsim:NAME`` for one shipped in the

@@ -55,8 +55,7 @@ class FuelModel(Protocol):
         """Fill this model's parameters for :meth:`mass_term` at the plan's engine power."""
         ...
 
-    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
-                         pe_bar: np.ndarray) -> None:  # fmt: skip
+    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float, pe_bar: np.ndarray) -> None:
         """Fill this model's parameters for :meth:`mass_squared_term` at the plan's engine power."""
         ...
 
@@ -65,8 +64,9 @@ class FuelModel(Protocol):
         is weight dt fuel(P_e) at ``pe_bar`` itself (the idle fuel for an affine map), the cost of running there."""
         ...
 
-    def mass_squared_constant(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
-                              pe_bar: np.ndarray) -> np.ndarray:  # fmt: skip
+    def mass_squared_constant(
+        self, values: dict, weight: float, r_per_g2: float, dt_s: float, pe_bar: np.ndarray
+    ) -> np.ndarray:
         """Per step, what :meth:`mass_squared_term` leaves out (after :meth:`set_mass_squared` at ``pe_bar``): the
         term plus this is weight R (dt fuel(P_e))^2 at ``pe_bar`` (weight R (dt idle)^2 for an affine map)."""
         ...
@@ -97,15 +97,15 @@ class AffineFuel:
     def set_mass(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> None:
         return None
 
-    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
-                         pe_bar: np.ndarray) -> None:  # fmt: skip
+    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float, pe_bar: np.ndarray) -> None:
         return None
 
     def mass_constant(self, values: dict, weight: float, dt_s: float, pe_bar: np.ndarray) -> np.ndarray:
         return np.full(np.shape(pe_bar), weight * dt_s * self.beta_gps)
 
-    def mass_squared_constant(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
-                              pe_bar: np.ndarray) -> np.ndarray:  # fmt: skip
+    def mass_squared_constant(
+        self, values: dict, weight: float, r_per_g2: float, dt_s: float, pe_bar: np.ndarray
+    ) -> np.ndarray:
         return np.full(np.shape(pe_bar), weight * r_per_g2 * (dt_s * self.beta_gps) ** 2)
 
 
@@ -140,13 +140,13 @@ class LocalQuadraticFuel:
         term = values["fl"] * pe_bar + values["fq"] * pe_bar * pe_bar
         return weight * dt_s * self.genset.fuel_gps(pe_bar) - term
 
-    def mass_squared_constant(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
-                              pe_bar: np.ndarray) -> np.ndarray:  # fmt: skip
+    def mass_squared_constant(
+        self, values: dict, weight: float, r_per_g2: float, dt_s: float, pe_bar: np.ndarray
+    ) -> np.ndarray:
         term = values["fl"] * pe_bar + values["fq"] * pe_bar * pe_bar
         return weight * r_per_g2 * (dt_s * self.genset.fuel_gps(pe_bar)) ** 2 - term
 
-    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float,
-                         pe_bar: np.ndarray) -> None:  # fmt: skip
+    def set_mass_squared(self, values: dict, weight: float, r_per_g2: float, dt_s: float, pe_bar: np.ndarray) -> None:
         f = self.genset.fuel_gps(pe_bar)
         d1, d2 = self.genset.derivatives(pe_bar)
         g1 = 2.0 * r_per_g2 * dt_s * dt_s * f * d1

@@ -76,8 +76,9 @@ class ConstantEfficiencyMotor:
         """No power envelope: any mechanical power, motoring or generating [kW]."""
         return math.inf
 
-    def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any = None,
-              speed_radps: Any = None) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    def lines(
+        self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any = None, speed_radps: Any = None
+    ) -> tuple[Any, Any, Any, Any]:
         """(traction slope, intercept, regeneration slope, intercept) of P_el against wheel power P_w [kW/kW, kW].
 
         Exact: P_el = P_w / (eta_d eta_m) motoring, P_w eta_d eta_m generating (eta_d / eta_m for the paper's
@@ -87,8 +88,9 @@ class ConstantEfficiencyMotor:
         regen = eta_d / eta if self.paper_balance else eta_d * eta
         return 1.0 / (eta_d * eta), 0.0, brake_share * regen, 0.0
 
-    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                   speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    def plan_lines(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any
+    ) -> tuple[Any, Any, Any, Any]:
         """:meth:`lines` for the plan's wheel power [W] and motor speed: constant, whatever the plan."""
         return self.lines(driveline_efficiency, brake_share)
 
@@ -96,20 +98,28 @@ class ConstantEfficiencyMotor:
         """No kinks of P_el(P_m) but at 0: an empty (steps, 0) array."""
         return np.zeros((np.size(speed_radps), 0))
 
-    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+    def plan_kink_lines(
+        self,
+        driveline_efficiency: float,
+        brake_share: float,
+        wheel_power_w: Any,
+        speed_radps: Any,
+        lines: tuple[Any, Any, Any, Any],
+    ) -> tuple[Any, ...]:
         """``lines`` and a kink line (:func:`with_kink_line`): none here, the plan's branch tangent lowered."""
         st, it, sr, ir = lines
         motoring = np.asarray(wheel_power_w) >= 0
         return st, it, sr, ir, np.where(motoring, st, sr), np.where(motoring, it, ir) - INACTIVE_MARGIN_KW
 
-    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+    def plan_line_speed_slopes(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any, kinked: bool
+    ) -> tuple[Any, ...]:
         """Constant efficiencies do not depend on the speed: zeros, one array per line."""
         return speed_independent_slopes(wheel_power_w, kinked)
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
-                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
+    def casadi_electric(
+        self, ca: Any, mech_kw: Any, speed_radps: Any, tables: CasadiTables = INTERPOLANTS
+    ) -> tuple[Any, Any]:
         """(motoring, generating) branch expressions of P_el: each the exact map on its own side and below it on
         the other, so that their maximum is the map (no table: ``tables`` is not read)."""
         eta = self.efficiency
@@ -139,8 +149,9 @@ class MappedMotor:
             check_number(f"motor.{name}", getattr(self, name), low=0.0, open_low=True)
         for i, row in enumerate(self.efficiency.z):
             for j, e in enumerate(row):
-                check_number(f"motor.efficiency: row {i + 1}, column {j + 1}", float(e), low=0.0, high=1.0,
-                             open_low=True)  # fmt: skip
+                check_number(
+                    f"motor.efficiency: row {i + 1}, column {j + 1}", float(e), low=0.0, high=1.0, open_low=True
+                )
         t = self.efficiency
         torques = np.asarray(mirrored_grid(t).y if t.y[0] >= 0 else t.y, dtype=float)
         object.__setattr__(self, "_torques", np.ascontiguousarray(torques[torques != 0.0]))  # not a field
@@ -177,18 +188,27 @@ class MappedMotor:
         """The largest mechanical power at this speed, motoring or generating: the envelope's torque times w [kW]."""
         return self.torque_limit_nm(speed_radps) * max(speed_radps, 0.0) / 1000.0
 
-    def lines(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
-              speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    def lines(
+        self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any, speed_radps: Any
+    ) -> tuple[Any, Any, Any, Any]:
         """Tangents of P_el against wheel power at the plan's point, on each branch (see module docstring);
         compiled (``model.motor_kernels``), equal to :meth:`lines_numpy` to the last bit."""
         from pareto_shev.model import motor_kernels  # numba: imported when a mapped motor is linearised
 
         m = _flat(mech_bar_kw)
-        return motor_kernels.lines(*self._kernel_map, m, _along(speed_radps, m), TANGENT_STEP_KW,  # type: ignore[attr-defined]
-                                   driveline_efficiency, brake_share, MIN_SPEED_RADPS)  # fmt: skip
+        return motor_kernels.lines(
+            *self._kernel_map,  # type: ignore[attr-defined]
+            m,
+            _along(speed_radps, m),
+            TANGENT_STEP_KW,
+            driveline_efficiency,
+            brake_share,
+            MIN_SPEED_RADPS,
+        )
 
-    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                   speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    def plan_lines(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any
+    ) -> tuple[Any, Any, Any, Any]:
         """:meth:`lines` at the plan: the motor's mechanical power from the wheel power [W] (through the driveline
         motoring, the blending's share of it generating: ``plan_mech_kw``, compiled) and its speed."""
         from pareto_shev.model import motor_kernels
@@ -196,8 +216,9 @@ class MappedMotor:
         mech = motor_kernels.plan_mech(_flat(wheel_power_w), driveline_efficiency, brake_share)
         return self.lines(driveline_efficiency, brake_share, mech, speed_radps)
 
-    def lines_numpy(self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
-                    speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    def lines_numpy(
+        self, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any, speed_radps: Any
+    ) -> tuple[Any, Any, Any, Any]:
         """:meth:`lines` in numpy (the reference of the compiled path)."""
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech_bar_kw, speed_radps)
 
@@ -212,25 +233,51 @@ class MappedMotor:
         w = np.maximum(np.asarray(speed_radps, dtype=float).reshape(-1), MIN_SPEED_RADPS)
         return w[:, None] * self.signed_torques_nm[None, :] / 1000.0
 
-    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+    def plan_kink_lines(
+        self,
+        driveline_efficiency: float,
+        brake_share: float,
+        wheel_power_w: Any,
+        speed_radps: Any,
+        lines: tuple[Any, Any, Any, Any],
+    ) -> tuple[Any, ...]:
         """``lines`` and the line across the map's kink nearest the plan (:func:`with_kink_line`), compiled
         (``model.motor_kernels.kink_lines``; :meth:`plan_kink_lines_numpy` is its reference)."""
         from pareto_shev.model import motor_kernels
 
         mech = motor_kernels.plan_mech(_flat(wheel_power_w), driveline_efficiency, brake_share)
         st, it, sr, ir = (np.array(x, dtype=float).reshape(-1) for x in lines)  # copies: the kernel overwrites them
-        return motor_kernels.kink_lines(*self._kernel_map, self.signed_torques_nm, mech, _along(speed_radps, mech),  # type: ignore[attr-defined]
-                                        st, it, sr, ir, KINK_STEP_KW, TANGENT_STEP_KW, INACTIVE_MARGIN_KW,
-                                        driveline_efficiency, brake_share, MIN_SPEED_RADPS)  # fmt: skip
+        return motor_kernels.kink_lines(
+            *self._kernel_map,  # type: ignore[attr-defined]
+            self.signed_torques_nm,
+            mech,
+            _along(speed_radps, mech),
+            st,
+            it,
+            sr,
+            ir,
+            KINK_STEP_KW,
+            TANGENT_STEP_KW,
+            INACTIVE_MARGIN_KW,
+            driveline_efficiency,
+            brake_share,
+            MIN_SPEED_RADPS,
+        )
 
-    def plan_kink_lines_numpy(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                              speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+    def plan_kink_lines_numpy(
+        self,
+        driveline_efficiency: float,
+        brake_share: float,
+        wheel_power_w: Any,
+        speed_radps: Any,
+        lines: tuple[Any, Any, Any, Any],
+    ) -> tuple[Any, ...]:
         """:meth:`plan_kink_lines` in numpy (:func:`with_kink_line`)."""
         return kink_lines_of(self, driveline_efficiency, brake_share, wheel_power_w, speed_radps, lines)
 
-    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+    def plan_line_speed_slopes(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any, kinked: bool
+    ) -> tuple[Any, ...]:
         """How the value of each of :meth:`plan_lines` (and, ``kinked``, :meth:`plan_kink_lines`) at the plan's wheel
         power changes with the motor speed [kW per rad/s]: the map's P_el depends on the speed at a given power.
         Central differences of half step :data:`SPEED_STEP_RADPS` (forward ones near standstill), compiled
@@ -239,13 +286,26 @@ class MappedMotor:
 
         p = _flat(wheel_power_w)
         w = _along(speed_radps, p)
-        return tuple(motor_kernels.line_speed_slopes(*self._kernel_map, self.signed_torques_nm, p, w,  # type: ignore[attr-defined]
-                                                     SPEED_STEP_RADPS, kinked, KINK_STEP_KW, TANGENT_STEP_KW,
-                                                     INACTIVE_MARGIN_KW, driveline_efficiency, brake_share,
-                                                     MIN_SPEED_RADPS))  # fmt: skip
+        return tuple(
+            motor_kernels.line_speed_slopes(
+                *self._kernel_map,  # type: ignore[attr-defined]
+                self.signed_torques_nm,
+                p,
+                w,
+                SPEED_STEP_RADPS,
+                kinked,
+                KINK_STEP_KW,
+                TANGENT_STEP_KW,
+                INACTIVE_MARGIN_KW,
+                driveline_efficiency,
+                brake_share,
+                MIN_SPEED_RADPS,
+            )
+        )
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
-                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
+    def casadi_electric(
+        self, ca: Any, mech_kw: Any, speed_radps: Any, tables: CasadiTables = INTERPOLANTS
+    ) -> tuple[Any, Any]:
         """(motoring, generating) branch expressions of P_el at the map's efficiency (read through ``tables``)."""
         eta = tables.grid(ca, self.efficiency, "motor_eta", mirrored=self.efficiency.y[0] >= 0)
         w = ca.fmax(speed_radps, MIN_SPEED_RADPS)
@@ -280,12 +340,16 @@ def speed_independent_slopes(wheel_power_w: Any, kinked: bool) -> tuple[np.ndarr
 def plan_mech_kw(driveline_efficiency: float, brake_share: float, wheel_power_w: Any) -> Any:
     """The motor's mechanical power along the plan [kW] from its wheel power [W]: through the driveline motoring,
     the blending's share of it generating (the controller's linearisation point)."""
-    return np.where(wheel_power_w >= 0, wheel_power_w / 1000.0 / driveline_efficiency,
-                    brake_share * driveline_efficiency * wheel_power_w / 1000.0)  # fmt: skip
+    return np.where(
+        wheel_power_w >= 0,
+        wheel_power_w / 1000.0 / driveline_efficiency,
+        brake_share * driveline_efficiency * wheel_power_w / 1000.0,
+    )
 
 
-def tangent_lines(electric_kw: Any, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
-                  speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+def tangent_lines(
+    electric_kw: Any, driveline_efficiency: float, brake_share: float, mech_bar_kw: Any, speed_radps: Any
+) -> tuple[Any, Any, Any, Any]:
     """Tangents of ``electric_kw(P_m, w)`` at the plan's mechanical power on each branch (central differences of
     half step ``TANGENT_STEP_KW``, the motoring point at least 2 steps above 0 and the generating one below),
     as (traction slope, intercept, regeneration slope, intercept) against wheel power [kW/kW, kW]."""
@@ -311,9 +375,15 @@ INACTIVE_MARGIN_KW = 1.0
 implies, never active, and scaled like the others (a far-away constant troubles an interior-point solver)."""
 
 
-def with_kink_line(lines: tuple[Any, Any, Any, Any], electric_kw: Any, breaks_kw: np.ndarray,
-                   driveline_efficiency: float, brake_share: float, mech_bar_kw: Any,
-                   speed_radps: Any) -> tuple[Any, Any, Any, Any, Any, Any]:  # fmt: skip
+def with_kink_line(
+    lines: tuple[Any, Any, Any, Any],
+    electric_kw: Any,
+    breaks_kw: np.ndarray,
+    driveline_efficiency: float,
+    brake_share: float,
+    mech_bar_kw: Any,
+    speed_radps: Any,
+) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``lines`` (the plan's tangents on each branch) and a line across the kink of P_el(P_m) nearest the plan on
     its branch, all against wheel power: (traction slope, intercept, regeneration slope, intercept, kink slope,
     kink intercept).
@@ -355,13 +425,26 @@ def with_kink_line(lines: tuple[Any, Any, Any, Any], electric_kw: Any, breaks_kw
     return st, it, sr, ir, sk, ik
 
 
-def kink_lines_of(motor: Any, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                  speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+def kink_lines_of(
+    motor: Any,
+    driveline_efficiency: float,
+    brake_share: float,
+    wheel_power_w: Any,
+    speed_radps: Any,
+    lines: tuple[Any, Any, Any, Any],
+) -> tuple[Any, ...]:
     """:func:`with_kink_line` of a motor's own curve and kinks (``electric_kw``, ``power_breaks_kw``) at the plan's
     wheel power [W] and motor speed."""
     mech = plan_mech_kw(driveline_efficiency, brake_share, np.asarray(wheel_power_w, dtype=float))
-    return with_kink_line(lines, motor.electric_kw, motor.power_breaks_kw(speed_radps), driveline_efficiency,
-                          brake_share, mech, speed_radps)  # fmt: skip
+    return with_kink_line(
+        lines,
+        motor.electric_kw,
+        motor.power_breaks_kw(speed_radps),
+        driveline_efficiency,
+        brake_share,
+        mech,
+        speed_radps,
+    )
 
 
 def mechanical_by_bisection(electric_kw: Any, target_kw: float, speed_radps: float) -> float:
@@ -391,16 +474,25 @@ class Motor(Protocol):
     def mechanical_kw(self, electric_kw: float, speed_radps: float = 0.0) -> float: ...
     def torque_limit_nm(self, speed_radps: float) -> float: ...
     def power_limit_kw(self, speed_radps: float) -> float: ...
-    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                   speed_radps: Any) -> tuple[Any, Any, Any, Any]: ...  # fmt: skip
+    def plan_lines(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any
+    ) -> tuple[Any, Any, Any, Any]: ...
     def power_breaks_kw(self, speed_radps: Any) -> np.ndarray: ...
-    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]: ...  # fmt: skip
-    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+    def plan_kink_lines(
+        self,
+        driveline_efficiency: float,
+        brake_share: float,
+        wheel_power_w: Any,
+        speed_radps: Any,
+        lines: tuple[Any, Any, Any, Any],
+    ) -> tuple[Any, ...]: ...
+    def plan_line_speed_slopes(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any, kinked: bool
+    ) -> tuple[Any, ...]:
         """d(value of each plan line at the plan's wheel power)/d(motor speed) [kW per rad/s]: the horizon problem
         adds it times its speed's change, so that its model of P_el is exact to first order in the speed too."""
         ...
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
-                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]: ...  # fmt: skip
+    def casadi_electric(
+        self, ca: Any, mech_kw: Any, speed_radps: Any, tables: CasadiTables = INTERPOLANTS
+    ) -> tuple[Any, Any]: ...

@@ -20,8 +20,12 @@ def _bilinear(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, x: float, y: float
     j = min(max(np.searchsorted(ya, y, side="right") - 1, 0), ya.size - 2)
     tx = (x - xa[i]) / (xa[i + 1] - xa[i])
     ty = (y - ya[j]) / (ya[j + 1] - ya[j])
-    return (za[i, j] * (1 - tx) * (1 - ty) + za[i + 1, j] * tx * (1 - ty) + za[i, j + 1] * (1 - tx) * ty
-            + za[i + 1, j + 1] * tx * ty)  # fmt: skip
+    return (
+        za[i, j] * (1 - tx) * (1 - ty)
+        + za[i + 1, j] * tx * (1 - ty)
+        + za[i, j + 1] * (1 - tx) * ty
+        + za[i + 1, j + 1] * tx * ty
+    )
 
 
 @njit(cache=True, inline="always")
@@ -43,8 +47,18 @@ def plan_mech(wheel_w: np.ndarray, eta_d: float, share: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, mech_bar: np.ndarray, speed: np.ndarray,
-          h: float, eta_d: float, share: float, min_speed: float) -> tuple:  # fmt: skip
+def lines(
+    xa: np.ndarray,
+    ya: np.ndarray,
+    za: np.ndarray,
+    mirrored: bool,
+    mech_bar: np.ndarray,
+    speed: np.ndarray,
+    h: float,
+    eta_d: float,
+    share: float,
+    min_speed: float,
+) -> tuple:
     """(motoring slope, intercept, generating slope, intercept) per horizon point, in wheel power."""
     n = mech_bar.size
     st, it, sr, ir = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
@@ -67,14 +81,52 @@ def lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, mech_b
     return st, it, sr, ir
 
 
+@njit(cache=True, inline="always")
+def _nearest_kink(torques: np.ndarray, m: float, w: float) -> tuple:
+    """(index, mechanical power [kW], width to its neighbours or 0 [kW]) of the grid torque line nearest the
+    plan's power ``m`` on its own side at speed ``w``; index -1 when there is none."""
+    nb = torques.size
+    best, j = np.inf, -1
+    for i in range(nb):
+        b = torques[i] * w / 1000.0
+        if (m >= 0 and b > 0) or (m < 0 and b < 0):
+            d = abs(b - m)
+            if d < best:
+                best, j = d, i
+    if j < 0:
+        return j, 0.0, 0.0
+    b = torques[j] * w / 1000.0
+    width = abs(b)
+    if j > 0:
+        width = min(width, b - torques[j - 1] * w / 1000.0)
+    if j < nb - 1:
+        width = min(width, torques[j + 1] * w / 1000.0 - b)
+    return j, b, width
+
+
 @njit(cache=True)
-def kink_lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, torques: np.ndarray,
-               mech_bar: np.ndarray, speed: np.ndarray, st: np.ndarray, it: np.ndarray, sr: np.ndarray,
-               ir: np.ndarray, h_kink: float, h_tangent: float, margin: float, eta_d: float, share: float,
-               min_speed: float) -> tuple:  # fmt: skip
+def kink_lines(
+    xa: np.ndarray,
+    ya: np.ndarray,
+    za: np.ndarray,
+    mirrored: bool,
+    torques: np.ndarray,
+    mech_bar: np.ndarray,
+    speed: np.ndarray,
+    st: np.ndarray,
+    it: np.ndarray,
+    sr: np.ndarray,
+    ir: np.ndarray,
+    h_kink: float,
+    h_tangent: float,
+    margin: float,
+    eta_d: float,
+    share: float,
+    min_speed: float,
+) -> tuple:
     """``motor.with_kink_line`` for a map (``torques``: its signed grid torques, 0 aside, increasing), the same
     steps per horizon point; ``st``, ``it``, ``sr``, ``ir`` are overwritten where the plan is on a kink."""
-    n, nb = mech_bar.size, torques.size
+    n = mech_bar.size
     sk, ik = np.empty(n), np.empty(n)
     for k in range(n):
         m = mech_bar[k]
@@ -82,21 +134,9 @@ def kink_lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, t
         per_wheel = 1.0 / eta_d if m >= 0 else share * eta_d
         sk[k] = st[k] if m >= 0 else sr[k]
         ik[k] = (it[k] if m >= 0 else ir[k]) - margin
-        best, j = np.inf, -1
-        for i in range(nb):
-            b = torques[i] * w / 1000.0
-            if (m >= 0 and b > 0) or (m < 0 and b < 0):
-                d = abs(b - m)
-                if d < best:
-                    best, j = d, i
+        j, b, width = _nearest_kink(torques, m, w)
         if j < 0:
             continue
-        b = torques[j] * w / 1000.0
-        width = abs(b)
-        if j > 0:
-            width = min(width, b - torques[j - 1] * w / 1000.0)
-        if j < nb - 1:
-            width = min(width, torques[j + 1] * w / 1000.0 - b)
         h = min(h_kink, 0.25 * width)
         e0 = _electric(xa, ya, za, mirrored, b - h, w, min_speed)
         e1 = _electric(xa, ya, za, mirrored, b, w, min_speed)
@@ -119,10 +159,23 @@ def kink_lines(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, t
 
 
 @njit(cache=True)
-def line_speed_slopes(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: bool, torques: np.ndarray,
-                      wheel_w: np.ndarray, speed: np.ndarray, step: float, kinked: bool, h_kink: float,
-                      h_tangent: float, margin: float, eta_d: float, share: float,
-                      min_speed: float) -> np.ndarray:  # fmt: skip
+def line_speed_slopes(
+    xa: np.ndarray,
+    ya: np.ndarray,
+    za: np.ndarray,
+    mirrored: bool,
+    torques: np.ndarray,
+    wheel_w: np.ndarray,
+    speed: np.ndarray,
+    step: float,
+    kinked: bool,
+    h_kink: float,
+    h_tangent: float,
+    margin: float,
+    eta_d: float,
+    share: float,
+    min_speed: float,
+) -> np.ndarray:
     """``MappedMotor.plan_line_speed_slopes``: rows traction, regeneration (and kink line), one column per horizon
     point [kW per rad/s]: :func:`lines` (and :func:`kink_lines`) at the speeds either side, in one pass."""
     n = wheel_w.size
@@ -135,8 +188,9 @@ def line_speed_slopes(xa: np.ndarray, ya: np.ndarray, za: np.ndarray, mirrored: 
     st, it, sr, ir = lines(xa, ya, za, mirrored, m, w, h_tangent, eta_d, share, min_speed)
     rows = 3 if kinked else 2
     if kinked:
-        st, it, sr, ir, sk, ik = kink_lines(xa, ya, za, mirrored, torques, m, w, st, it, sr, ir, h_kink, h_tangent,
-                                            margin, eta_d, share, min_speed)  # fmt: skip
+        st, it, sr, ir, sk, ik = kink_lines(
+            xa, ya, za, mirrored, torques, m, w, st, it, sr, ir, h_kink, h_tangent, margin, eta_d, share, min_speed
+        )
     out = np.empty((rows, n))
     for k in range(n):
         p, width = wheel_w[k] / 1000.0, w[k] - w[k + n]

@@ -136,8 +136,9 @@ class Plant:
         before_on = scenario.engine_on_initial or self.pt.engine.decide(False, STEPS_FREE, False, False, self.dt)[0]
         return PlantState(scenario.position_initial_m, scenario.speed_initial_mps, scenario.soc_initial, before_on)
 
-    def _split(self, demand: float, battery_cmd_kw: float, pe_max: float, pb_lo: float,
-               pb_hi: float) -> tuple[float, float]:  # fmt: skip
+    def _split(
+        self, demand: float, battery_cmd_kw: float, pe_max: float, pb_lo: float, pb_hi: float
+    ) -> tuple[float, float]:
         """(P_e, P_b) for the electric demand: the engine takes the balance of the battery command within its limits
         (0 .. ``pe_max``, at least the rule's least power while on), the battery the rest within its own."""
         pe_min = min(self.pt.engine.power_min_kw, pe_max)  # 0 when off
@@ -163,8 +164,9 @@ class Plant:
         accel = min(max(accel_cmd, lo), hi)
         pb_lo, pb_hi = self.battery.power_bounds_kw(state.soc, self.dt)
         demand = self.electric_demand_kw(accel, v, grade)
-        on, started, forced = pt.engine.decide(state.engine_on, state.engine_steps, engine_on_cmd, demand > pb_hi,
-                                               self.dt)  # fmt: skip
+        on, started, forced = pt.engine.decide(
+            state.engine_on, state.engine_steps, engine_on_cmd, demand > pb_hi, self.dt
+        )
         pe_max = self.pe_max if on else 0.0
         supply_max = pe_max + pb_hi
         cut = False
@@ -216,9 +218,3 @@ class Plant:
             engine_on=on,
             engine_steps=state.engine_steps + 1 if on == state.engine_on else 1,
         )
-
-
-def is_finite_record(record: StepRecord) -> bool:
-    """True when every number in the record is finite (engine speed and torque may be unknown: NaN)."""
-    skip = ("accel_cut", "engine_speed_radps", "engine_torque_nm")
-    return all(math.isfinite(getattr(record, f)) for f in record.__slots__ if f not in skip)

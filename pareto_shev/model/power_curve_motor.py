@@ -53,8 +53,9 @@ class PowerCurveMotor:
         check_number("motor.power_max_kw", self.power_max_kw, low=0.0, open_low=True)
         x = self.efficiency.x
         if not x[0] <= 0.0 <= x[-1]:
-            raise ConfigError(f"motor.power_fraction: must span 0 (from 0, or from below 0 for generating), got "
-                              f"{x[0]!r} .. {x[-1]!r}")  # fmt: skip
+            raise ConfigError(
+                f"motor.power_fraction: must span 0 (from 0, or from below 0 for generating), got {x[0]!r} .. {x[-1]!r}"
+            )
         for i, e in enumerate(self.efficiency.y):
             check_number(f"motor.efficiency: row {i + 1}", float(e), low=0.0, high=1.0, open_low=True)
 
@@ -90,8 +91,9 @@ class PowerCurveMotor:
         """P_rated at every speed [kW]."""
         return self.power_max_kw
 
-    def plan_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                   speed_radps: Any) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    def plan_lines(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any
+    ) -> tuple[Any, Any, Any, Any]:
         """The tangents of P_el at the plan's mechanical power on each branch, against wheel power [W]."""
         mech = plan_mech_kw(driveline_efficiency, brake_share, wheel_power_w)
         return tangent_lines(self.electric_kw, driveline_efficiency, brake_share, mech, speed_radps)
@@ -103,18 +105,26 @@ class PowerCurveMotor:
         x = x[x != 0.0]
         return np.broadcast_to(x, (np.size(speed_radps), x.size)).copy()
 
-    def plan_kink_lines(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                        speed_radps: Any, lines: tuple[Any, Any, Any, Any]) -> tuple[Any, ...]:  # fmt: skip
+    def plan_kink_lines(
+        self,
+        driveline_efficiency: float,
+        brake_share: float,
+        wheel_power_w: Any,
+        speed_radps: Any,
+        lines: tuple[Any, Any, Any, Any],
+    ) -> tuple[Any, ...]:
         """``lines`` and the line across the curve's kink nearest the plan (``motor.with_kink_line``)."""
         return kink_lines_of(self, driveline_efficiency, brake_share, wheel_power_w, speed_radps, lines)
 
-    def plan_line_speed_slopes(self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any,
-                               speed_radps: Any, kinked: bool) -> tuple[Any, ...]:  # fmt: skip
+    def plan_line_speed_slopes(
+        self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any, kinked: bool
+    ) -> tuple[Any, ...]:
         """The curve does not depend on the speed: zeros, one array per line."""
         return speed_independent_slopes(wheel_power_w, kinked)
 
-    def casadi_electric(self, ca: Any, mech_kw: Any, speed_radps: Any,
-                        tables: CasadiTables = INTERPOLANTS) -> tuple[Any, Any]:  # fmt: skip
+    def casadi_electric(
+        self, ca: Any, mech_kw: Any, speed_radps: Any, tables: CasadiTables = INTERPOLANTS
+    ) -> tuple[Any, Any]:
         """(motoring, generating) branch expressions of P_el (the exact curve, read through ``tables``)."""
         e = tables.line(ca, self.efficiency, "motor_eta", mirrored=self.mirrored)(mech_kw / self.power_max_kw)
         return mech_kw / e, mech_kw * e

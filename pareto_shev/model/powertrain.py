@@ -83,8 +83,10 @@ class Powertrain:
         for name in ("driveline_efficiency", "motor_brake_share"):
             check_number(name, getattr(self, name), low=0.0, high=1.0, open_low=True)
         if self.engine.power_min_kw > self.genset.power_max_kw:
-            raise ConfigError(f"genset.start_stop.power_min_kw: {self.engine.power_min_kw!r} kW is above the genset's "
-                              f"power_max_kw {self.genset.power_max_kw!r} kW")  # fmt: skip
+            raise ConfigError(
+                f"genset.start_stop.power_min_kw: {self.engine.power_min_kw!r} kW is above the genset's "
+                f"power_max_kw {self.genset.power_max_kw!r} kW"
+            )
 
     def describe(self) -> dict[str, Any]:
         """What a run's ``summary.json`` records of the powertrain it ran: its name, a SHA-256 of its whole
@@ -208,8 +210,9 @@ class PlanLines:
     def kinked(self) -> tuple[Any, ...]:
         if self._kinked is None:
             pt, aux = self._pt, self._pt.aux_load_kw
-            kt, ki, kr, kri, sk, ik = pt.motor.plan_kink_lines(pt.driveline_efficiency, pt.motor_brake_share,
-                                                               self._wheel, self._speed, self._raw)  # fmt: skip
+            kt, ki, kr, kri, sk, ik = pt.motor.plan_kink_lines(
+                pt.driveline_efficiency, pt.motor_brake_share, self._wheel, self._speed, self._raw
+            )
             self._kinked = (kt, ki + aux, kr, kri + aux, sk, ik + aux)
         return self._kinked
 
@@ -224,7 +227,8 @@ class PlanLines:
         if kinked not in self._speed_slopes:
             pt = self._pt
             self._speed_slopes[kinked] = pt.motor.plan_line_speed_slopes(
-                pt.driveline_efficiency, pt.motor_brake_share, self._wheel, self._speed, kinked)
+                pt.driveline_efficiency, pt.motor_brake_share, self._wheel, self._speed, kinked
+            )
         return self._speed_slopes[kinked]
 
 
@@ -234,20 +238,29 @@ def paper_powertrain(vehicle: Vehicle, engine: Engine, battery: Battery, power_b
     ``config.paper_numbers``; the two fields no table has, the final drive and the motor's brake share, from it)."""
     return Powertrain(
         name="paper",
-        road_load=PhysicalRoadLoad(mass_kg=vehicle.mass_kg, drag_coeff_n_per_mps2=vehicle.drag_coeff_n_per_mps2,
-                                   rolling_coeff=vehicle.rolling_coeff, gravity_mps2=vehicle.gravity_mps2),
+        road_load=PhysicalRoadLoad(
+            mass_kg=vehicle.mass_kg,
+            drag_coeff_n_per_mps2=vehicle.drag_coeff_n_per_mps2,
+            rolling_coeff=vehicle.rolling_coeff,
+            gravity_mps2=vehicle.gravity_mps2,
+        ),
         wheel_radius_m=vehicle.wheel_radius_m,
         final_drive_ratio=paper_number("vehicle", "final_drive_ratio"),
         driveline_efficiency=vehicle.driveline_efficiency,
         motor_brake_share=paper_number("vehicle", "motor_brake_share"),
         motor=ConstantEfficiencyMotor(efficiency=vehicle.motor_efficiency, paper_balance=power_balance == "paper"),
-        genset=AffineGenset(alpha_gps_per_kw=engine.fuel_alpha_gps_per_kw, beta_gps=engine.fuel_beta_gps,
-                            power_max_kw=engine.power_max_kw, speed_min_radps=engine.speed_min_radps,
-                            speed_max_radps=engine.speed_max_radps, torque_min_nm=engine.torque_min_nm,
-                            torque_max_nm=engine.torque_max_nm,
-                            line_power_kw=engine.operating_line_power_kw,
-                            line_speed_radps=engine.operating_line_speed_radps),
+        genset=AffineGenset(
+            alpha_gps_per_kw=engine.fuel_alpha_gps_per_kw,
+            beta_gps=engine.fuel_beta_gps,
+            power_max_kw=engine.power_max_kw,
+            speed_min_radps=engine.speed_min_radps,
+            speed_max_radps=engine.speed_max_radps,
+            torque_min_nm=engine.torque_min_nm,
+            torque_max_nm=engine.torque_max_nm,
+            line_power_kw=engine.operating_line_power_kw,
+            line_speed_radps=engine.operating_line_speed_radps,
+        ),
         battery=ConstantBattery(params=battery),
         speed_max_mps=vehicle.speed_max_mps,
         adhesion_coeff=vehicle.adhesion_coeff,
-    )  # fmt: skip
+    )

@@ -98,8 +98,15 @@ class Section:
     def has(self, field: str) -> bool:
         return field in self.data
 
-    def number(self, field: str, default: float | None = None, *, low: float = -math.inf, high: float = math.inf,
-               open_low: bool = False) -> float:  # fmt: skip
+    def number(
+        self,
+        field: str,
+        default: float | None = None,
+        *,
+        low: float = -math.inf,
+        high: float = math.inf,
+        open_low: bool = False,
+    ) -> float:
         self.read.add(field)
         if field not in self.data:
             if default is None:
@@ -185,8 +192,10 @@ def _map_2d(sec: Section, field: str, row_axis: str, col_axis: str, file_field: 
     sec.read.add(field)
     raw = sec.data.get(field)
     if not isinstance(raw, list) or len(raw) != len(rows_ax):
-        raise ConfigError(f"{sec.where(field)}: needs {len(rows_ax)} rows (one per {row_axis}), got "
-                          f"{len(raw) if isinstance(raw, list) else raw!r}")  # fmt: skip
+        raise ConfigError(
+            f"{sec.where(field)}: needs {len(rows_ax)} rows (one per {row_axis}), got "
+            f"{len(raw) if isinstance(raw, list) else raw!r}"
+        )
     out = []
     for i, row in enumerate(raw):
         if not isinstance(row, list) or len(row) != len(cols_ax):
@@ -237,11 +246,15 @@ def _mapped_motor(sec: Section) -> Motor:
     for i, row in enumerate(eff.z):
         for j, e in enumerate(row):
             if not 0 < e <= 1:
-                raise ConfigError(f"{sec.where('efficiency')}: row {i + 1}, column {j + 1}: efficiency {e!r} "
-                                  "is outside (0, 1]")  # fmt: skip
-    return MappedMotor(efficiency=eff, torque_max_nm=sec.number("torque_max_nm", low=0.0, open_low=True),
-                       power_max_kw=sec.number("power_max_kw", low=0.0, open_low=True),
-                       speed_max_radps=sec.number("speed_max_radps", low=0.0, open_low=True))  # fmt: skip
+                raise ConfigError(
+                    f"{sec.where('efficiency')}: row {i + 1}, column {j + 1}: efficiency {e!r} is outside (0, 1]"
+                )
+    return MappedMotor(
+        efficiency=eff,
+        torque_max_nm=sec.number("torque_max_nm", low=0.0, open_low=True),
+        power_max_kw=sec.number("power_max_kw", low=0.0, open_low=True),
+        speed_max_radps=sec.number("speed_max_radps", low=0.0, open_low=True),
+    )
 
 
 def _power_curve_motor(sec: Section) -> Motor:
@@ -250,23 +263,29 @@ def _power_curve_motor(sec: Section) -> Motor:
 
 
 MOTORS: dict[str, Callable[[Section], Motor]] = {
-    "constant": _constant_motor, "map": _mapped_motor, "power_curve": _power_curve_motor,
-}  # fmt: skip
+    "constant": _constant_motor,
+    "map": _mapped_motor,
+    "power_curve": _power_curve_motor,
+}
 
 
 def _affine_genset(sec: Section) -> Genset:
-    return AffineGenset(alpha_gps_per_kw=sec.number("alpha_gps_per_kw", low=0.0),
-                        beta_gps=sec.number("beta_gps", low=0.0),
-                        power_max_kw=sec.number("power_max_kw", low=0.0, open_low=True),
-                        speed_max_radps=sec.number("speed_max_radps", math.nan),
-                        torque_max_nm=sec.number("torque_max_nm", math.nan))  # fmt: skip
+    return AffineGenset(
+        alpha_gps_per_kw=sec.number("alpha_gps_per_kw", low=0.0),
+        beta_gps=sec.number("beta_gps", low=0.0),
+        power_max_kw=sec.number("power_max_kw", low=0.0, open_low=True),
+        speed_max_radps=sec.number("speed_max_radps", math.nan),
+        torque_max_nm=sec.number("torque_max_nm", math.nan),
+    )
 
 
 def _polynomial_genset(sec: Section) -> Genset:
     p_max = sec.number("power_max_kw", low=0.0, open_low=True)
-    return PolynomialGenset(coefficients_gps=sec.numbers("coefficients_gps"),
-                            power_scale_kw=sec.number("power_scale_kw", p_max, low=0.0, open_low=True),
-                            power_max_kw=p_max)  # fmt: skip
+    return PolynomialGenset(
+        coefficients_gps=sec.numbers("coefficients_gps"),
+        power_scale_kw=sec.number("power_scale_kw", p_max, low=0.0, open_low=True),
+        power_max_kw=p_max,
+    )
 
 
 def _table_genset(sec: Section) -> Genset:
@@ -280,18 +299,22 @@ def _engine_map_genset(sec: Section) -> Genset:
     fuel_map = _map_2d(sec, "fuel_gps", "speed_radps", "torque_nm", "fuel_map_file")
     torque_max = _curve(sec, "torque_max_speed_radps", "torque_max_nm", "torque_max_file")
     if sec.has("generator_efficiency_file") or isinstance(sec.data.get("generator_efficiency"), list):
-        gen: Table2D | float = _map_2d(sec, "generator_efficiency", "generator_speed_radps", "generator_torque_nm",
-                                       "generator_efficiency_file")  # fmt: skip
+        gen: Table2D | float = _map_2d(
+            sec, "generator_efficiency", "generator_speed_radps", "generator_torque_nm", "generator_efficiency_file"
+        )
     else:
         gen = sec.number("generator_efficiency", low=0.0, high=1.0, open_low=True)
-    return genset_from_engine_map(fuel_map, gen, torque_max,
-                                  speed_idle_radps=sec.number("speed_idle_radps", fuel_map.x[0], low=0.0))  # fmt: skip
+    return genset_from_engine_map(
+        fuel_map, gen, torque_max, speed_idle_radps=sec.number("speed_idle_radps", fuel_map.x[0], low=0.0)
+    )
 
 
 GENSETS: dict[str, Callable[[Section], Genset]] = {
-    "affine": _affine_genset, "polynomial": _polynomial_genset, "table": _table_genset,
+    "affine": _affine_genset,
+    "polynomial": _polynomial_genset,
+    "table": _table_genset,
     "engine_map": _engine_map_genset,
-}  # fmt: skip
+}
 
 
 def _limits(sec: Section) -> dict[str, float]:
@@ -305,9 +328,12 @@ def _limits(sec: Section) -> dict[str, float]:
 
 def _constant_battery(sec: Section) -> BatteryModel:
     try:
-        params = Battery(open_circuit_voltage_v=sec.number("open_circuit_voltage_v"),
-                         resistance_ohm=sec.number("resistance_ohm"), capacity_ah=sec.number("capacity_ah"),
-                         **_limits(sec))  # fmt: skip
+        params = Battery(
+            open_circuit_voltage_v=sec.number("open_circuit_voltage_v"),
+            resistance_ohm=sec.number("resistance_ohm"),
+            capacity_ah=sec.number("capacity_ah"),
+            **_limits(sec),
+        )
     except ConfigError as exc:
         raise ConfigError(f"powertrain {sec.source}: [battery] {str(exc).removeprefix('battery.')}") from None
     return ConstantBattery(params=params)
@@ -348,8 +374,9 @@ def _table_battery(sec: Section) -> BatteryModel:
     else:
         capacity = sec.number("capacity_ah", low=0.0, open_low=True)
     try:
-        return TabulatedBattery(ocv=ocv, resistance_discharge=r_dis, resistance_charge=r_chg, capacity_ah=capacity,
-                                **_limits(sec))  # fmt: skip
+        return TabulatedBattery(
+            ocv=ocv, resistance_discharge=r_dis, resistance_charge=r_chg, capacity_ah=capacity, **_limits(sec)
+        )
     except ConfigError as exc:
         raise ConfigError(f"powertrain {sec.source}: [battery] {str(exc).removeprefix('battery.')}") from None
 
@@ -360,9 +387,12 @@ BATTERIES: dict[str, Callable[[Section], BatteryModel]] = {"constant": _constant
 def _start_stop(sec: Section) -> StartStop:
     """``[genset.start_stop]``: an engine that may switch off (``model.engine_rules``)."""
     sec.read.discard("model")
-    rule = StartStop(start_fuel_g=sec.number("start_fuel_g", 0.0, low=0.0),
-                     min_on_s=sec.number("min_on_s", 0.0, low=0.0), min_off_s=sec.number("min_off_s", 0.0, low=0.0),
-                     power_min_kw=sec.number("power_min_kw", 0.0, low=0.0))  # fmt: skip
+    rule = StartStop(
+        start_fuel_g=sec.number("start_fuel_g", 0.0, low=0.0),
+        min_on_s=sec.number("min_on_s", 0.0, low=0.0),
+        min_off_s=sec.number("min_off_s", 0.0, low=0.0),
+        power_min_kw=sec.number("power_min_kw", 0.0, low=0.0),
+    )
     sec.finish()
     return rule
 
@@ -391,8 +421,10 @@ def resolve(name_or_path: str) -> Path:
         return shipped_path(name_or_path)
     path = Path(name_or_path)
     if not path.is_file():
-        raise ConfigError(f"powertrain: {name_or_path!r} is neither a shipped powertrain "
-                          f"({', '.join(SHIPPED_POWERTRAINS)}) nor an existing TOML file")  # fmt: skip
+        raise ConfigError(
+            f"powertrain: {name_or_path!r} is neither a shipped powertrain "
+            f"({', '.join(SHIPPED_POWERTRAINS)}) nor an existing TOML file"
+        )
     return path
 
 
@@ -472,8 +504,11 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
             raise ConfigError(f"powertrain {path}: [{key}]: missing")
     vehicle = Section(data["vehicle"], "vehicle", path)
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
-    engine = _build(Section(sections["genset"].data.pop("start_stop"), "genset.start_stop", path), _start_stop) \
-        if isinstance(sections["genset"].data, dict) and "start_stop" in sections["genset"].data else AlwaysOn()
+    engine = (
+        _build(Section(sections["genset"].data.pop("start_stop"), "genset.start_stop", path), _start_stop)
+        if isinstance(sections["genset"].data, dict) and "start_stop" in sections["genset"].data
+        else AlwaysOn()
+    )
     road_load = _build(sections["road_load"], road_load_of)
     motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
     genset = _build(sections["genset"], GENSETS[sections["genset"].word("model", GENSETS)])
@@ -486,18 +521,21 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
             final_drive_ratio=vehicle.number("final_drive_ratio", 1.0),
             driveline_efficiency=vehicle.number("driveline_efficiency", 1.0),
             motor_brake_share=vehicle.number("motor_brake_share", 1.0),
-            motor=motor, genset=genset, battery=battery,
+            motor=motor,
+            genset=genset,
+            battery=battery,
             speed_max_mps=vehicle.number("speed_max_mps", 40.0),
             adhesion_coeff=vehicle.number("adhesion_coeff", 0.9),
             engine=engine,
             aux_load_w=vehicle.number("aux_load_w", 0.0, low=0.0),
-        )  # fmt: skip
+        )
     except ConfigError as exc:
         if str(exc).startswith("powertrain "):
             raise
         if str(exc).startswith("genset.start_stop."):
-            raise ConfigError(f"powertrain {path}: [genset.start_stop] {str(exc).removeprefix('genset.start_stop.')}")\
-                from None
+            raise ConfigError(
+                f"powertrain {path}: [genset.start_stop] {str(exc).removeprefix('genset.start_stop.')}"
+            ) from None
         raise ConfigError(f"powertrain {path}: [vehicle] {exc}") from None
     for sec in (vehicle, *sections.values()):
         sec.finish()

@@ -143,5 +143,7 @@ class RoadLoad(Protocol):
     def linear_n_per_mps(self) -> float: ...
     @property
     def quadratic_n_per_mps2(self) -> float: ...
+
+
 ROAD_LOADS = {"physical": PhysicalRoadLoad, "coast_down": CoastDownRoadLoad}
 """The road-load forms a powertrain file may name (``[road_load] model = ...``)."""

@@ -54,8 +54,16 @@ def _powertrain_parts(scenario: Scenario) -> tuple[Any, ...]:
     """What the resolved powertrain depends on (its tables, and the scenario fields its limits are checked
     against)."""
     c = scenario.controller
-    return (scenario.powertrain, scenario.vehicle, scenario.engine, scenario.battery, c.power_balance,
-            scenario.soc_initial, c.soc_ref, scenario.speed_initial_mps)  # fmt: skip
+    return (
+        scenario.powertrain,
+        scenario.vehicle,
+        scenario.engine,
+        scenario.battery,
+        c.power_balance,
+        scenario.soc_initial,
+        c.soc_ref,
+        scenario.speed_initial_mps,
+    )
 
 
 def content_parts(subject: Scenario | Case, *, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -77,16 +85,21 @@ def powertrain_of(scenario: Scenario) -> Powertrain:
         pt.engine.check_scenario(scenario)
         return pt
     if scenario.controller.power_balance == "paper":
-        raise ConfigError("controller.power_balance: 'paper' (108 % efficient regeneration) applies to the paper "
-                          f"powertrain only, not to {name!r}")  # fmt: skip
+        raise ConfigError(
+            "controller.power_balance: 'paper' (108 % efficient regeneration) applies to the paper "
+            f"powertrain only, not to {name!r}"
+        )
     pt = load_powertrain(name)
     b = pt.battery
     for field, value in (("soc_initial", scenario.soc_initial), ("controller.soc_ref", scenario.controller.soc_ref)):
         if not b.soc_min <= value <= b.soc_max:
-            raise ConfigError(f"{field}: must lie within {pt.name}'s SOC window [{b.soc_min}, {b.soc_max}], "
-                              f"got {value!r}")  # fmt: skip
+            raise ConfigError(
+                f"{field}: must lie within {pt.name}'s SOC window [{b.soc_min}, {b.soc_max}], got {value!r}"
+            )
     if not 0 <= scenario.speed_initial_mps <= pt.speed_limit_mps:
-        raise ConfigError(f"speed_initial_mps: must lie in [0, {pt.speed_limit_mps:g}] for {pt.name}, "
-                          f"got {scenario.speed_initial_mps!r}")  # fmt: skip
+        raise ConfigError(
+            f"speed_initial_mps: must lie in [0, {pt.speed_limit_mps:g}] for {pt.name}, "
+            f"got {scenario.speed_initial_mps!r}"
+        )
     pt.engine.check_scenario(scenario)
     return pt

@@ -32,8 +32,9 @@ def check_axis(values: tuple[float, ...], where: str, *, minimum: int = 2, first
             raise ConfigError(f"{where}: {at}: the axis must increase strictly ({v!r} after {values[i - 1]!r})")
 
 
-def check_values(values: tuple[float, ...], where: str, *, low: float = -math.inf, high: float = math.inf,
-                 open_low: bool = False) -> None:  # fmt: skip
+def check_values(
+    values: tuple[float, ...], where: str, *, low: float = -math.inf, high: float = math.inf, open_low: bool = False
+) -> None:
     """Finite values within [low, high] (or (low, high] with ``open_low``), or a ConfigError naming the row."""
     for i, v in enumerate(values):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -104,8 +105,12 @@ class Table2D:
         j = np.clip(np.searchsorted(ya, ys, side="right") - 1, 0, ya.size - 2)
         tx = (xs - xa[i]) / (xa[i + 1] - xa[i])
         ty = (ys - ya[j]) / (ya[j + 1] - ya[j])
-        out = (za[i, j] * (1 - tx) * (1 - ty) + za[i + 1, j] * tx * (1 - ty) + za[i, j + 1] * (1 - tx) * ty
-               + za[i + 1, j + 1] * tx * ty)  # fmt: skip
+        out = (
+            za[i, j] * (1 - tx) * (1 - ty)
+            + za[i + 1, j] * tx * (1 - ty)
+            + za[i, j + 1] * (1 - tx) * ty
+            + za[i + 1, j + 1] * tx * ty
+        )
         return float(out) if np.ndim(out) == 0 else out
 
     def _at(self, x: float, y: float) -> float:
@@ -117,8 +122,12 @@ class Table2D:
         j = min(max(bisect.bisect_right(ys, y) - 1, 0), len(ys) - 2)
         tx = (x - xs[i]) / (xs[i + 1] - xs[i])
         ty = (y - ys[j]) / (ys[j + 1] - ys[j])
-        return (z[i][j] * (1 - tx) * (1 - ty) + z[i + 1][j] * tx * (1 - ty) + z[i][j + 1] * (1 - tx) * ty
-                + z[i + 1][j + 1] * tx * ty)  # fmt: skip
+        return (
+            z[i][j] * (1 - tx) * (1 - ty)
+            + z[i + 1][j] * tx * (1 - ty)
+            + z[i][j + 1] * (1 - tx) * ty
+            + z[i + 1][j + 1] * tx * ty
+        )
 
     def casadi(self, ca: Any, name: str) -> Any:
         """A casadi function of two symbols, equal to :meth:`__call__`."""

@@ -70,17 +70,19 @@ def answer_table(g: FrontView) -> pd.DataFrame:
     """The answer as a table: one row per role."""
     rows = []
     for role, r in roles(g):
-        rows.append({
-            "run": role,
-            "weights (a1, a2, a3)": weights_text(r),
-            "RMS speed error [m/s]": r.rms_speed_error_mps,
-            "fuel_equivalent_g [g]": r.get("fuel_equivalent_g", np.nan),
-            "DP gap [%]": r.get("dp_gap_pct", np.nan),
-            "final SOC": r.soc_final,
-            "audit flags": flags_of(r) or "clean",
-            **_engine_cells(g, r),
-            "run_id": r.run_id,
-        })  # fmt: skip
+        rows.append(
+            {
+                "run": role,
+                "weights (a1, a2, a3)": weights_text(r),
+                "RMS speed error [m/s]": r.rms_speed_error_mps,
+                "fuel_equivalent_g [g]": r.get("fuel_equivalent_g", np.nan),
+                "DP gap [%]": r.get("dp_gap_pct", np.nan),
+                "final SOC": r.soc_final,
+                "audit flags": flags_of(r) or "clean",
+                **_engine_cells(g, r),
+                "run_id": r.run_id,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -93,11 +95,15 @@ def start_stop_sentence(energy: dict | None) -> str:
     if own is None or on is None or not np.isfinite(on) or abs(on - own) <= 1e-9 * max(abs(on), 1.0):
         return ""
     if own < on:
-        return (f" Start-stop is worth {on - own:.1f} g ({100 * (on - own) / on:.1f} %) on this cycle: the DP optimum "
-                f"with the engine always on is {on:.1f} g, with start-stop {own:.1f} g.")  # fmt: skip
-    return (f" Start-stop saves nothing on this cycle: the DP optimum with start-stop ({own:.1f} g) is "
-            f"{own - on:.1f} g above the one with the engine always on ({on:.1f} g), which needs no start at t = 0; "
-            "an engine that burns little or nothing at zero power gains nothing by stopping.")  # fmt: skip
+        return (
+            f" Start-stop is worth {on - own:.1f} g ({100 * (on - own) / on:.1f} %) on this cycle: the DP optimum "
+            f"with the engine always on is {on:.1f} g, with start-stop {own:.1f} g."
+        )
+    return (
+        f" Start-stop saves nothing on this cycle: the DP optimum with start-stop ({own:.1f} g) is "
+        f"{own - on:.1f} g above the one with the engine always on ({on:.1f} g), which needs no start at t = 0; "
+        "an engine that burns little or nothing at zero power gains nothing by stopping."
+    )
 
 
 def _engine_sentence(g: FrontView, p: pd.Series) -> str:
@@ -111,8 +117,10 @@ def _engine_sentence(g: FrontView, p: pd.Series) -> str:
     on_s = float(pd.to_numeric(p.get("engine_on_s"), errors="coerce"))
     energy = float(pd.to_numeric(p.get("engine_energy_kj"), errors="coerce"))
     mean = f" at {energy / on_s:.1f} kW on average while on" if on_s > 0 and np.isfinite(energy) else ""
-    return (f" Its engine starts {times} ({cells['engine starts per km']:.2f} per km) and runs "
-            f"{on:.0f} % of the time{mean}.")  # fmt: skip
+    return (
+        f" Its engine starts {times} ({cells['engine starts per km']:.2f} per km) and runs "
+        f"{on:.0f} % of the time{mean}."
+    )
 
 
 def _engine_cells(g: FrontView, r: pd.Series) -> dict[str, float]:
@@ -122,8 +130,10 @@ def _engine_cells(g: FrontView, r: pd.Series) -> dict[str, float]:
         return {}
     on = r.get("engine_on_s", np.nan)
     duration = r.get("steps", np.nan)
-    return {"engine starts per km": r.get("engine_starts_per_km", np.nan),
-            "engine on [% of time]": 100.0 * on / duration if duration else np.nan}  # fmt: skip
+    return {
+        "engine starts per km": r.get("engine_starts_per_km", np.nan),
+        "engine on [% of time]": 100.0 * on / duration if duration else np.nan,
+    }
 
 
 def answer_sentences(g: FrontView) -> str:
@@ -134,25 +144,33 @@ def answer_sentences(g: FrontView) -> str:
     bound, p, k, pool = tracking_bound_mps(g), pick_row(g), g.knee, pick_pool(g)
     n_pool = len(pool)
     if p is not None:
-        text = (f"Pick {weights_text(p)}: the least equivalent fuel among the {n_pool} audit-clean runs that track "
-                f"within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best this powertrain achieves here "
-                f"(RMS <= {bound:.3f} m/s).")  # fmt: skip
+        text = (
+            f"Pick {weights_text(p)}: the least equivalent fuel among the {n_pool} audit-clean runs that track "
+            f"within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best this powertrain achieves here "
+            f"(RMS <= {bound:.3f} m/s)."
+        )
     else:
-        text = (f"No audit-clean run with the energy KPI tracks within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best "
-                f"(RMS <= {bound:.3f} m/s): there is no pick.")  # fmt: skip
+        text = (
+            f"No audit-clean run with the energy KPI tracks within {PICK_RMS_ABOVE_BEST_MPS:g} m/s of the best "
+            f"(RMS <= {bound:.3f} m/s): there is no pick."
+        )
     if flags_of(k) and p is not None and k.run_id != p.run_id:
         extra = k.get("fuel_equivalent_g", np.nan) - p.fuel_equivalent_g
-        verdict = (f"uses {extra:.1f} g more equivalent fuel than the pick: do not take it" if extra > 0 else
-                   f"saves {-extra:.1f} g against the pick by tracking worse (RMS {k.rms_speed_error_mps:.3f} "
-                   f"m/s)")  # fmt: skip
+        verdict = (
+            f"uses {extra:.1f} g more equivalent fuel than the pick: do not take it"
+            if extra > 0
+            else f"saves {-extra:.1f} g against the pick by tracking worse (RMS {k.rms_speed_error_mps:.3f} m/s)"
+        )
         text += f" The knee is flagged ({flags_of(k)}) and {verdict}."
     if p is not None:
         text += _tracking_sentence(pool, p)
         text += _engine_sentence(g, p)
         glide = float(p.get("glide_reversals_per_km", 0.0) or 0.0)
         if glide >= 1.0:
-            text += (f" The pick pulses and glides at cruise ({glide:.1f} times per km, traction then coasting): not "
-                     f"waste on this powertrain, but judge its comfort.")  # fmt: skip
+            text += (
+                f" The pick pulses and glides at cruise ({glide:.1f} times per km, traction then coasting): not "
+                f"waste on this powertrain, but judge its comfort."
+            )
     return text
 
 
@@ -165,8 +183,10 @@ def _tracking_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
         return " The pick is also the best-tracking of those runs: tracking closer costs nothing here."
     extra = t.fuel_equivalent_g - p.fuel_equivalent_g
     trace = t.get("dp_fuel_charge_sustaining_g", np.nan) - p.get("dp_fuel_charge_sustaining_g", np.nan)
-    text = (f" The best-tracking of those runs, {weights_text(t)} at RMS {t.rms_speed_error_mps:.3f} m/s, uses "
-            f"{extra:.1f} g ({100 * extra / p.fuel_equivalent_g:.2f} %) more")  # fmt: skip
+    text = (
+        f" The best-tracking of those runs, {weights_text(t)} at RMS {t.rms_speed_error_mps:.3f} m/s, uses "
+        f"{extra:.1f} g ({100 * extra / p.fuel_equivalent_g:.2f} %) more"
+    )
     if np.isfinite(trace):
         text += ": " + _split_words(trace, extra - trace)
     return text + "."
@@ -178,8 +198,10 @@ def _split_words(driving_g: float, management_g: float) -> str:
     if driving_g >= 0:
         drive = f"{driving_g:.1f} g for its closer driving (the DP optimum on each trace)"
     else:
-        drive = (f"its closer driving is itself the more economical by {-driving_g:.1f} g (the DP optimum on its "
-                 "trace is lower)")  # fmt: skip
+        drive = (
+            f"its closer driving is itself the more economical by {-driving_g:.1f} g (the DP optimum on its "
+            "trace is lower)"
+        )
     if abs(management_g) < 0.05:
         manage = "its energy management is as good as the pick's (within 0.05 g)"
     elif management_g >= 0:
@@ -194,11 +216,20 @@ def flagged_table(g: FrontView) -> pd.DataFrame:
     flagged = g.ok[_flags(g.ok) != ""]
     if flagged.empty:
         return pd.DataFrame()
-    cols = {"accel_reversals_per_km": "reversals/km", "friction_avoidable_kj": "avoidable friction [kJ]",
-            "accel_reversals_forced": "forced reversals", "friction_forced_kj": "forced friction [kJ]",
-            "rms_speed_error_mps": "RMS speed error [m/s]", "fuel_equivalent_g": "fuel_equivalent_g [g]"}  # fmt: skip
-    out = pd.DataFrame({"weights (a1, a2, a3)": [weights_text(r) for _, r in flagged.iterrows()],
-                        "audit flags": _flags(flagged).to_numpy()})  # fmt: skip
+    cols = {
+        "accel_reversals_per_km": "reversals/km",
+        "friction_avoidable_kj": "avoidable friction [kJ]",
+        "accel_reversals_forced": "forced reversals",
+        "friction_forced_kj": "forced friction [kJ]",
+        "rms_speed_error_mps": "RMS speed error [m/s]",
+        "fuel_equivalent_g": "fuel_equivalent_g [g]",
+    }
+    out = pd.DataFrame(
+        {
+            "weights (a1, a2, a3)": [weights_text(r) for _, r in flagged.iterrows()],
+            "audit flags": _flags(flagged).to_numpy(),
+        }
+    )
     for c, name in cols.items():
         out[name] = pd.to_numeric(flagged.get(c, pd.Series(np.nan, index=flagged.index)), errors="coerce").to_numpy()
     out["run_id"] = flagged.run_id.to_numpy()

@@ -107,7 +107,9 @@ def _fuel_split_table(groups: list[FrontView], cycle_energy: dict[str, Any]) -> 
                 {
                     "front": g.label,
                     "run": "pick" if picked is not None and r.run_id == picked.run_id else "front",
-                    "a1": r.alpha1_nominal, "a2": r.alpha2_nominal, "a3": r.alpha3_nominal,
+                    "a1": r.alpha1_nominal,
+                    "a2": r.alpha2_nominal,
+                    "a3": r.alpha3_nominal,
                     "RMS speed error [m/s]": r.rms_speed_error_mps,
                     "equivalent fuel [g]": r.fuel_equivalent_g,
                     "= cycle [g]": ref,
@@ -117,7 +119,7 @@ def _fuel_split_table(groups: list[FrontView], cycle_energy: dict[str, Any]) -> 
                     "audit flags": flags_of(r),
                     "run_id": r.run_id,
                 }
-            )  # fmt: skip
+            )
     if not rows:
         return ""
     return pd.DataFrame(rows).to_html(index=False, classes="sortable", float_format=lambda x: f"{x:.4g}", border=0)
@@ -154,16 +156,23 @@ def _front_table(groups: list[FrontView], distance_m: dict[str, float], schedule
         rows.append(
             {
                 "front": f"{label}: tuned schedule",
-                "a1": float("nan"), "a2": float("nan"), "a3": float("nan"),
-                "J1": schedule["J1"], "J2": schedule["J2"],
+                "a1": float("nan"),
+                "a2": float("nan"),
+                "a3": float("nan"),
+                "J1": schedule["J1"],
+                "J2": schedule["J2"],
                 "fuel [g]": k["fuel_g"],
                 "fuel [L/100 km]": liters_per_100km(k["fuel_g"], distance_m.get(schedule["group_key"], float("nan"))),
-                "SOC-corrected fuel [g]": k["fuel_corrected_g"], "final SOC": k["soc_final"],
-                "equivalent fuel [g]": k.get("fuel_equivalent_g"), "DP gap [%]": k.get("dp_gap_pct"),
-                "max |I_b| [A]": k["max_abs_current_a"], "RMS speed error [m/s]": k["rms_speed_error_mps"],
-                "fallbacks": int(k["fallbacks"]), "run_id": "schedule",
+                "SOC-corrected fuel [g]": k["fuel_corrected_g"],
+                "final SOC": k["soc_final"],
+                "equivalent fuel [g]": k.get("fuel_equivalent_g"),
+                "DP gap [%]": k.get("dp_gap_pct"),
+                "max |I_b| [A]": k["max_abs_current_a"],
+                "RMS speed error [m/s]": k["rms_speed_error_mps"],
+                "fallbacks": int(k["fallbacks"]),
+                "run_id": "schedule",
             }
-        )  # fmt: skip
+        )
     df = pd.DataFrame(rows)
     if df.empty:
         return "<p>No non-dominated run.</p>"
@@ -183,8 +192,18 @@ def _failures_text(table: pd.DataFrame) -> str:
 
 
 def _baselines_table(base: pd.DataFrame) -> str:
-    cols = ["controller", "cycle", "fuel_g", "fuel_corrected_g", "soc_final", "rms_speed_error_mps", "J1", "J2",
-            "max_abs_current_a", "speed_source"]  # fmt: skip
+    cols = [
+        "controller",
+        "cycle",
+        "fuel_g",
+        "fuel_corrected_g",
+        "soc_final",
+        "rms_speed_error_mps",
+        "J1",
+        "J2",
+        "max_abs_current_a",
+        "speed_source",
+    ]
     return base[[c for c in cols if c in base.columns]].to_html(
         index=False, classes="sortable", float_format=lambda x: f"{x:.5g}", border=0
     )
@@ -196,10 +215,14 @@ def _exploration_text(meta: dict[str, Any], labels: dict[str, str]) -> str:
     if not adaptive:
         return ""
     last = (adaptive.get("rounds") or [{}])[-1].get("runs", {})
-    stops = "; ".join(f"{labels.get(k, k)}: {last.get(k, '?')} runs, {reason}"
-                      for k, reason in adaptive.get("stop_reason", {}).items())  # fmt: skip
-    return (f"Explored adaptively ({adaptive.get('rule')} rule, up to {adaptive.get('budget')} runs per group, new "
-            f"weights in the largest gaps of the front ({adaptive.get('refine_on')})). Stopped: {stops}.")  # fmt: skip
+    stops = "; ".join(
+        f"{labels.get(k, k)}: {last.get(k, '?')} runs, {reason}"
+        for k, reason in adaptive.get("stop_reason", {}).items()
+    )
+    return (
+        f"Explored adaptively ({adaptive.get('rule')} rule, up to {adaptive.get('budget')} runs per group, new "
+        f"weights in the largest gaps of the front ({adaptive.get('refine_on')})). Stopped: {stops}."
+    )
 
 
 def _tune_text(doc: dict[str, Any] | None) -> str:
@@ -307,12 +330,21 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
     schedule_doc = results.read_json("tune_schedule.json")
     views = [_group_view(results, g, i, out_dir, _schedule_point(schedule_doc)) for i, g in enumerate(groups)]
     picks = {g.key: (pick_row(g), tracking_bound_mps(g)) for g in groups}
-    page = _render(results, table, meta, groups, views, out_dir, {
-        "physical_png": "physical.png" if physical_figure(groups, out_dir / "physical.png", picks) else None,
-        "exploration_png": "exploration.png" if exploration_figure(meta.get("adaptive") or {}, labels,
-                                                                  out_dir / "exploration.png") else None,
-        "schedule_doc": schedule_doc,
-    })  # fmt: skip
+    page = _render(
+        results,
+        table,
+        meta,
+        groups,
+        views,
+        out_dir,
+        {
+            "physical_png": "physical.png" if physical_figure(groups, out_dir / "physical.png", picks) else None,
+            "exploration_png": "exploration.png"
+            if exploration_figure(meta.get("adaptive") or {}, labels, out_dir / "exploration.png")
+            else None,
+            "schedule_doc": schedule_doc,
+        },
+    )
     index = out_dir / "index.html"
     write_text(index, page)
     return index
@@ -323,14 +355,16 @@ def _write_run_data(results: ResultsDir, groups: list[FrontView], out_dir: Path,
     for i, g in enumerate(groups):
         if g.ok.empty:
             continue
-        carried = g.rows[g.rows.status == "ok"] if all_runs else pd.concat([g.front, *[r.to_frame().T for _, r in
-                                                                                        roles(g)]])  # fmt: skip
+        carried = (
+            g.rows[g.rows.status == "ok"] if all_runs else pd.concat([g.front, *[r.to_frame().T for _, r in roles(g)]])
+        )
         for j, (_, r) in enumerate(carried.drop_duplicates("run_id").iterrows()):
             traj = results.read_trajectory(r.run_id)
             if j == 0:
                 write_reference(traj, f"reference_{i}", out_dir)
-            write_run_data(traj, r.run_id, f"{g.label}: run {r.run_id}, weights {weights_text(r)}", out_dir,
-                           f"reference_{i}")  # fmt: skip
+            write_run_data(
+                traj, r.run_id, f"{g.label}: run {r.run_id}, weights {weights_text(r)}", out_dir, f"reference_{i}"
+            )
 
 
 def _group_view(results: ResultsDir, g: FrontView, i: int, out_dir: Path, schedule: dict[str, Any] | None) -> dict:
@@ -354,34 +388,51 @@ def _group_view(results: ResultsDir, g: FrontView, i: int, out_dir: Path, schedu
     runs = []
     for j, (role, row) in enumerate((role, row) for role, row in roles(g) if role == "pick" or role.startswith("knee")):
         title = f"{role}, weights {weights_text(row)}"
-        paths = write_run_figures(results.read_trajectory(row.run_id), scenario, out_dir, prefix=f"g{i}_r{j}_",
-                                  title=title)  # fmt: skip
+        paths = write_run_figures(
+            results.read_trajectory(row.run_id), scenario, out_dir, prefix=f"g{i}_r{j}_", title=title
+        )
         runs.append({"title": title, "images": [p.name for p in paths]})
     answer = answer_table(g)
     flagged = flagged_table(g)
     worth = start_stop_sentence(results.meta().get("cycle_energy", {}).get(g.key))
     return {
-        "key": g.key, "label": g.label, "answer_sentences": answer_sentences(g) + worth, **pngs,
+        "key": g.key,
+        "label": g.label,
+        "answer_sentences": answer_sentences(g) + worth,
+        **pngs,
         "answer_table": Markup(_html_table(answer, f"answer_{i}")) if not answer.empty else "",
         "flagged_table": Markup(_html_table(flagged, f"flagged_{i}")) if not flagged.empty else "",
-        "n_flagged": len(flagged), "n_ok": len(g.ok), "drivers": _drivers_text(g), "runs": runs,
-        "has_schedule": sched is not None, "baselines_png": base_png,
-    }  # fmt: skip
+        "n_flagged": len(flagged),
+        "n_ok": len(g.ok),
+        "drivers": _drivers_text(g),
+        "runs": runs,
+        "has_schedule": sched is not None,
+        "baselines_png": base_png,
+    }
 
 
 def _html_table(df: pd.DataFrame, table_id: str) -> str:
-    return df.to_html(index=False, classes="sortable", float_format=lambda x: f"{x:.4g}", border=0, table_id=table_id,
-                      na_rep="")  # fmt: skip
+    return df.to_html(
+        index=False, classes="sortable", float_format=lambda x: f"{x:.4g}", border=0, table_id=table_id, na_rep=""
+    )
 
 
-def _render(results: ResultsDir, table: pd.DataFrame, meta: dict[str, Any], groups: list[FrontView], views: list,
-            out_dir: Path, extra: dict[str, Any]) -> str:  # fmt: skip
+def _render(
+    results: ResultsDir,
+    table: pd.DataFrame,
+    meta: dict[str, Any],
+    groups: list[FrontView],
+    views: list,
+    out_dir: Path,
+    extra: dict[str, Any],
+) -> str:
     schedule_doc = extra["schedule_doc"]
     baselines = results.read_csv("baselines.csv")
     if baselines is not None and "fuel_g" in baselines.columns:
         baselines = baselines[pd.to_numeric(baselines.fuel_g, errors="coerce").notna()]
-    distance_m = {g.key: float(g.ok.distance_m.iloc[0]) if "distance_m" in g.ok and len(g.ok) else float("nan")
-                  for g in groups}  # fmt: skip
+    distance_m = {
+        g.key: float(g.ok.distance_m.iloc[0]) if "distance_m" in g.ok and len(g.ok) else float("nan") for g in groups
+    }
     env = Environment(loader=PackageLoader("pareto_shev.report", "templates"), autoescape=True)
     first_scenario = next(iter(meta.get("group_scenarios", {}).values()), {})
     return env.get_template("report.html.j2").render(

@@ -25,8 +25,19 @@ HOVER = (
     "final SOC %{customdata[9]:.3f}<br>"
     "audit: %{customdata[10]}<br>run %{customdata[0]} (click: Figures 3-5)<extra>%{fullData.name}</extra>"
 )
-CUSTOM = ("run_id", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal", "J1", "J2", "rms_speed_error_mps",
-          "fuel_g", "fuel_equivalent_g", "soc_final", "audit_flags")  # fmt: skip
+CUSTOM = (
+    "run_id",
+    "alpha1_nominal",
+    "alpha2_nominal",
+    "alpha3_nominal",
+    "J1",
+    "J2",
+    "rms_speed_error_mps",
+    "fuel_g",
+    "fuel_equivalent_g",
+    "soc_final",
+    "audit_flags",
+)
 CLICK = (
     "var plot = document.getElementById('{plot_id}');"
     "plot.on('plotly_click', function (e) {{ window.location.href = 'run.html?run=' + e.points[0].customdata[0]; }});"
@@ -67,13 +78,26 @@ def front_div(g: FrontView, div_id: str) -> str:
         sub = rows[mask]
         if sub.empty:
             continue
-        fig.add_trace(go.Scatter(x=sub[x], y=sub[y], mode="markers", name=name, marker=marker,
-                                 customdata=_custom(sub), hovertemplate=HOVER))  # fmt: skip
+        fig.add_trace(
+            go.Scatter(
+                x=sub[x],
+                y=sub[y],
+                mode="markers",
+                name=name,
+                marker=marker,
+                customdata=_custom(sub),
+                hovertemplate=HOVER,
+            )
+        )
     log_x = (rows[x] > 0).all() and rows[x].max() / max(rows[x].min(), 1e-12) > 50
     fig.update_layout(
-        title=html.escape(f"Front of P1, {g.label}"), xaxis_title=AXIS_LABELS.get(x, x),
-        yaxis_title=AXIS_LABELS.get(y, y), xaxis_type="log" if log_x else "linear", height=520,
+        title=html.escape(f"Front of P1, {g.label}"),
+        xaxis_title=AXIS_LABELS.get(x, x),
+        yaxis_title=AXIS_LABELS.get(y, y),
+        xaxis_type="log" if log_x else "linear",
+        height=520,
         legend={"orientation": "h", "y": -0.2},
-    )  # fmt: skip
-    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id,
-                       post_script=CLICK.format(plot_id=div_id))  # fmt: skip
+    )
+    return pio.to_html(
+        fig, include_plotlyjs=False, full_html=False, div_id=div_id, post_script=CLICK.format(plot_id=div_id)
+    )

@@ -11,7 +11,6 @@ where browsers refuse to fetch). The viewer loads the one asked for and draws th
 from __future__ import annotations
 
 import base64
-import html
 import json
 from pathlib import Path
 
@@ -23,10 +22,15 @@ from pareto_shev.files import write_text
 REFERENCE = (("ref_position_m", "reference distance", 1, 0.001), ("ref_speed_mps", "reference speed", 2, 1.0))
 """The reference, the same for every run of a group: stored once per group (``runs/reference_N.js``)."""
 SERIES = (
-    ("position_m", "distance", 1, 0.001), ("speed_mps", "speed", 2, 1.0),
-    ("power_request_kw", "P_r", 3, 1.0), ("battery_power_kw", "P_b", 3, 1.0), ("engine_power_kw", "P_e", 3, 1.0),
-    ("brake_power_kw", "friction", 3, 1.0), ("soc", "SOC", 4, 1.0), ("fuel_rate_gps", "fuel rate", 5, 1.0),
-)  # fmt: skip
+    ("position_m", "distance", 1, 0.001),
+    ("speed_mps", "speed", 2, 1.0),
+    ("power_request_kw", "P_r", 3, 1.0),
+    ("battery_power_kw", "P_b", 3, 1.0),
+    ("engine_power_kw", "P_e", 3, 1.0),
+    ("brake_power_kw", "friction", 3, 1.0),
+    ("soc", "SOC", 4, 1.0),
+    ("fuel_rate_gps", "fuel rate", 5, 1.0),
+)
 """(column, name, subplot row, scale): distance in km."""
 
 VIEWER = """<!DOCTYPE html>
@@ -92,8 +96,11 @@ def quantised(values: np.ndarray) -> dict[str, float | str]:
 
 
 def _series(traj: pd.DataFrame, spec: tuple) -> list[dict]:
-    return [{"name": name, "row": row, **quantised(traj[col].to_numpy(float) * scale)}
-            for col, name, row, scale in spec if col in traj]  # fmt: skip
+    return [
+        {"name": name, "row": row, **quantised(traj[col].to_numpy(float) * scale)}
+        for col, name, row, scale in spec
+        if col in traj
+    ]
 
 
 def _script(path: Path, variable: str, doc: dict) -> Path:
@@ -105,8 +112,13 @@ def _script(path: Path, variable: str, doc: dict) -> Path:
 def write_run_data(traj: pd.DataFrame, run_id: str, title: str, out_dir: Path, reference: str) -> Path:
     """``runs/RUN_ID.js`` for the viewer; ``reference`` names its group's reference file (:func:`write_reference`)."""
     t = traj.time_s.to_numpy(float)
-    doc = {"title": title, "n": int(t.size), "dt": float(t[1] - t[0]) if t.size > 1 else 1.0,
-           "reference": reference, "series": _series(traj, SERIES)}  # fmt: skip
+    doc = {
+        "title": title,
+        "n": int(t.size),
+        "dt": float(t[1] - t[0]) if t.size > 1 else 1.0,
+        "reference": reference,
+        "series": _series(traj, SERIES),
+    }
     periods = engine_on_periods(traj)
     if periods is not None:
         doc["engine_on"] = periods
@@ -135,7 +147,3 @@ def write_viewer(out_dir: Path) -> Path:
     path = out_dir / "run.html"
     write_text(path, VIEWER)
     return path
-
-
-def viewer_link(run_id: str) -> str:
-    return f"run.html?run={html.escape(run_id)}"

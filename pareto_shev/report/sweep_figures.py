@@ -110,11 +110,18 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
         ok = g.ok[g.ok.fuel_equivalent_g.notna()]
         flags = ok.get("audit_flags", pd.Series("", index=ok.index)).fillna("").astype(str) != ""
         ax.scatter(ok.rms_speed_error_mps[~flags], ok.fuel_equivalent_g[~flags], s=22, c="C0", label="clean runs")
-        ax.scatter(ok.rms_speed_error_mps[flags], ok.fuel_equivalent_g[flags], s=36, marker="x", c="C1",
-                   label="audit flags")  # fmt: skip
+        ax.scatter(
+            ok.rms_speed_error_mps[flags], ok.fuel_equivalent_g[flags], s=36, marker="x", c="C1", label="audit flags"
+        )
         if g.knee is not None:
-            ax.plot([g.knee.rms_speed_error_mps], [g.knee.fuel_equivalent_g], "*", color="C3", ms=16,
-                    label=f"knee of P1 ({g.objectives[0]}, {g.objectives[1]})")  # fmt: skip
+            ax.plot(
+                [g.knee.rms_speed_error_mps],
+                [g.knee.fuel_equivalent_g],
+                "*",
+                color="C3",
+                ms=16,
+                label=f"knee of P1 ({g.objectives[0]}, {g.objectives[1]})",
+            )
         pick, bound = picks.get(g.key, (None, float("nan")))
         if np.isfinite(bound):
             ax.axvline(bound, color="C2", ls="--", lw=1, label=f"pick's tracking bound {bound:.3f} m/s")
@@ -217,8 +224,14 @@ def baselines_figure(g: FrontView, base: pd.DataFrame, path: Path) -> None:
         "ecms_charge_sustaining": "^",
     }
     for i, (_, r) in enumerate(base.iterrows()):
-        ax.plot([r.rms_speed_error_mps], [r.fuel_corrected_g], markers.get(r.controller, "o"), color=f"C{i + 1}",
-                ms=11, label=str(r.controller))  # fmt: skip
+        ax.plot(
+            [r.rms_speed_error_mps],
+            [r.fuel_corrected_g],
+            markers.get(r.controller, "o"),
+            color=f"C{i + 1}",
+            ms=11,
+            label=str(r.controller),
+        )
     if _log_if_wide(g.ok.rms_speed_error_mps.to_numpy()):
         ax.set_xscale("log")
     ax.set_xlabel("RMS speed error [m/s]")

@@ -96,8 +96,9 @@ def recovery_window(position_error_m: np.ndarray, saturated: np.ndarray, lag_m: 
     return out
 
 
-def reversals(deviation: np.ndarray, active: np.ndarray, threshold: float = REVERSAL_ACCEL_MPS2,
-              brakes: np.ndarray | None = None) -> int:  # fmt: skip
+def reversals(
+    deviation: np.ndarray, active: np.ndarray, threshold: float = REVERSAL_ACCEL_MPS2, brakes: np.ndarray | None = None
+) -> int:
     """Sign changes of ``deviation`` between successive entries with |deviation| > threshold where ``active``.
 
     With ``brakes``, an entry below the reference counts only where the vehicle brakes there: traction then
@@ -180,9 +181,11 @@ def _friction(traj: pd.DataFrame, case: Case, a_ref: np.ndarray, forced: np.ndar
     grade = np.nan_to_num(grade)
     pb_lo, _ = (np.asarray(x, dtype=float) for x in pt.battery.power_bounds_kw_vec(soc, dt))
     plant = Plant(case)
-    ref_demand = np.array(
-        [plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)]
-    ) if len(inp) else np.zeros(0)  # fmt: skip
+    ref_demand = (
+        np.array([plant.electric_demand_kw(a, v, g) for a, v, g in zip(a_ref, v_ref[:-1], grade)])
+        if len(inp)
+        else np.zeros(0)
+    )
     room = pb > pb_lo + ROOM_MARGIN_KW
     not_asked = ref_demand >= pb_lo
     # the brake blending's share of every braking is the powertrain's law, not a choice (braking at all is
@@ -191,8 +194,10 @@ def _friction(traj: pd.DataFrame, case: Case, a_ref: np.ndarray, forced: np.ndar
     blend = (1.0 - pt.motor_brake_share) * np.maximum(-request, 0.0)
     beyond = np.maximum(friction - blend, 0.0) if pt.motor_brake_share < 1 else friction
     chosen = (beyond > 1e-9) & (room | not_asked)
-    return {"friction_avoidable_kj": float(np.sum(beyond[chosen & ~forced]) * dt),
-            "friction_forced_kj": float(np.sum(beyond[chosen & forced]) * dt)}  # fmt: skip
+    return {
+        "friction_avoidable_kj": float(np.sum(beyond[chosen & ~forced]) * dt),
+        "friction_forced_kj": float(np.sum(beyond[chosen & forced]) * dt),
+    }
 
 
 def _reversals(traj: pd.DataFrame, v_ref: np.ndarray, a_ref: np.ndarray, forced: np.ndarray) -> dict[str, float]:

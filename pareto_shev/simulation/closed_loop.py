@@ -101,9 +101,14 @@ def simulate(
     return RunResult(traj, summary)
 
 
-def _loop(case: Case, cyc: Cycle, policy: WeightPolicy, ctrl: Controller,
-          progress: Callable[[int, int], None] | None,
-          on_step: Callable[[int, Any, Any, Any], None] | None) -> tuple[pd.DataFrame, str | None]:  # fmt: skip
+def _loop(
+    case: Case,
+    cyc: Cycle,
+    policy: WeightPolicy,
+    ctrl: Controller,
+    progress: Callable[[int, int], None] | None,
+    on_step: Callable[[int, Any, Any, Any], None] | None,
+) -> tuple[pd.DataFrame, str | None]:
     """The closed loop itself: the trajectory, and why it ended early (None when it did not)."""
     scenario = case.scenario
     plant = Plant(case)
@@ -118,23 +123,31 @@ def _loop(case: Case, cyc: Cycle, policy: WeightPolicy, ctrl: Controller,
         if t == n_steps:
             recorder.end(t)
             break
-        obs = observation_at(cyc, t, n, state.speed_mps, state.position_m, state.soc, state.engine_on,
-                             state.engine_steps)  # fmt: skip
+        obs = observation_at(
+            cyc, t, n, state.speed_mps, state.position_m, state.soc, state.engine_on, state.engine_steps
+        )
         weights = policy.weights_at(t, obs)
         if weights != ctrl.weights:
             ctrl.set_weights(weights)
         decision = ctrl.step(obs)
         try:
-            state, rec = plant.step(state, decision.accel_mps2, decision.battery_power_kw, float(cyc.grade[t]),
-                                    decision.engine_on)  # fmt: skip
+            state, rec = plant.step(
+                state, decision.accel_mps2, decision.battery_power_kw, float(cyc.grade[t]), decision.engine_on
+            )
         except (ValueError, ArithmeticError) as exc:  # a physics failure ends the run, recorded
             error = f"plant failed at t={t}: {exc}"
             recorder.end(t, "plant_error")
             break
         recorder.step(
-            t, rec, accel_cmd_mps2=decision.accel_mps2, status=decision.status, solve_time_s=decision.solve_time_s,
-            iterations=decision.iterations, fallback=decision.fallback, weights=weights.as_tuple(),
-        )  # fmt: skip
+            t,
+            rec,
+            accel_cmd_mps2=decision.accel_mps2,
+            status=decision.status,
+            solve_time_s=decision.solve_time_s,
+            iterations=decision.iterations,
+            fallback=decision.fallback,
+            weights=weights.as_tuple(),
+        )
         if on_step is not None:
             on_step(t, obs, decision, rec)
         if progress is not None:

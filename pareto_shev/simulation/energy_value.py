@@ -99,8 +99,10 @@ class EnergyKpi:
     def message(self) -> str:
         """'' when every figure is defined, else what is not and why."""
         if math.isnan(self.dp_gap_pct):
-            return (f"dp_gap_pct undefined: the DP optimum burns no fuel on this trace and the run burnt "
-                    f"{self.fuel_g:.4g} g (dp_fuel_g is 0: compare in grams)")
+            return (
+                f"dp_gap_pct undefined: the DP optimum burns no fuel on this trace and the run burnt "
+                f"{self.fuel_g:.4g} g (dp_fuel_g is 0: compare in grams)"
+            )
         return ""
 
     def as_dict(self) -> dict[str, float]:
@@ -113,8 +115,12 @@ class EnergyKpi:
         }
 
 
-NAN_KPI = {"fuel_equivalent_g": math.nan, "dp_fuel_g": math.nan, "dp_fuel_charge_sustaining_g": math.nan,
-           "dp_gap_pct": math.nan}  # fmt: skip
+NAN_KPI = {
+    "fuel_equivalent_g": math.nan,
+    "dp_fuel_g": math.nan,
+    "dp_fuel_charge_sustaining_g": math.nan,
+    "dp_gap_pct": math.nan,
+}
 
 
 def energy_kpi(subject: Scenario | Case, trajectory: pd.DataFrame, settings: DpSettings | None = None) -> EnergyKpi:
@@ -260,5 +266,6 @@ def priced_case(subject: Scenario | Case, cycle: Cycle | None = None) -> Case:
     case = resolve_case(subject)
     scenario = case.scenario
     scenario = objective_set(scenario.controller.objectives).calibrate(
-        scenario, case.powertrain, lambda: cycle_energy_price_g_per_soc(case, cycle))
+        scenario, case.powertrain, lambda: cycle_energy_price_g_per_soc(case, cycle)
+    )
     return case.with_scenario(scenario)

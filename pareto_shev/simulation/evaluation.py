@@ -36,8 +36,21 @@ def evaluate(subject: Scenario | Case, result: RunResult, *, energy_kpi_on: bool
             extra.update(energy_kpi(case, result.trajectory).as_dict())
         except (ConfigError, ValueError, ArithmeticError) as exc:  # recorded: the KPI stays NaN
             extra["energy_kpi_message"] = f"energy KPI not computed: {exc}"
-    tail = {k: summary.pop(k) for k in ("weights", "scenario", "powertrain", "status", "message", "wall_time_s",
-                                        "versions", "weight_policy", "weights_mean") if k in summary}  # fmt: skip
+    tail = {
+        k: summary.pop(k)
+        for k in (
+            "weights",
+            "scenario",
+            "powertrain",
+            "status",
+            "message",
+            "wall_time_s",
+            "versions",
+            "weight_policy",
+            "weights_mean",
+        )
+        if k in summary
+    }
     return RunResult(result.trajectory, {**summary, **extra, **tail})
 
 

@@ -40,8 +40,11 @@ def build_scenario(
     c = sc.controller
     for name, _ in c.objective_settings:
         if name != c.objectives:  # kept (a scenario may carry them for another run), but this run ignores them
-            warnings.warn(f"controller.{name}: the {name!r} objective set's settings are ignored: "
-                          f"controller.objectives is {c.objectives!r}", stacklevel=2)  # fmt: skip
+            warnings.warn(
+                f"controller.{name}: the {name!r} objective set's settings are ignored: "
+                f"controller.objectives is {c.objectives!r}",
+                stacklevel=2,
+            )
     return sc
 
 

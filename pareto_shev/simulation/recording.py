@@ -14,26 +14,64 @@ import pandas as pd
 from pareto_shev.model.plant import PlantState, StepRecord
 
 TRAJECTORY_COLUMNS = (
-    "time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "accel_mps2",
-    "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
-    "battery_current_a", "soc", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
-    "alpha1", "alpha2", "alpha3", "solve_time_s", "solver_status",
-    "wheel_power_kw", "motor_power_kw", "accel_cmd_mps2", "grade", "sqp_iterations",
-    "fallback", "accel_cut", "engine_on", "engine_start", "engine_forced_start", "start_fuel_g",
-)  # fmt: skip
+    "time_s",
+    "ref_position_m",
+    "ref_speed_mps",
+    "position_m",
+    "speed_mps",
+    "accel_mps2",
+    "power_request_kw",
+    "engine_power_kw",
+    "battery_power_kw",
+    "brake_power_kw",
+    "battery_current_a",
+    "soc",
+    "fuel_rate_gps",
+    "engine_speed_radps",
+    "engine_torque_nm",
+    "alpha1",
+    "alpha2",
+    "alpha3",
+    "solve_time_s",
+    "solver_status",
+    "wheel_power_kw",
+    "motor_power_kw",
+    "accel_cmd_mps2",
+    "grade",
+    "sqp_iterations",
+    "fallback",
+    "accel_cut",
+    "engine_on",
+    "engine_start",
+    "engine_forced_start",
+    "start_fuel_g",
+)
 
 PLANT_RECORD_COLUMNS = (
-    "accel_mps2", "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
-    "battery_current_a", "fuel_rate_gps", "engine_speed_radps", "engine_torque_nm",
-    "wheel_power_kw", "motor_power_kw", "accel_cut", "engine_on", "engine_start", "engine_forced_start",
+    "accel_mps2",
+    "power_request_kw",
+    "engine_power_kw",
+    "battery_power_kw",
+    "brake_power_kw",
+    "battery_current_a",
+    "fuel_rate_gps",
+    "engine_speed_radps",
+    "engine_torque_nm",
+    "wheel_power_kw",
+    "motor_power_kw",
+    "accel_cut",
+    "engine_on",
+    "engine_start",
+    "engine_forced_start",
     "start_fuel_g",
-)  # fmt: skip
+)
 """Trajectory columns copied from the plant's StepRecord of the same name."""
 
 _COL = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
 _PLANT_IDX = tuple((_COL[name], name) for name in PLANT_RECORD_COLUMNS)
-_STATE_IDX = tuple(_COL[k] for k in ("time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "soc",
-                                     "grade"))  # fmt: skip
+_STATE_IDX = tuple(
+    _COL[k] for k in ("time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "soc", "grade")
+)
 _STEP_IDX = tuple(_COL[k] for k in ("accel_cmd_mps2", "solve_time_s", "sqp_iterations", "fallback"))
 _WEIGHT_IDX = (_COL["alpha1"], _COL["alpha2"], _COL["alpha3"])
 

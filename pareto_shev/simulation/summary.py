@@ -30,13 +30,20 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("J2", "-", "P1's second objective, J_f + J_b"),
     SummaryField("fuel_g", "g", "fuel burned, the engine's starts included"),
     SummaryField("engine_starts", "-", "engine starts (an always-on engine: 0)"),
-    SummaryField("engine_forced_starts", "-", "starts the plant made that the controller did not ask for or its "
-                 "minimum off time would have blocked (the battery alone could not supply the step)"),
+    SummaryField(
+        "engine_forced_starts",
+        "-",
+        "starts the plant made that the controller did not ask for or its "
+        "minimum off time would have blocked (the battery alone could not supply the step)",
+    ),
     SummaryField("engine_on_s", "s", "time the engine ran"),
     SummaryField("engine_starts_per_km", "1/km", "engine starts per km driven"),
     SummaryField("start_fuel_g", "g", "fuel of the starts (in fuel_g)"),
-    SummaryField("battery_energy_used_kj", "kJ", "net chemical energy drawn: (SOC0 - SOC_T) Q_b V_oc with a "
-                 "constant OCV, sum V_oc(SOC) I_b dt with OCV(SOC)"),
+    SummaryField(
+        "battery_energy_used_kj",
+        "kJ",
+        "net chemical energy drawn: (SOC0 - SOC_T) Q_b V_oc with a constant OCV, sum V_oc(SOC) I_b dt with OCV(SOC)",
+    ),
     SummaryField("fuel_corrected_g", "g", "fuel + alpha x battery_energy_used_kj (SAE J1711-style, losses ignored)"),
     SummaryField("distance_m", "m", "distance driven"),
     SummaryField("soc_initial", "-", "SOC at t = 0"),
@@ -75,22 +82,63 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("accel_reversals_forced", "-", "reversals while recovering distance the powertrain could not keep"),
     SummaryField("glide_reversals_per_km", "1/km", "traction-then-coasting reversals per km (pulse and glide)"),
     SummaryField("recovery_steps", "-", "steps recovering distance after the powertrain gave all it had"),
-    SummaryField("audit_flags", "-", "'' when clean, else reversals and/or avoidable_friction (>= 1 % of "
-                 "wheel_braking_kj, >= 1 kJ)"),
+    SummaryField(
+        "audit_flags",
+        "-",
+        "'' when clean, else reversals and/or avoidable_friction (>= 1 % of wheel_braking_kj, >= 1 kJ)",
+    ),
 )
 SUMMARY_NAMES = tuple(f.name for f in SUMMARY_FIELDS)
 
 RESULT_KPIS = (
-    "J_m", "J_m_tracking", "J_m_effort", "J_f", "J_b", "J1", "J2", "fuel_g", "fuel_corrected_g", "soc_initial",
-    "soc_final", "max_abs_current_a", "rms_speed_error_mps", "max_abs_position_error_m", "final_position_error_m",
-    "steps_at_current_limit", "fallbacks", "accel_cut_steps", "friction_steps", "steps", "distance_m",
-    "fuel_equivalent_g", "dp_fuel_g", "dp_fuel_charge_sustaining_g", "dp_gap_pct", "energy_kpi_message",
-    "friction_energy_kj", "friction_avoidable_kj", "accel_reversals_per_km", "friction_forced_kj",
-    "accel_reversals_forced", "recovery_steps", "glide_reversals_per_km", "battery_throughput_kj",
-    "battery_energy_used_kj", "battery_loss_kj", "drivetrain_loss_kj", "engine_energy_kj", "wheel_work_kj",
-    "audit_flags", "wheel_braking_kj", "engine_starts", "engine_forced_starts", "engine_on_s", "engine_starts_per_km",
-    "start_fuel_g", "aux_energy_kj",
-)  # fmt: skip
+    "J_m",
+    "J_m_tracking",
+    "J_m_effort",
+    "J_f",
+    "J_b",
+    "J1",
+    "J2",
+    "fuel_g",
+    "fuel_corrected_g",
+    "soc_initial",
+    "soc_final",
+    "max_abs_current_a",
+    "rms_speed_error_mps",
+    "max_abs_position_error_m",
+    "final_position_error_m",
+    "steps_at_current_limit",
+    "fallbacks",
+    "accel_cut_steps",
+    "friction_steps",
+    "steps",
+    "distance_m",
+    "fuel_equivalent_g",
+    "dp_fuel_g",
+    "dp_fuel_charge_sustaining_g",
+    "dp_gap_pct",
+    "energy_kpi_message",
+    "friction_energy_kj",
+    "friction_avoidable_kj",
+    "accel_reversals_per_km",
+    "friction_forced_kj",
+    "accel_reversals_forced",
+    "recovery_steps",
+    "glide_reversals_per_km",
+    "battery_throughput_kj",
+    "battery_energy_used_kj",
+    "battery_loss_kj",
+    "drivetrain_loss_kj",
+    "engine_energy_kj",
+    "wheel_work_kj",
+    "audit_flags",
+    "wheel_braking_kj",
+    "engine_starts",
+    "engine_forced_starts",
+    "engine_on_s",
+    "engine_starts_per_km",
+    "start_fuel_g",
+    "aux_energy_kj",
+)
 """The summary fields a results table carries per run, in column order."""
 
 TEXT_KPIS = ("energy_kpi_message", "audit_flags")
@@ -100,6 +148,7 @@ NUMERIC_KPIS = tuple(k for k in RESULT_KPIS if k not in TEXT_KPIS)
 
 RUN_OUTCOME = ("status", "message", "wall_time_s")
 """How a run ended: "ok" or "failed", the message, and its wall time [s]."""
+
 
 def unit_of(name: str) -> str:
     """The unit of a summary field ('' when ``name`` is not one)."""
@@ -117,8 +166,10 @@ def run_warnings(summary: dict) -> list[str]:
     notes = []
     steps, fallbacks = summary.get("steps") or 0, summary.get("fallbacks") or 0
     if steps and fallbacks > FALLBACK_WARNING_FRACTION * steps:
-        notes.append(f"the controller's horizon problem failed at {fallbacks} of {steps} steps (it applied its shifted "
-                     "plan there): this run does not show what the weights do")
+        notes.append(
+            f"the controller's horizon problem failed at {fallbacks} of {steps} steps (it applied its shifted "
+            "plan there): this run does not show what the weights do"
+        )
     if summary.get("energy_kpi_message"):
         notes.append(str(summary["energy_kpi_message"]))
     return notes

@@ -22,10 +22,25 @@ from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.studies.results_dir import ResultsDir, group_key
 
 BASELINE_COLUMNS = (
-    "controller", "group", "cycle", "speed_source", "fuel_g", "fuel_corrected_g", "soc_final", "J_m", "J_f", "J_b",
-    "J1", "J2", "rms_speed_error_mps", "max_abs_current_a", "friction_energy_kj", "equivalence_factor",
-    "dp_soc_final_target", "time_s",
-)  # fmt: skip
+    "controller",
+    "group",
+    "cycle",
+    "speed_source",
+    "fuel_g",
+    "fuel_corrected_g",
+    "soc_final",
+    "J_m",
+    "J_f",
+    "J_b",
+    "J1",
+    "J2",
+    "rms_speed_error_mps",
+    "max_abs_current_a",
+    "friction_energy_kj",
+    "equivalence_factor",
+    "dp_soc_final_target",
+    "time_s",
+)
 
 
 def run_baselines(
@@ -69,8 +84,15 @@ def run_baselines(
             elapsed = time.perf_counter() - t0
             results.write_csv(f"baselines/{name}_{group}_{cycle}.csv", res.trajectory, float_format="%.9g")
             row = {k: res.summary.get(k) for k in BASELINE_COLUMNS if k in res.summary}
-            row.update({"controller": name, "group": group, "cycle": cycle, "time_s": elapsed,
-                        "speed_source": f"knee run {knee.run_id}"})  # fmt: skip
+            row.update(
+                {
+                    "controller": name,
+                    "group": group,
+                    "cycle": cycle,
+                    "time_s": elapsed,
+                    "speed_source": f"knee run {knee.run_id}",
+                }
+            )
             rows.append(row)
     df = pd.DataFrame(rows)
     for col in BASELINE_COLUMNS:

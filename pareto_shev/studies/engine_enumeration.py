@@ -65,8 +65,14 @@ class PatternCheck:
         return bool((self.cost_best_same_start - self.cost_best) / max(1.0, abs(self.cost_best)) <= PATTERN_TOLERANCE)
 
 
-def check_patterns(ctrl: MompcController, obs: Observation, t: int, applied: tuple[int, ...],
-                   applied_move: float, solver: object | None = None) -> PatternCheck:  # fmt: skip
+def check_patterns(
+    ctrl: MompcController,
+    obs: Observation,
+    t: int,
+    applied: tuple[int, ...],
+    applied_move: float,
+    solver: object | None = None,
+) -> PatternCheck:
     """Every allowed sequence at the controller's last problem (taken right after its step at ``obs``), each solved
     cold by ``solver`` (default: a new dense solver)."""
     coster = PatternCoster(ctrl, obs, solver)
@@ -82,11 +88,18 @@ def check_patterns(ctrl: MompcController, obs: Observation, t: int, applied: tup
     gap = (cost_applied - j_star) / max(1.0, abs(j_star))
     grams = ctrl.objectives.grams_per_cost(ctrl.weights, ctrl.scenario)
     return PatternCheck(
-        t=t, applied_pattern="".join(map(str, applied)), best_pattern="".join(map(str, best)),
-        cost_applied=cost_applied, cost_best=j_star, gap=gap, gap_g=(cost_applied - j_star) * grams,
-        patterns=len(patterns), infeasible=sum(math.isinf(c) for c in costs.values()), applied_reproduced=reproduced,
+        t=t,
+        applied_pattern="".join(map(str, applied)),
+        best_pattern="".join(map(str, best)),
+        cost_applied=cost_applied,
+        cost_best=j_star,
+        gap=gap,
+        gap_g=(cost_applied - j_star) * grams,
+        patterns=len(patterns),
+        infeasible=sum(math.isinf(c) for c in costs.values()),
+        applied_reproduced=reproduced,
         cost_best_same_start=same_start,
-    )  # fmt: skip
+    )
 
 
 def pattern_study(scenario: Scenario, times: list[int]) -> list[PatternCheck]:
@@ -124,9 +137,11 @@ def pattern_summary(checks: list[PatternCheck]) -> str:
     worst = max(checks, key=lambda c: c.gap)
     grams = [c.gap_g for c in checks if math.isfinite(c.gap_g)]
     in_g = f" ({max(grams):.3g} g; {sum(grams):.3g} g over the states)" if grams else ""
-    text = (f"on/off enumeration: the applied sequence is the enumerated optimum of the controller's own problem at "
-            f"{optimal} of {len(checks)} states, its first engine state at {first}; largest gap {worst.gap:.2e}"
-            f"{in_g} at t = {worst.t} s")  # fmt: skip
+    text = (
+        f"on/off enumeration: the applied sequence is the enumerated optimum of the controller's own problem at "
+        f"{optimal} of {len(checks)} states, its first engine state at {first}; largest gap {worst.gap:.2e}"
+        f"{in_g} at t = {worst.t} s"
+    )
     unreproduced = sum(not c.applied_reproduced for c in checks)
     if unreproduced:
         text += f"; at {unreproduced} the applied sequence's QP solved again did not give the applied move"

@@ -80,11 +80,18 @@ def _loky_map(specs: list[RunSpec], jobs: int) -> Iterator[tuple[dict[str, Any],
     # as joblib does: each worker's BLAS and numba get the cores left per worker (without this, two workers of
     # two BLAS threads each fight over two cores and a closed loop takes 3 to 10 times as long)
     threads = str(max(1, (os.cpu_count() or 1) // jobs))
-    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS",
-             "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+    names = (
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+        "NUMBA_NUM_THREADS",
+        "VECLIB_MAXIMUM_THREADS",
+        "NUMEXPR_NUM_THREADS",
+    )
     env = dict.fromkeys(names, threads)
-    pool = get_reusable_executor(max_workers=jobs, timeout=60, initializer=_watch_parent, initargs=(os.getpid(),),
-                                 env=env)  # fmt: skip
+    pool = get_reusable_executor(
+        max_workers=jobs, timeout=60, initializer=_watch_parent, initargs=(os.getpid(),), env=env
+    )
     if not any(p is pool for p in _POOLS):
         _POOLS.append(pool)
     futures = [pool.submit(execute_run, s) for s in specs]
@@ -216,8 +223,9 @@ class RunExecutor:
     def _done(self, spec: RunSpec) -> dict[str, Any] | None:
         rec = self.results.load_record(spec.run_id)
         if rec is not None and (rec["group"], rec["cycle"]) != (spec.group, spec.cycle):
-            self.results.damaged[spec.run_id] = (f"it is of group {rec['group']} on {rec['cycle']}, not of group "
-                                                 f"{spec.group} on {spec.cycle}")  # fmt: skip
+            self.results.damaged[spec.run_id] = (
+                f"it is of group {rec['group']} on {rec['cycle']}, not of group {spec.group} on {spec.cycle}"
+            )
             return None
         if rec is not None and rec.get("status") == "failed" and self.retry_failed:
             return None
@@ -227,8 +235,9 @@ class RunExecutor:
         """Cases with a record in the directory made by other code (read once)."""
         if self._other_code is None:
             mine = code_fingerprint()
-            self._other_code = {str(r["case_id"]) for r in self.results.stored_records()
-                                if "case_id" in r and r.get("code") != mine}  # fmt: skip
+            self._other_code = {
+                str(r["case_id"]) for r in self.results.stored_records() if "case_id" in r and r.get("code") != mine
+            }
         return self._other_code
 
     def execute(self, specs: Iterable[RunSpec]) -> list[dict[str, Any]]:

@@ -64,9 +64,14 @@ class GapRecord:
 
 
 def applied_move_gap(
-    scenario: Scenario, obs: Observation, weights: Weights, applied: tuple[float, float],
-    plan: tuple[np.ndarray, np.ndarray], t: int = 0, engine_on: np.ndarray | None = None,
-) -> GapRecord:  # fmt: skip
+    scenario: Scenario,
+    obs: Observation,
+    weights: Weights,
+    applied: tuple[float, float],
+    plan: tuple[np.ndarray, np.ndarray],
+    t: int = 0,
+    engine_on: np.ndarray | None = None,
+) -> GapRecord:
     """Relative cost gap of ``applied`` = (u(0), P_b(0)) at ``obs`` (IPOPT from several starts), both at the
     engine pattern ``engine_on`` where the engine may switch off (the controller's on/off is not checked here:
     its continuous moves at its own pattern are)."""
@@ -98,8 +103,11 @@ def applied_move_gap(
         cost_applied=fixed_cost,
         relative_gap=gap,
         absolute_gap=(fixed_cost - j_star) if free.success else math.nan,
-        gap_g=((fixed_cost - j_star) * objective_set(c.objectives).grams_per_cost(weights, scenario)
-               if free.success else math.nan),  # fmt: skip
+        gap_g=(
+            (fixed_cost - j_star) * objective_set(c.objectives).grams_per_cost(weights, scenario)
+            if free.success
+            else math.nan
+        ),
         accel_applied=applied[0],
         accel_optimal=float(free.accel[0]),
         battery_applied_kw=applied[1],
@@ -130,9 +138,41 @@ def gap_study(scenario: Scenario, times: list[int]) -> list[GapRecord]:
     for t, obs, decision, rec in captured:
         applied = (rec.accel_mps2, rec.battery_power_kw)
         plan = (decision.plan_accel.copy(), decision.plan_battery_kw.copy())
-        out.append(applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t,
-                                    engine_on=decision.plan_engine_on))  # fmt: skip
+        out.append(
+            applied_move_gap(scenario, obs, scenario.weights, applied, plan, t=t, engine_on=decision.plan_engine_on)
+        )
     return out
+
+
+NEAR_ZERO_COST = 1e-6
+"""An optimal horizon cost below this (a vehicle at rest, nothing to pay) makes a relative gap meaningless."""
+
+
+def gap_summary(gaps: list[GapRecord]) -> str:
+    """One line on a :func:`gap_study`: the largest gap over the states where IPOPT converged, and how many it did
+    not (no gap is claimed there); a ratio to an optimal cost near zero is given with its absolute gap."""
+    converged = [g for g in gaps if g.converged]
+    stalled = len(gaps) - len(converged)
+    if not converged:
+        return f"IPOPT converged at none of {len(gaps)} states: no gap is claimed"
+    at = max(converged, key=lambda g: g.relative_gap)
+    worst = at.relative_gap
+    grams = [g.gap_g for g in converged if not np.isnan(g.gap_g)]
+    in_g = f" (max {max(grams):.2e} g of fuel)" if grams else ""
+    others = sum(g.optimum_source != "ipopt" for g in converged)
+    text = (
+        f"max relative cost gap {worst:.2e}{in_g} at the {len(converged)} of {len(gaps)} states where IPOPT converged"
+    )
+    if abs(at.cost_optimal) < NEAR_ZERO_COST:  # a ratio to a cost near zero says nothing: say where it is
+        text += (
+            f" (the largest at t = {at.t} s, where the optimal cost is {at.cost_optimal:.1e}: its absolute gap "
+            f"is {at.absolute_gap:.1e})"
+        )
+    if stalled:
+        text += f"; stalled at {stalled} (no gap claimed there)"
+    if others:
+        text += f"; at {others} the optimum is not IPOPT's free solve (said per state)"
+    return text
 
 
 MOVE_TOLERANCE = 1e-3
@@ -164,8 +204,7 @@ def check_times(cycle_speed: np.ndarray, count: int, until: int | None = None, s
     """``count`` evenly spaced steps plus every launch from standstill (the hardest linearisations); with ``seed``,
     ``count`` distinct steps drawn uniformly at random instead (numpy's default generator), nothing added."""
     total = len(cycle_speed) - 1
-    if until is not None and (isinstance(until, bool) or not isinstance(until, (int, np.integer))
-                              or not 1 <= until):  # fmt: skip
+    if until is not None and (isinstance(until, bool) or not isinstance(until, (int, np.integer)) or not 1 <= until):
         raise ConfigError(f"until: must be a whole number of seconds >= 1, got {until!r}")
     steps = total if until is None else min(until, total)
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= steps:

@@ -47,9 +47,18 @@ from pareto_shev.simulation.summary import NUMERIC_KPIS, RESULT_KPIS, RUN_OUTCOM
 from pareto_shev.simulation.trajectory_files import check_npz_bytes, from_npz_bytes
 
 RUN_IDENTITY = (
-    "run_id", "group", "cycle", "objective_set", "source", "alpha1_nominal", "alpha2_nominal", "alpha3_nominal",
-    "alpha1", "alpha2", "alpha3",
-)  # fmt: skip
+    "run_id",
+    "group",
+    "cycle",
+    "objective_set",
+    "source",
+    "alpha1_nominal",
+    "alpha2_nominal",
+    "alpha3_nominal",
+    "alpha1",
+    "alpha2",
+    "alpha3",
+)
 RESULT_COLUMNS = RUN_IDENTITY + RESULT_KPIS + RUN_OUTCOME
 """The leading columns of ``results.csv``; the varied scenario fields and the front columns follow."""
 REQUIRED_COLUMNS = ("run_id", "group", "cycle", "status")
@@ -259,13 +268,22 @@ class ResultsDir:
                 frame = from_npz_bytes(p.read_bytes())
             else:
                 frame = pd.read_csv(io.BytesIO(gzip.decompress(p.read_bytes())), dtype={"solver_status": str})
-        except (OSError, EOFError, zlib.error, ValueError, UnicodeDecodeError, pd.errors.ParserError,
-                zipfile.BadZipFile, KeyError) as exc:  # fmt: skip
+        except (
+            OSError,
+            EOFError,
+            zlib.error,
+            ValueError,
+            UnicodeDecodeError,
+            pd.errors.ParserError,
+            zipfile.BadZipFile,
+            KeyError,
+        ) as exc:
             raise ResultsError(f"{p}: damaged trajectory ({type(exc).__name__}); {hint}") from None
         missing = [c for c in TRAJECTORY_REQUIRED if c not in frame.columns]
         if missing or frame.empty:
-            raise ResultsError(f"{p}: damaged trajectory (columns {', '.join(missing) or 'present'}, "
-                               f"{len(frame)} rows); {hint}")  # fmt: skip
+            raise ResultsError(
+                f"{p}: damaged trajectory (columns {', '.join(missing) or 'present'}, {len(frame)} rows); {hint}"
+            )
         return frame
 
     def stored_records(self) -> Iterator[dict[str, Any]]:
@@ -328,8 +346,9 @@ class ResultsDir:
         table = self.rebuild_results(ids, meta)
         missing = int((table.status == "missing").sum())
         note = f"; {missing} runs have no valid record: run the sweep again to recompute them" if missing else ""
-        warnings.warn(f"{p}: {problem}; rebuilt from runs/ ({len(table) - missing} records){note}", ResultsWarning,
-                      stacklevel=2)  # fmt: skip
+        warnings.warn(
+            f"{p}: {problem}; rebuilt from runs/ ({len(table) - missing} records){note}", ResultsWarning, stacklevel=2
+        )
         return table
 
     def rebuild_results(self, run_ids: list[str], meta: dict[str, Any] | None = None) -> pd.DataFrame:
@@ -454,8 +473,11 @@ def _checked_run_id(run_id: Any) -> str:
 def _read_table(p: Path, required: tuple[str, ...] = REQUIRED_COLUMNS) -> tuple[pd.DataFrame, str | None]:
     """The CSV at ``p`` and why it is damaged (None when it reads as a table with the ``required`` columns)."""
     try:
-        table = pd.read_csv(p, dtype={"run_id": str, "message": str, "audit_flags": str,
-                                      "energy_kpi_message": str}, keep_default_na=True)  # fmt: skip
+        table = pd.read_csv(
+            p,
+            dtype={"run_id": str, "message": str, "audit_flags": str, "energy_kpi_message": str},
+            keep_default_na=True,
+        )
     except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError, ValueError, OSError) as exc:
         return pd.DataFrame(), f"damaged ({type(exc).__name__})"
     missing = [c for c in required if c not in table.columns]

@@ -28,11 +28,28 @@ from pareto_shev.simulation.summary import RESULT_KPIS
 from pareto_shev.simulation.trajectory_files import to_npz_bytes
 
 COMPACT_COLUMNS = (
-    "time_s", "ref_position_m", "ref_speed_mps", "position_m", "speed_mps", "accel_mps2",
-    "power_request_kw", "engine_power_kw", "battery_power_kw", "brake_power_kw",
-    "battery_current_a", "soc", "fuel_rate_gps", "alpha1", "alpha2", "alpha3", "solve_time_s",
-    "solver_status", "fallback", "engine_on", "start_fuel_g",
-)  # fmt: skip
+    "time_s",
+    "ref_position_m",
+    "ref_speed_mps",
+    "position_m",
+    "speed_mps",
+    "accel_mps2",
+    "power_request_kw",
+    "engine_power_kw",
+    "battery_power_kw",
+    "brake_power_kw",
+    "battery_current_a",
+    "soc",
+    "fuel_rate_gps",
+    "alpha1",
+    "alpha2",
+    "alpha3",
+    "solve_time_s",
+    "solver_status",
+    "fallback",
+    "engine_on",
+    "start_fuel_g",
+)
 """Trajectory columns stored per run of a study."""
 
 

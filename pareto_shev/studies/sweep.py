@@ -83,10 +83,11 @@ class _AdaptiveState:
             "round": round_no,
             "runs": {group_key(*k): self.count[k] for k in keys},
             "hypervolume": {group_key(*k): (f[0]["hypervolume"] if f else None) for k, f in stats.items()},
-            "largest_gap": {group_key(*k): (max(float(x["gaps"].max()) for x in f) if f else None)
-                            for k, f in stats.items()},
+            "largest_gap": {
+                group_key(*k): (max(float(x["gaps"].max()) for x in f) if f else None) for k, f in stats.items()
+            },
             "hypervolume_gain": {group_key(*k): self.gain.get(k) for k in keys},
-        }  # fmt: skip
+        }
 
 
 class SweepRunner:
@@ -124,9 +125,13 @@ class SweepRunner:
         self.out_dir = Path(out_dir)
         self.results = ResultsDir(self.out_dir)
         self.executor = RunExecutor(
-            self.results, jobs=jobs, backend=backend, scheduler=scheduler, progress=None,
+            self.results,
+            jobs=jobs,
+            backend=backend,
+            scheduler=scheduler,
+            progress=None,
             retry_failed=retry_failed,
-        )  # fmt: skip
+        )
         self.jobs = jobs
         self.backend = backend
         self.scales: dict[str, dict[str, float]] = {}
@@ -205,9 +210,13 @@ class SweepRunner:
         batch = max(1, self.executor.workers)
         while budget > 0:
             new = midpoint_candidates(
-                bases, all_specs, self.records, min(batch, budget),
-                lambda g, sc, w: self._spec(g, sc, w, "refine"), self.sweep.admissible,
-            )  # fmt: skip
+                bases,
+                all_specs,
+                self.records,
+                min(batch, budget),
+                lambda g, sc, w: self._spec(g, sc, w, "refine"),
+                self.sweep.admissible,
+            )
             if not new:
                 break
             tracker.enter("refine")
@@ -275,9 +284,19 @@ class SweepRunner:
         per_group = max(1, -(-self.executor.workers // len(state.active)))
         new = []
         kinds: dict[tuple[int, str], set[bool]] = {}
-        for priority, spec in propose(state.bases, specs, self.records, make, rule=plan.rule,
-                                      admissible=self.sweep.admissible, per_group=per_group, groups=state.active,
-                                      fronts=stats, refine_on=plan.refine_on, extend=plan.extend):  # fmt: skip
+        for priority, spec in propose(
+            state.bases,
+            specs,
+            self.records,
+            make,
+            rule=plan.rule,
+            admissible=self.sweep.admissible,
+            per_group=per_group,
+            groups=state.active,
+            fronts=stats,
+            refine_on=plan.refine_on,
+            extend=plan.extend,
+        ):
             k = (spec.group, spec.cycle)
             if state.count[k] < plan.budget:
                 new.append(spec)

@@ -88,6 +88,8 @@ def log_edge_design() -> list[Weights]:
         out += [Weights(a1, 0.0, 1.0 - a1), Weights(a1, 1.0 - a1, 0.0)]
     out += [Weights(a1, r * (1.0 - a1), (1.0 - r) * (1.0 - a1)) for a1 in (0.3, 0.03) for r in (0.05, 0.5)]
     return out
+
+
 _KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description", "admissible"}
 _TUPLE_FIELDS = {"operating_line_power_kw", "operating_line_speed_radps"}
 
@@ -262,9 +264,12 @@ def _parse_weights(w: Any) -> tuple[list[Weights], AdaptivePlan | None]:
     if not isinstance(w, Mapping):
         raise ConfigError(f"sweep.weights: must be a table with a 'source', got {w!r}")
     source = w.get("source", "lattice")
-    allowed = {"lattice": {"source", "step"}, "list": {"source", "triples"}, "random": {"source", "count", "seed"},
-               "adaptive": {"source", "budget", "rule", "refine_on", "extend", "max_gap", "min_hv_gain",
-                            "patience"}}  # fmt: skip
+    allowed = {
+        "lattice": {"source", "step"},
+        "list": {"source", "triples"},
+        "random": {"source", "count", "seed"},
+        "adaptive": {"source", "budget", "rule", "refine_on", "extend", "max_gap", "min_hv_gain", "patience"},
+    }
     if source not in allowed:
         raise ConfigError(f"sweep.weights.source: must be one of {', '.join(WEIGHT_SOURCES)}, got {source!r}")
     for key in w:
@@ -305,9 +310,7 @@ def _parse_adaptive(w: Mapping[str, Any]) -> AdaptivePlan:
         raise ConfigError(f"sweep.weights.rule: must be one of {', '.join(REFINE_RULES)}, got {rule!r}")
     refine_on = w.get("refine_on", plan.refine_on)
     if refine_on not in REFINE_PLANES:
-        raise ConfigError(
-            f"sweep.weights.refine_on: must be one of {', '.join(REFINE_PLANES)}, got {refine_on!r}"
-        )
+        raise ConfigError(f"sweep.weights.refine_on: must be one of {', '.join(REFINE_PLANES)}, got {refine_on!r}")
     extend = w.get("extend", plan.extend)
     if not isinstance(extend, bool):
         raise ConfigError(f"sweep.weights.extend: must be true or false, got {extend!r}")
@@ -318,9 +321,15 @@ def _parse_adaptive(w: Mapping[str, Any]) -> AdaptivePlan:
     patience = w.get("patience", plan.patience)
     if isinstance(patience, bool) or not isinstance(patience, int) or patience < 1:
         raise ConfigError(f"sweep.weights.patience: must be an integer >= 1, got {patience!r}")
-    return AdaptivePlan(budget=budget, rule=rule, refine_on=refine_on, extend=extend,
-                        max_gap=float(w.get("max_gap", plan.max_gap)),
-                        min_hv_gain=float(w.get("min_hv_gain", plan.min_hv_gain)), patience=patience)  # fmt: skip
+    return AdaptivePlan(
+        budget=budget,
+        rule=rule,
+        refine_on=refine_on,
+        extend=extend,
+        max_gap=float(w.get("max_gap", plan.max_gap)),
+        min_hv_gain=float(w.get("min_hv_gain", plan.min_hv_gain)),
+        patience=patience,
+    )
 
 
 DEFAULT_SWEEP_FILE = Path("sweeps/default.toml")

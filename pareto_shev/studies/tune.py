@@ -184,14 +184,16 @@ class Tuner:
         if key not in scenarios:
             raise ConfigError(f"group: {key!r} is not a group of this sweep (groups: {', '.join(keys)})")
         base = scenarios[key]
-        space: SearchSpace = (ScheduleSpace(base.controller.q_position_per_m2, base.controller.q_speed_per_mps2)
-                              if self.policy == "schedule" else FixedWeightsSpace())  # fmt: skip
+        space: SearchSpace = (
+            ScheduleSpace(base.controller.q_position_per_m2, base.controller.q_speed_per_mps2)
+            if self.policy == "schedule"
+            else FixedWeightsSpace()
+        )
         search = _Search(self, table, optuna, key, base, space)
         search.seed()
         stop = search.explore()
         schedule_specs = search.specs_for if isinstance(space, ScheduleSpace) else None
-        return self._write(key, search.cycles, search.evaluated, search.new_runs, stop, schedule_specs,
-                           search.executor)  # fmt: skip
+        return self._write(key, search.cycles, search.evaluated, search.new_runs, stop, schedule_specs, search.executor)
 
     def _rule(self):
         from pareto_shev.analysis.admissible import AdmissibleRule
@@ -199,23 +201,34 @@ class Tuner:
         meta = self.results.meta().get("admissible") or {}
         return AdmissibleRule(**meta) if meta else AdmissibleRule()
 
+    def _infeasible(self, entries: list[dict], cycles: list[str]) -> InfeasibleError:
+        """The error when no evaluated weighting meets the constraints: it names the closest and its values."""
+        closest = min(
+            entries,
+            key=lambda e: (
+                sum(max(v, 0) for v in e["violation"] if math.isfinite(v))
+                if all(math.isfinite(v) for v in e["violation"])
+                else math.inf
+            ),
+        )
+        w = closest["weights"]
+        recs = closest["records"]
+        values = "; ".join(
+            f"{c}: {con.kpi} {_number(recs[c].get(con.kpi)):.5g}" for c in cycles for con in self.constraints
+        )
+        return InfeasibleError(
+            f"subject_to: no run satisfies {', '.join(map(str, self.constraints)) or 'admissibility'} on "
+            f"{', '.join(cycles)}; closest: weights ({w.alpha1:.4g}, {w.alpha2:.4g}, {w.alpha3:.4g})"
+            + (f" with {values}" if values else " (not admissible: it does not drive the cycle)")
+        )
+
     def _write(
         self, key: str, cycles: list[str], evaluated: dict, new_runs: int, stop: str, schedule_specs=None, executor=None
     ) -> dict[str, Any]:
         entries = list(evaluated.values())
         feasible = [e for e in entries if max(e["violation"], default=0.0) <= 0 and math.isfinite(e["objective"])]
         if not feasible:
-            closest = min(entries, key=lambda e: sum(max(v, 0) for v in e["violation"] if math.isfinite(v)) if all(
-                math.isfinite(v) for v in e["violation"]) else math.inf)  # fmt: skip
-            w = closest["weights"]
-            recs = closest["records"]
-            values = "; ".join(f"{c}: {con.kpi} {_number(recs[c].get(con.kpi)):.5g}"
-                               for c in cycles for con in self.constraints)  # fmt: skip
-            raise InfeasibleError(
-                f"subject_to: no run satisfies {', '.join(map(str, self.constraints)) or 'admissibility'} on "
-                f"{', '.join(cycles)}; closest: weights ({w.alpha1:.4g}, {w.alpha2:.4g}, {w.alpha3:.4g})"
-                + (f" with {values}" if values else " (not admissible: it does not drive the cycle)")
-            )
+            raise self._infeasible(entries, cycles)
         best = min(feasible, key=lambda e: e["objective"])
         w = best["weights"]
         slack = {str(c): -v for c, v in zip(self.constraints, best["violation"])}
@@ -261,9 +274,15 @@ class Tuner:
         rest = w.alpha2 + w.alpha3
         share = w.alpha2 / rest if rest > 0 else 0.5
         c = best["candidate"]
-        fixed = LogisticSchedule(steepness=0.0, midpoint=0.0, alpha1_low=w.alpha1, alpha1_high=w.alpha1,
-                                 fuel_share=share, q_position_per_m2=c.q_position_per_m2,
-                                 q_speed_per_mps2=c.q_speed_per_mps2)  # fmt: skip
+        fixed = LogisticSchedule(
+            steepness=0.0,
+            midpoint=0.0,
+            alpha1_low=w.alpha1,
+            alpha1_high=w.alpha1,
+            fuel_share=share,
+            q_position_per_m2=c.q_position_per_m2,
+            q_speed_per_mps2=c.q_speed_per_mps2,
+        )
         specs = specs_for(fixed)
         missing = sum(1 for s in specs if executor.results.load_record(s.run_id) is None)
         recs = executor.execute(specs)
@@ -319,8 +338,7 @@ class _Search:
     """One tuning's search state: the candidates evaluated, the pools of runs admissibility is judged in, the
     Optuna study (ask/tell), and the executor that runs and stores each batch."""
 
-    def __init__(self, tuner: Tuner, table: pd.DataFrame, optuna: Any, key: str, base: Any,
-                 space: SearchSpace) -> None:  # fmt: skip
+    def __init__(self, tuner: Tuner, table: pd.DataFrame, optuna: Any, key: str, base: Any, space: SearchSpace) -> None:
         self.tuner, self.optuna, self.base, self.space = tuner, optuna, base, space
         self.group, self.home = parse_group_key(key)
         self.table = table
@@ -330,12 +348,12 @@ class _Search:
         self.evaluated: dict[tuple, dict[str, Any]] = {}  # candidate key -> its evaluation
         self.new_runs = 0
         g = self.group
-        self.pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()]
-                      for c in self.cycles}  # fmt: skip
+        self.pools = {c: [r for _, r in table[(table.group == g) & (table.cycle == c)].iterrows()] for c in self.cycles}
         with warnings.catch_warnings():  # Optuna 5 deprecates constraints_func (3.x has only it)
             warnings.simplefilter("ignore", FutureWarning)
-            sampler = optuna.samplers.TPESampler(seed=tuner.seed, constraints_func=lambda t: t.user_attrs["violation"],
-                                                 n_startup_trials=5)  # fmt: skip
+            sampler = optuna.samplers.TPESampler(
+                seed=tuner.seed, constraints_func=lambda t: t.user_attrs["violation"], n_startup_trials=5
+            )
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         self.study = optuna.create_study(direction="minimize", sampler=sampler)
         self.dists = space.distributions(optuna)
@@ -344,8 +362,10 @@ class _Search:
         return self.space.specs(candidate, self.group, self.base, self.cycles)
 
     def _records(self, candidate: Any) -> dict[str, dict[str, Any]]:
-        return {s.cycle: self.executor.results.load_record(s.run_id) or {"status": "missing"}
-                for s in self.specs_for(candidate)}  # fmt: skip
+        return {
+            s.cycle: self.executor.results.load_record(s.run_id) or {"status": "missing"}
+            for s in self.specs_for(candidate)
+        }
 
     def admissible(self, rec: dict[str, Any], cycle: str) -> bool:
         """Admissible against the group's best tracking on that cycle (stored runs and tuned ones)."""
@@ -354,8 +374,7 @@ class _Search:
 
     def score(self, recs: dict[str, dict[str, Any]], adm: dict[str, bool]) -> tuple[float, list[float]]:
         t = self.tuner
-        vals = [_number(recs[c].get(t.minimise)) if recs[c].get("status") == "ok" else math.nan
-                for c in self.cycles]  # fmt: skip
+        vals = [_number(recs[c].get(t.minimise)) if recs[c].get("status") == "ok" else math.nan for c in self.cycles]
         obj = aggregate_kpi(vals, t.aggregate)
         viol = [max(con.violation(_number(recs[c].get(con.kpi))) for c in self.cycles) for con in t.constraints]
         # a run that does not drive its cycle, or whose KPI is missing on any cycle, is never an answer
@@ -371,14 +390,27 @@ class _Search:
         adm = {c: recs[c].get("status") == "ok" and self.admissible(recs[c], c) for c in cycles}
         obj, viol = self.score(recs, adm)
         w = self.space.weights_in_force(cand, recs[cycles[0]], self.base)
-        feasible_on = {c: adm[c] and all(con.violation(_number(recs[c].get(con.kpi))) <= 0 for con in constraints)
-                       for c in cycles}  # fmt: skip
-        self.evaluated[self.space.key(cand)] = {"weights": w, "candidate": cand, "records": recs, "objective": obj,
-                                                "violation": viol, "feasible_on": feasible_on}  # fmt: skip
+        feasible_on = {
+            c: adm[c] and all(con.violation(_number(recs[c].get(con.kpi))) <= 0 for con in constraints) for c in cycles
+        }
+        self.evaluated[self.space.key(cand)] = {
+            "weights": w,
+            "candidate": cand,
+            "records": recs,
+            "objective": obj,
+            "violation": viol,
+            "feasible_on": feasible_on,
+        }
         if trial is None:
-            self.study.add_trial(self.optuna.trial.create_trial(
-                params=self.space.trial_params(w), distributions=self.dists, value=obj,
-                user_attrs={"violation": viol}, system_attrs={"constraints": viol}))  # fmt: skip
+            self.study.add_trial(
+                self.optuna.trial.create_trial(
+                    params=self.space.trial_params(w),
+                    distributions=self.dists,
+                    value=obj,
+                    user_attrs={"violation": viol},
+                    system_attrs={"constraints": viol},
+                )
+            )
         else:
             trial.set_user_attr("violation", viol)
             self.study.tell(trial, obj)
@@ -391,8 +423,9 @@ class _Search:
         if len(self.cycles) > 1 or self.home not in self.cycles:
             seeds = seeds.head(3)
         seed_weights = [Weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal) for _, r in seeds.iterrows()]
-        extra = [s for w in seed_weights for s in self.specs_for(w) if self.executor.results.load_record(s.run_id)
-                 is None]  # fmt: skip
+        extra = [
+            s for w in seed_weights for s in self.specs_for(w) if self.executor.results.load_record(s.run_id) is None
+        ]
         self.new_runs += len(extra)
         self.executor.execute(extra)
         for w in seed_weights:

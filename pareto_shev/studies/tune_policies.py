@@ -19,8 +19,13 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.studies.runner import RunSpec, make_spec
 
-SCHEDULE_BOUNDS = {"steepness": (0.01, 20.0), "midpoint": (0.0, 10.0), "alpha1_low": (1e-3, 1.0),
-                   "alpha1_high": (1e-3, 1.0), "fuel_share": (0.0, 1.0)}  # fmt: skip
+SCHEDULE_BOUNDS = {
+    "steepness": (0.01, 20.0),
+    "midpoint": (0.0, 10.0),
+    "alpha1_low": (1e-3, 1.0),
+    "alpha1_high": (1e-3, 1.0),
+    "fuel_share": (0.0, 1.0),
+}
 SCHEDULE_LOG = ("steepness", "alpha1_low", "alpha1_high")
 """Searched on a log scale: the a1 range as the fixed weights' log10(a1) in [-3, 0], so that the schedule
 reaches the small tracking weights the best fixed weights use (0.001 to 0.005 on US06 and WLTC 3b)."""
@@ -34,8 +39,10 @@ def weights_of(log10_a1: float, fuel_share: float) -> Weights:
 
 def params_of(w: Weights) -> dict[str, float]:
     rest = w.alpha2 + w.alpha3
-    return {"log10_a1": min(0.0, max(A1_LOG10_MIN, math.log10(max(w.alpha1, 10**A1_LOG10_MIN)))),
-            "fuel_share": w.alpha2 / rest if rest > 0 else 0.5}  # fmt: skip
+    return {
+        "log10_a1": min(0.0, max(A1_LOG10_MIN, math.log10(max(w.alpha1, 10**A1_LOG10_MIN)))),
+        "fuel_share": w.alpha2 / rest if rest > 0 else 0.5,
+    }
 
 
 class SearchSpace(Protocol):
@@ -55,8 +62,10 @@ class FixedWeightsSpace:
     """Fixed weights, searched as log10(a1) in [-3, 0] and the fuel share r = a2 / (a2 + a3) in [0, 1]."""
 
     def distributions(self, optuna: Any) -> dict[str, Any]:
-        return {"log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
-                "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0)}  # fmt: skip
+        return {
+            "log10_a1": optuna.distributions.FloatDistribution(A1_LOG10_MIN, 0.0),
+            "fuel_share": optuna.distributions.FloatDistribution(0.0, 1.0),
+        }
 
     def candidate(self, params: dict[str, float]) -> Weights:
         return weights_of(params["log10_a1"], params["fuel_share"])
@@ -87,15 +96,22 @@ class ScheduleSpace:
     q_speed_per_mps2: float
 
     def distributions(self, optuna: Any) -> dict[str, Any]:
-        return {name: optuna.distributions.FloatDistribution(lo, hi, log=name in SCHEDULE_LOG)
-                for name, (lo, hi) in SCHEDULE_BOUNDS.items()}  # fmt: skip
+        return {
+            name: optuna.distributions.FloatDistribution(lo, hi, log=name in SCHEDULE_LOG)
+            for name, (lo, hi) in SCHEDULE_BOUNDS.items()
+        }
 
     def candidate(self, params: dict[str, float]) -> LogisticSchedule:
         lo, hi = sorted((params["alpha1_low"], params["alpha1_high"]))
-        return LogisticSchedule(steepness=params["steepness"], midpoint=params["midpoint"], alpha1_low=lo,
-                                alpha1_high=hi, fuel_share=params["fuel_share"],
-                                q_position_per_m2=self.q_position_per_m2,
-                                q_speed_per_mps2=self.q_speed_per_mps2)  # fmt: skip
+        return LogisticSchedule(
+            steepness=params["steepness"],
+            midpoint=params["midpoint"],
+            alpha1_low=lo,
+            alpha1_high=hi,
+            fuel_share=params["fuel_share"],
+            q_position_per_m2=self.q_position_per_m2,
+            q_speed_per_mps2=self.q_speed_per_mps2,
+        )
 
     def key(self, candidate: LogisticSchedule) -> tuple:
         return tuple(round(float(a), 12) for a in candidate.to_dict().values())

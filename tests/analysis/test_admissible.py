@@ -77,4 +77,3 @@ def test_rule_validation_names_the_field():
     assert admissible_mask(table, none).tolist() == [True, True]
     assert admissible_mask(table, AdmissibleRule()).tolist() == [True, False]
     assert np.array_equal(admissible_mask(table.iloc[:0], AdmissibleRule()), np.zeros(0, bool))
-

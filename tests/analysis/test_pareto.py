@@ -142,9 +142,17 @@ def test_front_stats_without_the_kpi_its_pair_needs_say_so_instead_of_failing():
 
     from pareto_shev.analysis.fronts import ENERGY_OBJECTIVES, front_stats, knee_row
 
-    rows = pd.DataFrame({"run_id": ["a", "b", "c"], "status": "ok", "J1": [1.0, 2.0, 3.0],
-                         "fuel_equivalent_g": [float("nan")] * 3, "alpha1_nominal": 0.5, "alpha2_nominal": 0.5,
-                         "alpha3_nominal": 0.0})  # fmt: skip
+    rows = pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c"],
+            "status": "ok",
+            "J1": [1.0, 2.0, 3.0],
+            "fuel_equivalent_g": [float("nan")] * 3,
+            "alpha1_nominal": 0.5,
+            "alpha2_nominal": 0.5,
+            "alpha3_nominal": 0.0,
+        }
+    )
     stats = front_stats(rows, ENERGY_OBJECTIVES)
     assert stats["front_size"] == 0 and "knee_run_id" not in stats and "fuel_equivalent_g" in stats["note"]
     assert knee_row(rows, ENERGY_OBJECTIVES) is None

@@ -41,8 +41,11 @@ def source_convention_demand_kw(pt, trace: pd.DataFrame) -> np.ndarray:
 def no_current_limit(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("ddp")
     source = shipped_path("ddp_shev")
-    text = source.read_text().replace("current_min_a = -216.0", "current_min_a = -1000.0").replace(
-        "current_max_a = 216.0", "current_max_a = 1000.0")  # fmt: skip
+    text = (
+        source.read_text()
+        .replace("current_min_a = -216.0", "current_min_a = -1000.0")
+        .replace("current_max_a = 216.0", "current_max_a = 1000.0")
+    )
     (folder / "ddp_source.toml").write_text(text)
     shutil.copy(source.parent / "ddp_shev_motor_efficiency.csv", folder)
     return folder / "ddp_source.toml"

@@ -87,8 +87,10 @@ def test_dp_is_at_least_as_good_as_every_controller_at_the_same_final_soc(segmen
 
 def test_dp_converges_with_the_grid(segment_results):
     trace = segment_results[0]
-    fuels = [solve_dp(SEG, trace, DpSettings(soc_points=n, soc_final_tolerance=0.0005)).summary["fuel_corrected_g"]
-             for n in (801, 1601, 3201)]  # fmt: skip
+    fuels = [
+        solve_dp(SEG, trace, DpSettings(soc_points=n, soc_final_tolerance=0.0005)).summary["fuel_corrected_g"]
+        for n in (801, 1601, 3201)
+    ]
     assert abs(fuels[2] - fuels[1]) <= abs(fuels[1] - fuels[0]) + 1e-6
     assert abs(fuels[2] - fuels[1]) / fuels[2] < 0.005
 
@@ -135,8 +137,10 @@ def test_baselines_command_and_report_section(tmp_path):
     assert 'id="baselines"' in page and "baselines_0.png" in page
 
 
-@pytest.mark.parametrize(("s", "demand", "soc"), [(0.9, 12.0, 0.6), (1.2, 20.0, 0.5), (0.97, 5.0, 0.45),
-                                                  (0.5, 30.0, 0.6), (1.8, 8.0, 0.55), (1.0, 0.0, 0.5)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("s", "demand", "soc"),
+    [(0.9, 12.0, 0.6), (1.2, 20.0, 0.5), (0.97, 5.0, 0.45), (0.5, 30.0, 0.6), (1.8, 8.0, 0.55), (1.0, 0.0, 0.5)],
+)
 def test_the_ecms_split_on_a_linear_map_is_the_closed_form(s, demand, soc):
     # the paper's genset is affine in P_e: the optimum of alpha (D - P_b) + s alpha V_oc I_b(P_b) is where
     # V_oc / sqrt(V_oc^2 - 4000 R P_b) = 1 / s, clipped to the limits; the library finds it by golden section

@@ -77,8 +77,9 @@ def test_scenario_toml_round_trip(tmp_path):
     from pareto_shev.config.scenario import scenario_to_toml
 
     energy = {"soc_floor_weight": 50, "price_feedback_per_soc": 0.5}
-    sc = scenario_from_dict({"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1],
-                             "controller": {"energy": energy}})  # fmt: skip
+    sc = scenario_from_dict(
+        {"cycle": "us06", "vehicle": {"mass_kg": 1500}, "weights": [1, 2, 1], "controller": {"energy": energy}}
+    )
     p = tmp_path / "s.toml"
     p.write_text(scenario_to_toml(sc))
     assert "[controller.energy]" in p.read_text() and load_scenario(p) == sc
@@ -95,8 +96,11 @@ def test_the_energy_sets_settings_are_its_own_table(tmp_path):
     own = load_scenario(p).controller.set_settings("energy")
     assert own.energy_price_g_per_soc == 900.0 and own.effort_weight_min == 0.1
     p.write_text('[controller]\nobjectives = "energy"\neffort_weight_min = 0.2\n')
-    with pytest.raises(ConfigError, match=r"controller.effort_weight_min: a setting of the energy objective set: "
-                                          r"give it in \[controller.energy\]"):  # fmt: skip
+    with pytest.raises(
+        ConfigError,
+        match=r"controller.effort_weight_min: a setting of the energy objective set: "
+        r"give it in \[controller.energy\]",
+    ):
         load_scenario(p)
     defaults = {"energy_price_g_per_soc": 0.0, "effort_weight_min": 0.1, "soc_floor_weight": 1e4}
     assert scenario_from_dict({"controller": {"energy": defaults}}) == default_scenario()

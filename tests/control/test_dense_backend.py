@@ -125,11 +125,15 @@ def assert_agree(a, b, moves: float = 1e-4):
     assert a.trajectory.fallback.sum() == b.trajectory.fallback.sum() == 0
 
 
-@pytest.mark.parametrize(("cycle", "objectives"), [
-    ("us06", "energy"),  # the hardest (braking at the current limit); the others run with make test-all
-    pytest.param("udds", "paper", marks=pytest.mark.slow), pytest.param("udds", "energy", marks=pytest.mark.slow),
-    pytest.param("us06", "paper", marks=pytest.mark.slow),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("cycle", "objectives"),
+    [
+        ("us06", "energy"),  # the hardest (braking at the current limit); the others run with make test-all
+        pytest.param("udds", "paper", marks=pytest.mark.slow),
+        pytest.param("udds", "energy", marks=pytest.mark.slow),
+        pytest.param("us06", "paper", marks=pytest.mark.slow),
+    ],
+)
 def test_whole_cycle_closed_loop_agrees_with_clarabel(cycle, objectives):
     sc = scenario(objectives, cycle)
     cyc = load_cycle(cycle)
@@ -245,7 +249,9 @@ def test_a_run_with_the_structure_on_disk_never_imports_cvxpy(tmp_path):
         "print(r.ok, 'cvxpy' in sys.modules)\n"
     )
     env = {**os.environ, "PARETO_SHEV_CACHE_DIR": str(tmp_path)}
-    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-            for _ in range(2)]  # fmt: skip
+    runs = [
+        subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        for _ in range(2)
+    ]
     assert runs[0].stdout.split() == ["True", "True"]  # compiled (and cached) through cvxpy
     assert runs[1].stdout.split() == ["True", "False"]  # loaded from disk

@@ -15,8 +15,11 @@ from pareto_shev.model.scenario_powertrain import powertrain_of
 
 WINDOW_401 = DpSettings(soc_points=401, engine_points=21, soc_final=0.6, terminal=SocWindow())
 """A window end (the passes' arithmetic is what these tests compare, whatever the end)."""
-SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+SC = default_scenario().replace(
+    powertrain="ddp_shev_start_stop",
+    soc_initial=0.6,
+    controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6),
+)
 
 
 def brute_force(sc, demand, engine_grid, end_cost=lambda soc: 0.0):
@@ -62,6 +65,7 @@ def test_a_priced_end_is_the_brute_force_optimum_of_fuel_plus_its_price(demand, 
     policy = dp_backward(SC, demand, DpSettings(soc_points=4001, engine_points=6, soc_final=0.6, terminal=end))
     assert dp_backward(SC, demand, DpSettings(soc_points=11, engine_points=2, soc_final=0.6)).end == PricedSoc()
     d = policy.forward_detail(demand, SC.soc_initial)
+
     def end_cost(soc: float) -> float:
         return float(end.cost_g(np.array([soc]), 0.6, policy.pt)[0])
 
@@ -81,8 +85,9 @@ def test_a_priced_end_brings_the_fuel_to_its_target_with_the_slope_at_the_end():
     fuel, end = priced.forward(demand, 0.6)
     bound = len(demand) * float(priced.pt.genset.fuel_gps(priced.pt.genset.power_max_kw))
     at_target = fuel + priced.end_price(end, bound) * (0.6 - end)
-    window = dp_backward(SC, demand, DpSettings(soc_points=6001, engine_points=61, soc_final=0.6,
-                                                terminal=SocWindow(1e-4)))  # fmt: skip
+    window = dp_backward(
+        SC, demand, DpSettings(soc_points=6001, engine_points=61, soc_final=0.6, terminal=SocWindow(1e-4))
+    )
     w_fuel, w_end = window.forward(demand, 0.6)
     assert abs(end - 0.6) > 5e-4  # the price moved the end, so the correction is exercised
     assert at_target == pytest.approx(w_fuel + 800.0 * (0.6 - w_end), rel=5e-4)
@@ -161,11 +166,16 @@ def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path)
 
     sc = SC
     if powertrain == "paper_start_stop":  # the paper's constant battery and affine genset, with start-stop
-        text = shipped_path("paper").read_text().replace("\n[battery]\n", "\n[genset.start_stop]\nstart_fuel_g = 0.7"
-                                                          "\n\n[battery]\n", 1)  # fmt: skip
+        text = (
+            shipped_path("paper")
+            .read_text()
+            .replace("\n[battery]\n", "\n[genset.start_stop]\nstart_fuel_g = 0.7\n\n[battery]\n", 1)
+        )
         (tmp_path / "p.toml").write_text(text)
-        sc = default_scenario().replace(powertrain=str(tmp_path / "p.toml"), controller=dataclasses.replace(
-            default_scenario().controller, power_balance="physical"))  # fmt: skip
+        sc = default_scenario().replace(
+            powertrain=str(tmp_path / "p.toml"),
+            controller=dataclasses.replace(default_scenario().controller, power_balance="physical"),
+        )
     _assert_backward_passes_agree(sc, engine_dp_backward_numpy, seed=3)
 
 
@@ -201,8 +211,7 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
     else:
         sc = SC
     demand = check_drivable(sc, drivable_trace(sc, load_cycle("udds")))
-    _assert_forward_passes_agree(dp_backward(sc, demand, WINDOW_401),
-                                 demand)  # fmt: skip
+    _assert_forward_passes_agree(dp_backward(sc, demand, WINDOW_401), demand)
 
 
 def _assert_forward_passes_agree(policy, demand: np.ndarray) -> None:

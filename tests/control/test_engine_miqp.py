@@ -21,8 +21,16 @@ from pareto_shev.simulation.evaluation import run
 from tests.helpers import with_controller, with_energy_settings
 
 
-def _case(tmp_path, horizon: int, duration_s: float, min_on_s: float = 0.0, min_off_s: float = 0.0,
-          weights=(0.5, 0.5, 0.0), objectives: str = "energy", soc_initial: float = 0.6):  # fmt: skip
+def _case(
+    tmp_path,
+    horizon: int,
+    duration_s: float,
+    min_on_s: float = 0.0,
+    min_off_s: float = 0.0,
+    weights=(0.5, 0.5, 0.0),
+    objectives: str = "energy",
+    soc_initial: float = 0.6,
+):
     from pareto_shev.model.powertrain_file import shipped_path
 
     text = shipped_path("ddp_shev_start_stop").read_text()
@@ -31,21 +39,44 @@ def _case(tmp_path, horizon: int, duration_s: float, min_on_s: float = 0.0, min_
     for f in shipped_path("ddp_shev").parent.glob("*.csv"):
         (tmp_path / f.name).write_bytes(f.read_bytes())
     (tmp_path / "car.toml").write_text(text)
-    sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=soc_initial,
-                                                    duration_s=duration_s, weights=Weights(*weights)),
-                         objectives=objectives, soc_ref=0.6, horizon_steps=horizon)  # fmt: skip
+    sc = with_controller(
+        default_scenario().replace(
+            powertrain=str(tmp_path / "car.toml"),
+            soc_initial=soc_initial,
+            duration_s=duration_s,
+            weights=Weights(*weights),
+        ),
+        objectives=objectives,
+        soc_ref=0.6,
+        horizon_steps=horizon,
+    )
     return priced_case(sc)
 
 
-@pytest.mark.parametrize(("min_on_s", "min_off_s", "weights", "objectives"),
-                         [(0.0, 0.0, (0.5, 0.5, 0.0), "energy"), (0.0, 0.0, (0.2, 0.8, 0.0), "energy"),
-                          (3.0, 2.0, (0.5, 0.5, 0.0), "energy"), (0.0, 0.0, (0.2, 0.05, 0.75), "paper"),
-                          (2.0, 3.0, (0.2, 0.05, 0.75), "paper")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("min_on_s", "min_off_s", "weights", "objectives"),
+    [
+        (0.0, 0.0, (0.5, 0.5, 0.0), "energy"),
+        (0.0, 0.0, (0.2, 0.8, 0.0), "energy"),
+        (3.0, 2.0, (0.5, 0.5, 0.0), "energy"),
+        (0.0, 0.0, (0.2, 0.05, 0.75), "paper"),
+        (2.0, 3.0, (0.2, 0.05, 0.75), "paper"),
+    ],
+)
 def test_the_applied_sequence_is_the_enumerated_optimum_of_the_controllers_own_problem(
-        tmp_path, min_on_s, min_off_s, weights, objectives):  # fmt: skip
+    tmp_path, min_on_s, min_off_s, weights, objectives
+):
     # the paper set below its SOC reference and weighting J_b, so that the engine runs and stops within the segment
-    case = _case(tmp_path, horizon=6, duration_s=130.0, min_on_s=min_on_s, min_off_s=min_off_s, weights=weights,
-                 objectives=objectives, soc_initial=0.6 if objectives == "energy" else 0.55)  # fmt: skip
+    case = _case(
+        tmp_path,
+        horizon=6,
+        duration_s=130.0,
+        min_on_s=min_on_s,
+        min_off_s=min_off_s,
+        weights=weights,
+        objectives=objectives,
+        soc_initial=0.6 if objectives == "energy" else 0.55,
+    )
     ctrl = MompcController(case)
     seen, on_states = [], 0
 
@@ -111,8 +142,12 @@ def test_engine_onoff_is_checked_and_dp_plan_follows_the_dps_sequence():
     planned = with_controller(sc, engine_onoff="dp-plan")
     ctrl = MompcController(planned)
     patterns = []
-    run(planned, controller=ctrl, energy_kpi=False,
-        on_step=lambda t, obs, d, rec: patterns.append(tuple(d.plan_engine_on)))  # fmt: skip
+    run(
+        planned,
+        controller=ctrl,
+        energy_kpi=False,
+        on_step=lambda t, obs, d, rec: patterns.append(tuple(d.plan_engine_on)),
+    )
     assert not isinstance(ctrl.planner, MiqpEnginePlanner) and hasattr(ctrl.planner, "policy")
     assert patterns and all(len(p) == sc.controller.horizon_steps for p in patterns)
 
@@ -125,8 +160,9 @@ def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero(tmp_path)
     run(case, controller=ctrl, energy_kpi=False)
     planned = ctrl.planner.planned
     b = case.powertrain.battery
-    values = np.array([[planned.terminal_value(t, soc) for soc in np.linspace(b.soc_min, b.soc_max, 41)]
-                       for t in range(0, 200, 7)])  # fmt: skip
+    values = np.array(
+        [[planned.terminal_value(t, soc) for soc in np.linspace(b.soc_min, b.soc_max, 41)] for t in range(0, 200, 7)]
+    )
     assert np.all(values <= 1e-9) and np.all(values >= -1.3 - 1e-9) and np.any(values < -1e-6)
 
 
@@ -156,9 +192,14 @@ def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
     for f in shipped_path("ddp_shev").parent.glob("*.csv"):
         (tmp_path / f.name).write_bytes(f.read_bytes())
     (tmp_path / "car.toml").write_text(text.replace("power_min_kw = 0.0", "power_min_kw = 25.0"))
-    sc = with_controller(default_scenario().replace(powertrain=str(tmp_path / "car.toml"), soc_initial=0.45,
-                                                    duration_s=60.0, weights=Weights(0.5, 0.5, 0.0)),
-                         objectives="energy", soc_ref=0.6, horizon_steps=5)  # fmt: skip
+    sc = with_controller(
+        default_scenario().replace(
+            powertrain=str(tmp_path / "car.toml"), soc_initial=0.45, duration_s=60.0, weights=Weights(0.5, 0.5, 0.0)
+        ),
+        objectives="energy",
+        soc_ref=0.6,
+        horizon_steps=5,
+    )
     sc = with_energy_settings(sc, price_feedback_per_soc=1.0)  # charge dearer below SOC_r: it runs from 0.45
     ctrl = MompcController(priced_case(sc))
     running = []
@@ -222,9 +263,11 @@ def test_on_whole_udds_the_planner_starts_once_and_the_controller_drives_at_the_
     from pareto_shev.control.engine_planner import DpEnginePlanner
     from pareto_shev.model.cycles import load_cycle
 
-    sc = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                                    weights=Weights(0.5, 0.5, 0.0)),
-                         objectives="energy", soc_ref=0.6)  # fmt: skip
+    sc = with_controller(
+        default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6, weights=Weights(0.5, 0.5, 0.0)),
+        objectives="energy",
+        soc_ref=0.6,
+    )
     case = priced_case(sc)
     plan = DpEnginePlanner(case, load_cycle("udds")).nominal
     assert int(np.sum(plan[1:] & ~plan[:-1]) + plan[0]) == 1

@@ -19,8 +19,9 @@ STEP = 1e-4  # of the differences of the exact function [m/s^2, m/s]
 
 
 def _scenario(powertrain: str, objectives: str):
-    sc = default_scenario().replace(powertrain=powertrain, duration_s=75, soc_initial=0.6,
-                                    weights=Weights(0.5, 0.5, 0.0))  # fmt: skip
+    sc = default_scenario().replace(
+        powertrain=powertrain, duration_s=75, soc_initial=0.6, weights=Weights(0.5, 0.5, 0.0)
+    )
     sc = with_energy_settings(with_controller(sc, objectives=objectives, soc_ref=0.6), energy_price_g_per_soc=900.0)
     return with_energy_price(sc)
 
@@ -38,8 +39,7 @@ def _derivatives(f, x):
     return (hi - lo) / (2 * STEP), abs(left - right) <= 1e-3 * max(1.0, abs(left))
 
 
-@pytest.mark.parametrize("powertrain, objectives", [("ddp_shev", "energy"), ("ddp_shev", "paper"),
-                                                    ("paper", "energy")])  # fmt: skip
+@pytest.mark.parametrize("powertrain, objectives", [("ddp_shev", "energy"), ("ddp_shev", "paper"), ("paper", "energy")])
 def test_the_traction_line_is_tangent_to_the_exact_power_in_acceleration_and_speed(powertrain, objectives):
     sc = _scenario(powertrain, objectives)
     ctrl = MompcController(sc)
@@ -51,7 +51,7 @@ def test_the_traction_line_is_tangent_to_the_exact_power_in_acceleration_and_spe
     checked = 0
     for k in range(1, ctrl.n):  # k = 0: the speed is measured, its coefficient is not a decision's
         u, v = float(bar["u"][k]), float(bar["v"][k])
-        power = wheel_power_and_gradient(pt.road_load, np.array([u]), np.array([v]), c0[k:k + 1], kappa)[0][0]
+        power = wheel_power_and_gradient(pt.road_load, np.array([u]), np.array([v]), c0[k : k + 1], kappa)[0][0]
         if power < 500.0:
             continue
         du, smooth_u = _derivatives(lambda x, c=c0[k], v=v: _exact_electric_kw(pt, kappa, c, x, v), u)

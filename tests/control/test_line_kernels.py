@@ -20,4 +20,3 @@ def test_bound_line_is_its_numpy_reference(rows, wu, wv):
     fast = line_kernels.bound_line(*rows, wu, wv)
     for a, b in zip(fast, line_kernels.bound_line_numpy(*rows, wu, wv), strict=True):
         np.testing.assert_array_equal(a, b)
-

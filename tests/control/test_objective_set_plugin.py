@@ -64,16 +64,23 @@ def test_a_registered_objective_set_runs_and_differs_from_the_paper_set(register
     mine, paper = ps.run(sc), ps.run(base)
     assert mine.ok and mine.summary["fallbacks"] == 0
     # the paper set's J_b pulls the SOC from 0.45 toward SOC_r = 0.5; without it nothing does
-    assert paper.summary["soc_final"] > mine.summary["soc_final"] + 0.005, (paper.summary["soc_final"],
-                                                                             mine.summary["soc_final"])
+    assert paper.summary["soc_final"] > mine.summary["soc_final"] + 0.005, (
+        paper.summary["soc_final"],
+        mine.summary["soc_final"],
+    )
     assert np.isfinite(mine.summary["fuel_equivalent_g"])
 
 
 def test_a_registered_objective_set_goes_through_sweep_pareto_and_report(registered, tmp_path):
-    d = ps.sweep_from_dict({
-        "name": "plugin", "cycles": ["udds"], "duration_s": 60, "weights": {"source": "lattice", "step": 0.5},
-        "scenario": {"controller": {"objectives": registered}},
-    })  # fmt: skip
+    d = ps.sweep_from_dict(
+        {
+            "name": "plugin",
+            "cycles": ["udds"],
+            "duration_s": 60,
+            "weights": {"source": "lattice", "step": 0.5},
+            "scenario": {"controller": {"objectives": registered}},
+        }
+    )
     out = tmp_path / "plugin"
     res = ps.SweepRunner(d, out, jobs=1).run()
     assert (res.table.objective_set == registered).all() and (res.table.status == "ok").all()
@@ -91,16 +98,19 @@ def test_a_registered_objective_set_reads_its_own_settings_from_a_scenario(regis
     naming the field, no other scenario changed by the registration, and the setting reaches the controller."""
     base = {"duration_s": 120, "soc_initial": 0.45, "weights": [0.3, 0.6, 0.1]}
     plain = ps.scenario_from_dict({**base, "controller": {"objectives": registered}})
-    heavy = ps.scenario_from_dict({**base, "controller": {"objectives": registered,
-                                                          "tracking_fuel": {"track_scale": 20}}})  # fmt: skip
+    heavy = ps.scenario_from_dict(
+        {**base, "controller": {"objectives": registered, "tracking_fuel": {"track_scale": 20}}}
+    )
     assert heavy.controller.set_settings(registered) == TrackScale(track_scale=20.0)
     assert plain.controller.objective_settings == () and ps.default_scenario().controller.objective_settings == ()
     assert heavy.to_dict()["controller"]["tracking_fuel"] == {"track_scale": 20.0}
     # a scenario of another set never names this one (a process without the registration must read it back)
     assert "tracking_fuel" not in ps.default_scenario().to_dict()["controller"]
     assert ps.scenario_from_dict(ps.default_scenario().to_dict()) == ps.default_scenario()
-    for bad, match in (({"track_scale": "x"}, "controller.tracking_fuel.track_scale: must be a number"),
-                       ({"scale": 2.0}, "controller.tracking_fuel.scale: unknown field")):  # fmt: skip
+    for bad, match in (
+        ({"track_scale": "x"}, "controller.tracking_fuel.track_scale: must be a number"),
+        ({"scale": 2.0}, "controller.tracking_fuel.scale: unknown field"),
+    ):
         with pytest.raises(ps.ConfigError, match=match):
             ps.scenario_from_dict({"controller": {"objectives": registered, "tracking_fuel": bad}})
     loose, tight = ps.run(plain), ps.run(heavy)
@@ -121,8 +131,12 @@ def test_a_subclass_of_the_energy_set_under_its_own_name_reads_its_own_settings(
     if "energy_copy" not in OBJECTIVE_SETS:
         ps.register_objective_set(EnergyCopy())
     copy = OBJECTIVE_SETS["energy_copy"]
-    sc = ps.scenario_from_dict({"weights": [0.3, 0.6, 0.1], "controller": {
-        "objectives": "energy_copy", "energy_copy": {"effort_weight_min": 0.6}}})
+    sc = ps.scenario_from_dict(
+        {
+            "weights": [0.3, 0.6, 0.1],
+            "controller": {"objectives": "energy_copy", "energy_copy": {"effort_weight_min": 0.6}},
+        }
+    )
     energy = dataclasses.replace(sc.controller.set_settings("energy"), effort_weight_min=0.2)  # the other set's table
     sc = sc.replace(controller=sc.controller.with_set_settings("energy", energy))
     assert copy.settings(sc).effort_weight_min == 0.6

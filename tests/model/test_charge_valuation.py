@@ -74,8 +74,12 @@ def test_by_charge_drawn_sustains_at_mid_where_mid_minus_half_the_charge_cannot_
     assert sustain == pytest.approx(250.0, rel=1e-12)
 
 
-@given(soc0=st.floats(0.45, 0.75), soc_t=st.floats(0.45, 0.75), offset=st.floats(-0.003, 0.003),
-       curvature=st.floats(0.0, 500.0))  # fmt: skip
+@given(
+    soc0=st.floats(0.45, 0.75),
+    soc_t=st.floats(0.45, 0.75),
+    offset=st.floats(-0.003, 0.003),
+    curvature=st.floats(0.0, 500.0),
+)
 @settings(max_examples=60, deadline=None)
 def test_by_level_holds_the_sustaining_optimum_at_the_runs_start(soc0, soc_t, offset, curvature):
     """F depends on the level: F(own) = F(SOC(0) -> SOC(T)), F(sustaining) = F(SOC(0) -> SOC(0)) (a backward pass to

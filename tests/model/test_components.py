@@ -149,8 +149,14 @@ def test_optimal_operating_line_of_a_known_engine_map():
     speeds = tuple(np.linspace(50.0, 600.0, 56))
     torques = tuple(np.linspace(0.0, 250.0, 51))
     fuel = tuple(tuple(0.1 + 0.08 * w * t / 1000 + 1e-5 * w * w for t in torques) for w in speeds)
-    genset = genset_from_engine_map(Table2D(speeds, torques, fuel), 0.95, Table1D((50.0, 600.0), (200.0, 200.0)),
-                                    speed_idle_radps=80.0, points=21, speed_samples=2000)  # fmt: skip
+    genset = genset_from_engine_map(
+        Table2D(speeds, torques, fuel),
+        0.95,
+        Table1D((50.0, 600.0), (200.0, 200.0)),
+        speed_idle_radps=80.0,
+        points=21,
+        speed_samples=2000,
+    )
     p_el = np.asarray(genset.fuel.x)
     assert p_el[-1] == pytest.approx(0.95 * 600 * 200 / 1000, rel=1e-3)
     shaft = p_el / 0.95
@@ -204,7 +210,8 @@ def test_road_loads_against_their_formulas():
     cd = CoastDownRoadLoad(mass_kg=1200, f0_n=76.11, f1_n_per_mps=2.957, f2_n_per_mps2=0.3664)
     assert traction_force_n(cd, 0.0, 20.0, 0.0, 0.0) == pytest.approx(76.11 + 2.957 * 20 + 0.3664 * 400)
     assert traction_force_n(cd, 0.0, 10.0, 0.05, 0.0) == pytest.approx(
-        76.11 + 29.57 + 36.64 + 1200 * 9.81 * math.sin(math.atan(0.05)))
+        76.11 + 29.57 + 36.64 + 1200 * 9.81 * math.sin(math.atan(0.05))
+    )
     with pytest.raises(ValueError, match="road_load.mass_kg"):
         PhysicalRoadLoad(mass_kg=-1.0, drag_coeff_n_per_mps2=0.5, rolling_coeff=0.01)
 
@@ -240,8 +247,10 @@ def test_a_scenario_table_is_an_edit_of_the_paper_file():
     edited = powertrain_of(scenario_from_dict({"vehicle": {"mass_kg": 1500.0}, "battery": {"capacity_ah": 30.0}}))
     file = load_powertrain(str(shipped_path("paper")))
     expected = dataclasses.replace(
-        file, road_load=dataclasses.replace(file.road_load, mass_kg=1500.0),
-        battery=dataclasses.replace(file.battery, params=dataclasses.replace(file.battery.params, capacity_ah=30.0)))
+        file,
+        road_load=dataclasses.replace(file.road_load, mass_kg=1500.0),
+        battery=dataclasses.replace(file.battery, params=dataclasses.replace(file.battery.params, capacity_ah=30.0)),
+    )
     assert edited == expected and edited != file
 
 
@@ -262,9 +271,16 @@ _GRID_SOC = tuple(float(x) for x in DDP.battery.ocv.x)
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.tuples(st.one_of(st.floats(-30.0, 20.0), st.sampled_from([0.0, -0.0, 1e-300, -1e-300])),
-                          st.one_of(st.floats(0.0, 1.0), st.sampled_from(_GRID_SOC))),
-                min_size=1, max_size=12))  # fmt: skip
+@given(
+    st.lists(
+        st.tuples(
+            st.one_of(st.floats(-30.0, 20.0), st.sampled_from([0.0, -0.0, 1e-300, -1e-300])),
+            st.one_of(st.floats(0.0, 1.0), st.sampled_from(_GRID_SOC)),
+        ),
+        min_size=1,
+        max_size=12,
+    )
+)
 def test_the_compiled_current_terms_are_the_numpy_ones_to_the_last_bit(points):
     # the controller's linearisation of a tabulated battery, every solve: compiled, it must not move a run
     p = np.array([a for a, _ in points])

@@ -55,8 +55,9 @@ def fastsim_history(name: str, cycle: str):
 
 
 def scenario(name: str):
-    return with_controller(default_scenario().replace(powertrain=f"fastsim:{name}", soc_initial=0.6),
-                           objectives="energy", soc_ref=0.6)  # fmt: skip
+    return with_controller(
+        default_scenario().replace(powertrain=f"fastsim:{name}", soc_initial=0.6), objectives="energy", soc_ref=0.6
+    )
 
 
 @pytest.mark.parametrize("cycle", ["udds", "hwfet"])

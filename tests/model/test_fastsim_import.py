@@ -80,8 +80,14 @@ def test_every_number_comes_from_its_field():
 
 
 def test_the_mirrored_option_and_the_other_options_reach_the_file():
-    opts = FastsimImportOptions(generating="mirrored", generator_efficiency=0.9, c_rate=2.0, pack_voltage_v=300.0,
-                                start_fuel_g=0.5, idle_fuel_w=5000.0)
+    opts = FastsimImportOptions(
+        generating="mirrored",
+        generator_efficiency=0.9,
+        c_rate=2.0,
+        pack_voltage_v=300.0,
+        start_fuel_g=0.5,
+        idle_fuel_w=5000.0,
+    )
     pt, _ = imported(small(), opts)
     assert pt.motor.electric_kw(-20.0) == pytest.approx(-20.0 * 0.94)  # at |P|
     assert pt.genset.power_max_kw == pytest.approx(54.0)
@@ -120,18 +126,25 @@ def test_the_convex_hull_is_what_the_qp_sees_and_the_table_what_the_plant_burns(
 BAD = {
     "missing field": (dict(chassis__drag_coef=None), "chassis.drag_coef: missing"),
     "missing mass": (dict(mass_kilograms=None), "mass_kilograms: missing"),
-    "axis not increasing": (dict(pt_type__HEV__em__eff_interp_achieved__data__grid=[[0.0, 0.4, 0.1, 1.0]]),
-                            "eff_interp_achieved.data.grid: row 3: must increase strictly"),
-    "efficiency zero": (dict(pt_type__HEV__fc__eff_interp_from_pwr_out__data__values=[0.0, 0.25, 0.33, 0.37,
-                                                                                      0.36, 0.34, 0.31]),
-                        "eff_interp_from_pwr_out.data.values: row 1: efficiency 0.0 is outside (0, 1]"),
-    "efficiency above one": (dict(pt_type__HEV__em__eff_interp_achieved__data__values=[0.85, 1.2, 0.94, 0.92]),
-                             "eff_interp_achieved.data.values: row 2: efficiency 1.2 is outside (0, 1]"),
+    "axis not increasing": (
+        dict(pt_type__HEV__em__eff_interp_achieved__data__grid=[[0.0, 0.4, 0.1, 1.0]]),
+        "eff_interp_achieved.data.grid: row 3: must increase strictly",
+    ),
+    "efficiency zero": (
+        dict(pt_type__HEV__fc__eff_interp_from_pwr_out__data__values=[0.0, 0.25, 0.33, 0.37, 0.36, 0.34, 0.31]),
+        "eff_interp_from_pwr_out.data.values: row 1: efficiency 0.0 is outside (0, 1]",
+    ),
+    "efficiency above one": (
+        dict(pt_type__HEV__em__eff_interp_achieved__data__values=[0.85, 1.2, 0.94, 0.92]),
+        "eff_interp_achieved.data.values: row 2: efficiency 1.2 is outside (0, 1]",
+    ),
     "text for a number": (dict(chassis__wheel_rr_coef="low"), "chassis.wheel_rr_coef: must be a number, got 'low'"),
     "no engine": (dict(pt_type__HEV__fc=None), "has no engine (fuel converter, fc)"),
-    "battery efficiency form": (dict(pt_type__HEV__res__eff_interp={"SOCTemperature": {}}),
-                                "pt_type.HEV.res.eff_interp: 'SOCTemperature' is not read"),
-}  # fmt: skip
+    "battery efficiency form": (
+        dict(pt_type__HEV__res__eff_interp={"SOCTemperature": {}}),
+        "pt_type.HEV.res.eff_interp: 'SOCTemperature' is not read",
+    ),
+}
 
 
 @pytest.mark.parametrize("case", BAD, ids=list(BAD))
@@ -180,12 +193,19 @@ def test_the_imported_file_runs_a_sweep_and_its_report(tmp_path):
     from pareto_shev.studies.sweep_definition import sweep_from_dict
 
     path, _ = import_fastsim(SMALL, tmp_path / "small.toml")
-    spec = sweep_from_dict({
-        "name": "fastsim_small", "cycles": ["udds"], "duration_s": 60,
-        "scenario": {"powertrain": str(path), "soc_initial": 0.6,
-                     "controller": {"soc_ref": 0.6, "objectives": "energy"}},
-        "weights": {"source": "list", "triples": [[0.5, 0.5, 0.0], [0.2, 0.8, 0.0]]},
-    })  # fmt: skip
+    spec = sweep_from_dict(
+        {
+            "name": "fastsim_small",
+            "cycles": ["udds"],
+            "duration_s": 60,
+            "scenario": {
+                "powertrain": str(path),
+                "soc_initial": 0.6,
+                "controller": {"soc_ref": 0.6, "objectives": "energy"},
+            },
+            "weights": {"source": "list", "triples": [[0.5, 0.5, 0.0], [0.2, 0.8, 0.0]]},
+        }
+    )
     SweepRunner(spec, tmp_path / "out", jobs=1).run()
     import pandas as pd
 

@@ -108,10 +108,8 @@ def test_the_compiled_kink_lines_equal_their_numpy_reference_to_the_last_bit():
             np.testing.assert_array_equal(a, b)
 
 
-
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.floats(-20e3, 40e3), st.floats(0.0, 600.0)), min_size=1, max_size=12),
-       st.booleans())  # fmt: skip
+@given(st.lists(st.tuples(st.floats(-20e3, 40e3), st.floats(0.0, 600.0)), min_size=1, max_size=12), st.booleans())
 def test_a_maps_line_speed_slopes_are_the_differences_of_its_lines_in_the_speed(points, kinked):
     """The compiled slopes are the numpy path's lines (``plan_lines``, ``plan_kink_lines_numpy``) at the speeds either
     side, each line's value at the plan's wheel power differenced (forward near standstill)."""

@@ -11,8 +11,9 @@ from pareto_shev.model.tables import Table1D
 
 CURVE = Table1D((0.0, 0.1, 0.4, 1.0), (0.85, 0.9, 0.94, 0.92))
 MIRRORED = PowerCurveMotor(efficiency=CURVE, power_max_kw=50.0)
-SIGNED = PowerCurveMotor(efficiency=Table1D((-1.0, 0.0, 0.1, 0.4, 1.0), (0.85, 0.85, 0.9, 0.94, 0.92)),
-                         power_max_kw=50.0)  # fmt: skip
+SIGNED = PowerCurveMotor(
+    efficiency=Table1D((-1.0, 0.0, 0.1, 0.4, 1.0), (0.85, 0.85, 0.9, 0.94, 0.92)), power_max_kw=50.0
+)
 
 
 @pytest.mark.parametrize("mech", [0.0, 1.0, 5.0, 17.3, 20.0, 50.0, -3.0, -20.0, -50.0])

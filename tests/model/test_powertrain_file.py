@@ -34,8 +34,9 @@ def edit(path: Path, old: str, new: str) -> None:
 
 
 def error_of(path: Path) -> str:
-    r = runner.invoke(app, ["run", "--powertrain", str(path), "--duration", "5", "--no-figures", "--out",
-                            str(path.parent / "out")])  # fmt: skip
+    r = runner.invoke(
+        app, ["run", "--powertrain", str(path), "--duration", "5", "--no-figures", "--out", str(path.parent / "out")]
+    )
     assert r.exit_code == 2, r.output
     lines = [x for x in r.stderr.splitlines() if x.startswith("error: ")]
     assert len(lines) == 1 and "Traceback" not in r.output
@@ -64,40 +65,77 @@ def test_a_file_powertrain_in_a_scenario_and_its_limits(copy):
 
 
 CASES = {
-    "axis not increasing": (lambda p: edit(p.parent / CSV.name, "0.0,0.52", "999.0,0.52"),
-                            "[motor] efficiency_file", "row 3: the axis must increase strictly"),
-    "torque axis not increasing": (lambda p: edit(p.parent / CSV.name, "speed_radps,0,30,", "speed_radps,0,0,"),
-                                   "[motor] efficiency_file", "column 3: the axis must increase strictly"),
+    "axis not increasing": (
+        lambda p: edit(p.parent / CSV.name, "0.0,0.52", "999.0,0.52"),
+        "[motor] efficiency_file",
+        "row 3: the axis must increase strictly",
+    ),
+    "torque axis not increasing": (
+        lambda p: edit(p.parent / CSV.name, "speed_radps,0,30,", "speed_radps,0,0,"),
+        "[motor] efficiency_file",
+        "column 3: the axis must increase strictly",
+    ),
     "nan in a table": (lambda p: edit(p, "3.23740854764228,", "nan,"), "[battery] cell_ocv_v", "row 1"),
-    "efficiency above 1": (lambda p: edit(p.parent / CSV.name, "0.0,0.52,0.78", "0.0,1.52,0.78"),
-                           "[motor] efficiency", "row 1, column 1: efficiency 1.52 is outside (0, 1]"),
-    "fuel curve not convex": (lambda p: edit(p, "[0.17999602, 1.685491, 3.17499209]", "[0.18, 3.0, -1.0]"),
-                              "[genset] coefficients_gps", "not convex on its range"),
-    "missing table file": (lambda p: (p.parent / CSV.name).unlink(), "[motor] efficiency_file",
-                           "table file not found"),
-    "negative capacity": (lambda p: edit(p, "capacity_ah = 21.6", "capacity_ah = -21.6"), "[battery] capacity_ah",
-                          "-21.6 is outside (0, inf]"),
+    "efficiency above 1": (
+        lambda p: edit(p.parent / CSV.name, "0.0,0.52,0.78", "0.0,1.52,0.78"),
+        "[motor] efficiency",
+        "row 1, column 1: efficiency 1.52 is outside (0, 1]",
+    ),
+    "fuel curve not convex": (
+        lambda p: edit(p, "[0.17999602, 1.685491, 3.17499209]", "[0.18, 3.0, -1.0]"),
+        "[genset] coefficients_gps",
+        "not convex on its range",
+    ),
+    "missing table file": (lambda p: (p.parent / CSV.name).unlink(), "[motor] efficiency_file", "table file not found"),
+    "negative capacity": (
+        lambda p: edit(p, "capacity_ah = 21.6", "capacity_ah = -21.6"),
+        "[battery] capacity_ah",
+        "-21.6 is outside (0, inf]",
+    ),
     "unknown field": (lambda p: edit(p, "f0_n = 76.11", "f0_n = 76.11\nf3 = 1.0"), "[road_load] f3", "unknown field"),
-    "unknown model": (lambda p: edit(p, 'model = "polynomial"', 'model = "rotary"'), "[genset] model",
-                      "must be one of affine, polynomial, table, engine_map"),
+    "unknown model": (
+        lambda p: edit(p, 'model = "polynomial"', 'model = "rotary"'),
+        "[genset] model",
+        "must be one of affine, polynomial, table, engine_map",
+    ),
     "missing table": (lambda p: edit(p, "[road_load]", "[road_loadx]"), "", "unknown table"),
     "bad TOML": (lambda p: edit(p, "mass_kg = 1200.0", "mass_kg = = 1200.0"), "", "invalid TOML"),
     "not UTF-8": (lambda p: p.write_bytes(p.read_bytes().replace(b"# ", b"# \xff\xfe ", 1)), "", "not UTF-8 text"),
     "table file a symlink loop": (lambda p: _symlink_loop(p), "[motor] efficiency_file", "cannot be opened"),
-    "table file outside the folder": (lambda p: edit(p, '"ddp_shev_motor_efficiency.csv"',
-                                                     '"' + "../" * 40 + 'etc/passwd"'),
-                                      "[motor] efficiency_file", "is outside the powertrain file's folder"),
-    "table file absolute": (lambda p: edit(p, '"ddp_shev_motor_efficiency.csv"', '"/proc/self/environ"'),
-                            "[motor] efficiency_file", "is outside the powertrain file's folder"),
-    "ocv falls with soc": (lambda p: edit(p, "3.32504787988464,", "3.2,"), "[battery] ocv_v",
-                           "row 5: falls with SOC (168.606 V at SOC 0.25, 163.2 V at 0.3)"),
-    "soc window outside the table": (lambda p: edit(p, "soc = [0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45,",
-                                                    "soc = [0.42, 0.425, 0.43, 0.435, 0.44, 0.445, 0.45, 0.455,"),
-                                     "[battery] soc_min", "is not inside the ocv_v table's SOC range [0.42"),
-    "cells_series not whole": (lambda p: edit(p, "cells_series = 51", "cells_series = 51.5"),
-                               "[battery] cells_series", "must be a whole number >= 1, got 51.5"),
-    "vehicle field once prefixed": (lambda p: edit(p, "driveline_efficiency = 1.0 ", "driveline_efficiency = 1.5 "),
-                                    "[vehicle] driveline_efficiency", "driveline_efficiency"),
+    "table file outside the folder": (
+        lambda p: edit(p, '"ddp_shev_motor_efficiency.csv"', '"' + "../" * 40 + 'etc/passwd"'),
+        "[motor] efficiency_file",
+        "is outside the powertrain file's folder",
+    ),
+    "table file absolute": (
+        lambda p: edit(p, '"ddp_shev_motor_efficiency.csv"', '"/proc/self/environ"'),
+        "[motor] efficiency_file",
+        "is outside the powertrain file's folder",
+    ),
+    "ocv falls with soc": (
+        lambda p: edit(p, "3.32504787988464,", "3.2,"),
+        "[battery] ocv_v",
+        "row 5: falls with SOC (168.606 V at SOC 0.25, 163.2 V at 0.3)",
+    ),
+    "soc window outside the table": (
+        lambda p: edit(
+            p,
+            "soc = [0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45,",
+            "soc = [0.42, 0.425, 0.43, 0.435, 0.44, 0.445, 0.45, 0.455,",
+        ),
+        "[battery] soc_min",
+        "is not inside the ocv_v table's SOC range [0.42",
+    ),
+    "cells_series not whole": (
+        lambda p: edit(p, "cells_series = 51", "cells_series = 51.5"),
+        "[battery] cells_series",
+        "must be a whole number >= 1, got 51.5",
+    ),
+    "vehicle field once prefixed": (
+        lambda p: edit(p, "driveline_efficiency = 1.0 ", "driveline_efficiency = 1.5 "),
+        "[vehicle] driveline_efficiency",
+        "driveline_efficiency",
+    ),
 }
 
 
@@ -122,8 +160,9 @@ def test_a_bad_powertrain_in_a_sweep_list_is_named_as_the_powertrain(copy):
 
     edit(copy, "capacity_ah = 21.6", "capacity_ah = -21.6")
     with pytest.raises(ConfigError) as info:
-        sweep_from_dict({"cycles": ["udds"], "duration_s": 10, "scenario": {"powertrain": ["paper", str(copy)],
-                                                                              "soc_initial": 0.6}})  # fmt: skip
+        sweep_from_dict(
+            {"cycles": ["udds"], "duration_s": 10, "scenario": {"powertrain": ["paper", str(copy)], "soc_initial": 0.6}}
+        )
     text = str(info.value)
     assert text.startswith(f"sweep.scenario.powertrain = {str(copy)!r}: powertrain {copy}: [battery] capacity_ah")
     assert "cycles" not in text and text.count("powertrain " + str(copy)) == 1
@@ -147,8 +186,9 @@ def test_an_edited_table_file_is_read_again_and_changes_the_run_id(tmp_path):
     shutil.copy(DDP, tmp_path / "car.toml")
     shutil.copy(CSV, tmp_path / "maps" / "eff.csv")
     edit(tmp_path / "car.toml", 'efficiency_file = "ddp_shev_motor_efficiency.csv"', 'efficiency_file = "maps/eff.csv"')
-    sc = scenario_from_dict({"powertrain": str(tmp_path / "car.toml"), "soc_initial": 0.6,
-                             "controller": {"soc_ref": 0.6}})  # fmt: skip
+    sc = scenario_from_dict(
+        {"powertrain": str(tmp_path / "car.toml"), "soc_initial": 0.6, "controller": {"soc_ref": 0.6}}
+    )
     before, id_before = load_powertrain(str(tmp_path / "car.toml")), run_id_for(sc)
     lines = (tmp_path / "maps" / "eff.csv").read_text().splitlines()
     cells = lines[5].split(",")
@@ -166,8 +206,12 @@ START_STOP_CASES = {
     "NaN start fuel": ("start_fuel_g = 1.3", "start_fuel_g = nan", "start_fuel_g", "must be a finite number"),
     "negative min on time": ("min_on_s = 0.0", "min_on_s = -2.0", "min_on_s", "-2.0 is outside [0, inf]"),
     "negative min off time": ("min_off_s = 0.0", "min_off_s = -1.0", "min_off_s", "-1.0 is outside [0, inf]"),
-    "least power above the maximum": ("power_min_kw = 0.0", "power_min_kw = 80.0", "power_min_kw",
-                                      "80.0 kW is above the genset's power_max_kw"),
+    "least power above the maximum": (
+        "power_min_kw = 0.0",
+        "power_min_kw = 80.0",
+        "power_min_kw",
+        "80.0 kW is above the genset's power_max_kw",
+    ),
     "unknown key": ("power_min_kw = 0.0", "power_min_kw = 0.0\nwarm_up_s = 3.0", "warm_up_s", "unknown field"),
 }
 

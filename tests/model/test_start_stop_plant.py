@@ -11,8 +11,11 @@ from pareto_shev.config.scenario import default_scenario
 from pareto_shev.model.plant import Plant
 from pareto_shev.simulation.evaluation import run as run_loop
 
-SC = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+SC = default_scenario().replace(
+    powertrain="ddp_shev_start_stop",
+    soc_initial=0.6,
+    controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6),
+)
 
 
 def test_off_when_asked_and_the_battery_can_supply_forced_on_when_it_cannot():
@@ -34,7 +37,8 @@ def test_the_controller_switches_the_engine_off_and_the_fuel_balance_holds():
     """The MPC on a start-stop powertrain (the DP plans the engine's on/off along the reference): it stops the
     engine, and fuel_g is the engine's fuel rate plus one start fuel a start, exactly."""
     sc = dataclasses.replace(SC, controller=dataclasses.replace(SC.controller, objectives="energy")).replace(
-        duration_s=300)  # fmt: skip
+        duration_s=300
+    )
     res = run_loop(sc, energy_kpi=False)
     s, traj = res.summary, res.trajectory
     assert res.ok and s["fallbacks"] == 0
@@ -89,14 +93,18 @@ def test_the_controller_keeps_the_minimum_times(tmp_path):
 
     from pareto_shev.model.powertrain_file import shipped_path
 
-    text = shipped_path("ddp_shev_start_stop").read_text().replace("min_on_s = 0.0", "min_on_s = 20.0").replace(
-        "min_off_s = 0.0", "min_off_s = 10.0")  # fmt: skip
+    text = (
+        shipped_path("ddp_shev_start_stop")
+        .read_text()
+        .replace("min_on_s = 0.0", "min_on_s = 20.0")
+        .replace("min_off_s = 0.0", "min_off_s = 10.0")
+    )
     for f in shipped_path("ddp_shev").parent.glob("*.csv"):
         shutil.copy(f, tmp_path)
     (tmp_path / "car.toml").write_text(text)
-    sc = dataclasses.replace(SC, powertrain=str(tmp_path / "car.toml"),
-                             controller=dataclasses.replace(SC.controller, objectives="energy")).replace(
-        duration_s=400)  # fmt: skip
+    sc = dataclasses.replace(
+        SC, powertrain=str(tmp_path / "car.toml"), controller=dataclasses.replace(SC.controller, objectives="energy")
+    ).replace(duration_s=400)
     res = run_loop(sc, energy_kpi=False)
     on = res.trajectory.engine_on.iloc[:-1].to_numpy(bool)
     edges = np.flatnonzero(np.diff(on.astype(int))) + 1

@@ -8,8 +8,15 @@ from pareto_shev.report.answer import _tracking_sentence
 
 
 def _run(run_id, a1, rms, fuel_eq, dp_cs):
-    return {"run_id": run_id, "alpha1_nominal": a1, "alpha2_nominal": 1 - a1, "alpha3_nominal": 0.0,
-            "rms_speed_error_mps": rms, "fuel_equivalent_g": fuel_eq, "dp_fuel_charge_sustaining_g": dp_cs}  # fmt: skip
+    return {
+        "run_id": run_id,
+        "alpha1_nominal": a1,
+        "alpha2_nominal": 1 - a1,
+        "alpha3_nominal": 0.0,
+        "rms_speed_error_mps": rms,
+        "fuel_equivalent_g": fuel_eq,
+        "dp_fuel_charge_sustaining_g": dp_cs,
+    }
 
 
 def test_tracking_cost_is_split_into_trace_and_energy_management():
@@ -89,8 +96,10 @@ def test_the_answer_table_shows_engine_use_only_where_an_engine_started():
     assert pick["engine starts per km"] == 0.25 and pick["engine on [% of time]"] == 40.0
     from pareto_shev.report.answer import answer_sentences
 
-    assert ("Its engine starts 3 times (0.25 per km) and runs 40 % of the time at 15.0 kW on average while on."
-            in answer_sentences(g))  # 6000 kJ over 400 s
+    assert (
+        "Its engine starts 3 times (0.25 per km) and runs 40 % of the time at 15.0 kW on average while on."
+        in answer_sentences(g)
+    )  # 6000 kJ over 400 s
     rows["engine_starts"] = [3, 1]
     assert "Its engine starts once (0.25 per km)" in answer_sentences(g)
 
@@ -98,8 +107,12 @@ def test_the_answer_table_shows_engine_use_only_where_an_engine_started():
 def test_the_run_viewer_bands_the_engine_on_periods():
     from pareto_shev.report.run_viewer import engine_on_periods
 
-    traj = pd.DataFrame({"time_s": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
-                         "engine_on": pd.array([False, True, True, False, True, pd.NA], dtype="boolean")})  # fmt: skip
+    traj = pd.DataFrame(
+        {
+            "time_s": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
+            "engine_on": pd.array([False, True, True, False, True, pd.NA], dtype="boolean"),
+        }
+    )
     assert engine_on_periods(traj) == [[1.0, 3.0], [4.0, 5.0]]
     traj["engine_on"] = pd.array([True] * 5 + [pd.NA], dtype="boolean")
     assert engine_on_periods(traj) is None  # always on: no band
@@ -110,11 +123,18 @@ def test_the_answer_says_what_start_stop_is_worth_only_where_the_engine_can_stop
     from pareto_shev.report.answer import start_stop_sentence
 
     text = start_stop_sentence({"fuel_charge_sustaining_g": 262.16, "fuel_always_on_g": 396.9})
-    assert text == (" Start-stop is worth 134.7 g (33.9 %) on this cycle: the DP optimum with the engine always on "
-                    "is 396.9 g, with start-stop 262.2 g.")  # fmt: skip
+    assert text == (
+        " Start-stop is worth 134.7 g (33.9 %) on this cycle: the DP optimum with the engine always on "
+        "is 396.9 g, with start-stop 262.2 g."
+    )
     assert start_stop_sentence({"fuel_charge_sustaining_g": 396.9, "fuel_always_on_g": 396.9}) == ""
     # an engine that burns nothing at zero power (FASTSim's Prius): the start at t = 0 is all start-stop adds
     text = start_stop_sentence({"fuel_charge_sustaining_g": 314.95, "fuel_always_on_g": 313.65})
-    assert text.startswith(" Start-stop saves nothing on this cycle: the DP optimum with start-stop (314.9 g) is 1.3 g "
-                           "above the one with the engine always on (313.6 g)") and " -" not in text
+    assert (
+        text.startswith(
+            " Start-stop saves nothing on this cycle: the DP optimum with start-stop (314.9 g) is 1.3 g "
+            "above the one with the engine always on (313.6 g)"
+        )
+        and " -" not in text
+    )
     assert start_stop_sentence(None) == "" and start_stop_sentence({"fuel_charge_sustaining_g": 1.0}) == ""

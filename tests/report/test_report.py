@@ -106,8 +106,10 @@ def _dump_dom(browser: str, page: Path, profile: Path, budget_ms: int) -> str:
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", f"--user-data-dir={profile}"]
     return subprocess.run(
         [browser, *flags, f"--virtual-time-budget={budget_ms}", "--dump-dom", page.as_uri()],
-        capture_output=True, text=True, timeout=180,
-    ).stdout  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=180,
+    ).stdout
 
 
 def _chromium() -> str | None:
@@ -137,9 +139,19 @@ _PROBE_BODY = (
     " + ' TOP ' + top + ' HEIGHT ' + window.innerHeight + ' ROW ' + row + ' END';"
     "}, 500); });</script>"
 )
-_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-          "--window-size=1280,800", "--enable-logging=stderr", "--v=0"]  # fmt: skip
+_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1280,800",
+    "--enable-logging=stderr",
+    "--v=0",
+]
 
 
 def _probe(browser: str, page: Path, profile: Path, query: str = "") -> tuple[re.Match, str]:
@@ -148,12 +160,21 @@ def _probe(browser: str, page: Path, profile: Path, query: str = "") -> tuple[re
     html = page.read_text().replace("<head>", "<head>" + _PROBE_HEAD, 1).replace("</body>", _PROBE_BODY + "</body>")
     probe.write_text(html)
     dom = subprocess.run(
-        [browser, *_FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=8000", "--dump-dom",
-         probe.as_uri() + query],
-        capture_output=True, text=True, timeout=180,
-    )  # fmt: skip
-    m = re.search(r"<title>IMAGES (\d+) BAD (\d+) ERRORS (\d+) TOP (-?\d+) HEIGHT (\d+) ROW (.*?) END</title>",
-                  dom.stdout, re.S)  # fmt: skip
+        [
+            browser,
+            *_FLAGS,
+            f"--user-data-dir={profile}",
+            "--virtual-time-budget=8000",
+            "--dump-dom",
+            probe.as_uri() + query,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    m = re.search(
+        r"<title>IMAGES (\d+) BAD (\d+) ERRORS (\d+) TOP (-?\d+) HEIGHT (\d+) ROW (.*?) END</title>", dom.stdout, re.S
+    )
     assert m, dom.stderr[-2000:]
     return m, dom.stderr
 
@@ -189,10 +210,17 @@ def test_report_renders_in_headless_chromium(sweep_dir, tmp_path):
     assert int(m[3]) == 0 and not _console_errors(log), _console_errors(log)
     shot = tmp_path / "shot.png"
     subprocess.run(
-        [browser, *_FLAGS, f"--user-data-dir={tmp_path / 'profile3'}", "--window-size=1200,2400",
-         f"--screenshot={shot}", index.as_uri()],
-        capture_output=True, timeout=120,
-    )  # fmt: skip
+        [
+            browser,
+            *_FLAGS,
+            f"--user-data-dir={tmp_path / 'profile3'}",
+            "--window-size=1200,2400",
+            f"--screenshot={shot}",
+            index.as_uri(),
+        ],
+        capture_output=True,
+        timeout=120,
+    )
     from matplotlib.image import imread
 
     img = imread(shot)
@@ -238,7 +266,7 @@ def test_hostile_text_reaches_the_page_as_text(tmp_path, monkeypatch):
     dom = _dump_dom(browser, index, tmp_path / "p", 3000)
     title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
     assert title == "pareto-shev report: n&lt;b&gt;bold&lt;i&gt;"  # an executed onerror would have set it to 42
-    assert HOSTILE.replace("<", "&lt;").replace(">", "&gt;") in dom and "<img src=\"x\"" not in dom
+    assert HOSTILE.replace("<", "&lt;").replace(">", "&gt;") in dom and '<img src="x"' not in dom
 
 
 def test_report_says_when_the_knee_games_its_objective(tmp_path):

@@ -89,8 +89,19 @@ def test_recovery_window_opens_at_saturation_behind_and_closes_when_back():
     err = np.array([0.0, -0.5, -2.0, -3.0, -2.5, -0.5, 0.8, 1.5, 0.5, -2.0, -3.0])
     sat = np.array([False, False, True, False, False, False, False, False, False, False, False])
     #              behind but not saturated at the end: a lag the controller chose is not excused
-    assert recovery_window(err, sat).tolist() == [False, False, True, True, True, False, False, False, False,
-                                                   False, False]  # fmt: skip
+    assert recovery_window(err, sat).tolist() == [
+        False,
+        False,
+        True,
+        True,
+        True,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+    ]
     # saturated while not (yet) behind opens nothing; overshoot after catching up keeps it open until back
     err2 = np.array([-0.2, -1.5, -2.0, 1.6, 1.2, 0.3])
     sat2 = np.array([True, True, False, False, False, False])

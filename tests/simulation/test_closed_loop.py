@@ -110,9 +110,16 @@ def test_compiled_map_reproduces_problem_data_at_random_parameters(powertrain):
     a mapped motor and a curved genset)."""
     from pareto_shev.control.solvers import _data_at, _param_layout
 
-    sc = default_scenario() if powertrain == "paper" else with_energy_settings(with_controller(
-        default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), objectives="energy", soc_ref=0.6),
-        energy_price_g_per_soc=500.0)  # fmt: skip
+    sc = (
+        default_scenario()
+        if powertrain == "paper"
+        else with_energy_settings(
+            with_controller(
+                default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6), objectives="energy", soc_ref=0.6
+            ),
+            energy_price_g_per_soc=500.0,
+        )
+    )
     hp = build_horizon_problem(sc)
     cmap = compile_map(hp, seed=7)
     layout = _param_layout(hp)
@@ -124,7 +131,7 @@ def test_compiled_map_reproduces_problem_data_at_random_parameters(powertrain):
         rebuilt = {
             name: sp.csc_matrix((T @ theta, pat.indices, pat.indptr), shape=pat.shape).toarray()
             for name, T, pat in (("A", cmap.A, cmap.A_pattern), ("P", cmap.P, cmap.P_pattern))
-        }  # fmt: skip
+        }
         np.testing.assert_allclose(rebuilt["A"], A, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(rebuilt["P"], P, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(cmap.q @ theta, q, rtol=1e-9, atol=1e-9)

@@ -18,8 +18,11 @@ from tests.helpers import assert_plant_limits, with_controller
 
 @pytest.mark.parametrize("cycle", ["udds", pytest.param("wltc3b", marks=pytest.mark.slow)])
 def test_the_plant_with_maps_conserves_energy(cycle):
-    sc = with_controller(default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6, cycle=cycle,
-                                                    weights=Weights(0.5, 0.5, 0.0)), objectives="energy", soc_ref=0.6)
+    sc = with_controller(
+        default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6, cycle=cycle, weights=Weights(0.5, 0.5, 0.0)),
+        objectives="energy",
+        soc_ref=0.6,
+    )
     result = run_loop(sc, energy_kpi=False)
     assert result.ok and result.summary["fallbacks"] == 0
     assert_plant_limits(result.trajectory, sc)  # ddp_shev's own limits (216 A, SOC 0.4 .. 0.8, 54.7 kW)
@@ -53,8 +56,13 @@ def test_an_imported_fastsim_hybrid_conserves_energy_with_its_aux_load_and_rotat
     from pareto_shev.model.fastsim_writer import import_fastsim
 
     path, _ = import_fastsim(Path(__file__).parents[1] / "data" / "fastsim_small_hybrid.yaml", tmp_path / "h.toml")
-    sc = with_controller(default_scenario().replace(powertrain=str(path), soc_initial=0.6, duration_s=400.0,
-                                                    weights=Weights(0.5, 0.5, 0.0)), objectives="energy", soc_ref=0.6)
+    sc = with_controller(
+        default_scenario().replace(
+            powertrain=str(path), soc_initial=0.6, duration_s=400.0, weights=Weights(0.5, 0.5, 0.0)
+        ),
+        objectives="energy",
+        soc_ref=0.6,
+    )
     result = run_loop(sc, energy_kpi=False)
     assert result.ok and result.summary["fallbacks"] == 0
     assert_plant_limits(result.trajectory, sc)
@@ -78,7 +86,8 @@ def test_an_imported_fastsim_hybrid_conserves_energy_with_its_aux_load_and_rotat
     chemical = pt.battery.chemical_energy_kj(traj.soc.to_numpy(), current, dt)
     friction = -np.sum(inp.brake_power_kw.to_numpy()) * dt
     engine = np.sum(inp.engine_power_kw.to_numpy()) * dt
-    used = wheel + np.sum(driveline) * dt + np.sum(motor_loss) * dt + pt.battery.loss_kj(current, soc, dt) \
-        + friction + aux
+    used = (
+        wheel + np.sum(driveline) * dt + np.sum(motor_loss) * dt + pt.battery.loss_kj(current, soc, dt) + friction + aux
+    )
     assert abs(engine + chemical - used) <= 1e-6 * (engine + abs(chemical))
     assert s["engine_starts"] >= 1  # the engine switched (start-stop from FASTSim's minimum on-time)

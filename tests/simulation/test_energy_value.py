@@ -34,24 +34,33 @@ def test_with_an_ocv_that_depends_on_the_soc_too():
     """ddp_shev (OCV(SOC), whole UDDS): the cost to go depends on the level, and the KPI stays consistent over
     the whole SOC window, its floor and ceiling included (sustaining charge at the run's own final SOC was 1.1 %
     dearer at the floor)."""
-    sc = default_scenario().replace(powertrain="ddp_shev", soc_initial=0.6, weights=Weights(0.9, 0.0, 0.1),
-                                    controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+    sc = default_scenario().replace(
+        powertrain="ddp_shev",
+        soc_initial=0.6,
+        weights=Weights(0.9, 0.0, 0.1),
+        controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6),
+    )
     run = run_loop(sc, energy_kpi=False)
     b = powertrain_of(sc).battery
-    check_consistency(sc, trace_from_trajectory(sc, run.trajectory), (b.soc_min + 0.002, 0.5, 0.6, 0.7,
-                                                                       b.soc_max - 0.002))  # fmt: skip
+    check_consistency(
+        sc, trace_from_trajectory(sc, run.trajectory), (b.soc_min + 0.002, 0.5, 0.6, 0.7, b.soc_max - 0.002)
+    )
 
 
 def test_with_an_engine_that_can_stop_too():
     """ddp_shev_start_stop (whole UDDS): DP runs aimed at five final SOCs score within 0.5 % of each other. They are
     the engine-state DP's own, whose end is priced (a window DP made a late start for the window's last 1e-4 of
     charge in one of them, 0.54 % apart), so they end within 0.01 of their aims, not 0.003."""
-    sc = default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                    weights=Weights(0.9, 0.0, 0.1),
-                                    controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6))
+    sc = default_scenario().replace(
+        powertrain="ddp_shev_start_stop",
+        soc_initial=0.6,
+        weights=Weights(0.9, 0.0, 0.1),
+        controller=dataclasses.replace(default_scenario().controller, soc_ref=0.6),
+    )
     run = run_loop(sc, energy_kpi=False)
-    spread, j1711 = check_consistency(sc, trace_from_trajectory(sc, run.trajectory), (0.45, 0.55, 0.6, 0.65, 0.75),
-                                      within=0.01, j1711_spread=0.0)  # fmt: skip
+    spread, j1711 = check_consistency(
+        sc, trace_from_trajectory(sc, run.trajectory), (0.45, 0.55, 0.6, 0.65, 0.75), within=0.01, j1711_spread=0.0
+    )
     # the engine runs near its most efficient power, so the J1711 price (its marginal fuel there) is near the
     # optimum's and its figure only 1.7 % inconsistent; the KPI is still the more consistent
     assert spread < j1711 / 3
@@ -130,10 +139,15 @@ def _fine_agreement(powertrain: str, cycle: str, objectives: str, weights: tuple
     return max(abs(ours[k] / fine[k] - 1) for k in KPI_COLUMNS)
 
 
-@pytest.mark.parametrize(("powertrain", "objectives", "weights"),
-                         [("paper", "paper", (0.33, 0.33, 0.33)), ("paper", "energy", (0.2, 0.8, 0.0)),
-                          ("ddp_shev", "energy", (0.2, 0.8, 0.0)),
-                          ("ddp_shev_start_stop", "energy", (0.2, 0.8, 0.0))])  # fmt: skip
+@pytest.mark.parametrize(
+    ("powertrain", "objectives", "weights"),
+    [
+        ("paper", "paper", (0.33, 0.33, 0.33)),
+        ("paper", "energy", (0.2, 0.8, 0.0)),
+        ("ddp_shev", "energy", (0.2, 0.8, 0.0)),
+        ("ddp_shev_start_stop", "energy", (0.2, 0.8, 0.0)),
+    ],
+)
 def test_the_kpi_grid_agrees_with_a_fine_dp_on_a_segment(powertrain, objectives, weights):
     """The quick version of the whole-cycle test below: 400 s burn about a third of UDDS's fuel for about the
     same absolute grid error, so the bound is 0.1 % here (measured 0.054 % for the paper set)."""

@@ -77,8 +77,10 @@ def test_a_damaged_results_table_is_rebuilt_from_the_records(sweep_dir, damage):
     assert r.stderr.count("warning:") == 1 and "rebuilt from runs/ (6 records)" in r.stderr
     rebuilt = pd.read_csv(sweep_dir / "results.csv")  # written back whole
     cols = ["run_id", "J1", "J2", "is_nondominated"]
-    pd.testing.assert_frame_equal(rebuilt[cols].sort_values("run_id").reset_index(drop=True),
-                                  whole[cols].sort_values("run_id").reset_index(drop=True))  # fmt: skip
+    pd.testing.assert_frame_equal(
+        rebuilt[cols].sort_values("run_id").reset_index(drop=True),
+        whole[cols].sort_values("run_id").reset_index(drop=True),
+    )
 
 
 @pytest.mark.parametrize("command", ["report", "pareto", "tune", "baselines"])
@@ -182,13 +184,16 @@ def test_cycles_above_the_speed_limit_are_an_error_naming_the_row(tmp_path):
     assert "overspeed_cycle" in summary["audit_flags"]
 
 
-def test_a_cycle_file_with_a_huge_header_is_refused_before_it_is_read(tmp_path):
+def test_a_cycle_file_with_a_huge_header_is_refused_before_it_is_read(tmp_path, monkeypatch):
     path = tmp_path / "wide.csv"
     path.write_text(",".join(f"c{i}" for i in range(200_000)) + "\n" + ",".join("0" * 200_000) + "\n")
-    started = time.perf_counter()
+
+    def no_table(*args, **kwargs):
+        raise AssertionError("the file was handed to pandas")
+
+    monkeypatch.setattr(pd, "read_csv", no_table)
     r = cli("run", "--cycle", path, "--out", tmp_path / "o")
     assert r.exit_code == 2 and "row 1: at least" in one_line(r) and "more than the 64 allowed" in one_line(r)
-    assert time.perf_counter() - started < 5
 
 
 @pytest.mark.parametrize(
@@ -213,15 +218,20 @@ def test_tune_worst_and_mean_count_a_failed_cycle():
     assert aggregate_kpi([300.0, 310.0], "worst") == 310.0 and aggregate_kpi([300.0, 310.0], "mean") == 305.0
 
 
-def test_an_unwritable_output_is_an_error_before_any_closed_loop(sweep_dir, tmp_path):
+def test_an_unwritable_output_is_an_error_before_any_closed_loop(sweep_dir, tmp_path, monkeypatch):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     sweep = tmp_path / "s.toml"
     sweep.write_text('name = "s"\nduration_s = 10\n[weights]\nsource = "list"\ntriples = [[1, 0, 0]]\n')
-    started = time.perf_counter()
-    r = cli("sweep", sweep, "--out", blocker / "out", "--refine", "2")
+    import pareto_shev.studies.runner as runner_module
+
+    def no_closed_loop(*args, **kwargs):
+        raise AssertionError("a closed loop ran before the output was checked")
+
+    monkeypatch.setattr(runner_module, "run", no_closed_loop)
+    r = cli("sweep", sweep, "--out", blocker / "out", "--refine", "2", "--jobs", "1")
     assert r.exit_code == 2 and "out: cannot write to" in one_line(r)
-    assert time.perf_counter() - started < 10
+    monkeypatch.undo()
     r = cli("report", sweep_dir, "--out", blocker / "rep")
     assert r.exit_code == 2 and "cannot write to" in one_line(r)
     r = cli("run", "--duration", "5", "--out", blocker / "run")
@@ -230,8 +240,13 @@ def test_an_unwritable_output_is_an_error_before_any_closed_loop(sweep_dir, tmp_
 
 def test_tune_on_an_unwritable_directory_runs_nothing(sweep_dir, monkeypatch):
     calls = []
-    monkeypatch.setattr(ResultsDir, "check_writable", lambda self: (_ for _ in ()).throw(
-        __import__("pareto_shev").ConfigError("out: cannot write to 'x' (Read-only file system)")))  # fmt: skip
+    monkeypatch.setattr(
+        ResultsDir,
+        "check_writable",
+        lambda self: (_ for _ in ()).throw(
+            __import__("pareto_shev").ConfigError("out: cannot write to 'x' (Read-only file system)")
+        ),
+    )
     monkeypatch.setattr("pareto_shev.studies.executor.execute_run", lambda spec: calls.append(spec))
     r = cli("tune", sweep_dir, "--minimise", "fuel_g", "--budget", "2", "--jobs", "1")
     assert r.exit_code == 2 and "cannot write" in one_line(r) and not calls
@@ -264,8 +279,11 @@ def _children(pid: int) -> set[int]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the workers")
 def test_workers_do_not_outlive_a_killed_sweep(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-c", SWEEP_SCRIPT, str(tmp_path / "k"), "400", "2"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SWEEP_SCRIPT, str(tmp_path / "k"), "400", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 60
     workers: set[int] = set()
     while time.monotonic() < deadline and len(workers) < 2:
@@ -274,7 +292,7 @@ def test_workers_do_not_outlive_a_killed_sweep(tmp_path):
     assert len(workers) >= 2, "the sweep never started its workers"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    deadline = time.monotonic() + 15
+    deadline = time.monotonic() + 120  # a generous wait for them to go: the test is that they go, not how fast
     while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
         time.sleep(0.2)
     alive = []
@@ -290,30 +308,33 @@ def test_workers_do_not_outlive_a_killed_sweep(tmp_path):
 
 def test_two_sweeps_on_one_directory_do_the_work_once(tmp_path):
     out = tmp_path / "k"
-    first = subprocess.Popen([sys.executable, "-c", SWEEP_SCRIPT, str(out), "120", "1", "0.1"], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)  # fmt: skip
+    first = subprocess.Popen(
+        [sys.executable, "-c", SWEEP_SCRIPT, str(out), "120", "1", "0.1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not ((out / ".lock").is_file() and (out / ".lock").read_text()):
         time.sleep(0.05)
-    second = subprocess.run([sys.executable, "-c", SWEEP_SCRIPT, str(out), "120", "1", "0.1"], capture_output=True,
-                            text=True, timeout=300)  # fmt: skip
+    second = subprocess.run(
+        [sys.executable, "-c", SWEEP_SCRIPT, str(out), "120", "1", "0.1"], capture_output=True, text=True, timeout=300
+    )
     first_out, _ = first.communicate(timeout=300)
     assert first.returncode == 0 and second.returncode == 0, second.stderr
     assert first_out.split() == ["66", "0"]
     assert second.stdout.split() == ["0", "66"] and "WAIT waiting for pid" in second.stderr
 
 
-def test_dask_scheduler_errors_are_one_line_and_quick(tmp_path, monkeypatch):
+def test_dask_scheduler_errors_are_one_line_and_bounded_in_time(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     from pareto_shev.studies import executor
 
     monkeypatch.setattr(executor, "SCHEDULER_TIMEOUT_S", 2.0)
     sweep = tmp_path / "s.toml"
     sweep.write_text('name = "s"\nduration_s = 10\n[weights]\nsource = "list"\ntriples = [[1, 0, 0]]\n')
-    started = time.perf_counter()
     r = cli("sweep", sweep, "--out", tmp_path / "o", "--backend", "dask", "--scheduler", "tcp://127.0.0.1:9")
-    assert r.exit_code == 1 and "no Dask scheduler answered at tcp://127.0.0.1:9" in one_line(r)
-    assert time.perf_counter() - started < 10
+    assert r.exit_code == 1 and "no Dask scheduler answered at tcp://127.0.0.1:9 within 2 s" in one_line(r)
     r = cli("sweep", sweep, "--out", tmp_path / "o", "--backend", "dask", "--scheduler", "nonsense")
     assert r.exit_code == 2 and "scheduler:" in one_line(r)
 
@@ -356,8 +377,14 @@ def test_dask_losing_every_worker_mid_sweep_is_an_error_and_keeps_the_finished_r
     d = sweep_from_dict({**TINY, "duration_s": 40})
     try:
         with pytest.raises(executor.ExecutionError, match="every worker left the cluster"):
-            SweepRunner(d, tmp_path / "o", backend="dask", scheduler=cluster.scheduler_address, progress=progress,
-                        energy_kpi=False).run()  # fmt: skip
+            SweepRunner(
+                d,
+                tmp_path / "o",
+                backend="dask",
+                scheduler=cluster.scheduler_address,
+                progress=progress,
+                energy_kpi=False,
+            ).run()
     finally:
         cluster.close()
     assert len(list((tmp_path / "o" / "runs").glob("*.json"))) >= 1

@@ -48,8 +48,7 @@ def no_traceback(result) -> None:
 
 
 def test_prune_never_deletes_outside_runs(sweep_dir, tmp_path):
-    victims = [sweep_dir.parent / "victim.json", sweep_dir.parent / "victim.trajectory.npz",
-               sweep_dir / "notes.json"]  # fmt: skip
+    victims = [sweep_dir.parent / "victim.json", sweep_dir.parent / "victim.trajectory.npz", sweep_dir / "notes.json"]
     for v in victims:
         v.write_text("mine")
     hostile = {"../../victim": "x.json", "../notes": "y.json", "0123456789abcdef": "0123456789abcdee.json"}

@@ -46,8 +46,9 @@ def test_allowed_sequences_are_those_the_minimum_times_allow(min_on_s, min_off_s
     m_on, m_off = rule.min_on_steps(1.0), rule.min_off_steps(1.0)
     for was_on, steps in itertools.product((False, True), (1, 2, 4)):
         got = set(allowed_patterns(rule, 1.0, 6, was_on, steps))
-        expected = {p for p in itertools.product((0, 1), repeat=6)
-                    if _allowed_by_run_lengths(p, was_on, steps, m_on, m_off)}  # fmt: skip
+        expected = {
+            p for p in itertools.product((0, 1), repeat=6) if _allowed_by_run_lengths(p, was_on, steps, m_on, m_off)
+        }
         assert got == expected, (was_on, steps)
         if m_on == m_off == 0:
             assert len(got) == 64
@@ -83,9 +84,10 @@ def test_the_added_constant_makes_the_qp_fuel_term_the_gensets_fuel_at_the_plan(
     at_plan = _fuel_model_value(model, values, w, dt, pe_bar, pe_bar)
     assert np.allclose(at_plan, w * dt * genset.fuel_gps(pe_bar), rtol=1e-12, atol=1e-12)
     h = 1e-3
-    slope = (_fuel_model_value(model, values, w, dt, pe_bar, pe_bar + h)
-             - _fuel_model_value(model, values, w, dt, pe_bar, np.maximum(pe_bar - h, 0.0))) / (
-        pe_bar + h - np.maximum(pe_bar - h, 0.0))  # fmt: skip
+    slope = (
+        _fuel_model_value(model, values, w, dt, pe_bar, pe_bar + h)
+        - _fuel_model_value(model, values, w, dt, pe_bar, np.maximum(pe_bar - h, 0.0))
+    ) / (pe_bar + h - np.maximum(pe_bar - h, 0.0))
     interior = pe_bar > 0
     true_slope = w * dt * (genset.fuel_gps(pe_bar + h) - genset.fuel_gps(pe_bar - h)) / (2 * h)
     assert np.allclose(slope[interior], true_slope[interior], rtol=1e-3)
@@ -94,9 +96,14 @@ def test_the_added_constant_makes_the_qp_fuel_term_the_gensets_fuel_at_the_plan(
 
 
 def _start_stop_case(horizon: int, duration_s: float):
-    sc = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                                    duration_s=duration_s, weights=Weights(0.5, 0.5, 0.0)),
-                         objectives="energy", soc_ref=0.6, horizon_steps=horizon)  # fmt: skip
+    sc = with_controller(
+        default_scenario().replace(
+            powertrain="ddp_shev_start_stop", soc_initial=0.6, duration_s=duration_s, weights=Weights(0.5, 0.5, 0.0)
+        ),
+        objectives="energy",
+        soc_ref=0.6,
+        horizon_steps=horizon,
+    )
     return priced_case(sc)
 
 
@@ -168,14 +175,17 @@ def test_nlp_check_enumerates_where_the_engine_may_stop_and_says_when_it_cannot(
     from pareto_shev.cli import app
 
     scenario = tmp_path / "ss.toml"
-    scenario.write_text('powertrain = "ddp_shev_start_stop"\nsoc_initial = 0.6\n[controller]\nsoc_ref = 0.6\n'
-                        'objectives = "energy"\n')  # fmt: skip
-    res = CliRunner().invoke(app, ["nlp-check", "--scenario", str(scenario), "--weights", "0.5,0.5,0",
-                                   "--duration", "30", "--count", "2"])  # fmt: skip
+    scenario.write_text(
+        'powertrain = "ddp_shev_start_stop"\nsoc_initial = 0.6\n[controller]\nsoc_ref = 0.6\nobjectives = "energy"\n'
+    )
+    res = CliRunner().invoke(
+        app, ["nlp-check", "--scenario", str(scenario), "--weights", "0.5,0.5,0", "--duration", "30", "--count", "2"]
+    )
     assert res.exit_code == 0, res.output
     assert "1024 sequences" in res.output and "on/off enumeration: the applied sequence" in res.output
-    res = CliRunner().invoke(app, ["nlp-check", "--powertrain", "ddp_shev_start_stop", "--duration", "30",
-                                   "--count", "2"])  # fmt: skip
+    res = CliRunner().invoke(
+        app, ["nlp-check", "--powertrain", "ddp_shev_start_stop", "--duration", "30", "--count", "2"]
+    )
     assert res.exit_code == 0, res.output
     assert "on/off enumeration: the applied sequence" in res.output  # the paper set's on/off too
     res = CliRunner().invoke(app, ["nlp-check", "--duration", "30", "--count", "2"])

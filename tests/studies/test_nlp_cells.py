@@ -39,18 +39,26 @@ def brute_minimum(cost, lows, highs, counts, keep: int = 5) -> float:
     no cells: the map read by its interpolation directly)."""
     axes = [np.linspace(lo, hi, m) for lo, hi, m in zip(lows, highs, counts)]
     values = sorted((cost(np.array(z)), z) for z in itertools.product(*axes))
-    polished = [minimize(cost, np.array(z), method="Nelder-Mead",
-                         options={"xatol": 1e-10, "fatol": 1e-15, "maxiter": 5000, "adaptive": True}).fun
-                for _, z in values[:keep]]  # fmt: skip
+    polished = [
+        minimize(
+            cost,
+            np.array(z),
+            method="Nelder-Mead",
+            options={"xatol": 1e-10, "fatol": 1e-15, "maxiter": 5000, "adaptive": True},
+        ).fun
+        for _, z in values[:keep]
+    ]
     return min(polished + [values[0][0]])
 
 
-@pytest.mark.parametrize("objectives,weights", [("energy", Weights(0.5, 0.5, 0.0)),
-                                                ("paper", Weights(0.33, 0.33, 0.34))])  # fmt: skip
+@pytest.mark.parametrize(
+    "objectives,weights", [("energy", Weights(0.5, 0.5, 0.0)), ("paper", Weights(0.33, 0.33, 0.34))]
+)
 def test_two_step_optimum_and_a_held_off_moves_gap_match_brute_force(objectives, weights):
     sc = ddp_scenario(objectives, weights, horizon_steps=2)
-    obs = Observation(speed_mps=11.0, position_error_m=0.5, soc=0.6, ref_speed_mps=np.array([11.0, 11.5, 12.0]),
-                      grade=np.zeros(3))  # fmt: skip
+    obs = Observation(
+        speed_mps=11.0, position_error_m=0.5, soc=0.6, ref_speed_mps=np.array([11.0, 11.5, 12.0]), grade=np.zeros(3)
+    )
     nlp = ExactHorizonNlp(sc, obs, sc.weights)
 
     def cost(z: np.ndarray) -> float:
@@ -64,8 +72,9 @@ def test_two_step_optimum_and_a_held_off_moves_gap_match_brute_force(objectives,
     assert record.converged and record.status.startswith("Solve_Succeeded"), record.status
     assert record.cost_optimal <= j_star + 1e-9 * abs(j_star)  # never above what brute force finds
     assert record.cost_optimal == pytest.approx(j_star, rel=1e-7, abs=1e-12)
-    pinned = brute_minimum(lambda z: cost(np.array([applied[0], z[0], applied[1], z[1]])),
-                           [-0.6, -20.0], [1.0, 20.0], [21, 31])  # fmt: skip
+    pinned = brute_minimum(
+        lambda z: cost(np.array([applied[0], z[0], applied[1], z[1]])), [-0.6, -20.0], [1.0, 20.0], [21, 31]
+    )
     assert record.cost_applied == pytest.approx(pinned, rel=1e-8, abs=1e-12)
     expected = (pinned - j_star) / abs(j_star)
     assert expected > 1e-2  # the check sees a move this far off, and says by how much

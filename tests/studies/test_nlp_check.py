@@ -44,8 +44,14 @@ def test_applied_move_gap_below_1e_3(cycle, objectives):
     assert worst.relative_gap <= 1e-3, worst
 
 
-@pytest.mark.parametrize("weights", [(0.2, 0.8, 0.0), pytest.param((0.05, 0.5, 0.45), marks=pytest.mark.slow),
-                                     pytest.param((0.5, 0.5, 0.0), marks=pytest.mark.slow)])  # fmt: skip
+@pytest.mark.parametrize(
+    "weights",
+    [
+        (0.2, 0.8, 0.0),
+        pytest.param((0.05, 0.5, 0.45), marks=pytest.mark.slow),
+        pytest.param((0.5, 0.5, 0.0), marks=pytest.mark.slow),
+    ],
+)
 def test_energy_set_on_whole_us06_applies_the_optimum_of_its_own_problem(weights):
     """The states of the whole run a user makes (25 spread over US06, and the hard ones t = 111, 396, 469,
     477 s: braking at the current limit), at the weights where it was 4.2 % off."""
@@ -79,8 +85,11 @@ def _exact_one_step_cost(sc, obs: Observation, w: Weights, u: float, pb: float) 
     es1 = obs.position_error_m + dt * (obs.speed_mps - obs.ref_speed_mps[0])
     track = c.q_position_per_m2 * es1**2 + c.q_speed_per_mps2 * (v1 - obs.ref_speed_mps[1]) ** 2
     fuel = dt * (eng.fuel_alpha_gps_per_kw * pe + eng.fuel_beta_gps)
-    return ((w.alpha1 + eps) * (track + c.s_accel * u**2) + (w.alpha2 + eps) * c.r_fuel_per_g2 * fuel**2
-            + (w.alpha3 + eps) * c.p_soc * (soc1 - c.soc_ref) ** 2)  # fmt: skip
+    return (
+        (w.alpha1 + eps) * (track + c.s_accel * u**2)
+        + (w.alpha2 + eps) * c.r_fuel_per_g2 * fuel**2
+        + (w.alpha3 + eps) * c.p_soc * (soc1 - c.soc_ref) ** 2
+    )
 
 
 def test_the_gap_of_a_known_instance_matches_brute_force():
@@ -88,14 +97,19 @@ def test_the_gap_of_a_known_instance_matches_brute_force():
     function of two numbers, found here by a grid and a polish, without IPOPT."""
     sc = with_controller(default_scenario(), horizon_steps=1)
     w = Weights(0.4, 0.3, 0.3)
-    obs = Observation(speed_mps=9.0, position_error_m=-1.5, soc=0.62, ref_speed_mps=np.array([9.5, 10.5]),
-                      grade=np.zeros(2))  # fmt: skip
+    obs = Observation(
+        speed_mps=9.0, position_error_m=-1.5, soc=0.62, ref_speed_mps=np.array([9.5, 10.5]), grade=np.zeros(2)
+    )
     b = sc.battery
     us, pbs = np.linspace(-3, 3, 241), np.linspace(b.power_min_kw, b.power_max_kw, 241)
     grid = np.array([[_exact_one_step_cost(sc, obs, w, u, p) for p in pbs] for u in us])
     i, j = np.unravel_index(np.argmin(grid), grid.shape)
-    best = minimize(lambda x: _exact_one_step_cost(sc, obs, w, *x), [us[i], pbs[j]], method="Nelder-Mead",
-                    options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})  # fmt: skip
+    best = minimize(
+        lambda x: _exact_one_step_cost(sc, obs, w, *x),
+        [us[i], pbs[j]],
+        method="Nelder-Mead",
+        options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000},
+    )
     j_star = best.fun
     for applied in [(float(best.x[0]), float(best.x[1])), (float(best.x[0]) + 0.4, float(best.x[1]) - 3.0)]:
         plan = (np.array([applied[0]]), np.array([applied[1]]))
@@ -121,12 +135,25 @@ def test_the_move_summary_names_the_states_beyond_the_tolerance():
     from pareto_shev.studies.nlp_check import GapRecord, move_summary
 
     def record(t, du, dp, converged=True):
-        return GapRecord(t=t, speed_mps=1.0, cost_optimal=1.0, cost_applied=1.0, relative_gap=0.0, absolute_gap=0.0,
-                         gap_g=0.0, accel_applied=0.5 + du, accel_optimal=0.5, battery_applied_kw=3.0 - dp,
-                         battery_optimal_kw=3.0, nlp_time_s=0.0, converged=converged)  # fmt: skip
+        return GapRecord(
+            t=t,
+            speed_mps=1.0,
+            cost_optimal=1.0,
+            cost_applied=1.0,
+            relative_gap=0.0,
+            absolute_gap=0.0,
+            gap_g=0.0,
+            accel_applied=0.5 + du,
+            accel_optimal=0.5,
+            battery_applied_kw=3.0 - dp,
+            battery_optimal_kw=3.0,
+            nlp_time_s=0.0,
+            converged=converged,
+        )
 
-    summary = move_summary([record(1, 2e-4, 5e-4), record(2, 0.0, 0.02), record(3, 4e-3, 0.0),
-                            record(4, 0.5, 0.5, converged=False)])  # fmt: skip
+    summary = move_summary(
+        [record(1, 2e-4, 5e-4), record(2, 0.0, 0.02), record(3, 4e-3, 0.0), record(4, 0.5, 0.5, converged=False)]
+    )
     assert summary.states == 3 and summary.beyond == (2, 3)
     assert summary.max_accel_mps2 == pytest.approx(4e-3) and summary.max_battery_kw == pytest.approx(0.02)
 
@@ -136,8 +163,8 @@ def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
     summary counts the state as stalled instead of folding it into the largest gap."""
     import dataclasses
 
-    from pareto_shev.cli import _gap_summary
     from pareto_shev.control.exact_problem import ExactHorizonNlp
+    from pareto_shev.studies.nlp_check import gap_summary
 
     real = ExactHorizonNlp.solve
 
@@ -149,8 +176,9 @@ def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
 
     sc = with_controller(default_scenario(), horizon_steps=1)
     w = Weights(0.4, 0.3, 0.3)
-    obs = Observation(speed_mps=9.0, position_error_m=-1.5, soc=0.62, ref_speed_mps=np.array([9.5, 10.5]),
-                      grade=np.zeros(2))  # fmt: skip
+    obs = Observation(
+        speed_mps=9.0, position_error_m=-1.5, soc=0.62, ref_speed_mps=np.array([9.5, 10.5]), grade=np.zeros(2)
+    )
     monkeypatch.setattr(ExactHorizonNlp, "solve", stalled)
     record = applied_move_gap(sc, obs, w, (0.3, 5.0), (np.array([0.3]), np.array([5.0])))
     assert not record.converged and record.status == "Maximum_Iterations_Exceeded"
@@ -158,11 +186,11 @@ def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
     # the stalled free solve ended above the applied plan, which (N = 1: nothing left free) is the lowest cost found
     assert record.optimum_source == "controller plan"
     ok = dataclasses.replace(record, converged=True, relative_gap=2e-4, optimum_source="ipopt")
-    text = _gap_summary([ok, record])
+    text = gap_summary([ok, record])
     assert "max relative cost gap 2.00e-04" in text and "stalled at 1 (no gap claimed there)" in text
     assert "where the optimal cost is" not in text  # a cost of its size: the ratio stands alone
     tiny = dataclasses.replace(ok, t=5, relative_gap=0.1, cost_optimal=6e-9, absolute_gap=6e-10)
-    text = _gap_summary([ok, tiny])
+    text = gap_summary([ok, tiny])
     assert "max relative cost gap 1.00e-01" in text and "at t = 5 s, where the optimal cost is 6.0e-09" in text
 
 
@@ -171,9 +199,13 @@ def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controlle
     battery meets the whole demand), and the record carries the pattern; the gaps at converged states are small."""
     from pareto_shev.model.plant import Plant
 
-    sc = with_controller(default_scenario().replace(powertrain="ddp_shev_start_stop", soc_initial=0.6,
-                                                    duration_s=170.0, weights=Weights(0.5, 0.5, 0.0)),
-                         objectives="energy", soc_ref=0.6)  # fmt: skip
+    sc = with_controller(
+        default_scenario().replace(
+            powertrain="ddp_shev_start_stop", soc_initial=0.6, duration_s=170.0, weights=Weights(0.5, 0.5, 0.0)
+        ),
+        objectives="energy",
+        soc_ref=0.6,
+    )
     records = gap_study(sc, [29, 140])
     assert [len(r.engine_pattern) for r in records] == [sc.controller.horizon_steps] * 2
     assert sorted(r.engine_pattern[0] for r in records) == ["0", "1"]  # one state off, one running
@@ -184,16 +216,19 @@ def test_on_a_start_stop_powertrain_the_exact_problem_is_solved_at_the_controlle
     from pareto_shev.simulation.energy_value import with_energy_price
 
     priced = with_energy_price(sc)
-    obs = Observation(speed_mps=8.0, position_error_m=0.0, soc=0.6, ref_speed_mps=np.linspace(8.0, 9.0, 11),
-                      grade=np.zeros(11))  # fmt: skip
+    obs = Observation(
+        speed_mps=8.0, position_error_m=0.0, soc=0.6, ref_speed_mps=np.linspace(8.0, 9.0, 11), grade=np.zeros(11)
+    )
     off = np.zeros(10)
-    free = applied_move_gap(priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)),
-                            engine_on=off)  # fmt: skip
+    free = applied_move_gap(
+        priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)), engine_on=off
+    )
     assert free.converged and free.engine_pattern == "0" * 10
     demand = Plant(priced).electric_demand_kw(free.accel_optimal, 8.0, 0.0)
     assert free.battery_optimal_kw == pytest.approx(demand, abs=1e-5)
-    on = applied_move_gap(priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)),
-                          engine_on=np.ones(10))  # fmt: skip
+    on = applied_move_gap(
+        priced, obs, priced.weights, (0.1, 5.0), (np.full(10, 0.1), np.full(10, 5.0)), engine_on=np.ones(10)
+    )
     assert on.battery_optimal_kw < demand - 1.0  # with the engine allowed, it supplies part of the demand
 
 

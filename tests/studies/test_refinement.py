@@ -55,8 +55,19 @@ def rows_of(points: list[tuple[Weights, float, float, float, float]]):
     out = []
     for w, j1, j2, rms, fuel in points:
         spec = make(0, SC, w)
-        out.append((spec, {"status": "ok", "objective_set": "paper", "J1": j1, "J2": j2,
-                           "rms_speed_error_mps": rms, "fuel_equivalent_g": fuel}))  # fmt: skip
+        out.append(
+            (
+                spec,
+                {
+                    "status": "ok",
+                    "objective_set": "paper",
+                    "J1": j1,
+                    "J2": j2,
+                    "rms_speed_error_mps": rms,
+                    "fuel_equivalent_g": fuel,
+                },
+            )
+        )
     return out
 
 
@@ -89,8 +100,16 @@ def test_the_economical_end_is_extended_first_and_only_once():
     assert math.isclose(share(first.nominal), share(end)) and math.isfinite(p1)
     # once the extension has run (here: dominated, so the end stays), it is not proposed again
     done = rows_of(POINTS + [(first.nominal, 9.0, 9.0, 0.5, 320.0)])
-    again = propose([(0, SC)], [s for s, _ in done], {s.run_id: r for s, r in done}, make,
-                    rule="log_midpoint", extend=True, per_group=2, refine_on="P1")  # fmt: skip
+    again = propose(
+        [(0, SC)],
+        [s for s, _ in done],
+        {s.run_id: r for s, r in done},
+        make,
+        rule="log_midpoint",
+        extend=True,
+        per_group=2,
+        refine_on="P1",
+    )
     assert all(math.isfinite(p) for p, _ in again)
     assert propose([(0, SC)], specs, records, make, rule="log_midpoint", extend=False, refine_on="P1")[0][0] < 1
 
@@ -101,8 +120,16 @@ def test_no_extension_below_the_log_floor():
         (Weights(LOG_FLOOR, 0.5, 0.5 - LOG_FLOOR), 4.0, 1.0, 0.3, 300.0),
     ]
     rows = rows_of(floor)
-    out = propose([(0, SC)], [s for s, _ in rows], {s.run_id: r for s, r in rows}, make,
-                  rule="log_midpoint", extend=True, per_group=3, refine_on="P1")  # fmt: skip
+    out = propose(
+        [(0, SC)],
+        [s for s, _ in rows],
+        {s.run_id: r for s, r in rows},
+        make,
+        rule="log_midpoint",
+        extend=True,
+        per_group=3,
+        refine_on="P1",
+    )
     assert out and all(math.isfinite(p) for p, _ in out)
 
 
@@ -141,17 +168,26 @@ def test_a_gap_between_two_edge_points_is_split_off_the_edge_first():
     ]
     rows = rows_of(edge)
     specs, records = [s for s, _ in rows], {s.run_id: r for s, r in rows}
-    (p_off, off), (p_on, on) = propose([(0, SC)], specs, records, make, rule="log_midpoint", per_group=2,
-                                       refine_on="P1")  # fmt: skip
+    (p_off, off), (p_on, on) = propose(
+        [(0, SC)], specs, records, make, rule="log_midpoint", per_group=2, refine_on="P1"
+    )
     assert p_off > p_on and math.isclose(off.nominal.alpha1, on.nominal.alpha1)
     assert math.isclose(share(off.nominal), OFF_EDGE_SHARE) and on.nominal.alpha2 == 0.0
     # the off-edge run came back dominated: the same gap now gives the on-edge midpoint
     done = rows_of(edge + [(off.nominal, 9.0, 9.0, 0.5, 320.0)])
-    (_, nxt), = propose([(0, SC)], [s for s, _ in done], {s.run_id: r for s, r in done}, make,
-                        rule="log_midpoint", refine_on="P1")  # fmt: skip
+    ((_, nxt),) = propose(
+        [(0, SC)], [s for s, _ in done], {s.run_id: r for s, r in done}, make, rule="log_midpoint", refine_on="P1"
+    )
     assert nxt.nominal == on.nominal
     # neighbours with different shares: no off-edge candidate
     mixed = rows_of([edge[0], (Weights(0.01, 0.5, 0.49), 4.0, 1.0, 0.3, 300.0)])
-    out = propose([(0, SC)], [s for s, _ in mixed], {s.run_id: r for s, r in mixed}, make,
-                  rule="log_midpoint", per_group=3, refine_on="P1")  # fmt: skip
+    out = propose(
+        [(0, SC)],
+        [s for s, _ in mixed],
+        {s.run_id: r for s, r in mixed},
+        make,
+        rule="log_midpoint",
+        per_group=3,
+        refine_on="P1",
+    )
     assert len(out) == 1

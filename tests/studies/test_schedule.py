@@ -22,9 +22,14 @@ TINY = {"name": "tiny", "cycles": ["udds"], "duration_s": 40, "weights": {"sourc
 
 
 @given(
-    k=st.floats(0, 50), e0=st.floats(0, 10), lo=st.floats(0, 1), hi=st.floats(0, 1), r=st.floats(0, 1),
-    e1=st.floats(0, 100), e2=st.floats(0, 100),
-)  # fmt: skip
+    k=st.floats(0, 50),
+    e0=st.floats(0, 10),
+    lo=st.floats(0, 1),
+    hi=st.floats(0, 1),
+    r=st.floats(0, 1),
+    e1=st.floats(0, 100),
+    e2=st.floats(0, 100),
+)
 def test_logistic_bounds_monotone_and_sum(k, e0, lo, hi, r, e1, e2):
     lo, hi = min(lo, hi), max(lo, hi)
     s = LogisticSchedule(steepness=k, midpoint=e0, alpha1_low=lo, alpha1_high=hi, fuel_share=r)
@@ -48,9 +53,13 @@ def test_shen_special_case():
 
 @pytest.mark.parametrize(
     ("kwargs", "needle"),
-    [({"steepness": -1}, "steepness"), ({"alpha1_low": 0.8, "alpha1_high": 0.2}, "alpha1_low"),
-     ({"fuel_share": 1.5}, "fuel_share"), ({"midpoint": float("nan")}, "midpoint")],
-)  # fmt: skip
+    [
+        ({"steepness": -1}, "steepness"),
+        ({"alpha1_low": 0.8, "alpha1_high": 0.2}, "alpha1_low"),
+        ({"fuel_share": 1.5}, "fuel_share"),
+        ({"midpoint": float("nan")}, "midpoint"),
+    ],
+)
 def test_bad_schedule_parameters(kwargs, needle):
     with pytest.raises(ConfigError, match=needle):
         LogisticSchedule(**kwargs)
@@ -84,12 +93,18 @@ def test_fit_schedule_is_tune_with_the_schedule_policy(tmp_path):
     assert set(doc["schedule"]) >= {"steepness", "midpoint", "alpha1_low", "alpha1_high", "fuel_share"}
     control = doc["control_fixed_mean"]
     stored = [json.loads(p.read_text()) for p in (tmp_path / "runs").glob("*.json")]
-    same = [r for r in stored if r.get("policy") and abs(r["alpha1"] - control["weights"][0]) < 1e-12
-            and json.loads(r["policy"])["steepness"] == 0.0]  # fmt: skip
+    same = [
+        r
+        for r in stored
+        if r.get("policy")
+        and abs(r["alpha1"] - control["weights"][0]) < 1e-12
+        and json.loads(r["policy"])["steepness"] == 0.0
+    ]
     assert len(same) == 1 and control["objective"] == same[0]["fuel_equivalent_g"]  # the control is that run
     # the alias and tune --policy schedule are the same call: the same document, nothing re-run
-    again = CliRunner().invoke(app, ["tune", str(tmp_path), "--minimise", "fuel_equivalent_g", "--policy", "schedule",
-                                     *args])  # fmt: skip
+    again = CliRunner().invoke(
+        app, ["tune", str(tmp_path), "--minimise", "fuel_equivalent_g", "--policy", "schedule", *args]
+    )
     assert again.exit_code == 0, again.output
     redo = json.loads((tmp_path / "tune_schedule.json").read_text())
     assert redo["new_runs"] == 0 and redo["schedule"] == doc["schedule"] and redo["objective"] == doc["objective"]

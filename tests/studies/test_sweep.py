@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from pareto_shev.analysis.fronts import pareto_front
 from pareto_shev.cli import app
 from pareto_shev.errors import ConfigError
-from pareto_shev.studies.results_dir import load_results
+from pareto_shev.studies.results_dir import ResultsDir, load_results
 from pareto_shev.studies.runner import execute_run
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import (
@@ -48,7 +48,9 @@ def test_shipped_definitions_parse_and_default_matches():
     ref = default_sweep()
     assert d.name == ref.name and d.weights == ref.weights and d.cycles == ref.cycles
     assert d.adaptive == ref.adaptive and d.groups() == ref.groups() == [
-        {"controller.objectives": "paper"}, {"controller.objectives": "energy"}]
+        {"controller.objectives": "paper"},
+        {"controller.objectives": "energy"},
+    ]
     h = load_sweep(ROOT / "sweeps" / "horizon_and_cycles.toml")
     assert len(h.groups()) == 2 and h.cycles == ("udds", "us06")
     for p in (ROOT / "sweeps").glob("*.toml"):
@@ -102,6 +104,15 @@ def test_sweep_end_to_end_resume_and_jobs(tmp_path):
     assert meta["fronts"]["0:udds"]["front_size"] >= 1
 
 
+def completed_runs(out) -> int:
+    """Runs the results directory counts as done (a record it loads, its trajectory whole), as a resume does:
+    not files named ``*.json``, which a write in progress also makes (its hidden temporary)."""
+    results = ResultsDir(out)
+    if not results.runs.is_dir():
+        return 0
+    return sum(1 for rec in results.stored_records() if results.load_record(rec["run_id"]) is not None)
+
+
 def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
     d = sweep_from_dict({**TINY, "weights": {"source": "lattice", "step": 0.25}})  # 15 runs
     full = SweepRunner(d, tmp_path / "full", jobs=1).run().table
@@ -114,12 +125,11 @@ def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
     )
     proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 60
-    runs = out / "runs"
-    while time.time() < deadline and (not runs.exists() or len(list(runs.glob("*.json"))) < 4):
+    while time.time() < deadline and completed_runs(out) < 4:
         time.sleep(0.05)
     proc.kill()
     proc.wait()
-    done_before = len(list(runs.glob("*.json")))
+    done_before = completed_runs(out)
     assert 0 < done_before < 15, "the kill should land mid-sweep"
     res = SweepRunner(d, out, jobs=1).run()
     assert res.meta["runs_executed_this_call"] == 15 - done_before
@@ -297,8 +307,9 @@ def test_adaptive_sweep_resumes_from_any_subset_of_its_runs(tmp_path):
 
 
 def test_an_adaptive_sweep_shows_one_count_over_its_whole_budget(tmp_path):
-    d = sweep_from_dict({"name": "ad", "cycles": ["udds"], "duration_s": 30,
-                         "weights": {"source": "adaptive", "budget": 16}})  # fmt: skip
+    d = sweep_from_dict(
+        {"name": "ad", "cycles": ["udds"], "duration_s": 30, "weights": {"source": "adaptive", "budget": 16}}
+    )
     seen = []
     SweepRunner(d, tmp_path / "ad", jobs=1, energy_kpi=False, progress=lambda *a: seen.append(a)).run()
     totals = {total for _, total, _, stage in seen if stage not in ("done",)}

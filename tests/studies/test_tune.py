@@ -29,8 +29,9 @@ def sweep_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def tuned(sweep_dir):
     """The first tuning of the directory (a fixture, so that any test of this module may run first or alone)."""
-    return Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6,
-                 jobs=1, seed=1).run()  # fmt: skip
+    return Tuner(
+        sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6, jobs=1, seed=1
+    ).run()
 
 
 def test_tune_finds_a_feasible_optimum_and_resumes(sweep_dir, tuned):
@@ -46,8 +47,9 @@ def test_tune_finds_a_feasible_optimum_and_resumes(sweep_dir, tuned):
 
     page = build_report(sweep_dir, sweep_dir / "rep").read_text()
     assert 'id="tune"' in page and "Binding constraint: rms_speed_error_mps&lt;=0.1" in page
-    again = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6,
-                  jobs=1, seed=1).run()  # fmt: skip
+    again = Tuner(
+        sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.10"], budget=6, jobs=1, seed=1
+    ).run()
     assert again["new_runs"] == 0 and again["weights"] == doc["weights"]  # re-runs nothing that is stored
 
 
@@ -69,10 +71,13 @@ def test_tuned_weights_reproduce_with_run(sweep_dir, tuned, tmp_path):
         (["--minimise", "fuel_g", "--subject-to", "x<=abc"], "subject_to: expected KPI<=VALUE", 2),
         (["--minimise", "fuel_g", "--cycles", "nowhere"], "cycles[0]", 2),
         (["--minimise", "fuel_g", "--budget", "0"], "budget: must be an integer >= 1", 2),
-        (["--minimise", "fuel_g", "--subject-to", "rms_speed_error_mps<=0.0001", "--budget", "1"],
-         "no run satisfies rms_speed_error_mps<=0.0001", 1),
+        (
+            ["--minimise", "fuel_g", "--subject-to", "rms_speed_error_mps<=0.0001", "--budget", "1"],
+            "no run satisfies rms_speed_error_mps<=0.0001",
+            1,
+        ),
     ],
-)  # fmt: skip
+)
 def test_tune_bad_input(sweep_dir, args, needle, code):
     res = CliRunner().invoke(app, ["tune", str(sweep_dir), *args, "--jobs", "1"])
     assert res.exit_code == code, res.output
@@ -87,8 +92,16 @@ def test_constraint_parse():
 
 
 def test_tune_across_cycles_reports_regret(sweep_dir):
-    doc = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.5"],
-                cycles=["udds", "hwfet"], aggregate="mean", budget=6, jobs=1, seed=2).run()  # fmt: skip
+    doc = Tuner(
+        sweep_dir,
+        minimise="fuel_equivalent_g",
+        subject_to=["rms_speed_error_mps<=0.5"],
+        cycles=["udds", "hwfet"],
+        aggregate="mean",
+        budget=6,
+        jobs=1,
+        seed=2,
+    ).run()
     assert set(doc["kpis"]) == {"udds", "hwfet"}
     mean = (doc["kpis"]["udds"]["fuel_equivalent_g"] + doc["kpis"]["hwfet"]["fuel_equivalent_g"]) / 2
     assert doc["objective"] == pytest.approx(mean)
@@ -106,8 +119,15 @@ def test_tune_across_cycles_reports_regret(sweep_dir):
 
 
 def test_tune_a_schedule_with_its_fixed_mean_control(sweep_dir):
-    doc = Tuner(sweep_dir, minimise="fuel_equivalent_g", subject_to=["rms_speed_error_mps<=0.2"], policy="schedule",
-                budget=4, jobs=1, seed=0).run()  # fmt: skip
+    doc = Tuner(
+        sweep_dir,
+        minimise="fuel_equivalent_g",
+        subject_to=["rms_speed_error_mps<=0.2"],
+        policy="schedule",
+        budget=4,
+        jobs=1,
+        seed=0,
+    ).run()
     s = doc["schedule"]
     assert doc["policy"] == "schedule" and 0 <= s["alpha1_low"] <= s["alpha1_high"] <= 1
     assert doc["kpis"]["udds"]["rms_speed_error_mps"] <= 0.2
