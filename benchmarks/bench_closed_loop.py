@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control import condensed_qp, solvers
 from pareto_shev.control.mompc import MompcController
+from pareto_shev.control.solvers import condensed_qp, solvers
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.model.plant import Plant
 from pareto_shev.simulation.energy_value import with_energy_price

@@ -13,7 +13,7 @@ from pareto_shev.baselines.dp import solve_dp
 from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control.dp import DpSettings
+from pareto_shev.control.dp.soc_dp import DpSettings
 from pareto_shev.simulation.evaluation import run as run_loop
 
 

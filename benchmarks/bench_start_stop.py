@@ -23,7 +23,7 @@ import numpy as np
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.engine_miqp import MiqpEnginePlanner
+from pareto_shev.control.engine.engine_miqp import MiqpEnginePlanner
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.energy_value import priced_case

@@ -26,12 +26,12 @@ _API = {
     # model
     "Cycle": "pareto_shev.model.cycles",
     "load_cycle": "pareto_shev.model.cycles",
-    "load_powertrain": "pareto_shev.model.powertrain_file",
-    "import_fastsim": "pareto_shev.model.fastsim_writer",
-    "FastsimImportOptions": "pareto_shev.model.fastsim_import",
+    "load_powertrain": "pareto_shev.model.files.powertrain_file",
+    "import_fastsim": "pareto_shev.model.files.fastsim_writer",
+    "FastsimImportOptions": "pareto_shev.model.files.fastsim_import",
     # control
     "MompcController": "pareto_shev.control.mompc",
-    "ExactNmpcController": "pareto_shev.control.nmpc",
+    "ExactNmpcController": "pareto_shev.control.exact.nmpc",
     "LogisticSchedule": "pareto_shev.control.weight_policies",
     "FixedWeights": "pareto_shev.control.weight_policies",
     "ObjectiveSet": "pareto_shev.control.objective_sets",
@@ -57,7 +57,7 @@ _API = {
     "knee_index": "pareto_shev.analysis.pareto",
     # baselines
     "solve_dp": "pareto_shev.baselines.dp",
-    "DpSettings": "pareto_shev.control.dp",
+    "DpSettings": "pareto_shev.control.dp.soc_dp",
     "Thermostat": "pareto_shev.baselines.rules",
     "Ecms": "pareto_shev.baselines.rules",
     # studies

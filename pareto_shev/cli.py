@@ -509,7 +509,7 @@ def import_fastsim(
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
     """Write a FASTSim hybrid as a series-hybrid powertrain file (every number with its FASTSim field)."""
-    from pareto_shev.model.fastsim_import import FastsimImportOptions
+    from pareto_shev.model.files.fastsim_import import FastsimImportOptions
 
     opts = FastsimImportOptions(
         generator_efficiency=generator_efficiency,

@@ -34,7 +34,7 @@ from pareto_shev.cache import (
 from pareto_shev.config.objective_settings import EnergySettings
 from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control.horizon_problem import structure_key
+from pareto_shev.control.horizon.horizon_problem import structure_key
 from pareto_shev.studies.runner import CONTROLLERS, cached_controller
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
@@ -298,7 +298,7 @@ def test_a_source_edit_makes_stored_runs_not_reused(tmp_path):
         return json.loads(done.stdout)
 
     assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 0}
-    mod = copy / "pareto_shev" / "model" / "vehicle.py"
+    mod = copy / "pareto_shev" / "model" / "components" / "vehicle.py"
     mod.write_text(mod.read_text() + "\n# one line more\n")
     assert sweep() == {"runs_executed_this_call": 3, "runs_reused": 0, "runs_ignored_other_code": 3}
     assert len(list((out / "runs").glob("*.json"))) == 6  # the old records stay until pruned

@@ -95,6 +95,52 @@ def test_imports_follow_the_layer_order():
     assert not bad, "\n".join(bad)
 
 
+SUB_LAYERS = {
+    "control": ("horizon", "solvers", "dp", "exact", "engine"),
+    "model": ("components", "files"),
+}
+"""Within a layer, its sub-packages in order: the horizon QP, its solvers, the DPs, the exact problem, the engine
+planners (that use them all); the components, then the powertrain files that build them. A sub-package imports no
+later one; the modules directly in the layer (the MOMPC, the powertrain) may import any."""
+
+
+def sub_layer_of(module: str) -> int | None:
+    parts = module.split(".")
+    order = SUB_LAYERS.get(parts[1]) if len(parts) > 2 else None
+    if order is None or parts[2] not in order or len(parts) == 3 and not module_is_package(module):
+        return None
+    return order.index(parts[2])
+
+
+def module_is_package(module: str) -> bool:
+    return modules()[module].name == "__init__.py"
+
+
+def test_sub_packages_follow_their_order():
+    bad = [
+        f"{m} imports {n}"
+        for m, deps in graph().items()
+        if (here := sub_layer_of(m)) is not None
+        for n in deps
+        if n.split(".")[1] == m.split(".")[1] and (there := sub_layer_of(n)) is not None and there > here
+    ]
+    assert not bad, "\n".join(bad)
+    assert sub_layer_of("pareto_shev.control.engine.engine_miqp") > sub_layer_of("pareto_shev.control.horizon.layout")
+    assert sub_layer_of("pareto_shev.control.mompc") is None
+
+
+def test_components_stand_alone():
+    """A component (``model.components``) imports nothing else of the model: the powertrain is built from them."""
+    bad = [
+        f"{m} imports {n}"
+        for m, deps in graph().items()
+        if m.startswith("pareto_shev.model.components")
+        for n in deps
+        if n.startswith("pareto_shev.model.") and not n.startswith("pareto_shev.model.components")
+    ]
+    assert not bad, "\n".join(bad)
+
+
 def test_no_import_cycle():
     assert find_cycle(graph()) is None
 

@@ -19,9 +19,9 @@ from typer.testing import CliRunner
 import pareto_shev as ps
 from pareto_shev.cli import app
 from pareto_shev.errors import ConfigError
-from pareto_shev.model import fastsim_import
-from pareto_shev.model.fastsim_import import FastsimImportOptions, fastsim_to_powertrain, read_fastsim_yaml
-from pareto_shev.model.powertrain_file import shipped_path
+from pareto_shev.model.files import fastsim_import
+from pareto_shev.model.files.fastsim_import import FastsimImportOptions, fastsim_to_powertrain, read_fastsim_yaml
+from pareto_shev.model.files.powertrain_file import shipped_path
 from pareto_shev.simulation.energy_value import EnergyKpi
 from pareto_shev.simulation.run_files import writing_folder
 from pareto_shev.studies.nlp_check import check_times

@@ -1,6 +1,6 @@
 """The fuel-optimal power split for a known speed trace (global optimum), driven on the exact plant.
 
-The backward pass is ``control.dp`` (DP over SOC); here it drives the trace, re-evaluating the
+The backward pass is ``control.dp.soc_dp`` (DP over SOC); here it drives the trace, re-evaluating the
 optimal command at the actual SOC, so the trajectory is exactly feasible.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from pareto_shev.baselines.drive import drive
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.control.dp import DpSettings, dp_backward
+from pareto_shev.control.dp.soc_dp import DpSettings, dp_backward
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
 from pareto_shev.simulation.closed_loop import RunResult

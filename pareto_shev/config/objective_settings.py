@@ -28,8 +28,9 @@ class EnergySettings:
         charge-sustaining optimum on the cycle made drivable (calibrated when the run starts).
     price_feedback_per_soc : the price is price (1 - k (SOC - SOC_r)), at least a quarter of it (adaptive ECMS:
         charge looks cheaper above SOC_r, dearer below) [1 / unit SOC]. None: the engine rule's
-        (``model.engine_rules``: 1 for an engine that is always on, 0 for one that may stop, whose DP plan values
-        the charge at the horizon's end), resolved when the run's price is (``simulation.energy_value.priced_case``).
+        (``model.components.engine_rules``: 1 for an engine that is always on, 0 for one that may stop, whose DP
+        plan values the charge at the horizon's end), resolved when the run's price is
+        (``simulation.energy_value.priced_case``).
     effort_weight_min : floor of the effort weight, so smoothing stays as a1 -> 0 [-].
     soc_floor_weight : weight of max(0, SOC_r - SOC(N))^2 at the horizon's end [-].
     """

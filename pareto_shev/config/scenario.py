@@ -41,7 +41,7 @@ class Scenario:
     ----------
     powertrain : "paper" (the ``vehicle``, ``engine`` and ``battery`` tables: the paper's Table 1 by default),
         a shipped powertrain ("ddp_shev"), ``fastsim:NAME`` (a vehicle of the installed ``fastsim`` package) or the
-        path of a powertrain file (``model.powertrain_file``).
+        path of a powertrain file (``model.files.powertrain_file``).
     cycle : a shipped cycle name (udds, hwfet, us06, wltc3b) or a path to a CSV file.
     soc_initial : SOC(0) [-].
     position_initial_m, speed_initial_mps : x(0) = [s(0), v(0)].
@@ -49,7 +49,7 @@ class Scenario:
     drive_overspeed_cycle : drive a cycle that asks more than ``vehicle.speed_max_mps`` anyway (the
         vehicle lags it; the audit flags ``overspeed_cycle``); False: such a cycle is an error naming its row.
     engine_on_initial : the engine's state before t = 0 on a powertrain whose engine may switch off
-        (``model.engine_rules``; False: off, so that running at t = 0 pays a start).
+        (``model.components.engine_rules``; False: off, so that running at t = 0 pays a start).
     """
 
     vehicle: Vehicle = field(default_factory=Vehicle)

@@ -1,7 +1,7 @@
 """What every controller of the closed loop sees and returns, and the protocol it implements.
 
 The closed loop (``simulation.closed_loop.simulate``) drives any object that satisfies
-:class:`Controller`: the convexified MOMPC (``control.mompc``), the exact NMPC (``control.nmpc``).
+:class:`Controller`: the convexified MOMPC (``control.mompc``), the exact NMPC (``control.exact.nmpc``).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ is a nonlinear equality in battery power, and the drivetrain efficiency is piece
    exactly that limit and friction the rest). The current box is exact: it is the box
    P_b(I_min) <= P_b <= P_b(I_max), since P_b(I) is increasing.
 2. Solve the convex QP (``controller.backend``: by default "dense", DAQP on the condensed QP,
-   ``control.condensed_qp``; "fast" and "cvxpy" use Clarabel), then re-linearise around the new plan and
+   ``control.solvers.condensed_qp``; "fast" and "cvxpy" use Clarabel), then re-linearise around the new plan and
    solve again while the plan's accelerations move by more than ``sqp_tolerance_mps2`` (at most
    ``sqp_iterations`` solves).
 
@@ -28,15 +28,20 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.backends import make_solver
-from pareto_shev.control.engine_choice import engine_planner
-from pareto_shev.control.engine_planner import AlwaysOnPlanner, EnginePlanner
-from pareto_shev.control.horizon_problem import HorizonProblem, block_slices, build_horizon_problem, param_shapes
+from pareto_shev.control.engine.engine_choice import engine_planner
+from pareto_shev.control.engine.engine_planner import AlwaysOnPlanner, EnginePlanner
+from pareto_shev.control.horizon.horizon_problem import (
+    HorizonProblem,
+    block_slices,
+    build_horizon_problem,
+    param_shapes,
+)
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.objective_sets import objective_set
+from pareto_shev.control.solvers.backends import make_solver
+from pareto_shev.model.components.vehicle import speed_factor, wheel_power_and_gradient
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
-from pareto_shev.model.vehicle import speed_factor, wheel_power_and_gradient
 
 FRICTION_MARGIN_KW = 0.05
 """A planned electric power within this of the charge limit counts as saturated regeneration."""
@@ -110,7 +115,8 @@ class MompcController:
         self.solver.reset()
 
     def prepare(self, case: Case, cycle: Cycle) -> None:
-        """The engine planner of the run (``control.engine_planner``: the start-stop DP on its reference cycle)."""
+        """The engine planner of the run (``control.engine.engine_planner``: the start-stop DP on its reference
+        cycle)."""
         self.planner = engine_planner(case, cycle)
 
     def _linearisation_point(self, obs: Observation) -> dict[str, np.ndarray]:

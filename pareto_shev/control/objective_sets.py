@@ -5,7 +5,7 @@ balance in the horizon QP (:meth:`build`), its extra parameters and how they are
 (:meth:`set_weights`, :meth:`set_terms`), the same cost on the exact problem that IPOPT solves
 (:meth:`exact_cost`), its P1 pair (:attr:`p1`), what it must know before a run (:meth:`calibrate`), and, for an
 engine that may stop, what its cost leaves to the on/off choice (:meth:`engine_step_costs`: the controller's
-mixed-integer QP, ``control.engine_miqp``, adds these to the binaries).
+mixed-integer QP, ``control.engine.engine_miqp``, adds these to the binaries).
 A third set is one class (the :class:`ObjectiveSet` protocol) registered by :func:`register_objective_set`:
 tests/control/test_objective_set_plugin.py adds one from outside the package and runs it through run, sweep,
 pareto and report. A set's own settings are a frozen dataclass it declares (:attr:`default_settings`,
@@ -36,7 +36,7 @@ from pareto_shev.config.parameters import OBJECTIVE_SETS as SET_NAMES
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.charge_price import charge_price_g_per_soc
-from pareto_shev.control.problem_parts import ProblemParts
+from pareto_shev.control.horizon.problem_parts import ProblemParts
 from pareto_shev.errors import ConfigError
 
 
@@ -138,7 +138,7 @@ class PaperObjectives:
         pt.genset.convex_fuel().set_mass_squared(values, values["w2"], c.r_fuel_per_g2, c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
-        """The stage cost of step k on the exact problem (``control.exact_problem``)."""
+        """The stage cost of step k on the exact problem (``control.exact.exact_problem``)."""
         c = scenario.controller
         fuel = c.dt_s * step["fuel_gps"]
         return (
@@ -205,7 +205,7 @@ class EnergyObjectives:
         track = parts.quadratic([(idx("es"), c.q_position_per_m2, 1.0, 0.0), (idx("ev"), c.q_speed_per_mps2, 1.0, 0.0)])
         effort = parts.quadratic([(idx("u"), c.s_accel, 1.0, 0.0)])
         # fuel mass dt fuel(P_e) as the genset's convex model gives it (the idle fuel is a constant), with the least
-        # curvature an active-set QP needs (``model.fuel_models.ENGINE_CURVATURE``)
+        # curvature an active-set QP needs (``model.components.fuel_models.ENGINE_CURVATURE``)
         fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p["w2"], c.dt_s)
         soc_at_k = np.eye(n, k=-1) @ b["soc"]  # the SOC at each step's start (k = 0: measured, a constant)
         charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb") + p["qs"] @ soc_at_k
@@ -240,7 +240,7 @@ class EnergyObjectives:
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
         nearest the plan (``Powertrain.plan_lines``), each with its change in the motor speed
         (``lines.speed_slopes``)."""
-        from pareto_shev.control import line_kernels  # numba, compiled once (cached on disk)
+        from pareto_shev.control.horizon import line_kernels  # numba, compiled once (cached on disk)
 
         n = power.size
         slope_t, icpt_t, slope_r, icpt_r, slope_k, icpt_k = (_per_step(x, n) for x in lines.kinked)
@@ -336,7 +336,7 @@ class ObjectiveSet(Protocol):
     weight_params: tuple[str, ...]
     """Those of its ``params`` that enter the quadratic part of its cost (non-negative)."""
     extra_decisions: tuple[str, ...]
-    """Its own scalar decisions after the horizon blocks, by name (``control.layout``)."""
+    """Its own scalar decisions after the horizon blocks, by name (``control.horizon.layout``)."""
     free_blocks: tuple[str, ...]
     """The horizon blocks the equality rows leave free (the dense backend condenses onto them)."""
     decides_engine_power: bool

@@ -13,9 +13,9 @@ import math
 from dataclasses import dataclass
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.model.battery import next_soc
+from pareto_shev.model.components.battery import next_soc
+from pareto_shev.model.components.vehicle import speed_factor, traction_force_n
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
-from pareto_shev.model.vehicle import speed_factor, traction_force_n
 
 ACCEL_CUT_REPORTED_MPS2 = 1e-9
 """A reduction of the commanded acceleration counts as ``accel_cut`` above this [m/s^2]."""

@@ -1,5 +1,6 @@
 """A series HEV's powertrain as one object of components: road load, driveline with brake blending, motor,
-genset and battery (``model.road_load``, ``model.motor``, ``model.genset``, ``model.battery``).
+genset and battery (``model.components.road_load``, ``model.components.motor``, ``model.components.genset``,
+``model.components.battery``).
 
 The plant, the controller's horizon problem, the exact (IPOPT) problem, the DP and the audit all read
 the same :class:`Powertrain`, so they cannot drift. The power flow of one step (powers in kW):
@@ -8,14 +9,14 @@ the same :class:`Powertrain`, so they cannot drift. The power flow of one step (
 * motoring: the motor gives P_m = P_w / eta_d; braking: it may take P_m = s eta_d P_w of it (``s`` the
   share of the braking wheel torque the motor takes, ``motor_brake_share``; the rest is friction, and
   so is whatever the battery cannot absorb);
-* electric power P_e + P_b = P_el(P_m, w) (``model.motor``), w the motor speed at v_p.
+* electric power P_e + P_b = P_el(P_m, w) (``model.components.motor``), w the motor speed at v_p.
 
 Friction is counted on the driveline's motor side (s eta_d P_w against eta_d P_w), as the paper's
 plant counts the saturated-regeneration friction.
 
 ``Scenario.powertrain`` names it: "paper" is built from the scenario's ``vehicle``, ``engine`` and
 ``battery`` tables (the paper's Table 1, every number as before); any other name or path is a powertrain
-file (``model.powertrain_file``).
+file (``model.files.powertrain_file``).
 """
 
 from __future__ import annotations
@@ -33,14 +34,14 @@ from pareto_shev.config.checks import check_number
 from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.battery import BatteryModel, ConstantBattery
-from pareto_shev.model.engine_rules import AlwaysOn, StartStop
-from pareto_shev.model.genset import AffineGenset, Genset
-from pareto_shev.model.motor import ConstantEfficiencyMotor, Motor
-from pareto_shev.model.road_load import PhysicalRoadLoad, RoadLoad
+from pareto_shev.model.components.battery import BatteryModel, ConstantBattery
+from pareto_shev.model.components.engine_rules import AlwaysOn, StartStop
+from pareto_shev.model.components.genset import AffineGenset, Genset
+from pareto_shev.model.components.motor import ConstantEfficiencyMotor, Motor
+from pareto_shev.model.components.road_load import PhysicalRoadLoad, RoadLoad
 
 EngineRule = AlwaysOn | StartStop
-"""The engine's switching rules (``model.engine_rules``): each declares its states."""
+"""The engine's switching rules (``model.components.engine_rules``): each declares its states."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,7 +51,7 @@ class Powertrain:
     Attributes
     ----------
     name : its name (a shipped powertrain's, or the file's stem).
-    road_load : ``model.road_load``.
+    road_load : ``model.components.road_load``.
     wheel_radius_m, final_drive_ratio : motor speed w = v g / R_w [m, -].
     driveline_efficiency : eta_d, wheel to motor shaft, both directions [-].
     motor_brake_share : s, the share of the braking wheel torque the motor may take [-].
@@ -73,7 +74,8 @@ class Powertrain:
     speed_max_mps: float
     adhesion_coeff: float
     engine: EngineRule = AlwaysOn()
-    """Whether the engine may switch off (``model.engine_rules``): always on unless the file says otherwise."""
+    """Whether the engine may switch off (``model.components.engine_rules``): always on unless the file says
+    otherwise."""
     aux_load_w: float = 0.0
 
     def __post_init__(self) -> None:

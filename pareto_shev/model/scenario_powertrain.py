@@ -3,7 +3,7 @@ cache keys of things built from it cover.
 
 "paper" is built from the scenario's ``vehicle``, ``engine`` and ``battery`` tables (``model.powertrain.
 paper_powertrain``: every number as before); a shipped name, ``fastsim:NAME`` or a path is a powertrain file
-(``model.powertrain_file``), whose limits are checked against the scenario here.
+(``model.files.powertrain_file``), whose limits are checked against the scenario here.
 
 :func:`resolve_case` is the one place a scenario's powertrain is resolved. Every function below the studies
 that needs the powertrain takes a :class:`Case` (or, at the public entry points, a scenario it resolves once:
@@ -18,8 +18,8 @@ from typing import Any
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.files.powertrain_file import load_powertrain
 from pareto_shev.model.powertrain import Powertrain, paper_powertrain
-from pareto_shev.model.powertrain_file import load_powertrain
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +78,7 @@ def content_parts(subject: Scenario | Case, *, exclude: tuple[str, ...] = ()) ->
 def powertrain_of(scenario: Scenario) -> Powertrain:
     """The scenario's powertrain (called by :func:`resolve_case` only): "paper" built from its tables at each
     call, else the powertrain file it names (read once per content of the file and its tables:
-    ``model.powertrain_file.load_powertrain``)."""
+    ``model.files.powertrain_file.load_powertrain``)."""
     name = scenario.powertrain
     if name == "paper":
         pt = paper_powertrain(scenario.vehicle, scenario.engine, scenario.battery, scenario.controller.power_balance)

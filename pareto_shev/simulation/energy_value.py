@@ -2,13 +2,13 @@
 
 A run that ends with less charge than it started with has used energy that fuel must replace. How
 much fuel depends on how the energy is managed and on the speed driven, so the value comes from the
-fuel-optimal energy management (dynamic programming, ``control.dp``) on the run's own speed trace:
+fuel-optimal energy management (dynamic programming, ``control.dp.soc_dp``) on the run's own speed trace:
 F(s0 -> sT) is the least fuel that drives the trace from SOC s0 to SOC sT. With a constant-OCV battery
 the plant does not depend on the SOC level away from the SOC box, so F depends on d = s0 - sT only, and
 one backward pass (to mid - d/2, with mid the middle of the SOC box, as far from its limits as possible)
 gives both numbers needed; with OCV(SOC) it depends on the level, and the charge-sustaining reference is
 held at the run's SOC(0) (s = SOC(0) below; two backward passes). The battery declares which
-(``battery.charge_valuation``, ``model.charge_valuation``):
+(``battery.charge_valuation``, ``model.components.charge_valuation``):
 
     dp_fuel_g                    = F(SOC(0) -> SOC(T))   the optimum at the run's own final SOC
     dp_fuel_charge_sustaining_g  = F(s -> s)             the optimum that draws no net charge
@@ -39,13 +39,13 @@ import pandas as pd
 
 from pareto_shev.cache import MemoryCache
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.control.dp import DpPolicy, DpSettings, dp_backward
-from pareto_shev.control.dp_terminal import DpTerminal
-from pareto_shev.control.engine_dp import EngineDpPolicy
+from pareto_shev.control.dp.dp_terminal import DpTerminal
+from pareto_shev.control.dp.engine_dp import EngineDpPolicy
+from pareto_shev.control.dp.soc_dp import DpPolicy, DpSettings, dp_backward
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.components.engine_rules import AlwaysOn
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.engine_rules import AlwaysOn
 from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle
@@ -70,7 +70,7 @@ def kpi_settings(subject: Scenario | Case) -> DpSettings:
     """The KPI's DP grid: the one the genset's fuel model declares (``FuelModel.dp_grid_points``: ``KPI_DP``'s
     for the paper's affine map, ``KPI_DP_CURVED``'s for a convex curve), with a +-0.002 terminal window for the
     always-on DP; the engine-state DP values the final charge at a price instead (its own end condition,
-    ``control.dp_terminal.PricedSoc``)."""
+    ``control.dp.dp_terminal.PricedSoc``)."""
     soc_points, engine_points = resolve_case(subject).powertrain.genset.convex_fuel().dp_grid_points
     return DpSettings(soc_points=soc_points, engine_points=engine_points, soc_final_tolerance=0.002)
 
@@ -156,9 +156,9 @@ def energy_kpi(subject: Scenario | Case, trajectory: pd.DataFrame, settings: DpS
 
 @dataclass
 class _Optimum:
-    """A DP policy on one run's demands, as ``model.charge_valuation.ChargeOptimum``: each forward pass lands near
-    the target (``DpTerminal.land``, which may solve again with the end priced anew) and its end is valued with
-    the policy that made it."""
+    """A DP policy on one run's demands, as ``model.components.charge_valuation.ChargeOptimum``: each forward pass
+    lands near the target (``DpTerminal.land``, which may solve again with the end priced anew) and its end is
+    valued with the policy that made it."""
 
     policy: DpPolicy | EngineDpPolicy
     demand: np.ndarray

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from pareto_shev.config.scenario import Scenario, load_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.engine_dp import check_engine_states
-from pareto_shev.control.engine_planner import PLANNER_DP
+from pareto_shev.control.dp.engine_dp import check_engine_states
+from pareto_shev.control.engine.engine_planner import PLANNER_DP
 from pareto_shev.model.cycles import Cycle, check_speed_limit, load_cycle
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 

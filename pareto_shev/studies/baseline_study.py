@@ -16,7 +16,7 @@ from pareto_shev.analysis.fronts import knee_row, ok_runs
 from pareto_shev.baselines.dp import solve_dp
 from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms, Thermostat
-from pareto_shev.control.dp import DpSettings
+from pareto_shev.control.dp.soc_dp import DpSettings
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.studies.results_dir import ResultsDir, group_key

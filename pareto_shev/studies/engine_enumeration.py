@@ -1,11 +1,11 @@
 """Is the engine's on/off over the horizon the best the controller's own problem allows? Every on/off sequence of
 the horizon that the minimum times allow is solved and costed exactly, at states along a closed loop.
 
-The controller's own problem and how a sequence is costed: ``control.engine_patterns``; a sequence whose QP is
+The controller's own problem and how a sequence is costed: ``control.engine.engine_patterns``; a sequence whose QP is
 infeasible is counted apart.
 
 The controller does not enumerate: the energy set solves its on/off as binaries of the same problem (a mixed-integer
-QP, ``control.engine_miqp``), so this study is the brute-force check of that solver on whole runs; with
+QP, ``control.engine.engine_miqp``), so this study is the brute-force check of that solver on whole runs; with
 ``controller.engine_onoff = "dp-plan"`` (the start-stop DP on the reference plans the sequence) it measures what the
 plan costs in the controller's own terms.
 """
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.control.backends import make_solver
-from pareto_shev.control.engine_patterns import PatternCoster, allowed_patterns, engine_costs
+from pareto_shev.control.engine.engine_patterns import PatternCoster, allowed_patterns, engine_costs
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.mompc import MompcController
+from pareto_shev.control.solvers.backends import make_solver
 from pareto_shev.simulation.energy_value import priced_case
 from pareto_shev.simulation.evaluation import run
 

@@ -1,9 +1,9 @@
 """The IPOPT check of the convexified controller: the applied move's cost gap against the ORIGINAL
-nonconvex horizon problem (``control.exact_problem``) at states along a closed loop, and the time per
+nonconvex horizon problem (``control.exact.exact_problem``) at states along a closed loop, and the time per
 solve against warm-started IPOPT. Needs the ``[nlp]`` extra (casadi).
 
 The exact problem is solved one pattern of map cells at a time with a search across the cells' edges
-(``control.exact_cells``): a tabulated map's optimum on a grid line is found and converged, not stalled at.
+(``control.exact.exact_cells``): a tabulated map's optimum on a grid line is found and converged, not stalled at.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.exact_problem import ExactHorizonNlp
+from pareto_shev.control.exact.exact_problem import ExactHorizonNlp
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
@@ -60,7 +60,7 @@ class GapRecord:
     exact-feasible, is the lowest cost found: IPOPT did not beat it)."""
     patterns: int = 0
     """Patterns of map cells solved for the free and the pinned problem (the search across cells,
-    ``control.exact_cells``)."""
+    ``control.exact.exact_cells``)."""
 
 
 def applied_move_gap(

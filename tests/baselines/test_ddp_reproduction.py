@@ -5,7 +5,7 @@ test only: each 1 s stage uses the speed and the file's central-difference accel
 the road load applies while moving; the motor takes 70 % of a braking wheel torque; the electric power is
 eta(w, T) w T for both signs of the torque (the shipped powertrain uses physical losses instead); the
 battery has no current limit; 801 SOC points over 0.4 .. 0.8 and 81 genset powers, as the source's grid.
-The DP itself (``control.dp``), the battery's OCV(SOC) and the genset's fuel curve are the package's own.
+The DP itself (``control.dp.soc_dp``), the battery's OCV(SOC) and the genset's fuel curve are the package's own.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import pandas as pd
 import pytest
 
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control.dp import DpSettings, dp_backward
-from pareto_shev.model.powertrain_file import load_powertrain, shipped_path
+from pareto_shev.control.dp.soc_dp import DpSettings, dp_backward
+from pareto_shev.model.files.powertrain_file import load_powertrain, shipped_path
 
 TRACE = Path(__file__).resolve().parents[1] / "data" / "wltp3_ddp_shev.csv"
 PUBLISHED_G = 575.8

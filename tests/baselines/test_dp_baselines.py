@@ -9,7 +9,7 @@ from pareto_shev.baselines.dp import solve_dp
 from pareto_shev.baselines.drive import trace_from_cycle, trace_from_trajectory
 from pareto_shev.baselines.rules import Ecms, Thermostat
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control.dp import PENALTY_G_PER_SOC, DpSettings
+from pareto_shev.control.dp.soc_dp import PENALTY_G_PER_SOC, DpSettings
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle, load_cycle
 from pareto_shev.model.scenario_powertrain import powertrain_of

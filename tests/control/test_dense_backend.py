@@ -10,10 +10,10 @@ import scipy.sparse as sp
 from pareto_shev.cache import ENTRIES_FOLDER, CacheWarning
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.condensed_qp import DAQP_INF, DenseDaqpSolver
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.mompc import MompcController
-from pareto_shev.control.solvers import FastClarabelSolver, _theta
+from pareto_shev.control.solvers.condensed_qp import DAQP_INF, DenseDaqpSolver
+from pareto_shev.control.solvers.solvers import FastClarabelSolver, _theta
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.energy_value import with_energy_price
@@ -205,7 +205,7 @@ def same_run(a, b) -> bool:
 
 
 def test_disk_cache_gives_the_same_controller_and_survives_a_damaged_file(tmp_path, monkeypatch):
-    from pareto_shev.control import condensed_qp
+    from pareto_shev.control.solvers import condensed_qp
 
     monkeypatch.setenv("PARETO_SHEV_CACHE_DIR", str(tmp_path))
     folder = tmp_path / ENTRIES_FOLDER

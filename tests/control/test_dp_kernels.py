@@ -1,5 +1,5 @@
-"""The compiled DP (``control.dp_kernels``) against the numpy formulation it replaced
-(``control.dp._backward_stage``, ``DpPolicy.forward_numpy``), for a battery that does not depend on the SOC
+"""The compiled DP (``control.dp.soc_dp_kernels``) against the numpy formulation it replaced
+(``control.dp.soc_dp._backward_stage``, ``DpPolicy.forward_numpy``), for a battery that does not depend on the SOC
 and for one that does: the backward pass to rounding (it interpolates with one weight per row and engine
 power), the forward pass to the last bit."""
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control import dp
-from pareto_shev.control.dp_kernels import interp
+from pareto_shev.control.dp import soc_dp as dp
+from pareto_shev.control.dp.soc_dp_kernels import interp
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.model.speed_trace import check_drivable, drivable_trace
 from pareto_shev.simulation.inputs import prepare_cycle

@@ -8,7 +8,7 @@ import pytest
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.horizon_problem import build_horizon_problem
+from pareto_shev.control.horizon.horizon_problem import build_horizon_problem
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.evaluation import run as run_loop
 from tests.helpers import assert_plant_limits, with_controller, with_energy_settings

@@ -1,4 +1,4 @@
-"""The DP with the engine's state (``control.engine_dp``) against brute force, and the always-on DP unchanged."""
+"""The DP with the engine's state (``control.dp.engine_dp``) against brute force, and the always-on DP unchanged."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control.dp import DpSettings, dp_backward
-from pareto_shev.control.dp_terminal import PricedSoc, SocWindow
+from pareto_shev.control.dp.dp_terminal import PricedSoc, SocWindow
+from pareto_shev.control.dp.soc_dp import DpSettings, dp_backward
 from pareto_shev.model.scenario_powertrain import powertrain_of
 
 WINDOW_401 = DpSettings(soc_points=401, engine_points=21, soc_final=0.6, terminal=SocWindow())
@@ -95,7 +95,7 @@ def test_a_priced_end_brings_the_fuel_to_its_target_with_the_slope_at_the_end():
 
 def edited(tmp_path, old, new):
     """The shipped ddp_shev_start_stop with one line edited, as a scenario."""
-    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.model.files.powertrain_file import shipped_path
 
     text = shipped_path("ddp_shev_start_stop").read_text()
     assert old in text
@@ -161,8 +161,8 @@ def test_minimum_times_as_timer_states_find_the_brute_force_optimum(tmp_path, mi
 
 @pytest.mark.parametrize("powertrain", ["ddp_shev_start_stop", "paper_start_stop"])
 def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path):
-    from pareto_shev.control.engine_dp import engine_dp_backward_numpy
-    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.control.dp.engine_dp import engine_dp_backward_numpy
+    from pareto_shev.model.files.powertrain_file import shipped_path
 
     sc = SC
     if powertrain == "paper_start_stop":  # the paper's constant battery and affine genset, with start-stop
@@ -182,7 +182,7 @@ def test_the_compiled_engine_dp_equals_its_numpy_reference(powertrain, tmp_path)
 def _assert_backward_passes_agree(sc, reference, seed: int) -> None:
     """The compiled backward pass against ``reference`` on random demands, to the last bit, with a window end and
     with the priced one (negative end costs above the target: the pass's pruning by a lower bound must hold)."""
-    from pareto_shev.control.engine_dp import engine_dp_backward
+    from pareto_shev.control.dp.engine_dp import engine_dp_backward
 
     pt = powertrain_of(sc)
     demand = np.random.default_rng(seed).uniform(-30.0, 70.0, 120)
@@ -201,7 +201,7 @@ def test_the_compiled_forward_pass_is_the_numpy_one_to_the_last_bit(powertrain, 
     three SOCs, on an OCV(SOC) battery and on the paper's constant one (its file with a start-stop table); and a
     trace the policy cannot finish raises the same one-line error."""
     from pareto_shev.model.cycles import load_cycle
-    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.model.files.powertrain_file import shipped_path
     from pareto_shev.model.speed_trace import check_drivable, drivable_trace
 
     if powertrain == "paper_start_stop":
@@ -233,7 +233,7 @@ def _assert_forward_passes_agree(policy, demand: np.ndarray) -> None:
 @pytest.mark.parametrize(("min_on_s", "min_off_s"), [(3.0, 0.0), (0.0, 2.0), (2.0, 3.0), (5.0, 3.0)])
 def test_the_compiled_timed_pass_equals_its_numpy_reference(tmp_path, min_on_s, min_off_s):
     """With minimum times (timer states), the compiled backward pass against the numpy one, to the last bit."""
-    from pareto_shev.control.engine_dp import EngineStates, engine_dp_backward_timed
+    from pareto_shev.control.dp.engine_dp import EngineStates, engine_dp_backward_timed
 
     sc = edited(tmp_path, "min_on_s = 0.0\nmin_off_s = 0.0", f"min_on_s = {min_on_s}\nmin_off_s = {min_off_s}")
     assert EngineStates.of(powertrain_of(sc).engine, 1.0).count > 2

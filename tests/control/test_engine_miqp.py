@@ -1,6 +1,6 @@
-"""The engine's on/off as binaries of the horizon QP (``control.engine_miqp``), against brute force: every on/off
+"""The engine's on/off as binaries of the horizon QP (``control.engine.engine_miqp``), against brute force: every on/off
 sequence the minimum times allow, each solved as a QP and costed on the controller's own problem
-(``control.engine_patterns.PatternCoster``, written for the enumeration study, not for the MIQP)."""
+(``control.engine.engine_patterns.PatternCoster``, written for the enumeration study, not for the MIQP)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.engine_miqp import EngineTerms, MiqpEnginePlanner
-from pareto_shev.control.engine_patterns import PatternCoster, allowed_patterns
+from pareto_shev.control.engine.engine_miqp import EngineTerms, MiqpEnginePlanner
+from pareto_shev.control.engine.engine_patterns import PatternCoster, allowed_patterns
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.errors import ConfigError
 from pareto_shev.simulation.energy_value import priced_case
@@ -31,7 +31,7 @@ def _case(
     objectives: str = "energy",
     soc_initial: float = 0.6,
 ):
-    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.model.files.powertrain_file import shipped_path
 
     text = shipped_path("ddp_shev_start_stop").read_text()
     text = text.replace("min_on_s = 0.0", f"min_on_s = {min_on_s}")
@@ -114,14 +114,14 @@ def test_the_terms_cost_a_sequence_as_its_running_steps_starts_and_end():
 def test_the_minimum_time_rows_allow_exactly_the_sequences_the_engine_rule_allows(tmp_path):
     """The MIQP's rows on the binaries against the plant's own rule: each sequence fixed by the bounds is feasible
     in the rows exactly when ``allowed_patterns`` has it."""
-    from pareto_shev.control.engine_miqp import MiqpEngineSolver
+    from pareto_shev.control.engine.engine_miqp import MiqpEngineSolver
 
     solver = MiqpEngineSolver(dense=None, horizon=5)  # the rows need no QP
     for m_on, m_off, was_on, steps in itertools.product((0, 2, 3), (0, 2), (False, True), (1, 2, 3)):
         terms = EngineTerms(np.zeros(5), 1.0, 0.0, was_on, steps, m_on, m_off, 60.0)
         rows, lo, hi = solver._binary_rows(terms)
         e_lo, e_hi = solver._fixed(terms)
-        from pareto_shev.model.engine_rules import StartStop
+        from pareto_shev.model.components.engine_rules import StartStop
 
         rule = StartStop(start_fuel_g=1.0, min_on_s=float(m_on), min_off_s=float(m_off))
         allowed = set(allowed_patterns(rule, 1.0, 5, was_on, steps))
@@ -167,8 +167,8 @@ def test_the_terminal_engine_value_lies_between_minus_a_start_and_zero(tmp_path)
 
 
 def test_a_failed_miqp_falls_back_to_the_dps_sequence_and_the_step_says_so(tmp_path, monkeypatch):
-    from pareto_shev.control import engine_miqp
-    from pareto_shev.control.solvers import SolveResult
+    from pareto_shev.control.engine import engine_miqp
+    from pareto_shev.control.solvers.solvers import SolveResult
 
     def failed(self, values, terms, incumbent=None):
         return SolveResult(False, "daqp_miqp_exitflag_-7", None)
@@ -185,7 +185,7 @@ def test_a_failed_miqp_falls_back_to_the_dps_sequence_and_the_step_says_so(tmp_p
 
 def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
     """``power_min_kw``: P_e,k >= P_min e_k in the MIQP, so every planned running step gives at least that."""
-    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.model.files.powertrain_file import shipped_path
 
     text = shipped_path("ddp_shev_start_stop").read_text()
     assert "power_min_kw = 0.0" in text
@@ -215,7 +215,7 @@ def test_with_a_least_power_while_on_the_plan_keeps_it(tmp_path):
 def test_a_known_sequence_bounds_the_search_without_changing_its_answer(tmp_path, monkeypatch):
     # every sequence the engine may take, handed to the solver as its incumbent, at states of a closed loop: the
     # answer costs what the unbounded search's does (to the margin), also where the incumbent is the optimum itself
-    from pareto_shev.control import engine_miqp
+    from pareto_shev.control.engine import engine_miqp
 
     case = _case(tmp_path, horizon=5, duration_s=90.0)
     ctrl = MompcController(case)
@@ -260,7 +260,7 @@ def test_on_whole_udds_the_planner_starts_once_and_the_controller_drives_at_the_
     along the reference (a window end started it again at t = 1335 for the window's charge), and the closed loop
     (MIQP, no SOC feedback of the price) starts once too and comes within 0.1 % of the start-stop DP on its own trace
     (measured -0.004 %; with the feedback 0.93 % and two starts)."""
-    from pareto_shev.control.engine_planner import DpEnginePlanner
+    from pareto_shev.control.engine.engine_planner import DpEnginePlanner
     from pareto_shev.model.cycles import load_cycle
 
     sc = with_controller(

@@ -9,8 +9,8 @@ import pytest
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.mompc import MompcController
+from pareto_shev.model.components.vehicle import speed_factor, wheel_power_and_gradient
 from pareto_shev.model.scenario_powertrain import resolve_case
-from pareto_shev.model.vehicle import speed_factor, wheel_power_and_gradient
 from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.energy_value import with_energy_price
 from tests.helpers import with_controller, with_energy_settings

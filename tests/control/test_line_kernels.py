@@ -1,5 +1,5 @@
-"""The compiled drivetrain-line coefficients (``control.line_kernels``) are their numpy reference to the last bit:
-the controller's linearisation, every solve; compiled, they must not move a run."""
+"""The compiled drivetrain-line coefficients (``control.horizon.line_kernels``) are their numpy reference to the last
+bit: the controller's linearisation, every solve; compiled, they must not move a run."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pareto_shev.control import line_kernels
+from pareto_shev.control.horizon import line_kernels
 
 N = 6
 finite = st.floats(-1e4, 1e4, allow_subnormal=False)

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("casadi")
 
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
-from pareto_shev.control.nmpc import ExactNmpcController  # noqa: E402
+from pareto_shev.control.exact.nmpc import ExactNmpcController  # noqa: E402
 from pareto_shev.simulation.energy_value import with_energy_price  # noqa: E402
 from pareto_shev.simulation.evaluation import run as run_loop  # noqa: E402
 from tests.helpers import assert_plant_limits, with_controller  # noqa: E402

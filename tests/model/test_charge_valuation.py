@@ -1,5 +1,5 @@
-"""The battery's charge valuation (``model.charge_valuation``) against optima known in closed form: F(own) and
-F(sustaining) where each battery says they are evaluated, brought to their targets from off-target ends."""
+"""The battery's charge valuation (``model.components.charge_valuation``) against optima known in closed form: F(own)
+and F(sustaining) where each battery says they are evaluated, brought to their targets from off-target ends."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.battery import ConstantBattery, TabulatedBattery
-from pareto_shev.model.charge_valuation import ByChargeDrawn, ByLevel
-from pareto_shev.model.powertrain_file import load_powertrain
+from pareto_shev.model.components.battery import ConstantBattery, TabulatedBattery
+from pareto_shev.model.components.charge_valuation import ByChargeDrawn, ByLevel
+from pareto_shev.model.files.powertrain_file import load_powertrain
 
 
 @dataclass

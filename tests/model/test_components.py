@@ -11,14 +11,14 @@ from hypothesis import strategies as st
 
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.model.battery import ConstantBattery, next_soc
-from pareto_shev.model.genset import PolynomialGenset, genset_from_engine_map
+from pareto_shev.model.components.battery import ConstantBattery, next_soc
+from pareto_shev.model.components.genset import PolynomialGenset, genset_from_engine_map
+from pareto_shev.model.components.road_load import CoastDownRoadLoad, PhysicalRoadLoad
+from pareto_shev.model.components.tables import Table1D, Table2D
+from pareto_shev.model.components.vehicle import traction_force_n, wheel_power_and_gradient
+from pareto_shev.model.files.powertrain_file import load_powertrain, shipped_path
 from pareto_shev.model.powertrain import paper_powertrain
-from pareto_shev.model.powertrain_file import load_powertrain, shipped_path
-from pareto_shev.model.road_load import CoastDownRoadLoad, PhysicalRoadLoad
 from pareto_shev.model.scenario_powertrain import powertrain_of
-from pareto_shev.model.tables import Table1D, Table2D
-from pareto_shev.model.vehicle import traction_force_n, wheel_power_and_gradient
 
 B = Battery()
 CB = ConstantBattery(params=B)
@@ -255,7 +255,7 @@ def test_a_scenario_table_is_an_edit_of_the_paper_file():
 
 
 def test_compiled_motor_lines_equal_numpy_to_the_bit():
-    from pareto_shev.model.powertrain_file import load_powertrain
+    from pareto_shev.model.files.powertrain_file import load_powertrain
 
     motor = load_powertrain("ddp_shev").motor
     rng = np.random.default_rng(3)
@@ -293,7 +293,7 @@ def test_the_compiled_current_terms_are_the_numpy_ones_to_the_last_bit(points):
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=8), st.lists(st.floats(-3.0, 3.0), min_size=1, max_size=12))
 def test_the_gensets_horner_is_numpys_polyval_to_the_last_bit(coefficients, x):
-    from pareto_shev.model.genset import _horner
+    from pareto_shev.model.components.genset import _horner
 
     c, xs = np.array(coefficients), np.array(x)
     np.testing.assert_array_equal(_horner(xs, c), np.polynomial.polynomial.polyval(xs, c))

@@ -16,8 +16,8 @@ fastsim = pytest.importorskip("fastsim")
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.config.weights import Weights  # noqa: E402
 from pareto_shev.errors import ConfigError  # noqa: E402
+from pareto_shev.model.files.powertrain_file import load_powertrain  # noqa: E402
 from pareto_shev.model.plant import Plant  # noqa: E402
-from pareto_shev.model.powertrain_file import load_powertrain  # noqa: E402
 from pareto_shev.simulation.evaluation import run as run_loop  # noqa: E402
 from tests.helpers import assert_plant_limits, with_controller  # noqa: E402
 

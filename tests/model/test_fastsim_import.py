@@ -15,13 +15,13 @@ from typer.testing import CliRunner
 
 from pareto_shev.cli import app
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.fastsim_import import (
+from pareto_shev.model.files.fastsim_import import (
     FASTSIM_AIR_DENSITY_KG_PER_M3,
     FastsimImportOptions,
     fastsim_to_powertrain,
 )
-from pareto_shev.model.fastsim_writer import import_fastsim
-from pareto_shev.model.powertrain_file import load_powertrain, powertrain_from_data
+from pareto_shev.model.files.fastsim_writer import import_fastsim
+from pareto_shev.model.files.powertrain_file import load_powertrain, powertrain_from_data
 
 SMALL = Path(__file__).parents[1] / "data" / "fastsim_small_hybrid.yaml"
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from pareto_shev.model.motor import INACTIVE_MARGIN_KW, ConstantEfficiencyMotor, with_kink_line
-from pareto_shev.model.powertrain_file import load_powertrain
+from pareto_shev.model.components.motor import INACTIVE_MARGIN_KW, ConstantEfficiencyMotor, with_kink_line
+from pareto_shev.model.files.powertrain_file import load_powertrain
 
 MOTOR = load_powertrain("ddp_shev").motor
 H = 1e-4
@@ -113,7 +113,7 @@ def test_the_compiled_kink_lines_equal_their_numpy_reference_to_the_last_bit():
 def test_a_maps_line_speed_slopes_are_the_differences_of_its_lines_in_the_speed(points, kinked):
     """The compiled slopes are the numpy path's lines (``plan_lines``, ``plan_kink_lines_numpy``) at the speeds either
     side, each line's value at the plan's wheel power differenced (forward near standstill)."""
-    from pareto_shev.model.motor import SPEED_STEP_RADPS
+    from pareto_shev.model.components.motor import SPEED_STEP_RADPS
 
     eta_d, share = 0.95, 0.8
     p = np.array([x for x, _ in points])

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.power_curve_motor import PowerCurveMotor
-from pareto_shev.model.tables import Table1D
+from pareto_shev.model.components.power_curve_motor import PowerCurveMotor
+from pareto_shev.model.components.tables import Table1D
 
 CURVE = Table1D((0.0, 0.1, 0.4, 1.0), (0.85, 0.9, 0.94, 0.92))
 MIRRORED = PowerCurveMotor(efficiency=CURVE, power_max_kw=50.0)

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from pareto_shev.cli import app
 from pareto_shev.config.scenario import scenario_from_dict
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.powertrain_file import load_powertrain, shipped_path
+from pareto_shev.model.files.powertrain_file import load_powertrain, shipped_path
 from pareto_shev.model.scenario_powertrain import powertrain_of
 
 runner = CliRunner()

@@ -1,4 +1,5 @@
-"""The plant with an engine that may switch off (``model.engine_rules``): starts, their fuel, forced starts."""
+"""The plant with an engine that may switch off (``model.components.engine_rules``): starts, their fuel, forced
+starts."""
 
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ def test_the_baselines_switch_the_engine_off_on_a_start_stop_powertrain():
     from pareto_shev.baselines.dp import solve_dp
     from pareto_shev.baselines.drive import trace_from_cycle
     from pareto_shev.baselines.rules import Thermostat
-    from pareto_shev.control.dp import DpSettings
+    from pareto_shev.control.dp.soc_dp import DpSettings
 
     sc = SC.replace(duration_s=300)
     trace = trace_from_cycle(sc)
@@ -91,7 +92,7 @@ def test_the_controller_keeps_the_minimum_times(tmp_path):
     every engine-on and engine-off period of the run lasts at least that long (but the run's last)."""
     import shutil
 
-    from pareto_shev.model.powertrain_file import shipped_path
+    from pareto_shev.model.files.powertrain_file import shipped_path
 
     text = (
         shipped_path("ddp_shev_start_stop")

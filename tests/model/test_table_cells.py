@@ -1,4 +1,4 @@
-"""One polynomial per table cell (the exact problem's cell model, ``control.exact_cells``) against the tables'
+"""One polynomial per table cell (the exact problem's cell model, ``control.exact.exact_cells``) against the tables'
 own interpolation: the same value at every point of the cell, the outer cells held constant, mirrored maps
 equal to reading at |y|."""
 
@@ -9,8 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pareto_shev.model.powertrain_file import load_powertrain
-from pareto_shev.model.tables import (
+from pareto_shev.model.components.tables import (
     Table1D,
     Table2D,
     axis_cell,
@@ -20,6 +19,7 @@ from pareto_shev.model.tables import (
     mirrored_grid,
     mirrored_line,
 )
+from pareto_shev.model.files.powertrain_file import load_powertrain
 
 MAP = load_powertrain("ddp_shev").motor.efficiency
 LINE = Table1D((0.1, 0.3, 0.35, 0.9), (3.2, 3.3, 3.31, 3.45))

@@ -6,10 +6,10 @@ import scipy.sparse as sp
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.horizon_problem import build_horizon_problem
+from pareto_shev.control.horizon.horizon_problem import build_horizon_problem
 from pareto_shev.control.mompc import MompcController
-from pareto_shev.control.solvers import compile_map
-from pareto_shev.model.battery import ConstantBattery
+from pareto_shev.control.solvers.solvers import compile_map
+from pareto_shev.model.components.battery import ConstantBattery
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.evaluation import run as run_loop
 from pareto_shev.simulation.objectives import objectives
@@ -108,7 +108,7 @@ def test_compiled_map_reproduces_problem_data_at_random_parameters(powertrain):
     """The compiled map theta -> (P, q, A, b) against cvxpy's own problem data at parameter points it was not
     built or checked at (both objective sets' shapes: the paper set on the paper powertrain, the energy set with
     a mapped motor and a curved genset)."""
-    from pareto_shev.control.solvers import _data_at, _param_layout
+    from pareto_shev.control.solvers.solvers import _data_at, _param_layout
 
     sc = (
         default_scenario()
@@ -147,7 +147,7 @@ def test_corner_weights_solve(w):
 
 
 def test_weights_change_without_rebuilding(monkeypatch):
-    from pareto_shev.control import condensed_qp
+    from pareto_shev.control.solvers import condensed_qp
 
     sc = default_scenario().replace(duration_s=30)
     other = sc.replace(weights=Weights(0.8, 0.1, 0.1))

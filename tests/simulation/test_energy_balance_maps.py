@@ -53,7 +53,7 @@ def test_an_imported_fastsim_hybrid_conserves_energy_with_its_aux_load_and_rotat
     rolling, and the electric side balances with the auxiliary energy counted apart (to 1e-6)."""
     from pathlib import Path
 
-    from pareto_shev.model.fastsim_writer import import_fastsim
+    from pareto_shev.model.files.fastsim_writer import import_fastsim
 
     path, _ = import_fastsim(Path(__file__).parents[1] / "data" / "fastsim_small_hybrid.yaml", tmp_path / "h.toml")
     sc = with_controller(

@@ -11,7 +11,7 @@ from pareto_shev.baselines.dp import solve_dp
 from pareto_shev.baselines.drive import trace_from_trajectory
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.dp import DpSettings
+from pareto_shev.control.dp.soc_dp import DpSettings
 from pareto_shev.model.scenario_powertrain import powertrain_of
 from pareto_shev.simulation.energy_value import cycle_energy_price_g_per_soc, energy_kpi
 from pareto_shev.simulation.evaluation import run as run_loop

@@ -14,11 +14,11 @@ import pytest
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
-from pareto_shev.control.engine_patterns import PatternCoster, allowed_patterns, engine_costs, starts_of
+from pareto_shev.control.engine.engine_patterns import PatternCoster, allowed_patterns, engine_costs, starts_of
 from pareto_shev.control.mompc import MompcController
-from pareto_shev.control.solvers import CvxpySolver
-from pareto_shev.model.engine_rules import StartStop
-from pareto_shev.model.fuel_models import AffineFuel
+from pareto_shev.control.solvers.solvers import CvxpySolver
+from pareto_shev.model.components.engine_rules import StartStop
+from pareto_shev.model.components.fuel_models import AffineFuel
 from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.simulation.energy_value import priced_case
 from pareto_shev.simulation.evaluation import run

@@ -1,5 +1,5 @@
 """The exact problem on a tabulated motor map, solved one pattern of map cells at a time
-(``control.exact_cells``): against brute force on a two-step horizon (its optimum, and the gap of a move held
+(``control.exact.exact_cells``): against brute force on a two-step horizon (its optimum, and the gap of a move held
 off it on purpose), and at a state of a closed loop where the optimum holds the motor's torque on a grid line
 of the map and IPOPT on the interpolants stops short."""
 
@@ -17,12 +17,12 @@ from scipy.optimize import minimize  # noqa: E402
 
 from pareto_shev.config.scenario import default_scenario  # noqa: E402
 from pareto_shev.config.weights import Weights  # noqa: E402
-from pareto_shev.control import exact_cells  # noqa: E402
-from pareto_shev.control.exact_problem import ExactHorizonNlp  # noqa: E402
+from pareto_shev.control.exact import exact_cells  # noqa: E402
+from pareto_shev.control.exact.exact_problem import ExactHorizonNlp  # noqa: E402
 from pareto_shev.control.interface import Observation  # noqa: E402
-from pareto_shev.model.road_load import road_force_n  # noqa: E402
+from pareto_shev.model.components.road_load import road_force_n  # noqa: E402
+from pareto_shev.model.components.vehicle import speed_factor  # noqa: E402
 from pareto_shev.model.scenario_powertrain import resolve_case  # noqa: E402
-from pareto_shev.model.vehicle import speed_factor  # noqa: E402
 from pareto_shev.simulation.energy_value import with_energy_price  # noqa: E402
 from pareto_shev.simulation.evaluation import run  # noqa: E402
 from pareto_shev.studies.nlp_check import applied_move_gap  # noqa: E402

@@ -163,7 +163,7 @@ def test_a_stalled_solve_is_reported_as_stalled_never_as_a_gap(monkeypatch):
     summary counts the state as stalled instead of folding it into the largest gap."""
     import dataclasses
 
-    from pareto_shev.control.exact_problem import ExactHorizonNlp
+    from pareto_shev.control.exact.exact_problem import ExactHorizonNlp
     from pareto_shev.studies.nlp_check import gap_summary
 
     real = ExactHorizonNlp.solve

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from pareto_shev.cli import app
 from pareto_shev.config.scenario import default_scenario
-from pareto_shev.control.horizon_problem import build_horizon_problem
+from pareto_shev.control.horizon.horizon_problem import build_horizon_problem
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError

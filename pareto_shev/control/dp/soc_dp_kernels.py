@@ -1,0 +1,226 @@
+"""The DP's inner loops, compiled (numba): the backward stage and the forward pass of ``control.dp.soc_dp``.
+
+The backward pass interpolates the cost-to-go on the uniform SOC grid with one weight per battery row
+and engine power (the numpy reference, ``control.dp.soc_dp._backward_stage``, calls ``np.interp`` per point):
+the two agree to rounding (a test holds them within 1e-9 g). The forward pass does ``np.interp``'s
+arithmetic exactly, the same to the last bit as ``DpPolicy.forward_numpy``. The battery enters as
+per-row open-circuit voltage and resistances (one row per distinct power interval for a battery that
+does not depend on the SOC, one per grid point for one that does) and, for the forward pass, as its
+tables (a constant battery is a one-point table).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+INFEASIBLE_G = 1e9
+
+
+@njit(cache=True, inline="always")
+def interp(x: float, xp: np.ndarray, fp: np.ndarray, step: float) -> float:
+    """``np.interp(x, xp, fp)`` for one x on a grid whose points are about ``step`` apart (the guess)."""
+    n = xp.size
+    if n == 1 or x <= xp[0]:
+        return fp[0]  # numpy: x < xp[0] gives fp[0]; x == xp[0] too (an exact grid point)
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    j = cell(x, xp, int((x - xp[0]) / step))
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (x - xp[j]) + fp[j]
+
+
+@njit(cache=True, inline="always")
+def cell(x: float, xp: np.ndarray, guess: int) -> int:
+    """The j with xp[j] <= x < xp[j + 1] (j <= n - 2), from a guess near it (x inside the grid)."""
+    n = xp.size
+    j = guess if guess <= n - 2 else n - 2
+    while j > 0 and xp[j] > x:
+        j -= 1
+    while j < n - 2 and xp[j + 1] <= x:
+        j += 1
+    return j
+
+
+@njit(cache=True)
+def backward_pass(
+    grid: np.ndarray,
+    step: float,
+    demand: np.ndarray,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ocv: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    row: np.ndarray,
+    dt: float,
+    capacity: float,
+    ctg: np.ndarray,
+) -> None:
+    """Fill ``ctg[t]`` for t = T-1..0 from ``ctg[T]``: the min over engine powers of fuel + the cost-to-go at
+    the next SOC, linearly interpolated on the uniform grid (see ``control.dp.soc_dp._stage``, its numpy reference).
+
+    Per stage, the SOC shift of every (battery row, engine power) pair first (one row per distinct power
+    interval, or per grid point for a battery that depends on the SOC), then, per engine power, one
+    branch-free pass over the grid: the shift's whole grid steps and remainder give the two neighbours and
+    the weight, clamped at the grid's ends (where both neighbours are the end point).
+    """
+    n_t, n = demand.size, grid.size
+    n_rows, n_e = lo.size, engine.size
+    delta = np.empty((n_e, n_rows))  # SOC shift over the step, in grid steps
+    cap = np.empty((n_e, n_rows))  # 0 where feasible, the infeasible cost where not
+    out = np.empty(n)
+    scale = dt / capacity / step
+    few_rows = 4 * n_rows < n
+    starts = np.empty(n_rows + n + 1, dtype=np.int64)  # the runs of grid points that share a row
+    n_runs = 0
+    for i in range(n):
+        if i == 0 or row[i] != row[i - 1]:
+            starts[n_runs] = i
+            n_runs += 1
+    starts[n_runs] = n
+    starts = starts[: n_runs + 1]
+    for t in range(n_t - 1, -1, -1):
+        v = ctg[t + 1]
+        for j in range(n_e):
+            pb_raw = demand[t] - engine[j]
+            for k in range(n_rows):
+                pb = min(max(pb_raw, lo[k]), hi[k])
+                r = r_dis[k] if pb >= 0 else r_chg[k]
+                p = pb * 1000.0
+                delta[j, k] = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p)) * scale
+                cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
+        out[:] = np.inf
+        if few_rows:
+            _runs_min(v, starts, row, delta, cap, fuel_dt, out)
+        else:
+            _points_min(v, row, delta, cap, fuel_dt, out)
+        for i in range(n):
+            ctg[t, i] = min(out[i], INFEASIBLE_G)
+
+
+@njit(cache=True)
+def _runs_min(
+    v: np.ndarray,
+    starts: np.ndarray,
+    row: np.ndarray,
+    delta: np.ndarray,
+    cap: np.ndarray,
+    fuel_dt: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """One stage's minimum where runs of grid points share a battery row: within a run the shift is the same
+    at every point, so its whole steps and weight are computed once and the run is one shifted, weighted sum
+    (a loop the compiler vectorises), the points whose neighbours fall off the grid clamped apart."""
+    n = v.size
+    for s in range(starts.size - 1):
+        a, b = starts[s], starts[s + 1]
+        k = row[a]
+        for j in range(fuel_dt.size):
+            c = fuel_dt[j] + cap[j, k]
+            m0 = int(math.floor(delta[j, k]))
+            w = delta[j, k] - m0
+            first = max(a, min(b, m0 + 1))  # from here both neighbours i - m0 - 1, i - m0 are on the grid
+            last = min(b, max(a, n + m0))  # up to here
+            low, high = c + v[0], c + v[n - 1]
+            for i in range(a, first):
+                out[i] = low if low < out[i] else out[i]
+            # as slices, so that the loop's indices are provably in range and the compiler vectorises it
+            upper, lower, o = v[first - m0 : last - m0], v[first - m0 - 1 : last - m0 - 1], out[first:last]
+            for i in range(o.size):
+                o[i] = min(c + ((1.0 - w) * upper[i] + w * lower[i]), o[i])
+            for i in range(last, b):
+                out[i] = high if high < out[i] else out[i]
+
+
+@njit(cache=True)
+def _points_min(
+    v: np.ndarray, row: np.ndarray, delta: np.ndarray, cap: np.ndarray, fuel_dt: np.ndarray, out: np.ndarray
+) -> None:
+    """One stage's minimum where every grid point has its own battery row: per engine power one branch-free
+    pass, the two neighbours clamped at the grid's ends (where both are the end point)."""
+    n = v.size
+    for j in range(fuel_dt.size):
+        c = fuel_dt[j]
+        d, inf = delta[j], cap[j]
+        for i in range(n):
+            k = row[i]
+            m0 = int(math.floor(d[k]))
+            w = d[k] - m0  # x_i = (1 - w) grid[i - m0] + w grid[i - m0 - 1]
+            upper = min(max(i - m0, 0), n - 1)
+            lower = min(max(i - m0 - 1, 0), n - 1)
+            cost = c + inf[k] + ((1.0 - w) * v[upper] + w * v[lower])
+            out[i] = cost if cost < out[i] else out[i]
+
+
+@njit(cache=True, inline="always")
+def power_at(v: float, r_dis: float, r_chg: float, current: float) -> float:
+    """V I - R I^2 [kW], R by the sign of I, I squared first (the batteries' own order of operations)."""
+    r = r_dis if current >= 0 else r_chg
+    return (v * current - r * (current * current)) / 1000.0
+
+
+@njit(cache=True)
+def _battery_at(soc: float, tables: tuple) -> tuple:
+    ocv_x, ocv_y, rd_x, rd_y, rc_x, rc_y = tables
+    return (np.interp(soc, ocv_x, ocv_y), np.interp(soc, rd_x, rd_y), np.interp(soc, rc_x, rc_y))
+
+
+@njit(cache=True)
+def forward(
+    cost_to_go: np.ndarray,
+    grid: np.ndarray,
+    step: float,
+    engine: np.ndarray,
+    fuel_rate: np.ndarray,
+    demand: np.ndarray,
+    soc_start: float,
+    dt: float,
+    capacity: float,
+    tables: tuple,
+    limits: tuple,
+    p_engine_max: float,
+) -> tuple:
+    """Apply the policy of ``cost_to_go`` from ``soc_start``: (fuel [g], final SOC, first infeasible step or -1).
+
+    The step of ``control.dp.soc_dp.DpPolicy.split_kw`` then the exact battery current at the actual SOC, every step.
+    """
+    current_min, current_max, soc_min, soc_max = limits
+    q = capacity / dt
+    soc, fuel = soc_start, 0.0
+    for t in range(demand.size):
+        v, r_dis, r_chg = _battery_at(soc, tables)
+        most = p_engine_max + power_at(v, r_dis, r_chg, current_max)
+        d = min(demand[t], most)
+        i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
+        i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
+        lo = power_at(v, r_dis, r_chg, i_lo)
+        hi = power_at(v, r_dis, r_chg, i_up)
+        best, k = np.inf, -1
+        v_next = cost_to_go[t + 1]
+        for j in range(engine.size):
+            pb_raw = d - engine[j]
+            pb = min(max(pb_raw, lo), hi)
+            r = r_dis if pb >= 0 else r_chg
+            p = pb * 1000.0
+            current = 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))
+            if pb_raw <= hi + 1e-12:
+                cost = fuel_rate[j] * dt + interp(soc - current * dt / capacity, grid, v_next, step)
+            else:
+                cost = INFEASIBLE_G
+            if cost < best:
+                best, k = cost, j
+        if best >= INFEASIBLE_G / 10:
+            return fuel, soc, t
+        pb = min(max(d - engine[k], lo), hi)
+        fuel += fuel_rate[k] * dt
+        r = r_dis if pb >= 0 else r_chg
+        disc = v * v - 4.0 * r * pb * 1000.0
+        soc -= 2.0 * pb * 1000.0 / (v + math.sqrt(disc)) * dt / capacity
+    return fuel, soc, -1

@@ -1,0 +1,139 @@
+"""Whether and how the engine may switch off: always on (the paper's, and every powertrain without a
+``[genset.start_stop]`` table), or start-stop with a start fuel and minimum on and off times.
+
+Conventions (so that other tools agree): the engine state e_k in {off, on} holds for the step k -> k+1; on, the
+genset's electric power lies in [power_min_kw, power_max_kw] and burns fuel(P) dt, idle fuel included; off, no
+power and no fuel; a step with e_k = on after e_{k-1} = off pays ``start_fuel_g``, counted in the run's fuel.
+e_{-1} = off unless the scenario says ``engine_on_initial``; e_0 is free; the final state is free in every DP;
+the minimum times are ceil(min_on_s / dt_s) and ceil(min_off_s / dt_s) steps.
+
+Each rule declares its engine states (``states``): the DP's state space (``control.dp.engine_dp``) is built from
+them, and a rule of one state ("on") is the always-on powertrain, solved by the always-on DP exactly as before.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pareto_shev.config.checks import check_number
+from pareto_shev.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class AlwaysOn:
+    """The engine runs at every instant: idle fuel at zero power (the paper's genset)."""
+
+    states: tuple[str, ...] = ("on",)
+    start_fuel_g: float = 0.0
+    power_min_kw: float = 0.0
+    horizon_params: tuple[str, ...] = ()
+    """Its parameters of the controller's horizon problem (none: the engine may always run)."""
+    charge_price_feedback_per_soc: float = 1.0
+    """The energy set's default SOC feedback of its charge price (``controller.energy.price_feedback_per_soc``): 1,
+    adaptive ECMS, which keeps the paper's affine genset from a bang-bang split."""
+
+    def engine_max(self, params: dict, power_max_kw: float) -> object:
+        """The horizon's engine power bound at each step: the genset's maximum."""
+        return power_max_kw
+
+    def min_on_steps(self, dt_s: float) -> int:
+        return 0
+
+    def min_off_steps(self, dt_s: float) -> int:
+        return 0
+
+    def describe(self) -> str:
+        return "always on"
+
+    def check_scenario(self, scenario) -> None:
+        """Refuse the scenario's engine settings that only an engine that may stop reads (they would be ignored)."""
+        c = scenario.controller
+        if scenario.engine_on_initial:
+            raise ConfigError(
+                "engine_on_initial: true, but this powertrain's engine is always on (no "
+                "[genset.start_stop]): it would be ignored"
+            )
+        if c.engine_onoff != "auto":
+            raise ConfigError(
+                f"controller.engine_onoff: {c.engine_onoff!r}, but this powertrain's engine is always on "
+                "(no [genset.start_stop]): it would be ignored"
+            )
+
+    def decide(
+        self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool, dt_s: float
+    ) -> tuple[bool, bool, bool]:
+        """(on, started, forced) for the next step: always on, never a start."""
+        return True, False, False
+
+
+@dataclass(frozen=True)
+class StartStop:
+    """The engine may switch off (``[genset.start_stop]`` of a powertrain file).
+
+    Attributes
+    ----------
+    start_fuel_g : fuel of one start, added at the step the engine turns on [g].
+    min_on_s : shortest time the engine stays on once started [s] (0: no limit).
+    min_off_s : shortest time it stays off once stopped [s] (0: no limit).
+    power_min_kw : least electric power while on [kW] (0: it may idle).
+    """
+
+    start_fuel_g: float = 0.0
+    min_on_s: float = 0.0
+    min_off_s: float = 0.0
+    power_min_kw: float = 0.0
+    states: tuple[str, ...] = ("off", "on")
+    horizon_params: tuple[str, ...] = ("pe_hi",)
+    """``pe_hi``: the engine power bound at each step of the horizon, P_max e_k (the engine planner's pattern)."""
+    charge_price_feedback_per_soc: float = 0.0
+    """The energy set's default SOC feedback of its charge price: none. The controller follows the start-stop DP's
+    value of the engine's state at its horizon's end, and the DP's optimum swings the SOC (UDDS on
+    ``ddp_shev_start_stop``: 0.58 up to 0.73 and back to 0.60 in one engine run); a price that falls with the SOC
+    (k = 1: 12 % lower at the top) stopped the engine 26 s before the DP did and paid a second start near the end
+    (DP gap 0.93 %; 0.00 % without it)."""
+
+    def engine_max(self, params: dict, power_max_kw: float) -> object:
+        """The horizon's engine power bound at each step: ``pe_hi`` (0 where the planner has the engine off)."""
+        return params["pe_hi"]
+
+    def __post_init__(self) -> None:
+        check_number("genset.start_stop.start_fuel_g", self.start_fuel_g, low=0.0)
+        check_number("genset.start_stop.min_on_s", self.min_on_s, low=0.0)
+        check_number("genset.start_stop.min_off_s", self.min_off_s, low=0.0)
+        check_number("genset.start_stop.power_min_kw", self.power_min_kw, low=0.0)
+
+    def min_on_steps(self, dt_s: float) -> int:
+        return math.ceil(self.min_on_s / dt_s - 1e-9)
+
+    def min_off_steps(self, dt_s: float) -> int:
+        return math.ceil(self.min_off_s / dt_s - 1e-9)
+
+    def decide(
+        self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool, dt_s: float
+    ) -> tuple[bool, bool, bool]:
+        """(on, started, forced) for the next step, from the state of the last one and how long it has held.
+
+        ``want_on``: the controller's wish; ``must_run``: the battery alone cannot supply the step's demand. A
+        running engine stops only when it is not wanted, not needed and has run its minimum time; a stopped one
+        starts when wanted after its minimum off time, or at once when needed: a start the controller did not ask
+        for, or that the minimum off time would have blocked, is forced (``engine_forced_starts``).
+        """
+        if was_on:
+            stay = want_on or must_run or steps_in_state < self.min_on_steps(dt_s)
+            return stay, False, False
+        allowed = steps_in_state >= self.min_off_steps(dt_s)
+        if must_run:
+            return True, True, not (want_on and allowed)
+        if want_on and allowed:
+            return True, True, False
+        return False, False, False
+
+    def check_scenario(self, scenario) -> None:
+        """Every engine setting of a scenario applies to an engine that may stop."""
+
+    def describe(self) -> str:
+        return (
+            f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"
+            f" at least {self.power_min_kw:g} kW while on)"
+        )
