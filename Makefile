@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test test-all lint format bench screenshot clean
+.PHONY: setup demo test test-all test-slow lint format bench screenshot clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ test: setup  # lint and format checks, then two test processes, one per core (te
 
 test-all: setup  # the slow tests too (whole cycles that other tests already cover in part)
 	$(BIN)/python -m pytest -q -n 2 -m "slow or not slow"
+
+test-slow: setup  # only the slow tests (CI runs them after `make test`)
+	$(BIN)/python -m pytest -q -n 2 -m slow
 
 lint: setup  # also run by `make test`; `make format` rewrites what --check refuses
 	$(BIN)/ruff format --check pareto_shev tests benchmarks

@@ -66,6 +66,42 @@ def roles(g: FrontView) -> list[tuple[str, pd.Series]]:
     return out
 
 
+DISPLAY_DIGITS = {
+    "RMS speed error [m/s]": 3,
+    "fuel_equivalent_g [g]": 1,
+    "DP gap [%]": 2,
+    "final SOC": 3,
+    "engine starts per km": 2,
+    "engine on [% of time]": 0,
+    "reversals/km": 2,
+    "avoidable friction [kJ]": 1,
+    "forced reversals": 0,
+    "forced friction [kJ]": 1,
+}
+"""Decimals the report shows of each column of its answer and flagged tables: what the number resolves (a DP
+gap to 0.01 %, the DP's own grid resolution; fuel to 0.1 g; a speed error to 1 mm/s), not what float printing
+happens to give."""
+
+
+def display_number(value: object, decimals: int) -> str:
+    """A table cell: ``value`` to ``decimals`` places, with no negative zero ("-0.00" of a gap of -0.003 % is 0.00),
+    empty where there is no number."""
+    x = pd.to_numeric(value, errors="coerce")
+    if not np.isfinite(x):
+        return ""
+    text = f"{x:.{decimals}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
+def display_table(table: pd.DataFrame) -> pd.DataFrame:
+    """``table`` with its numbers as text to :data:`DISPLAY_DIGITS`, for the page."""
+    out = table.copy()
+    for col, decimals in DISPLAY_DIGITS.items():
+        if col in out.columns:
+            out[col] = [display_number(v, decimals) for v in out[col]]
+    return out
+
+
 def answer_table(g: FrontView) -> pd.DataFrame:
     """The answer as a table: one row per role."""
     rows = []

@@ -255,6 +255,7 @@ def test_a_known_sequence_bounds_the_search_without_changing_its_answer(tmp_path
     assert bounded_answers >= 5
 
 
+@pytest.mark.slow  # a whole cycle (or every on/off sequence at IPOPT's states): make test-all
 def test_on_whole_udds_the_planner_starts_once_and_the_controller_drives_at_the_dp():
     """ddp_shev_start_stop, whole UDDS, energy (0.5, 0.5, 0): the planner's DP (its priced end) runs the engine once
     along the reference (a window end started it again at t = 1335 for the window's charge), and the closed loop

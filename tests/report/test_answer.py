@@ -138,3 +138,20 @@ def test_the_answer_says_what_start_stop_is_worth_only_where_the_engine_can_stop
         and " -" not in text
     )
     assert start_stop_sentence(None) == "" and start_stop_sentence({"fuel_charge_sustaining_g": 1.0}) == ""
+
+
+def test_the_report_shows_each_number_to_the_digits_that_mean_something():
+    import pandas as pd
+
+    from pareto_shev.report.answer import display_number, display_table
+
+    assert display_number(-0.003, 2) == "0.00"  # a gap below 0.005 %: "0.00", not "-0.003" or "-0.00"
+    assert display_number(-0.007221, 2) == "-0.01"
+    assert display_number(0.1292, 2) == "0.13" and display_number(-0.129, 2) == "-0.13"
+    assert display_number(float("nan"), 1) == "" and display_number(None, 1) == ""
+    table = pd.DataFrame(
+        {"weights (a1, a2, a3)": ["(0.10, 0.90, 0.00)"], "DP gap [%]": [-0.002825], "fuel_equivalent_g [g]": [234.4123]}
+    )
+    shown = display_table(table)
+    assert shown.loc[0, "DP gap [%]"] == "0.00" and shown.loc[0, "fuel_equivalent_g [g]"] == "234.4"
+    assert table.loc[0, "DP gap [%]"] == -0.002825  # the table itself keeps its numbers

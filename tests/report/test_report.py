@@ -203,7 +203,7 @@ def test_report_renders_in_headless_chromium(sweep_dir, tmp_path):
     cells = row.split("|")
     assert cells[0] == "pick" and cells[-1] == pick.run_id
     assert cells[1] == format_weights(pick.alpha1_nominal, pick.alpha2_nominal, pick.alpha3_nominal)
-    assert float(cells[2]) == pytest.approx(pick.rms_speed_error_mps, rel=1e-3)
+    assert float(cells[2]) == pytest.approx(pick.rms_speed_error_mps, abs=5e-4)  # shown to 1 mm/s (DISPLAY_DIGITS)
     # the run viewer draws the pick from its compact data, also without a console error
     viewer = index.parent / "run.html"
     m, log = _probe(browser, viewer, tmp_path / "profile2", f"?run={pick.run_id}")

@@ -30,6 +30,7 @@ def test_dp_runs_ending_anywhere_have_the_same_equivalent_fuel(udds_tracking_run
     check_consistency(sc, trace, (0.45, 0.50, 0.55, 0.60, sc.soc_initial, 0.70, sc.battery.soc_max - 0.002))
 
 
+@pytest.mark.slow  # a whole cycle (or every on/off sequence at IPOPT's states): make test-all
 def test_with_an_ocv_that_depends_on_the_soc_too():
     """ddp_shev (OCV(SOC), whole UDDS): the cost to go depends on the level, and the KPI stays consistent over
     the whole SOC window, its floor and ceiling included (sustaining charge at the run's own final SOC was 1.1 %
@@ -47,6 +48,7 @@ def test_with_an_ocv_that_depends_on_the_soc_too():
     )
 
 
+@pytest.mark.slow  # a whole cycle (or every on/off sequence at IPOPT's states): make test-all
 def test_with_an_engine_that_can_stop_too():
     """ddp_shev_start_stop (whole UDDS): DP runs aimed at five final SOCs score within 0.5 % of each other. They are
     the engine-state DP's own, whose end is priced (a window DP made a late start for the window's last 1e-4 of

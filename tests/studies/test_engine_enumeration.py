@@ -168,6 +168,7 @@ def test_the_start_cost_is_the_start_fuel_in_each_sets_units():
     assert pattern_study(default_scenario().replace(duration_s=10.0), [5]) == []  # always on: nothing to enumerate
 
 
+@pytest.mark.slow  # a whole cycle (or every on/off sequence at IPOPT's states): make test-all
 def test_nlp_check_enumerates_where_the_engine_may_stop_and_says_when_it_cannot(tmp_path):
     pytest.importorskip("casadi")
     from typer.testing import CliRunner
