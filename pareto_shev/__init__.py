@@ -83,6 +83,7 @@ _API = {
     "warm_ipopt_times": "pareto_shev.studies.nlp_check",
     # report
     "build_report": "pareto_shev.report.html_report",
+    "answer_tables": "pareto_shev.report.html_report",
     "write_run_figures": "pareto_shev.report.run_figures",
     # errors
     "ParetoShevError": "pareto_shev.errors",

@@ -396,6 +396,13 @@ assert tuple(OBJECTIVE_SETS) == tuple(SET_NAMES), "config.parameters.OBJECTIVE_S
 assert SET_SETTINGS == {n: o.default_settings for n, o in OBJECTIVE_SETS.items() if o.default_settings is not None}
 
 
+def protocol_members(protocol: type) -> tuple[str, ...]:
+    """The members a Protocol declares (its annotated attributes and its methods, its own, not ``Protocol``'s), in
+    declaration order: what registering an implementation checks, read from the Protocol itself."""
+    methods = [n for n, v in vars(protocol).items() if callable(v) and not n.startswith("_")]
+    return tuple(dict.fromkeys([*vars(protocol).get("__annotations__", {}), *methods]))
+
+
 def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
     """Make ``objectives`` available as ``controller.objectives = objectives.name`` (in this process; a parallel
     sweep's worker processes import the module that registers it).
@@ -403,34 +410,13 @@ def register_objective_set(objectives: ObjectiveSet) -> ObjectiveSet:
     Raises
     ------
     ConfigError
-        When the name is taken, or the object lacks a declaration of :class:`ObjectiveSet`.
+        When the name is taken, or the object lacks a member of :class:`ObjectiveSet` (every member the Protocol
+        declares, :func:`protocol_members`).
     """
     name = getattr(objectives, "name", None)
     if not isinstance(name, str) or not name or name in OBJECTIVE_SETS:
         raise ConfigError(f"objective set: name must be a new non-empty text, got {name!r}")
-    declared = (
-        "p1",
-        "weight_kpis",
-        "params",
-        "scalar_params",
-        "weight_params",
-        "extra_decisions",
-        "free_blocks",
-        "decides_engine_power",
-        "default_settings",
-        "build",
-        "set_weights",
-        "line_values",
-        "set_terms",
-        "exact_cost",
-        "exact_terminal",
-        "exact_extras",
-        "exact_extra",
-        "grams_per_cost",
-        "engine_step_costs",
-        "check",
-        "calibrate",
-    )
+    declared = protocol_members(ObjectiveSet)
     missing = [a for a in declared if not hasattr(objectives, a)]
     if missing:
         raise ConfigError(f"objective set {name}: missing {', '.join(missing)}")

@@ -310,6 +310,14 @@ def _schedule_text(doc: dict[str, Any] | None, fixed: dict[str, Any] | None) -> 
     return text
 
 
+def answer_tables(results_dir: str | Path) -> list[tuple[str, pd.DataFrame]]:
+    """The report's answer for each group of a sweep, as (group label, table): the pick, the knee of P1 and the
+    front's two ends, one row each (``report.answer.answer_table``; the numbers in full, not as the page shows them).
+    """
+    results = ResultsDir(results_dir)
+    return [(g.label, answer_table(g)) for g in _views(results.load_results(), results.group_labels())]
+
+
 def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool = False) -> Path:
     """Write ``index.html``, its PNGs and the run viewer for the sweep in ``results_dir``; returns the page's path.
 

@@ -52,18 +52,12 @@ from pareto_shev.simulation.inputs import prepare_cycle
 
 KPI_DP = DpSettings(soc_points=1501, engine_points=41, soc_final_tolerance=0.002)
 """The DP grid of the energy KPI for an affine genset: SOC step 3.3e-4 over the paper's SOC box, engine step
-0.29 kW, terminal window +-2e-3.
-
-Measured against a fine DP (2001 x 61) on whole UDDS, US06 and WLTC 3b runs of both objective sets (the
-worst of fuel_equivalent_g, dp_fuel_g and dp_fuel_charge_sustaining_g): 1501 x 41 within 0.044 % (0.11 to
-0.18 s); the earlier 1001 x 31 was 0.12 % off on US06 with the energy set (0.05 to 0.12 s), 1001 x 61
-0.066 %, 2001 x 31 0.13 % (the engine grid matters where the battery limits bind); 501 x 61 0.44 %."""
+0.29 kW, terminal window +-2e-3: within 0.05 % of a 2001 x 61 DP on whole UDDS, US06 and WLTC 3b runs of both
+objective sets, in each of fuel_equivalent_g, dp_fuel_g and dp_fuel_charge_sustaining_g (a slow test)."""
 KPI_DP_CURVED = DpSettings(soc_points=501, engine_points=61, soc_final_tolerance=0.002)
 """The KPI's grid for a convex genset, where the engine grid matters (the DP can only mix neighbouring grid
-powers): measured on ddp_shev against 2001 x 61 on the same six kinds of run, 501 x 61 is within 0.013 %
-(1001 x 61: 0.007 %, 1001 x 41: 0.049 %, 1001 x 31: 0.18 %); its SOC window (0.4 wide) moves more per
-step than the paper's, so half the SOC points do. Against 4001 x 481 on whole UDDS (energy set): 1001 x 61
-gave dp_fuel_g +0.03 % and fuel_equivalent_g -0.007 %."""
+powers): on ddp_shev within 0.05 % of 2001 x 61 on the same kinds of run; its SOC window (0.4 wide) moves more
+per step than the paper's, so half the SOC points do."""
 
 
 def kpi_settings(subject: Scenario | Case) -> DpSettings:

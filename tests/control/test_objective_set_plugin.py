@@ -143,3 +143,22 @@ def test_a_subclass_of_the_energy_set_under_its_own_name_reads_its_own_settings(
     values: dict = {}
     copy.set_weights(values, sc.weights, sc)
     assert values["we"] == pytest.approx(0.6 + sc.controller.regularisation, rel=1e-12)
+
+
+def test_registration_checks_every_member_the_protocol_declares():
+    """The check reads the Protocol: a member it declares and the object lacks (``prices_onoff``, which the engine
+    planner reads) is refused by name, before the set can reach a run."""
+    from pareto_shev.control.objective_sets import ObjectiveSet, protocol_members
+
+    members = protocol_members(ObjectiveSet)
+    assert {"prices_onoff", "engine_step_costs", "calibrate", "p1"} <= set(members)
+
+    class NoOnOff:
+        def __init__(self) -> None:
+            self.name = "no_onoff_declared"
+            for m in members:
+                if m not in ("name", "prices_onoff"):
+                    setattr(self, m, None)
+
+    with pytest.raises(ps.ConfigError, match="objective set no_onoff_declared: missing prices_onoff"):
+        ps.register_objective_set(NoOnOff())

@@ -6,12 +6,11 @@ Two conditions, behind :class:`DpTerminal`:
   optimum ends at the window's cheaper edge; the charge between there and the target is valued with the
   cost-to-go's own slope (its co-state).
 * :class:`PricedSoc` (the engine-state DP's): no window; the final charge is valued at a price with a mild
-  quadratic, lambda (target - SOC) + c (SOC - target)^2. An engine that is off at the end of a window DP
-  that drifts a few 1e-4 below the window's edge (the forward pass re-evaluates the interpolated cost-to-go at
-  the exact SOC) starts again for that charge: 1.3 g and more on a ~240 g UDDS run, appearing or not as the grid
-  changes (501 to 3001 SOC points: late starts; 3501 and finer: none). Valued at a price, the last 1e-4 of
-  charge costs what it is worth and no start is made for it. With the optimum's end s*, stationarity gives
-  the slope F'(s*) = lambda + 2 c (target - s*), and F(target) = fuel + F'(s*) (target - s*) to second order;
+  quadratic, lambda (target - SOC) + c (SOC - target)^2. In a window DP, an engine that is off at the end of
+  a forward pass that drifts a few 1e-4 below the window's edge (the pass re-evaluates the interpolated
+  cost-to-go at the exact SOC) starts again for that charge, appearing or not as the grid changes; valued at a
+  price, the last 1e-4 of charge costs what it is worth and no start is made for it. With the optimum's end
+  s*, stationarity gives the slope F'(s*) = lambda + 2 c (target - s*), and F(target) = fuel + F'(s*) (target - s*) to second order;
   a price off by d lambda moves the end by d lambda / 2c and the value by about d lambda^2 / 4c (0.01 g for
   the J1711 price's 13 g per unit SOC on ddp_shev_start_stop's UDDS).
 """

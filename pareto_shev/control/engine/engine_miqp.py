@@ -44,8 +44,8 @@ DAQP_BINARY = 16
 
 BINARY_CURVATURE = 1e-2
 """eps of the binaries' eps e^2 / 2 (the continuous part is Jacobi-scaled to a unit diagonal). Exact at 0 and 1
-whatever its size; measured on UDDS states, 1e-2 solves in about 0.7 of the time 1e-6 takes (fewer refactorings),
-1 needs five times the nodes (a looser relaxation)."""
+whatever its size: a larger one needs fewer refactorings, a much larger one (1) loosens the relaxation and needs
+more nodes."""
 
 INCUMBENT_MARGIN = 1e-9
 """The known sequence's cost raised by this times max(1, |cost|) bounds the branch and bound: a sequence that ties

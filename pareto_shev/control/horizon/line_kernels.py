@@ -2,8 +2,7 @@
 ``line_values`` without numpy's per-call overhead (27 array operations for 10 points, every solve), the same
 operations in the same order as its array path (:func:`bound_line_numpy`, which a test holds equal to the
 last bit). The paper set's one branch line stays in numpy: its lines are numbers for constant efficiencies,
-and making them arrays for a kernel cost more than the kernel saved (measured: the paper step 1.26x the round's
-start with such a kernel, 1.12x without).
+and making them arrays for a kernel costs more than the kernel saves.
 
 Each line is P_el ~ s P_w / 1000 + icpt + g dw along the plan, with P_w = wheel0 + dp_du u + dp_dv ev [W]
 and the motor speed's change dw = w0 + wu u + wv ev [rad/s]: its coefficients (constant, in u, in ev) [kW].

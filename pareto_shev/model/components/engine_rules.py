@@ -88,10 +88,8 @@ class StartStop:
     """``pe_hi``: the engine power bound at each step of the horizon, P_max e_k (the engine planner's pattern)."""
     charge_price_feedback_per_soc: float = 0.0
     """The energy set's default SOC feedback of its charge price: none. The controller follows the start-stop DP's
-    value of the engine's state at its horizon's end, and the DP's optimum swings the SOC (UDDS on
-    ``ddp_shev_start_stop``: 0.58 up to 0.73 and back to 0.60 in one engine run); a price that falls with the SOC
-    (k = 1: 12 % lower at the top) stopped the engine 26 s before the DP did and paid a second start near the end
-    (DP gap 0.93 %; 0.00 % without it)."""
+    value of the engine's state at its horizon's end, whose optimum swings the SOC within one engine run; a price
+    that falls with the SOC would stop the engine before the DP does (docs/objective-sets.md)."""
 
     def engine_max(self, params: dict, power_max_kw: float) -> object:
         """The horizon's engine power bound at each step: ``pe_hi`` (0 where the planner has the engine off)."""

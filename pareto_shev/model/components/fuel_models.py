@@ -81,8 +81,7 @@ class AffineFuel:
     params: tuple[str, ...] = ()
     weight_params: tuple[str, ...] = ()
     dp_grid_points: tuple[int, int] = (1501, 41)
-    """Within 0.044 % of the fine DP (the earlier 1001 x 31 was 0.12 % off on US06 with the energy set, 1001 x 61
-    0.066 %, 2001 x 31 0.13 %: the engine grid matters where the battery limits bind; 501 x 61 0.44 %)."""
+    """Within 0.05 % of a 2001 x 61 DP on whole cycles (the engine grid matters where the battery limits bind)."""
 
     def mass_term(self, parts: Any, weight: Any, dt_s: float) -> Any:
         import cvxpy as cp
