@@ -10,9 +10,9 @@ Two conditions, behind :class:`DpTerminal`:
   a forward pass that drifts a few 1e-4 below the window's edge (the pass re-evaluates the interpolated
   cost-to-go at the exact SOC) starts again for that charge, appearing or not as the grid changes; valued at a
   price, the last 1e-4 of charge costs what it is worth and no start is made for it. With the optimum's end
-  s*, stationarity gives the slope F'(s*) = lambda + 2 c (target - s*), and F(target) = fuel + F'(s*) (target - s*) to second order;
-  a price off by d lambda moves the end by d lambda / 2c and the value by about d lambda^2 / 4c (0.01 g for
-  the J1711 price's 13 g per unit SOC on ddp_shev_start_stop's UDDS).
+  s*, stationarity gives the slope F'(s*) = lambda + 2 c (target - s*), and F(target) = fuel + F'(s*)
+  (target - s*) to second order; a price off by d lambda moves the end by d lambda / 2c and the value by about
+  d lambda^2 / 4c.
 """
 
 from __future__ import annotations
