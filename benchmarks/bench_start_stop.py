@@ -19,6 +19,7 @@ import statistics
 import sys
 import time
 
+import figures  # benchmarks/figures.py (the script's folder is on the path)
 import numpy as np
 
 from pareto_shev.config.scenario import default_scenario
@@ -64,7 +65,8 @@ def timed_loop(case, ctrl: MompcController) -> tuple[np.ndarray, list[int]]:
 def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    for cycle in sys.argv[1:] or ["udds", "wltc3b"]:
+    args = [a for a in sys.argv[1:] if a != "--record"]
+    for cycle in args or ["udds", "wltc3b"]:
         cyc = load_cycle(cycle)
         setups = {}
         for label, powertrain, onoff in CONFIGS:
@@ -90,6 +92,15 @@ def main() -> None:
             print(
                 f"  {label:20s} per step median {1e3 * med:.3f} ms (p95 {1e3 * p95:.3f} ms, p95/median "
                 f"{p95 / med:.2f}) | {med / base:.2f}x ddp_shev"
+            )
+        if "--record" in sys.argv:  # the figure the README and docs quote (docs/figures.json)
+            ratio = statistics.median(medians["start-stop miqp"]) / base
+            figures.record(
+                f"start_stop_step_ratio_{cycle}",
+                round(ratio, 2),
+                "x",
+                f"start-stop MIQP step / ddp_shev always-on step, energy set, whole {cycle.upper()}, {ROUNDS} rounds",
+                "benchmarks/bench_start_stop.py --record",
             )
         if node_counts:
             print(

@@ -35,13 +35,10 @@ from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel, ConstantBattery
-from pareto_shev.model.components.engine_rules import AlwaysOn, StartStop
+from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule
 from pareto_shev.model.components.genset import AffineGenset, Genset
 from pareto_shev.model.components.motor import ConstantEfficiencyMotor, Motor
 from pareto_shev.model.components.road_load import PhysicalRoadLoad, RoadLoad
-
-EngineRule = AlwaysOn | StartStop
-"""The engine's switching rules (``model.components.engine_rules``): each declares its states."""
 
 
 @dataclass(frozen=True, kw_only=True)

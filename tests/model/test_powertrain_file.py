@@ -225,3 +225,35 @@ def test_bad_start_stop_tables_are_one_line_naming_file_and_field(tmp_path, case
     line = error_of(tmp_path / "car.toml")
     assert str(tmp_path / "car.toml") in line and "[genset.start_stop]" in line and field in line and what in line, line
     assert line.count("powertrain ") == 1, line
+
+
+def test_an_engine_rule_is_read_by_its_registered_table(tmp_path, monkeypatch):
+    """A rule the registry names is built from its own table under [genset] (as ``[genset.start_stop]`` is); a
+    genset that declares two rules is one line naming both tables."""
+    import dataclasses
+
+    from pareto_shev.model.components.engine_rules import StartStop
+    from pareto_shev.model.files import powertrain_file
+
+    @dataclasses.dataclass(frozen=True)
+    class Rested(StartStop):  # a rule of its own table, here with the start-stop rule's behaviour
+        pass
+
+    def rested(sec):
+        return Rested(start_fuel_g=float(sec.data.pop("start_fuel_g")))
+
+    monkeypatch.setitem(powertrain_file.ENGINE_RULES, "rested", rested)
+    shutil.copy(SS, tmp_path / "car.toml")
+    shutil.copy(CSV, tmp_path)
+    edit(tmp_path / "car.toml", "[genset.start_stop]", "[genset.rested]")
+    text = (tmp_path / "car.toml").read_text()
+    start = text.index("[genset.rested]")
+    block_end = text.find("\n[", start + 1)
+    (tmp_path / "car.toml").write_text(text[:start] + "[genset.rested]\nstart_fuel_g = 2.5\n" + text[block_end:])
+    pt = load_powertrain(str(tmp_path / "car.toml"))
+    assert pt.engine == Rested(start_fuel_g=2.5)
+    (tmp_path / "car.toml").write_text(
+        (tmp_path / "car.toml").read_text().replace("[genset.rested]", "[genset.start_stop]\n\n[genset.rested]")
+    )
+    line = error_of(tmp_path / "car.toml")
+    assert "[genset.start_stop], [genset.rested]: a genset has at most one engine rule" in line, line

@@ -22,7 +22,7 @@ from pareto_shev.control.interface import Observation
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers.backends import make_solver
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.powertrain import EngineRule
+from pareto_shev.model.components.engine_rules import EngineRule
 
 
 def allowed_patterns(rule: EngineRule, dt_s: float, n: int, was_on: bool, steps_in_state: int) -> list[tuple[int, ...]]:

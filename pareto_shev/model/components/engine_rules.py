@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
@@ -135,3 +136,25 @@ class StartStop:
             f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"
             f" at least {self.power_min_kw:g} kW while on)"
         )
+
+
+class EngineRule(Protocol):
+    """What an engine rule declares: its states for the DP, its start fuel and least power while on, its
+    parameters and engine power bound of the horizon problem, its default SOC feedback of the energy set's price,
+    its minimum times, its decision for the plant, and the scenario settings it accepts. A powertrain file declares
+    one by its table under ``[genset]`` (``model.files.powertrain_file.ENGINE_RULES``)."""
+
+    states: tuple[str, ...]
+    start_fuel_g: float
+    power_min_kw: float
+    horizon_params: tuple[str, ...]
+    charge_price_feedback_per_soc: float
+
+    def engine_max(self, params: dict, power_max_kw: float) -> object: ...
+    def min_on_steps(self, dt_s: float) -> int: ...
+    def min_off_steps(self, dt_s: float) -> int: ...
+    def describe(self) -> str: ...
+    def check_scenario(self, scenario: Any) -> None: ...
+    def decide(
+        self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool, dt_s: float
+    ) -> tuple[bool, bool, bool]: ...

@@ -46,7 +46,7 @@ import pandas as pd
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel, ConstantBattery, TabulatedBattery
-from pareto_shev.model.components.engine_rules import AlwaysOn, StartStop
+from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule, StartStop
 from pareto_shev.model.components.genset import (
     AffineGenset,
     Genset,
@@ -499,6 +499,24 @@ def load_fastsim_powertrain(name: str) -> Powertrain:
     return _load_fastsim(name, installed)
 
 
+ENGINE_RULES: dict[str, Callable[[Section], EngineRule]] = {"start_stop": _start_stop}
+"""The engine rules a powertrain file may declare, each by its table under ``[genset]`` (``[genset.start_stop]``)
+and the builder of its rule from that table; a genset without any such table is always on."""
+
+
+def _engine_rule(genset: Section, path: Path) -> EngineRule:
+    """The engine rule the ``[genset]`` table declares (its table is taken out of the genset's own fields)."""
+    data = genset.data if isinstance(genset.data, dict) else {}
+    declared = [name for name in ENGINE_RULES if name in data]
+    if len(declared) > 1:
+        tables = ", ".join(f"[genset.{name}]" for name in declared)
+        raise ConfigError(f"powertrain {path}: {tables}: a genset has at most one engine rule")
+    if not declared:
+        return AlwaysOn()
+    name = declared[0]
+    return _build(Section(data.pop(name), f"genset.{name}", path), ENGINE_RULES[name])
+
+
 def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
     """The powertrain of a parsed powertrain file (``path`` names it in messages; table files lie beside it)."""
     known = {"name", "description", "provenance", "vehicle", "road_load", "motor", "genset", "battery"}
@@ -510,11 +528,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
             raise ConfigError(f"powertrain {path}: [{key}]: missing")
     vehicle = Section(data["vehicle"], "vehicle", path)
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
-    engine = (
-        _build(Section(sections["genset"].data.pop("start_stop"), "genset.start_stop", path), _start_stop)
-        if isinstance(sections["genset"].data, dict) and "start_stop" in sections["genset"].data
-        else AlwaysOn()
-    )
+    engine = _engine_rule(sections["genset"], path)
     road_load = _build(sections["road_load"], road_load_of)
     motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
     genset = _build(sections["genset"], GENSETS[sections["genset"].word("model", GENSETS)])
