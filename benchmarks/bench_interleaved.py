@@ -1,7 +1,8 @@
 """Per-step closed-loop speed of two copies of the package, interleaved, in fresh processes pinned to one core.
 
 Compares an old and a new tree (each a folder holding ``pareto_shev/``, e.g. ``git archive COMMIT pareto_shev``
-unpacked) on whole UDDS for the paper powertrain (paper set) and ``ddp_shev`` (energy set): ``--rounds``
+unpacked) on whole UDDS for the paper powertrain (paper set), ``ddp_shev`` and ``ddp_shev_start_stop`` (energy set,
+SOC 0.6; ``--cases`` chooses): ``--rounds``
 rounds, each running old then new (then new then old, alternately), and prints per configuration the median
 per-step time of each round, the median over rounds, the ratio new / old of those medians, and the median of
 the rounds' own ratios (robust when the machine's speed changes between rounds). Usage::
@@ -27,8 +28,8 @@ from pareto_shev.simulation.closed_loop import simulate
 from pareto_shev.simulation.energy_value import with_energy_price
 case, cycle = sys.argv[1], sys.argv[2]
 d = default_scenario().replace(cycle=cycle)
-if case == "ddp_shev":
-    d = d.replace(powertrain="ddp_shev", soc_initial=0.6,
+if case in ("ddp_shev", "ddp_shev_start_stop"):
+    d = d.replace(powertrain=case, soc_initial=0.6,
                   controller=dataclasses.replace(d.controller, objectives="energy", soc_ref=0.6))
 sc = with_energy_price(d)
 ctrl = MompcController(sc)
@@ -65,8 +66,9 @@ def main() -> None:
     ap.add_argument("new")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cycle", default="udds")
+    ap.add_argument("--cases", default="paper,ddp_shev,ddp_shev_start_stop", help="comma-separated powertrains")
     args = ap.parse_args()
-    for case in ("paper", "ddp_shev"):
+    for case in args.cases.split(","):
         times: dict[str, list[float]] = {"old": [], "new": []}
         for r in range(args.rounds):
             order = ("old", "new") if r % 2 == 0 else ("new", "old")
@@ -80,7 +82,7 @@ def main() -> None:
         print(
             f"{case} on {args.cycle}: per-step median old/new by round [ms]: {rounds}; "
             f"medians {med['old'] * 1e3:.3f} / {med['new'] * 1e3:.3f} ms; ratio new/old {ratio:.3f}; "
-            f"median of the rounds' ratios {paired[len(paired) // 2]:.3f}"
+            f"median of the rounds' ratios {paired[len(paired) // 2]:.3f} (range {paired[0]:.3f} to {paired[-1]:.3f})"
         )
 
 
