@@ -47,7 +47,7 @@ def test_applied_move_gap_below_1e_3(cycle, objectives):
 @pytest.mark.parametrize(
     "weights",
     [
-        (0.2, 0.8, 0.0),
+        pytest.param((0.2, 0.8, 0.0), marks=pytest.mark.slow),  # whole US06: every weighting in make test-slow
         pytest.param((0.05, 0.5, 0.45), marks=pytest.mark.slow),
         pytest.param((0.5, 0.5, 0.0), marks=pytest.mark.slow),
     ],
