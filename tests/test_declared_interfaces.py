@@ -142,3 +142,39 @@ def test_every_parameter_and_component_checks_its_numbers_with_the_one_validator
                     if isinstance(sub, ast.Attribute) and sub.attr in ("isfinite", "isnan"):
                         own_checks.append(f"{path.relative_to(PACKAGE)}:{sub.lineno}")
     assert own_checks == []
+
+
+RULE_TYPES = {"AlwaysOn", "StartStop"}
+RULE_PROBE = re.compile(r"len\([^()]*\.states\)")
+
+
+def rule_probes(text: str) -> list[str]:
+    """Where code asks an engine rule what kind it is: the number of its states, an isinstance on a rule type, or
+    a rule type built to compare against."""
+    found = [m.group(0) for m in RULE_PROBE.finditer(text)]
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            args = node.args[1:] if node.func.id == "isinstance" else []
+            names = {a.id for arg in args for a in ast.walk(arg) if isinstance(a, ast.Name)}
+            if names & RULE_TYPES:
+                found.append(f"isinstance on {sorted(names & RULE_TYPES)}")
+            if node.func.id in RULE_TYPES:
+                found.append(f"{node.func.id}()")
+    return found
+
+
+def test_no_caller_asks_an_engine_rule_what_kind_it_is():
+    """Callers get what a rule does through ``EngineRule.choose`` (``RuleCases``); the rules' own module and the
+    powertrain (whose default rule is ``AlwaysOn``) and its file reader are where the kinds are named."""
+    owners = {"model/components/engine_rules.py", "model/powertrain.py", "model/files/powertrain_file.py"}
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = path.relative_to(PACKAGE).as_posix()
+        if name not in owners:
+            found += [(name, probe) for probe in rule_probes(path.read_text())]
+    assert not found, found
+    assert rule_probes("if len(pt.engine.states) == 1:\n    pass\n") == ["len(pt.engine.states)"]
+    assert rule_probes("x = isinstance(r, StartStop)\ny = AlwaysOn()\n") == [
+        "isinstance on ['StartStop']",
+        "AlwaysOn()",
+    ]

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pareto_shev.baselines.drive import SpeedTrace, drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.components.engine_rules import EngineRule
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.closed_loop import RunResult
 
@@ -89,23 +90,39 @@ def ecms_decision(subject: Scenario | Case, s: float, demand: float, soc: float,
     battery alone supplies the step at a lower equivalent cost than running (a start costs its fuel spread over
     the step: start_fuel_g / dt); an engine that cannot stop runs (:func:`ecms_battery_power_kw`)."""
     case = resolve_case(subject)
-    pt = case.powertrain
     pb_on = ecms_battery_power_kw(case, s, demand, soc)
-    if len(pt.engine.states) == 1:  # the engine cannot stop
-        return pb_on, True
-    b, dt = pt.battery, case.scenario.controller.dt_s
-    lo, hi = b.power_bounds_kw(soc, dt)
-    if demand > hi:  # the battery alone cannot supply the step
-        return pb_on, True
-    m, v = pt.marginal_fuel_g_per_kj(), float(b.ocv_v(soc))
+    return case.powertrain.engine.choose(_EcmsChoice(case, s, demand, soc, was_on, pb_on))
 
-    def charge(pb: float) -> float:
-        return s * m * v * float(b.current_a(pb, soc)) / 1000.0
 
-    start = 0.0 if was_on else pt.engine.start_fuel_g / dt
-    cost_on = float(pt.genset.fuel_gps(max(demand - pb_on, 0.0))) + charge(pb_on) + start
-    pb_off = max(demand, lo)
-    return (pb_off, False) if charge(pb_off) <= cost_on else (pb_on, True)
+@dataclass(frozen=True)
+class _EcmsChoice:
+    """The ECMS's step for each way the engine may behave (``engine_rules.RuleCases``)."""
+
+    case: Case
+    s: float
+    demand: float
+    soc: float
+    was_on: bool
+    pb_on: float
+
+    def always_on(self) -> tuple[float, bool]:
+        return self.pb_on, True
+
+    def may_stop(self, rule: EngineRule) -> tuple[float, bool]:
+        pt, s, demand, soc, pb_on = self.case.powertrain, self.s, self.demand, self.soc, self.pb_on
+        b, dt = pt.battery, self.case.scenario.controller.dt_s
+        lo, hi = b.power_bounds_kw(soc, dt)
+        if demand > hi:  # the battery alone cannot supply the step
+            return pb_on, True
+        m, v = pt.marginal_fuel_g_per_kj(), float(b.ocv_v(soc))
+
+        def charge(pb: float) -> float:
+            return s * m * v * float(b.current_a(pb, soc)) / 1000.0
+
+        start = 0.0 if self.was_on else rule.start_fuel_g / dt
+        cost_on = float(pt.genset.fuel_gps(max(demand - pb_on, 0.0))) + charge(pb_on) + start
+        pb_off = max(demand, lo)
+        return (pb_off, False) if charge(pb_off) <= cost_on else (pb_on, True)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -44,7 +44,6 @@ from pareto_shev.control.dp.engine_dp import EngineDpPolicy
 from pareto_shev.control.dp.soc_dp import DpPolicy, DpSettings, dp_backward
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.components.engine_rules import AlwaysOn
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable, drivable_trace
@@ -211,7 +210,7 @@ def cycle_energy(subject: Scenario | Case, cycle: Cycle | None = None) -> CycleE
 def _cycle_energy(case: Case, cyc: Cycle) -> CycleEnergy:
     pt = case.powertrain
     own = _cycle_energy_of(case, cyc, case)
-    always_on = dataclasses.replace(pt, engine=AlwaysOn())
+    always_on = dataclasses.replace(pt, engine=pt.engine.without_stops())
     on = own if always_on == pt else _cycle_energy_of(case, cyc, Case(case.scenario, always_on))
     return dataclasses.replace(own, fuel_always_on_g=on.fuel_charge_sustaining_g)
 

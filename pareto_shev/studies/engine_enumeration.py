@@ -22,6 +22,8 @@ from pareto_shev.control.engine.engine_patterns import PatternCoster, allowed_pa
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers.backends import make_solver
+from pareto_shev.model.components.engine_rules import EngineRule
+from pareto_shev.model.scenario_powertrain import Case
 from pareto_shev.simulation.energy_value import priced_case
 from pareto_shev.simulation.evaluation import run
 
@@ -112,8 +114,25 @@ def pattern_study(scenario: Scenario, times: list[int]) -> list[PatternCheck]:
         When the objective set's horizon cost has no on/off terms (a registered set without them).
     """
     case = priced_case(scenario)
-    if len(case.powertrain.engine.states) == 1:  # an engine of one state: one sequence, nothing to enumerate
-        return []
+    return case.powertrain.engine.choose(_PatternStudy(case, times))
+
+
+@dataclass(frozen=True)
+class _PatternStudy:
+    """The enumeration for each way the engine may behave (``engine_rules.RuleCases``)."""
+
+    case: Case
+    times: list[int]
+
+    def always_on(self) -> list[PatternCheck]:
+        return []  # one sequence: nothing to enumerate
+
+    def may_stop(self, rule: EngineRule) -> list[PatternCheck]:
+        return _enumerate_along_run(self.case, self.times)
+
+
+def _enumerate_along_run(case: Case, times: list[int]) -> list[PatternCheck]:
+    """The closed loop of ``case``, enumerating the on/off sequences at steps ``times``."""
     ctrl = MompcController(case)
     engine_costs(ctrl, ctrl.last_problem()[0], np.zeros(ctrl.n))  # said before the run, not at its first state
     wanted, out = set(times), []

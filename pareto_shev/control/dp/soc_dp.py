@@ -23,6 +23,7 @@ from pareto_shev.control.dp.dp_terminal import DpTerminal, PricedSoc, SocWindow
 from pareto_shev.control.dp.engine_dp import EngineDpPolicy, engine_dp_backward
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel
+from pareto_shev.model.components.engine_rules import EngineRule
 from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
@@ -248,36 +249,65 @@ def dp_backward(
     if not b.soc_min <= target <= b.soc_max:
         raise ConfigError(f"dp.soc_final: must lie within the SOC limits, got {target!r}")
     grid = np.linspace(b.soc_min, b.soc_max, settings.soc_points)
-    engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)
-    n = len(demand_kw)
-    if len(pt.engine.states) > 1:  # the engine may switch off: its state is a DP state too
-        end = settings.terminal or PricedSoc()
-        return engine_dp_backward(
-            scenario, pt, demand_kw, grid, settings.engine_points, end.cost_g(grid, target, pt), target, end
-        )
-    end = settings.terminal or SocWindow(settings.soc_final_tolerance)
-    terminal = end.cost_g(grid, target, pt)
-    ctg = np.empty((n + 1, grid.size))
-    ctg[n] = terminal
-    bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
-    fuel = pt.genset.fuel_gps(engine[None, :]) * scenario.controller.dt_s
-    dt, capacity = scenario.controller.dt_s, b.capacity_c
-    from pareto_shev.control.dp import soc_dp_kernels as kernels  # numba: imported when a DP runs
+    return pt.engine.choose(_Backward(scenario, pt, demand_kw, grid, settings, target, started))
 
-    rows = battery_rows(b, grid, bounds)
-    step = float(grid[1] - grid[0])
-    kernels.backward_pass(
-        grid,
-        step,
-        np.asarray(demand_kw, dtype=float),
-        engine,
-        fuel[0],
-        bounds.lo,
-        bounds.hi,
-        *rows,
-        bounds.row,
-        dt,
-        capacity,
-        ctg,
-    )
-    return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, end)
+
+@dataclass(frozen=True)
+class _Backward:
+    """The backward pass for each way the engine may behave (``engine_rules.RuleCases``)."""
+
+    scenario: Scenario
+    pt: Powertrain
+    demand_kw: np.ndarray
+    grid: np.ndarray
+    settings: DpSettings
+    target: float
+    started: float
+
+    def may_stop(self, rule: EngineRule) -> EngineDpPolicy:
+        """The engine's state is a DP state too (``control.dp.engine_dp``), the end priced."""
+        pt, grid, target = self.pt, self.grid, self.target
+        end = self.settings.terminal or PricedSoc()
+        return engine_dp_backward(
+            self.scenario,
+            pt,
+            self.demand_kw,
+            grid,
+            self.settings.engine_points,
+            end.cost_g(grid, target, pt),
+            target,
+            end,
+        )
+
+    def always_on(self) -> DpPolicy:
+        """The SOC alone is the state; the end held in a window."""
+        scenario, pt, demand_kw, grid = self.scenario, self.pt, self.demand_kw, self.grid
+        settings, target, started, b = self.settings, self.target, self.started, self.pt.battery
+        engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)
+        n = len(demand_kw)
+        end = settings.terminal or SocWindow(settings.soc_final_tolerance)
+        terminal = end.cost_g(grid, target, pt)
+        ctg = np.empty((n + 1, grid.size))
+        ctg[n] = terminal
+        bounds = _Bounds.of(b, grid, scenario.controller.dt_s)
+        fuel = pt.genset.fuel_gps(engine[None, :]) * scenario.controller.dt_s
+        dt, capacity = scenario.controller.dt_s, b.capacity_c
+        from pareto_shev.control.dp import soc_dp_kernels as kernels  # numba: imported when a DP runs
+
+        rows = battery_rows(b, grid, bounds)
+        step = float(grid[1] - grid[0])
+        kernels.backward_pass(
+            grid,
+            step,
+            np.asarray(demand_kw, dtype=float),
+            engine,
+            fuel[0],
+            bounds.lo,
+            bounds.hi,
+            *rows,
+            bounds.row,
+            dt,
+            capacity,
+            ctg,
+        )
+        return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, end)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from pareto_shev.cache import MemoryCache
 from pareto_shev.control.engine.engine_miqp import MiqpEnginePlanner
 from pareto_shev.control.engine.engine_planner import AlwaysOnPlanner, DpEnginePlanner, EnginePlanner
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.components.engine_rules import EngineRule
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case, content_parts
 
@@ -19,13 +22,26 @@ def engine_planner(case: Case, cycle: Cycle) -> EnginePlanner:
     """The planner for the powertrain's engine rule: always on for an engine of one state; for one that may stop,
     the on/off as binaries of the horizon QP (``control.engine.engine_miqp``) where ``controller.engine_onoff`` says so
     (by default where the objective set prices the on/off), else the DP's plan."""
-    if len(case.powertrain.engine.states) == 1:  # one state: nothing to decide
-        return AlwaysOnPlanner()
-    key = PLANNERS.key(content_parts(case, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
-    planned = PLANNERS.get_or_build(key, lambda: DpEnginePlanner(case, cycle))
-    if onoff_method(case) == "miqp":
-        return MiqpEnginePlanner(case, planned)
-    return planned
+    return case.powertrain.engine.choose(_Planners(case, cycle))
+
+
+@dataclass(frozen=True)
+class _Planners:
+    """The planner for each way the engine may behave (``engine_rules.RuleCases``)."""
+
+    case: Case
+    cycle: Cycle
+
+    def always_on(self) -> EnginePlanner:
+        return AlwaysOnPlanner()  # nothing to decide
+
+    def may_stop(self, rule: EngineRule) -> EnginePlanner:
+        case, cycle = self.case, self.cycle
+        key = PLANNERS.key(content_parts(case, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
+        planned = PLANNERS.get_or_build(key, lambda: DpEnginePlanner(case, cycle))
+        if onoff_method(case) == "miqp":
+            return MiqpEnginePlanner(case, planned)
+        return planned
 
 
 def onoff_method(case: Case) -> str:

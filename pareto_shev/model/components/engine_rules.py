@@ -7,18 +7,31 @@ power and no fuel; a step with e_k = on after e_{k-1} = off pays ``start_fuel_g`
 e_{-1} = off unless the scenario says ``engine_on_initial``; e_0 is free; the final state is free in every DP;
 the minimum times are ceil(min_on_s / dt_s) and ceil(min_off_s / dt_s) steps.
 
-Each rule declares its engine states (``states``): the DP's state space (``control.dp.engine_dp``) is built from
-them, and a rule of one state ("on") is the always-on powertrain, solved by the always-on DP exactly as before.
+Each rule declares its engine states (``states``), from which the engine-state DP (``control.dp.engine_dp``) builds
+its state space. Callers that do one thing for an engine that never stops and another for one that may (the DP,
+the engine planner, the ECMS baseline, the on/off enumeration) give both to :meth:`EngineRule.choose` as a
+:class:`RuleCases`; the rule calls its own.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Generic, Protocol, TypeVar
 
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
+
+T = TypeVar("T")
+
+
+class RuleCases(Protocol, Generic[T]):
+    """What a caller does with each way an engine may behave: a rule calls the one that is its own
+    (:meth:`EngineRule.choose`), so no caller asks a rule what kind it is. ``may_stop`` gets the rule, whose states,
+    minimum times, costs and decision the caller then reads through its Protocol."""
+
+    def always_on(self) -> T: ...
+    def may_stop(self, rule: EngineRule) -> T: ...
 
 
 @dataclass(frozen=True)
@@ -46,6 +59,14 @@ class AlwaysOn:
 
     def describe(self) -> str:
         return "always on"
+
+    def choose(self, cases: RuleCases[T]) -> T:
+        """What ``cases`` does for an engine that never stops."""
+        return cases.always_on()
+
+    def without_stops(self) -> AlwaysOn:
+        """This rule, as it cannot stop anyway."""
+        return self
 
     def check_scenario(self, scenario) -> None:
         """Refuse the scenario's engine settings that only an engine that may stop reads (they would be ignored)."""
@@ -131,6 +152,14 @@ class StartStop:
     def check_scenario(self, scenario) -> None:
         """Every engine setting of a scenario applies to an engine that may stop."""
 
+    def choose(self, cases: RuleCases[T]) -> T:
+        """What ``cases`` does for an engine that may stop (by this rule's states, times and costs)."""
+        return cases.may_stop(self)
+
+    def without_stops(self) -> AlwaysOn:
+        """The same genset kept running (what letting it stop is measured against)."""
+        return AlwaysOn()
+
     def describe(self) -> str:
         return (
             f"start-stop ({self.start_fuel_g:g} g a start, on >= {self.min_on_s:g} s, off >= {self.min_off_s:g} s,"
@@ -158,3 +187,5 @@ class EngineRule(Protocol):
     def decide(
         self, was_on: bool, steps_in_state: int, want_on: bool, must_run: bool, dt_s: float
     ) -> tuple[bool, bool, bool]: ...
+    def choose(self, cases: RuleCases[T]) -> T: ...
+    def without_stops(self) -> EngineRule: ...
