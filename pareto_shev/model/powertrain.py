@@ -35,6 +35,7 @@ from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel, ConstantBattery
+from pareto_shev.model.components.battery_life import BatteryLife, SeverityLife
 from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule
 from pareto_shev.model.components.genset import AffineGenset, Genset
 from pareto_shev.model.components.motor import ConstantEfficiencyMotor, Motor
@@ -57,6 +58,7 @@ class Powertrain:
     adhesion_coeff : mu: |F_t| <= mu m g [-].
     aux_load_w : a constant auxiliary electrical load (lights, pumps, HVAC fans) drawn from the genset or the
         battery at every step, whether the vehicle moves or not [W].
+    battery_life : the pack's life model.
     """
 
     name: str
@@ -74,6 +76,9 @@ class Powertrain:
     """Whether the engine may switch off (``model.components.engine_rules``): always on unless the file says
     otherwise."""
     aux_load_w: float = 0.0
+    battery_life: BatteryLife = SeverityLife()
+    """How much of the pack's life a run uses (``model.components.battery_life``): Wang et al.'s LFP law unless the
+    file says otherwise (an assumption for a pack of unknown chemistry)."""
 
     def __post_init__(self) -> None:
         check_number("aux_load_w", self.aux_load_w, low=0.0)

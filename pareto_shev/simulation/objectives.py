@@ -8,12 +8,14 @@ J1 = J_m, J2 = J_f + J_b
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 CURRENT_LIMIT_FRACTION = 0.999
@@ -68,6 +70,18 @@ def soc_correction_factor_g_per_kj(subject: Scenario | Case) -> float:
     return resolve_case(subject).powertrain.marginal_fuel_g_per_kj()
 
 
+def battery_life(traj: pd.DataFrame, powertrain: Powertrain, distance_m: float) -> dict[str, float]:
+    """``battery_life_used_ppm`` and ``battery_life_km`` of a trajectory: row k's current held from row k's time to
+    row k+1's, worn by the powertrain's life model."""
+    current = traj["battery_current_a"].to_numpy(float)[:-1]
+    dt = np.diff(traj["time_s"].to_numpy(float))
+    used = powertrain.battery_life.life_used(current, dt, powertrain.battery.capacity_c / 3600.0)
+    return {
+        "battery_life_used_ppm": 1e6 * used,
+        "battery_life_km": distance_m / 1000.0 / used if used > 0 else math.nan,
+    }
+
+
 def closed_loop_summary(traj: pd.DataFrame, subject: Scenario | Case, *, cycle_name: str) -> dict[str, Any]:
     """Objectives, the KPIs read off the trajectory, and the scenario as run (the behaviour audit and the energy
     KPI are the evaluation step's: ``simulation.evaluation``)."""
@@ -86,6 +100,7 @@ def closed_loop_summary(traj: pd.DataFrame, subject: Scenario | Case, *, cycle_n
     use = engine_use(traj, c.dt_s, distance_m)
     fuel_g = float(np.sum(inputs["fuel_rate_gps"]) * c.dt_s) + use["start_fuel_g"]
     battery_kj = batt.chemical_energy_kj(traj["soc"].to_numpy(float), current, c.dt_s)
+    life = battery_life(traj, case.powertrain, distance_m)
     out.update(
         {
             "fuel_g": fuel_g,
@@ -107,6 +122,7 @@ def closed_loop_summary(traj: pd.DataFrame, subject: Scenario | Case, *, cycle_n
             "solve_time_median_s": float(np.median(solve)) if solve.size else 0.0,
             "solve_time_p95_s": float(np.percentile(solve, 95)) if solve.size else 0.0,
             "sqp_iterations_mean": float(inputs["sqp_iterations"].astype(float).mean()) if len(inputs) else 0.0,
+            **life,
         }
     )
     out["weights"] = scenario.weights.to_dict()

@@ -75,6 +75,17 @@ SUMMARY_FIELDS: tuple[SummaryField, ...] = (
     SummaryField("aux_energy_kj", "kJ", "the auxiliary electrical load's energy (powertrain aux_load_w)"),
     SummaryField("battery_loss_kj", "kJ", "battery internal loss R I^2"),
     SummaryField("battery_throughput_kj", "kJ", "sum |P_b| dt"),
+    SummaryField(
+        "battery_life_used_ppm",
+        "ppm",
+        "the pack's cycle life this run used, 1e6 F (the powertrain's [battery.life] model; |I_b| counts "
+        "charge and discharge alike)",
+    ),
+    SummaryField(
+        "battery_life_km",
+        "km",
+        "distance the pack lasts at this run's wear, distance / F (NaN when no charge moved)",
+    ),
     SummaryField("friction_avoidable_kj", "kJ", "friction the battery could have absorbed or the cycle did not ask"),
     SummaryField("friction_forced_kj", "kJ", "friction while recovering distance the powertrain could not keep"),
     SummaryField("accel_reversals", "-", "sign changes of u - a_ref beyond 0.3 m/s^2 while the reference moves"),
@@ -138,6 +149,8 @@ RESULT_KPIS = (
     "engine_starts_per_km",
     "start_fuel_g",
     "aux_energy_kj",
+    "battery_life_used_ppm",
+    "battery_life_km",
 )
 """The summary fields a results table carries per run, in column order."""
 

@@ -46,6 +46,7 @@ import pandas as pd
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel, ConstantBattery, TabulatedBattery
+from pareto_shev.model.components.battery_life import LIFE_MODELS, BatteryLife, SeverityLife
 from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule, StartStop
 from pareto_shev.model.components.genset import (
     AffineGenset,
@@ -390,6 +391,48 @@ def _table_battery(sec: Section) -> BatteryModel:
 BATTERIES: dict[str, Callable[[Section], BatteryModel]] = {"constant": _constant_battery, "table": _table_battery}
 
 
+def _severity_life(sec: Section) -> BatteryLife:
+    """``[battery.life]`` with ``model = "severity"``: Wang et al.'s law, each number a field (the defaults are
+    Wang's LFP fit)."""
+    default = SeverityLife()
+    values: dict[str, Any] = {
+        name: sec.number(name, getattr(default, name))
+        for name in (
+            "temperature_k",
+            "activation_j_per_mol",
+            "rate_coeff_j_per_mol",
+            "ah_exponent",
+            "reference_cell_ah",
+            "end_of_life_loss_pct",
+        )
+    }
+    for name in ("rate_points_per_h", "b_factor"):
+        if sec.has(name):
+            values[name] = sec.numbers(name)
+    sec.read.add("source")
+    source = sec.data.get("source", default.source)
+    if not isinstance(source, str):
+        raise ConfigError(f"{sec.where('source')}: must be text, got {source!r}")
+    sec.finish()
+    return SeverityLife(**values, source=source)
+
+
+LIFE_BUILDERS: dict[str, Callable[[Section], BatteryLife]] = {"severity": _severity_life}
+"""The builder of each battery life model (``model.components.battery_life.LIFE_MODELS``) from its table."""
+assert set(LIFE_BUILDERS) == set(LIFE_MODELS)
+
+
+def _battery_life(battery: Section, path: Path) -> BatteryLife:
+    """The life model ``[battery.life]`` declares (its table taken out of the battery's own fields); Wang et al.'s
+    LFP law when the file has none."""
+    data = battery.data.pop("life", None)
+    if data is None:
+        return SeverityLife()
+    sec = Section(data, "battery.life", path)
+    sec.data.setdefault("model", "severity")
+    return _build(sec, LIFE_BUILDERS[sec.word("model", LIFE_BUILDERS)])
+
+
 def _start_stop(sec: Section) -> StartStop:
     """``[genset.start_stop]``: an engine that may switch off (``model.components.engine_rules``)."""
     sec.read.discard("model")
@@ -529,6 +572,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
     vehicle = Section(data["vehicle"], "vehicle", path)
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
     engine = _engine_rule(sections["genset"], path)
+    battery_life = _battery_life(sections["battery"], path)
     road_load = _build(sections["road_load"], road_load_of)
     motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
     genset = _build(sections["genset"], GENSETS[sections["genset"].word("model", GENSETS)])
@@ -548,6 +592,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
             adhesion_coeff=vehicle.number("adhesion_coeff", 0.9),
             engine=engine,
             aux_load_w=vehicle.number("aux_load_w", 0.0, low=0.0),
+            battery_life=battery_life,
         )
     except ConfigError as exc:
         if str(exc).startswith("powertrain "):
