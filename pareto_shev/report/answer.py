@@ -71,6 +71,7 @@ DISPLAY_DIGITS = {
     "fuel_equivalent_g [g]": 1,
     "DP gap [%]": 2,
     "final SOC": 3,
+    "battery life [km]": 0,
     "engine starts per km": 2,
     "engine on [% of time]": 0,
     "reversals/km": 2,
@@ -114,6 +115,7 @@ def answer_table(g: FrontView) -> pd.DataFrame:
                 "fuel_equivalent_g [g]": r.get("fuel_equivalent_g", np.nan),
                 "DP gap [%]": r.get("dp_gap_pct", np.nan),
                 "final SOC": r.soc_final,
+                "battery life [km]": r.get("battery_life_km", np.nan),
                 "audit flags": flags_of(r) or "clean",
                 **_engine_cells(g, r),
                 "run_id": r.run_id,
@@ -201,6 +203,7 @@ def answer_sentences(g: FrontView) -> str:
     if p is not None:
         text += _tracking_sentence(pool, p)
         text += _engine_sentence(g, p)
+        text += _life_sentence(pool, p)
         glide = float(p.get("glide_reversals_per_km", 0.0) or 0.0)
         if glide >= 1.0:
             text += (
@@ -208,6 +211,24 @@ def answer_sentences(g: FrontView) -> str:
                 f"waste on this powertrain, but judge its comfort."
             )
     return text
+
+
+def _life_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
+    """The pick's battery wear, and the range of the pool's, by the powertrain's cycle-life law (nothing where the
+    results have no life columns)."""
+    ppm = float(pd.to_numeric(p.get("battery_life_used_ppm"), errors="coerce"))
+    km = float(pd.to_numeric(p.get("battery_life_km"), errors="coerce"))
+    if not np.isfinite(ppm):
+        return ""
+    lives = pd.to_numeric(pool.get("battery_life_km", pd.Series(dtype=float)), errors="coerce").dropna()
+    spread = ""
+    if len(lives) > 1 and lives.max() > lives.min():
+        spread = f"; the runs it was chosen among last {lives.min():,.0f} to {lives.max():,.0f} km"
+    peak = float(pd.to_numeric(p.get("max_abs_current_a"), errors="coerce"))
+    return (
+        f" Its battery uses {ppm:.1f} ppm of the pack's cycle life here (peak current {peak:.0f} A): the pack would "
+        f"last {km:,.0f} km of this cycle{spread} (cycle ageing only, by the powertrain's [battery.life] law)."
+    )
 
 
 def _tracking_sentence(pool: pd.DataFrame, p: pd.Series) -> str:

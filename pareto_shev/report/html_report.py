@@ -45,6 +45,7 @@ from pareto_shev.report.sweep_figures import (
     baselines_figure,
     exploration_figure,
     front_figure,
+    life_figure,
     pairs_figure,
     physical_figure,
     ternary_figure,
@@ -348,6 +349,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
         out_dir,
         {
             "physical_png": "physical.png" if physical_figure(groups, out_dir / "physical.png", picks) else None,
+            "life_png": "life.png" if life_figure(groups, out_dir / "life.png", picks) else None,
             "exploration_png": "exploration.png"
             if exploration_figure(meta.get("adaptive") or {}, labels, out_dir / "exploration.png")
             else None,
@@ -450,6 +452,7 @@ def _render(
         results_dir=str(results.path),
         groups=views,
         physical_png=extra["physical_png"],
+        life_png=extra["life_png"],
         exploration_png=extra["exploration_png"],
         interactive=Markup("".join(front_div(g, f"interactive_{i}") for i, g in enumerate(groups) if not g.ok.empty)),
         failures_text=_failures_text(table),

@@ -39,6 +39,7 @@ AXIS_LABELS = {
     "J2": "J2 = J_f + J_b: fuel and SOC tracking [-]",
     "fuel_equivalent_g": "equivalent fuel (DP-valued charge) [g]",
     "rms_speed_error_mps": "RMS speed error [m/s]",
+    "battery_life_km": "battery cycle life at the run's wear [km]",
 }
 
 
@@ -89,13 +90,9 @@ def physical_rows(groups: list[FrontView]) -> list[list[FrontView]]:
     return rows
 
 
-def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
-    """Every group's admissible runs in the physical plane (RMS speed error, equivalent fuel), side by side, with
-    the pick and its tracking bound (``picks``: group key -> (pick, bound)). False when no run has the KPI."""
-    shown = [g for g in groups if "fuel_equivalent_g" in g.ok and g.ok.fuel_equivalent_g.notna().any()]
-    if not shown:
-        return False
-    rows = physical_rows(shown)
+def _panels(groups: list[FrontView]) -> tuple[Figure, list[tuple[Any, FrontView]]]:
+    """A figure of one panel per group, laid out by :func:`physical_rows`, and each group's axes."""
+    rows = physical_rows(groups)
     ncols = max(len(r) for r in rows)
     fig = Figure(figsize=(5.5 * ncols, 4.2 * len(rows)))
     grid = np.atleast_2d(fig.subplots(len(rows), ncols, squeeze=False))
@@ -106,13 +103,26 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
                 placed.append((grid[r, c], row[c]))
             else:
                 grid[r, c].set_visible(False)
+    return fig, placed
+
+
+def _audit_scatter(ax: Any, ok: pd.DataFrame, x: str, y: str) -> None:
+    """Clean runs as dots, runs the audit flags as crosses."""
+    flags = ok.get("audit_flags", pd.Series("", index=ok.index)).fillna("").astype(str) != ""
+    ax.scatter(ok[x][~flags], ok[y][~flags], s=22, c="C0", label="clean runs")
+    ax.scatter(ok[x][flags], ok[y][flags], s=36, marker="x", c="C1", label="audit flags")
+
+
+def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
+    """Every group's admissible runs in the physical plane (RMS speed error, equivalent fuel), side by side, with
+    the pick and its tracking bound (``picks``: group key -> (pick, bound)). False when no run has the KPI."""
+    shown = [g for g in groups if "fuel_equivalent_g" in g.ok and g.ok.fuel_equivalent_g.notna().any()]
+    if not shown:
+        return False
+    fig, placed = _panels(shown)
     for ax, g in placed:
         ok = g.ok[g.ok.fuel_equivalent_g.notna()]
-        flags = ok.get("audit_flags", pd.Series("", index=ok.index)).fillna("").astype(str) != ""
-        ax.scatter(ok.rms_speed_error_mps[~flags], ok.fuel_equivalent_g[~flags], s=22, c="C0", label="clean runs")
-        ax.scatter(
-            ok.rms_speed_error_mps[flags], ok.fuel_equivalent_g[flags], s=36, marker="x", c="C1", label="audit flags"
-        )
+        _audit_scatter(ax, ok, "rms_speed_error_mps", "fuel_equivalent_g")
         if g.knee is not None:
             ax.plot(
                 [g.knee.rms_speed_error_mps],
@@ -135,6 +145,37 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Tracking against equivalent fuel: every admissible run")
+    fig.tight_layout()
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
+    return True
+
+
+def life_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
+    """Every group's admissible runs in the fuel-life plane (the pack's cycle life at each run's wear, equivalent
+    fuel), with the pick. False when no run has both."""
+
+    def has_both(g: FrontView) -> bool:
+        cols = ("fuel_equivalent_g", "battery_life_km")
+        return all(c in g.ok for c in cols) and g.ok[list(cols)].notna().all(axis=1).any()
+
+    shown = [g for g in groups if has_both(g)]
+    if not shown:
+        return False
+    fig, placed = _panels(shown)
+    for ax, g in placed:
+        ok = g.ok[g.ok.fuel_equivalent_g.notna() & g.ok.battery_life_km.notna()]
+        _audit_scatter(ax, ok, "battery_life_km", "fuel_equivalent_g")
+        pick = picks.get(g.key, (None, float("nan")))[0]
+        if pick is not None:
+            ax.plot([pick.battery_life_km], [pick.fuel_equivalent_g], "D", color="C2", ms=9, label="pick")
+        if _log_if_wide(ok.battery_life_km.to_numpy()):
+            ax.set_xscale("log")
+        ax.set_xlabel(AXIS_LABELS["battery_life_km"])
+        ax.set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
+        ax.set_title(g.label, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Battery life against equivalent fuel: every admissible run (cycle ageing only)")
     fig.tight_layout()
     write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
     return True

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import html
 import re
 import shutil
 import subprocess
@@ -73,6 +74,21 @@ def test_report_sections_images_and_table(sweep_dir, tmp_path):
     assert ("there is no pick" in text) == (pick_row(view) is None)
     # the answer table comes first: before the interactive front, the figures and the front table
     assert text.index('id="answer_0"') < text.index('id="interactive"') < text.index('id="front"')
+
+
+def test_report_gives_the_picks_battery_life_and_a_fuel_life_plane(sweep_dir, tmp_path):
+    from pareto_shev.report.answer import pick_row
+    from pareto_shev.report.html_report import _views
+    from pareto_shev.studies.results_dir import ResultsDir
+
+    text = build_report(sweep_dir, tmp_path / "rep").read_text()
+    assert 'id="life"' in text and (tmp_path / "rep" / "life.png").stat().st_size > 5000
+    rd = ResultsDir(sweep_dir)
+    (view,) = _views(rd.load_results(), rd.group_labels())
+    pick = pick_row(view)
+    if pick is not None:
+        assert f"Its battery uses {pick.battery_life_used_ppm:.1f} ppm of the pack's cycle life" in html.unescape(text)
+        assert f"last {pick.battery_life_km:,.0f} km of this cycle" in text
 
 
 def test_report_with_failed_runs(tmp_path, monkeypatch):

@@ -143,3 +143,23 @@ def test_a_kpi_that_could_not_be_computed_counts_as_missing():
     assert math.isnan(_number(None)) and math.isnan(_number("n/a")) and _number("1.5") == 1.5
     c = Constraint.parse("fuel_equivalent_g<=300")
     assert c.violation(_number(None)) == math.inf  # never feasible
+
+
+def test_tune_bounds_the_battery_life(sweep_dir):
+    """The life columns are KPIs like any other: a bound between the sweep's least and longest life is met by the
+    answer, and one beyond every run is refused (``--subject-to "battery_life_km>=..."``)."""
+    import pandas as pd
+
+    lives = pd.read_csv(sweep_dir / "results.csv")["battery_life_km"]
+    assert lives.notna().all() and lives.max() > lives.min()
+    bound = float(lives.quantile(0.5))
+    doc = Tuner(
+        sweep_dir, minimise="fuel_equivalent_g", subject_to=[f"battery_life_km>={bound!r}"], budget=3, jobs=1, seed=2
+    ).run()
+    assert doc["kpis"]["udds"]["battery_life_km"] >= bound
+    res = CliRunner().invoke(
+        app,
+        ["tune", str(sweep_dir), "--minimise", "battery_life_used_ppm", "--subject-to", "battery_life_km>=1e12"]
+        + ["--budget", "1", "--jobs", "1"],
+    )
+    assert res.exit_code == 1 and "no run satisfies battery_life_km>=1e+12" in res.output, res.output
