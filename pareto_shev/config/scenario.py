@@ -50,6 +50,10 @@ class Scenario:
         vehicle lags it; the audit flags ``overspeed_cycle``); False: such a cycle is an error naming its row.
     engine_on_initial : the engine's state before t = 0 on a powertrain whose engine may switch off
         (``model.components.engine_rules``; False: off, so that running at t = 0 pays a start).
+    powertrain_fields : fields of the powertrain file changed for this scenario, as (dotted field, value) pairs
+        sorted by field (``[powertrain_fields]``: ``"battery.current_max_a" = 150``); each is validated as the file
+        would be (``model.files.powertrain_file.with_fields``). Not for ``"paper"``, whose tables are the
+        scenario's own.
     """
 
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -65,9 +69,17 @@ class Scenario:
     duration_s: float = 0.0
     drive_overspeed_cycle: bool = False
     engine_on_initial: bool = False
+    powertrain_fields: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         check_finite(self, "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
+        object.__setattr__(self, "powertrain_fields", powertrain_fields_of(self.powertrain_fields))
+        if self.powertrain_fields and self.powertrain == "paper":
+            name = self.powertrain_fields[0][0]
+            raise ConfigError(
+                f"powertrain_fields.{name}: the paper powertrain is the scenario's [vehicle], [engine] and [battery] "
+                "tables: change the field there (or use powertrain = 'ddp_shev' or a file)"
+            )
         if not isinstance(self.powertrain, str) or not self.powertrain:
             raise ConfigError(f"powertrain: must be a powertrain name or a TOML path, got {self.powertrain!r}")
         if self.powertrain == "paper":  # another powertrain's limits are checked when it is loaded
@@ -110,7 +122,45 @@ class Scenario:
         own = {self.controller.objectives} & SET_SETTINGS.keys()
         for name in sorted(own | {name for name, _ in self.controller.objective_settings}):
             c[name] = dataclasses.asdict(self.controller.set_settings(name))
+        out["powertrain_fields"] = dict(self.powertrain_fields)
+        if not self.powertrain_fields:  # left out when empty
+            del out["powertrain_fields"]
         return out
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    out = []
+    for key, value in table.items():
+        if isinstance(value, Mapping):
+            out += _flatten(value, f"{prefix}{key}.")
+        else:
+            out.append((prefix + str(key), value))
+    return out
+
+
+def powertrain_fields_of(value: Any) -> tuple[tuple[str, Any], ...]:
+    """``[powertrain_fields]`` as sorted (dotted field, value) pairs: a table of dotted keys or of nested tables (both
+    TOML spellings of ``battery.current_max_a = 150``), or such pairs; each value a number, a word or true/false."""
+    if isinstance(value, Mapping):
+        pairs = _flatten(value)
+    elif isinstance(value, (list, tuple)) and all(isinstance(p, (list, tuple)) and len(p) == 2 for p in value):
+        pairs = [(str(k), v) for k, v in value]
+    else:
+        raise ConfigError(f"powertrain_fields: must be a table of powertrain file fields, got {value!r}")
+    seen = set()
+    for name, v in pairs:
+        if not name or any(not part for part in name.split(".")) or "." not in name:
+            raise ConfigError(f"powertrain_fields.{name}: must name a table and a field, as battery.current_max_a")
+        if name in seen:
+            raise ConfigError(f"powertrain_fields.{name}: given twice")
+        seen.add(name)
+        if isinstance(v, (list, tuple)):
+            raise ConfigError(
+                f"powertrain_fields.{name}: one value per scenario, got {v!r} (a list varies it in a sweep)"
+            )
+        if not isinstance(v, (bool, int, float, str)):
+            raise ConfigError(f"powertrain_fields.{name}: must be a number, a word or true/false, got {v!r}")
+    return tuple(sorted(pairs))
 
 
 _NESTED = ("vehicle", "engine", "battery", "controller")
@@ -243,6 +293,8 @@ def scenario_from_dict(overrides: Mapping[str, Any], base: Scenario | None = Non
             top[key] = _override_dataclass(getattr(scenario, key), value, key + ".")
         elif key == "weights":
             top[key] = _weights_from(value)
+        elif key == "powertrain_fields":
+            top[key] = powertrain_fields_of(value)
         else:
             top[key] = _coerce(key, value, hints[key])
     return dataclasses.replace(scenario, **top)

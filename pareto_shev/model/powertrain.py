@@ -79,6 +79,9 @@ class Powertrain:
     battery_life: BatteryLife = SeverityLife()
     """How much of the pack's life a run uses (``model.components.battery_life``): Wang et al.'s LFP law unless the
     file says otherwise (an assumption for a pack of unknown chemistry)."""
+    fields_changed: tuple[tuple[str, Any], ...] = ()
+    """The file's fields a scenario changed (``Scenario.powertrain_fields``), with the other side of a sign-symmetric
+    limit it implied (``model.files.powertrain_file.with_fields``): (dotted field, value) pairs."""
 
     def __post_init__(self) -> None:
         check_number("aux_load_w", self.aux_load_w, low=0.0)

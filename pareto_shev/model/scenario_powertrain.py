@@ -63,6 +63,7 @@ def _powertrain_parts(scenario: Scenario) -> tuple[Any, ...]:
         scenario.soc_initial,
         c.soc_ref,
         scenario.speed_initial_mps,
+        scenario.powertrain_fields,
     )
 
 
@@ -89,7 +90,7 @@ def powertrain_of(scenario: Scenario) -> Powertrain:
             "controller.power_balance: 'paper' (108 % efficient regeneration) applies to the paper "
             f"powertrain only, not to {name!r}"
         )
-    pt = load_powertrain(name)
+    pt = load_powertrain(name, scenario.powertrain_fields)
     b = pt.battery
     for field, value in (("soc_initial", scenario.soc_initial), ("controller.soc_ref", scenario.controller.soc_ref)):
         if not b.soc_min <= value <= b.soc_max:

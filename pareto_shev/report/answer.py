@@ -144,6 +144,24 @@ def start_stop_sentence(energy: dict | None) -> str:
     )
 
 
+DRIVABLE_LAG_MPS = 0.1
+"""A cycle whose drivable version falls more than this below its speed is said to be beyond the powertrain [m/s]."""
+
+
+def drivable_sentence(energy: dict | None) -> str:
+    """Whether the powertrain can drive the cycle at all (``sweep.json``'s ``cycle_energy``: the cycle as closely as
+    the powertrain at its limits follows it): where it cannot, no weighting tracks it and the answer says so."""
+    lag = float((energy or {}).get("lag_max_mps", 0.0) or 0.0)
+    if not lag > DRIVABLE_LAG_MPS:
+        return ""
+    steps = int((energy or {}).get("lag_steps", 0) or 0)
+    return (
+        f" This powertrain cannot drive this cycle as written: at its limits (the motor's torque and power, the "
+        f"genset's power, the battery's current limit) it falls up to {lag:.2f} m/s below the cycle's speed, at "
+        f"{steps} samples; no weighting follows the cycle there, and tracking is judged against the best run."
+    )
+
+
 def _engine_sentence(g: FrontView, p: pd.Series) -> str:
     """How the pick uses an engine that can stop (nothing where no run of the group started one)."""
     cells = _engine_cells(g, p)

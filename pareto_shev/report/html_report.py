@@ -29,6 +29,7 @@ from pareto_shev.report.answer import (
     answer_sentences,
     answer_table,
     display_table,
+    drivable_sentence,
     flagged_table,
     flags_of,
     pick_row,
@@ -405,7 +406,8 @@ def _group_view(results: ResultsDir, g: FrontView, i: int, out_dir: Path, schedu
         runs.append({"title": title, "images": [p.name for p in paths]})
     answer = answer_table(g)
     flagged = flagged_table(g)
-    worth = start_stop_sentence(results.meta().get("cycle_energy", {}).get(g.key))
+    energy = results.meta().get("cycle_energy", {}).get(g.key)
+    worth = start_stop_sentence(energy) + drivable_sentence(energy)
     return {
         "key": g.key,
         "label": g.label,

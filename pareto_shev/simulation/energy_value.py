@@ -179,15 +179,31 @@ class CycleEnergy:
     trace : what it was computed on.
     fuel_always_on_g : the same with the engine always on (for an engine that can stop: what start-stop is worth is
         the difference; else equal to ``fuel_charge_sustaining_g``) [g].
+    lag_max_mps : how far the drivable cycle falls below the cycle's speed at worst: 0 where the powertrain at full
+        power (genset and battery within its current limit) follows the cycle [m/s].
+    lag_steps : the steps at which it is more than ``LAG_TOLERANCE_MPS`` below.
     """
 
     fuel_charge_sustaining_g: float
     price_g_per_soc: float
     trace: str
     fuel_always_on_g: float = math.nan
+    lag_max_mps: float = 0.0
+    lag_steps: int = 0
 
     def to_dict(self) -> dict[str, float | str]:
         return dataclasses.asdict(self)
+
+
+LAG_TOLERANCE_MPS = 0.01
+"""A drivable cycle this far below the cycle's speed counts as not following it [m/s]."""
+
+
+def trace_lag(trace: SpeedTrace, cycle: Cycle) -> tuple[float, int]:
+    """The largest shortfall of ``trace``'s speed below ``cycle``'s [m/s], and the samples short by more than
+    :data:`LAG_TOLERANCE_MPS`."""
+    short = np.asarray(cycle.speed_mps, dtype=float) - np.asarray(trace.speed_mps, dtype=float)
+    return max(float(np.max(short)), 0.0), int(np.sum(short > LAG_TOLERANCE_MPS))
 
 
 CYCLE_ENERGIES: MemoryCache[CycleEnergy] = MemoryCache("cycle-energy", size=32)
@@ -235,7 +251,8 @@ def _cycle_energy_of(case: Case, cyc: Cycle, dp_case: Case) -> CycleEnergy:
         pass
     if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
         price = pt.j1711_price_g_per_soc(mid)
-    return CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name)
+    lag_max, lag_steps = trace_lag(trace, cyc)
+    return CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name, lag_max_mps=lag_max, lag_steps=lag_steps)
 
 
 def cycle_energy_price_g_per_soc(subject: Scenario | Case, cycle: Cycle | None = None) -> float:

@@ -389,7 +389,7 @@ class ResultsDir:
         for key in self.meta().get("group_scenarios", {}):
             g, cycle = parse_group_key(key)
             values = groups[g] if g < len(groups) else {}
-            extra = ", ".join(f"{k} = {v}" for k, v in values.items())
+            extra = ", ".join(f"{k.removeprefix('powertrain_fields.')} = {v}" for k, v in values.items())
             labels[key] = cycle + (f" ({extra})" if extra else "")
         return labels
 

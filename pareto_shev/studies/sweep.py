@@ -25,6 +25,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.studies.executor import RunExecutor
@@ -323,6 +324,12 @@ class SweepRunner:
         records = [self.records.get(r, {"run_id": r, "status": "missing"}) for r in unique]
         return results_table(records, self.sweep.groups(), self.sweep.admissible)
 
+    def _fields_changed(self) -> dict[str, Any]:
+        """``group_powertrain_fields``: the powertrain file's fields each group changed, the other side of a
+        sign-symmetric limit included (nothing when no group changes any)."""
+        changed = {group_key(g, sc.cycle): dict(resolve_case(sc).powertrain.fields_changed) for g, sc in self._bases()}
+        return {"group_powertrain_fields": changed} if any(changed.values()) else {}
+
     def _meta(self, table: pd.DataFrame, elapsed: float, refine: int) -> dict[str, Any]:
         fronts = {}
         for (group, cycle), sub in table.groupby(["group", "cycle"]):
@@ -332,6 +339,7 @@ class SweepRunner:
             "definition": self.sweep.source,
             "groups": self.sweep.groups(),
             "group_scenarios": {group_key(g, sc.cycle): sc.to_dict() for g, sc in self._bases()},
+            **self._fields_changed(),
             "cycles": list(self.sweep.cycles),
             "normalisation": self.sweep.normalisation,
             "admissible": self.sweep.admissible.to_dict(),

@@ -190,3 +190,18 @@ def test_the_price_feedback_left_to_the_engine_rule_is_resolved_with_the_price()
     for bad in (-1.0, float("nan"), "one"):
         with pytest.raises(ConfigError, match="controller.energy.price_feedback_per_soc"):
             dataclasses.replace(own, price_feedback_per_soc=bad)
+
+
+def test_the_cycle_energy_says_how_far_a_powertrain_falls_behind_its_cycle():
+    """The paper powertrain (a 39 kW genset and 90 A) cannot follow US06; ddp_shev follows UDDS; the report's answer
+    says so where a cycle is beyond the powertrain."""
+    from pareto_shev.report.answer import drivable_sentence
+    from pareto_shev.simulation.energy_value import cycle_energy
+
+    paper = cycle_energy(default_scenario().replace(cycle="us06"))
+    ddp = cycle_energy(default_scenario().replace(powertrain="ddp_shev", duration_s=300))
+    assert paper.lag_max_mps > 1.0 and paper.lag_steps > 50, paper
+    assert ddp.lag_max_mps == 0.0 and ddp.lag_steps == 0, ddp
+    assert "cannot drive this cycle as written" in drivable_sentence(paper.to_dict())
+    assert f"{paper.lag_max_mps:.2f} m/s" in drivable_sentence(paper.to_dict())
+    assert drivable_sentence(ddp.to_dict()) == ""

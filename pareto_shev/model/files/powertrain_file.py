@@ -31,6 +31,7 @@ header; a 2-D map's first column is the row axis and its header the column axis.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import math
@@ -342,6 +343,8 @@ def _constant_battery(sec: Section) -> BatteryModel:
             **_limits(sec),
         )
     except ConfigError as exc:
+        if str(exc).startswith("powertrain "):  # a field of the table, already named
+            raise
         raise ConfigError(f"powertrain {sec.source}: [battery] {str(exc).removeprefix('battery.')}") from None
     return ConstantBattery(params=params)
 
@@ -385,6 +388,8 @@ def _table_battery(sec: Section) -> BatteryModel:
             ocv=ocv, resistance_discharge=r_dis, resistance_charge=r_chg, capacity_ah=capacity, **_limits(sec)
         )
     except ConfigError as exc:
+        if str(exc).startswith("powertrain "):  # a field of the table, already named
+            raise
         raise ConfigError(f"powertrain {sec.source}: [battery] {str(exc).removeprefix('battery.')}") from None
 
 
@@ -477,13 +482,77 @@ def resolve(name_or_path: str) -> Path:
     return path
 
 
-def load_powertrain(name_or_path: str) -> Powertrain:
+def load_powertrain(name_or_path: str, fields: tuple[tuple[str, Any], ...] = ()) -> Powertrain:
     """Read a powertrain file (cached by its path and the content of it and its table files), or ``fastsim:NAME``
-    (a vehicle of the installed ``fastsim`` package)."""
+    (a vehicle of the installed ``fastsim`` package), with ``fields`` changed (:func:`with_fields`)."""
     if name_or_path.startswith(FASTSIM_PREFIX):
-        return load_fastsim_powertrain(name_or_path.removeprefix(FASTSIM_PREFIX))
+        return load_fastsim_powertrain(name_or_path.removeprefix(FASTSIM_PREFIX), fields)
     path = resolve(name_or_path).resolve()
-    return _load(str(path), _digest(path))
+    return _load(str(path), _digest(path), tuple(fields))
+
+
+SYMMETRIC_FIELDS = {"battery.current_max_a": "battery.current_min_a", "battery.current_min_a": "battery.current_max_a"}
+"""Limits that are one number when a file gives them sign-symmetric: changing one changes the other."""
+
+
+def with_fields(data: dict[str, Any], fields: tuple[tuple[str, Any], ...]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A parsed powertrain file with ``fields`` (dotted field, value) changed, and every field changed (those given,
+    and the other side of a sign-symmetric limit: ``battery.current_max_a = 150`` on a file with -216 .. 216 A sets
+    ``current_min_a = -150`` too, unless it is given). The result is validated by :func:`powertrain_from_data` as
+    the file itself would be."""
+    out = _deep_copy(data)
+    given = dict(fields)
+    applied: dict[str, Any] = {}
+    for name, value in fields:
+        other = SYMMETRIC_FIELDS.get(name)
+        if other and other not in given and _is_number(value):
+            mine, theirs = _get_dotted(data, name), _get_dotted(data, other)
+            if _is_number(mine) and _is_number(theirs) and mine == -theirs and value * mine > 0:
+                _set_dotted(out, other, -value)
+                applied[other] = -value
+        _set_dotted(out, name, value)
+        applied[name] = value
+    return out, dict(sorted(applied.items()))
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _deep_copy(d: Any) -> Any:
+    return {k: _deep_copy(v) for k, v in d.items()} if isinstance(d, dict) else d
+
+
+def _get_dotted(data: dict[str, Any], dotted: str) -> Any:
+    node: Any = data
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    *tables, field = dotted.split(".")
+    node = data
+    for part in tables:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"powertrain_fields.{dotted}: {part} is a field, not a table")
+    node[field] = value
+
+
+def _powertrain_with_fields(data: dict[str, Any], path: Path, fields: tuple[tuple[str, Any], ...]) -> Powertrain:
+    """:func:`powertrain_from_data` of the file with ``fields`` changed; an error names the changed fields first."""
+    if not fields:
+        return powertrain_from_data(data, path)
+    changed, applied = with_fields(data, fields)
+    try:
+        pt = powertrain_from_data(changed, path)
+    except ConfigError as exc:
+        given = ", ".join(f"{k} = {v!r}" for k, v in fields)
+        raise ConfigError(f"powertrain_fields ({given}): {exc}") from None
+    return dataclasses.replace(pt, fields_changed=tuple(applied.items()))
 
 
 def _digest(path: Path) -> str:
@@ -510,7 +579,7 @@ def _digest(path: Path) -> str:
 
 
 @functools.lru_cache(maxsize=16)
-def _load(path_text: str, digest: str) -> Powertrain:
+def _load(path_text: str, digest: str, fields: tuple[tuple[str, Any], ...] = ()) -> Powertrain:
     path = Path(path_text)
     try:
         with path.open("rb") as fh:
@@ -519,18 +588,19 @@ def _load(path_text: str, digest: str) -> Powertrain:
         raise ConfigError(f"powertrain {path}: invalid TOML ({exc})") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"powertrain {path}: not UTF-8 text (byte {exc.start + 1})") from None
-    return powertrain_from_data(data, path)
+    return _powertrain_with_fields(data, path, fields)
 
 
 @functools.lru_cache(maxsize=4)
-def _load_fastsim(name: str, version: str) -> Powertrain:
+def _load_fastsim(name: str, version: str, fields: tuple[tuple[str, Any], ...] = ()) -> Powertrain:
     from pareto_shev.model.files.fastsim_import import fastsim_resource, fastsim_to_powertrain
 
     data, raw, source = fastsim_resource(name)
-    return powertrain_from_data(tomllib.loads(fastsim_to_powertrain(data, source, raw).toml), Path(source))
+    parsed = tomllib.loads(fastsim_to_powertrain(data, source, raw).toml)
+    return _powertrain_with_fields(parsed, Path(source), fields)
 
 
-def load_fastsim_powertrain(name: str) -> Powertrain:
+def load_fastsim_powertrain(name: str, fields: tuple[tuple[str, Any], ...] = ()) -> Powertrain:
     """``fastsim:NAME``: a vehicle shipped in the installed ``fastsim`` package, imported with the default options
     (``model.files.fastsim_import``; ``pareto-shev powertrain import-fastsim`` writes the same file to edit)."""
     try:
@@ -539,7 +609,7 @@ def load_fastsim_powertrain(name: str) -> Powertrain:
         installed = version("fastsim")
     except Exception:  # noqa: BLE001 - not installed: fastsim_resource says how to install it
         installed = ""
-    return _load_fastsim(name, installed)
+    return _load_fastsim(name, installed, tuple(fields))
 
 
 ENGINE_RULES: dict[str, Callable[[Section], EngineRule]] = {"start_stop": _start_stop}
