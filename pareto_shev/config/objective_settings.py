@@ -33,15 +33,19 @@ class EnergySettings:
         (``simulation.energy_value.priced_case``).
     effort_weight_min : floor of the effort weight, so smoothing stays as a1 -> 0 [-].
     soc_floor_weight : weight of max(0, SOC_r - SOC(N))^2 at the horizon's end [-].
+    wear_price_g_per_ppm : the price of the battery's wear in the a2 bracket: grams of fuel per ppm of the pack's
+        cycle life (the powertrain's ``[battery.life]`` law; docs/battery-life.md derives it from a pack price and
+        a fuel price); 0: wear is not priced [g/ppm].
     """
 
     energy_price_g_per_soc: float = 0.0
     price_feedback_per_soc: float | None = None
     effort_weight_min: float = 0.1
     soc_floor_weight: float = 1.0e4
+    wear_price_g_per_ppm: float = 0.0
 
     def __post_init__(self) -> None:
-        names = ["energy_price_g_per_soc", "effort_weight_min", "soc_floor_weight"]
+        names = ["energy_price_g_per_soc", "effort_weight_min", "soc_floor_weight", "wear_price_g_per_ppm"]
         if self.price_feedback_per_soc is not None:
             names.append("price_feedback_per_soc")
         for name in names:
@@ -53,6 +57,7 @@ ENERGY_SETTING_MAX = {
     "price_feedback_per_soc": 1.0e3,
     "effort_weight_min": 1.0,  # a weight: the weights sum to 1
     "soc_floor_weight": 1.0e8,
+    "wear_price_g_per_ppm": 1.0e4,  # a pack worth 10^4 tonnes of fuel
 }
 """The largest value each energy-set setting may take (past these the horizon QP is numerically singular)."""
 

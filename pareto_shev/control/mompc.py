@@ -168,6 +168,7 @@ class MompcController:
         vals["i1"] = i1
         vals["is"] = slope
         vals["i0"] = current - i1 * pb_bar - slope * soc_bar
+        vals["ib"] = current  # the plan's current (not a Parameter: the objective set's wear model reads it)
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
         self.objectives.set_terms(vals, self.scenario, pt, obs.soc, pb_bar, curvature, pe_bar)
 

@@ -164,6 +164,26 @@ class PaperObjectives:
         return scenario
 
 
+WEAR_CURRENT_FLOOR_C = 0.05
+"""The wear model's least current, as a C-rate: below it the QP's quadratic is the one at this current (the
+wear's kink at zero current, smoothed) [1/h]."""
+
+
+def wear_terms(
+    pt: Any, current_a: np.ndarray, i1: np.ndarray, pb_bar: np.ndarray, dt_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The horizon QP's model of each step's wear psi(|I_b|) (the powertrain's life law): alpha I^2 + beta with
+    alpha = psi'(a) / (2 a), a = |I| at the plan (at least ``WEAR_CURRENT_FLOOR_C`` Q_b), the current linear in P_b
+    at the plan (I0 + i1 (P_b - P_bar)). It equals the wear and its slope at the plan's current (so an SQP fixed
+    point away from zero current meets the exact problem's first-order conditions), is convex and the same for
+    charge and discharge. Returns its (P_b^2, P_b) coefficients per step [fraction of life per kW^2, per kW]."""
+    capacity_ah = pt.battery.capacity_c / 3600.0
+    amps = np.maximum(np.abs(np.asarray(current_a, dtype=float)), WEAR_CURRENT_FLOOR_C * capacity_ah)
+    alpha = pt.battery_life.step_wear_slope(amps, dt_s, capacity_ah) / (2.0 * amps)
+    intercept = np.asarray(current_a, dtype=float) - i1 * pb_bar
+    return alpha * i1 * i1, 2.0 * alpha * i1 * intercept
+
+
 class EnergyObjectives:
     """Fuel mass plus charge at its price, and a charge floor (see module docstring)."""
 
@@ -274,17 +294,29 @@ class EnergyObjectives:
         values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
         values["wq"] = scale * curvature
         values["qs"] = scale * values["is"]  # the current's SOC slope (0 for a battery of constant OCV)
+        wear_price = self.settings(scenario).wear_price_g_per_ppm
+        if wear_price > 0:
+            wq, ql = wear_terms(pt, values["ib"], i1, pb_bar, c.dt_s)
+            values["wq"] = values["wq"] + values["w2"] * wear_price * 1e6 * wq
+            values["ql"] = values["ql"] + values["w2"] * wear_price * 1e6 * ql
         pt.genset.convex_fuel().set_mass(values, values["w2"], c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         c = scenario.controller
         we, price = extra[0], extra[1]
         fuel = c.dt_s * (step["fuel_gps"] - pt.genset.fuel_gps(0.0))  # idle fuel: a constant
-        return (
+        cost = (
             w[0] * step["track"]
             + we * c.s_accel * step["u"] ** 2
             + w[1] * (fuel + price * c.dt_s * step["current"] / pt.battery.capacity_c)
         )
+        wear_price = self.settings(scenario).wear_price_g_per_ppm
+        if wear_price > 0:
+            capacity_ah = pt.battery.capacity_c / 3600.0
+            cost = cost + w[1] * wear_price * 1e6 * pt.battery_life.casadi_step_wear(
+                ca, step["current"], c.dt_s, capacity_ah
+            )
+        return cost
 
     def exact_terminal(self, ca: Any, scenario: Scenario, w: tuple, soc_end: Any) -> Any:
         c = scenario.controller

@@ -18,12 +18,15 @@ of unknown chemistry the LFP default is an assumption.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from pareto_shev.config.checks import check_number, check_positive
 from pareto_shev.errors import ConfigError
+
+CASADI_ABS_SMOOTHING_A = 0.01
+"""The smoothing of |I| in the exact problem's wear [A]."""
 
 GAS_CONSTANT_J_PER_MOL_K = 8.314
 """R as Wang et al. use it [J/(mol K)]."""
@@ -36,6 +39,19 @@ class BatteryLife(Protocol):
     def life_used(self, current_a: np.ndarray, dt_s: np.ndarray, capacity_ah: float) -> float:
         """The fraction of the pack's life used by currents ``current_a`` [A] held over ``dt_s`` [s] each, for a
         pack of ``capacity_ah`` [A h]."""
+        ...
+
+    def step_wear(self, current_a: np.ndarray, dt_s: float, capacity_ah: float) -> np.ndarray:
+        """The fraction of life each step uses, current ``current_a`` [A] held ``dt_s`` [s]: psi(|I|), with
+        :meth:`life_used` their sum."""
+        ...
+
+    def step_wear_slope(self, current_a: np.ndarray, dt_s: float, capacity_ah: float) -> np.ndarray:
+        """d psi / d|I| at ``current_a`` [1/A]."""
+        ...
+
+    def casadi_step_wear(self, ca: Any, current_a: Any, dt_s: float, capacity_ah: float) -> Any:
+        """:meth:`step_wear` as a casadi expression (the exact problem's)."""
         ...
 
 
@@ -103,6 +119,43 @@ class SeverityLife:
         amps = np.abs(np.asarray(current_a, dtype=float))
         cell_ah = amps * np.asarray(dt_s, dtype=float) / 3600.0 * (self.reference_cell_ah / capacity_ah)
         return float(np.sum(cell_ah / self.life_ah(amps / capacity_ah)))
+
+    def step_wear(self, current_a: np.ndarray, dt_s: float, capacity_ah: float) -> np.ndarray:
+        """psi(|I|) = (|I| dt / 3600) (Q_ref / Q_b) / Gamma(|I| / Q_b): each step's share of the life [-]."""
+        amps = np.abs(np.asarray(current_a, dtype=float))
+        return amps * dt_s / 3600.0 * (self.reference_cell_ah / capacity_ah) / self.life_ah(amps / capacity_ah)
+
+    def step_wear_slope(self, current_a: np.ndarray, dt_s: float, capacity_ah: float) -> np.ndarray:
+        """d psi / d|I| [1/A]: psi (1/|I| + (1/z)(B'(c)/B(c) + k_c/(R T)) / Q_b), B' the slope of B's segment (0
+        outside its points); at |I| = 0 the limit psi/|I|."""
+        amps = np.abs(np.asarray(current_a, dtype=float))
+        c = amps / capacity_ah
+        per_amp = dt_s / 3600.0 * (self.reference_cell_ah / capacity_ah) / self.life_ah(c)  # psi / |I|
+        rates, b = np.asarray(self.rate_points_per_h), np.asarray(self.b_factor)
+        segment = np.clip(np.searchsorted(rates, c, side="right") - 1, 0, max(rates.size - 2, 0))
+        slope_b = np.zeros_like(c)
+        if rates.size > 1:
+            inside = (c > rates[0]) & (c < rates[-1])
+            slope_b = np.where(inside, (b[segment + 1] - b[segment]) / (rates[segment + 1] - rates[segment]), 0.0)
+        rt = GAS_CONSTANT_J_PER_MOL_K * self.temperature_k
+        log_slope = (slope_b / self.b_at(c) + self.rate_coeff_j_per_mol / rt) / self.ah_exponent  # d ln(1/Gamma)/dc
+        return per_amp * (1.0 + c * log_slope)
+
+    def casadi_step_wear(self, ca: Any, current_a: Any, dt_s: float, capacity_ah: float) -> Any:
+        """:meth:`step_wear` in casadi: B(c) as a sum of hinges (the same piecewise-linear function as ``np.interp``
+        between and beyond its points), |I| as sqrt(I^2 + e^2) - e with e = ``CASADI_ABS_SMOOTHING_A`` (IPOPT needs
+        a derivative at zero current; the wear differs by less than e psi')."""
+        amps = ca.sqrt(current_a * current_a + CASADI_ABS_SMOOTHING_A**2) - CASADI_ABS_SMOOTHING_A
+        c = amps / capacity_ah
+        rates, b = self.rate_points_per_h, self.b_factor
+        b_c = b[0]
+        for j in range(len(rates) - 1):  # segment j's slope from its start, clamped at both ends
+            slope = (b[j + 1] - b[j]) / (rates[j + 1] - rates[j])
+            b_c = b_c + slope * (ca.fmin(ca.fmax(c, rates[j]), rates[j + 1]) - rates[j])
+        rt = GAS_CONSTANT_J_PER_MOL_K * self.temperature_k
+        loss = b_c * ca.exp((-self.activation_j_per_mol + self.rate_coeff_j_per_mol * c) / rt)
+        inv_life = (loss / self.end_of_life_loss_pct) ** (1.0 / self.ah_exponent)
+        return amps * dt_s / 3600.0 * (self.reference_cell_ah / capacity_ah) * inv_life
 
 
 LIFE_MODELS: dict[str, type[SeverityLife]] = {"severity": SeverityLife}
