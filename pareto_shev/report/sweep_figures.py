@@ -151,30 +151,35 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
 
 
 def life_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
-    """Every group's admissible runs in the fuel-life plane (the pack's cycle life at each run's wear, equivalent
-    fuel), with the pick. False when no run has both."""
+    """The fuel-life plane: per cycle, every group's admissible runs (the distance the pack lasts at the run's wear
+    against equivalent fuel), one colour per group, the picks as diamonds. False when no run has both."""
 
     def has_both(g: FrontView) -> bool:
         cols = ("fuel_equivalent_g", "battery_life_km")
         return all(c in g.ok for c in cols) and g.ok[list(cols)].notna().all(axis=1).any()
 
-    shown = [g for g in groups if has_both(g)]
-    if not shown:
+    by_cycle: dict[str, list[FrontView]] = {}
+    for g in groups:
+        if has_both(g):
+            by_cycle.setdefault(g.key.partition(":")[2], []).append(g)
+    if not by_cycle:
         return False
-    fig, placed = _panels(shown)
-    for ax, g in placed:
-        ok = g.ok[g.ok.fuel_equivalent_g.notna() & g.ok.battery_life_km.notna()]
-        _audit_scatter(ax, ok, "battery_life_km", "fuel_equivalent_g")
-        pick = picks.get(g.key, (None, float("nan")))[0]
-        if pick is not None:
-            ax.plot([pick.battery_life_km], [pick.fuel_equivalent_g], "D", color="C2", ms=9, label="pick")
-        if _log_if_wide(ok.battery_life_km.to_numpy()):
-            ax.set_xscale("log")
-        ax.set_xlabel(AXIS_LABELS["battery_life_km"])
+    fig = Figure(figsize=(6.5 * len(by_cycle), 4.8))
+    axes = np.atleast_1d(fig.subplots(1, len(by_cycle), squeeze=False)[0])
+    for ax, (cycle, members) in zip(axes, by_cycle.items()):
+        for j, g in enumerate(members):
+            ok = g.ok[g.ok.fuel_equivalent_g.notna() & g.ok.battery_life_km.notna()]
+            colour = f"C{j % 10}"
+            name = g.label.removeprefix(cycle).replace("(", "").replace(")", "").strip(" ,") or cycle
+            ax.scatter(ok.battery_life_km / 1000.0, ok.fuel_equivalent_g, s=20, color=colour, label=name)
+            pick = picks.get(g.key, (None, float("nan")))[0]
+            if pick is not None:
+                ax.plot([pick.battery_life_km / 1000.0], [pick.fuel_equivalent_g], "D", color=colour, ms=9, mec="k")
+        ax.set_xlabel("battery cycle life at the run's wear [1000 km]")
         ax.set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
-        ax.set_title(g.label, fontsize=9)
+        ax.set_title(f"{cycle}: diamonds are the picks", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6)
     fig.suptitle("Battery life against equivalent fuel: every admissible run (cycle ageing only)")
     fig.tight_layout()
     write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
