@@ -400,6 +400,23 @@ def baselines(
     typer.echo(f"wrote {results_dir / 'baselines.csv'}")
 
 
+@app.command()
+@domain_errors
+def life(
+    results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
+    jobs: JobsOpt = 1,
+    run: Annotated[list[str] | None, typer.Option("--run", help="Only this run id (repeat for more).")] = None,
+) -> None:
+    """The DP's least fuel at each run's battery wear (a Lagrangian bound, docs/battery-life.md); writes life.csv."""
+    df = ps.life_bounds(results_dir, jobs=jobs, run_ids=tuple(run or ()), progress=lambda m: typer.echo(m, err=True))
+    cols = ["run_id", "cycle", "fuel_g", "battery_life_used_ppm", "dp_fuel_bound_at_wear_g", "fuel_above_bound_pct"]
+    typer.echo(df[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
+    failed = df.message.fillna("").astype(str) != ""
+    if failed.any():
+        typer.echo(f"not computed for {int(failed.sum())} run(s): {df.message[failed].iloc[0]}", err=True)
+    typer.echo(f"wrote {results_dir / 'life.csv'}")
+
+
 @app.command("nlp-check")
 @domain_errors
 def nlp_check(

@@ -350,7 +350,9 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
         out_dir,
         {
             "physical_png": "physical.png" if physical_figure(groups, out_dir / "physical.png", picks) else None,
-            "life_png": "life.png" if life_figure(groups, out_dir / "life.png", picks) else None,
+            "life_png": "life.png"
+            if life_figure(groups, out_dir / "life.png", picks, results.read_csv("life.csv"))
+            else None,
             "exploration_png": "exploration.png"
             if exploration_figure(meta.get("adaptive") or {}, labels, out_dir / "exploration.png")
             else None,

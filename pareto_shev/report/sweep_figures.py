@@ -150,9 +150,20 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
     return True
 
 
-def life_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
+def life_figure(
+    groups: list[FrontView],
+    path: Path,
+    picks: dict[str, tuple[pd.Series | None, float]],
+    bounds: pd.DataFrame | None = None,
+) -> bool:
     """The fuel-life plane: per cycle, every group's admissible runs (the distance the pack lasts at the run's wear
-    against equivalent fuel), one colour per group, the picks as diamonds. False when no run has both."""
+    against equivalent fuel), one colour per group, the picks as diamonds; with ``bounds`` (``life.csv``), each
+    run's DP bound at its wear beside it (the run's fuel above its bound, carried to the equivalent-fuel axis).
+    False when no run has both."""
+    above = {}
+    if bounds is not None and "fuel_above_bound_pct" in bounds:
+        known = bounds.dropna(subset=["fuel_g", "dp_fuel_bound_at_wear_g"])
+        above = dict(zip(known.run_id, known.fuel_g - known.dp_fuel_bound_at_wear_g))
 
     def has_both(g: FrontView) -> bool:
         cols = ("fuel_equivalent_g", "battery_life_km")
@@ -172,12 +183,21 @@ def life_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.S
             colour = f"C{j % 10}"
             name = g.label.removeprefix(cycle).replace("(", "").replace(")", "").strip(" ,") or cycle
             ax.scatter(ok.battery_life_km / 1000.0, ok.fuel_equivalent_g, s=20, color=colour, label=name)
+            bounded = ok[ok.run_id.isin(above)]
+            if not bounded.empty:
+                gap = bounded.run_id.map(above).to_numpy(float)
+                ax.scatter(
+                    bounded.battery_life_km / 1000.0, bounded.fuel_equivalent_g - gap, s=30, marker="_", color=colour
+                )
             pick = picks.get(g.key, (None, float("nan")))[0]
             if pick is not None:
                 ax.plot([pick.battery_life_km / 1000.0], [pick.fuel_equivalent_g], "D", color=colour, ms=9, mec="k")
         ax.set_xlabel("battery cycle life at the run's wear [1000 km]")
         ax.set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
-        ax.set_title(f"{cycle}: diamonds are the picks", fontsize=9)
+        ax.set_title(
+            f"{cycle}: diamonds are the picks" + ("; dashes the DP's least fuel at each run's wear" if above else ""),
+            fontsize=9,
+        )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     fig.suptitle("Battery life against equivalent fuel: every admissible run (cycle ageing only)")

@@ -12,6 +12,7 @@ stored energy is ``simulation.energy_value``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -43,6 +44,9 @@ class DpSettings:
     soc_final_tolerance : half width of the terminal window (of :class:`SocWindow`, the always-on DP's own).
     terminal : the end condition (``control.dp.dp_terminal``); None: each DP's own, a window of
         ``soc_final_tolerance`` for the always-on DP, :class:`PricedSoc` for the engine-state DP.
+    wear_price_g_per_life : a price of the battery's wear (the powertrain's ``battery_life`` law) in grams per
+        unit of the pack's life: the always-on DP then minimises fuel + the priced wear, and its "fuel" figures
+        are that sum (``simulation.wear_bound``); 0: fuel alone.
     """
 
     soc_points: int = 1201
@@ -50,6 +54,7 @@ class DpSettings:
     soc_final: float | None = None
     soc_final_tolerance: float = 0.002
     terminal: DpTerminal | None = None
+    wear_price_g_per_life: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("soc_points", "engine_points"):
@@ -58,6 +63,10 @@ class DpSettings:
                 raise ConfigError(f"dp.{name}: must be an integer >= 2, got {v!r}")
         if not self.soc_final_tolerance > 0:
             raise ConfigError(f"dp.soc_final_tolerance: must be > 0, got {self.soc_final_tolerance!r}")
+        if not (math.isfinite(self.wear_price_g_per_life) and self.wear_price_g_per_life >= 0):
+            raise ConfigError(
+                f"dp.wear_price_g_per_life: must be a finite number >= 0, got {self.wear_price_g_per_life!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -154,6 +163,20 @@ class DpPolicy:
     pt: Powertrain
     end: DpTerminal = SocWindow()
     """The end condition the cost-to-go holds."""
+    wear_price_g_per_life: float = 0.0
+    """The wear price the cost-to-go holds (``DpSettings.wear_price_g_per_life``)."""
+
+    def wear_terms(self) -> tuple:
+        """The compiled passes' wear numbers (the price 0: none)."""
+        b = self.pt.battery
+        return self.pt.battery_life.kernel_terms(
+            self.wear_price_g_per_life, self.scenario.controller.dt_s, b.capacity_c / 3600.0
+        )
+
+    def following(self, demand_kw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The engine power that meets each step's demand with the battery at rest, and its fuel rate [kW, g/s]."""
+        power = np.clip(np.asarray(demand_kw, dtype=float), 0.0, self.pt.genset.power_max_kw)
+        return power, np.asarray(self.pt.genset.fuel_gps(power), dtype=float)
 
     def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
         """Optimal fuel from (t, SOC) to the end, with the end condition's cost [g]."""
@@ -212,6 +235,8 @@ class DpPolicy:
             battery_tables(b),
             (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
             pt.genset.power_max_kw,
+            self.wear_terms(),
+            *self.following(demand_kw),
         )
         if failed >= 0:
             self.split_kw(int(failed), soc, float(demand_kw[failed]))  # raises, naming the step and the SOC
@@ -266,6 +291,8 @@ class _Backward:
 
     def may_stop(self, rule: EngineRule) -> EngineDpPolicy:
         """The engine's state is a DP state too (``control.dp.engine_dp``), the end priced."""
+        if self.settings.wear_price_g_per_life > 0:
+            raise ConfigError("dp.wear_price_g_per_life: the engine-state DP has no wear term (always-on engines only)")
         pt, grid, target = self.pt, self.grid, self.target
         end = self.settings.terminal or PricedSoc()
         return engine_dp_backward(
@@ -296,6 +323,8 @@ class _Backward:
 
         rows = battery_rows(b, grid, bounds)
         step = float(grid[1] - grid[0])
+        policy = DpPolicy(scenario, ctg, grid, engine, target, 0.0, pt, end, settings.wear_price_g_per_life)
+        follow = policy.following(demand_kw)
         kernels.backward_pass(
             grid,
             step,
@@ -309,5 +338,9 @@ class _Backward:
             dt,
             capacity,
             ctg,
+            policy.wear_terms(),
+            follow[0],
+            follow[1] * dt,
         )
-        return DpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, end)
+        policy.solve_time_s = time.perf_counter() - started
+        return policy

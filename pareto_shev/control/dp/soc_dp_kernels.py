@@ -46,6 +46,16 @@ def cell(x: float, xp: np.ndarray, guess: int) -> int:
     return j
 
 
+@njit(cache=True, inline="always")
+def step_wear(current: float, wear: tuple) -> float:
+    """The wear price times one step's wear psi(|I|) (``BatteryLife.kernel_terms``: the severity law's numbers) [g]."""
+    price, rates, b_factor, activation, rate_coeff, rt, inv_exponent, per_amp, end_of_life, capacity_ah = wear
+    amps = abs(current)
+    c = amps / capacity_ah
+    loss = np.interp(c, rates, b_factor) * math.exp((-activation + rate_coeff * c) / rt)
+    return price * amps * per_amp * (loss / end_of_life) ** inv_exponent
+
+
 @njit(cache=True)
 def backward_pass(
     grid: np.ndarray,
@@ -62,9 +72,15 @@ def backward_pass(
     dt: float,
     capacity: float,
     ctg: np.ndarray,
+    wear: tuple,
+    follow_kw: np.ndarray,
+    follow_fuel_dt: np.ndarray,
 ) -> None:
     """Fill ``ctg[t]`` for t = T-1..0 from ``ctg[T]``: the min over engine powers of fuel + the cost-to-go at
-    the next SOC, linearly interpolated on the uniform grid (see ``control.dp.soc_dp._stage``, its numpy reference).
+    the next SOC, linearly interpolated on the uniform grid (see ``control.dp.soc_dp._stage``, its numpy reference);
+    with a wear price (``wear[0]`` > 0) the step's priced wear is added to its fuel, and the engine may also
+    follow the demand exactly (``follow_kw[t]``, its fuel ``follow_fuel_dt[t]``: the battery at rest, which a grid
+    of engine powers misses and a wear price rewards).
 
     Per stage, the SOC shift of every (battery row, engine power) pair first (one row per distinct power
     interval, or per grid point for a battery that depends on the SOC), then, per engine power, one
@@ -73,8 +89,14 @@ def backward_pass(
     """
     n_t, n = demand.size, grid.size
     n_rows, n_e = lo.size, engine.size
-    delta = np.empty((n_e, n_rows))  # SOC shift over the step, in grid steps
-    cap = np.empty((n_e, n_rows))  # 0 where feasible, the infeasible cost where not
+    priced = wear[0] > 0.0
+    n_j = n_e + 1 if priced else n_e
+    delta = np.empty((n_e + 1, n_rows))  # SOC shift over the step, in grid steps
+    cap = np.empty((n_e + 1, n_rows))  # 0 where feasible, the infeasible cost where not
+    power = np.empty(n_e + 1)
+    power[:n_e] = engine
+    fuel = np.empty(n_e + 1)
+    fuel[:n_e] = fuel_dt
     out = np.empty(n)
     scale = dt / capacity / step
     few_rows = 4 * n_rows < n
@@ -88,19 +110,24 @@ def backward_pass(
     starts = starts[: n_runs + 1]
     for t in range(n_t - 1, -1, -1):
         v = ctg[t + 1]
-        for j in range(n_e):
-            pb_raw = demand[t] - engine[j]
+        if priced:
+            power[n_e], fuel[n_e] = follow_kw[t], follow_fuel_dt[t]
+        for j in range(n_j):
+            pb_raw = demand[t] - power[j]
             for k in range(n_rows):
                 pb = min(max(pb_raw, lo[k]), hi[k])
                 r = r_dis[k] if pb >= 0 else r_chg[k]
                 p = pb * 1000.0
-                delta[j, k] = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p)) * scale
+                current = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p))
+                delta[j, k] = current * scale
                 cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
+                if priced and cap[j, k] == 0.0:
+                    cap[j, k] = step_wear(current, wear)
         out[:] = np.inf
         if few_rows:
-            _runs_min(v, starts, row, delta, cap, fuel_dt, out)
+            _runs_min(v, starts, row, delta, cap, fuel[:n_j], out)
         else:
-            _points_min(v, row, delta, cap, fuel_dt, out)
+            _points_min(v, row, delta, cap, fuel[:n_j], out)
         for i in range(n):
             ctg[t, i] = min(out[i], INFEASIBLE_G)
 
@@ -186,11 +213,23 @@ def forward(
     tables: tuple,
     limits: tuple,
     p_engine_max: float,
+    wear: tuple,
+    follow_kw: np.ndarray,
+    follow_fuel_rate: np.ndarray,
 ) -> tuple:
-    """Apply the policy of ``cost_to_go`` from ``soc_start``: (fuel [g], final SOC, first infeasible step or -1).
+    """Apply the policy of ``cost_to_go`` from ``soc_start``: (fuel [g], final SOC, first infeasible step or -1);
+    with a wear price (``wear[0]`` > 0) "fuel" is fuel + the priced wear, the objective the policy minimises, and
+    the engine may follow the demand (``follow_kw[t]``, as in :func:`backward_pass`).
 
     The step of ``control.dp.soc_dp.DpPolicy.split_kw`` then the exact battery current at the actual SOC, every step.
     """
+    priced = wear[0] > 0.0
+    n_e = engine.size
+    n_j = n_e + 1 if priced else n_e
+    power = np.empty(n_e + 1)
+    power[:n_e] = engine
+    rate = np.empty(n_e + 1)
+    rate[:n_e] = fuel_rate
     current_min, current_max, soc_min, soc_max = limits
     q = capacity / dt
     soc, fuel = soc_start, 0.0
@@ -204,23 +243,31 @@ def forward(
         hi = power_at(v, r_dis, r_chg, i_up)
         best, k = np.inf, -1
         v_next = cost_to_go[t + 1]
-        for j in range(engine.size):
-            pb_raw = d - engine[j]
+        if priced:
+            power[n_e] = follow_kw[t]
+            rate[n_e] = follow_fuel_rate[t]
+        for j in range(n_j):
+            pb_raw = d - power[j]
             pb = min(max(pb_raw, lo), hi)
             r = r_dis if pb >= 0 else r_chg
             p = pb * 1000.0
             current = 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))
             if pb_raw <= hi + 1e-12:
-                cost = fuel_rate[j] * dt + interp(soc - current * dt / capacity, grid, v_next, step)
+                cost = rate[j] * dt + interp(soc - current * dt / capacity, grid, v_next, step)
+                if priced:
+                    cost += step_wear(current, wear)
             else:
                 cost = INFEASIBLE_G
             if cost < best:
                 best, k = cost, j
         if best >= INFEASIBLE_G / 10:
             return fuel, soc, t
-        pb = min(max(d - engine[k], lo), hi)
-        fuel += fuel_rate[k] * dt
+        pb = min(max(d - power[k], lo), hi)
+        fuel += rate[k] * dt
         r = r_dis if pb >= 0 else r_chg
         disc = v * v - 4.0 * r * pb * 1000.0
-        soc -= 2.0 * pb * 1000.0 / (v + math.sqrt(disc)) * dt / capacity
+        current = 2.0 * pb * 1000.0 / (v + math.sqrt(disc))
+        if priced:
+            fuel += step_wear(current, wear)
+        soc -= current * dt / capacity
     return fuel, soc, -1

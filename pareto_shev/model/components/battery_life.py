@@ -54,6 +54,10 @@ class BatteryLife(Protocol):
         """:meth:`step_wear` as a casadi expression (the exact problem's)."""
         ...
 
+    def kernel_terms(self, price: float, dt_s: float, capacity_ah: float) -> tuple:
+        """``price`` times :meth:`step_wear` as the compiled DP's numbers (``control.dp.soc_dp_kernels.step_wear``)."""
+        ...
+
 
 @dataclass(frozen=True, kw_only=True)
 class SeverityLife:
@@ -140,6 +144,22 @@ class SeverityLife:
         rt = GAS_CONSTANT_J_PER_MOL_K * self.temperature_k
         log_slope = (slope_b / self.b_at(c) + self.rate_coeff_j_per_mol / rt) / self.ah_exponent  # d ln(1/Gamma)/dc
         return per_amp * (1.0 + c * log_slope)
+
+    def kernel_terms(self, price: float, dt_s: float, capacity_ah: float) -> tuple:
+        """(price, rates, B, E_a, k_c, R T, 1/z, dt Q_ref / (3600 Q_b), Q_eol, Q_b): the compiled DP's wear
+        (``control.dp.soc_dp_kernels.step_wear``), ``price`` in grams per unit of life."""
+        return (
+            float(price),
+            np.asarray(self.rate_points_per_h, dtype=float),
+            np.asarray(self.b_factor, dtype=float),
+            float(self.activation_j_per_mol),
+            float(self.rate_coeff_j_per_mol),
+            GAS_CONSTANT_J_PER_MOL_K * self.temperature_k,
+            1.0 / self.ah_exponent,
+            dt_s / 3600.0 * self.reference_cell_ah / capacity_ah,
+            float(self.end_of_life_loss_pct),
+            float(capacity_ah),
+        )
 
     def casadi_step_wear(self, ca: Any, current_a: Any, dt_s: float, capacity_ah: float) -> Any:
         """:meth:`step_wear` in casadi: B(c) as a sum of hinges (the same piecewise-linear function as ``np.interp``
