@@ -56,6 +56,50 @@ def step_wear(current: float, wear: tuple) -> float:
     return price * amps * per_amp * (loss / end_of_life) ** inv_exponent
 
 
+@njit(cache=True, inline="always")
+def _shifts(
+    demand: float,
+    power: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ocv: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    scale: float,
+    wear: tuple,
+    delta: np.ndarray,
+    cap: np.ndarray,
+) -> None:
+    """One stage's SOC shift (in grid steps) and extra cost (0, the priced wear, or infeasible) of every (engine
+    power, battery row) pair."""
+    priced = wear[0] > 0.0
+    for j in range(power.size):
+        pb_raw = demand - power[j]
+        for k in range(lo.size):
+            pb = min(max(pb_raw, lo[k]), hi[k])
+            r = r_dis[k] if pb >= 0 else r_chg[k]
+            p = pb * 1000.0
+            current = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p))
+            delta[j, k] = current * scale
+            cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
+            if priced and cap[j, k] == 0.0:
+                cap[j, k] = step_wear(current, wear)
+
+
+@njit(cache=True, inline="always")
+def _row_runs(row: np.ndarray, n_rows: int) -> np.ndarray:
+    """Where each run of grid points that share a battery row starts, and the grid's end last."""
+    n = row.size
+    starts = np.empty(n_rows + n + 1, dtype=np.int64)
+    n_runs = 0
+    for i in range(n):
+        if i == 0 or row[i] != row[i - 1]:
+            starts[n_runs] = i
+            n_runs += 1
+    starts[n_runs] = n
+    return starts[: n_runs + 1]
+
+
 @njit(cache=True)
 def backward_pass(
     grid: np.ndarray,
@@ -100,29 +144,12 @@ def backward_pass(
     out = np.empty(n)
     scale = dt / capacity / step
     few_rows = 4 * n_rows < n
-    starts = np.empty(n_rows + n + 1, dtype=np.int64)  # the runs of grid points that share a row
-    n_runs = 0
-    for i in range(n):
-        if i == 0 or row[i] != row[i - 1]:
-            starts[n_runs] = i
-            n_runs += 1
-    starts[n_runs] = n
-    starts = starts[: n_runs + 1]
+    starts = _row_runs(row, n_rows)
     for t in range(n_t - 1, -1, -1):
         v = ctg[t + 1]
         if priced:
             power[n_e], fuel[n_e] = follow_kw[t], follow_fuel_dt[t]
-        for j in range(n_j):
-            pb_raw = demand[t] - power[j]
-            for k in range(n_rows):
-                pb = min(max(pb_raw, lo[k]), hi[k])
-                r = r_dis[k] if pb >= 0 else r_chg[k]
-                p = pb * 1000.0
-                current = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p))
-                delta[j, k] = current * scale
-                cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
-                if priced and cap[j, k] == 0.0:
-                    cap[j, k] = step_wear(current, wear)
+        _shifts(demand[t], power[:n_j], lo, hi, ocv, r_dis, r_chg, scale, wear, delta, cap)
         out[:] = np.inf
         if few_rows:
             _runs_min(v, starts, row, delta, cap, fuel[:n_j], out)
@@ -199,6 +226,43 @@ def _battery_at(soc: float, tables: tuple) -> tuple:
     return (np.interp(soc, ocv_x, ocv_y), np.interp(soc, rd_x, rd_y), np.interp(soc, rc_x, rc_y))
 
 
+@njit(cache=True, inline="always")
+def _best_power(
+    demand: float,
+    power: np.ndarray,
+    rate: np.ndarray,
+    cell: tuple,
+    lo: float,
+    hi: float,
+    soc: float,
+    dt: float,
+    capacity: float,
+    grid: np.ndarray,
+    v_next: np.ndarray,
+    step: float,
+    wear: tuple,
+) -> tuple:
+    """The least cost over the engine powers at one step of the forward pass, and the power's index (-1: none)."""
+    v, r_dis, r_chg = cell
+    priced = wear[0] > 0.0
+    best, k = np.inf, -1
+    for j in range(power.size):
+        pb_raw = demand - power[j]
+        pb = min(max(pb_raw, lo), hi)
+        r = r_dis if pb >= 0 else r_chg
+        p = pb * 1000.0
+        current = 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))
+        if pb_raw <= hi + 1e-12:
+            cost = rate[j] * dt + interp(soc - current * dt / capacity, grid, v_next, step)
+            if priced:
+                cost += step_wear(current, wear)
+        else:
+            cost = INFEASIBLE_G
+        if cost < best:
+            best, k = cost, j
+    return best, k
+
+
 @njit(cache=True)
 def forward(
     cost_to_go: np.ndarray,
@@ -241,25 +305,12 @@ def forward(
         i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
         lo = power_at(v, r_dis, r_chg, i_lo)
         hi = power_at(v, r_dis, r_chg, i_up)
-        best, k = np.inf, -1
-        v_next = cost_to_go[t + 1]
         if priced:
             power[n_e] = follow_kw[t]
             rate[n_e] = follow_fuel_rate[t]
-        for j in range(n_j):
-            pb_raw = d - power[j]
-            pb = min(max(pb_raw, lo), hi)
-            r = r_dis if pb >= 0 else r_chg
-            p = pb * 1000.0
-            current = 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))
-            if pb_raw <= hi + 1e-12:
-                cost = rate[j] * dt + interp(soc - current * dt / capacity, grid, v_next, step)
-                if priced:
-                    cost += step_wear(current, wear)
-            else:
-                cost = INFEASIBLE_G
-            if cost < best:
-                best, k = cost, j
+        best, k = _best_power(
+            d, power[:n_j], rate, (v, r_dis, r_chg), lo, hi, soc, dt, capacity, grid, cost_to_go[t + 1], step, wear
+        )
         if best >= INFEASIBLE_G / 10:
             return fuel, soc, t
         pb = min(max(d - power[k], lo), hi)
