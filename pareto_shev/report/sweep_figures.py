@@ -113,6 +113,20 @@ def _audit_scatter(ax: Any, ok: pd.DataFrame, x: str, y: str) -> None:
     ax.scatter(ok[x][flags], ok[y][flags], s=36, marker="x", c="C1", label="audit flags")
 
 
+def _finish_axes(ax: Any, title: str, legend_size: int) -> None:
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=legend_size)
+
+
+def _save(fig: Figure, title: str, path: Path) -> bool:
+    """The figure titled, laid out and written (atomically); True."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
+    return True
+
+
 def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[pd.Series | None, float]]) -> bool:
     """Every group's admissible runs in the physical plane (RMS speed error, equivalent fuel), side by side, with
     the pick and its tracking bound (``picks``: group key -> (pick, bound)). False when no run has the KPI."""
@@ -141,13 +155,8 @@ def physical_figure(groups: list[FrontView], path: Path, picks: dict[str, tuple[
             ax.set_xscale("log")
         ax.set_xlabel(AXIS_LABELS["rms_speed_error_mps"])
         ax.set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
-        ax.set_title(g.label, fontsize=9)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle("Tracking against equivalent fuel: every admissible run")
-    fig.tight_layout()
-    write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
-    return True
+        _finish_axes(ax, g.label, 7)
+    return _save(fig, "Tracking against equivalent fuel: every admissible run", path)
 
 
 def life_figure(
@@ -194,16 +203,11 @@ def life_figure(
                 ax.plot([pick.battery_life_km / 1000.0], [pick.fuel_equivalent_g], "D", color=colour, ms=9, mec="k")
         ax.set_xlabel("battery cycle life at the run's wear [1000 km]")
         ax.set_ylabel(AXIS_LABELS["fuel_equivalent_g"])
-        ax.set_title(
-            f"{cycle}: diamonds are the picks" + ("; dashes the DP's least fuel at each run's wear" if above else ""),
-            fontsize=9,
+        title = f"{cycle}: diamonds are the picks" + (
+            "; dashes the DP's least fuel at each run's wear" if above else ""
         )
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
-    fig.suptitle("Battery life against equivalent fuel: every admissible run (cycle ageing only)")
-    fig.tight_layout()
-    write_with(path, lambda tmp: fig.savefig(tmp, dpi=90))
-    return True
+        _finish_axes(ax, title, 6)
+    return _save(fig, "Battery life against equivalent fuel: every admissible run (cycle ageing only)", path)
 
 
 def exploration_figure(adaptive: dict[str, Any], labels: dict[str, str], path: Path) -> bool:

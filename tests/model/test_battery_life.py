@@ -12,7 +12,7 @@ import pytest
 import pareto_shev as ps
 from pareto_shev.model.components.battery_life import SeverityLife
 from pareto_shev.model.files.powertrain_file import load_powertrain, shipped_path
-from tests.model.test_powertrain_file import CSV, edit, error_of
+from tests.model.test_powertrain_file import CSV, assert_one_line_error, edit
 
 R, T = 8.314, 298.15
 
@@ -131,9 +131,4 @@ LIFE_CASES = {
 @pytest.mark.parametrize("case", LIFE_CASES)
 def test_bad_life_tables_are_one_line_naming_file_and_field(tmp_path, case):
     old, new, field, what = LIFE_CASES[case]
-    shutil.copy(shipped_path("ddp_shev"), tmp_path / "car.toml")
-    shutil.copy(CSV, tmp_path)
-    edit(tmp_path / "car.toml", old, new)
-    line = error_of(tmp_path / "car.toml")
-    assert str(tmp_path / "car.toml") in line and "[battery.life]" in line and field in line and what in line, line
-    assert line.count("powertrain ") == 1, line
+    assert_one_line_error(tmp_path, shipped_path("ddp_shev"), (old, new), "[battery.life]", field, what)

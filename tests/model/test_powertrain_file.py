@@ -216,15 +216,20 @@ START_STOP_CASES = {
 }
 
 
+def assert_one_line_error(tmp_path: Path, source: Path, edit_: tuple[str, str], table: str, field: str, what: str):
+    """A copy of ``source`` with one edit is refused in one line naming the file, ``table`` and ``field``."""
+    shutil.copy(source, tmp_path / "car.toml")
+    shutil.copy(CSV, tmp_path)
+    edit(tmp_path / "car.toml", *edit_)
+    line = error_of(tmp_path / "car.toml")
+    assert str(tmp_path / "car.toml") in line and table in line and field in line and what in line, line
+    assert line.count("powertrain ") == 1, line
+
+
 @pytest.mark.parametrize("case", START_STOP_CASES)
 def test_bad_start_stop_tables_are_one_line_naming_file_and_field(tmp_path, case):
     old, new, field, what = START_STOP_CASES[case]
-    shutil.copy(SS, tmp_path / "car.toml")
-    shutil.copy(CSV, tmp_path)
-    edit(tmp_path / "car.toml", old, new)
-    line = error_of(tmp_path / "car.toml")
-    assert str(tmp_path / "car.toml") in line and "[genset.start_stop]" in line and field in line and what in line, line
-    assert line.count("powertrain ") == 1, line
+    assert_one_line_error(tmp_path, SS, (old, new), "[genset.start_stop]", field, what)
 
 
 def test_an_engine_rule_is_read_by_its_registered_table(tmp_path, monkeypatch):
