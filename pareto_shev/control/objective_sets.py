@@ -172,11 +172,11 @@ wear's kink at zero current, smoothed) [1/h]."""
 def wear_terms(
     pt: Any, current_a: np.ndarray, i1: np.ndarray, pb_bar: np.ndarray, dt_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The horizon QP's model of each step's wear psi(|I_b|) (the powertrain's life law): alpha I^2 + beta with
-    alpha = psi'(a) / (2 a), a = |I| at the plan (at least ``WEAR_CURRENT_FLOOR_C`` Q_b), the current linear in P_b
-    at the plan (I0 + i1 (P_b - P_bar)). It equals the wear and its slope at the plan's current (so an SQP fixed
-    point away from zero current meets the exact problem's first-order conditions), is convex and the same for
-    charge and discharge. Returns its (P_b^2, P_b) coefficients per step [fraction of life per kW^2, per kW]."""
+    """The horizon QP's model of each step's wear psi(|I_b|) (the powertrain's life law), up to a constant: alpha I^2
+    with alpha = psi'(a) / (2 a), a = |I| at the plan (at least ``WEAR_CURRENT_FLOOR_C`` Q_b), the current linear in
+    P_b at the plan (I0 + i1 (P_b - P_bar)). Its slope in P_b at the plan is the wear's (so an SQP fixed point away
+    from zero current meets the exact problem's first-order conditions); it is convex and the same for charge and
+    discharge. Returns its (P_b^2, P_b) coefficients per step [fraction of life per kW^2, per kW]."""
     capacity_ah = pt.battery.capacity_c / 3600.0
     amps = np.maximum(np.abs(np.asarray(current_a, dtype=float)), WEAR_CURRENT_FLOOR_C * capacity_ah)
     alpha = pt.battery_life.step_wear_slope(amps, dt_s, capacity_ah) / (2.0 * amps)
