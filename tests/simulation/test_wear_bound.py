@@ -49,7 +49,7 @@ def test_the_engine_state_dp_refuses_a_wear_price():
         dp_backward(case, np.array([5.0, 5.0]), DpSettings(soc_final=0.6, wear_price_g_per_life=1e6))
 
 
-@pytest.mark.parametrize("price", [0.0, 1.0, 3.0])
+@pytest.mark.parametrize("price", [pytest.param(0.0, marks=pytest.mark.slow), 1.0, 3.0])
 def test_a_runs_fuel_is_not_below_the_dp_bound_at_its_wear(price):
     """fuel >= max_lambda (J*_lambda - lambda W) on the run's own trace, to the DP's resolution; for a run that
     spares its battery the bound is above the fuel-only DP's (the price makes it tighter)."""
@@ -64,6 +64,7 @@ def test_a_runs_fuel_is_not_below_the_dp_bound_at_its_wear(price):
         assert bound.bound_g > result.summary["dp_fuel_g"] + 1.0, bound
 
 
+@pytest.mark.slow
 def test_pareto_shev_life_writes_the_bound_of_every_run_and_the_report_draws_it(tmp_path):
     import pandas as pd
     from typer.testing import CliRunner
