@@ -147,18 +147,29 @@ def start_stop_sentence(energy: dict | None) -> str:
 DRIVABLE_LAG_MPS = 0.1
 """A cycle whose drivable version falls more than this below its speed is said to be beyond the powertrain [m/s]."""
 
+BRIEF_LAG_FRACTION = 0.01
+"""A lag at no more than this share of the cycle's samples is said to be brief."""
+
 
 def drivable_sentence(energy: dict | None) -> str:
-    """Whether the powertrain can drive the cycle at all (``sweep.json``'s ``cycle_energy``: the cycle as closely as
-    the powertrain at its limits follows it): where it cannot, no weighting tracks it and the answer says so."""
-    lag = float((energy or {}).get("lag_max_mps", 0.0) or 0.0)
+    """Whether the powertrain can drive the cycle as written (``sweep.json``'s ``cycle_energy``: the cycle as closely
+    as the powertrain at its limits follows it): where it cannot, no weighting tracks it there and the answer says
+    so, as a brief lag or as a cycle beyond the powertrain."""
+    doc = energy or {}
+    lag = float(doc.get("lag_max_mps", 0.0) or 0.0)
     if not lag > DRIVABLE_LAG_MPS:
         return ""
-    steps = int((energy or {}).get("lag_steps", 0) or 0)
+    steps, samples = int(doc.get("lag_steps", 0) or 0), int(doc.get("samples", 0) or 0)
+    limits = "its limits (the motor's torque and power, the genset's power, the battery's current limit)"
+    if samples and steps <= BRIEF_LAG_FRACTION * samples:
+        return (
+            f" At {steps} of the cycle's {samples} samples even {limits} leave the vehicle up to {lag:.2f} m/s below "
+            "the cycle's speed: a brief lag no weighting avoids."
+        )
     return (
-        f" This powertrain cannot drive this cycle as written: at its limits (the motor's torque and power, the "
-        f"genset's power, the battery's current limit) it falls up to {lag:.2f} m/s below the cycle's speed, at "
-        f"{steps} samples; no weighting follows the cycle there, and tracking is judged against the best run."
+        f" This powertrain cannot drive this cycle as written: at {limits} it falls up to {lag:.2f} m/s below the "
+        f"cycle's speed, at {steps} samples; no weighting follows the cycle there, and tracking is judged against the "
+        "best run."
     )
 
 

@@ -181,7 +181,8 @@ class CycleEnergy:
         the difference; else equal to ``fuel_charge_sustaining_g``) [g].
     lag_max_mps : how far the drivable cycle falls below the cycle's speed at worst: 0 where the powertrain at full
         power (genset and battery within its current limit) follows the cycle [m/s].
-    lag_steps : the steps at which it is more than ``LAG_TOLERANCE_MPS`` below.
+    lag_steps : the samples at which it is more than ``LAG_TOLERANCE_MPS`` below.
+    samples : the cycle's samples.
     """
 
     fuel_charge_sustaining_g: float
@@ -190,6 +191,7 @@ class CycleEnergy:
     fuel_always_on_g: float = math.nan
     lag_max_mps: float = 0.0
     lag_steps: int = 0
+    samples: int = 0
 
     def to_dict(self) -> dict[str, float | str]:
         return dataclasses.asdict(self)
@@ -252,7 +254,14 @@ def _cycle_energy_of(case: Case, cyc: Cycle, dp_case: Case) -> CycleEnergy:
     if not price > 0:  # the cycle is too short to move the charge by +-0.02: the J1711 value
         price = pt.j1711_price_g_per_soc(mid)
     lag_max, lag_steps = trace_lag(trace, cyc)
-    return CycleEnergy(fuel_cs + price * (mid - end_cs), price, trace.name, lag_max_mps=lag_max, lag_steps=lag_steps)
+    return CycleEnergy(
+        fuel_cs + price * (mid - end_cs),
+        price,
+        trace.name,
+        lag_max_mps=lag_max,
+        lag_steps=lag_steps,
+        samples=int(np.size(cyc.speed_mps)),
+    )
 
 
 def cycle_energy_price_g_per_soc(subject: Scenario | Case, cycle: Cycle | None = None) -> float:

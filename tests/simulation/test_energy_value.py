@@ -205,3 +205,5 @@ def test_the_cycle_energy_says_how_far_a_powertrain_falls_behind_its_cycle():
     assert "cannot drive this cycle as written" in drivable_sentence(paper.to_dict())
     assert f"{paper.lag_max_mps:.2f} m/s" in drivable_sentence(paper.to_dict())
     assert drivable_sentence(ddp.to_dict()) == ""
+    brief = {**paper.to_dict(), "lag_steps": 3}  # a lag at 3 of US06's 601 samples is a brief one
+    assert "At 3 of the cycle's 601 samples" in drivable_sentence(brief) and "brief lag" in drivable_sentence(brief)
