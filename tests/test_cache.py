@@ -214,13 +214,23 @@ sc = scenario_from_dict(json.loads(sys.argv[1]))
 s = run_loop(sc, energy_kpi=False).summary
 print(json.dumps({k: s[k] for k in sys.argv[2].split(",")}))
 """
-COMPARED = ("J_m", "J_f", "J_b", "fuel_g", "rms_speed_error_mps", "soc_final", "final_position_error_m")
+COMPARED = (
+    "J_m",
+    "J_f",
+    "J_b",
+    "fuel_g",
+    "rms_speed_error_mps",
+    "soc_final",
+    "final_position_error_m",
+    "max_abs_current_a",
+    "battery_life_used_ppm",
+)
 
 
 def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alone(tmp_path):
     """The issue's case (Q on speed and position varied together, a sweep run in one process) plus S, R,
-    P, the mass and an energy-set setting, each varied in a sweep of its own, all in this process after one
-    another."""
+    P, the mass, an energy-set setting, the wear price and a powertrain file's field, each varied in a sweep of its
+    own, all in this process after one another."""
     definitions = [
         {"scenario": {"controller": {"q_speed_per_mps2": [1.0, 7.0], "q_position_per_m2": [1.0, 3.0]}}},
         {"scenario": {"controller": {"s_accel": [1.0, 4.0]}}},
@@ -234,6 +244,17 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
                     "energy": {"energy_price_g_per_soc": 900.0, "effort_weight_min": [0.1, 0.6]},
                 }
             }
+        },
+        {  # the wear price (0 is the scenario above at effort_weight_min 0.1)
+            "scenario": {
+                "controller": {
+                    "objectives": "energy",
+                    "energy": {"energy_price_g_per_soc": 900.0, "wear_price_g_per_ppm": [0.0, 2.0]},
+                }
+            }
+        },
+        {  # a field of the powertrain file (the loaded file is cached by its content and the fields)
+            "scenario": {"powertrain": "ddp_shev", "powertrain_fields": {"battery.current_max_a": [216.0, 60.0]}}
         },
     ]
     records = {}
@@ -252,7 +273,7 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
         for _, row in result.table.iterrows():
             sc = dict(scenarios[f"{row.group}:udds"], weights=[row.alpha1, row.alpha2, row.alpha3])
             records[json.dumps(sc, sort_keys=True)] = row
-    assert len(records) == 10  # distinct scenarios (the default one recurs)
+    assert len(records) == 13  # distinct scenarios (the default one and the unpriced energy one recur)
     env = {**os.environ, "PARETO_SHEV_CACHE_DIR": ""}  # fresh: no disk cache either
     procs = {}
     pending = list(records)
