@@ -31,6 +31,7 @@ header; a 2-D map's first column is the row axis and its header the column axis.
 from __future__ import annotations
 
 import contextlib
+import copy
 import dataclasses
 import functools
 import hashlib
@@ -335,17 +336,13 @@ def _limits(sec: Section) -> dict[str, float]:
 
 
 def _constant_battery(sec: Section) -> BatteryModel:
-    try:
-        params = Battery(
-            open_circuit_voltage_v=sec.number("open_circuit_voltage_v"),
-            resistance_ohm=sec.number("resistance_ohm"),
-            capacity_ah=sec.number("capacity_ah"),
-            **_limits(sec),
-        )
-    except ConfigError as exc:
-        if str(exc).startswith("powertrain "):  # a field of the table, already named
-            raise
-        raise ConfigError(f"powertrain {sec.source}: [battery] {str(exc).removeprefix('battery.')}") from None
+    """Built through :func:`_build`, which names the file and the table in the parameters' own errors."""
+    params = Battery(
+        open_circuit_voltage_v=sec.number("open_circuit_voltage_v"),
+        resistance_ohm=sec.number("resistance_ohm"),
+        capacity_ah=sec.number("capacity_ah"),
+        **_limits(sec),
+    )
     return ConstantBattery(params=params)
 
 
@@ -383,14 +380,9 @@ def _table_battery(sec: Section) -> BatteryModel:
         capacity = sec.number("cell_capacity_ah", low=0.0, open_low=True) * parallel
     else:
         capacity = sec.number("capacity_ah", low=0.0, open_low=True)
-    try:
-        return TabulatedBattery(
-            ocv=ocv, resistance_discharge=r_dis, resistance_charge=r_chg, capacity_ah=capacity, **_limits(sec)
-        )
-    except ConfigError as exc:
-        if str(exc).startswith("powertrain "):  # a field of the table, already named
-            raise
-        raise ConfigError(f"powertrain {sec.source}: [battery] {str(exc).removeprefix('battery.')}") from None
+    return TabulatedBattery(
+        ocv=ocv, resistance_discharge=r_dis, resistance_charge=r_chg, capacity_ah=capacity, **_limits(sec)
+    )
 
 
 BATTERIES: dict[str, Callable[[Section], BatteryModel]] = {"constant": _constant_battery, "table": _table_battery}
@@ -500,7 +492,7 @@ def with_fields(data: dict[str, Any], fields: tuple[tuple[str, Any], ...]) -> tu
     and the other side of a sign-symmetric limit: ``battery.current_max_a = 150`` on a file with -216 .. 216 A sets
     ``current_min_a = -150`` too, unless it is given). The result is validated by :func:`powertrain_from_data` as
     the file itself would be."""
-    out = _deep_copy(data)
+    out = copy.deepcopy(data)
     given = dict(fields)
     applied: dict[str, Any] = {}
     for name, value in fields:
@@ -517,10 +509,6 @@ def with_fields(data: dict[str, Any], fields: tuple[tuple[str, Any], ...]) -> tu
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _deep_copy(d: Any) -> Any:
-    return {k: _deep_copy(v) for k, v in d.items()} if isinstance(d, dict) else d
 
 
 def _get_dotted(data: dict[str, Any], dotted: str) -> Any:
