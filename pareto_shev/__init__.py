@@ -38,6 +38,8 @@ _API = {
     "PaperObjectives": "pareto_shev.control.objective_sets",
     "EnergyObjectives": "pareto_shev.control.objective_sets",
     "register_objective_set": "pareto_shev.control.objective_sets",
+    "StepBlock": "pareto_shev.model.components.step_blocks",
+    "StepValues": "pareto_shev.model.components.step_blocks",
     # simulation
     "simulate": "pareto_shev.simulation.closed_loop",
     "run": "pareto_shev.simulation.evaluation",

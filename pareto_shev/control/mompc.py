@@ -30,15 +30,12 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.engine.engine_choice import engine_planner
 from pareto_shev.control.engine.engine_planner import AlwaysOnPlanner, EnginePlanner
-from pareto_shev.control.horizon.horizon_problem import (
-    HorizonProblem,
-    block_slices,
-    build_horizon_problem,
-    param_shapes,
-)
+from pareto_shev.control.horizon import step_layout as sl
+from pareto_shev.control.horizon.horizon_problem import HorizonProblem, block_slices, build_horizon_problem, step_blocks
 from pareto_shev.control.interface import Decision, Observation
 from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.control.solvers.backends import make_solver
+from pareto_shev.model.components.step_blocks import StepValues
 from pareto_shev.model.components.vehicle import speed_factor, wheel_power_and_gradient
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
@@ -79,14 +76,12 @@ class MompcController:
         self._hp: HorizonProblem | None = None
         self.solver = make_solver(case, lambda: self.hp, backend or c.backend)
         self.slices = block_slices(self.n)
-        self._values = {name: np.zeros(shape) for name, shape in param_shapes(case).items()}
+        self._values = sl.new_step_values(step_blocks(case), self.n)
         self.set_weights(scenario.weights)
         self._plan: dict[str, np.ndarray] | None = None  # u, pb, pe at k = 0..N-1; v, soc at k = 0..N
         self.linearised_at: dict[str, np.ndarray] = {}
         self.planner: EnginePlanner = AlwaysOnPlanner()
-        if "pe_hi" in self._values:  # the horizon bounds the engine per step: open until a run is prepared
-            self._values["pe_hi"] = np.full(self.n, self.pt.genset.power_max_kw)
-            self._values["engine_terminal"] = 0.0  # the on/off's terminal value (set by an MIQP planner)
+        self.pt.engine.open_horizon(self._values, self.pt.genset.power_max_kw)  # open until a run is prepared
 
     @property
     def hp(self) -> HorizonProblem:
@@ -95,13 +90,10 @@ class MompcController:
             self._hp = build_horizon_problem(self.case)
         return self._hp
 
-    def last_problem(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Copies of the horizon problem's parameter values at the last solve and of the plan it was linearised at
+    def last_problem(self) -> tuple[StepValues, dict[str, np.ndarray]]:
+        """Copies of the horizon problem's step values at the last solve and of the plan it was linearised at
         (u, v, P_b, P_e, SOC): the controller's own problem, for a check to solve again (``studies``)."""
-        return (
-            {k: np.array(v, copy=True) for k, v in self._values.items()},
-            {k: np.array(v, copy=True) for k, v in self.linearised_at.items()},
-        )
+        return self._values.copy(), {k: np.array(v, copy=True) for k, v in self.linearised_at.items()}
 
     # --- parameters -------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -158,27 +150,27 @@ class MompcController:
         gear = self._gear  # w = gear (v + kappa u): its change from the plan in (u, ev)
         dspeed = (gear * (v_ref - v_bar - self.kappa * u_bar), gear * self.kappa, gear)
         self.objectives.line_values(vals, lines, (wheel0, dp_du, dp_dv), dspeed, power, self.pb_min, FRICTION_MARGIN_KW)
-        vals["f0"] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
-        vals["fu"] = df_du / 1000.0
-        vals["fv"] = df_dv / 1000.0
+        vals[sl.FORCE_0] = (force - df_du * u_bar - df_dv * v_bar + df_dv * v_ref) / 1000.0
+        vals[sl.FORCE_U] = df_du / 1000.0
+        vals[sl.FORCE_V] = df_dv / 1000.0
         pb_bar = np.clip(bar["pb"], self.pb_min, self.pb_max)
         soc_bar = bar["soc"]
         current, i1, curvature, soc_slope = pt.battery.current_terms(pb_bar, soc_bar)
         slope = soc_slope * self._after_first  # from k = 1 on: the SOC at k = 0 is measured (soc_bar[0] is it)
-        vals["i1"] = i1
-        vals["is"] = slope
-        vals["i0"] = current - i1 * pb_bar - slope * soc_bar
-        vals["ib"] = current  # the plan's current (not a Parameter: the objective set's wear model reads it)
+        vals[sl.CURRENT_PB] = i1
+        vals[sl.CURRENT_SOC] = slope
+        vals[sl.CURRENT_0] = current - i1 * pb_bar - slope * soc_bar
+        vals[sl.PLAN_CURRENT] = current
         pe_bar = np.clip(bar["pe"], 0.0, pt.genset.power_max_kw)
         self.objectives.set_terms(vals, self.scenario, pt, obs.soc, pb_bar, curvature, pe_bar)
 
     def _set_observation(self, obs: Observation) -> None:
         vals, vd = self._values, obs.ref_speed_mps
-        vals["ev0"] = obs.speed_mps - vd[0]
-        vals["es0"] = obs.position_error_m
-        vals["soc0"] = obs.soc
-        vals["dvd"] = np.diff(vd)
-        vals["vd_next"] = vd[1:]
+        vals[sl.SPEED_ERROR_0] = obs.speed_mps - vd[0]
+        vals[sl.DISTANCE_ERROR_0] = obs.position_error_m
+        vals[sl.SOC_0] = obs.soc
+        vals[sl.REF_SPEED_CHANGE] = np.diff(vd)
+        vals[sl.REF_SPEED_NEXT] = vd[1:]
 
     # --- the step -----------------------------------------------------------------------------
     def _sqp(self, obs: Observation) -> tuple[np.ndarray | None, str, float, int]:
@@ -225,8 +217,7 @@ class MompcController:
         sl = self.slices
         if solved is None:
             return self._fallback(status, solve_time, iterations, obs)
-        if "pe_hi" in self._values:  # the sequence solved (the MIQP decides it in the solve)
-            engine_on = bool(self._values["pe_hi"][0] > 0)
+        engine_on = self.pt.engine.solved_on(self._values, engine_on)  # the sequence solved (an MIQP's, in the solve)
         self._plan = {
             "u": solved[sl["u"]].copy(),
             "v": np.concatenate(([obs.speed_mps], solved[sl["ev"]] + obs.ref_speed_mps[1:])),
@@ -245,7 +236,7 @@ class MompcController:
             plan_accel=self._plan["u"],
             plan_battery_kw=self._plan["pb"],
             engine_on=engine_on,
-            plan_engine_on=(self._values["pe_hi"] > 0).astype(float) if "pe_hi" in self._values else None,
+            plan_engine_on=self.pt.engine.planned_on(self._values),
         )
 
     def _fallback(self, status: str, solve_time: float, iterations: int, obs: Observation) -> Decision:

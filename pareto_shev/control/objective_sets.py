@@ -36,8 +36,23 @@ from pareto_shev.config.parameters import OBJECTIVE_SETS as SET_NAMES
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.charge_price import charge_price_g_per_soc
+from pareto_shev.control.horizon import step_layout as sl
 from pareto_shev.control.horizon.problem_parts import ProblemParts
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.components.step_blocks import StepBlock, StepValues
+
+EFFORT_WEIGHT = StepBlock("we", False, "1", "the effort weight: max(alpha1, effort_weight_min) + regularisation", True)
+CHARGE_LINEAR = StepBlock(
+    "ql", True, "g/kW", "the charge's (and wear's) price, linear in P_b at the plan, w2 folded in"
+)
+CHARGE_QUADRATIC = StepBlock("wq", True, "g/kW^2", "the charge's (and wear's) curvature in P_b, w2 folded in", True)
+CHARGE_SOC = StepBlock("qs", True, "g", "the charge's price times the current's slope in the step's starting SOC")
+REGEN_0 = StepBlock("b0", True, "kW", "the drivetrain's generating line P_e + P_b >= b0 + bu u + bv ev: constant")
+REGEN_U = StepBlock("bu", True, "kW per m/s^2", "the generating line's slope in the acceleration")
+REGEN_V = StepBlock("bv", True, "kW per m/s", "the generating line's slope in the speed error")
+KINK_0 = StepBlock("k0", True, "kW", "the line across the drivetrain map's kink nearest the plan: constant")
+KINK_U = StepBlock("ku", True, "kW per m/s^2", "the kink line's slope in the acceleration")
+KINK_V = StepBlock("kv", True, "kW per m/s", "the kink line's slope in the speed error")
 
 
 def _per_step(x: Any, n: int) -> np.ndarray:
@@ -54,9 +69,7 @@ class PaperObjectives:
     p1 = ("J1", "J2")
     weight_kpis = ("J_m", "J_f", "J_b")
     """The run KPI each weight scales (a sweep's corner normalisation divides each weight by its KPI's span)."""
-    params: tuple[str, ...] = ()
-    scalar_params: tuple[str, ...] = ()
-    weight_params: tuple[str, ...] = ()
+    step_blocks: tuple[StepBlock, ...] = ()
     extra_decisions: tuple[str, ...] = ()
     free_blocks = ("u", "pb")
     default_settings = None
@@ -69,6 +82,7 @@ class PaperObjectives:
         """(the cost, the constraints it adds: the drivetrain balance on the plan's branch)."""
         c, idx, p = parts.scenario.controller, parts.index, parts.p
         b = parts.blocks
+        w1, w2, w3 = p[sl.WEIGHT_1], p[sl.WEIGHT_2], p[sl.WEIGHT_3]
         balance = [b["pe"] + b["pb"] == parts.wheel_line]
         j_m = parts.quadratic(
             [
@@ -78,32 +92,39 @@ class PaperObjectives:
             ]
         )
         # R (dt fuel(P_e))^2 [g^2], as the genset's convex model gives it
-        fuel_term = parts.pt.genset.convex_fuel().mass_squared_term(parts, p["w2"], c.r_fuel_per_g2, c.dt_s)
+        fuel_term = parts.pt.genset.convex_fuel().mass_squared_term(parts, w2, c.r_fuel_per_g2, c.dt_s)
         j_b = parts.quadratic([(idx("soc"), c.p_soc, 1.0, -c.soc_ref)])
-        return p["w1"] * j_m + fuel_term + p["w3"] * j_b, balance
+        return w1 * j_m + fuel_term + w3 * j_b, balance
 
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float:
         """Grams of fuel per unit of this set's horizon cost: none (J_f is a squared fuel mass), NaN."""
         return math.nan
 
-    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
+    def engine_step_costs(self, values: StepValues, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
         """The step's fuel mass m_k = e_k dt fuel(P_e,k) + start_fuel s_k inside J_f's square, R m_k^2: with e_k,
         s_k in {0, 1} and P_e,k = 0 where e_k = 0, R m_k^2 = e_k R (dt fuel)^2 + s_k R (S^2 + 2 S dt fuel). Per step
         (the cost of running beyond the QP's squared-fuel term, its idle part for an affine map; the cost of a
         start, its cross term at the plan's engine power), after :meth:`set_terms` at ``pe_bar``."""
         c = scenario.controller
-        w2, r, dt, start = values["w2"], c.r_fuel_per_g2, c.dt_s, pt.engine.start_fuel_g
+        w2, r, dt, start = values[sl.WEIGHT_2], c.r_fuel_per_g2, c.dt_s, pt.engine.start_fuel_g
         on = pt.genset.convex_fuel().mass_squared_constant(values, w2, r, dt, pe_bar)
         return on, w2 * r * (start * start + 2.0 * start * dt * pt.genset.fuel_gps(pe_bar))
 
-    def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
+    def set_weights(self, values: StepValues, weights: Weights, scenario: Scenario) -> None:
         eps = scenario.controller.regularisation
-        values["w1"] = weights.alpha1 + eps
-        values["w2"] = weights.alpha2 + eps
-        values["w3"] = weights.alpha3 + eps
+        values[sl.WEIGHT_1] = weights.alpha1 + eps
+        values[sl.WEIGHT_2] = weights.alpha2 + eps
+        values[sl.WEIGHT_3] = weights.alpha3 + eps
 
     def line_values(
-        self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float, margin_kw: float
+        self,
+        values: StepValues,
+        lines: Any,
+        wheel: tuple,
+        speed: tuple,
+        power: np.ndarray,
+        pb_min: float,
+        margin_kw: float,
     ) -> None:
         """The drivetrain equality of the branch the linearisation point lies on: motoring, generating, or friction
         where generating would exceed the battery's charge limit (the electric side then absorbs exactly that). An
@@ -119,13 +140,13 @@ class PaperObjectives:
         friction = sigma * power / 1000.0 + icpt < pb_min + margin_kw
         gamma = np.where(friction, 0.0, np.where(traction, speed_t, speed_r))
         sigma = np.where(friction, 0.0, sigma) / 1000.0
-        values["a0"] = sigma * wheel0 + np.where(friction, pb_min, icpt) + gamma * w0
-        values["au"] = sigma * dp_du + gamma * wu
-        values["av"] = sigma * dp_dv + gamma * wv
+        values[sl.MOTORING_0] = sigma * wheel0 + np.where(friction, pb_min, icpt) + gamma * w0
+        values[sl.MOTORING_U] = sigma * dp_du + gamma * wu
+        values[sl.MOTORING_V] = sigma * dp_dv + gamma * wv
 
     def set_terms(
         self,
-        values: dict,
+        values: StepValues,
         scenario: Scenario,
         pt: Any,
         soc: float,
@@ -135,7 +156,7 @@ class PaperObjectives:
     ) -> None:
         """The genset's fuel terms R (dt f(P_e))^2 at the plan (nothing to set for an exact model)."""
         c = scenario.controller
-        pt.genset.convex_fuel().set_mass_squared(values, values["w2"], c.r_fuel_per_g2, c.dt_s, pe_bar)
+        pt.genset.convex_fuel().set_mass_squared(values, values[sl.WEIGHT_2], c.r_fuel_per_g2, c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         """The stage cost of step k on the exact problem (``control.exact.exact_problem``)."""
@@ -192,9 +213,18 @@ class EnergyObjectives:
     weight_kpis = ("J_m", "J_f", "J_b")
     """As the paper set's: its own terms (fuel mass with charge at its price, the one-sided floor) have no run KPI
     of their own that a corner run spans; kept so that a corner-normalised sweep's numbers stay as they were."""
-    params = ("we", "ql", "wq", "qs", "b0", "bu", "bv", "k0", "ku", "kv")
-    scalar_params = ("we",)
-    weight_params = ("we", "wq")  # the effort weight and the charge's curvature: in the cost's quadratic part
+    step_blocks = (
+        EFFORT_WEIGHT,
+        CHARGE_LINEAR,
+        CHARGE_QUADRATIC,
+        CHARGE_SOC,
+        REGEN_0,
+        REGEN_U,
+        REGEN_V,
+        KINK_0,
+        KINK_U,
+        KINK_V,
+    )
     extra_decisions = ("floor_slack",)  # max(0, SOC_r - SOC(N)), by its epigraph
     free_blocks = ("u", "pb", "pe")
     decides_engine_power = True
@@ -213,8 +243,8 @@ class EnergyObjectives:
         c, idx, p, b, n = parts.scenario.controller, parts.index, parts.p, parts.blocks, parts.n
         own = self.settings(parts.scenario)
         slack = parts.z[parts.layout.position("floor_slack")]
-        regen_line = p["b0"] + cp.multiply(p["bu"], b["u"]) + cp.multiply(p["bv"], ev_at_k)
-        kink_line = p["k0"] + cp.multiply(p["ku"], b["u"]) + cp.multiply(p["kv"], ev_at_k)
+        regen_line = p[REGEN_0] + cp.multiply(p[REGEN_U], b["u"]) + cp.multiply(p[REGEN_V], ev_at_k)
+        kink_line = p[KINK_0] + cp.multiply(p[KINK_U], b["u"]) + cp.multiply(p[KINK_V], ev_at_k)
         extra = [
             slack >= 0.0,
             slack >= c.soc_ref - b["soc"][n - 1],
@@ -226,35 +256,47 @@ class EnergyObjectives:
         effort = parts.quadratic([(idx("u"), c.s_accel, 1.0, 0.0)])
         # fuel mass dt fuel(P_e) as the genset's convex model gives it (the idle fuel is a constant), with the least
         # curvature an active-set QP needs (``model.components.fuel_models.ENGINE_CURVATURE``)
-        fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p["w2"], c.dt_s)
+        fuel_term = parts.pt.genset.convex_fuel().mass_term(parts, p[sl.WEIGHT_2], c.dt_s)
         soc_at_k = np.eye(n, k=-1) @ b["soc"]  # the SOC at each step's start (k = 0: measured, a constant)
-        charge = p["ql"] @ b["pb"] + parts.per_step_square(p["wq"], "pb") + p["qs"] @ soc_at_k
+        charge = (
+            p[CHARGE_LINEAR] @ b["pb"] + parts.per_step_square(p[CHARGE_QUADRATIC], "pb") + p[CHARGE_SOC] @ soc_at_k
+        )
         floor = parts.quadratic([(idx("floor_slack"), own.soc_floor_weight, 1.0, 0.0)])
-        objective = p["w1"] * track + p["we"] * effort + fuel_term + charge + p["w3"] * floor
+        objective = p[sl.WEIGHT_1] * track + p[EFFORT_WEIGHT] * effort + fuel_term + charge + p[sl.WEIGHT_3] * floor
         return objective, extra
 
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float:
         """Grams of fuel per unit of this set's horizon cost: its fuel and charge are grams, weighted by w2."""
         return 1.0 / (weights.alpha2 + scenario.controller.regularisation)
 
-    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, float]:
+    def engine_step_costs(
+        self, values: StepValues, scenario: Scenario, pt: Any, pe_bar: np.ndarray
+    ) -> tuple[Any, float]:
         """(per step, the cost of running the engine beyond the QP's fuel term: w2 dt fuel at the plan's engine power
         less the term's value there, the idle fuel for an affine map; the cost of one start: w2 start_fuel_g), in
         this set's cost units, after :meth:`set_terms` at ``pe_bar``."""
         c = scenario.controller
-        on = pt.genset.convex_fuel().mass_constant(values, values["w2"], c.dt_s, pe_bar)
-        return on, values["w2"] * pt.engine.start_fuel_g
+        w2 = values[sl.WEIGHT_2]
+        on = pt.genset.convex_fuel().mass_constant(values, w2, c.dt_s, pe_bar)
+        return on, w2 * pt.engine.start_fuel_g
 
-    def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None:
+    def set_weights(self, values: StepValues, weights: Weights, scenario: Scenario) -> None:
         c = scenario.controller
         eps = c.regularisation
-        values["w1"] = weights.alpha1 + eps
-        values["w2"] = weights.alpha2 + eps
-        values["w3"] = weights.alpha3 + eps
-        values["we"] = max(weights.alpha1, self.settings(scenario).effort_weight_min) + eps
+        values[sl.WEIGHT_1] = weights.alpha1 + eps
+        values[sl.WEIGHT_2] = weights.alpha2 + eps
+        values[sl.WEIGHT_3] = weights.alpha3 + eps
+        values[EFFORT_WEIGHT] = max(weights.alpha1, self.settings(scenario).effort_weight_min) + eps
 
     def line_values(
-        self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float, margin_kw: float
+        self,
+        values: StepValues,
+        lines: Any,
+        wheel: tuple,
+        speed: tuple,
+        power: np.ndarray,
+        pb_min: float,
+        margin_kw: float,
     ) -> None:
         """P_e + P_b >= every line of the drivetrain map: its exact convex epigraph in P_w (constant
         efficiencies); for a map, the tangents at the plan on each branch and the line across the map's kink
@@ -267,17 +309,17 @@ class EnergyObjectives:
         speed_t, speed_r, speed_k = (_per_step(x, n) for x in lines.speed_slopes(kinked=True))
         wheel0, dp_du, dp_dv = (_per_step(x, n) for x in wheel)
         w0, wu, wv = _per_step(speed[0], n), float(speed[1]), float(speed[2])
-        for names, s, icpt, g in (
-            (("a0", "au", "av"), slope_t, icpt_t, speed_t),
-            (("b0", "bu", "bv"), slope_r, icpt_r, speed_r),
-            (("k0", "ku", "kv"), slope_k, icpt_k, speed_k),
+        for blocks, s, icpt, g in (
+            ((sl.MOTORING_0, sl.MOTORING_U, sl.MOTORING_V), slope_t, icpt_t, speed_t),
+            ((REGEN_0, REGEN_U, REGEN_V), slope_r, icpt_r, speed_r),
+            ((KINK_0, KINK_U, KINK_V), slope_k, icpt_k, speed_k),
         ):
             coefficients = line_kernels.bound_line(s, icpt, g, wheel0, dp_du, dp_dv, w0, wu, wv)
-            values[names[0]], values[names[1]], values[names[2]] = coefficients
+            values[blocks[0]], values[blocks[1]], values[blocks[2]] = coefficients
 
     def set_terms(
         self,
-        values: dict,
+        values: StepValues,
         scenario: Scenario,
         pt: Any,
         soc: float,
@@ -289,17 +331,20 @@ class EnergyObjectives:
         start: ``qs``) and, for a genset that is not affine, dt fuel(P_e) to second order at the plan's engine power;
         w2 folded into both."""
         c, b = scenario.controller, pt.battery
-        scale = values["w2"] * charge_price_g_per_soc(self.settings(scenario), c.soc_ref, soc) * c.dt_s / b.capacity_c
-        i1 = values["i1"]  # and ``curvature``: I_b's at the plan's battery power and SOC
-        values["ql"] = scale * (i1 - 2.0 * curvature * pb_bar)
-        values["wq"] = scale * curvature
-        values["qs"] = scale * values["is"]  # the current's SOC slope (0 for a battery of constant OCV)
+        w2 = values[sl.WEIGHT_2]
+        scale = w2 * charge_price_g_per_soc(self.settings(scenario), c.soc_ref, soc) * c.dt_s / b.capacity_c
+        i1 = values[sl.CURRENT_PB]  # and ``curvature``: I_b's at the plan's battery power and SOC
+        linear = scale * (i1 - 2.0 * curvature * pb_bar)
+        quadratic = scale * curvature
+        values[CHARGE_SOC] = scale * values[sl.CURRENT_SOC]  # the current's SOC slope (0 for a constant OCV)
         wear_price = self.settings(scenario).wear_price_g_per_ppm
         if wear_price > 0:
-            wq, ql = wear_terms(pt, values["ib"], i1, pb_bar, c.dt_s)
-            values["wq"] = values["wq"] + values["w2"] * wear_price * 1e6 * wq
-            values["ql"] = values["ql"] + values["w2"] * wear_price * 1e6 * ql
-        pt.genset.convex_fuel().set_mass(values, values["w2"], c.dt_s, pe_bar)
+            wq, ql = wear_terms(pt, values[sl.PLAN_CURRENT], i1, pb_bar, c.dt_s)
+            quadratic = quadratic + w2 * wear_price * 1e6 * wq
+            linear = linear + w2 * wear_price * 1e6 * ql
+        values[CHARGE_LINEAR] = linear
+        values[CHARGE_QUADRATIC] = quadratic
+        pt.genset.convex_fuel().set_mass(values, w2, c.dt_s, pe_bar)
 
     def exact_cost(self, ca: Any, scenario: Scenario, pt: Any, w: tuple, extra: Any, step: dict) -> Any:
         c = scenario.controller
@@ -361,12 +406,8 @@ class ObjectiveSet(Protocol):
     """Its Pareto pair: the two results-table columns its front is found in."""
     weight_kpis: tuple[str, str, str]
     """The run KPI each weight scales (corner normalisation)."""
-    params: tuple[str, ...]
-    """Its own horizon-problem Parameters (each of N entries unless listed in ``scalar_params``)."""
-    scalar_params: tuple[str, ...]
-    """Those of its ``params`` that are one value, not one per step."""
-    weight_params: tuple[str, ...]
-    """Those of its ``params`` that enter the quadratic part of its cost (non-negative)."""
+    step_blocks: tuple[StepBlock, ...]
+    """Its own blocks of the horizon problem's step values (``model.components.step_blocks``), in order."""
     extra_decisions: tuple[str, ...]
     """Its own scalar decisions after the horizon blocks, by name (``control.horizon.layout``)."""
     free_blocks: tuple[str, ...]
@@ -380,9 +421,16 @@ class ObjectiveSet(Protocol):
     """Whether :meth:`engine_step_costs` gives on/off terms (the controller may then decide the on/off exactly)."""
 
     def build(self, parts: ProblemParts, ev_at_k: Any) -> tuple[Any, list]: ...
-    def set_weights(self, values: dict, weights: Weights, scenario: Scenario) -> None: ...
+    def set_weights(self, values: StepValues, weights: Weights, scenario: Scenario) -> None: ...
     def line_values(
-        self, values: dict, lines: Any, wheel: tuple, speed: tuple, power: np.ndarray, pb_min: float, margin_kw: float
+        self,
+        values: StepValues,
+        lines: Any,
+        wheel: tuple,
+        speed: tuple,
+        power: np.ndarray,
+        pb_min: float,
+        margin_kw: float,
     ) -> None:
         """The drivetrain's lines as affine in (u, ev) at each step: ``wheel`` = (P_w0, dP_w/du, dP_w/dev) [W, W per
         unit] and ``speed`` = (w0, dw/du, dw/dev) the motor speed's change from the plan [rad/s, per unit]."""
@@ -390,7 +438,7 @@ class ObjectiveSet(Protocol):
 
     def set_terms(
         self,
-        values: dict,
+        values: StepValues,
         scenario: Scenario,
         pt: Any,
         soc: float,
@@ -411,7 +459,7 @@ class ObjectiveSet(Protocol):
 
     def exact_extra(self, scenario: Scenario, weights: Weights, soc: float) -> list[float]: ...
     def grams_per_cost(self, weights: Weights, scenario: Scenario) -> float: ...
-    def engine_step_costs(self, values: dict, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
+    def engine_step_costs(self, values: StepValues, scenario: Scenario, pt: Any, pe_bar: np.ndarray) -> tuple[Any, Any]:
         """(per-step cost of running the engine, cost of a start: one, or per step) that its horizon cost leaves to
         the on/off choice, or (None, NaN) when its cost has no on/off terms (``studies.engine_enumeration``)."""
         ...

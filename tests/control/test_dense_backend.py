@@ -15,6 +15,7 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers.condensed_qp import DAQP_INF, DenseDaqpSolver
 from pareto_shev.control.solvers.solvers import FastClarabelSolver, _theta
 from pareto_shev.control.weight_policies import LogisticSchedule
+from pareto_shev.model.components.step_blocks import StepValues
 from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.energy_value import with_energy_price
 from pareto_shev.simulation.evaluation import run as run_loop
@@ -29,11 +30,11 @@ def scenario(objectives: str, cycle: str | None = None, **changes):
     return with_energy_price(sc, load_cycle(cycle) if cycle else None)
 
 
-def random_values(hp, rng) -> dict:
-    return {
-        name: (rng.uniform(0.1, 1.0) if p.shape == () else rng.uniform(0.1, 1.0, p.shape))
-        for name, p in hp.params.items()
-    }
+def random_values(hp, rng) -> StepValues:
+    values = StepValues(hp.blocks, hp.horizon)
+    for block in values.parameters():
+        values[block] = rng.uniform(0.1, 1.0, block.shape(hp.horizon)) if block.per_step else rng.uniform(0.1, 1.0)
+    return values
 
 
 @pytest.mark.parametrize("objectives", ["paper", "energy"])
@@ -43,8 +44,8 @@ def test_condensed_problem_equals_cvxpy_data_at_random_parameters(objectives):
     rng = np.random.default_rng(3)
     for _ in range(3):
         values = random_values(hp, rng)
-        for name, p in hp.params.items():
-            p.value = values[name]
+        for block, p in hp.params.items():
+            p.value = values[block]
         data, _, _ = hp.problem.get_problem_data(cp.CLARABEL)  # cvxpy's own data, not the compiled map
         P = sp.csc_matrix(data["P"]).toarray()
         P = np.triu(P) + np.triu(P, 1).T
@@ -91,8 +92,8 @@ def test_daqp_answer_is_feasible_and_no_worse_than_tight_clarabel(objectives, we
         out = inner(values)
         d, r = dense.solve(values), reference.solve(values)
         assert d.ok and r.ok
-        for name, p in ctrl.hp.params.items():
-            p.value = values[name]
+        for block, p in ctrl.hp.params.items():
+            p.value = values[block]
         costs = []
         for z in (d.z, r.z):
             ctrl.hp.z.value = z

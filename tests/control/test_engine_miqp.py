@@ -224,7 +224,7 @@ def test_a_known_sequence_bounds_the_search_without_changing_its_answer(tmp_path
 
     def record(self, values, terms, incumbent=None):
         if len(recorded) < 40:
-            recorded.append(({k: np.array(v, copy=True) for k, v in values.items()}, terms))
+            recorded.append((values.copy(), terms))
         return original(self, values, terms, incumbent)
 
     monkeypatch.setattr(engine_miqp.MiqpEngineSolver, "solve", record)

@@ -8,6 +8,7 @@ import pytest
 
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.horizon.step_layout import MOTORING_U, MOTORING_V
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.model.components.vehicle import speed_factor, wheel_power_and_gradient
 from pareto_shev.model.scenario_powertrain import resolve_case
@@ -58,7 +59,7 @@ def test_the_traction_line_is_tangent_to_the_exact_power_in_acceleration_and_spe
         dv, smooth_v = _derivatives(lambda x, c=c0[k], u=u: _exact_electric_kw(pt, kappa, c, u, x), v)
         if not (smooth_u and smooth_v):
             continue  # on a grid line of the map: no derivative to match
-        assert values["au"][k] == pytest.approx(du, rel=2e-3), k
-        assert values["av"][k] == pytest.approx(dv, rel=2e-3), k
+        assert values[MOTORING_U][k] == pytest.approx(du, rel=2e-3), k
+        assert values[MOTORING_V][k] == pytest.approx(dv, rel=2e-3), k
         checked += 1
     assert checked >= 4

@@ -13,6 +13,9 @@ from typer.testing import CliRunner
 
 import pareto_shev as ps
 from pareto_shev.cli import app
+from pareto_shev.control.horizon.horizon_problem import step_blocks
+from pareto_shev.control.horizon.step_layout import WEIGHT_1, WEIGHT_2
+from pareto_shev.control.objective_sets import EFFORT_WEIGHT
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -37,8 +40,8 @@ class TrackingAndFuel(ps.PaperObjectives):
         q = c.set_settings(self.name).track_scale
         errors = [(idx("es"), q * c.q_position_per_m2, 1.0, 0.0), (idx("ev"), q * c.q_speed_per_mps2, 1.0, 0.0)]
         j_m = parts.quadratic([*errors, (idx("u"), c.s_accel, 1.0, 0.0)])
-        fuel = parts.pt.genset.convex_fuel().mass_squared_term(parts, p["w2"], c.r_fuel_per_g2, c.dt_s)
-        return p["w1"] * j_m + fuel, balance
+        fuel = parts.pt.genset.convex_fuel().mass_squared_term(parts, p[WEIGHT_2], c.r_fuel_per_g2, c.dt_s)
+        return p[WEIGHT_1] * j_m + fuel, balance
 
     def exact_cost(self, ca, scenario, pt, w, extra, step):
         c = scenario.controller
@@ -140,9 +143,9 @@ def test_a_subclass_of_the_energy_set_under_its_own_name_reads_its_own_settings(
     energy = dataclasses.replace(sc.controller.set_settings("energy"), effort_weight_min=0.2)  # the other set's table
     sc = sc.replace(controller=sc.controller.with_set_settings("energy", energy))
     assert copy.settings(sc).effort_weight_min == 0.6
-    values: dict = {}
+    values = ps.StepValues(step_blocks(sc), sc.controller.horizon_steps)
     copy.set_weights(values, sc.weights, sc)
-    assert values["we"] == pytest.approx(0.6 + sc.controller.regularisation, rel=1e-12)
+    assert values[EFFORT_WEIGHT] == pytest.approx(0.6 + sc.controller.regularisation, rel=1e-12)
 
 
 def test_registration_checks_every_member_the_protocol_declares():

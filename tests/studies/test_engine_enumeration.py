@@ -15,10 +15,12 @@ import pytest
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.engine.engine_patterns import PatternCoster, allowed_patterns, engine_costs, starts_of
+from pareto_shev.control.horizon.step_layout import WEIGHT_2
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers.solvers import CvxpySolver
 from pareto_shev.model.components.engine_rules import StartStop
-from pareto_shev.model.components.fuel_models import AffineFuel
+from pareto_shev.model.components.fuel_models import FUEL_LINEAR, FUEL_QUADRATIC, AffineFuel
+from pareto_shev.model.components.step_blocks import StepValues
 from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.simulation.energy_value import priced_case
 from pareto_shev.simulation.evaluation import run
@@ -67,7 +69,7 @@ def _fuel_model_value(model, values, w, dt, pe_bar, pe):
     const = model.mass_constant(values, w, dt, pe_bar)
     if isinstance(model, AffineFuel):
         return w * dt * model.alpha_gps_per_kw * pe + const
-    return values["fl"] * pe + values["fq"] * pe * pe + const
+    return values[FUEL_LINEAR] * pe + values[FUEL_QUADRATIC] * pe * pe + const
 
 
 @pytest.mark.parametrize("powertrain", ["paper", "ddp_shev"])
@@ -79,7 +81,7 @@ def test_the_added_constant_makes_the_qp_fuel_term_the_gensets_fuel_at_the_plan(
     model = genset.convex_fuel()
     w, dt = 0.7, 1.0
     pe_bar = np.array([0.0, 5.0, 12.0, 20.0])
-    values: dict = {}
+    values = StepValues(model.step_blocks, pe_bar.size)
     model.set_mass(values, w, dt, pe_bar)
     at_plan = _fuel_model_value(model, values, w, dt, pe_bar, pe_bar)
     assert np.allclose(at_plan, w * dt * genset.fuel_gps(pe_bar), rtol=1e-12, atol=1e-12)
@@ -153,18 +155,18 @@ def test_the_start_cost_is_the_start_fuel_in_each_sets_units():
     ctrl = MompcController(case)
     values, _ = ctrl.last_problem()
     on, start = engine_costs(ctrl, values, np.zeros(3))
-    assert np.allclose(start, values["w2"] * 1.3)
+    assert np.allclose(start, values[WEIGHT_2] * 1.3)
     assert on.shape == (3,) and np.all(on > 0)
     paper = MompcController(with_controller(case.scenario, objectives="paper"))
     c, genset = paper.scenario.controller, paper.pt.genset
     pe_bar = np.array([0.0, 8.0, 20.0])
-    values = dict(paper._values)
+    values = paper._values.copy()
     paper.objectives.set_terms(values, paper.scenario, paper.pt, 0.6, np.zeros(3), np.zeros(3), pe_bar)
     on, start = engine_costs(paper, values, pe_bar)
     m = c.dt_s * genset.fuel_gps(pe_bar)
-    assert np.allclose(start, values["w2"] * c.r_fuel_per_g2 * ((m + 1.3) ** 2 - m**2), rtol=1e-12)
-    term = values["fl"] * pe_bar + values["fq"] * pe_bar**2
-    assert np.allclose(on + term, values["w2"] * c.r_fuel_per_g2 * m**2, rtol=1e-12)
+    assert np.allclose(start, values[WEIGHT_2] * c.r_fuel_per_g2 * ((m + 1.3) ** 2 - m**2), rtol=1e-12)
+    term = values[FUEL_LINEAR] * pe_bar + values[FUEL_QUADRATIC] * pe_bar**2
+    assert np.allclose(on + term, values[WEIGHT_2] * c.r_fuel_per_g2 * m**2, rtol=1e-12)
     assert pattern_study(default_scenario().replace(duration_s=10.0), [5]) == []  # always on: nothing to enumerate
 
 

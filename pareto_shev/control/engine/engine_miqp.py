@@ -37,6 +37,8 @@ from pareto_shev.control.solvers.backends import make_solver
 from pareto_shev.control.solvers.condensed_qp import DAQP_INF, DAQP_SETTINGS, DenseDaqpSolver
 from pareto_shev.control.solvers.solvers import HorizonSolver, SolveResult, _theta
 from pareto_shev.errors import SolverError
+from pareto_shev.model.components.engine_rules import ENGINE_MAX, ENGINE_TERMINAL
+from pareto_shev.model.components.step_blocks import StepValues
 from pareto_shev.model.scenario_powertrain import Case
 
 DAQP_BINARY = 16
@@ -106,16 +108,19 @@ class MiqpEngineSolver:
         self.last_was_incumbent = False
         """Whether the last solve's answer is its incumbent (the branch and bound found nothing better)."""
 
-    def _engine_rows(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
-        """The general rows of the condensed QP that hold P_e,k <= pe_hi_k, k = 0..N-1, and their orientation sigma:
-        +1 where the row's upper bound is pe_hi_k less a constant (P_e,k = G_r z + c), -1 where its lower bound is
-        minus pe_hi_k plus a constant (P_e,k = -G_r z + c; cvxpy may merge P_e <= pe_hi with P_e >= 0 either way).
+    def _engine_rows(self, values: StepValues) -> tuple[np.ndarray, np.ndarray]:
+        """The general rows of the condensed QP that hold P_e,k <= b_k (b_k the engine's bound, ``ENGINE_MAX``),
+        k = 0..N-1, and their orientation sigma: +1 where the row's upper bound is b_k less a constant
+        (P_e,k = G_r z + c), -1 where its lower bound is minus b_k plus a constant (P_e,k = -G_r z + c; cvxpy may merge
+        P_e <= b with P_e >= 0 either way).
         Found once, from the data."""
         if self._pe_rows is None:
             n_f, n = self.dense._n_f, self.n
 
-            def bounds(pe_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                out = self.dense.condense(_theta(self.dense.layout, {**values, "pe_hi": pe_hi}))
+            def bounds(bound: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                bounded = values.copy()
+                bounded[ENGINE_MAX] = bound
+                out = self.dense.condense(_theta(self.dense.layout, bounded))
                 return out[3][n_f:].copy(), out[4][n_f:].copy()
 
             up0, lo0 = bounds(np.zeros(n))
@@ -183,14 +188,14 @@ class MiqpEngineSolver:
             upper[: max(0, terms.min_off_steps - terms.steps_in_state)] = 0.0
         return lower, upper
 
-    def _assemble(self, values: dict, terms: EngineTerms) -> tuple | None:
+    def _assemble(self, values: StepValues, terms: EngineTerms) -> tuple | None:
         """DAQP's data of the MIQP over y = [z / d, e, s] (z Jacobi-scaled by d), with what recovers x from z; None
         where the condensed Hessian is singular."""
         n, dense = self.n, self.dense
         n_f = dense._n_f
         pe = self._engine_rows(values)
-        at_zero = dict(values)
-        at_zero["pe_hi"] = np.zeros(n)  # the bound rows read P_e,k <= 0 + P_max e_k
+        at_zero = values.copy()
+        at_zero[ENGINE_MAX] = np.zeros(n)  # the bound rows read P_e,k <= 0 + P_max e_k
         H, f, G, upper, lower, T_d, t_d = dense.condense(_theta(dense.layout, at_zero))
         diag = np.diag(H)
         if not np.all(diag > 0.0):
@@ -231,7 +236,7 @@ class MiqpEngineSolver:
         rows, rows_lo, rows_hi = self._binary_rows(terms)
         if not np.any(np.asarray(terms.start_cost) > 0):
             rows, rows_lo, rows_hi = rows[n:], rows_lo[n:], rows_hi[n:]  # the start rows are the first n
-        # P_e,k = sigma G_r z + c_k (at pe_hi = 0 the bound side reads P_e,k <= 0)
+        # P_e,k = sigma G_r z + c_k (at a zero bound the bound side reads P_e,k <= 0)
         c = np.where(sigma > 0, -upper[rows_pe], lower[rows_pe])
         other = np.where(sigma > 0, lower[rows_pe], -upper[rows_pe])  # the row's other side: -c if P_e,k >= 0
         bounded = other > -DAQP_INF / 2
@@ -285,8 +290,8 @@ class MiqpEngineSolver:
             return DAQP_INF, None
         return cost + INCUMBENT_MARGIN * max(1.0, abs(cost)), y
 
-    def solve(self, values: dict, terms: EngineTerms, incumbent: np.ndarray | None = None) -> SolveResult:
-        """The MIQP at ``values`` (``pe_hi`` ignored: the binaries bound the engine power) and ``terms``; the
+    def solve(self, values: StepValues, terms: EngineTerms, incumbent: np.ndarray | None = None) -> SolveResult:
+        """The MIQP at ``values`` (the engine's bound ignored: the binaries bound the engine power) and ``terms``; the
         sequence found in :attr:`last_pattern`. ``incumbent``: a sequence to bound the search with (module
         docstring); it does not change the answer."""
         assembled = self._assemble(values, terms)
@@ -355,15 +360,15 @@ class MiqpEnginePlanner:
             self._miqp = MiqpEngineSolver(dense, self.n)
         return self._miqp
 
-    def apply(self, values: dict, obs: Observation, horizon: int, power_max_kw: float) -> bool:
+    def apply(self, values: StepValues, obs: Observation, horizon: int, power_max_kw: float) -> bool:
         """Nothing to plan before the solve (the MIQP decides); whether the engine may run now."""
         return True
 
-    def release(self, values: dict, power_max_kw: float) -> bool:
+    def release(self, values: StepValues, power_max_kw: float) -> bool:
         """As the DP planner's: every step may run the engine."""
         return self.planned.release(values, power_max_kw)
 
-    def terms(self, values: dict, obs: Observation, bar: dict) -> EngineTerms:
+    def terms(self, values: StepValues, obs: Observation, bar: dict) -> EngineTerms:
         """The on/off's terms at ``values`` linearised at ``bar`` (its ``pe`` and ``soc_end``).
 
         The terminal value: the DP's V(SOC_N, on) - V(SOC_N, off), in grams between minus a start's fuel and 0,
@@ -390,27 +395,27 @@ class MiqpEnginePlanner:
             rule.power_min_kw,
         )
 
-    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
+    def solve(self, solver: HorizonSolver, values: StepValues, obs: Observation, bar: dict) -> SolveResult:
         """The MIQP for the sequence, then the controller's own QP at that sequence for the moves (the branch and
         bound's leaf solves agree with it to about 1e-5 m/s^2 only; not where the engine has a least power while on,
-        which the QP does not know); ``values["pe_hi"]`` set to P_max e_k of the
-        sequence and ``values["engine_terminal"]`` to the terminal value it carried (the controller's own problem,
+        which the QP does not know); ``values[ENGINE_MAX]`` set to P_max e_k of the
+        sequence and ``values[ENGINE_TERMINAL]`` to the terminal value it carried (the controller's own problem,
         for a check to cost sequences on)."""
         terms = self.terms(values, obs, bar)
         pmax = self.pt.genset.power_max_kw
         result = self.miqp.solve(values, terms, self.incumbent(obs.t))
         if result.ok:
             self._solved = (obs.t, self.miqp.last_pattern)
-            values["pe_hi"] = pmax * self.miqp.last_pattern
-            values["engine_terminal"] = terms.terminal
+            values[ENGINE_MAX] = pmax * self.miqp.last_pattern
+            values[ENGINE_TERMINAL] = terms.terminal
             if terms.power_min_kw > 0:  # the QP has no least engine power while on: the MIQP's own moves keep it
                 return result
             polished = solver.solve(values)
             return polished if polished.ok else result
         self.fallbacks += 1
         self.planned.apply(values, obs, self.n, pmax)
-        self._solved = (obs.t, (np.asarray(values["pe_hi"]) > 0).astype(float))
-        values["engine_terminal"] = 0.0
+        self._solved = (obs.t, (np.asarray(values[ENGINE_MAX]) > 0).astype(float))
+        values[ENGINE_TERMINAL] = 0.0
         planned = solver.solve(values)
         if not planned.ok:
             return planned

@@ -5,7 +5,7 @@ linearisation, ``MompcController.last_problem``) with the engine power bounded b
 terms leave to the on/off choice (``ObjectiveSet.engine_step_costs``): per step the engine runs, its fuel at the
 plan's engine power less the QP's fuel term there (the idle fuel, for an affine map), and the start fuel per start
 (e_{-1} the measured engine state), and the value of the engine's state at the horizon's end the controller's
-solve carried (``engine_terminal`` on e_{N-1}: the MIQP's, ``control.engine.engine_miqp``; 0 for the DP's plan).
+solve carried (``ENGINE_TERMINAL`` on e_{N-1}: the MIQP's, ``control.engine.engine_miqp``; 0 for the DP's plan).
 :class:`PatternCoster` solves and costs it at any sequence (each QP by a DAQP workspace of its own, costed by the
 cvxpy objective at the solution; an infeasible sequence costs inf): the brute force the MIQP is checked against.
 """
@@ -22,7 +22,8 @@ from pareto_shev.control.interface import Observation
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.solvers.backends import make_solver
 from pareto_shev.errors import ConfigError
-from pareto_shev.model.components.engine_rules import EngineRule
+from pareto_shev.model.components.engine_rules import ENGINE_MAX, ENGINE_TERMINAL, EngineRule
+from pareto_shev.model.components.step_blocks import StepValues
 
 
 def allowed_patterns(rule: EngineRule, dt_s: float, n: int, was_on: bool, steps_in_state: int) -> list[tuple[int, ...]]:
@@ -49,7 +50,7 @@ def starts_of(pattern: tuple[int, ...], was_on: bool) -> int:
     return int(np.sum((np.asarray(pattern) == 1) & (previous == 0)))
 
 
-def engine_costs(ctrl: MompcController, values: dict, pe_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def engine_costs(ctrl: MompcController, values: StepValues, pe_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The objective set's (per-step cost of running the engine, per-step cost of a start) at ``values``.
 
     Raises
@@ -92,7 +93,7 @@ class PatternCoster:
         self.terms = EngineTerms(
             self.on_cost,
             self.start_cost,
-            float(self.values["engine_terminal"]),
+            float(self.values[ENGINE_TERMINAL]),
             obs.engine_on,
             obs.engine_steps,
             rule.min_on_steps(dt),
@@ -103,19 +104,19 @@ class PatternCoster:
         self.solver = solver if solver is not None else make_solver(ctrl.case, lambda: ctrl.hp, "dense")
         self.cold = cold
         self.hp = ctrl.hp
-        for name, param in self.hp.params.items():
-            param.value = self.values[name]
+        for block, param in self.hp.params.items():
+            param.value = self.values[block]
 
     def solve(self, pattern: tuple[int, ...]) -> tuple[float, np.ndarray | None]:
         """(cost, the solution) at ``pattern``; (inf, None) where its QP has no solution."""
-        values = dict(self.values)
-        values["pe_hi"] = self.ctrl.pt.genset.power_max_kw * np.asarray(pattern, dtype=float)
+        values = self.values.copy()
+        values[ENGINE_MAX] = self.ctrl.pt.genset.power_max_kw * np.asarray(pattern, dtype=float)
         if self.cold:  # no warm start: a sequence's cost does not depend on the order they are solved in
             self.solver.reset()
         result = self.solver.solve(values)
         if not result.ok:
             return math.inf, None
-        self.hp.params["pe_hi"].value = values["pe_hi"]
+        self.hp.params[ENGINE_MAX].value = values[ENGINE_MAX]
         self.hp.z.value = result.z
         qp = float(self.hp.problem.objective.value)
         return qp + self.terms.cost(np.asarray(pattern, dtype=float)), result.z

@@ -26,6 +26,8 @@ from pareto_shev.control.dp.engine_dp import EngineDpPolicy
 from pareto_shev.control.dp.soc_dp import DpSettings, dp_backward
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.solvers.solvers import HorizonSolver, SolveResult
+from pareto_shev.model.components.engine_rules import ENGINE_MAX
+from pareto_shev.model.components.step_blocks import StepValues
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case
 
@@ -38,15 +40,15 @@ it, priced it starts once, and the runs came 0.2 to 2.2 g closer to the DP on th
 class AlwaysOnPlanner:
     """The engine on at every step of the horizon."""
 
-    def apply(self, values: dict, obs: Observation, horizon: int, power_max_kw: float) -> bool:
+    def apply(self, values: StepValues, obs: Observation, horizon: int, power_max_kw: float) -> bool:
         """Set the horizon's engine bounds for this step (nothing to set); whether the engine runs now."""
         return True
 
-    def release(self, values: dict, power_max_kw: float) -> bool:
+    def release(self, values: StepValues, power_max_kw: float) -> bool:
         """Lift the pattern (every step may run the engine) after a failed solve; whether anything changed."""
         return False
 
-    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
+    def solve(self, solver: HorizonSolver, values: StepValues, obs: Observation, bar: dict) -> SolveResult:
         """One solve of the horizon problem at ``values`` (linearised at ``bar``): the QP as set."""
         return solver.solve(values)
 
@@ -68,20 +70,20 @@ class DpEnginePlanner:
         self.dt = scenario.controller.dt_s
         self.nominal = self._nominal(scenario.soc_initial, scenario.engine_on_initial)
 
-    def apply(self, values: dict, obs: Observation, horizon: int, power_max_kw: float) -> bool:
-        """Set ``pe_hi`` = P_max e_k over the horizon; whether the engine runs now (e_0)."""
+    def apply(self, values: StepValues, obs: Observation, horizon: int, power_max_kw: float) -> bool:
+        """Set the engine's bound P_max e_k over the horizon; whether the engine runs now (e_0)."""
         e = self.pattern(obs, horizon)
-        values["pe_hi"] = power_max_kw * e
+        values[ENGINE_MAX] = power_max_kw * e
         return bool(e[0] > 0.5)
 
-    def release(self, values: dict, power_max_kw: float) -> bool:
+    def release(self, values: StepValues, power_max_kw: float) -> bool:
         """Every step may run the engine (after the pattern made the horizon problem infeasible)."""
-        if np.all(values["pe_hi"] >= power_max_kw):
+        if np.all(values[ENGINE_MAX] >= power_max_kw):
             return False
-        values["pe_hi"] = np.full_like(values["pe_hi"], power_max_kw)
+        values[ENGINE_MAX] = np.full_like(values[ENGINE_MAX], power_max_kw)
         return True
 
-    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult:
+    def solve(self, solver: HorizonSolver, values: StepValues, obs: Observation, bar: dict) -> SolveResult:
         """One solve of the horizon problem at ``values``: the QP at the planned sequence."""
         return solver.solve(values)
 
@@ -129,8 +131,8 @@ class DpEnginePlanner:
 class EnginePlanner(Protocol):
     """Who decides the engine's on/off over the horizon (module docstring)."""
 
-    def apply(self, values: dict, obs: Observation, horizon: int, power_max_kw: float) -> bool: ...
+    def apply(self, values: StepValues, obs: Observation, horizon: int, power_max_kw: float) -> bool: ...
 
-    def release(self, values: dict, power_max_kw: float) -> bool: ...
+    def release(self, values: StepValues, power_max_kw: float) -> bool: ...
 
-    def solve(self, solver: HorizonSolver, values: dict, obs: Observation, bar: dict) -> SolveResult: ...
+    def solve(self, solver: HorizonSolver, values: StepValues, obs: Observation, bar: dict) -> SolveResult: ...

@@ -6,18 +6,18 @@ predicted states at k = 1..N: ``ev`` speed error v - v_d [m/s], ``es`` distance 
 s - s_d [m] (positions relative to the reference, so values stay near unit scale), ``soc``.
 An objective set may add decisions after these six blocks (the energy set's floor slack).
 
-Everything that changes from step to step is a Parameter: the measured state (as errors), the
-reference window, the linearisation along the previous plan of the wheel power, of the drivetrain
-map (``a*`` and ``b*``: its motoring and generating lines in the wheel power), of the battery current
-(``i0``, ``i1``, ``is``: at the plan's battery power and predicted SOC, I_b = i0 + i1 P_b + is SOC_k with SOC_k
-the SOC at the step's start, so that the predicted SOC feeds back on the current as the OCV(SOC) table makes it;
-``is`` is 0 at k = 0, where SOC_k is measured, and for a battery whose OCV and resistance are constants) and,
-for a genset that is not affine,
-of its fuel curve (``fl``, ``fq``: the objective set's fuel term to second order at the plan's engine
-power, the weight folded in); and the weights. Terms at k = 0 are constants and are left out.
+Everything that changes from step to step is a Parameter, one per block of the step values
+(``control.horizon.step_layout``, each block declared with its unit and meaning): the measured state (as errors),
+the reference window, the linearisation along the previous plan of the wheel power, of the drivetrain map (its
+motoring line; the energy set's generating and kink lines), of the battery current (I_b = i0 + i1 P_b + is SOC_k
+with SOC_k the SOC at the step's start, so that the predicted SOC feeds back on the current as the OCV(SOC) table
+makes it; ``is`` is 0 at k = 0, where SOC_k is measured, and for a battery whose OCV and resistance are constants)
+and, for a genset that is not affine, of its fuel curve (the fuel model's blocks: the objective set's fuel term to
+second order at the plan's engine power, the weight folded in); and the weights. Terms at k = 0 are constants and
+are left out.
 
 What the powertrain contributes comes from its component objects (``model.powertrain``); what the
-objective set contributes (its drivetrain balance, its cost, its extra parameters) from its object
+objective set contributes (its drivetrain balance, its cost, its own blocks) from its object
 (``control.objective_sets``).
 """
 
@@ -26,15 +26,18 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from importlib.metadata import version
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pareto_shev.cache import content_key
 from pareto_shev.config.scenario import Scenario
+from pareto_shev.control.horizon import step_layout as sl
 from pareto_shev.control.horizon.layout import HORIZON_BLOCKS, VectorLayout, horizon_layout
 from pareto_shev.control.horizon.problem_parts import ProblemParts
+from pareto_shev.control.horizon.step_layout import ordered_blocks
 from pareto_shev.control.objective_sets import objective_set
+from pareto_shev.model.components.step_blocks import StepBlock
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 if TYPE_CHECKING:
@@ -42,61 +45,17 @@ if TYPE_CHECKING:
 
     from pareto_shev.model.powertrain import Powertrain
 
-COMMON_PARAMS = (
-    "ev0",
-    "es0",
-    "soc0",
-    "dvd",
-    "vd_next",
-    "a0",
-    "au",
-    "av",
-    "f0",
-    "fu",
-    "fv",
-    "i0",
-    "i1",
-    "is",
-    "w1",
-    "w2",
-    "w3",
-)
-COMMON_SCALARS = ("ev0", "es0", "soc0", "w1", "w2", "w3")
-COMMON_WEIGHTS = ("w1", "w2", "w3")
 
-
-def scalar_params(subject: Scenario | Case) -> frozenset[str]:
-    """The Parameters of one value (the rest have one per horizon step)."""
+def step_blocks(subject: Scenario | Case) -> tuple[StepBlock, ...]:
+    """Every block of the case's step values (``control.horizon.step_layout``), the QP's parameters first in the
+    compiled order: the horizon problem's own, the objective set's, the genset's fuel model's, the engine rule's."""
     case = resolve_case(subject)
-    return frozenset(COMMON_SCALARS + objective_set(case.scenario.controller.objectives).scalar_params)
-
-
-def weight_params(subject: Scenario | Case) -> frozenset[str]:
-    """The Parameters that enter the quadratic part of the cost (the solver's P): non-negative, as their owners
-    (the objective set, the genset's fuel model) declare them."""
-    case = resolve_case(subject)
-    objectives = objective_set(case.scenario.controller.objectives)
-    return frozenset(COMMON_WEIGHTS + objectives.weight_params + case.powertrain.genset.convex_fuel().weight_params)
-
-
-def param_names(subject: Scenario | Case) -> tuple[str, ...]:
-    """Every Parameter's name, in the compiled order."""
-    case = resolve_case(subject)
-    scenario, pt = case.scenario, case.powertrain
-    return (
-        COMMON_PARAMS
-        + objective_set(scenario.controller.objectives).params
-        + pt.genset.convex_fuel().params
-        + pt.engine.horizon_params
+    pt = case.powertrain
+    return ordered_blocks(
+        objective_set(case.scenario.controller.objectives).step_blocks,
+        pt.genset.convex_fuel().step_blocks,
+        pt.engine.step_blocks,
     )
-
-
-def param_shapes(subject: Scenario | Case) -> dict[str, tuple[int, ...]]:
-    """Name -> shape of every Parameter of the scenario's horizon problem, in the compiled order (no cvxpy)."""
-    case = resolve_case(subject)
-    n = case.scenario.controller.horizon_steps
-    scalars = scalar_params(case)
-    return {name: (() if name in scalars else (n,)) for name in param_names(case)}
 
 
 def block_slices(horizon: int) -> dict[str, slice]:
@@ -124,17 +83,16 @@ class HorizonProblem:
 
     problem: cp.Problem
     z: cp.Variable
-    params: dict[str, cp.Parameter]
+    params: dict[StepBlock, cp.Parameter]
     horizon: int
     key: str
     """:func:`structure_key` of the scenario it was built from: every compiled form of it is found by this."""
-    names: tuple[str, ...]
+    blocks: tuple[StepBlock, ...]
+    """:func:`step_blocks` of its case (the Parameters are those that are the QP's, in this order)."""
     layout: VectorLayout
     """The decision vector's named segments (the horizon blocks, then the objective set's own decisions)."""
     free_blocks: tuple[str, ...] = ("u", "pb")
     """The blocks the equality rows do not determine (the energy set's engine power is free: P_e + P_b >= need)."""
-    weight_params: frozenset[str] = frozenset(COMMON_WEIGHTS)
-    """:func:`weight_params` of its case: the Parameters in the quadratic part of the cost."""
 
     def slices(self) -> dict[str, slice]:
         return self.layout.slices(HORIZON_BLOCKS)
@@ -142,10 +100,12 @@ class HorizonProblem:
     @property
     def param_order(self) -> list[cp.Parameter]:
         """Parameters in a fixed order (the order of the compiled parameter vector)."""
-        return [self.params[k] for k in self.names]
+        return [self.params[b] for b in self.blocks if b.parameter]
 
 
-def _dynamics_and_limits(p: dict, blocks: dict, pt: Powertrain, dt: float, shift: np.ndarray, ev_at_k) -> list:
+def _dynamics_and_limits(
+    p: dict[StepBlock, Any], blocks: dict[str, Any], pt: Powertrain, dt: float, shift: np.ndarray, ev_at_k
+) -> list:
     """The prediction (speed and distance errors, SOC) and the box limits of the horizon, in their row order."""
     import cvxpy as cp
 
@@ -156,16 +116,15 @@ def _dynamics_and_limits(p: dict, blocks: dict, pt: Powertrain, dt: float, shift
     e0[0] = 1.0
     soc_coeff = dt / pt.battery.capacity_c
     pb_min, pb_max = pt.battery.qp_power_box_kw()
-    force = p["f0"] + cp.multiply(p["fu"], u) + cp.multiply(p["fv"], ev_at_k)
+    force = p[sl.FORCE_0] + cp.multiply(p[sl.FORCE_U], u) + cp.multiply(p[sl.FORCE_V], ev_at_k)
+    ev0 = p[sl.SPEED_ERROR_0]
+    current = p[sl.CURRENT_0] + cp.multiply(p[sl.CURRENT_PB], pb) + cp.multiply(p[sl.CURRENT_SOC], shift @ soc)
     return [
-        ev == shift @ ev + p["ev0"] * e0 + dt * u - p["dvd"],
-        es == shift @ es + p["es0"] * e0 + dt * ev_at_k + dt * p["ev0"] * e0,
-        soc
-        == shift @ soc
-        + p["soc0"] * e0
-        - soc_coeff * (p["i0"] + cp.multiply(p["i1"], pb) + cp.multiply(p["is"], shift @ soc)),
-        ev >= -p["vd_next"],
-        ev <= pt.speed_limit_mps - p["vd_next"],
+        ev == shift @ ev + ev0 * e0 + dt * u - p[sl.REF_SPEED_CHANGE],
+        es == shift @ es + p[sl.DISTANCE_ERROR_0] * e0 + dt * ev_at_k + dt * ev0 * e0,
+        soc == shift @ soc + p[sl.SOC_0] * e0 - soc_coeff * current,
+        ev >= -p[sl.REF_SPEED_NEXT],
+        ev <= pt.speed_limit_mps - p[sl.REF_SPEED_NEXT],
         force <= pt.qp_force_max_n / 1000.0,
         force >= pt.force_min_n / 1000.0,
         pb >= pb_min,
@@ -186,11 +145,8 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     c = scenario.controller
     objectives = objective_set(c.objectives)
     n, dt = c.horizon_steps, c.dt_s
-    names = param_names(case)
-    p: dict[str, cp.Parameter] = {}
-    weights = weight_params(case)
-    for name, shape in param_shapes(case).items():
-        p[name] = cp.Parameter(shape, name=name, nonneg=name in weights)
+    blocks_of_values = step_blocks(case)
+    p = {b: cp.Parameter(b.shape(n), name=b.name, nonneg=b.weight) for b in blocks_of_values if b.parameter}
 
     layout = horizon_layout(n, objectives.extra_decisions)
     z = cp.Variable(layout.size, name="z")
@@ -200,7 +156,14 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
     ev_at_k = shift @ ev  # speed error at the start of step k (k = 0 enters through a0)
     constraints = _dynamics_and_limits(p, blocks, pt, dt, shift, ev_at_k)
     parts = ProblemParts(
-        z, layout, n, blocks, p, scenario, pt, p["a0"] + cp.multiply(p["au"], u) + cp.multiply(p["av"], ev_at_k)
+        z,
+        layout,
+        n,
+        blocks,
+        p,
+        scenario,
+        pt,
+        p[sl.MOTORING_0] + cp.multiply(p[sl.MOTORING_U], u) + cp.multiply(p[sl.MOTORING_V], ev_at_k),
     )
     objective, extra = objectives.build(parts, ev_at_k)
     constraints[3:3] = extra  # the balance after the dynamics, as it always stood (row order shapes the data)
@@ -210,8 +173,7 @@ def build_horizon_problem(subject: Scenario | Case) -> HorizonProblem:
         p,
         n,
         structure_key(case),
-        names,
+        blocks_of_values,
         layout,
         objectives.free_blocks,
-        weights,
     )

@@ -10,6 +10,7 @@ import numpy as np
 
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.horizon.layout import VectorLayout
+from pareto_shev.model.components.step_blocks import StepBlock
 from pareto_shev.model.powertrain import Powertrain
 
 
@@ -22,7 +23,8 @@ class ProblemParts:
     """The decision vector's named segments (``control.horizon.layout.horizon_layout``)."""
     n: int
     blocks: dict[str, Any]
-    p: dict[str, Any]
+    p: dict[StepBlock, Any]
+    """The Parameters of the step values (``control.horizon.step_layout``), by block."""
     scenario: Scenario
     pt: Powertrain
     wheel_line: Any  # a0 + au u + av ev: the drivetrain's motoring line in the linearised wheel power [kW]

@@ -42,9 +42,11 @@ from pareto_shev.control.solvers.solvers import (
     SolveResult,
     _param_layout,
     _theta,
+    check_layout,
     compiled_map,
 )
 from pareto_shev.errors import SolverError
+from pareto_shev.model.components.step_blocks import StepValues
 from pareto_shev.model.scenario_powertrain import Case
 
 DAQP_INF = 1e30
@@ -323,7 +325,7 @@ class DenseDaqpSolver:
         if self._clarabel is not None:
             self._clarabel.reset()
 
-    def _semidefinite_solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+    def _semidefinite_solve(self, values: StepValues) -> SolveResult:
         """A solve whose condensed Hessian is singular, handed to Clarabel (counted)."""
         if self._clarabel is None:
             self._clarabel = FastClarabelSolver(compiled=(self.cmap, self.layout))
@@ -360,7 +362,9 @@ class DenseDaqpSolver:
         np.subtract(blk["lower"], Gt, out=lower[n_f:])
         return H, f, G, upper, lower, T_d, t_d
 
-    def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+    def solve(self, values: StepValues) -> SolveResult:
+        if self._model is None:
+            check_layout(self.layout, values)
         theta = _theta(self.layout, values)
         H, f, G, upper, lower, T_d, t_d = self.condense(theta)
         diag = np.diag(H)

@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from pareto_shev.cache import MemoryCache
 from pareto_shev.control.horizon.horizon_problem import HorizonProblem
 from pareto_shev.errors import SolverError
+from pareto_shev.model.components.step_blocks import StepValues
 
 CLARABEL_SETTINGS = {
     "presolve_enable": False,  # in-place data updates need the problem as given
@@ -40,7 +41,7 @@ class SolveResult:
 
 
 class HorizonSolver(Protocol):
-    def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult: ...
+    def solve(self, values: StepValues) -> SolveResult: ...
 
     def reset(self) -> None: ...
 
@@ -54,11 +55,11 @@ class CvxpySolver:
     def reset(self) -> None:
         """Nothing to forget: every call re-solves from scratch."""
 
-    def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+    def solve(self, values: StepValues) -> SolveResult:
         import cvxpy as cp
 
-        for name, param in self.hp.params.items():
-            param.value = values[name]
+        for block, param in self.hp.params.items():
+            param.value = values[block]
         try:
             self.hp.problem.solve(solver=cp.CLARABEL, **{k: v for k, v in CLARABEL_SETTINGS.items() if k != "verbose"})
         except cp.error.SolverError as exc:
@@ -99,13 +100,24 @@ def _param_layout(hp: HorizonProblem) -> list[tuple[str, int, int]]:
     return layout
 
 
-def _theta(layout: list[tuple[str, int, int]], values: dict[str, np.ndarray | float]) -> np.ndarray:
-    total = layout[-1][1] + layout[-1][2]
-    theta = np.empty(total + 1)
-    for name, offset, size in layout:
-        theta[offset : offset + size] = values[name]
-    theta[-1] = 1.0
+def _theta(layout: list[tuple[str, int, int]], values: StepValues) -> np.ndarray:
+    """The parameter vector of ``values`` (their own: the compiled order), checked against the compiled layout."""
+    theta = values.theta
+    if theta.size != layout[-1][1] + layout[-1][2] + 1:
+        raise SolverError(
+            f"the step values hold {theta.size - 1} parameters, the compiled problem {layout[-1][1] + layout[-1][2]}"
+        )
     return theta
+
+
+def check_layout(layout: list[tuple[str, int, int]], values: StepValues) -> None:
+    """Raise unless ``values`` lay their parameters out as the compiled ``layout`` (names, offsets, sizes)."""
+    offset, own = 0, []
+    for block in values.parameters():
+        own.append((block.name, offset, block.size(values.horizon)))
+        offset += block.size(values.horizon)
+    if own != [tuple(x) for x in layout]:
+        raise SolverError(f"the step values' layout {own} is not the compiled problem's {layout}")
 
 
 def _data_at(
@@ -169,7 +181,8 @@ def compile_map(hp: HorizonProblem, seed: int = 0) -> CompiledMap:
     Tb, _ = tensor(probes["b"], None)
     if dims.soc or dims.exp or dims.psd or dims.p3d:
         raise SolverError("the horizon problem unexpectedly needs cones beyond zero and nonnegative")
-    weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in hp.weight_params])
+    weights = {b.name for b in hp.blocks if b.weight}
+    weight_cols = np.concatenate([np.arange(o, o + s) for name, o, s in layout if name in weights])
     cmap = CompiledMap(TP, Tq, TA, Tb, P_pattern, A_pattern, n_x, weight_cols, int(dims.zero))
 
     rng = np.random.default_rng(seed)
@@ -232,8 +245,10 @@ class FastClarabelSolver:
         A = sp.csc_matrix((m.A @ theta, m.A_pattern.indices, m.A_pattern.indptr), shape=m.A_pattern.shape)
         return P, A
 
-    def solve(self, values: dict[str, np.ndarray | float]) -> SolveResult:
+    def solve(self, values: StepValues) -> SolveResult:
         m = self.cmap
+        if self._solver is None:
+            check_layout(self.layout, values)
         theta = _theta(self.layout, values)
         q = m.q @ theta
         b = m.b @ theta

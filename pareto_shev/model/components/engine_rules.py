@@ -17,12 +17,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Generic, Protocol, TypeVar
+from typing import Any, ClassVar, Generic, Protocol, TypeVar
+
+import numpy as np
 
 from pareto_shev.config.checks import check_number
 from pareto_shev.errors import ConfigError
+from pareto_shev.model.components.step_blocks import StepBlock, StepValues
 
 T = TypeVar("T")
+
+ENGINE_MAX = StepBlock("engine_max", True, "kW", "the engine power's bound at each horizon step, P_max e_k")
+ENGINE_TERMINAL = StepBlock(
+    "engine_terminal",
+    False,
+    "cost",
+    "the value the on/off's solve carried on e_N-1 (the MIQP's terminal value; 0 for the DP's plan)",
+    parameter=False,
+)
 
 
 class RuleCases(Protocol, Generic[T]):
@@ -41,15 +53,27 @@ class AlwaysOn:
     states: tuple[str, ...] = ("on",)
     start_fuel_g: float = 0.0
     power_min_kw: float = 0.0
-    horizon_params: tuple[str, ...] = ()
-    """Its parameters of the controller's horizon problem (none: the engine may always run)."""
+    step_blocks: ClassVar[tuple[StepBlock, ...]] = ()
+    """Its blocks of the controller's horizon-problem step values (none: the engine may always run)."""
     charge_price_feedback_per_soc: float = 1.0
     """The energy set's default SOC feedback of its charge price (``controller.energy.price_feedback_per_soc``): 1,
     adaptive ECMS, which keeps the paper's affine genset from a bang-bang split."""
 
-    def engine_max(self, params: dict, power_max_kw: float) -> object:
+    def engine_max(self, params: dict[StepBlock, Any], power_max_kw: float) -> object:
         """The horizon's engine power bound at each step: the genset's maximum."""
         return power_max_kw
+
+    def open_horizon(self, values: StepValues, power_max_kw: float) -> None:
+        """Set its step values before any plan (none)."""
+
+    def planned_on(self, values: StepValues) -> np.ndarray | None:
+        """The engine's state over the horizon as the solved problem has it: None (``Decision.plan_engine_on``'s "no
+        plan"), it cannot stop."""
+        return None
+
+    def solved_on(self, values: StepValues, planned: bool) -> bool:
+        """Whether the engine runs now, the horizon problem solved: it always does."""
+        return planned
 
     def min_on_steps(self, dt_s: float) -> int:
         return 0
@@ -106,16 +130,31 @@ class StartStop:
     min_off_s: float = 0.0
     power_min_kw: float = 0.0
     states: tuple[str, ...] = ("off", "on")
-    horizon_params: tuple[str, ...] = ("pe_hi",)
-    """``pe_hi``: the engine power bound at each step of the horizon, P_max e_k (the engine planner's pattern)."""
+    step_blocks: ClassVar[tuple[StepBlock, ...]] = (ENGINE_MAX, ENGINE_TERMINAL)
+    """:data:`ENGINE_MAX`, the engine power bound at each step of the horizon, P_max e_k (the engine planner's
+    pattern), and :data:`ENGINE_TERMINAL`."""
     charge_price_feedback_per_soc: float = 0.0
     """The energy set's default SOC feedback of its charge price: none. The controller follows the start-stop DP's
     value of the engine's state at its horizon's end, whose optimum swings the SOC within one engine run; a price
     that falls with the SOC would stop the engine before the DP does (docs/objective-sets.md)."""
 
-    def engine_max(self, params: dict, power_max_kw: float) -> object:
-        """The horizon's engine power bound at each step: ``pe_hi`` (0 where the planner has the engine off)."""
-        return params["pe_hi"]
+    def engine_max(self, params: dict[StepBlock, Any], power_max_kw: float) -> object:
+        """The horizon's engine power bound at each step: :data:`ENGINE_MAX` (0 where the planner has it off)."""
+        return params[ENGINE_MAX]
+
+    def open_horizon(self, values: StepValues, power_max_kw: float) -> None:
+        """Every step may run the engine until a planner says otherwise; no terminal value."""
+        values[ENGINE_MAX] = np.full(values.horizon, power_max_kw)
+        values[ENGINE_TERMINAL] = 0.0
+
+    def planned_on(self, values: StepValues) -> np.ndarray | None:
+        """The engine's state over the horizon as the solved problem has it (1 on, 0 off)."""
+        return (values[ENGINE_MAX] > 0).astype(float)
+
+    def solved_on(self, values: StepValues, planned: bool) -> bool:
+        """Whether the engine runs now, the horizon problem solved: as its bound at k = 0 has it (the MIQP decides the
+        sequence in the solve; a released pattern runs it)."""
+        return bool(values[ENGINE_MAX][0] > 0)
 
     def __post_init__(self) -> None:
         check_number("genset.start_stop.start_fuel_g", self.start_fuel_g, low=0.0)
@@ -176,10 +215,13 @@ class EngineRule(Protocol):
     states: tuple[str, ...]
     start_fuel_g: float
     power_min_kw: float
-    horizon_params: tuple[str, ...]
+    step_blocks: tuple[StepBlock, ...]
     charge_price_feedback_per_soc: float
 
-    def engine_max(self, params: dict, power_max_kw: float) -> object: ...
+    def engine_max(self, params: dict[StepBlock, Any], power_max_kw: float) -> object: ...
+    def open_horizon(self, values: StepValues, power_max_kw: float) -> None: ...
+    def planned_on(self, values: StepValues) -> np.ndarray | None: ...
+    def solved_on(self, values: StepValues, planned: bool) -> bool: ...
     def min_on_steps(self, dt_s: float) -> int: ...
     def min_off_steps(self, dt_s: float) -> int: ...
     def describe(self) -> str: ...
