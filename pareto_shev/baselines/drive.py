@@ -50,7 +50,7 @@ def drive(subject: Scenario | Case, trace: SpeedTrace, decide: BatteryDecision, 
     scenario = case.scenario
     plant = Plant(case)
     n = len(trace.speed_mps) - 1
-    recorder = TrajectoryRecorder(n)
+    recorder = TrajectoryRecorder(n, case.powertrain.genset_response.trajectory_columns)
     ref_pos = trace.ref.ref_position_m
     start = plant.initial_state(scenario)
     state = PlantState(start.position_m, float(trace.speed_mps[0]), start.soc, start.engine_on, start.engine_steps)

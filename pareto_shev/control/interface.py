@@ -28,6 +28,7 @@ class Observation:
     t: int = 0  # the step
     engine_on: bool = True  # the engine's state over the last step
     engine_steps: int = 10**9  # how many steps it has held that state (large: long enough for any minimum time)
+    engine_power_kw: float = 0.0  # the genset's power over the last step [kW] (where its response starts from)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,6 +89,7 @@ def observation_at(
     soc: float,
     engine_on: bool = True,
     engine_steps: int = 10**9,
+    engine_power_kw: float = 0.0,
 ) -> Observation:
     """The controller's view at step t of ``cycle`` given the measured state."""
     vd, grade = cycle.reference_window(t, horizon)
@@ -101,4 +103,5 @@ def observation_at(
         t=t,
         engine_on=engine_on,
         engine_steps=engine_steps,
+        engine_power_kw=engine_power_kw,
     )

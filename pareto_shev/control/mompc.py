@@ -171,6 +171,7 @@ class MompcController:
         vals[sl.SOC_0] = obs.soc
         vals[sl.REF_SPEED_CHANGE] = np.diff(vd)
         vals[sl.REF_SPEED_NEXT] = vd[1:]
+        self.pt.genset_response.set_values(vals, obs.engine_power_kw, self.dt, self.pt.genset.power_max_kw)
 
     # --- the step -----------------------------------------------------------------------------
     def _sqp(self, obs: Observation) -> tuple[np.ndarray | None, str, float, int]:

@@ -2,9 +2,11 @@
 
 The power manager takes the controller's acceleration and battery power: the engine takes the
 balance within its limits, the battery the rest within its current and SOC limits, friction the
-braking surplus (the brake blending's share always, and whatever the battery cannot absorb); if
-traction power is still short, or the motor's torque envelope or the tyres are exceeded, the
-acceleration is reduced (and recorded). No limit is ever violated.
+braking surplus (the brake blending's share always, and whatever the battery cannot absorb). The
+engine delivers at most what its response allows after the last step's power
+(``model.components.genset_response``). If traction power is still short, or the motor's torque
+envelope or the tyres are exceeded, the acceleration is reduced (and recorded). No limit is ever
+violated.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ class PlantState:
     soc: float
     engine_on: bool = True
     engine_steps: int = STEPS_FREE
+    engine_power_kw: float = 0.0
+    """The genset's electric power over the last step (0 before the first and while off) [kW]: where a genset
+    that takes time to answer (``model.components.genset_response``) starts from."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,6 +60,8 @@ class StepRecord:
     engine_start: bool = False
     engine_forced_start: bool = False
     start_fuel_g: float = 0.0
+    engine_available_kw: float = 0.0
+    """The most the genset could deliver over the step (its maximum, its response's P_avail, 0 while off) [kW]."""
 
 
 def _largest_true(pred, lo: float, hi: float, iters: int = 60) -> float:
@@ -88,6 +95,7 @@ class Plant:
         self.dt = c.dt_s
         self.kappa = speed_factor(c.wheel_power_speed, c.dt_s)
         self.pe_max = self.genset.power_max_kw
+        self.response = self.pt.genset_response
 
     def wheel_power_kw(self, accel: float, speed: float, grade: float) -> float:
         """P_w = F_t v_p over the step [kW]."""
@@ -167,7 +175,7 @@ class Plant:
         on, started, forced = pt.engine.decide(
             state.engine_on, state.engine_steps, engine_on_cmd, demand > pb_hi, self.dt
         )
-        pe_max = self.pe_max if on else 0.0
+        pe_max = self.response.available_kw(state.engine_power_kw, self.dt, self.pe_max) if on else 0.0
         supply_max = pe_max + pb_hi
         cut = False
         if demand > supply_max:
@@ -205,10 +213,11 @@ class Plant:
             engine_start=started,
             engine_forced_start=forced,
             start_fuel_g=pt.engine.start_fuel_g if started else 0.0,
+            engine_available_kw=pe_max,
         )
-        return self._next(state, accel, current, on), record
+        return self._next(state, accel, current, on, pe), record
 
-    def _next(self, state: PlantState, accel: float, current: float, on: bool) -> PlantState:
+    def _next(self, state: PlantState, accel: float, current: float, on: bool, pe: float) -> PlantState:
         """The state after one step (Euler kinematics, the exact SOC update, the engine's state and its age)."""
         v = state.speed_mps
         return PlantState(
@@ -217,4 +226,5 @@ class Plant:
             soc=next_soc(self.battery, state.soc, current, self.dt),
             engine_on=on,
             engine_steps=state.engine_steps + 1 if on == state.engine_on else 1,
+            engine_power_kw=pe,
         )

@@ -38,6 +38,7 @@ from pareto_shev.model.components.battery import BatteryModel, ConstantBattery
 from pareto_shev.model.components.battery_life import BatteryLife, SeverityLife
 from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule
 from pareto_shev.model.components.genset import AffineGenset, Genset
+from pareto_shev.model.components.genset_response import GensetResponse, InstantResponse
 from pareto_shev.model.components.motor import ConstantEfficiencyMotor, Motor
 from pareto_shev.model.components.road_load import PhysicalRoadLoad, RoadLoad
 
@@ -79,6 +80,9 @@ class Powertrain:
     battery_life: BatteryLife = SeverityLife()
     """How much of the pack's life a run uses (``model.components.battery_life``): Wang et al.'s LFP law unless the
     file says otherwise (an assumption for a pack of unknown chemistry)."""
+    genset_response: GensetResponse = InstantResponse()
+    """How fast the genset's power can rise (``model.components.genset_response``): at once unless the file has a
+    ``[genset.response]``."""
     fields_changed: tuple[tuple[str, Any], ...] = ()
     """The file's fields a scenario changed (``Scenario.powertrain_fields``), with the other side of a sign-symmetric
     limit it implied (``model.files.powertrain_file.with_fields``): (dotted field, value) pairs."""

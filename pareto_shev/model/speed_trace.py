@@ -70,6 +70,6 @@ def drivable_trace(subject: Scenario | Case, cycle: Cycle) -> SpeedTrace:
     for t in range(cycle.steps):
         accel = (float(cycle.speed_mps[t + 1]) - state.speed_mps) / cycle.dt_s
         nxt, _ = plant.step(state, accel, 0.0, float(cycle.grade[t]))
-        state = PlantState(nxt.position_m, nxt.speed_mps, soc)
+        state = PlantState(nxt.position_m, nxt.speed_mps, soc, engine_power_kw=nxt.engine_power_kw)
         speeds.append(state.speed_mps)
     return SpeedTrace(f"{cycle.name} (drivable)", cycle.dt_s, np.array(speeds), cycle.grade.copy(), cycle)

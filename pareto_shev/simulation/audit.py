@@ -161,9 +161,11 @@ def _recovery_steps(traj: pd.DataFrame, scenario: Scenario, pt) -> np.ndarray:
     pb = inp["battery_power_kw"].to_numpy(float)
     soc = traj["soc"].to_numpy(float)[:-1]
     _, pb_hi = (np.asarray(x, dtype=float) for x in pt.battery.power_bounds_kw_vec(soc, scenario.controller.dt_s))
-    # the powertrain at its limit: the acceleration cut, or engine and battery giving all they have
+    # the powertrain at its limit: the acceleration cut, or engine and battery giving all they have (the engine what
+    # its response allowed after the last step: a genset that takes time to answer is the powertrain's limit)
     cut = inp["accel_cut"].fillna(False).to_numpy(bool) if "accel_cut" in inp else np.zeros(len(inp), bool)
-    saturated = cut | (pe + pb >= pt.genset.power_max_kw + pb_hi - SATURATION_MARGIN_KW)
+    pe_most = pt.genset_response.available_along(pe, scenario.controller.dt_s, pt.genset.power_max_kw)
+    saturated = cut | (pe + pb >= pe_most + pb_hi - SATURATION_MARGIN_KW)
     es = (traj["position_m"] - traj["ref_position_m"]).to_numpy(float)[:-1]
     return recovery_window(es, saturated)
 

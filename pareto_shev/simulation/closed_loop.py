@@ -114,7 +114,7 @@ def _loop(
     plant = Plant(case)
     n_steps = cyc.steps
     n = scenario.controller.horizon_steps
-    recorder = TrajectoryRecorder(n_steps)
+    recorder = TrajectoryRecorder(n_steps, case.powertrain.genset_response.trajectory_columns)
     state = plant.initial_state(scenario)
     ref_pos = cyc.ref_position_m
     error: str | None = None
@@ -124,7 +124,15 @@ def _loop(
             recorder.end(t)
             break
         obs = observation_at(
-            cyc, t, n, state.speed_mps, state.position_m, state.soc, state.engine_on, state.engine_steps
+            cyc,
+            t,
+            n,
+            state.speed_mps,
+            state.position_m,
+            state.soc,
+            state.engine_on,
+            state.engine_steps,
+            state.engine_power_kw,
         )
         weights = policy.weights_at(t, obs)
         if weights != ctrl.weights:

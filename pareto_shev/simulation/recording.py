@@ -76,9 +76,10 @@ _STEP_IDX = tuple(_COL[k] for k in ("accel_cmd_mps2", "solve_time_s", "sqp_itera
 _WEIGHT_IDX = (_COL["alpha1"], _COL["alpha2"], _COL["alpha3"])
 
 
-def trajectory_frame(rows: np.ndarray, statuses: list[str]) -> pd.DataFrame:
-    """The trajectory table from its numeric rows (``TRAJECTORY_COLUMNS`` order) and solver statuses."""
-    traj = pd.DataFrame(rows, columns=list(TRAJECTORY_COLUMNS))
+def trajectory_frame(rows: np.ndarray, statuses: list[str], extra_columns: tuple[str, ...] = ()) -> pd.DataFrame:
+    """The trajectory table from its numeric rows (``TRAJECTORY_COLUMNS`` order, then ``extra_columns``) and solver
+    statuses."""
+    traj = pd.DataFrame(rows, columns=[*TRAJECTORY_COLUMNS, *extra_columns])
     traj["solver_status"] = statuses[: len(traj)]
     for name in ("fallback", "accel_cut", "engine_on", "engine_start", "engine_forced_start"):
         traj[name] = traj[name].map(lambda x: bool(x) if not math.isnan(x) else pd.NA).astype("boolean")
@@ -87,11 +88,15 @@ def trajectory_frame(rows: np.ndarray, statuses: list[str]) -> pd.DataFrame:
 
 
 class TrajectoryRecorder:
-    """Fills the rows of one run, preallocated for ``steps`` steps (``steps + 1`` samples)."""
+    """Fills the rows of one run, preallocated for ``steps`` steps (``steps + 1`` samples); ``extra_columns``: the
+    StepRecord fields a component records beyond ``TRAJECTORY_COLUMNS`` (a genset response's P_avail), after
+    them."""
 
-    def __init__(self, steps: int) -> None:
-        self.rows = np.full((steps + 1, len(TRAJECTORY_COLUMNS)), np.nan)
+    def __init__(self, steps: int, extra_columns: tuple[str, ...] = ()) -> None:
+        self.rows = np.full((steps + 1, len(TRAJECTORY_COLUMNS) + len(extra_columns)), np.nan)
         self.statuses: list[str] = []
+        self.extra_columns = tuple(extra_columns)
+        self._extra = tuple((len(TRAJECTORY_COLUMNS) + i, name) for i, name in enumerate(extra_columns))
 
     def state(
         self, t: int, time_s: float, ref_position_m: float, ref_speed_mps: float, state: PlantState, grade: float
@@ -118,6 +123,8 @@ class TrajectoryRecorder:
         r = self.rows[t]
         for i, name in _PLANT_IDX:
             r[i] = getattr(record, name)
+        for i, name in self._extra:
+            r[i] = getattr(record, name)
         for i, v in zip(_STEP_IDX, (accel_cmd_mps2, solve_time_s, iterations, fallback)):
             r[i] = v
         if weights is not None:
@@ -131,4 +138,4 @@ class TrajectoryRecorder:
         self.rows = self.rows[: t + 1]
 
     def frame(self) -> pd.DataFrame:
-        return trajectory_frame(self.rows, self.statuses)
+        return trajectory_frame(self.rows, self.statuses, self.extra_columns)

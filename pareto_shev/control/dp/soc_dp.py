@@ -25,6 +25,7 @@ from pareto_shev.control.dp.engine_dp import EngineDpPolicy, engine_dp_backward
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel
 from pareto_shev.model.components.engine_rules import EngineRule
+from pareto_shev.model.components.genset_response import RampResponse
 from pareto_shev.model.powertrain import Powertrain
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
@@ -260,6 +261,72 @@ class DpPolicy:
         return fuel, soc
 
 
+@dataclass
+class RampDpPolicy(DpPolicy):
+    """The cost-to-go of the DP of a genset that takes time to answer: (T + 1, engine powers, SOC points), the
+    second index the engine power delivered over the step before (grid index 0: nothing, as before the first step).
+
+    Its run and its values start with nothing delivered (:meth:`forward`, :meth:`fuel_to_go_g`)."""
+
+    reach: np.ndarray = None  # type: ignore[assignment]
+    """For each delivered grid power, the highest grid power the next step may use."""
+    _delivered: int = 0
+    """The grid power the last :meth:`split_kw` chose (a drive's state: 0 at t = 0)."""
+
+    def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
+        """Optimal fuel from (t, SOC) to the end with nothing delivered over the step before t [g]."""
+        return np.interp(soc, self.soc_grid, self.cost_to_go[t, 0])
+
+    def split_kw(self, t: int, soc: float, demand_kw: float) -> tuple[float, float]:
+        """The optimal (battery power, engine power) at step t and this SOC, the engine's powers those its ramp
+        reaches from the power this policy chose at step t - 1 (nothing at t = 0): call it step by step."""
+        pt, dt = self.pt, self.scenario.controller.dt_s
+        state = 0 if t == 0 else self._delivered
+        top = int(self.reach[state])
+        most = float(self.engine_grid[top]) + pt.battery.power_at_current_kw(pt.battery.current_max_a, soc)
+        demand = min(demand_kw, most)
+        options = [  # each engine power with its own cost-to-go: the next state is the power used
+            _stage(
+                pt, dt, np.array([soc]), demand, self.engine_grid[j : j + 1], self.soc_grid, self.cost_to_go[t + 1, j]
+            )
+            for j in range(top + 1)
+        ]
+        cost = np.array([c[0, 0] for c, _ in options])
+        k = int(np.argmin(cost))
+        if cost[k] >= INFEASIBLE_G / 10:
+            raise ConfigError(
+                f"dp: no feasible split at t = {t} (SOC {soc:.4f}): the trace or the terminal window cannot be met"
+            )
+        self._delivered = k
+        return float(options[k][1][0, 0]), float(self.engine_grid[k])
+
+    def forward(self, demand_kw: np.ndarray, soc_start: float) -> tuple[float, float]:
+        """Apply the policy from ``soc_start`` with nothing delivered before: (fuel [g], final SOC)."""
+        from pareto_shev.control.dp import soc_dp_kernels as kernels  # numba: imported when a DP runs
+
+        pt = self.pt
+        b = pt.battery
+        fuel, soc, failed = kernels.ramp_forward(
+            self.cost_to_go,
+            self.soc_grid,
+            float(self.soc_grid[1] - self.soc_grid[0]),
+            self.engine_grid,
+            np.asarray(pt.genset.fuel_gps(self.engine_grid)),
+            np.asarray(demand_kw, dtype=float),
+            float(soc_start),
+            self.scenario.controller.dt_s,
+            b.capacity_c,
+            battery_tables(b),
+            (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
+            self.reach,
+        )
+        if failed >= 0:
+            raise ConfigError(
+                f"dp: no feasible split at t = {failed} (SOC {soc:.4f}): the trace or the terminal window cannot be met"
+            )
+        return float(fuel), float(soc)
+
+
 def dp_backward(
     subject: Scenario | Case, demand_kw: np.ndarray, settings: DpSettings | None = None
 ) -> DpPolicy | EngineDpPolicy:
@@ -307,7 +374,50 @@ class _Backward:
         )
 
     def always_on(self) -> DpPolicy:
-        """The SOC alone is the state; the end held in a window."""
+        """The SOC is the state (and, for a genset that takes time to answer, the power it delivered last); the
+        end held in a window."""
+        return self.pt.genset_response.choose(self)
+
+    def ramped(self, response: RampResponse) -> RampDpPolicy:
+        """The engine power delivered over the last step a state too: each step's powers those its ramp reaches
+        (``RampResponse.grid_reach``: rounded up to the grid, so the DP is never tighter than the plant)."""
+        scenario, pt, demand_kw, grid = self.scenario, self.pt, self.demand_kw, self.grid
+        settings, b, dt = self.settings, self.pt.battery, self.scenario.controller.dt_s
+        if settings.wear_price_g_per_life > 0:
+            raise ConfigError(
+                "dp.wear_price_g_per_life: the DP of a genset with a [genset.response] has no wear term (instant "
+                "gensets only)"
+            )
+        engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)
+        reach = response.grid_reach(engine, dt, pt.genset.power_max_kw)
+        end = settings.terminal or SocWindow(settings.soc_final_tolerance)
+        n = len(demand_kw)
+        ctg = np.empty((n + 1, engine.size, grid.size))
+        ctg[n] = end.cost_g(grid, self.target, pt)[None, :]
+        bounds = _Bounds.of(b, grid, dt)
+        from pareto_shev.control.dp import soc_dp_kernels as kernels  # numba: imported when a DP runs
+
+        kernels.ramp_backward_pass(
+            grid,
+            float(grid[1] - grid[0]),
+            np.asarray(demand_kw, dtype=float),
+            engine,
+            pt.genset.fuel_gps(engine) * dt,
+            bounds.lo,
+            bounds.hi,
+            *battery_rows(b, grid, bounds),
+            bounds.row,
+            dt,
+            b.capacity_c,
+            ctg,
+            reach,
+        )
+        policy = RampDpPolicy(scenario, ctg, grid, engine, self.target, 0.0, pt, end, reach=reach)
+        policy.solve_time_s = time.perf_counter() - self.started
+        return policy
+
+    def instant(self) -> DpPolicy:
+        """The SOC alone is the state."""
         scenario, pt, demand_kw, grid = self.scenario, self.pt, self.demand_kw, self.grid
         settings, target, started, b = self.settings, self.target, self.started, self.pt.battery
         engine = np.linspace(0.0, pt.genset.power_max_kw, settings.engine_points)

@@ -322,3 +322,134 @@ def forward(
             fuel += step_wear(current, wear)
         soc -= current * dt / capacity
     return fuel, soc, -1
+
+
+@njit(cache=True)
+def ramp_backward_pass(
+    grid: np.ndarray,
+    step: float,
+    demand: np.ndarray,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ocv: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    row: np.ndarray,
+    dt: float,
+    capacity: float,
+    ctg: np.ndarray,
+    reach: np.ndarray,
+) -> None:
+    """Fill ``ctg[t, j, :]`` for t = T-1..0 from ``ctg[T]``, with the engine power delivered over the last step (its
+    grid index j) a state: from state j the step may use any engine power up to ``engine[reach[j]]`` (a genset that
+    takes time to answer, ``model.components.genset_response``), and the power it uses is the next state.
+
+    Per stage, the cost of every (engine power, grid SOC) pair, fuel + the cost-to-go of its own power at the next
+    SOC (the arithmetic of :func:`_points_min`), then its running minimum over the engine powers: state j's value is
+    that minimum up to ``reach[j]``.
+    """
+    n_t, n = demand.size, grid.size
+    n_rows, n_e = lo.size, engine.size
+    delta = np.empty((n_e, n_rows))
+    cap = np.empty((n_e, n_rows))
+    best = np.empty((n_e, n))
+    scale = dt / capacity / step
+    for t in range(n_t - 1, -1, -1):
+        _shifts_plain(demand[t], engine, lo, hi, ocv, r_dis, r_chg, scale, delta, cap)
+        for j in range(n_e):
+            v = ctg[t + 1, j]
+            c = fuel_dt[j]
+            for i in range(n):
+                k = row[i]
+                m0 = int(math.floor(delta[j, k]))
+                w = delta[j, k] - m0
+                upper = min(max(i - m0, 0), n - 1)
+                lower = min(max(i - m0 - 1, 0), n - 1)
+                cost = c + cap[j, k] + ((1.0 - w) * v[upper] + w * v[lower])
+                if j > 0 and best[j - 1, i] < cost:
+                    cost = best[j - 1, i]
+                best[j, i] = cost
+        for j in range(n_e):
+            r = reach[j]
+            for i in range(n):
+                ctg[t, j, i] = min(best[r, i], INFEASIBLE_G)
+
+
+@njit(cache=True, inline="always")
+def _shifts_plain(
+    demand: float,
+    power: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ocv: np.ndarray,
+    r_dis: np.ndarray,
+    r_chg: np.ndarray,
+    scale: float,
+    delta: np.ndarray,
+    cap: np.ndarray,
+) -> None:
+    """:func:`_shifts` without a wear price."""
+    for j in range(power.size):
+        pb_raw = demand - power[j]
+        for k in range(lo.size):
+            pb = min(max(pb_raw, lo[k]), hi[k])
+            r = r_dis[k] if pb >= 0 else r_chg[k]
+            p = pb * 1000.0
+            current = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p))
+            delta[j, k] = current * scale
+            cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
+
+
+@njit(cache=True)
+def ramp_forward(
+    cost_to_go: np.ndarray,
+    grid: np.ndarray,
+    step: float,
+    engine: np.ndarray,
+    fuel_rate: np.ndarray,
+    demand: np.ndarray,
+    soc_start: float,
+    dt: float,
+    capacity: float,
+    tables: tuple,
+    limits: tuple,
+    reach: np.ndarray,
+) -> tuple:
+    """Apply the policy of :func:`ramp_backward_pass`'s ``cost_to_go`` from ``soc_start`` with nothing delivered before
+    the first step: (fuel [g], final SOC, first infeasible step or -1). As :func:`forward`, the engine's powers
+    limited to those its last one reaches and its cost-to-go read at the power chosen."""
+    current_min, current_max, soc_min, soc_max = limits
+    q = capacity / dt
+    soc, fuel, state = soc_start, 0.0, 0
+    for t in range(demand.size):
+        v, r_dis, r_chg = _battery_at(soc, tables)
+        top = reach[state]
+        most = engine[top] + power_at(v, r_dis, r_chg, current_max)
+        d = min(demand[t], most)
+        i_lo = min(max(current_min, (soc - soc_max) * q), 0.0)
+        i_up = max(min(current_max, (soc - soc_min) * q), 0.0)
+        lo = power_at(v, r_dis, r_chg, i_lo)
+        hi = power_at(v, r_dis, r_chg, i_up)
+        best, k = np.inf, -1
+        for j in range(top + 1):
+            pb_raw = d - engine[j]
+            if pb_raw > hi + 1e-12:
+                continue
+            pb = min(max(pb_raw, lo), hi)
+            r = r_dis if pb >= 0 else r_chg
+            p = pb * 1000.0
+            current = 2.0 * p / (v + math.sqrt(v * v - 4.0 * r * p))
+            cost = fuel_rate[j] * dt + interp(soc - current * dt / capacity, grid, cost_to_go[t + 1, j], step)
+            if cost < best:
+                best, k = cost, j
+        if k < 0 or best >= INFEASIBLE_G / 10:
+            return fuel, soc, t
+        pb = min(max(d - engine[k], lo), hi)
+        fuel += fuel_rate[k] * dt
+        r = r_dis if pb >= 0 else r_chg
+        current = 2.0 * pb * 1000.0 / (v + math.sqrt(v * v - 4.0 * r * pb * 1000.0))
+        soc -= current * dt / capacity
+        state = k
+    return fuel, soc, -1

@@ -69,6 +69,23 @@ IPOPT_OPTIONS = {
 """IPOPT's settings for the exact problem (the acceptable level: a map's kinks stall the last digits)."""
 
 
+def _parameter_layout(n: int, n_extra: int) -> VectorLayout:
+    """The exact problem's parameters: the measured state, the reference, the road's constant force per step, the
+    weights, the objective set's own values and the power the genset can deliver over the first step."""
+    return VectorLayout(
+        (
+            ("speed", 1),
+            ("position_error", 1),
+            ("soc", 1),
+            ("ref_speed", n + 1),
+            ("road_constant", n),
+            ("weights", 3),
+            ("extra", n_extra),
+            ("engine_available", 1),
+        )
+    )
+
+
 def _decision_box(pt: Powertrain, n: int, decides_engine: bool) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) bounds of the decisions: accelerations, battery powers [kW], engine powers where decided."""
     pb_lo, pb_hi = pt.battery.qp_power_box_kw()
@@ -104,18 +121,7 @@ class ExactHorizonProblem:
         self.energy = decides
         self.x_layout = VectorLayout((("u", n), ("pb", n), ("pe", n if decides else 0)))
         x = ca.SX.sym("x", self.x_layout.size)
-        n_extra = len(objectives.exact_extras)
-        self.par_layout = VectorLayout(
-            (
-                ("speed", 1),
-                ("position_error", 1),
-                ("soc", 1),
-                ("ref_speed", n + 1),
-                ("road_constant", n),
-                ("weights", 3),
-                ("extra", n_extra),
-            )
-        )
+        self.par_layout = _parameter_layout(n, len(objectives.exact_extras))
         par = ca.SX.sym("p", self.par_layout.size)
         self.tables = CellTables(ca) if cells else None
         self.selectors = ca.SX.sym("branch", n, 3) if cells and not decides else None
@@ -164,7 +170,7 @@ class ExactHorizonProblem:
         vd, c0, extra = par["ref_speed"], par["road_constant"], par["extra"]
         w = (par["weights"][0], par["weights"][1], par["weights"][2])
         u, pb = x["u"], x["pb"]
-        g, lbg, ubg, least_pe = [], [], [], []
+        g, lbg, ubg, least_pe, powers = [], [], [], [], []
         self._pe_rows: list[int] = []  # where each step's engine power is bounded (an engine pattern's rows)
         self.branch_rows: list[dict[str, int]] = []  # cells: each step's rows that its branch bounds
         tables = INTERPOLANTS if self.tables is None else self.tables
@@ -175,6 +181,7 @@ class ExactHorizonProblem:
             pw = force * vp / 1000.0
             w_motor = vp * pt.final_drive_ratio / pt.wheel_radius_m
             pe = self._drivetrain(ca, k, pw, w_motor, x, (g, lbg, ubg), least_pe)
+            powers.append(pe)
             current = batt.casadi_current(ca, pb[k], soc, tables)
             es = es + dt * (v - vd[k])
             v = v + dt * u[k]
@@ -188,6 +195,12 @@ class ExactHorizonProblem:
             step = {"u": u[k], "pe": pe, "current": current, "soc": soc, "track": track, "fuel_gps": fuel}
             cost += objectives.exact_cost(ca, scenario, pt, w, extra, step)
         cost += objectives.exact_terminal(ca, scenario, w, soc)
+        for row, low, high in pt.genset_response.exact_rows(
+            powers, par["engine_available"][0], dt, pt.genset.power_max_kw
+        ):
+            g.append(row)
+            lbg.append(low)
+            ubg.append(high)
         return cost, g, lbg, ubg, least_pe
 
     def _drivetrain(
@@ -249,6 +262,9 @@ class ExactHorizonProblem:
                 "road_constant": c0,
                 "weights": [a + eps for a in weights.as_tuple()],
                 "extra": extra,
+                "engine_available": self.pt.genset_response.available_kw(
+                    obs.engine_power_kw, c.dt_s, self.pt.genset.power_max_kw
+                ),
             }
         )
 

@@ -55,6 +55,7 @@ def step_blocks(subject: Scenario | Case) -> tuple[StepBlock, ...]:
         objective_set(case.scenario.controller.objectives).step_blocks,
         pt.genset.convex_fuel().step_blocks,
         pt.engine.step_blocks,
+        pt.genset_response.step_blocks,
     )
 
 
@@ -133,6 +134,7 @@ def _dynamics_and_limits(
         pe <= pt.engine.engine_max(p, pt.genset.power_max_kw),
         soc >= pt.battery.soc_min,
         soc <= pt.battery.soc_max,
+        *pt.genset_response.horizon_rows(pe, p, dt, pt.genset.power_max_kw),
     ]
 
 

@@ -52,7 +52,7 @@ NOT_CARRIED = {
     "hvac": "the HVAC model",
     "pt_cntrl": "FASTSim's rule-based powertrain controller (the MPC replaces it)",
     "transmission_path": "the parallel hybrid's mechanical path from engine to wheels (a series hybrid has none)",
-    "ramp": "power ramp lags (pwr_ramp_lag_seconds)",
+    "ramp": "power ramp lags of parts other than the engine (pwr_ramp_lag_seconds)",
     "fs": "the fuel tank (fs)",
     "eff_interp_at_max_input": "the motor's efficiency at maximum input (FASTSim's power-limit bookkeeping)",
 }
@@ -443,6 +443,7 @@ def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOption
         "min_off_s = 0.0",
         "power_min_kw = 0.0",
         "",
+        *_response_lines(fc, opts.generator_efficiency),
     ]
     notes = []
     if idle_w == 0:
@@ -452,6 +453,22 @@ def _genset_lines(doc: _Doc, parts: Mapping[str, Any], opts: FastsimImportOption
         )
         lines.insert(6, f"# Note: {notes[-1]}.")
     return lines, notes
+
+
+def _response_lines(fc: _Doc, generator_efficiency: float) -> list[str]:
+    """``[genset.response]`` from the fuel converter's ramp (``pwr_ramp_lag_seconds``, ``pwr_out_max_init_watts``),
+    none where the file has no ramp lag."""
+    if fc.data.get("pwr_ramp_lag_seconds") is None:
+        return []
+    lag = fc.number("pwr_ramp_lag_seconds", low=0.0, open_low=True)
+    lines = ["[genset.response]", f"ramp_lag_s = {_num(lag)}   # fc.pwr_ramp_lag_seconds"]
+    if fc.data.get("pwr_out_max_init_watts") is not None:
+        init_w = fc.number("pwr_out_max_init_watts", low=0.0, open_low=True)
+        lines.append(
+            f"power_init_kw = {_num(init_w * generator_efficiency / 1000.0)}   # fc.pwr_out_max_init_watts {init_w:g} W"
+            f" x generator efficiency {generator_efficiency:g}"
+        )
+    return [*lines, ""]
 
 
 def _convexity_comment(power_kw: np.ndarray, fuel_gps: np.ndarray) -> str:
@@ -559,7 +576,7 @@ def _not_carried(parts: Mapping[str, Any], data: Mapping[str, Any]) -> list[str]
     if "pt_cntrl" in parts:
         found.append(NOT_CARRIED["pt_cntrl"])
     found.append(NOT_CARRIED["transmission_path"])  # every FASTSim hybrid is a parallel one
-    if any(isinstance(p, Mapping) and "pwr_ramp_lag_seconds" in p for p in parts.values()):
+    if any(isinstance(p, Mapping) and "pwr_ramp_lag_seconds" in p for k, p in parts.items() if k != "fc"):
         found.append(NOT_CARRIED["ramp"])
     if "fs" in parts:
         found.append(NOT_CARRIED["fs"])

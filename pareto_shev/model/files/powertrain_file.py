@@ -57,6 +57,7 @@ from pareto_shev.model.components.genset import (
     TabulatedGenset,
     genset_from_engine_map,
 )
+from pareto_shev.model.components.genset_response import GensetResponse, InstantResponse, ramp_response
 from pareto_shev.model.components.motor import ConstantEfficiencyMotor, MappedMotor, Motor
 from pareto_shev.model.components.power_curve_motor import PowerCurveMotor
 from pareto_shev.model.components.road_load import ROAD_LOADS, RoadLoad
@@ -430,6 +431,30 @@ def _battery_life(battery: Section, path: Path) -> BatteryLife:
     return _build(sec, LIFE_BUILDERS[sec.word("model", LIFE_BUILDERS)])
 
 
+def _genset_response(genset: Section, path: Path) -> Callable[[float], GensetResponse]:
+    """The response ``[genset.response]`` declares (its table taken out of the genset's own fields), to be built
+    with the genset's maximum power: instant when the file has none."""
+    data = genset.data.pop("response", None) if isinstance(genset.data, dict) else None
+    if data is None:
+        return lambda power_max_kw: InstantResponse()
+    if not isinstance(data, dict):
+        raise ConfigError(f"powertrain {path}: genset.response: must be a table, got {data!r}")
+    sec = Section(data, "genset.response", path)
+
+    def build(power_max_kw: float) -> GensetResponse:
+        def make(s: Section) -> GensetResponse:
+            lag = s.number("ramp_lag_s", low=0.0, open_low=True)
+            init = s.data.get("power_init_kw")
+            if init is not None:
+                init = s.number("power_init_kw", low=0.0, open_low=True)
+            s.finish()
+            return ramp_response(lag, power_max_kw, init)
+
+        return _build(sec, make)
+
+    return build
+
+
 def _start_stop(sec: Section) -> StartStop:
     """``[genset.start_stop]``: an engine that may switch off (``model.components.engine_rules``)."""
     sec.read.discard("model")
@@ -630,6 +655,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
     vehicle = Section(data["vehicle"], "vehicle", path)
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
     engine = _engine_rule(sections["genset"], path)
+    response = _genset_response(sections["genset"], path)
     battery_life = _battery_life(sections["battery"], path)
     road_load = _build(sections["road_load"], road_load_of)
     motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
@@ -651,6 +677,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
             engine=engine,
             aux_load_w=vehicle.number("aux_load_w", 0.0, low=0.0),
             battery_life=battery_life,
+            genset_response=response(genset.power_max_kw),
         )
     except ConfigError as exc:
         if str(exc).startswith("powertrain "):

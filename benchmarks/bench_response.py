@@ -1,0 +1,71 @@
+"""What a genset that takes time to answer costs in time: the closed loop's step with ``[genset.response]``
+(``ramp_lag_s``, FASTSim's ramp) against the same loop without, for the always-on QP (``ddp_shev``) and the
+start-stop MIQP (``ddp_shev_start_stop``).
+
+Interleaved rounds on one core (energy set, (0.2, 0.8, 0), the first ``--steps`` of US06, controllers built
+beforehand); prints per-round per-step times and their ratio, and the median of the round ratios. Usage::
+
+    python benchmarks/bench_response.py [--steps 300] [--rounds 5] [--lag 6.1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from bench_closed_loop import pin_one_core
+
+from pareto_shev.config.scenario import scenario_from_dict
+from pareto_shev.control.mompc import MompcController
+from pareto_shev.model.cycles import load_cycle
+from pareto_shev.simulation.closed_loop import simulate
+from pareto_shev.simulation.energy_value import priced_case
+
+
+def scenario(powertrain: str, steps: int, lag: float | None):
+    fields = {"genset.response.ramp_lag_s": lag} if lag else {}
+    sc = scenario_from_dict(
+        {
+            "powertrain": powertrain,
+            "cycle": "US06",
+            "duration_s": steps,
+            "weights": [0.2, 0.8, 0.0],
+            "controller": {"objectives": "energy"},
+            "powertrain_fields": fields,
+        }
+    )
+    return priced_case(sc, load_cycle("US06"))
+
+
+def per_step_s(case, controller) -> float:
+    t0 = time.perf_counter()
+    result = simulate(case, controller=controller)
+    return (time.perf_counter() - t0) / max(result.summary["steps"], 1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--lag", type=float, default=6.1)
+    args = ap.parse_args()
+    pin_one_core()
+    for powertrain, label in (("ddp_shev", "always-on QP"), ("ddp_shev_start_stop", "start-stop MIQP")):
+        instant, ramped = scenario(powertrain, args.steps, None), scenario(powertrain, args.steps, args.lag)
+        ctrl_i, ctrl_r = MompcController(instant), MompcController(ramped)
+        per_step_s(instant, ctrl_i), per_step_s(ramped, ctrl_r)  # compile and warm the caches
+        ratios = []
+        for r in range(args.rounds):
+            a = per_step_s(instant, ctrl_i)
+            b = per_step_s(ramped, ctrl_r)
+            ratios.append(b / a)
+            print(f"{label} round {r + 1}: {1e3 * a:.3f} ms instant, {1e3 * b:.3f} ms with the ramp: {b / a:.3f}x")
+        print(
+            f"{label}: median of the round ratios {statistics.median(ratios):.3f}x "
+            f"(range {min(ratios):.3f}..{max(ratios):.3f})"
+        )
+
+
+if __name__ == "__main__":
+    main()
