@@ -3,24 +3,29 @@
 start-stop MIQP (``ddp_shev_start_stop``).
 
 Interleaved rounds on one core (energy set, (0.2, 0.8, 0), the first ``--steps`` of US06, controllers built
-beforehand); prints per-round per-step times and their ratio, and the median of the round ratios. Usage::
+beforehand); prints per-round median per-step times and their ratio, and the median of the round ratios. Usage::
 
     python benchmarks/bench_response.py [--steps 300] [--rounds 5] [--lag 6.1]
 """
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import time
+import os
 
-from bench_closed_loop import pin_one_core
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")  # before numpy: BLAS threads on one pinned core only wait for each other
 
-from pareto_shev.config.scenario import scenario_from_dict
-from pareto_shev.control.mompc import MompcController
-from pareto_shev.model.cycles import load_cycle
-from pareto_shev.simulation.closed_loop import simulate
-from pareto_shev.simulation.energy_value import priced_case
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+from bench_closed_loop import pin_one_core  # noqa: E402
+
+from pareto_shev.config.scenario import scenario_from_dict  # noqa: E402
+from pareto_shev.control.mompc import MompcController  # noqa: E402
+from pareto_shev.model.cycles import load_cycle  # noqa: E402
+from pareto_shev.simulation.closed_loop import simulate  # noqa: E402
+from pareto_shev.simulation.energy_value import priced_case  # noqa: E402
 
 
 def scenario(powertrain: str, steps: int, lag: float | None):
@@ -39,9 +44,10 @@ def scenario(powertrain: str, steps: int, lag: float | None):
 
 
 def per_step_s(case, controller) -> float:
-    t0 = time.perf_counter()
-    result = simulate(case, controller=controller)
-    return (time.perf_counter() - t0) / max(result.summary["steps"], 1)
+    """The median time between successive steps of one closed loop (the run's start-up left out)."""
+    stamps: list[float] = []
+    simulate(case, controller=controller, on_step=lambda *a: stamps.append(time.perf_counter()))
+    return statistics.median(b - a for a, b in zip(stamps, stamps[1:]))
 
 
 def main() -> None:

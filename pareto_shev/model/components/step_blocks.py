@@ -80,26 +80,26 @@ class StepValues:
         """The parameters in their compiled order, then 1 (the solver's parameter vector; a view: read, never
         written by a solver)."""
         self._where: dict[StepBlock, int | slice] = {}
-        self._views: dict[StepBlock, np.ndarray] = {}
+        self._views: dict[StepBlock, np.ndarray] = {}  # read-only views of the per-step blocks, made on first read
         offset = 0
         for i, block in enumerate(blocks):
             if i == len(params):
                 offset += 1  # the trailing 1 of theta
             size = block.size(horizon)
-            if block.per_step:
-                view = self._buffer[offset : offset + size]
-                view.flags.writeable = False
-                self._where[block] = slice(offset, offset + size)
-                self._views[block] = view
-            else:
-                self._where[block] = offset
+            self._where[block] = slice(offset, offset + size) if block.per_step else offset
             offset += size
 
     def __getitem__(self, block: StepBlock) -> np.ndarray | float:
         view = self._views.get(block)
         if view is not None:
             return view
-        return float(self._buffer[self._where[block]])
+        where = self._where[block]
+        if isinstance(where, slice):
+            view = self._buffer[where]
+            view.flags.writeable = False
+            self._views[block] = view
+            return view
+        return float(self._buffer[where])
 
     def __setitem__(self, block: StepBlock, value: np.ndarray | float) -> None:
         self._buffer[self._where[block]] = value
@@ -109,9 +109,11 @@ class StepValues:
         return (b for b in self.blocks if b.parameter)
 
     def copy(self) -> StepValues:
-        """An independent copy (for a check to solve the same problem again)."""
-        out = StepValues(self.blocks, self.horizon)
-        out._buffer[:] = self._buffer
+        """An independent copy (for a check to solve the same problem again; the layout shared, not rebuilt)."""
+        out = object.__new__(StepValues)
+        out.blocks, out.horizon, out._where, out._views = self.blocks, self.horizon, self._where, {}
+        out._buffer = self._buffer.copy()
+        out.theta = out._buffer[: self.theta.size]
         return out
 
     def as_table(self) -> dict[str, np.ndarray]:
