@@ -50,7 +50,8 @@ COMPACT_COLUMNS = (
     "engine_on",
     "start_fuel_g",
 )
-"""Trajectory columns stored per run of a study."""
+"""Trajectory columns stored per run of a study (and those a component records, ``GensetResponse.trajectory_columns``:
+P_avail of a genset that takes time to answer)."""
 
 
 @dataclass(frozen=True)
@@ -163,4 +164,4 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     if s["fallbacks"]:
         record["message"] = (record["message"] + "; " if record["message"] else "") + f"{s['fallbacks']} fallback steps"
     record["wall_time_s"] = time.perf_counter() - started
-    return record, to_npz_bytes(result.trajectory, COMPACT_COLUMNS)
+    return record, to_npz_bytes(result.trajectory, COMPACT_COLUMNS + case.powertrain.genset_response.trajectory_columns)

@@ -287,3 +287,17 @@ def test_the_dp_baseline_drives_a_ramped_genset_within_its_ramp():
     assert not tr.accel_cut.any()
     assert ramped.summary["fuel_g"] > instant.summary["fuel_g"]
     assert abs(ramped.summary["fuel_g"] - ramped.summary["dp_predicted_fuel_g"]) < 0.01 * ramped.summary["fuel_g"]
+
+
+def test_a_sweep_stores_the_available_power_of_a_ramped_genset():
+    """A study's stored trajectory keeps ``engine_available_kw`` for a genset with a response (an independent check
+    reads the recursion from the files), and stores no such column for an instant one."""
+    from pareto_shev.simulation.trajectory_files import from_npz_bytes
+    from pareto_shev.studies.runner import execute_run, make_spec
+
+    for fields, present in (((("genset.response.ramp_lag_s", 6.1),), True), ((), False)):
+        sc = default_scenario().replace(powertrain="ddp_shev", duration_s=30.0, powertrain_fields=fields)
+        sc = with_controller(sc, objectives="paper")
+        record, data = execute_run(make_spec(0, sc, sc.weights, "list", energy_kpi=False))
+        assert record["status"] == "ok", record.get("message")
+        assert ("engine_available_kw" in from_npz_bytes(data).columns) == present
