@@ -197,7 +197,20 @@ def test_the_ramped_dp_with_every_power_reachable_is_the_instant_dp():
     every = np.full(engine.size, engine.size - 1)
     step = float(grid[1] - grid[0])
     kernels.ramp_backward_pass(
-        grid, step, demand, engine, fuel, b.lo, b.hi, *rows, b.row, 1.0, pt.battery.capacity_c, ctg, every
+        grid,
+        step,
+        demand,
+        engine,
+        fuel,
+        b.lo,
+        b.hi,
+        *rows,
+        b.row,
+        1.0,
+        pt.battery.capacity_c,
+        ctg,
+        every,
+        instant.wear_terms(),
     )
     assert np.allclose(ctg, instant.cost_to_go[:, None, :], rtol=0, atol=1e-9)
 

@@ -411,6 +411,7 @@ class _Backward:
             b.capacity_c,
             ctg,
             reach,
+            pt.battery_life.kernel_terms(0.0, dt, b.capacity_c / 3600.0),
         )
         policy = RampDpPolicy(scenario, ctg, grid, engine, self.target, 0.0, pt, end, reach=reach)
         policy.solve_time_s = time.perf_counter() - self.started

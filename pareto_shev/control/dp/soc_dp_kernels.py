@@ -341,6 +341,7 @@ def ramp_backward_pass(
     capacity: float,
     ctg: np.ndarray,
     reach: np.ndarray,
+    no_wear: tuple,
 ) -> None:
     """Fill ``ctg[t, j, :]`` for t = T-1..0 from ``ctg[T]``, with the engine power delivered over the last step (its
     grid index j) a state: from state j the step may use any engine power up to ``engine[reach[j]]`` (a genset that
@@ -348,7 +349,7 @@ def ramp_backward_pass(
 
     Per stage, the cost of every (engine power, grid SOC) pair, fuel + the cost-to-go of its own power at the next
     SOC (the arithmetic of :func:`_points_min`), then its running minimum over the engine powers: state j's value is
-    that minimum up to ``reach[j]``.
+    that minimum up to ``reach[j]``. ``no_wear``: the life law's kernel terms at price 0 (no wear term).
     """
     n_t, n = demand.size, grid.size
     n_rows, n_e = lo.size, engine.size
@@ -357,7 +358,7 @@ def ramp_backward_pass(
     best = np.empty((n_e, n))
     scale = dt / capacity / step
     for t in range(n_t - 1, -1, -1):
-        _shifts_plain(demand[t], engine, lo, hi, ocv, r_dis, r_chg, scale, delta, cap)
+        _shifts(demand[t], engine, lo, hi, ocv, r_dis, r_chg, scale, no_wear, delta, cap)
         for j in range(n_e):
             v = ctg[t + 1, j]
             c = fuel_dt[j]
@@ -375,31 +376,6 @@ def ramp_backward_pass(
             r = reach[j]
             for i in range(n):
                 ctg[t, j, i] = min(best[r, i], INFEASIBLE_G)
-
-
-@njit(cache=True, inline="always")
-def _shifts_plain(
-    demand: float,
-    power: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    ocv: np.ndarray,
-    r_dis: np.ndarray,
-    r_chg: np.ndarray,
-    scale: float,
-    delta: np.ndarray,
-    cap: np.ndarray,
-) -> None:
-    """:func:`_shifts` without a wear price."""
-    for j in range(power.size):
-        pb_raw = demand - power[j]
-        for k in range(lo.size):
-            pb = min(max(pb_raw, lo[k]), hi[k])
-            r = r_dis[k] if pb >= 0 else r_chg[k]
-            p = pb * 1000.0
-            current = 2.0 * p / (ocv[k] + math.sqrt(ocv[k] * ocv[k] - 4.0 * r * p))
-            delta[j, k] = current * scale
-            cap[j, k] = 0.0 if pb_raw <= hi[k] + 1e-12 else INFEASIBLE_G
 
 
 @njit(cache=True)
