@@ -80,6 +80,22 @@ def test_the_paper_powertrain_takes_its_fields_from_the_scenario_tables():
         (("[216, 150, 108]", "[]"), "scenario.powertrain_fields.battery.current_max_a: an empty list varies nothing"),
         (("[216, 150, 108]", "[216, -3]"), "[battery] current_max_a: -3 is outside (0, inf]"),
         (('"battery.current_max_a"', '"battery.current_peak_a"'), "[battery] current_peak_a: unknown field"),
+        (
+            ('"battery.current_max_a" = [216, 150, 108]', '"genset.response.ramp_lag_s" = [6.1, 0.0]'),
+            "ramp_lag_s: 0.0 is outside (0",
+        ),
+        (
+            ('"battery.current_max_a" = [216, 150, 108]', '"genset.response.ramp_lag_s" = [-1.0]'),
+            "ramp_lag_s: -1.0 is outside (0",
+        ),
+        (
+            ('"battery.current_max_a" = [216, 150, 108]', '"genset.response.ramp_lag_s" = [nan]'),
+            "ramp_lag_s: must be a finite",
+        ),
+        (
+            ('"battery.current_max_a" = [216, 150, 108]', '"genset.response.power_init_kw" = [5.0]'),
+            "ramp_lag_s: missing",
+        ),
     ],
 )
 def test_a_bad_sweep_dimension_is_exit_2_and_runs_nothing(tmp_path, edit, needle):
