@@ -406,15 +406,33 @@ def life(
     results_dir: Annotated[Path, typer.Argument(help="A sweep's results directory.")],
     jobs: JobsOpt = 1,
     run: Annotated[list[str] | None, typer.Option("--run", help="Only this run id (repeat for more).")] = None,
+    bound: Annotated[
+        bool, typer.Option("--bound/--no-bound", help="The DP's least fuel at each run's wear (life.csv).")
+    ] = True,
+    blast: Annotated[
+        bool,
+        typer.Option(
+            "--blast/--no-blast",
+            help="BLAST-Lite's capacity after years of each run's daily duty (ageing.csv; `make setup-life`).",
+        ),
+    ] = False,
 ) -> None:
-    """The DP's least fuel at each run's battery wear (a Lagrangian bound, docs/battery-life.md); writes life.csv."""
-    df = ps.life_bounds(results_dir, jobs=jobs, run_ids=tuple(run or ()), progress=lambda m: typer.echo(m, err=True))
-    cols = ["run_id", "cycle", "fuel_g", "battery_life_used_ppm", "dp_fuel_bound_at_wear_g", "fuel_above_bound_pct"]
-    typer.echo(df[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
-    failed = df.message.fillna("").astype(str) != ""
-    if failed.any():
-        typer.echo(f"not computed for {int(failed.sum())} run(s): {df.message[failed].iloc[0]}", err=True)
-    typer.echo(f"wrote {results_dir / 'life.csv'}")
+    """What each run costs the battery's life: the DP's least fuel at its wear (a Lagrangian bound) in life.csv,
+    and with --blast BLAST-Lite's capacity after years of its duty in ageing.csv (docs/battery-life.md)."""
+    run_ids = tuple(run or ())
+    if bound:
+        df = ps.life_bounds(results_dir, jobs=jobs, run_ids=run_ids, progress=lambda m: typer.echo(m, err=True))
+        cols = ["run_id", "cycle", "fuel_g", "battery_life_used_ppm", "dp_fuel_bound_at_wear_g", "fuel_above_bound_pct"]
+        typer.echo(df[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
+        failed = df.message.fillna("").astype(str) != ""
+        if failed.any():
+            typer.echo(f"not computed for {int(failed.sum())} run(s): {df.message[failed].iloc[0]}", err=True)
+        typer.echo(f"wrote {results_dir / 'life.csv'}")
+    if blast:
+        ag = ps.life_ageing(results_dir, run_ids=run_ids, progress=lambda m: typer.echo(m, err=True))
+        cols = ["run_id", "cycle", "blast_capacity_remaining_pct", "blast_calendar_loss_pct", "blast_cycling_loss_pct"]
+        typer.echo(ag[cols].to_string(index=False, float_format=lambda x: f"{x:.5g}"))
+        typer.echo(f"wrote {results_dir / 'ageing.csv'}")
 
 
 @app.command("nlp-check")

@@ -35,6 +35,7 @@ from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.config.parameters import Battery, Engine, Vehicle
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel, ConstantBattery
+from pareto_shev.model.components.battery_ageing import BlastAgeing
 from pareto_shev.model.components.battery_life import BatteryLife, SeverityLife
 from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule
 from pareto_shev.model.components.genset import AffineGenset, Genset
@@ -60,6 +61,7 @@ class Powertrain:
     aux_load_w : a constant auxiliary electrical load (lights, pumps, HVAC fans) drawn from the genset or the
         battery at every step, whether the vehicle moves or not [W].
     battery_life : the pack's life model.
+    battery_ageing : the pack's ageing model over years (BLAST-Lite).
     """
 
     name: str
@@ -80,6 +82,9 @@ class Powertrain:
     battery_life: BatteryLife = SeverityLife()
     """How much of the pack's life a run uses (``model.components.battery_life``): Wang et al.'s LFP law unless the
     file says otherwise (an assumption for a pack of unknown chemistry)."""
+    battery_ageing: BlastAgeing = BlastAgeing()
+    """The pack's ageing over years of a daily duty (``model.components.battery_ageing``, BLAST-Lite): read only
+    on request (``pareto-shev life --blast``), never by a run."""
     genset_response: GensetResponse = InstantResponse()
     """How fast the genset's power can rise (``model.components.genset_response``): at once unless the file has a
     ``[genset.response]``."""

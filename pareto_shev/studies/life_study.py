@@ -49,6 +49,24 @@ def _bound_row(scenario: Scenario, results_dir: str, row: dict, prices: tuple[fl
     }
 
 
+def successful_runs(results: ResultsDir, run_ids: tuple[str, ...] = ()) -> pd.DataFrame:
+    """The rows of ``results.csv`` of the successful runs (only those of ``run_ids`` if given).
+
+    Raises
+    ------
+    ConfigError
+        Naming a run id that is not a successful run of the directory.
+    """
+    table = results.load_results()
+    ok = table[table.status == "ok"]
+    if run_ids:
+        unknown = sorted(set(run_ids) - set(ok.run_id))
+        if unknown:
+            raise ConfigError(f"runs: {unknown[0]!r} is not a successful run of {results.path}")
+        ok = ok[ok.run_id.isin(run_ids)]
+    return ok
+
+
 def life_bounds(
     results_dir: str | Path,
     *,
@@ -66,13 +84,7 @@ def life_bounds(
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not p > 0:
             raise ConfigError(f"prices: each must be a number > 0, got {p!r}")
     results = ResultsDir(results_dir)
-    table = results.load_results()
-    ok = table[table.status == "ok"]
-    if run_ids:
-        unknown = sorted(set(run_ids) - set(ok.run_id))
-        if unknown:
-            raise ConfigError(f"runs: {unknown[0]!r} is not a successful run of {results_dir}")
-        ok = ok[ok.run_id.isin(run_ids)]
+    ok = successful_runs(results, run_ids)
     scenarios = results.group_scenarios()
     work = [(scenarios[group_key(r.group, r.cycle)], r._asdict()) for r in ok.itertuples(index=False)]
     if progress:

@@ -48,6 +48,7 @@ import pandas as pd
 from pareto_shev.config.parameters import Battery
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel, ConstantBattery, TabulatedBattery
+from pareto_shev.model.components.battery_ageing import BlastAgeing
 from pareto_shev.model.components.battery_life import LIFE_MODELS, BatteryLife, SeverityLife
 from pareto_shev.model.components.engine_rules import AlwaysOn, EngineRule, StartStop
 from pareto_shev.model.components.genset import (
@@ -420,15 +421,38 @@ LIFE_BUILDERS: dict[str, Callable[[Section], BatteryLife]] = {"severity": _sever
 assert set(LIFE_BUILDERS) == set(LIFE_MODELS)
 
 
-def _battery_life(battery: Section, path: Path) -> BatteryLife:
-    """The life model ``[battery.life]`` declares (its table taken out of the battery's own fields); Wang et al.'s
-    LFP law when the file has none."""
+AGEING_FIELDS = ("ageing_model", "trips_per_day", "ambient_temperature_c", "ageing_years")
+"""``[battery.life]``'s fields of the ageing model (``model.components.battery_ageing``), apart from the severity
+model's."""
+
+
+def _blast_ageing(sec: Section) -> BlastAgeing:
+    """The ageing fields of ``[battery.life]``: ``ageing_model = "blast:<cell>"`` and the daily duty."""
+    default = BlastAgeing()
+    sec.read.update(AGEING_FIELDS)
+    name = sec.data.get("ageing_model", default.model_name)
+    if not isinstance(name, str) or not name.startswith("blast:"):
+        raise ConfigError(f"{sec.where('ageing_model')}: must be 'blast:<BLAST-Lite cell model>', got {name!r}")
+    return BlastAgeing(
+        cell=name.removeprefix("blast:"),
+        trips_per_day=sec.whole("trips_per_day", default.trips_per_day),
+        ambient_temperature_c=sec.number("ambient_temperature_c", default.ambient_temperature_c),
+        years=sec.number("ageing_years", default.years, low=0.0, open_low=True),
+    )
+
+
+def _battery_life(battery: Section, path: Path) -> tuple[BatteryLife, BlastAgeing]:
+    """The life model and the ageing model ``[battery.life]`` declares (its table taken out of the battery's own
+    fields); Wang et al.'s LFP law and BLAST-Lite's Sony-Murata LFP cell when the file has none."""
     data = battery.data.pop("life", None)
     if data is None:
-        return SeverityLife()
+        return SeverityLife(), BlastAgeing()
     sec = Section(data, "battery.life", path)
+    ageing = _build(Section({k: v for k, v in sec.data.items() if k in AGEING_FIELDS}, sec.name, path), _blast_ageing)
+    for key in AGEING_FIELDS:
+        sec.data.pop(key, None)
     sec.data.setdefault("model", "severity")
-    return _build(sec, LIFE_BUILDERS[sec.word("model", LIFE_BUILDERS)])
+    return _build(sec, LIFE_BUILDERS[sec.word("model", LIFE_BUILDERS)]), ageing
 
 
 def _genset_response(genset: Section, path: Path) -> Callable[[float], GensetResponse]:
@@ -656,7 +680,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
     sections = {k: Section(data[k], k, path) for k in ("road_load", "motor", "genset", "battery")}
     engine = _engine_rule(sections["genset"], path)
     response = _genset_response(sections["genset"], path)
-    battery_life = _battery_life(sections["battery"], path)
+    battery_life, battery_ageing = _battery_life(sections["battery"], path)
     road_load = _build(sections["road_load"], road_load_of)
     motor = _build(sections["motor"], MOTORS[sections["motor"].word("model", MOTORS)])
     genset = _build(sections["genset"], GENSETS[sections["genset"].word("model", GENSETS)])
@@ -677,6 +701,7 @@ def powertrain_from_data(data: dict[str, Any], path: Path) -> Powertrain:
             engine=engine,
             aux_load_w=vehicle.number("aux_load_w", 0.0, low=0.0),
             battery_life=battery_life,
+            battery_ageing=battery_ageing,
             genset_response=response(genset.power_max_kw),
         )
     except ConfigError as exc:
