@@ -72,6 +72,7 @@ DISPLAY_DIGITS = {
     "DP gap [%]": 2,
     "final SOC": 3,
     "battery life [km]": 0,
+    "BLAST-Lite capacity left [%]": 1,
     "engine starts per km": 2,
     "engine on [% of time]": 0,
     "reversals/km": 2,
@@ -116,12 +117,21 @@ def answer_table(g: FrontView) -> pd.DataFrame:
                 "DP gap [%]": r.get("dp_gap_pct", np.nan),
                 "final SOC": r.soc_final,
                 "battery life [km]": r.get("battery_life_km", np.nan),
+                **_ageing_cells(r),
                 "audit flags": flags_of(r) or "clean",
                 **_engine_cells(g, r),
                 "run_id": r.run_id,
             }
         )
     return pd.DataFrame(rows)
+
+
+def _ageing_cells(r: pd.Series) -> dict[str, float]:
+    """BLAST-Lite's capacity left after the ageing model's years (``ageing.csv``, ``pareto-shev life --blast``);
+    no cell where the sweep has none."""
+    if "blast_capacity_remaining_pct" not in r.index:
+        return {}
+    return {"BLAST-Lite capacity left [%]": r.get("blast_capacity_remaining_pct", np.nan)}
 
 
 def start_stop_sentence(energy: dict | None) -> str:
@@ -257,6 +267,26 @@ def _life_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
     return (
         f" Its battery uses {ppm:.1f} ppm of the pack's cycle life here (peak current {peak:.0f} A): the pack would "
         f"last {km:,.0f} km of this cycle{spread} (cycle ageing only, by the powertrain's [battery.life] law)."
+    ) + _ageing_sentence(pool, p)
+
+
+def _ageing_sentence(pool: pd.DataFrame, p: pd.Series) -> str:
+    """BLAST-Lite's capacity left after years of the pick's duty, calendar and cycling apart, and the pool's range
+    (``ageing.csv``; nothing without it)."""
+    left = float(pd.to_numeric(p.get("blast_capacity_remaining_pct"), errors="coerce"))
+    if not np.isfinite(left):
+        return ""
+    others = pd.to_numeric(pool.get("blast_capacity_remaining_pct", pd.Series(dtype=float)), errors="coerce").dropna()
+    spread = f" (the runs it was chosen among: {others.min():.1f} to {others.max():.1f} %)" if len(others) > 1 else ""
+    outside = p.get("blast_outside_data")
+    caveat = ""
+    if isinstance(outside, str) and outside:
+        caveat = f" The duty lies outside the cell model's data ({outside}): its cycling figure is an extrapolation."
+    return (
+        f" BLAST-Lite ({p.get('ageing_model')}, {int(p.get('trips_per_day'))} trips a day at "
+        f"{float(p.get('ambient_temperature_c')):g} C) leaves {left:.1f} % of the capacity after "
+        f"{float(p.get('ageing_years')):g} years{spread}: {float(p.get('blast_calendar_loss_pct')):.1f} % lost to "
+        f"the calendar, {float(p.get('blast_cycling_loss_pct')):.2f} % to cycling.{caveat}"
     )
 
 

@@ -312,12 +312,23 @@ def _schedule_text(doc: dict[str, Any] | None, fixed: dict[str, Any] | None) -> 
     return text
 
 
+def with_ageing(results: ResultsDir) -> pd.DataFrame:
+    """``results.csv`` with BLAST-Lite's columns of ``ageing.csv`` joined by run (``pareto-shev life --blast``),
+    when the sweep has one."""
+    table = results.load_results()
+    ageing = results.read_csv("ageing.csv")
+    if ageing is None or ageing.empty:
+        return table
+    extra = ageing.drop(columns=[c for c in ("group", "cycle") if c in ageing.columns])
+    return table.merge(extra, on="run_id", how="left")
+
+
 def answer_tables(results_dir: str | Path) -> list[tuple[str, pd.DataFrame]]:
     """The report's answer for each group of a sweep, as (group label, table): the pick, the knee of P1 and the
     front's two ends, one row each (``report.answer.answer_table``; the numbers in full, not as the page shows them).
     """
     results = ResultsDir(results_dir)
-    return [(g.label, answer_table(g)) for g in _views(results.load_results(), results.group_labels())]
+    return [(g.label, answer_table(g)) for g in _views(with_ageing(results), results.group_labels())]
 
 
 def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool = False) -> Path:
@@ -330,7 +341,7 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
     """
     results = ResultsDir(results_dir)
     out_dir = Path(out_dir)
-    table = results.load_results()
+    table = with_ageing(results)
     check_writable(out_dir)
     meta = results.meta()
     groups = _views(table, results.group_labels())

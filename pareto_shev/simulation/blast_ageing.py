@@ -45,12 +45,17 @@ class AgeingFigures:
     calendar_loss_pct : capacity lost by time (BLAST-Lite's calendar loss states) [% of new].
     cycling_loss_pct : capacity lost by charge throughput (its cycling and break-in states) [% of new].
     seconds : BLAST-Lite's time on the duty [s].
+    duty_dod : the daily duty's depth of discharge, max - min of its SOC [-].
+    outside_data : what of the duty lies outside the data the cell model was fitted on (its
+        ``experimental_range``: depth of discharge, cycling temperature), "; "-separated; empty when nothing.
     """
 
     capacity_remaining_pct: float
     calendar_loss_pct: float
     cycling_loss_pct: float
     seconds: float
+    duty_dod: float = float("nan")
+    outside_data: str = ""
 
 
 def daily_duty(time_s: np.ndarray, soc: np.ndarray, ageing: BlastAgeing) -> pd.DataFrame:
@@ -137,6 +142,8 @@ def blast_ageing(ageing: BlastAgeing, duties: list[pd.DataFrame], *, mode: str =
             calendar_loss_pct=100.0 * f["calendar"],
             cycling_loss_pct=100.0 * f["cycling"],
             seconds=f["seconds"],
+            duty_dod=f["dod"],
+            outside_data="; ".join(f["outside"]),
         )
         for f in figures
     ]

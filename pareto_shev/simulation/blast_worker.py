@@ -10,7 +10,8 @@ BLAST-Lite 1.1.1 needs numpy < 2 (and its ``np.trapz``), so it lives in an envir
 day's stressors and rates once, the states advanced day by day). ``daily``: the duty written out for every day of
 the horizon and simulated as one long series (BLAST-Lite's general path, breakpoints by its rainflow count).
 Figures at ``years`` x 365 days: remaining capacity ``q`` and the loss states summed by mechanism (``_t``:
-calendar; ``EFC``: cycling), as fractions.
+calendar; ``EFC``: cycling), as fractions; the first day's depth of discharge and where the duty lies outside the
+cell model's ``experimental_range`` (its depth of discharge and cycling temperature).
 """
 
 from __future__ import annotations
@@ -30,6 +31,17 @@ def _parts(cell) -> dict[str, np.ndarray]:
     calendar = calendar - sum(np.asarray(v, float) for k, v in states.items() if k.startswith("qGain"))
     cycling = sum(np.asarray(v, float) for k, v in states.items() if k.startswith("qLoss") and "EFC" in k)
     return {"q": np.asarray(cell.outputs["q"], float), "calendar": calendar, "cycling": cycling}
+
+
+def _outside(cell, dod: float, temp_c: float) -> list[str]:
+    """What of the duty lies outside the data the cell model was fitted on (``experimental_range``)."""
+    known = getattr(cell, "experimental_range", {}) or {}
+    out = []
+    for name, value in (("dod", dod), ("cycling_temperature", temp_c)):
+        span = known.get(name)
+        if span and not min(span) - 1e-9 <= value <= max(span) + 1e-9:
+            out.append(f"{name} {value:.3g} outside {min(span):g}..{max(span):g}")
+    return out
 
 
 def _simulate(models, cell_name: str, years: float, mode: str, duty: dict) -> dict:
@@ -54,7 +66,15 @@ def _simulate(models, cell_name: str, years: float, mode: str, duty: dict) -> di
     t_days = np.asarray(cell.stressors["t_days"], float)
     at = float(days)
     out = {k: float(np.interp(at, t_days, v)) for k, v in _parts(cell).items()}
-    return {**out, "days": at, "simulated_days": float(t_days[-1]), "seconds": time.perf_counter() - started}
+    dod = float(np.max(soc) - np.min(soc))
+    return {
+        **out,
+        "dod": dod,
+        "outside": _outside(cell, dod, float(np.mean(temp))),
+        "days": at,
+        "simulated_days": float(t_days[-1]),
+        "seconds": time.perf_counter() - started,
+    }
 
 
 def main() -> None:

@@ -56,8 +56,9 @@ class WearBound:
 def wear_bound(
     subject: Scenario | Case, trajectory: pd.DataFrame, prices: tuple[float, ...] = BOUND_PRICES_G_PER_PPM
 ) -> WearBound:
-    """The bound of a run (see module docstring) from its trajectory, on its case's powertrain (an engine that is
-    always on: the engine-state DP has no wear term)."""
+    """The bound of a run (see module docstring) from its trajectory, on its case's powertrain (not a genset with a
+    response that is always on: the ramped DP has no wear term; an engine that may stop is bounded by the
+    engine-state DP, which ignores the response, so its bound is a relaxation and still a bound)."""
     case = resolve_case(subject)
     pt = case.powertrain
     distance = float(trajectory["position_m"].iloc[-1] - trajectory["position_m"].iloc[0])

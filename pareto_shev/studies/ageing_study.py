@@ -25,10 +25,13 @@ AGEING_COLUMNS = (
     "blast_capacity_remaining_pct",
     "blast_calendar_loss_pct",
     "blast_cycling_loss_pct",
+    "blast_duty_dod",
+    "blast_outside_data",
     "blast_seconds",
 )
 """``ageing.csv``'s columns: the run, the ageing model and its duty, BLAST-Lite's remaining capacity after the
-years and the loss by calendar and by cycling (percent of new), and BLAST-Lite's time on the duty."""
+years and the loss by calendar and by cycling (percent of new), the duty's depth of discharge and what of it lies
+outside the cell model's data (empty: nothing), and BLAST-Lite's time on the duty."""
 
 
 def life_ageing(
@@ -74,6 +77,8 @@ def life_ageing(
                     "blast_capacity_remaining_pct": f.capacity_remaining_pct,
                     "blast_calendar_loss_pct": f.calendar_loss_pct,
                     "blast_cycling_loss_pct": f.cycling_loss_pct,
+                    "blast_duty_dod": f.duty_dod,
+                    "blast_outside_data": f.outside_data,
                     "blast_seconds": f.seconds,
                 }
             )

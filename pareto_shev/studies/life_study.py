@@ -76,8 +76,8 @@ def life_bounds(
     progress: Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """The bound for every successful run (or those of ``run_ids``); writes ``life.csv`` and returns it. A run
-    whose bound cannot be computed (an engine that may stop: the engine-state DP has no wear term) has its
-    ``message``."""
+    whose bound cannot be computed (an always-on genset with a ``[genset.response]``: its ramped DP has no wear
+    term) has its ``message``."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not (jobs >= 1 or jobs == -1):
         raise ConfigError(f"jobs: must be an integer >= 1 (or -1: all cores), got {jobs!r}")
     for p in prices:

@@ -4,6 +4,7 @@ directly in its own environment (``make setup-life``, which ``make test`` and ``
 from __future__ import annotations
 
 import dataclasses
+import html
 import json
 import re
 import subprocess
@@ -187,5 +188,24 @@ def test_pareto_shev_life_blast_writes_each_runs_ageing(tmp_path):
     assert ageing.blast_capacity_remaining_pct.between(50.0, 100.0).all()
     total = ageing.blast_calendar_loss_pct + ageing.blast_cycling_loss_pct
     np.testing.assert_allclose(100.0 - ageing.blast_capacity_remaining_pct, total, atol=1e-9)
+    from pareto_shev.report.answer import pick_row
+    from pareto_shev.report.html_report import _views, answer_tables, build_report, with_ageing
+    from pareto_shev.studies.results_dir import ResultsDir
+
+    page = build_report(out, tmp_path / "rep").read_text()
+    rd = ResultsDir(out)
+    (view,) = _views(with_ageing(rd), rd.group_labels())
+    pick = pick_row(view)
+    assert pick is not None
+    row = ageing.set_index("run_id").loc[pick.run_id]
+    assert (
+        f"leaves {row.blast_capacity_remaining_pct:.1f} % of the capacity after 10 years" in page
+        and f"{row.blast_calendar_loss_pct:.1f} % lost to the calendar" in page
+    )
+    assert (ageing.blast_duty_dod < 0.8).all() and ageing.blast_outside_data.str.startswith("dod ").all()
+    assert f"outside the cell model's data ({row.blast_outside_data})" in html.unescape(page)
+    ((_, table),) = answer_tables(out)
+    cells = table.loc[table.run_id == pick.run_id, "BLAST-Lite capacity left [%]"]
+    assert len(cells) >= 1 and (cells == row.blast_capacity_remaining_pct).all()
     missing = runner.invoke(app, ["life", str(out), "--no-bound", "--blast"], env={"PARETO_SHEV_BLAST_PYTHON": "/no"})
     assert missing.exit_code == 1 and missing.output.strip().endswith("no such file '/no'")

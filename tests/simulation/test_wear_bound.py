@@ -43,10 +43,10 @@ def test_at_a_prohibitive_wear_price_the_dp_leaves_the_battery_at_rest():
     assert plain <= expected + 1e-9
 
 
-def test_the_engine_state_dp_refuses_a_wear_price():
-    case = resolve_case(_scenario(0.0, powertrain="ddp_shev_start_stop"))
-    with pytest.raises(ConfigError, match="dp.wear_price_g_per_life: the engine-state DP has no wear term"):
-        dp_backward(case, np.array([5.0, 5.0]), DpSettings(soc_final=0.6, wear_price_g_per_life=1e6))
+def test_the_ramped_dp_refuses_a_wear_price():
+    sc = _scenario(0.0).replace(powertrain_fields=(("genset.response.ramp_lag_s", 6.1),))
+    with pytest.raises(ConfigError, match=r"dp.wear_price_g_per_life: the DP of a genset with a \[genset.response\]"):
+        dp_backward(resolve_case(sc), np.array([5.0, 5.0]), DpSettings(soc_final=0.6, wear_price_g_per_life=1e6))
 
 
 @pytest.mark.parametrize("price", [pytest.param(0.0, marks=pytest.mark.slow), 1.0, 3.0])
@@ -85,13 +85,11 @@ def test_pareto_shev_life_writes_the_bound_of_every_run_and_the_report_draws_it(
     assert res.exit_code == 0, res.output
     life = pd.read_csv(out / "life.csv")
     results = pd.read_csv(out / "results.csv").set_index("run_id")
-    always_on = life[life.message.isna()]
-    assert len(life) == 4 and len(always_on) == 2
-    assert (always_on.fuel_above_bound_pct >= -0.1).all(), always_on
-    for _, r in always_on.iterrows():
+    assert len(life) == 4 and life.message.isna().all()  # the engine-state DP carries the wear too
+    assert (life.fuel_above_bound_pct >= -0.1).all(), life
+    for _, r in life.iterrows():
         assert r.fuel_g == pytest.approx(results.loc[r.run_id, "fuel_g"], rel=1e-9)
         assert r.dp_fuel_bound_at_wear_g >= r.dp_fuel_g - 1e-9
-    assert life.message.dropna().str.contains("engine-state DP has no wear term").all()
     bad = runner.invoke(app, ["life", str(out), "--run", "nonsense"])
     assert bad.exit_code == 2 and "runs: 'nonsense' is not a successful run" in bad.output
     from pareto_shev.report.html_report import build_report

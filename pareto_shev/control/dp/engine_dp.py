@@ -55,6 +55,9 @@ class EngineDpPolicy:
     states: EngineStates | None = None
     end: DpTerminal = SocWindow()
     """The end condition the cost-to-go holds (``control.dp.dp_terminal``)."""
+    wear_price_g_per_life: float = 0.0
+    """The price of the battery's wear in the cost [g per unit of life] (0: fuel alone); with a price, costs and the
+    forward pass's "fuel" are fuel + the priced wear."""
 
     def __post_init__(self) -> None:
         if self.states is None:
@@ -63,6 +66,7 @@ class EngineDpPolicy:
         # the fuel of one step at each grid power: the same at every step (decide runs once a controller step)
         dt = self.scenario.controller.dt_s
         self._fuel_on = np.asarray(self.pt.genset.fuel_gps(self.engine_grid), dtype=float) * dt
+        self._wear = wear_terms(self.pt, dt, self.wear_price_g_per_life)
 
     def fuel_to_go_g(self, t: int, soc: float | np.ndarray) -> float | np.ndarray:
         """Optimal fuel from (t, SOC) to the end [g], the engine in its state before t = 0 (at t = 0) or off."""
@@ -89,6 +93,7 @@ class EngineDpPolicy:
             np.zeros(1),
             self.soc_grid,
             self.cost_to_go[st.off(1) if st.is_on(before) else off_next, t + 1],
+            wear_price=self.wear_price_g_per_life,
         )
         if not st.is_on(before) or stop_allowed:
             options.append((off_cost[0], st.off(1) if st.is_on(before) else off_next, off_pb[0], 0.0, 0.0))
@@ -103,6 +108,7 @@ class EngineDpPolicy:
             self.soc_grid,
             self.cost_to_go[target, t + 1],
             pt.engine.power_min_kw,
+            wear_price=self.wear_price_g_per_life,
         )
         k = int(np.argmin(on_cost))
         start = pt.engine.start_fuel_g if not st.is_on(before) else 0.0
@@ -110,6 +116,10 @@ class EngineDpPolicy:
         if st.is_on(before) or start_allowed or forced:
             pe = float(self.engine_grid[k])
             options.append((on_cost[k] + start, target, on_pb[k], pe, float(fuel_on[k]) + start))
+        if self.wear_price_g_per_life > 0:  # the step's "fuel" is the objective: fuel + the priced wear
+            options = [
+                (c, n, p, e, f + _priced_wear(pt, dt, soc, p, self.wear_price_g_per_life)) for c, n, p, e, f in options
+            ]
         cost, nxt, pb, pe, fuel = min(options, key=lambda o: o[0])
         if cost >= INFEASIBLE_G / 10:
             raise ConfigError(
@@ -152,6 +162,7 @@ class EngineDpPolicy:
             (b.current_min_a, b.current_max_a, b.soc_min, b.soc_max),
             float(self.pt.engine.start_fuel_g),
             float(self.pt.engine.power_min_kw),
+            self._wear,
         )
         if failed >= 0:  # the step of the numpy pass raises, naming the step and the SOC
             self.decide(int(failed), float(soc), float(demand_kw[failed]), int(state))
@@ -262,16 +273,32 @@ def _row(
     grid: np.ndarray,
     v_next: np.ndarray,
     p_min: float = 0.0,
+    *,
+    wear_price: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Cost of each engine power at one SOC: fuel + interpolated cost-to-go, and the battery powers (a power below
-    ``p_min`` only where the battery clips at its charge limit: :func:`engine_grid`)."""
+    """Cost of each engine power at one SOC: fuel + interpolated cost-to-go (+ the priced wear), and the battery
+    powers (a power below ``p_min`` only where the battery clips at its charge limit: :func:`engine_grid`)."""
     b = pt.battery
     lo, hi = b.power_bounds_kw(soc, dt)
     pb_raw = demand - engine
     pb = np.minimum(np.maximum(pb_raw, lo), hi)
-    soc_next = soc - np.asarray(b.current_a(pb, np.full(pb.shape, soc)), dtype=float) * dt / b.capacity_c
+    current = np.asarray(b.current_a(pb, np.full(pb.shape, soc)), dtype=float)
+    soc_next = soc - current * dt / b.capacity_c
     cost = fuel + np.interp(soc_next, grid, v_next)
+    if wear_price > 0:
+        cost = cost + wear_price * pt.battery_life.step_wear(current, dt, b.capacity_c / 3600.0)
     return np.where((pb_raw <= hi + 1e-12) & ((engine >= p_min) | (pb_raw < lo)), cost, INFEASIBLE_G), pb
+
+
+def wear_terms(pt: Powertrain, dt: float, price_g_per_life: float) -> tuple:
+    """The compiled passes' wear terms at ``price_g_per_life`` (``BatteryLife.kernel_terms``; 0: none)."""
+    return pt.battery_life.kernel_terms(float(price_g_per_life), dt, pt.battery.capacity_c / 3600.0)
+
+
+def _priced_wear(pt: Powertrain, dt: float, soc: float, pb: float, price: float) -> float:
+    """The priced wear [g] of one step at battery power ``pb`` [kW] from ``soc``."""
+    current = np.asarray(pt.battery.current_a(np.array([pb]), np.array([soc])), dtype=float)
+    return float(price * pt.battery_life.step_wear(current, dt, pt.battery.capacity_c / 3600.0)[0])
 
 
 def engine_grid(power_min_kw: float, power_max_kw: float, points: int) -> np.ndarray:
@@ -294,10 +321,12 @@ def engine_dp_backward(
     terminal: np.ndarray,
     target: float,
     end: DpTerminal | None = None,
+    wear_price_g_per_life: float = 0.0,
 ) -> EngineDpPolicy:
     """The backward pass with the engine state (see module docstring), on the always-on DP's SOC grid; compiled
     (``control.dp.engine_dp_kernels``), equal to :func:`engine_dp_backward_numpy` (two states) and to
-    :func:`engine_dp_backward_timed` (minimum times as timer states) to the last bit."""
+    :func:`engine_dp_backward_timed` (minimum times as timer states) to the last bit; with a wear price each
+    step's priced wear in its cost."""
     from pareto_shev.control.dp import engine_dp_kernels as kernels  # numba: imported when a DP runs
 
     started = time.perf_counter()
@@ -330,13 +359,17 @@ def engine_dp_backward(
         float(pt.engine.start_fuel_g),
         float(pt.engine.power_min_kw),
     )
+    wear = wear_terms(pt, dt, wear_price_g_per_life)
+    price = float(wear_price_g_per_life)
     if st.count > 2:
-        kernels.engine_backward_timed(*common, st.m_off, st.m_on, ctg)
+        kernels.engine_backward_timed(*common, st.m_off, st.m_on, ctg, wear)
         before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
-        return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, st, end)
-    kernels.engine_backward(*common, ctg[OFF], ctg[ON])
+        took = time.perf_counter() - started
+        return EngineDpPolicy(scenario, ctg, grid, engine, target, took, pt, before, st, end, price)
+    kernels.engine_backward(*common, ctg[OFF], ctg[ON], wear)
     before = ON if scenario.engine_on_initial else OFF
-    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, end=end)
+    took = time.perf_counter() - started
+    return EngineDpPolicy(scenario, ctg, grid, engine, target, took, pt, before, end=end, wear_price_g_per_life=price)
 
 
 def engine_dp_backward_numpy(
@@ -347,10 +380,13 @@ def engine_dp_backward_numpy(
     engine_points: int,
     terminal: np.ndarray,
     target: float,
+    wear_price_g_per_life: float = 0.0,
 ) -> EngineDpPolicy:
     """:func:`engine_dp_backward` in numpy (the reference of the compiled pass): the timed pass with one off and
     one on state (no minimum times), which is the same arithmetic."""
-    return engine_dp_backward_timed(scenario, pt, demand_kw, grid, engine_points, terminal, target, EngineStates(1, 1))
+    return engine_dp_backward_timed(
+        scenario, pt, demand_kw, grid, engine_points, terminal, target, EngineStates(1, 1), wear_price_g_per_life
+    )
 
 
 def engine_dp_backward_timed(
@@ -362,6 +398,7 @@ def engine_dp_backward_timed(
     terminal: np.ndarray,
     target: float,
     states: EngineStates | None = None,
+    wear_price_g_per_life: float = 0.0,
 ) -> EngineDpPolicy:
     """The backward pass with minimum on and off times as timer states (:class:`EngineStates`), in numpy (the
     reference of the compiled pass, :func:`engine_dp_backward`).
@@ -385,17 +422,25 @@ def engine_dp_backward_timed(
         d = float(demand_kw[k])
         pb_raw = d - engine[None, :]
         pb = np.minimum(np.maximum(pb_raw, lo), hi)
-        soc_next = soc_col - b.current_a(pb, np.broadcast_to(soc_col, pb.shape)) * dt / q
+        current = b.current_a(pb, np.broadcast_to(soc_col, pb.shape))
+        soc_next = soc_col - current * dt / q
+        step_cost = fuel
+        if wear_price_g_per_life > 0:
+            step_cost = fuel + wear_price_g_per_life * pt.battery_life.step_wear(current, dt, q / 3600.0)
         feasible = (pb_raw <= hi + 1e-12) & ((engine[None, :] >= rule.power_min_kw) | (pb_raw < lo))
         on_to = {}  # cost of running this step into each on state
         for a in range(1, st.m_on + 1):
-            cost = fuel + np.interp(soc_next.ravel(), grid, ctg[st.on(a), k + 1]).reshape(soc_next.shape)
+            cost = step_cost + np.interp(soc_next.ravel(), grid, ctg[st.on(a), k + 1]).reshape(soc_next.shape)
             on_to[a] = np.where(feasible, cost, INFEASIBLE_G).min(axis=1)
         pb0 = np.minimum(np.maximum(d, lo[:, 0]), hi[:, 0])
-        soc0 = grid - b.current_a(pb0, grid) * dt / q
+        current0 = b.current_a(pb0, grid)
+        soc0 = grid - current0 * dt / q
         can_off = d <= hi[:, 0] + 1e-12
+        wear0 = 0.0
+        if wear_price_g_per_life > 0:
+            wear0 = wear_price_g_per_life * pt.battery_life.step_wear(current0, dt, q / 3600.0)
         off_to = {
-            a: np.where(can_off, np.interp(soc0, grid, ctg[st.off(a), k + 1]), INFEASIBLE_G)
+            a: np.where(can_off, np.interp(soc0, grid, ctg[st.off(a), k + 1]) + wear0, INFEASIBLE_G)
             for a in range(1, st.m_off + 1)
         }
         for state in range(st.count):
@@ -412,4 +457,7 @@ def engine_dp_backward_timed(
                 value = np.minimum(stay, start) if may_start else np.where(can_off, stay, start)  # forced
             ctg[state, k] = np.minimum(value, INFEASIBLE_G)
     before = st.on(st.m_on) if scenario.engine_on_initial else st.off(st.m_off)
-    return EngineDpPolicy(scenario, ctg, grid, engine, target, time.perf_counter() - started, pt, before, st)
+    took = time.perf_counter() - started
+    return EngineDpPolicy(
+        scenario, ctg, grid, engine, target, took, pt, before, st, wear_price_g_per_life=wear_price_g_per_life
+    )

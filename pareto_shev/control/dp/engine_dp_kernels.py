@@ -1,5 +1,9 @@
 """The engine-state DP's backward pass, compiled (numba): the same operations on the same numbers as the numpy
-reference (``control.dp.engine_dp.engine_dp_backward_numpy``), so the same cost-to-go to the last bit (a test)."""
+reference (``control.dp.engine_dp.engine_dp_backward_numpy``), so the same cost-to-go to the last bit (a test).
+
+With a wear price (``wear[0]`` > 0, ``BatteryLife.kernel_terms``) each step's priced wear of its battery current
+is added to its cost, running or stopped (and the forward pass's "fuel" is fuel + priced wear, the objective the
+policy minimises); at price 0 nothing is added and every number is the unpriced pass's."""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pareto_shev.control.dp.soc_dp_kernels import INFEASIBLE_G, _battery_at, cell, interp, power_at
+from pareto_shev.control.dp.soc_dp_kernels import INFEASIBLE_G, _battery_at, cell, interp, power_at, step_wear
 
 
 @njit(cache=True, inline="always")
@@ -78,10 +82,13 @@ def _least_on(
     inv_step: float,
     dt: float,
     q: float,
+    wear: tuple,
 ) -> float:
     """The least cost of running the step from grid SOC ``cell_i = (soc, lo, hi, v, r_dis, r_chg)`` into the
-    cost-to-go ``v_on``, over the engine powers (:func:`engine_backward`'s inner loop, with its pruning)."""
+    cost-to-go ``v_on``, over the engine powers (:func:`engine_backward`'s inner loop, with its pruning: the priced
+    wear is >= 0, so the floor stays a lower bound)."""
     soc, lo, hi, v, r_dis, r_chg = cell_i
+    priced = wear[0] > 0.0
     best = INFEASIBLE_G
     feasible = False
     clipped = math.nan  # the cost-to-go where the battery power clips at its charge limit
@@ -103,6 +110,8 @@ def _least_on(
         else:
             pb = min(max(pb_raw, lo), hi)
             to_go = _interp_sloped(_next_soc(soc, pb, v, r_dis, r_chg, dt, q), grid, v_on, s_on, inv_step)
+            if priced:
+                to_go += step_wear(_current(pb, v, r_dis, r_chg), wear)
             if pb_raw < lo:
                 clipped = to_go
             cost = fuel_dt[j] + to_go
@@ -130,6 +139,7 @@ def engine_backward(
     p_min: float,
     off: np.ndarray,
     on: np.ndarray,
+    wear: tuple,
 ) -> None:
     """Fill ``off[k]`` and ``on[k]`` (V_k(., e_{k-1})) for k = T-1 .. 0 from their rows T (the terminal cost); an
     engine power below ``p_min`` (the rule's least power while on) only where the battery clips at its charge
@@ -144,13 +154,15 @@ def engine_backward(
         _slopes(grid, v_off, s_off)
         for i in range(n_s):
             cell_i = (grid[i], lo[i], hi[i], v[i], r_dis[i], r_chg[i])
-            best = _least_on(cell_i, d, engine, fuel_dt, p_min, grid, v_on, s_on, inv_step, dt, q)
+            best = _least_on(cell_i, d, engine, fuel_dt, p_min, grid, v_on, s_on, inv_step, dt, q, wear)
             stop = INFEASIBLE_G
             if d <= hi[i] + 1e-12:
                 pb = min(max(d, lo[i]), hi[i])
                 stop = _interp_sloped(
                     _next_soc(grid[i], pb, v[i], r_dis[i], r_chg[i], dt, q), grid, v_off, s_off, inv_step
                 )
+                if wear[0] > 0.0:
+                    stop += step_wear(_current(pb, v[i], r_dis[i], r_chg[i]), wear)
             on[k, i] = min(min(stop, best), INFEASIBLE_G)
             off[k, i] = min(min(stop, best + start_fuel), INFEASIBLE_G)
 
@@ -203,6 +215,7 @@ def engine_backward_timed(
     m_off: int,
     m_on: int,
     ctg: np.ndarray,
+    wear: tuple,
 ) -> None:
     """Fill ``ctg[state, k]`` for k = T-1 .. 0 from its rows T, with minimum times as timer states (off for
     1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off .. m_off + m_on - 1): the arithmetic of
@@ -214,6 +227,9 @@ def engine_backward_timed(
     off_to = np.empty(m_off + 1)
     engine_ok = np.empty(engine.size, dtype=np.bool_)
     soc_next = np.empty(engine.size)
+    priced = wear[0] > 0.0
+    step_cost = np.empty(engine.size)  # fuel, and with a wear price the priced wear
+    step_cost[:] = fuel_dt
     for k in range(n_t - 1, -1, -1):
         d = demand[k]
         for state in range(m_off + m_on):
@@ -223,6 +239,9 @@ def engine_backward_timed(
                 pb_raw = d - engine[j]
                 engine_ok[j] = pb_raw <= hi[i] + 1e-12 and (engine[j] >= p_min or pb_raw < lo[i])
                 soc_next[j] = _next_soc(grid[i], min(max(pb_raw, lo[i]), hi[i]), v[i], r_dis[i], r_chg[i], dt, q)
+                if priced:
+                    pb_j = min(max(pb_raw, lo[i]), hi[i])
+                    step_cost[j] = fuel_dt[j] + step_wear(_current(pb_j, v[i], r_dis[i], r_chg[i]), wear)
             span = (
                 _next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
                 _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q),
@@ -230,15 +249,18 @@ def engine_backward_timed(
             for a in range(1, m_on + 1):
                 row = m_off + a - 1
                 on_to[a] = _best_running(
-                    engine_ok, soc_next, fuel_dt, grid, ctg[row, k + 1], slopes[row], inv_step, span
+                    engine_ok, soc_next, step_cost, grid, ctg[row, k + 1], slopes[row], inv_step, span
                 )
             can_off = d <= hi[i] + 1e-12
             pb0 = min(max(d, lo[i]), hi[i])
             soc0 = _next_soc(grid[i], pb0, v[i], r_dis[i], r_chg[i], dt, q)
+            wear0 = step_wear(_current(pb0, v[i], r_dis[i], r_chg[i]), wear) if priced else 0.0
             for a in range(1, m_off + 1):
                 off_to[a] = (
                     _interp_sloped(soc0, grid, ctg[a - 1, k + 1], slopes[a - 1], inv_step) if can_off else INFEASIBLE_G
                 )
+                if priced and can_off:
+                    off_to[a] += wear0
             _timer_values(ctg[:, k, i], on_to, off_to, m_off, m_on, on_to[1] + start_fuel, can_off)
 
 
@@ -274,6 +296,7 @@ def _best_power(
     step: float,
     dt: float,
     capacity: float,
+    wear: tuple,
 ) -> tuple:
     """(least cost, its engine power's index) of running the step at ``at = (soc, lo, hi, v, r_dis, r_chg)``
     into the cost-to-go ``to_go``: :func:`engine_forward`'s choice, np.argmin's first least."""
@@ -282,7 +305,10 @@ def _best_power(
     for j in range(engine.size):
         pb_raw = d - engine[j]
         pb = min(max(pb_raw, lo), hi)
-        cost = fuel_on[j] + interp(soc - _current(pb, v, r_dis, r_chg) * dt / capacity, grid, to_go, step)
+        current = _current(pb, v, r_dis, r_chg)
+        cost = fuel_on[j] + interp(soc - current * dt / capacity, grid, to_go, step)
+        if wear[0] > 0.0:
+            cost += step_wear(current, wear)
         if not pb_raw <= hi + 1e-12 or (engine[j] < p_min and not pb_raw < lo):
             cost = INFEASIBLE_G
         if cost < best:
@@ -329,6 +355,7 @@ def engine_forward(
     limits: tuple,
     start_fuel: float,
     p_min: float,
+    wear: tuple,
 ) -> tuple:
     """Apply the policy from ``soc_start`` over the engine states (``control.dp.engine_dp.EngineStates``: off for
     1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..; one each without minimum times): (fuel [g],
@@ -345,10 +372,22 @@ def engine_forward(
         off_cost = 0.0 + interp(
             soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, ctg[off_target, t + 1], step
         )
+        off_wear = step_wear(_current(pb_off, v, r_dis, r_chg), wear) if wear[0] > 0.0 else 0.0
+        off_cost += off_wear
         if not d <= hi + 1e-12:
             off_cost = INFEASIBLE_G
         best, k = _best_power(
-            (soc, lo, hi, v, r_dis, r_chg), d, engine, fuel_on, p_min, grid, ctg[on_target, t + 1], step, dt, capacity
+            (soc, lo, hi, v, r_dis, r_chg),
+            d,
+            engine,
+            fuel_on,
+            p_min,
+            grid,
+            ctg[on_target, t + 1],
+            step,
+            dt,
+            capacity,
+            wear,
         )
         start = 0.0 if was_on else start_fuel
         forced = (not was_on) and off_cost >= INFEASIBLE_G / 10
@@ -356,9 +395,12 @@ def engine_forward(
         on_ok = was_on or may_start or forced
         chosen = np.inf
         if off_ok:  # min() over the options in order (off, on): the first least, off on a tie
-            chosen, pb, step_fuel, nxt = off_cost, pb_off, 0.0, off_target
+            chosen, pb, step_fuel, nxt = off_cost, pb_off, off_wear, off_target
         if on_ok and (not off_ok or best + start < chosen):
-            chosen, pb, step_fuel, nxt = best + start, min(max(d - engine[k], lo), hi), fuel_on[k] + start, on_target
+            chosen, pb, nxt = best + start, min(max(d - engine[k], lo), hi), on_target
+            step_fuel = fuel_on[k] + start
+            if wear[0] > 0.0:
+                step_fuel += step_wear(_current(pb, v, r_dis, r_chg), wear)
         if chosen >= INFEASIBLE_G / 10:
             return fuel, soc, starts, on_steps, t, state
         now_on = nxt >= m_off

@@ -357,9 +357,8 @@ class _Backward:
     started: float
 
     def may_stop(self, rule: EngineRule) -> EngineDpPolicy:
-        """The engine's state is a DP state too (``control.dp.engine_dp``), the end priced."""
-        if self.settings.wear_price_g_per_life > 0:
-            raise ConfigError("dp.wear_price_g_per_life: the engine-state DP has no wear term (always-on engines only)")
+        """The engine's state is a DP state too (``control.dp.engine_dp``), the end priced (and the wear, with a
+        price)."""
         pt, grid, target = self.pt, self.grid, self.target
         end = self.settings.terminal or PricedSoc()
         return engine_dp_backward(
@@ -371,6 +370,7 @@ class _Backward:
             end.cost_g(grid, target, pt),
             target,
             end,
+            self.settings.wear_price_g_per_life,
         )
 
     def always_on(self) -> DpPolicy:
