@@ -389,6 +389,50 @@ def engine_dp_backward_numpy(
     )
 
 
+def _stage_options(
+    pt: Powertrain,
+    st: EngineStates,
+    grid: np.ndarray,
+    engine: np.ndarray,
+    fuel: np.ndarray,
+    d: float,
+    ctg_next: np.ndarray,
+    dt: float,
+    wear_price: float,
+) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray], np.ndarray]:
+    """One stage of :func:`engine_dp_backward_timed` at demand ``d``: the cost of running the step into each on
+    state (by age), of stopping into each off state, and where the battery alone can give the demand."""
+    rule, b = pt.engine, pt.battery
+    q = b.capacity_c
+    lo, hi = b.power_bounds_kw_vec(grid, dt)
+    lo, hi = lo[:, None], hi[:, None]
+    soc_col = grid[:, None]
+    pb_raw = d - engine[None, :]
+    pb = np.minimum(np.maximum(pb_raw, lo), hi)
+    current = b.current_a(pb, np.broadcast_to(soc_col, pb.shape))
+    soc_next = soc_col - current * dt / q
+    step_cost = fuel
+    if wear_price > 0:
+        step_cost = fuel + wear_price * pt.battery_life.step_wear(current, dt, q / 3600.0)
+    feasible = (pb_raw <= hi + 1e-12) & ((engine[None, :] >= rule.power_min_kw) | (pb_raw < lo))
+    on_to = {}
+    for a in range(1, st.m_on + 1):
+        cost = step_cost + np.interp(soc_next.ravel(), grid, ctg_next[st.on(a)]).reshape(soc_next.shape)
+        on_to[a] = np.where(feasible, cost, INFEASIBLE_G).min(axis=1)
+    pb0 = np.minimum(np.maximum(d, lo[:, 0]), hi[:, 0])
+    current0 = b.current_a(pb0, grid)
+    soc0 = grid - current0 * dt / q
+    can_off = d <= hi[:, 0] + 1e-12
+    wear0 = 0.0
+    if wear_price > 0:
+        wear0 = wear_price * pt.battery_life.step_wear(current0, dt, q / 3600.0)
+    off_to = {
+        a: np.where(can_off, np.interp(soc0, grid, ctg_next[st.off(a)]) + wear0, INFEASIBLE_G)
+        for a in range(1, st.m_off + 1)
+    }
+    return on_to, off_to, can_off
+
+
 def engine_dp_backward_timed(
     scenario: Scenario,
     pt: Powertrain,
@@ -409,40 +453,15 @@ def engine_dp_backward_timed(
     rule, dt = pt.engine, scenario.controller.dt_s
     st = states or EngineStates.of(rule, dt)
     started = time.perf_counter()
-    b, q = pt.battery, pt.battery.capacity_c
     engine = engine_grid(rule.power_min_kw, pt.genset.power_max_kw, engine_points)
     fuel = np.asarray(pt.genset.fuel_gps(engine), dtype=float)[None, :] * dt
-    lo, hi = b.power_bounds_kw_vec(grid, dt)
-    lo, hi = lo[:, None], hi[:, None]
     n = len(demand_kw)
     ctg = np.empty((st.count, n + 1, grid.size))
     ctg[:, n] = terminal
-    soc_col = grid[:, None]
     for k in range(n - 1, -1, -1):
-        d = float(demand_kw[k])
-        pb_raw = d - engine[None, :]
-        pb = np.minimum(np.maximum(pb_raw, lo), hi)
-        current = b.current_a(pb, np.broadcast_to(soc_col, pb.shape))
-        soc_next = soc_col - current * dt / q
-        step_cost = fuel
-        if wear_price_g_per_life > 0:
-            step_cost = fuel + wear_price_g_per_life * pt.battery_life.step_wear(current, dt, q / 3600.0)
-        feasible = (pb_raw <= hi + 1e-12) & ((engine[None, :] >= rule.power_min_kw) | (pb_raw < lo))
-        on_to = {}  # cost of running this step into each on state
-        for a in range(1, st.m_on + 1):
-            cost = step_cost + np.interp(soc_next.ravel(), grid, ctg[st.on(a), k + 1]).reshape(soc_next.shape)
-            on_to[a] = np.where(feasible, cost, INFEASIBLE_G).min(axis=1)
-        pb0 = np.minimum(np.maximum(d, lo[:, 0]), hi[:, 0])
-        current0 = b.current_a(pb0, grid)
-        soc0 = grid - current0 * dt / q
-        can_off = d <= hi[:, 0] + 1e-12
-        wear0 = 0.0
-        if wear_price_g_per_life > 0:
-            wear0 = wear_price_g_per_life * pt.battery_life.step_wear(current0, dt, q / 3600.0)
-        off_to = {
-            a: np.where(can_off, np.interp(soc0, grid, ctg[st.off(a), k + 1]) + wear0, INFEASIBLE_G)
-            for a in range(1, st.m_off + 1)
-        }
+        on_to, off_to, can_off = _stage_options(
+            pt, st, grid, engine, fuel, float(demand_kw[k]), ctg[:, k + 1], dt, wear_price_g_per_life
+        )
         for state in range(st.count):
             off_next, on_next, may_start, may_stop = st.moves(state)
             if st.is_on(state):

@@ -235,13 +235,8 @@ def engine_backward_timed(
         for state in range(m_off + m_on):
             _slopes(grid, ctg[state, k + 1], slopes[state])
         for i in range(n_s):
-            for j in range(engine.size):  # the step's battery power and next SOC of each engine power, once
-                pb_raw = d - engine[j]
-                engine_ok[j] = pb_raw <= hi[i] + 1e-12 and (engine[j] >= p_min or pb_raw < lo[i])
-                soc_next[j] = _next_soc(grid[i], min(max(pb_raw, lo[i]), hi[i]), v[i], r_dis[i], r_chg[i], dt, q)
-                if priced:
-                    pb_j = min(max(pb_raw, lo[i]), hi[i])
-                    step_cost[j] = fuel_dt[j] + step_wear(_current(pb_j, v[i], r_dis[i], r_chg[i]), wear)
+            cell_i = (grid[i], lo[i], hi[i], v[i], r_dis[i], r_chg[i])
+            _running_options(cell_i, d, engine, fuel_dt, p_min, dt, q, wear, engine_ok, soc_next, step_cost)
             span = (
                 _next_soc(grid[i], hi[i], v[i], r_dis[i], r_chg[i], dt, q),
                 _next_soc(grid[i], min(lo[i], hi[i]), v[i], r_dis[i], r_chg[i], dt, q),
@@ -262,6 +257,34 @@ def engine_backward_timed(
                 if priced and can_off:
                     off_to[a] += wear0
             _timer_values(ctg[:, k, i], on_to, off_to, m_off, m_on, on_to[1] + start_fuel, can_off)
+
+
+@njit(cache=True, inline="always")
+def _running_options(
+    cell_i: tuple,
+    d: float,
+    engine: np.ndarray,
+    fuel_dt: np.ndarray,
+    p_min: float,
+    dt: float,
+    q: float,
+    wear: tuple,
+    engine_ok: np.ndarray,
+    soc_next: np.ndarray,
+    step_cost: np.ndarray,
+) -> None:
+    """The step's battery power and next SOC of each engine power from grid SOC ``cell_i = (soc, lo, hi, v, r_dis,
+    r_chg)``, once for every timer state: whether it is allowed, its next SOC and (with a wear price) its fuel +
+    priced wear (``step_cost`` holds the fuel alone otherwise)."""
+    soc, lo, hi, v, r_dis, r_chg = cell_i
+    priced = wear[0] > 0.0
+    for j in range(engine.size):
+        pb_raw = d - engine[j]
+        engine_ok[j] = pb_raw <= hi + 1e-12 and (engine[j] >= p_min or pb_raw < lo)
+        soc_next[j] = _next_soc(soc, min(max(pb_raw, lo), hi), v, r_dis, r_chg, dt, q)
+        if priced:
+            pb_j = min(max(pb_raw, lo), hi)
+            step_cost[j] = fuel_dt[j] + step_wear(_current(pb_j, v, r_dis, r_chg), wear)
 
 
 @njit(cache=True, inline="always")
@@ -317,6 +340,23 @@ def _best_power(
 
 
 @njit(cache=True, inline="always")
+def _stop_option(
+    at: tuple, d: float, grid: np.ndarray, to_go: np.ndarray, step: float, dt: float, capacity: float, wear: tuple
+) -> tuple:
+    """(cost, battery power, priced wear) of the engine off over the step at ``at = (soc, lo, hi, v, r_dis,
+    r_chg)`` into the cost-to-go ``to_go``: :func:`engine_forward`'s off option (infeasible where the battery alone
+    cannot give the demand)."""
+    soc, lo, hi, v, r_dis, r_chg = at
+    pb_off = min(max(d, lo), hi)
+    off_cost = 0.0 + interp(soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, to_go, step)
+    off_wear = step_wear(_current(pb_off, v, r_dis, r_chg), wear) if wear[0] > 0.0 else 0.0
+    off_cost += off_wear
+    if not d <= hi + 1e-12:
+        off_cost = INFEASIBLE_G
+    return off_cost, pb_off, off_wear
+
+
+@njit(cache=True, inline="always")
 def _timer_moves(state: int, m_off: int, m_on: int) -> tuple:
     """(running before, the state a stop leads to, the state running leads to, may start, may stop) from a timer
     state (off for 1 .. m_off steps at 0 .. m_off - 1, on for 1 .. m_on at m_off ..)."""
@@ -367,28 +407,9 @@ def engine_forward(
         was_on, off_target, on_target, may_start, may_stop = _timer_moves(state, m_off, m_on)
         v, r_dis, r_chg = _battery_at(soc, tables)
         lo, hi = _power_box(soc, v, r_dis, r_chg, limits, q)
-        d = demand[t]
-        pb_off = min(max(d, lo), hi)
-        off_cost = 0.0 + interp(
-            soc - _current(pb_off, v, r_dis, r_chg) * dt / capacity, grid, ctg[off_target, t + 1], step
-        )
-        off_wear = step_wear(_current(pb_off, v, r_dis, r_chg), wear) if wear[0] > 0.0 else 0.0
-        off_cost += off_wear
-        if not d <= hi + 1e-12:
-            off_cost = INFEASIBLE_G
-        best, k = _best_power(
-            (soc, lo, hi, v, r_dis, r_chg),
-            d,
-            engine,
-            fuel_on,
-            p_min,
-            grid,
-            ctg[on_target, t + 1],
-            step,
-            dt,
-            capacity,
-            wear,
-        )
+        d, at = demand[t], (soc, lo, hi, v, r_dis, r_chg)
+        off_cost, pb_off, off_wear = _stop_option(at, d, grid, ctg[off_target, t + 1], step, dt, capacity, wear)
+        best, k = _best_power(at, d, engine, fuel_on, p_min, grid, ctg[on_target, t + 1], step, dt, capacity, wear)
         start = 0.0 if was_on else start_fuel
         forced = (not was_on) and off_cost >= INFEASIBLE_G / 10
         off_ok = (not was_on) or may_stop
