@@ -4,12 +4,14 @@ and the reference points. Made through matplotlib's object API, so the global ba
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib import colormaps
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
@@ -184,13 +186,16 @@ def life_figure(
             by_cycle.setdefault(g.key.partition(":")[2], []).append(g)
     if not by_cycle:
         return False
-    fig = Figure(figsize=(6.5 * len(by_cycle), 4.8))
+    most = max(len(m) for m in by_cycle.values())
+    below = most > 4  # many groups: the legend under the plane, not over the runs
+    fig = Figure(figsize=(6.5 * len(by_cycle), 4.8 + (0.2 * most if below else 0.0)))
     axes = np.atleast_1d(fig.subplots(1, len(by_cycle), squeeze=False)[0])
     for ax, (cycle, members) in zip(axes, by_cycle.items()):
         for j, g in enumerate(members):
             ok = g.ok[g.ok.fuel_equivalent_g.notna() & g.ok.battery_life_km.notna()]
-            colour = f"C{j % 10}"
+            colour = f"C{j % 10}" if len(members) <= 10 else colormaps["tab20"](j % 20)
             name = g.label.removeprefix(cycle).replace("(", "").replace(")", "").strip(" ,") or cycle
+            name = re.sub(r"[\w]+(?:\.[\w]+)*\.(\w+) =", r"\1 =", name)  # a dotted field by its last part
             ax.scatter(ok.battery_life_km / 1000.0, ok.fuel_equivalent_g, s=20, color=colour, label=name)
             bounded = ok[ok.run_id.isin(above)]
             if not bounded.empty:
@@ -207,6 +212,8 @@ def life_figure(
             "; dashes the DP's least fuel at each run's wear" if above else ""
         )
         _finish_axes(ax, title, 6)
+        if below:
+            ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.14))
     return _save(fig, "Battery life against equivalent fuel: every admissible run (cycle ageing only)", path)
 
 
