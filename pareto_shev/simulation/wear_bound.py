@@ -28,6 +28,10 @@ BOUND_PRICES_G_PER_PPM = (0.3, 1.0, 3.0)
 """The wear prices the bound tries besides 0 [g per ppm of life]."""
 
 
+ZERO_FUEL_G = 1e-9
+"""Fuel [g] below which a bound counts as none (the rounding of J*_lambda - lambda W on a run that burns nothing)."""
+
+
 @dataclass(frozen=True)
 class WearBound:
     """A run's fuel against the DP's least fuel at its wear.
@@ -49,8 +53,12 @@ class WearBound:
 
     @property
     def above_bound_pct(self) -> float:
-        """100 (fuel - bound) / bound: what the run's fuel is above the least the DP needs at its wear [%]."""
-        return 100.0 * (self.fuel_g - self.bound_g) / self.bound_g if self.bound_g > 0 else math.nan
+        """100 (fuel - bound) / bound: what the run's fuel is above the least the DP needs at its wear [%]; 0 where
+        neither the run nor the bound needs fuel (a bound within :data:`ZERO_FUEL_G` of 0 is J*_lambda - lambda W
+        rounded, not fuel), NaN where only the run burns some (no ratio to 0 g)."""
+        if self.bound_g > ZERO_FUEL_G:
+            return 100.0 * (self.fuel_g - self.bound_g) / self.bound_g
+        return 0.0 if self.fuel_g <= ZERO_FUEL_G else math.nan
 
 
 def wear_bound(

@@ -96,3 +96,15 @@ def test_pareto_shev_life_writes_the_bound_of_every_run_and_the_report_draws_it(
 
     page = build_report(out, tmp_path / "rep").read_text()
     assert "the least fuel the DP needs at its wear" in page and (tmp_path / "rep" / "life.png").exists()
+
+
+def test_a_bound_of_no_fuel_is_not_a_ratio():
+    """A run that burns nothing against a bound that is J*_lambda - lambda W rounded to 1e-16 is at its bound (0 %),
+    a run that burns fuel against a bound of none has no ratio (NaN), and otherwise the percentage is the ratio."""
+    import math
+
+    from pareto_shev.simulation.wear_bound import WearBound
+
+    assert WearBound(0.0, 1.8, 8.9e-16, 3.0, {}).above_bound_pct == 0.0
+    assert math.isnan(WearBound(1.0, 1.8, 0.0, 0.0, {}).above_bound_pct)
+    assert WearBound(10.0, 1.8, 8.0, 1.0, {}).above_bound_pct == pytest.approx(25.0, rel=1e-12)
