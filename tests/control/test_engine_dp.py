@@ -22,11 +22,11 @@ SC = default_scenario().replace(
 )
 
 
-def brute_force(sc, demand, engine_grid, end_cost=lambda soc: 0.0):
-    """The least fuel (+ ``end_cost`` of the final SOC) over every engine on/off sequence and every grid power, exact
-    currents, e_{-1} = off."""
+def brute_force(sc, demand, engine_grid, end_cost=lambda soc: 0.0, wear_price: float = 0.0):
+    """The least fuel (+ ``end_cost`` of the final SOC, + ``wear_price`` times each step's wear) over every engine
+    on/off sequence and every grid power, exact currents, e_{-1} = off."""
     pt, dt = powertrain_of(sc), sc.controller.dt_s
-    b, start = pt.battery, pt.engine.start_fuel_g
+    b, start, life = pt.battery, pt.engine.start_fuel_g, pt.battery_life
     options = [None, *engine_grid]  # None: engine off
     best = np.inf
     for seq in itertools.product(options, repeat=len(demand)):
@@ -40,7 +40,10 @@ def brute_force(sc, demand, engine_grid, end_cost=lambda soc: 0.0):
             pb = min(max(d - pe, lo), hi)
             if p is not None:
                 fuel += float(pt.genset.fuel_gps(p)) * dt + (0.0 if before_on else start)
-            soc -= b.current_a(pb, soc) * dt / b.capacity_c
+            current = b.current_a(pb, soc)
+            if wear_price > 0:
+                fuel += wear_price * float(life.step_wear(np.array([float(current)]), dt, b.capacity_c / 3600.0)[0])
+            soc -= current * dt / b.capacity_c
             before_on = p is not None
         if ok and b.soc_min <= soc <= b.soc_max:
             best = min(best, fuel + end_cost(soc))

@@ -1,11 +1,10 @@
 """The engine-state DP with a wear price (``control.dp.engine_dp``): brute force over every on/off sequence and grid
-power with the wear priced, the compiled passes against their numpy references, and a start-stop run above its
-Lagrangian bound (``simulation.wear_bound``)."""
+power with the wear priced (``test_engine_dp.brute_force``), the compiled passes against their numpy references,
+and a start-stop run above its Lagrangian bound (``simulation.wear_bound``)."""
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 import numpy as np
 import pytest
@@ -14,35 +13,9 @@ from pareto_shev.config.scenario import scenario_from_dict
 from pareto_shev.control.dp.dp_terminal import PricedSoc, SocWindow
 from pareto_shev.control.dp.soc_dp import DpSettings, dp_backward
 from pareto_shev.model.scenario_powertrain import powertrain_of
-from tests.control.test_engine_dp import SC, WINDOW_401, edited
+from tests.control.test_engine_dp import SC, WINDOW_401, brute_force, edited
 
 PRICE = 3e6  # g per unit of life: 3 g/ppm, a price that moves the optimum (docs/battery-life.md)
-
-
-def brute_force_priced(sc, demand, engine_grid, price: float) -> float:
-    """The least fuel + priced wear over every engine on/off sequence and every grid power, exact currents, the
-    engine off before the first step, the end SOC in the DP's window."""
-    pt, dt = powertrain_of(sc), sc.controller.dt_s
-    b, start, life = pt.battery, pt.engine.start_fuel_g, pt.battery_life
-    best = np.inf
-    for seq in itertools.product([None, *engine_grid], repeat=len(demand)):
-        soc, cost, before_on, ok = sc.soc_initial, 0.0, False, True
-        for d, p in zip(demand, seq, strict=True):
-            lo, hi = b.power_bounds_kw(soc, dt)
-            pe = 0.0 if p is None else p
-            if d - pe > hi + 1e-12:
-                ok = False
-                break
-            pb = min(max(d - pe, lo), hi)
-            if p is not None:
-                cost += float(pt.genset.fuel_gps(p)) * dt + (0.0 if before_on else start)
-            current = float(b.current_a(pb, soc))
-            cost += price * float(life.step_wear(np.array([current]), dt, b.capacity_c / 3600.0)[0])
-            soc -= current * dt / b.capacity_c
-            before_on = p is not None
-        if ok and b.soc_min <= soc <= b.soc_max:
-            best = min(best, cost)
-    return best
 
 
 @pytest.mark.parametrize("demand", [[20.0, 80.0, 20.0, 80.0], [5.0, 60.0, 60.0, -20.0], [-10.0, 10.0, 45.0, 0.0]])
@@ -53,7 +26,7 @@ def test_the_priced_engine_dp_finds_the_brute_force_optimum(demand):
     )
     policy = dp_backward(SC, demand, settings)
     cost, _ = policy.forward(demand, SC.soc_initial)
-    expected = brute_force_priced(SC, demand, policy.engine_grid, PRICE)
+    expected = brute_force(SC, demand, policy.engine_grid, wear_price=PRICE)
     assert cost == pytest.approx(expected, rel=1e-6, abs=1e-6)
     unpriced = dp_backward(SC, demand, dataclasses.replace(settings, wear_price_g_per_life=0.0))
     assert cost > unpriced.forward(demand, SC.soc_initial)[0]  # the price is in the cost, not beside it

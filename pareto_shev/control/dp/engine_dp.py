@@ -84,7 +84,7 @@ class EngineDpPolicy:
         fuel_on = self._fuel_on
         options = []  # (cost, next state, battery power, engine power, step fuel)
         off_next, on_next, start_allowed, stop_allowed = st.moves(before)
-        off_cost, off_pb = _row(
+        off_cost, off_pb, off_wear = _row(
             pt,
             dt,
             soc,
@@ -96,9 +96,9 @@ class EngineDpPolicy:
             wear_price=self.wear_price_g_per_life,
         )
         if not st.is_on(before) or stop_allowed:
-            options.append((off_cost[0], st.off(1) if st.is_on(before) else off_next, off_pb[0], 0.0, 0.0))
+            options.append((off_cost[0], st.off(1) if st.is_on(before) else off_next, off_pb[0], 0.0, off_wear[0]))
         target = st.on(1) if not st.is_on(before) else on_next
-        on_cost, on_pb = _row(
+        on_cost, on_pb, on_wear = _row(
             pt,
             dt,
             soc,
@@ -115,11 +115,8 @@ class EngineDpPolicy:
         forced = not st.is_on(before) and off_cost[0] >= INFEASIBLE_G / 10
         if st.is_on(before) or start_allowed or forced:
             pe = float(self.engine_grid[k])
-            options.append((on_cost[k] + start, target, on_pb[k], pe, float(fuel_on[k]) + start))
-        if self.wear_price_g_per_life > 0:  # the step's "fuel" is the objective: fuel + the priced wear
-            options = [
-                (c, n, p, e, f + _priced_wear(pt, dt, soc, p, self.wear_price_g_per_life)) for c, n, p, e, f in options
-            ]
+            # the step's "fuel" is the objective: fuel + the priced wear (none without a price)
+            options.append((on_cost[k] + start, target, on_pb[k], pe, float(fuel_on[k]) + start + on_wear[k]))
         cost, nxt, pb, pe, fuel = min(options, key=lambda o: o[0])
         if cost >= INFEASIBLE_G / 10:
             raise ConfigError(
@@ -275,9 +272,10 @@ def _row(
     p_min: float = 0.0,
     *,
     wear_price: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Cost of each engine power at one SOC: fuel + interpolated cost-to-go (+ the priced wear), and the battery
-    powers (a power below ``p_min`` only where the battery clips at its charge limit: :func:`engine_grid`)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cost of each engine power at one SOC: fuel + interpolated cost-to-go + the priced wear, the battery powers
+    (a power below ``p_min`` only where the battery clips at its charge limit: :func:`engine_grid`) and the priced
+    wear alone [g] (zeros without a price)."""
     b = pt.battery
     lo, hi = b.power_bounds_kw(soc, dt)
     pb_raw = demand - engine
@@ -285,20 +283,16 @@ def _row(
     current = np.asarray(b.current_a(pb, np.full(pb.shape, soc)), dtype=float)
     soc_next = soc - current * dt / b.capacity_c
     cost = fuel + np.interp(soc_next, grid, v_next)
+    wear = np.zeros(pb.shape)
     if wear_price > 0:
-        cost = cost + wear_price * pt.battery_life.step_wear(current, dt, b.capacity_c / 3600.0)
-    return np.where((pb_raw <= hi + 1e-12) & ((engine >= p_min) | (pb_raw < lo)), cost, INFEASIBLE_G), pb
+        wear = wear_price * pt.battery_life.step_wear(current, dt, b.capacity_c / 3600.0)
+        cost = cost + wear
+    return np.where((pb_raw <= hi + 1e-12) & ((engine >= p_min) | (pb_raw < lo)), cost, INFEASIBLE_G), pb, wear
 
 
 def wear_terms(pt: Powertrain, dt: float, price_g_per_life: float) -> tuple:
     """The compiled passes' wear terms at ``price_g_per_life`` (``BatteryLife.kernel_terms``; 0: none)."""
     return pt.battery_life.kernel_terms(float(price_g_per_life), dt, pt.battery.capacity_c / 3600.0)
-
-
-def _priced_wear(pt: Powertrain, dt: float, soc: float, pb: float, price: float) -> float:
-    """The priced wear [g] of one step at battery power ``pb`` [kW] from ``soc``."""
-    current = np.asarray(pt.battery.current_a(np.array([pb]), np.array([soc])), dtype=float)
-    return float(price * pt.battery_life.step_wear(current, dt, pt.battery.capacity_c / 3600.0)[0])
 
 
 def engine_grid(power_min_kw: float, power_max_kw: float, points: int) -> np.ndarray:

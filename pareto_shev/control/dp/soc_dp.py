@@ -21,7 +21,7 @@ import numpy as np
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp.dp_terminal import PENALTY_G_PER_SOC as PENALTY_G_PER_SOC  # re-exported
 from pareto_shev.control.dp.dp_terminal import DpTerminal, PricedSoc, SocWindow
-from pareto_shev.control.dp.engine_dp import EngineDpPolicy, engine_dp_backward
+from pareto_shev.control.dp.engine_dp import EngineDpPolicy, engine_dp_backward, wear_terms
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.battery import BatteryModel
 from pareto_shev.model.components.engine_rules import EngineRule
@@ -169,10 +169,7 @@ class DpPolicy:
 
     def wear_terms(self) -> tuple:
         """The compiled passes' wear numbers (the price 0: none)."""
-        b = self.pt.battery
-        return self.pt.battery_life.kernel_terms(
-            self.wear_price_g_per_life, self.scenario.controller.dt_s, b.capacity_c / 3600.0
-        )
+        return wear_terms(self.pt, self.scenario.controller.dt_s, self.wear_price_g_per_life)
 
     def following(self, demand_kw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The engine power that meets each step's demand with the battery at rest, and its fuel rate [kW, g/s]."""
@@ -411,7 +408,7 @@ class _Backward:
             b.capacity_c,
             ctg,
             reach,
-            pt.battery_life.kernel_terms(0.0, dt, b.capacity_c / 3600.0),
+            wear_terms(pt, dt, 0.0),
         )
         policy = RampDpPolicy(scenario, ctg, grid, engine, self.target, 0.0, pt, end, reach=reach)
         policy.solve_time_s = time.perf_counter() - self.started
