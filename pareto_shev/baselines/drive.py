@@ -18,6 +18,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.model.plant_truth import plant_grade
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace
 from pareto_shev.simulation.closed_loop import RunResult
@@ -48,7 +49,8 @@ def drive(subject: Scenario | Case, trace: SpeedTrace, decide: BatteryDecision, 
     """Drive ``trace`` on the plant with battery commands from ``decide``."""
     case = resolve_case(subject)
     scenario = case.scenario
-    plant = Plant(case)
+    plant = Plant(case.truth)  # a scenario's [plant] deviations drive the baselines too
+    grade = plant_grade(trace.grade, trace.dt_s, scenario.plant)
     n = len(trace.speed_mps) - 1
     recorder = TrajectoryRecorder(n, case.powertrain.genset_response.trajectory_columns)
     ref_pos = trace.ref.ref_position_m
@@ -56,17 +58,17 @@ def drive(subject: Scenario | Case, trace: SpeedTrace, decide: BatteryDecision, 
     state = PlantState(start.position_m, float(trace.speed_mps[0]), start.soc, start.engine_on, start.engine_steps)
     accel = trace.accel
     for t in range(n + 1):
-        recorder.state(t, t * trace.dt_s, ref_pos[t], trace.ref.speed_mps[t], state, trace.grade[t])
+        recorder.state(t, t * trace.dt_s, ref_pos[t], trace.ref.speed_mps[t], state, grade[t])
         if t == n:
             recorder.end(t)
             break
-        demand = plant.electric_demand_kw(accel[t], state.speed_mps, trace.grade[t])
+        demand = plant.electric_demand_kw(accel[t], state.speed_mps, grade[t])
         cmd, engine_on = decide(t, state.soc, demand, state.engine_on)
-        state, rec = plant.step(state, accel[t], cmd, float(trace.grade[t]), engine_on)
+        state, rec = plant.step(state, accel[t], cmd, float(grade[t]), engine_on)
         recorder.step(t, rec, accel_cmd_mps2=accel[t], status=label)
     traj = recorder.frame()
     result = evaluate(
-        case, RunResult(traj, closed_loop_summary(traj, case, cycle_name=trace.name)), energy_kpi_on=False
+        case, RunResult(traj, closed_loop_summary(traj, case.truth, cycle_name=trace.name)), energy_kpi_on=False
     )
     result.summary["controller"] = label
     return result

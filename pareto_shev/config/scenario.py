@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pareto_shev.config.deviations import MeasurementError, PlantDeviations
 from pareto_shev.config.objective_settings import SET_SETTINGS
 from pareto_shev.config.parameters import Battery, ControllerSettings, Engine, Vehicle, check_finite
 from pareto_shev.config.weights import Weights
@@ -54,6 +55,9 @@ class Scenario:
         sorted by field (``[powertrain_fields]``: ``"battery.current_max_a" = 150``); each is validated as the file
         would be (``model.files.powertrain_file.with_fields``). Not for ``"paper"``, whose tables are the
         scenario's own.
+    plant : the plant's deviations from the powertrain, which the controller does not know (``[plant]``,
+        ``config.deviations``; none by default).
+    measurement : the error of the SOC and speed the controller measures (``[measurement]``; none by default).
     """
 
     vehicle: Vehicle = field(default_factory=Vehicle)
@@ -70,6 +74,8 @@ class Scenario:
     drive_overspeed_cycle: bool = False
     engine_on_initial: bool = False
     powertrain_fields: tuple[tuple[str, Any], ...] = ()
+    plant: PlantDeviations = field(default_factory=PlantDeviations)
+    measurement: MeasurementError = field(default_factory=MeasurementError)
 
     def __post_init__(self) -> None:
         check_finite(self, "soc_initial", "position_initial_m", "speed_initial_mps", "duration_s")
@@ -107,8 +113,14 @@ class Scenario:
 
     def parts(self, *, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
         """Every top-level field but ``exclude``, by name: what a cache key of a structure built from the
-        scenario covers (``pareto_shev.cache.content_key``)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in exclude}
+        scenario covers (``pareto_shev.cache.content_key``); ``plant`` and ``measurement`` only where they differ
+        from their defaults, so that a key of a scenario without them is what it was before they existed."""
+        return {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.name not in exclude
+            and not (f.name in _LEFT_OUT_AT_DEFAULT and getattr(self, f.name) == f.default_factory())
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain-dict form (JSON and TOML friendly), the inverse of ``scenario_from_dict``: an objective
@@ -125,6 +137,9 @@ class Scenario:
         out["powertrain_fields"] = dict(self.powertrain_fields)
         if not self.powertrain_fields:  # left out when empty
             del out["powertrain_fields"]
+        for name in _LEFT_OUT_AT_DEFAULT:
+            if getattr(self, name) == type(getattr(self, name))():
+                del out[name]
         return out
 
 
@@ -163,7 +178,8 @@ def powertrain_fields_of(value: Any) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(pairs))
 
 
-_NESTED = ("vehicle", "engine", "battery", "controller")
+_NESTED = ("vehicle", "engine", "battery", "controller", "plant", "measurement")
+_LEFT_OUT_AT_DEFAULT = ("plant", "measurement")
 
 
 def default_scenario() -> Scenario:

@@ -19,6 +19,7 @@ from typing import Any
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.files.powertrain_file import load_powertrain
+from pareto_shev.model.plant_truth import plant_powertrain
 from pareto_shev.model.powertrain import Powertrain, paper_powertrain
 
 
@@ -29,11 +30,25 @@ class Case:
     Attributes
     ----------
     scenario : the scenario as run.
-    powertrain : its powertrain (``model.powertrain``).
+    powertrain : its powertrain (``model.powertrain``): the controller's model.
+    plant_powertrain : the powertrain the plant drives: ``powertrain`` with the scenario's ``[plant]`` deviations
+        (``model.plant_truth``; ``powertrain`` itself when there are none). Made from the other two unless given.
     """
 
     scenario: Scenario
     powertrain: Powertrain
+    plant_powertrain: Powertrain | None = None
+
+    def __post_init__(self) -> None:
+        if self.plant_powertrain is None:
+            object.__setattr__(self, "plant_powertrain", plant_powertrain(self.powertrain, self.scenario.plant))
+
+    @property
+    def truth(self) -> Case:
+        """The case the plant is: its powertrain the plant's (what the KPI, the DP references and the audit judge);
+        this case when the plant is the controller's model."""
+        pt = self.plant_powertrain
+        return self if pt is self.powertrain else Case(self.scenario, pt, pt)  # type: ignore[arg-type]
 
     def with_scenario(self, scenario: Scenario) -> Case:
         """This case for a changed scenario: the same powertrain when nothing it depends on changed (weights, a

@@ -15,16 +15,19 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from pareto_shev.config.scenario import Scenario
-from pareto_shev.control.interface import Controller, observation_at
+from pareto_shev.control.interface import Controller, Observation, observation_at
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.plant import Plant
+from pareto_shev.model.plant import Plant, PlantState
+from pareto_shev.model.plant_truth import plant_grade
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.simulation.inputs import prepare_cycle
+from pareto_shev.simulation.measurement import Sensors
 from pareto_shev.simulation.objectives import closed_loop_summary
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.simulation.recording import TrajectoryRecorder
@@ -92,7 +95,7 @@ def simulate(
     ctrl.reset()
     ctrl.prepare(case, cyc)
     traj, error = _loop(case, cyc, policy, ctrl, progress, on_step)
-    summary = closed_loop_summary(traj, case, cycle_name=cyc.name)
+    summary = closed_loop_summary(traj, case.truth, cycle_name=cyc.name)
     summary["status"] = "ok" if error is None else "failed"
     summary["message"] = error or ""
     summary["wall_time_s"] = time.perf_counter() - started
@@ -111,36 +114,27 @@ def _loop(
 ) -> tuple[pd.DataFrame, str | None]:
     """The closed loop itself: the trajectory, and why it ended early (None when it did not)."""
     scenario = case.scenario
-    plant = Plant(case)
+    plant, sensors, recorder, grade = _loop_parts(case, cyc)
     n_steps = cyc.steps
     n = scenario.controller.horizon_steps
-    recorder = TrajectoryRecorder(n_steps, case.powertrain.genset_response.trajectory_columns)
     state = plant.initial_state(scenario)
     ref_pos = cyc.ref_position_m
     error: str | None = None
     for t in range(n_steps + 1):
-        recorder.state(t, t * cyc.dt_s, ref_pos[t], cyc.speed_mps[t], state, cyc.grade[t])
+        recorder.state(t, t * cyc.dt_s, ref_pos[t], cyc.speed_mps[t], state, grade[t])
+        soc_seen, speed_seen = sensors.measure(t, state.soc, state.speed_mps)
+        recorder.measured(t, (soc_seen, speed_seen))
         if t == n_steps:
             recorder.end(t)
             break
-        obs = observation_at(
-            cyc,
-            t,
-            n,
-            state.speed_mps,
-            state.position_m,
-            state.soc,
-            state.engine_on,
-            state.engine_steps,
-            state.engine_power_kw,
-        )
+        obs = _observation(cyc, t, n, state, soc_seen, speed_seen)
         weights = policy.weights_at(t, obs)
         if weights != ctrl.weights:
             ctrl.set_weights(weights)
         decision = ctrl.step(obs)
         try:
             state, rec = plant.step(
-                state, decision.accel_mps2, decision.battery_power_kw, float(cyc.grade[t]), decision.engine_on
+                state, decision.accel_mps2, decision.battery_power_kw, float(grade[t]), decision.engine_on
             )
         except (ValueError, ArithmeticError) as exc:  # a physics failure ends the run, recorded
             error = f"plant failed at t={t}: {exc}"
@@ -161,6 +155,23 @@ def _loop(
         if progress is not None:
             progress(t + 1, n_steps)
     return recorder.frame(), error
+
+
+def _observation(cyc: Cycle, t: int, n: int, state: PlantState, soc: float, speed: float) -> Observation:
+    """What the controller sees at step t: the measured SOC and speed, the plant's position and engine."""
+    return observation_at(
+        cyc, t, n, speed, state.position_m, soc, state.engine_on, state.engine_steps, state.engine_power_kw
+    )
+
+
+def _loop_parts(case: Case, cyc: Cycle) -> tuple[Plant, Sensors, TrajectoryRecorder, np.ndarray]:
+    """The plant (the case's truth), what the controller measures, the recorder and the grade the plant drives."""
+    scenario = case.scenario
+    sensors = Sensors(scenario.measurement, cyc.steps + 1, cyc.dt_s)
+    recorder = TrajectoryRecorder(
+        cyc.steps, case.powertrain.genset_response.trajectory_columns, sensors.trajectory_columns
+    )
+    return Plant(case.truth), sensors, recorder, plant_grade(cyc.grade, cyc.dt_s, scenario.plant)
 
 
 def _weights_in_force(policy: WeightPolicy, traj: pd.DataFrame) -> dict[str, Any]:

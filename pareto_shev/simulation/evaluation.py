@@ -26,14 +26,14 @@ from pareto_shev.simulation.energy_value import NAN_KPI, energy_kpi, priced_case
 def evaluate(subject: Scenario | Case, result: RunResult, *, energy_kpi_on: bool = True) -> RunResult:
     """The run with its audit and energy KPI in the summary (the KPI NaN, with a message saying why, when it is
     off or cannot be computed)."""
-    case = resolve_case(subject)
+    truth = resolve_case(subject).truth  # the plant's powertrain judges the run
     summary = dict(result.summary)
-    extra: dict[str, Any] = dict(audit(result.trajectory, case))
+    extra: dict[str, Any] = dict(audit(result.trajectory, truth))
     extra.update(NAN_KPI)
     extra["energy_kpi_message"] = "" if energy_kpi_on else "energy KPI off"
     if energy_kpi_on:
         try:
-            extra.update(energy_kpi(case, result.trajectory).as_dict())
+            extra.update(energy_kpi(truth, result.trajectory).as_dict())
         except (ConfigError, ValueError, ArithmeticError) as exc:  # recorded: the KPI stays NaN
             extra["energy_kpi_message"] = f"energy KPI not computed: {exc}"
     tail = {

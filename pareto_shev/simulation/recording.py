@@ -90,13 +90,22 @@ def trajectory_frame(rows: np.ndarray, statuses: list[str], extra_columns: tuple
 class TrajectoryRecorder:
     """Fills the rows of one run, preallocated for ``steps`` steps (``steps + 1`` samples); ``extra_columns``: the
     StepRecord fields a component records beyond ``TRAJECTORY_COLUMNS`` (a genset response's P_avail), after
-    them."""
+    them; ``measured_columns``: what the controller measured at each sample where it differs from the truth
+    (``simulation.measurement``), last."""
 
-    def __init__(self, steps: int, extra_columns: tuple[str, ...] = ()) -> None:
-        self.rows = np.full((steps + 1, len(TRAJECTORY_COLUMNS) + len(extra_columns)), np.nan)
+    def __init__(self, steps: int, extra_columns: tuple[str, ...] = (), measured_columns: tuple[str, ...] = ()) -> None:
+        width = len(TRAJECTORY_COLUMNS) + len(extra_columns) + len(measured_columns)
+        self.rows = np.full((steps + 1, width), np.nan)
         self.statuses: list[str] = []
-        self.extra_columns = tuple(extra_columns)
+        self.extra_columns = tuple(extra_columns) + tuple(measured_columns)
         self._extra = tuple((len(TRAJECTORY_COLUMNS) + i, name) for i, name in enumerate(extra_columns))
+        self._measured = len(TRAJECTORY_COLUMNS) + len(extra_columns)
+        self._n_measured = len(measured_columns)
+
+    def measured(self, t: int, values: tuple[float, ...]) -> None:
+        """What the controller measured at sample t (``measured_columns``' order; nothing when there are none)."""
+        if self._n_measured:
+            self.rows[t, self._measured : self._measured + self._n_measured] = values
 
     def state(
         self, t: int, time_s: float, ref_position_m: float, ref_speed_mps: float, state: PlantState, grade: float

@@ -24,6 +24,7 @@ from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
 from pareto_shev.simulation.evaluation import run
+from pareto_shev.simulation.measurement import ESTIMATE_COLUMNS
 from pareto_shev.simulation.summary import RESULT_KPIS
 from pareto_shev.simulation.trajectory_files import to_npz_bytes
 
@@ -164,4 +165,7 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     if s["fallbacks"]:
         record["message"] = (record["message"] + "; " if record["message"] else "") + f"{s['fallbacks']} fallback steps"
     record["wall_time_s"] = time.perf_counter() - started
-    return record, to_npz_bytes(result.trajectory, COMPACT_COLUMNS + case.powertrain.genset_response.trajectory_columns)
+    measured = tuple(c for c in ESTIMATE_COLUMNS if c in result.trajectory)
+    return record, to_npz_bytes(
+        result.trajectory, COMPACT_COLUMNS + case.powertrain.genset_response.trajectory_columns + measured
+    )

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -60,6 +60,20 @@ class ConstantBattery:
         v = self.ocv_v(0.5)
         r_dis, r_chg = self.resistance_ohm(0.5, 1.0), self.resistance_ohm(0.5, -1.0)
         return tuple(np.array([x], dtype=float) for x in (0.0, v, 0.0, r_dis, 0.0, r_chg))
+
+    def deviated(self, resistance_factor: float, capacity_factor: float, ocv_offset_v: float) -> ConstantBattery:
+        """This pack aged or mis-modelled: its resistance and charge capacity scaled, its open-circuit voltage offset
+        (``config.deviations``)."""
+        b = self.params
+        return replace(
+            self,
+            params=replace(
+                b,
+                open_circuit_voltage_v=b.open_circuit_voltage_v + ocv_offset_v,
+                resistance_ohm=b.resistance_ohm * resistance_factor,
+                capacity_ah=b.capacity_ah * capacity_factor,
+            ),
+        )
 
     @property
     def soc_min(self) -> float:
@@ -243,6 +257,21 @@ class TabulatedBattery:
                 f"V_oc/(2 R) = {limit:.1f} A somewhere in the SOC window"
             )
 
+    def deviated(self, resistance_factor: float, capacity_factor: float, ocv_offset_v: float) -> TabulatedBattery:
+        """This pack aged or mis-modelled: its resistance and charge capacity scaled, its open-circuit voltage offset
+        (``config.deviations``)."""
+
+        def scaled(t: Table1D, factor: float, offset: float = 0.0) -> Table1D:
+            return Table1D(t.x, tuple(y * factor + offset for y in t.y))
+
+        return replace(
+            self,
+            ocv=scaled(self.ocv, 1.0, ocv_offset_v),
+            resistance_discharge=scaled(self.resistance_discharge, resistance_factor),
+            resistance_charge=scaled(self.resistance_charge, resistance_factor),
+            capacity_ah=self.capacity_ah * capacity_factor,
+        )
+
     @property
     def capacity_c(self) -> float:
         return self.capacity_ah * 3600.0
@@ -405,6 +434,7 @@ class BatteryModel(Protocol):
     def power_bounds_kw(self, soc: float, dt_s: float) -> tuple[float, float]: ...
     def power_bounds_kw_vec(self, soc: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]: ...
     def qp_power_box_kw(self) -> tuple[float, float]: ...
+    def deviated(self, resistance_factor: float, capacity_factor: float, ocv_offset_v: float) -> BatteryModel: ...
     def chemical_energy_kj(self, soc: np.ndarray, current: np.ndarray, dt_s: float) -> float: ...
     def loss_kj(self, current_a: np.ndarray, soc: np.ndarray, dt_s: float) -> float: ...
     def casadi_current(self, ca: Any, power_kw: Any, soc: Any, tables: CasadiTables = INTERPOLANTS) -> Any: ...

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -107,6 +107,10 @@ class AffineGenset:
         p = np.asarray(power_kw, dtype=float)
         return np.full_like(p, self.alpha_gps_per_kw), np.zeros_like(p)
 
+    def with_fuel_factor(self, factor: float) -> AffineGenset:
+        """This genset with its fuel rate times ``factor`` at every power (``config.deviations``)."""
+        return replace(self, alpha_gps_per_kw=self.alpha_gps_per_kw * factor, beta_gps=self.beta_gps * factor)
+
     def affine(self) -> tuple[float, float] | None:
         """(alpha, beta) (the rule-based baselines' closed form; the QP asks :meth:`convex_fuel`)."""
         return self.alpha_gps_per_kw, self.beta_gps
@@ -183,6 +187,10 @@ class PolynomialGenset:
         s = self.power_scale_kw
         return (_horner(x, self._d1) / s, _horner(x, self._d2) / s**2)  # type: ignore[attr-defined]
 
+    def with_fuel_factor(self, factor: float) -> PolynomialGenset:
+        """This genset with its fuel rate times ``factor`` at every power (``config.deviations``)."""
+        return replace(self, coefficients_gps=tuple(c * factor for c in self.coefficients_gps))
+
     def affine(self) -> tuple[float, float] | None:
         return None
 
@@ -248,6 +256,10 @@ class TabulatedGenset:
         i = np.clip(np.searchsorted(x, p, side="right") - 1, 0, slope.size - 1)
         return slope[i], np.zeros_like(p)
 
+    def with_fuel_factor(self, factor: float) -> TabulatedGenset:
+        """This genset with its fuel rate times ``factor`` at every power (``config.deviations``)."""
+        return replace(self, fuel=Table1D(self.fuel.x, tuple(y * factor for y in self.fuel.y)))
+
     def affine(self) -> tuple[float, float] | None:
         return None
 
@@ -300,6 +312,7 @@ class Genset(Protocol):
     def operating_point(self, power_kw: float) -> tuple[float, float]: ...
     def casadi_fuel(self, ca: Any, power_kw: Any, tables: CasadiTables = INTERPOLANTS) -> Any: ...
     def convex_fuel(self) -> FuelModel: ...
+    def with_fuel_factor(self, factor: float) -> Genset: ...
 
 
 def genset_from_engine_map(

@@ -20,7 +20,7 @@ far from the plan the lines are only first order.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -61,6 +61,10 @@ class ConstantEfficiencyMotor:
             return mech_kw * eta
         m = np.asarray(mech_kw, dtype=float)
         return np.where((m >= 0) | self.paper_balance, m / eta, m * eta)
+
+    def with_loss_factor(self, factor: float) -> ConstantEfficiencyMotor:
+        """This motor with its losses scaled: 1 - eta times ``factor`` at every point (``config.deviations``)."""
+        return replace(self, efficiency=scaled_efficiency(self.efficiency, factor))
 
     def mechanical_kw(self, electric_kw: float, speed_radps: float = 0.0) -> float:
         """The inverse of :meth:`electric_kw` (scalar)."""
@@ -157,6 +161,12 @@ class MappedMotor:
         object.__setattr__(self, "_torques", np.ascontiguousarray(torques[torques != 0.0]))  # not a field
         # the compiled kernels' view of the map, read once (not fields)
         object.__setattr__(self, "_kernel_map", (t._xa, t._ya, t._za, bool(t.y[0] >= 0)))  # type: ignore[attr-defined]
+
+    def with_loss_factor(self, factor: float) -> MappedMotor:
+        """This motor with its losses scaled: 1 - eta times ``factor`` at every point (``config.deviations``)."""
+        t = self.efficiency
+        z = tuple(tuple(scaled_efficiency(e, factor) for e in row) for row in t.z)
+        return replace(self, efficiency=Table2D(t.x, t.y, z))
 
     def eta(self, speed_radps: Any, torque_nm: Any) -> Any:
         t = self.efficiency
@@ -311,6 +321,11 @@ class MappedMotor:
         w = ca.fmax(speed_radps, MIN_SPEED_RADPS)
         e = eta(w, mech_kw * 1000.0 / w)
         return mech_kw / e, mech_kw * e
+
+
+def scaled_efficiency(efficiency: float, loss_factor: float) -> float:
+    """1 - ``loss_factor`` (1 - eta): an efficiency whose inefficiency is scaled."""
+    return 1.0 - loss_factor * (1.0 - float(efficiency))
 
 
 def _flat(values: Any) -> np.ndarray:
@@ -474,6 +489,7 @@ class Motor(Protocol):
     def mechanical_kw(self, electric_kw: float, speed_radps: float = 0.0) -> float: ...
     def torque_limit_nm(self, speed_radps: float) -> float: ...
     def power_limit_kw(self, speed_radps: float) -> float: ...
+    def with_loss_factor(self, factor: float) -> Motor: ...
     def plan_lines(
         self, driveline_efficiency: float, brake_share: float, wheel_power_w: Any, speed_radps: Any
     ) -> tuple[Any, Any, Any, Any]: ...

@@ -17,7 +17,7 @@ gives its error on the FASTSim vehicles.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ from pareto_shev.model.components.motor import (
     kink_lines_of,
     mechanical_by_bisection,
     plan_mech_kw,
+    scaled_efficiency,
     speed_independent_slopes,
     tangent_lines,
 )
@@ -58,6 +59,11 @@ class PowerCurveMotor:
             )
         for i, e in enumerate(self.efficiency.y):
             check_number(f"motor.efficiency: row {i + 1}", float(e), low=0.0, high=1.0, open_low=True)
+
+    def with_loss_factor(self, factor: float) -> PowerCurveMotor:
+        """This motor with its losses scaled: 1 - eta times ``factor`` at every point (``config.deviations``)."""
+        t = self.efficiency
+        return replace(self, efficiency=Table1D(t.x, tuple(scaled_efficiency(e, factor) for e in t.y)))
 
     @property
     def mirrored(self) -> bool:

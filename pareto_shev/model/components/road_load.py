@@ -14,7 +14,7 @@ coast-down's "applied while moving" needs no switch: a vehicle at rest does no w
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -78,6 +78,15 @@ class PhysicalRoadLoad:
         """c1 [N/(m/s)]."""
         return 0.0
 
+    def scaled(self, mass_factor: float, rolling_factor: float, drag_factor: float) -> PhysicalRoadLoad:
+        """This road load with the vehicle's mass, rolling resistance and drag scaled (``config.deviations``)."""
+        return replace(
+            self,
+            mass_kg=self.mass_kg * mass_factor,
+            rolling_coeff=self.rolling_coeff * rolling_factor,
+            drag_coeff_n_per_mps2=self.drag_coeff_n_per_mps2 * drag_factor,
+        )
+
     @property
     def quadratic_n_per_mps2(self) -> float:
         """c2 [N/(m/s)^2]."""
@@ -124,6 +133,16 @@ class CoastDownRoadLoad:
     def linear_n_per_mps(self) -> float:
         return self.f1_n_per_mps
 
+    def scaled(self, mass_factor: float, rolling_factor: float, drag_factor: float) -> CoastDownRoadLoad:
+        """This road load with the mass, f0 (the rolling resistance: with the mass and the rolling factor) and f2 (the
+        drag) scaled; f1, which a coast-down fit leaves to neither, as it is."""
+        return replace(
+            self,
+            mass_kg=self.mass_kg * mass_factor,
+            f0_n=self.f0_n * mass_factor * rolling_factor,
+            f2_n_per_mps2=self.f2_n_per_mps2 * drag_factor,
+        )
+
     @property
     def quadratic_n_per_mps2(self) -> float:
         return self.f2_n_per_mps2
@@ -143,6 +162,7 @@ class RoadLoad(Protocol):
     def linear_n_per_mps(self) -> float: ...
     @property
     def quadratic_n_per_mps2(self) -> float: ...
+    def scaled(self, mass_factor: float, rolling_factor: float, drag_factor: float) -> RoadLoad: ...
 
 
 ROAD_LOADS = {"physical": PhysicalRoadLoad, "coast_down": CoastDownRoadLoad}
