@@ -21,6 +21,8 @@ POWER_BALANCES = ("physical", "paper")
 WHEEL_POWER_SPEEDS = ("midpoint", "start")
 SOLVER_BACKENDS = ("dense", "fast", "cvxpy")
 ENGINE_ONOFF = ("auto", "miqp", "dp-plan")
+PREVIEWS = ("exact", "constant", "decay", "noisy")
+"""What the controller knows of the reference over its horizon (``control.preview``)."""
 OBJECTIVE_SETS = ["paper", "energy"]
 """The names ``controller.objectives`` accepts: the shipped sets, and any registered through
 ``pareto_shev.control.objective_sets.register_objective_set`` (which appends here)."""
@@ -273,6 +275,16 @@ class ControllerSettings:
         binary per step in the horizon QP, solved exactly by DAQP's branch and bound, with the start-stop DP's
         value of the engine's state at the horizon's end), "dp-plan" (the start-stop DP's plan on the reference
         cycle) or "auto" (the MIQP where the objective set's cost prices the on/off: both shipped sets).
+    preview : what the controller knows of the reference over its horizon (``control.preview``): "exact" (the
+        cycle's, the paper's assumption), "constant" (the reference speed now, held), "decay" (the reference
+        acceleration of the last step, decaying with ``preview_decay_s``) or "noisy" (the cycle's plus a seeded
+        random walk of ``preview_noise_mps`` one second ahead). With any but "exact" nothing the controller uses
+        comes from the cycle beyond its horizon (the energy set's price is the powertrain's J1711 price, the
+        start-stop MIQP values the engine's state at the horizon's end at half a start).
+    preview_decay_s : the decay time of the "decay" preview [s].
+    preview_noise_mps : the "noisy" preview's error one second ahead (it grows with the square root of the lead
+        time) [m/s].
+    preview_seed : the seed of the "noisy" preview's error.
     """
 
     dt_s: float = 1.0
@@ -291,6 +303,10 @@ class ControllerSettings:
     backend: str = "dense"
     objectives: str = "paper"
     engine_onoff: str = "auto"
+    preview: str = "exact"
+    preview_decay_s: float = 10.0
+    preview_noise_mps: float = 0.5
+    preview_seed: int = 0
     objective_settings: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
@@ -301,7 +317,10 @@ class ControllerSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"controller.{name}: must be an integer >= 1, got {value!r}")
-        _positive(self, "s_accel")
+        _positive(self, "s_accel", "preview_decay_s")
+        _non_negative(self, "preview_noise_mps")
+        if isinstance(self.preview_seed, bool) or not isinstance(self.preview_seed, int) or self.preview_seed < 0:
+            raise ConfigError(f"controller.preview_seed: must be an integer >= 0, got {self.preview_seed!r}")
         if not 0 < self.soc_ref < 1:
             raise ConfigError(f"controller.soc_ref: must lie in (0, 1), got {self.soc_ref!r}")
         for name, allowed in (
@@ -310,6 +329,7 @@ class ControllerSettings:
             ("backend", SOLVER_BACKENDS),
             ("objectives", OBJECTIVE_SETS),
             ("engine_onoff", ENGINE_ONOFF),
+            ("preview", PREVIEWS),
         ):
             if getattr(self, name) not in allowed:
                 raise ConfigError(

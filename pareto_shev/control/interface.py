@@ -12,8 +12,12 @@ from typing import Protocol
 import numpy as np
 
 from pareto_shev.config.weights import Weights
+from pareto_shev.control.preview import ExactPreview, Preview
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case
+
+EXACT = ExactPreview()
+"""The paper's preview: the cycle's reference over the horizon."""
 
 
 @dataclass(frozen=True)
@@ -69,9 +73,10 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Forget the previous plan (start of a new run)."""
 
-    def prepare(self, case: Case, cycle: Cycle) -> None:
+    def prepare(self, case: Case, cycle: Cycle | None) -> None:
         """Know the run's case (``model.scenario_powertrain``) and cycle before its first step (what needs the whole
-        reference)."""
+        reference); ``cycle`` None where the controller may not know the cycle beyond its horizon
+        (``control.preview``)."""
 
     def set_weights(self, weights: Weights) -> None:
         """Set the weights in force from the next step on."""
@@ -90,9 +95,11 @@ def observation_at(
     engine_on: bool = True,
     engine_steps: int = 10**9,
     engine_power_kw: float = 0.0,
+    preview: Preview = EXACT,
 ) -> Observation:
-    """The controller's view at step t of ``cycle`` given the measured state."""
-    vd, grade = cycle.reference_window(t, horizon)
+    """The controller's view at step t of ``cycle`` given the measured state, the reference over the horizon as
+    ``preview`` predicts it (``control.preview``; default: the cycle's)."""
+    vd, grade = preview.window(cycle, t, horizon)
     s_d = cycle.ref_position_m[min(t, cycle.steps)]
     return Observation(
         speed_mps=speed,

@@ -106,9 +106,9 @@ class MompcController:
         self._plan = None
         self.solver.reset()
 
-    def prepare(self, case: Case, cycle: Cycle) -> None:
+    def prepare(self, case: Case, cycle: Cycle | None) -> None:
         """The engine planner of the run (``control.engine.engine_planner``: the start-stop DP on its reference
-        cycle)."""
+        cycle; ``cycle`` None where the controller knows nothing beyond its horizon)."""
         self.planner = engine_planner(case, cycle)
 
     def _linearisation_point(self, obs: Observation) -> dict[str, np.ndarray]:

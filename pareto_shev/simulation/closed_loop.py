@@ -21,6 +21,7 @@ import pandas as pd
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.interface import Controller, Observation, observation_at
 from pareto_shev.control.mompc import MompcController
+from pareto_shev.control.preview import Preview, preview_of
 from pareto_shev.control.weight_policies import FixedWeights, WeightPolicy
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.plant import Plant, PlantState
@@ -93,8 +94,9 @@ def simulate(
     policy = policy or FixedWeights(case.scenario.weights)
     ctrl = controller or MompcController(case)
     ctrl.reset()
-    ctrl.prepare(case, cyc)
-    traj, error = _loop(case, cyc, policy, ctrl, progress, on_step)
+    preview = preview_of(case.scenario.controller)
+    ctrl.prepare(case, preview.planning_cycle(cyc))
+    traj, error = _loop(case, cyc, preview, policy, ctrl, progress, on_step)
     summary = closed_loop_summary(traj, case.truth, cycle_name=cyc.name)
     summary["status"] = "ok" if error is None else "failed"
     summary["message"] = error or ""
@@ -107,6 +109,7 @@ def simulate(
 def _loop(
     case: Case,
     cyc: Cycle,
+    preview: Preview,
     policy: WeightPolicy,
     ctrl: Controller,
     progress: Callable[[int, int], None] | None,
@@ -127,7 +130,7 @@ def _loop(
         if t == n_steps:
             recorder.end(t)
             break
-        obs = _observation(cyc, t, n, state, soc_seen, speed_seen)
+        obs = _observation(cyc, preview, t, n, state, (soc_seen, speed_seen))
         weights = policy.weights_at(t, obs)
         if weights != ctrl.weights:
             ctrl.set_weights(weights)
@@ -157,11 +160,14 @@ def _loop(
     return recorder.frame(), error
 
 
-def _observation(cyc: Cycle, t: int, n: int, state: PlantState, soc: float, speed: float) -> Observation:
-    """What the controller sees at step t: the measured SOC and speed, the plant's position and engine."""
-    return observation_at(
-        cyc, t, n, speed, state.position_m, soc, state.engine_on, state.engine_steps, state.engine_power_kw
-    )
+def _observation(
+    cyc: Cycle, preview: Preview, t: int, n: int, state: PlantState, measured: tuple[float, float]
+) -> Observation:
+    """What the controller sees at step t: the measured (SOC, speed), the plant's position and engine, the reference
+    as ``preview`` predicts it."""
+    soc, speed = measured
+    e_on, e_steps, e_kw = state.engine_on, state.engine_steps, state.engine_power_kw
+    return observation_at(cyc, t, n, speed, state.position_m, soc, e_on, e_steps, e_kw, preview)
 
 
 def _loop_parts(case: Case, cyc: Cycle) -> tuple[Plant, Sensors, TrajectoryRecorder, np.ndarray]:

@@ -43,6 +43,7 @@ from pareto_shev.control.dp.dp_terminal import DpTerminal
 from pareto_shev.control.dp.engine_dp import EngineDpPolicy
 from pareto_shev.control.dp.soc_dp import DpPolicy, DpSettings, dp_backward
 from pareto_shev.control.objective_sets import objective_set
+from pareto_shev.control.preview import preview_of
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.cycles import Cycle
 from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
@@ -285,6 +286,16 @@ def priced_case(subject: Scenario | Case, cycle: Cycle | None = None) -> Case:
     case = resolve_case(subject)
     scenario = case.scenario
     scenario = objective_set(scenario.controller.objectives).calibrate(
-        scenario, case.powertrain, lambda: cycle_energy_price_g_per_soc(case, cycle)
+        scenario, case.powertrain, lambda: _calibration_price(case, cycle)
     )
     return case.with_scenario(scenario)
+
+
+def _calibration_price(case: Case, cycle: Cycle | None) -> float:
+    """The price of charge a run is calibrated with [g per unit SOC]: the cycle's co-state where the controller's
+    preview knows the cycle (``control.preview``), else the powertrain's J1711 price at the cycle's SOC level."""
+    known = preview_of(case.scenario.controller).planning_cycle(prepare_cycle(case, cycle))
+    if known is not None:
+        return cycle_energy_price_g_per_soc(case, known)
+    pt = case.powertrain
+    return pt.j1711_price_g_per_soc(pt.battery.charge_valuation.cycle_soc(case.scenario.controller.soc_ref))

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
-from pareto_shev.control.engine.engine_planner import DpEnginePlanner
+from pareto_shev.control.engine.engine_planner import EngineTimePlan
 from pareto_shev.control.horizon.horizon_problem import build_horizon_problem
 from pareto_shev.control.interface import Observation
 from pareto_shev.control.objective_sets import objective_set
@@ -324,12 +324,14 @@ class MiqpEngineSolver:
 
 class MiqpEnginePlanner:
     """The on/off as binaries of the controller's own horizon QP (module docstring), valued at the horizon's end by
-    the start-stop DP of ``planned`` (its V(SOC, on) - V(SOC, off) at step t + N, at the SOC the linearisation
-    predicts there). Where the MIQP has no solution (a minimum time the battery cannot keep), the DP's sequence is
-    solved instead, counted in ``fallbacks`` and said in the step's ``solver_status``.
+    ``planned``: the start-stop DP on the reference (its V(SOC, on) - V(SOC, off) at step t + N, at the SOC the
+    linearisation predicts there), or, where the controller knows nothing beyond its horizon, half a start
+    (``engine_planner.HorizonOnlyPlan``). Where the MIQP has no solution (a minimum time the battery cannot keep),
+    the plan's sequence (the DP's; every step free without one) is solved instead, counted in ``fallbacks`` and said
+    in the step's ``solver_status``.
     """
 
-    def __init__(self, case: Case, planned: DpEnginePlanner) -> None:
+    def __init__(self, case: Case, planned: EngineTimePlan) -> None:
         self.case, self.planned = case, planned
         scenario = case.scenario
         self.pt = case.powertrain

@@ -128,6 +128,40 @@ class DpEnginePlanner:
         return out
 
 
+class HorizonOnlyPlan:
+    """What the start-stop MIQP (``control.engine.engine_miqp``) reads of a plan where the controller knows nothing
+    beyond its horizon (``control.preview``): no sequence (where the MIQP has no solution every step may run the
+    engine) and the value of ending the horizon with the engine on at half a start's fuel, the middle of the DP's
+    range [-start fuel, 0]: as likely to need the engine again soon as not."""
+
+    def __init__(self, case: Case) -> None:
+        self.start_fuel_g = case.powertrain.engine.start_fuel_g
+
+    def apply(self, values: StepValues, obs: Observation, horizon: int, power_max_kw: float) -> bool:
+        """Every step may run the engine."""
+        values[ENGINE_MAX] = np.full_like(values[ENGINE_MAX], power_max_kw)
+        return True
+
+    def release(self, values: StepValues, power_max_kw: float) -> bool:
+        """Nothing to lift: no step was planned off."""
+        return False
+
+    def terminal_value(self, t: int, soc: float) -> float:
+        """V(on) - V(off) at the horizon's end as this plan values it [g]: minus half a start's fuel."""
+        return -0.5 * self.start_fuel_g
+
+
+class EngineTimePlan(Protocol):
+    """What the start-stop MIQP reads of a plan: a sequence where it has no solution, a lifted pattern, and the value
+    of the engine's state at the horizon's end (:class:`DpEnginePlanner`, :class:`HorizonOnlyPlan`)."""
+
+    def apply(self, values: StepValues, obs: Observation, horizon: int, power_max_kw: float) -> bool: ...
+
+    def release(self, values: StepValues, power_max_kw: float) -> bool: ...
+
+    def terminal_value(self, t: int, soc: float) -> float: ...
+
+
 class EnginePlanner(Protocol):
     """Who decides the engine's on/off over the horizon (module docstring)."""
 
