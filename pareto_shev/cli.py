@@ -303,6 +303,9 @@ TuneGroupOpt = Annotated[str | None, typer.Option(help="GROUP:CYCLE whose scenar
 BudgetOpt = Annotated[int, typer.Option(help="Closed-loop runs the search may propose beyond the seeds.")]
 JobsOpt = Annotated[int, typer.Option("--jobs", "-j", help="Parallel closed loops (-1: all cores).")]
 SeedOpt = Annotated[int, typer.Option(help="Seed of the sampler.")]
+SampleAggregateOpt = Annotated[
+    str | None, typer.Option(help="A robust sweep's KPI over its samples: mean, cvar90 or worst [mean].")
+]
 """The options ``tune`` and ``fit-schedule`` share (one declaration, one help text)."""
 
 
@@ -321,6 +324,7 @@ def tune(
     budget: BudgetOpt = 25,
     jobs: JobsOpt = -1,
     seed: SeedOpt = 0,
+    sample_aggregate: SampleAggregateOpt = None,
 ) -> None:
     """Weights that minimise a KPI subject to KPI bounds (Optuna TPE through the sweep's runner); writes tune.json."""
     names = [c.strip() for c in cycles.split(",")] if cycles is not None else None
@@ -336,6 +340,7 @@ def tune(
             budget=budget,
             jobs=jobs,
             seed=seed,
+            sample_aggregate=sample_aggregate,
             progress=lambda done, total, best: update(done, total, note=f"best {best:.5g}"),
         )
     w = doc["weights"]
@@ -366,6 +371,7 @@ def fit_schedule(
     budget: BudgetOpt = 25,
     jobs: JobsOpt = -1,
     seed: SeedOpt = 0,
+    sample_aggregate: SampleAggregateOpt = None,
 ) -> None:
     """Alias of `tune --policy schedule`: a logistic weight schedule (Shen et al. 2018); writes tune_schedule.json.
 
@@ -381,6 +387,7 @@ def fit_schedule(
         budget=budget,
         jobs=jobs,
         seed=seed,
+        sample_aggregate=sample_aggregate,
     )
 
 
@@ -568,10 +575,16 @@ def report(
     all_runs: Annotated[
         bool, typer.Option(help="Carry every run's Figures 3-5 (default: the front, the pick and the knee).")
     ] = False,
+    sample_aggregate: Annotated[
+        str | None,
+        typer.Option(help="A robust sweep's fronts and answer on: mean, cvar90 or worst over its samples [mean]."),
+    ] = None,
 ) -> None:
     """Write index.html and PNG figures for a sweep (works offline from file://)."""
 
-    index = ps.build_report(results_dir, out or Path("reports") / results_dir.name, all_runs=all_runs)
+    index = ps.build_report(
+        results_dir, out or Path("reports") / results_dir.name, all_runs=all_runs, sample_aggregate=sample_aggregate
+    )
     typer.echo(str(index.resolve()))
 
 

@@ -22,6 +22,10 @@ from pareto_shev.model.files.powertrain_file import load_powertrain
 from pareto_shev.model.plant_truth import plant_powertrain
 from pareto_shev.model.powertrain import Powertrain, paper_powertrain
 
+UNKNOWN_TO_CONTROLLER = ("plant", "measurement")
+"""The scenario fields the controller does not know (``config.deviations``): a structure the controller builds from
+the nominal powertrain (its compiled problem, its engine plan) is keyed without them."""
+
 
 @dataclass(frozen=True, eq=False)
 class Case:

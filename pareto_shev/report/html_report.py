@@ -16,6 +16,7 @@ import pandas as pd
 from jinja2 import Environment, PackageLoader
 from markupsafe import Markup
 
+from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.analysis.fronts import (
     front_objectives,
     front_rows,
@@ -23,6 +24,7 @@ from pareto_shev.analysis.fronts import (
     ok_runs,
 )
 from pareto_shev.config.scenario import default_scenario
+from pareto_shev.errors import ConfigError
 from pareto_shev.files import write_text
 from pareto_shev.report.answer import (
     PICK_RMS_ABOVE_BEST_MPS,
@@ -39,6 +41,7 @@ from pareto_shev.report.answer import (
     weights_text,
 )
 from pareto_shev.report.interactive import front_div, write_plotlyjs
+from pareto_shev.report.robust_view import is_robust, nominal_table, robust_sentence, robust_table, spread_table
 from pareto_shev.report.run_figures import write_run_figures
 from pareto_shev.report.run_viewer import write_reference, write_run_data, write_viewer
 from pareto_shev.report.sweep_figures import (
@@ -331,19 +334,28 @@ def answer_tables(results_dir: str | Path) -> list[tuple[str, pd.DataFrame]]:
     return [(g.label, answer_table(g)) for g in _views(with_ageing(results), results.group_labels())]
 
 
-def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool = False) -> Path:
+def build_report(
+    results_dir: str | Path, out_dir: str | Path, *, all_runs: bool = False, sample_aggregate: str | None = None
+) -> Path:
     """Write ``index.html``, its PNGs and the run viewer for the sweep in ``results_dir``; returns the page's path.
 
     The page opens with the answer per group as a table (``report.answer``). Run data for the viewer is written
     for the runs that matter (the front, the pick, the knee), or for every run with ``all_runs``. Every template
     is autoescaped: text from the results reaches the page as text; only HTML the package built itself (its
-    tables, whose cells pandas escapes) is marked safe.
+    tables, whose cells pandas escapes) is marked safe. A robust sweep's fronts and answer are on
+    ``sample_aggregate`` over its samples (default "mean"; ``report.robust_view``).
+
+    Raises
+    ------
+    ConfigError
+        ``sample_aggregate`` for a sweep without samples, or not one of mean, cvar90, worst.
     """
     results = ResultsDir(results_dir)
     out_dir = Path(out_dir)
-    table = with_ageing(results)
-    check_writable(out_dir)
+    runs = with_ageing(results)
     meta = results.meta()
+    table = _shown_table(runs, meta, sample_aggregate, results.path)
+    check_writable(out_dir)
     groups = _views(table, results.group_labels())
     labels = {g.key: g.label for g in groups}
     write_plotlyjs(out_dir)
@@ -351,6 +363,8 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
     _write_run_data(results, groups, out_dir, all_runs)
     schedule_doc = results.read_json("tune_schedule.json")
     views = [_group_view(results, g, i, out_dir, _schedule_point(schedule_doc)) for i, g in enumerate(groups)]
+    if is_robust(runs):
+        _add_robustness(views, groups, runs, meta, sample_aggregate or "mean", results.group_labels())
     picks = {g.key: (pick_row(g), tracking_bound_mps(g)) for g in groups}
     page = _render(
         results,
@@ -373,6 +387,32 @@ def build_report(results_dir: str | Path, out_dir: str | Path, *, all_runs: bool
     index = out_dir / "index.html"
     write_text(index, page)
     return index
+
+
+def _shown_table(runs: pd.DataFrame, meta: dict[str, Any], how: str | None, path: Path) -> pd.DataFrame:
+    """The table the report's fronts and answer are on: the runs, or a robust sweep's triples on an aggregate."""
+    if not is_robust(runs):
+        if how is not None:
+            raise ConfigError(f"sample_aggregate: {how!r}, but the sweep in {path} has no samples ([robustness])")
+        return runs
+    return robust_table(runs, how or "mean", AdmissibleRule.from_dict(meta.get("admissible", {})))
+
+
+def _add_robustness(
+    views: list[dict], groups: list[FrontView], runs: pd.DataFrame, meta: dict, how: str, labels: dict[str, str]
+) -> None:
+    """Each group's robustness sentence (the pick on the aggregate against the nominal pick) and spread table."""
+    nominal = {
+        g.key: g for g in _views(nominal_table(runs, AdmissibleRule.from_dict(meta.get("admissible", {}))), labels)
+    }
+    for i, (view, g) in enumerate(zip(views, groups)):
+        mine = nominal.get(g.key)
+        if mine is None:
+            continue
+        view["answer_sentences"] += robust_sentence(g, mine, runs, how)
+        spread = spread_table(g, runs)
+        if not spread.empty:
+            view["spread_table"] = Markup(_html_table(display_table(spread), f"spread_{i}"))
 
 
 def _write_run_data(results: ResultsDir, groups: list[FrontView], out_dir: Path, all_runs: bool) -> None:

@@ -11,6 +11,7 @@ process writes files (``studies.executor``), so a Dask cluster needs no shared f
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import time
@@ -22,7 +23,7 @@ from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.mompc import MompcController
 from pareto_shev.control.weight_policies import LogisticSchedule
-from pareto_shev.model.scenario_powertrain import Case, content_parts, resolve_case
+from pareto_shev.model.scenario_powertrain import UNKNOWN_TO_CONTROLLER, Case, content_parts, resolve_case
 from pareto_shev.simulation.evaluation import run
 from pareto_shev.simulation.measurement import ESTIMATE_COLUMNS
 from pareto_shev.simulation.summary import RESULT_KPIS
@@ -71,6 +72,8 @@ class RunSpec:
     scenario: Scenario  # with the effective weights
     policy: LogisticSchedule | None = None
     energy_kpi: bool = True
+    sample: int | None = None
+    """The robust sweep's sample the run is on (``studies.robustness``; -1 the nominal plant), None outside one."""
 
     @property
     def weights(self) -> Weights:
@@ -106,10 +109,12 @@ def make_spec(
     source: str,
     policy: LogisticSchedule | None = None,
     energy_kpi: bool = True,
+    sample: int | None = None,
 ) -> RunSpec:
     """The spec of a run of ``scenario`` (whose weights are the effective ones)."""
     case = case_id_for(scenario, policy, energy_kpi)
-    return RunSpec(run_id_of_case(case), case, group, scenario.cycle, nominal, source, scenario, policy, energy_kpi)
+    run_id = run_id_of_case(case)
+    return RunSpec(run_id, case, group, scenario.cycle, nominal, source, scenario, policy, energy_kpi, sample)
 
 
 # --- the worker ---------------------------------------------------------------------------------
@@ -120,7 +125,7 @@ CONTROLLERS: MemoryCache[MompcController] = MemoryCache("controller", size=8)
 def cached_controller(subject: Scenario | Case) -> MompcController:
     """A controller for the case (or scenario) from this process's cache (built and compiled once per structure)."""
     case = resolve_case(subject)
-    key = CONTROLLERS.key(content_parts(case, exclude=("weights", "cycle")))
+    key = CONTROLLERS.key(content_parts(case, exclude=("weights", "cycle", *UNKNOWN_TO_CONTROLLER)))
     ctrl = CONTROLLERS.get_or_build(key, lambda: MompcController(case))
     ctrl.set_weights(case.scenario.weights)
     return ctrl
@@ -147,6 +152,11 @@ def execute_run(spec: RunSpec) -> tuple[dict[str, Any], bytes | None]:
     }
     if spec.policy is not None:
         base["policy"] = json.dumps(spec.policy.to_dict(), sort_keys=True)
+    if spec.sample is not None:  # a robust sweep's run: its sample and what was drawn for it
+        base["sample"] = spec.sample
+        for table in UNKNOWN_TO_CONTROLLER:
+            for name, value in dataclasses.asdict(getattr(spec.scenario, table)).items():
+                base[f"{table}.{name}"] = value
     try:
         case = resolve_case(spec.scenario)  # the run's one resolution of its powertrain
         result = run(case, policy=spec.policy, controller=cached_controller(case), energy_kpi=spec.energy_kpi)

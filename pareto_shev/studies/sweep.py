@@ -19,7 +19,8 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.analysis.admissible import admissible_mask
-from pareto_shev.analysis.fronts import front_objectives, front_stats
+from pareto_shev.analysis.fronts import add_front_columns, front_objectives, front_stats
+from pareto_shev.analysis.sample_aggregates import add_sample_aggregates, aggregated_table
 from pareto_shev.cache import code_fingerprint
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.config.weights import Weights
@@ -31,6 +32,7 @@ from pareto_shev.simulation.provenance import versions
 from pareto_shev.studies.executor import RunExecutor
 from pareto_shev.studies.refinement import group_fronts, hypervolume_gain, midpoint_candidates, propose
 from pareto_shev.studies.results_dir import ResultsDir, group_key, results_table
+from pareto_shev.studies.robustness import NOMINAL_SAMPLE
 from pareto_shev.studies.runner import RunSpec, make_spec
 from pareto_shev.studies.stop_rules import GroupProgress, StopIfAny
 from pareto_shev.studies.sweep_definition import SweepDefinition, corner_weights
@@ -149,6 +151,22 @@ class SweepRunner:
         effective = self._effective(group, scenario.cycle, nominal)
         return make_spec(group, scenario.replace(weights=effective), nominal, source, energy_kpi=self.energy_kpi)
 
+    def _grid_specs(self, bases: list[tuple[int, Scenario]]) -> list[RunSpec]:
+        """The runs of the given weights: one per (group, triple), or, in a robust sweep, one on the nominal plant
+        and one per sample (``studies.robustness``: the samples drawn once, shared by every triple)."""
+        plan = self.sweep.robustness
+        if plan is None:
+            return [self._spec(g, sc, w, "grid") for g, sc in bases for w in self.sweep.weights]
+        specs = []
+        for g, sc in bases:
+            samples = [(NOMINAL_SAMPLE, sc), *enumerate(plan.scenarios(sc))]
+            for w in self.sweep.weights:
+                for i, sample in samples:
+                    specs.append(
+                        make_spec(g, sample.replace(weights=w), w, "grid", energy_kpi=self.energy_kpi, sample=i)
+                    )
+        return specs
+
     def _effective(self, group: int, cycle: str, nominal: Weights) -> Weights:
         scale = self.scales.get(group_key(group, cycle))
         if scale is None:
@@ -188,6 +206,8 @@ class SweepRunner:
         """Run everything missing, then ``refine`` more triples where the fronts have gaps."""
         if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
             raise ConfigError(f"refine: must be an integer >= 0, got {refine!r}")
+        if refine and self.sweep.robustness is not None:
+            raise ConfigError(f"refine: a robust sweep runs its given weights only, got refine {refine!r}")
         self.results.check_writable()  # before any closed loop runs
         with self.results.lock(self.waiting):
             return self._run(refine)
@@ -201,7 +221,7 @@ class SweepRunner:
         if self.sweep.normalisation == "corners":
             tracker.enter("corners")
             self._normalise_by_corners(bases)
-        specs = [self._spec(g, sc, w, "grid") for g, sc in bases for w in self.sweep.weights]
+        specs = self._grid_specs(bases)
         tracker.enter("grid")
         self.executor.execute(specs)
         all_specs = list(specs) + self._corner_specs(bases)
@@ -309,6 +329,8 @@ class SweepRunner:
     def _planned_runs(self, bases: list[tuple[int, Scenario]], refine: int) -> int:
         """Every run the sweep may make: per group its weights (at least its adaptive budget), corners, refinement."""
         per_group = len(self.sweep.weights) + len(corner_weights() if self.sweep.normalisation == "corners" else ())
+        if self.sweep.robustness is not None:
+            per_group *= self.sweep.robustness.samples + 1  # each sample and the nominal plant
         if self.sweep.adaptive is not None:
             per_group = max(per_group, self.sweep.adaptive.budget)
         return per_group * len(bases) + refine
@@ -322,7 +344,8 @@ class SweepRunner:
     def _table(self, specs: list[RunSpec]) -> pd.DataFrame:
         unique = list({s.run_id: s for s in specs})
         records = [self.records.get(r, {"run_id": r, "status": "missing"}) for r in unique]
-        return results_table(records, self.sweep.groups(), self.sweep.admissible)
+        table = results_table(records, self.sweep.groups(), self.sweep.admissible)
+        return table if self.sweep.robustness is None else add_sample_aggregates(table)
 
     def _fields_changed(self) -> dict[str, Any]:
         """``group_powertrain_fields``: the powertrain file's fields each group changed, the other side of a
@@ -332,7 +355,10 @@ class SweepRunner:
 
     def _meta(self, table: pd.DataFrame, elapsed: float, refine: int) -> dict[str, Any]:
         fronts = {}
-        for (group, cycle), sub in table.groupby(["group", "cycle"]):
+        triples = table
+        if self.sweep.robustness is not None:  # the fronts of the triples on their samples' mean
+            triples = add_front_columns(aggregated_table(table, "mean"), rule=self.sweep.admissible)
+        for (group, cycle), sub in triples.groupby(["group", "cycle"]):
             fronts[group_key(group, cycle)] = front_stats(sub, front_objectives(sub))
         return {
             "name": self.sweep.name,
@@ -348,6 +374,7 @@ class SweepRunner:
                 if self.sweep.adaptive is not None
                 else None
             ),
+            **({"robustness": self.sweep.robustness.to_dict()} if self.sweep.robustness is not None else {}),
             "normalisation_scales": self.scales,
             "normalisation_note": (
                 "controller weights = nominal a_i / (nadir_i - utopia_i) over the corner runs, renormalised"

@@ -39,6 +39,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.simulation.inputs import prepare_cycle
+from pareto_shev.studies.robustness import RobustnessPlan, parse_robustness
 from pareto_shev.studies.stop_rules import BudgetSpent, GapsClosed, NoGain, StopIfAny
 
 NORMALISATIONS = ("none", "corners")
@@ -90,7 +91,17 @@ def log_edge_design() -> list[Weights]:
     return out
 
 
-_KNOWN = {"name", "cycles", "normalisation", "weights", "scenario", "duration_s", "description", "admissible"}
+_KNOWN = {
+    "name",
+    "cycles",
+    "normalisation",
+    "weights",
+    "scenario",
+    "duration_s",
+    "description",
+    "admissible",
+    "robustness",
+}
 _TUPLE_FIELDS = {"operating_line_power_kw", "operating_line_speed_radps"}
 
 
@@ -140,6 +151,7 @@ class SweepDefinition:
     source : the definition as read (written back beside the results).
     admissible : which runs count (``[admissible]`` table; ``analysis.admissible``).
     adaptive : the adaptive plan when ``weights.source = "adaptive"`` (then ``weights`` is its start design).
+    robustness : the samples every triple runs on (``[robustness]``; ``studies.robustness``), or None.
     """
 
     name: str
@@ -151,6 +163,7 @@ class SweepDefinition:
     source: Mapping[str, Any]
     admissible: AdmissibleRule = AdmissibleRule()
     adaptive: AdaptivePlan | None = None
+    robustness: RobustnessPlan | None = None
 
     def groups(self) -> list[dict[str, Any]]:
         """Each combination of the varied fields as {dotted field: value}."""
@@ -240,10 +253,27 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
         except ConfigError as exc:
             raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
     admissible = AdmissibleRule.from_dict(data.get("admissible", {}))
+    robustness = _robustness_of(data, adaptive, normalisation)
     sweep = SweepDefinition(
-        name, tuple(cycles), tuple(weights), base, tuple(varied), normalisation, dict(data), admissible, adaptive
+        name,
+        tuple(cycles),
+        tuple(weights),
+        base,
+        tuple(varied),
+        normalisation,
+        dict(data),
+        admissible,
+        adaptive,
+        robustness,
     )
-    for group in sweep.groups():  # fail now, naming the field, rather than in a worker
+    _check_scenarios(sweep)
+    return sweep
+
+
+def _check_scenarios(sweep: SweepDefinition) -> None:
+    """Every group's scenario on every cycle (and sample) resolved now, naming the field, rather than in a worker."""
+    robustness = sweep.robustness
+    for group in sweep.groups():
         for i, cycle in enumerate(sweep.cycles):
             try:
                 scenario = sweep.scenario_for(group, cycle)
@@ -257,7 +287,21 @@ def sweep_from_dict(data: Mapping[str, Any], default_name: str = "sweep") -> Swe
                 prepare_cycle(case)
             except ConfigError as exc:
                 raise ConfigError(f"sweep.cycles[{i}]: {exc}") from None
-    return sweep
+            if robustness is not None:
+                for sample in robustness.scenarios(scenario):  # every draw a scenario takes, named where not
+                    resolve_case(sample)
+
+
+def _robustness_of(data: Mapping[str, Any], adaptive: AdaptivePlan | None, normalisation: str) -> RobustnessPlan | None:
+    """The ``[robustness]`` plan, or None; a robust sweep's weights are given (a lattice, a list or random)."""
+    if "robustness" not in data:
+        return None
+    plan = parse_robustness(data["robustness"])
+    if adaptive is not None:
+        raise ConfigError("robustness: a robust sweep takes given weights (lattice, list or random), not adaptive")
+    if normalisation != "none":
+        raise ConfigError("robustness: a robust sweep takes normalisation = 'none'")
+    return plan
 
 
 def _parse_weights(w: Any) -> tuple[list[Weights], AdaptivePlan | None]:

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from pareto_shev.analysis.admissible import admissible_mask
+from pareto_shev.analysis.sample_aggregates import SAMPLE_AGGREGATES, aggregated_table
 from pareto_shev.config.weights import Weights
 from pareto_shev.control.weight_policies import LogisticSchedule
 from pareto_shev.errors import ConfigError, ParetoShevError
@@ -31,6 +32,7 @@ from pareto_shev.model.cycles import load_cycle
 from pareto_shev.simulation.summary import NUMERIC_KPIS, RESULT_KPIS
 from pareto_shev.studies.executor import RunExecutor, check_jobs
 from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
+from pareto_shev.studies.robustness import SampledRuns, parse_robustness
 from pareto_shev.studies.tune_policies import (  # noqa: F401 - the search spaces' names, re-exported
     A1_LOG10_MIN,
     SCHEDULE_BOUNDS,
@@ -132,6 +134,7 @@ class Tuner:
         jobs: int = -1,
         seed: int = 0,
         progress: Callable[[int, int, float], None] | None = None,
+        sample_aggregate: str | None = None,
     ) -> None:
         self.results = ResultsDir(results_dir)
         self.minimise = minimise
@@ -144,12 +147,23 @@ class Tuner:
         self.jobs = jobs
         self.seed = seed
         self.progress = progress
+        self.sample_aggregate = sample_aggregate
 
     def _validate(self, table: pd.DataFrame) -> None:
         if self.aggregate not in AGGREGATES:
             raise ConfigError(f"aggregate: must be one of {', '.join(AGGREGATES)}, got {self.aggregate!r}")
         if self.policy not in POLICIES:
             raise ConfigError(f"policy: must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        robust = "robustness" in self.results.meta()
+        if self.sample_aggregate is not None and self.sample_aggregate not in SAMPLE_AGGREGATES:
+            raise ConfigError(
+                f"sample_aggregate: must be one of {', '.join(SAMPLE_AGGREGATES)}, got {self.sample_aggregate!r}"
+            )
+        if self.sample_aggregate is not None and not robust:
+            raise ConfigError(
+                f"sample_aggregate: {self.sample_aggregate!r}, but the sweep in {self.results.path} has no samples "
+                "([robustness])"
+            )
         if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
             raise ConfigError(f"budget: must be an integer >= 1, got {self.budget!r}")
         check_jobs(self.jobs)
@@ -240,6 +254,7 @@ class Tuner:
             "subject_to": [str(c) for c in self.constraints],
             "cycles": cycles,
             "aggregate": self.aggregate,
+            "sample_aggregate": (self.sample_aggregate or "mean") if "robustness" in self.results.meta() else None,
             "policy": self.policy,
             "weights": [w.alpha1, w.alpha2, w.alpha3],
             "objective": best["objective"],
@@ -341,8 +356,14 @@ class _Search:
     def __init__(self, tuner: Tuner, table: pd.DataFrame, optuna: Any, key: str, base: Any, space: SearchSpace) -> None:
         self.tuner, self.optuna, self.base, self.space = tuner, optuna, base, space
         self.group, self.home = parse_group_key(key)
-        self.table = table
+        robustness = tuner.results.meta().get("robustness")
+        self.samples = (
+            SampledRuns(parse_robustness(robustness), tuner.sample_aggregate or "mean") if robustness else None
+        )
+        self.table = table if self.samples is None else aggregated_table(table, self.samples.how)
+        table = self.table
         self.cycles = tuner.cycles or [self.home]
+        self.runs_per_candidate = len(self.cycles) * (self.samples.plan.samples if self.samples else 1)
         self.rule = tuner._rule()
         self.executor = RunExecutor(tuner.results, jobs=tuner.jobs)
         self.evaluated: dict[tuple, dict[str, Any]] = {}  # candidate key -> its evaluation
@@ -359,13 +380,19 @@ class _Search:
         self.dists = space.distributions(optuna)
 
     def specs_for(self, candidate: Any) -> list:
-        return self.space.specs(candidate, self.group, self.base, self.cycles)
+        specs = self.space.specs(candidate, self.group, self.base, self.cycles)
+        return specs if self.samples is None else self.samples.specs(specs)
 
     def _records(self, candidate: Any) -> dict[str, dict[str, Any]]:
-        return {
-            s.cycle: self.executor.results.load_record(s.run_id) or {"status": "missing"}
-            for s in self.specs_for(candidate)
-        }
+        """The candidate's record on each cycle (a robust sweep's: aggregated over its samples)."""
+        by_cycle: dict[str, list[dict[str, Any]]] = {}
+        for s in self.specs_for(candidate):
+            by_cycle.setdefault(s.cycle, []).append(
+                self.executor.results.load_record(s.run_id) or {"status": "missing"}
+            )
+        if self.samples is None:
+            return {c: recs[0] for c, recs in by_cycle.items()}
+        return {c: self.samples.record(recs) for c, recs in by_cycle.items()}
 
     def admissible(self, rec: dict[str, Any], cycle: str) -> bool:
         """Admissible against the group's best tracking on that cycle (stored runs and tuned ones)."""
@@ -433,7 +460,7 @@ class _Search:
 
     def explore(self) -> str:
         """Ask the sampler for batches until the budget is spent; returns why it stopped."""
-        t, n_cycles = self.tuner, len(self.cycles)
+        t, n_cycles = self.tuner, self.runs_per_candidate
         batch = max(1, self.executor.workers // n_cycles)
         proposed = 0  # runs proposed by the sampler, stored ones included (a resumed search proposes them again)
         while proposed + n_cycles <= t.budget:
@@ -453,7 +480,7 @@ class _Search:
     def _ask(self, batch: int, proposed: int) -> tuple[list, list]:
         """Up to ``batch`` new candidates within the budget (one already evaluated is pruned, not run again)."""
         trials, specs = [], []
-        n_cycles = len(self.cycles)
+        n_cycles = self.runs_per_candidate
         while len(trials) < batch and proposed + n_cycles * (len(trials) + 1) <= self.tuner.budget:
             trial = self.study.ask(self.dists)
             cand = self.space.candidate(trial.params)

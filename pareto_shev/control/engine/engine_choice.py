@@ -11,7 +11,7 @@ from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.components.engine_rules import EngineRule
 from pareto_shev.model.cycles import Cycle
-from pareto_shev.model.scenario_powertrain import Case, content_parts
+from pareto_shev.model.scenario_powertrain import UNKNOWN_TO_CONTROLLER, Case, content_parts
 
 PLANNERS: MemoryCache[DpEnginePlanner] = MemoryCache("engine-planner", size=8)
 """Planners of this process, keyed by the scenario's content but its weights, and the cycle's samples: the runs of
@@ -45,7 +45,8 @@ class _Planners:
                     f"preview = {case.scenario.controller.preview!r} does not know (use 'miqp' or 'auto')"
                 )
             return MiqpEnginePlanner(case, HorizonOnlyPlan(case))
-        key = PLANNERS.key(content_parts(case, exclude=("weights",)), cycle.speed_mps, cycle.grade, cycle.dt_s)
+        parts = content_parts(case, exclude=("weights", *UNKNOWN_TO_CONTROLLER))
+        key = PLANNERS.key(parts, cycle.speed_mps, cycle.grade, cycle.dt_s)
         planned = PLANNERS.get_or_build(key, lambda: DpEnginePlanner(case, cycle))
         if onoff_method(case) == "miqp":
             return MiqpEnginePlanner(case, planned)
