@@ -92,6 +92,12 @@ _API = {
     # report
     "build_report": "pareto_shev.report.html_report",
     "answer_tables": "pareto_shev.report.html_report",
+    "out_of_sample": "pareto_shev.report.robust_view",
+    "run_fresh_samples": "pareto_shev.studies.fresh_samples",
+    "RobustnessPlan": "pareto_shev.studies.robustness",
+    "aggregated_table": "pareto_shev.analysis.sample_aggregates",
+    "PlantDeviations": "pareto_shev.config.deviations",
+    "MeasurementError": "pareto_shev.config.deviations",
     "write_run_figures": "pareto_shev.report.run_figures",
     # errors
     "ParetoShevError": "pareto_shev.errors",

@@ -407,6 +407,32 @@ def baselines(
     typer.echo(f"wrote {results_dir / 'baselines.csv'}")
 
 
+@app.command("out-of-sample")
+@domain_errors
+def out_of_sample(
+    results_dir: Annotated[Path, typer.Argument(help="A robust sweep's results directory.")],
+    seed: Annotated[int, typer.Option(help="Seed of the fresh samples (not the sweep's own).")],
+    samples: Annotated[int, typer.Option(help="Fresh samples per pick.")] = 16,
+    sample_aggregate: Annotated[str, typer.Option(help="The robust pick on: mean, cvar90 or worst.")] = "mean",
+    jobs: JobsOpt = -1,
+) -> None:
+    """Each group's pick on the sweep's samples and its nominal pick, run on fresh samples; writes out_of_sample.csv."""
+    with _progress("fresh samples", "runs") as update:
+        table = ps.out_of_sample(
+            results_dir,
+            seed=seed,
+            samples=samples,
+            how=sample_aggregate,
+            jobs=jobs,
+            progress=lambda done, total, eta, stage: update(done, total, note=stage),
+        )
+    cols = ["label", "role", "alpha1", "alpha2", "alpha3"] + [
+        f"fresh_{k}_{how}" for k in ("fuel_equivalent_g", "rms_speed_error_mps") for how in ("mean", "cvar90", "worst")
+    ]
+    typer.echo(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    typer.echo(f"wrote {results_dir / 'out_of_sample.csv'}")
+
+
 @app.command()
 @domain_errors
 def life(

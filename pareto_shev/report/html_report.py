@@ -17,12 +17,6 @@ from jinja2 import Environment, PackageLoader
 from markupsafe import Markup
 
 from pareto_shev.analysis.admissible import AdmissibleRule
-from pareto_shev.analysis.fronts import (
-    front_objectives,
-    front_rows,
-    knee_row,
-    ok_runs,
-)
 from pareto_shev.config.scenario import default_scenario
 from pareto_shev.errors import ConfigError
 from pareto_shev.files import write_text
@@ -49,13 +43,14 @@ from pareto_shev.report.sweep_figures import (
     baselines_figure,
     exploration_figure,
     front_figure,
+    front_views,
     life_figure,
     pairs_figure,
     physical_figure,
     ternary_figure,
 )
 from pareto_shev.simulation.run_files import check_writable
-from pareto_shev.studies.results_dir import ResultsDir, group_key, parse_group_key
+from pareto_shev.studies.results_dir import ResultsDir, parse_group_key
 
 FUEL_DENSITY_KG_PER_L = 0.745
 """Gasoline density used to express fuel in L/100 km."""
@@ -66,19 +61,6 @@ def liters_per_100km(fuel_g: float, distance_m: float) -> float:
     if not distance_m or distance_m <= 0:
         return float("nan")
     return fuel_g / 1000.0 / FUEL_DENSITY_KG_PER_L / (distance_m / 1000.0) * 100.0
-
-
-def _views(table: pd.DataFrame, labels: dict[str, str]) -> list[FrontView]:
-    out = []
-    for (group, cycle), sub in table.groupby(["group", "cycle"], sort=True):
-        ok = ok_runs(sub)
-        key = group_key(group, cycle)
-        obj = front_objectives(sub)
-        label = labels.get(key, str(cycle))
-        if "objective_set" in sub and sub.objective_set.notna().any() and "objectives" not in label:
-            label += f", {sub.objective_set.dropna().iloc[0]} objective set"
-        out.append(FrontView(key, label, sub, ok, front_rows(ok, obj), knee_row(ok, obj), obj))
-    return out
 
 
 def _drivers_text(g: FrontView) -> str:
@@ -331,7 +313,7 @@ def answer_tables(results_dir: str | Path) -> list[tuple[str, pd.DataFrame]]:
     front's two ends, one row each (``report.answer.answer_table``; the numbers in full, not as the page shows them).
     """
     results = ResultsDir(results_dir)
-    return [(g.label, answer_table(g)) for g in _views(with_ageing(results), results.group_labels())]
+    return [(g.label, answer_table(g)) for g in front_views(with_ageing(results), results.group_labels())]
 
 
 def build_report(
@@ -356,7 +338,7 @@ def build_report(
     meta = results.meta()
     table = _shown_table(runs, meta, sample_aggregate, results.path)
     check_writable(out_dir)
-    groups = _views(table, results.group_labels())
+    groups = front_views(table, results.group_labels())
     labels = {g.key: g.label for g in groups}
     write_plotlyjs(out_dir)
     write_viewer(out_dir)
@@ -403,7 +385,7 @@ def _add_robustness(
 ) -> None:
     """Each group's robustness sentence (the pick on the aggregate against the nominal pick) and spread table."""
     nominal = {
-        g.key: g for g in _views(nominal_table(runs, AdmissibleRule.from_dict(meta.get("admissible", {}))), labels)
+        g.key: g for g in front_views(nominal_table(runs, AdmissibleRule.from_dict(meta.get("admissible", {}))), labels)
     }
     for i, (view, g) in enumerate(zip(views, groups)):
         mine = nominal.get(g.key)

@@ -10,14 +10,17 @@ whose KPIs are one aggregate over its samples (``analysis.sample_aggregates``: `
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pandas as pd
 
 from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.analysis.fronts import add_front_columns
-from pareto_shev.analysis.sample_aggregates import TRIPLE, aggregated_table
+from pareto_shev.analysis.sample_aggregates import TRIPLE, aggregate, aggregated_table
 from pareto_shev.report.answer import pick_row, weights_text
-from pareto_shev.report.sweep_figures import FrontView
+from pareto_shev.report.sweep_figures import FrontView, front_views
+from pareto_shev.studies.fresh_samples import run_fresh_samples
+from pareto_shev.studies.results_dir import ResultsDir
 
 SPREAD_KPIS = ("fuel_equivalent_g", "rms_speed_error_mps")
 
@@ -89,3 +92,60 @@ def spread_table(robust: FrontView, table: pd.DataFrame) -> pd.DataFrame:
             row.update({f"{k}_min": v.min(), f"{k}_mean": v.mean(), f"{k}_max": v.max()})
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _group_picks(table: pd.DataFrame, how: str, rule: AdmissibleRule, labels: dict[str, str]) -> list[tuple]:
+    robust = {g.key: g for g in front_views(robust_table(table, how, rule), labels)}
+    nominal = {g.key: g for g in front_views(nominal_table(table, rule), labels)}
+    return [
+        (key, g.label, pick_row(g), pick_row(nominal[key]) if key in nominal else None) for key, g in robust.items()
+    ]
+
+
+def out_of_sample(
+    results_dir: str | Path, *, seed: int, samples: int, how: str = "mean", jobs: int = -1, progress=None
+) -> pd.DataFrame:
+    """Each group's pick on ``how`` over the sweep's samples and its nominal pick, both run on ``samples`` fresh
+    samples from ``seed`` (``studies.fresh_samples``), side by side; written to ``out_of_sample.csv``.
+
+    Columns: group_key, label, role (robust_pick, nominal_pick), the weights, the pick's ``how`` of the equivalent
+    fuel and RMS speed error over the sweep's samples (``tuned_*``) and over the fresh ones (``fresh_*``: mean,
+    cvar90, worst), and ``same_weights``.
+    """
+    results = ResultsDir(results_dir)
+    rule = AdmissibleRule.from_dict(results.meta().get("admissible", {}))
+    table = results.load_results()
+    picks = _group_picks(table, how, rule, results.group_labels())
+    triples = {_weights(r) for _, _, p, q in picks for r in (p, q) if r is not None}
+    fresh = run_fresh_samples(results_dir, sorted(triples), seed=seed, samples=samples, jobs=jobs, progress=progress)
+    rows = []
+    for key, label, p, q in picks:
+        for role, r in (("robust_pick", p), ("nominal_pick", q)):
+            if r is None:
+                continue
+            rows.append({"group_key": key, "label": label, "role": role, **_judged(r, table, fresh)})
+            rows[-1]["same_weights"] = p is not None and q is not None and _triple(p) == _triple(q)
+    out = pd.DataFrame(rows)
+    results.write_csv("out_of_sample.csv", out)
+    return out
+
+
+def _weights(r: pd.Series):
+    from pareto_shev.config.weights import Weights
+
+    return Weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal)
+
+
+def _judged(r: pd.Series, tuned: pd.DataFrame, fresh: pd.DataFrame) -> dict:
+    out: dict = {"alpha1": r.alpha1_nominal, "alpha2": r.alpha2_nominal, "alpha3": r.alpha3_nominal}
+    mine = fresh[(fresh.group == r.group) & (fresh.cycle == r.cycle)]
+    for k in ("alpha1_nominal", "alpha2_nominal", "alpha3_nominal"):
+        mine = mine[(mine[k] - r[k]).abs() < 1e-12]
+    for name, rows in (("tuned", _samples_of(tuned, r)), ("fresh", mine[mine["sample"] >= 0])):
+        for kpi in SPREAD_KPIS:
+            v = pd.to_numeric(rows.get(kpi), errors="coerce").to_numpy(float)
+            for how in ("mean", "cvar90", "worst"):
+                out[f"{name}_{kpi}_{how}"] = aggregate(v, how, False) if v.size else math.nan
+        out[f"{name}_samples"] = len(rows)
+        out[f"{name}_samples_ok"] = int((rows.status == "ok").sum())
+    return out

@@ -15,7 +15,9 @@ from matplotlib import colormaps
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
+from pareto_shev.analysis.fronts import front_objectives, front_rows, knee_row, ok_runs
 from pareto_shev.files import write_with
+from pareto_shev.studies.results_dir import group_key
 
 
 @dataclass
@@ -29,6 +31,20 @@ class FrontView:
     front: pd.DataFrame
     knee: pd.Series | None
     objectives: tuple[str, str] = ("J1", "J2")
+
+
+def front_views(table: pd.DataFrame, labels: dict[str, str]) -> list[FrontView]:
+    """Each (group, cycle) of ``table`` as the report shows it: its runs, ok runs, front and knee."""
+    out = []
+    for (group, cycle), sub in table.groupby(["group", "cycle"], sort=True):
+        ok = ok_runs(sub)
+        key = group_key(group, cycle)
+        obj = front_objectives(sub)
+        label = labels.get(key, str(cycle))
+        if "objective_set" in sub and sub.objective_set.notna().any() and "objectives" not in label:
+            label += f", {sub.objective_set.dropna().iloc[0]} objective set"
+        out.append(FrontView(key, label, sub, ok, front_rows(ok, obj), knee_row(ok, obj), obj))
+    return out
 
 
 def _log_if_wide(values: np.ndarray) -> bool:
