@@ -17,12 +17,15 @@ import pandas as pd
 from pareto_shev.analysis.admissible import AdmissibleRule
 from pareto_shev.analysis.fronts import add_front_columns
 from pareto_shev.analysis.sample_aggregates import TRIPLE, aggregate, aggregated_table
+from pareto_shev.config.weights import Weights
 from pareto_shev.report.answer import pick_row, weights_text
 from pareto_shev.report.sweep_figures import FrontView, front_views
 from pareto_shev.studies.fresh_samples import run_fresh_samples
 from pareto_shev.studies.results_dir import ResultsDir
 
 SPREAD_KPIS = ("fuel_equivalent_g", "rms_speed_error_mps")
+KPI_RESOLUTION_PCT = 0.05
+"""The energy KPI's DP resolution on whole cycles [%] (docs/energy-kpi-and-audit.md): closer picks are a tie in fuel."""
 
 
 def is_robust(table: pd.DataFrame) -> bool:
@@ -75,9 +78,13 @@ def robust_sentence(robust: FrontView, nominal: FrontView, table: pd.DataFrame, 
         return text + " The nominal plant has no pick."
     if _triple(p) == _triple(q):
         return text + " It is the nominal pick too: the nominal pick stays the pick."
-    return text + (
-        f" The nominal pick {weights_text(q)} on the same samples: {_kpi_words(table, q)}; it does not stay the pick."
+    text += (
+        f" The nominal pick {weights_text(q)} on the same samples: {_kpi_words(table, q)}; it does not stay the pick"
     )
+    mine, theirs = (_samples_of(table, r)["fuel_equivalent_g"].mean() for r in (p, q))
+    if abs(mine - theirs) <= KPI_RESOLUTION_PCT / 100.0 * abs(theirs):
+        text += f" (their mean equivalent fuel differs by less than the KPI's resolution, {KPI_RESOLUTION_PCT:g} %)"
+    return text + "."
 
 
 def spread_table(robust: FrontView, table: pd.DataFrame) -> pd.DataFrame:
@@ -117,7 +124,9 @@ def out_of_sample(
     table = results.load_results()
     picks = _group_picks(table, how, rule, results.group_labels())
     triples = {_weights(r) for _, _, p, q in picks for r in (p, q) if r is not None}
-    fresh = run_fresh_samples(results_dir, sorted(triples), seed=seed, samples=samples, jobs=jobs, progress=progress)
+    fresh = run_fresh_samples(
+        results_dir, sorted(triples, key=Weights.as_tuple), seed=seed, samples=samples, jobs=jobs, progress=progress
+    )
     rows = []
     for key, label, p, q in picks:
         for role, r in (("robust_pick", p), ("nominal_pick", q)):
@@ -130,9 +139,7 @@ def out_of_sample(
     return out
 
 
-def _weights(r: pd.Series):
-    from pareto_shev.config.weights import Weights
-
+def _weights(r: pd.Series) -> Weights:
     return Weights(r.alpha1_nominal, r.alpha2_nominal, r.alpha3_nominal)
 
 

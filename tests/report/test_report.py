@@ -65,7 +65,7 @@ def test_report_sections_images_and_table(sweep_dir, tmp_path):
     text = index.read_text()
     assert 'id="answer_0"' in text and "knee of P1 (J1, J2)" in text and "All 6 runs succeeded" in text
     from pareto_shev.report.answer import pick_row
-    from pareto_shev.report.html_report import _views
+    from pareto_shev.report.sweep_figures import front_views as _views
     from pareto_shev.studies.results_dir import ResultsDir
 
     rd = ResultsDir(sweep_dir)
@@ -78,7 +78,7 @@ def test_report_sections_images_and_table(sweep_dir, tmp_path):
 
 def test_report_gives_the_picks_battery_life_and_a_fuel_life_plane(sweep_dir, tmp_path):
     from pareto_shev.report.answer import pick_row
-    from pareto_shev.report.html_report import _views
+    from pareto_shev.report.sweep_figures import front_views as _views
     from pareto_shev.studies.results_dir import ResultsDir
 
     text = build_report(sweep_dir, tmp_path / "rep").read_text()

@@ -189,7 +189,8 @@ def test_pareto_shev_life_blast_writes_each_runs_ageing(tmp_path):
     total = ageing.blast_calendar_loss_pct + ageing.blast_cycling_loss_pct
     np.testing.assert_allclose(100.0 - ageing.blast_capacity_remaining_pct, total, atol=1e-9)
     from pareto_shev.report.answer import pick_row
-    from pareto_shev.report.html_report import _views, answer_tables, build_report, with_ageing
+    from pareto_shev.report.html_report import answer_tables, build_report, with_ageing
+    from pareto_shev.report.sweep_figures import front_views as _views
     from pareto_shev.studies.results_dir import ResultsDir
 
     page = build_report(out, tmp_path / "rep").read_text()
