@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pandas as pd
@@ -22,7 +19,7 @@ from pareto_shev.errors import ConfigError
 from pareto_shev.studies.robustness import parse_robustness
 from pareto_shev.studies.sweep import SweepRunner
 from pareto_shev.studies.sweep_definition import sweep_from_dict
-from tests.studies.test_sweep import completed_runs
+from tests.studies.test_sweep import kill_mid_sweep
 
 ROBUST = {
     "name": "robust_tiny",
@@ -82,18 +79,7 @@ def test_a_killed_robust_sweep_resumes_to_the_same_table(tmp_path):
     d = sweep_from_dict(ROBUST)
     full = SweepRunner(d, tmp_path / "full", jobs=1).run()
     out = tmp_path / "killed"
-    code = (
-        "from pareto_shev.studies.sweep import SweepRunner; "
-        "from pareto_shev.studies.sweep_definition import sweep_from_dict;"
-        f"SweepRunner(sweep_from_dict({ROBUST!r}), __import__('pathlib').Path({str(out)!r}), jobs=1).run()"
-    )
-    proc = subprocess.Popen([sys.executable, "-c", code])
-    deadline = time.time() + 120
-    while time.time() < deadline and completed_runs(out) < 3:
-        time.sleep(0.05)
-    proc.kill()
-    proc.wait()
-    done_before = completed_runs(out)
+    done_before = kill_mid_sweep(ROBUST, out, 3)
     assert 0 < done_before < 8, "the kill should land mid-sweep"
     res = SweepRunner(d, out, jobs=1).run()
     assert res.meta["runs_executed_this_call"] == 8 - done_before

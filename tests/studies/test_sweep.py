@@ -113,23 +113,29 @@ def completed_runs(out) -> int:
     return sum(1 for rec in results.stored_records() if results.load_record(rec["run_id"]) is not None)
 
 
-def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
-    d = sweep_from_dict({**TINY, "weights": {"source": "lattice", "step": 0.25}})  # 15 runs
-    full = SweepRunner(d, tmp_path / "full", jobs=1).run().table
-    out = tmp_path / "killed"
+def kill_mid_sweep(definition: dict, out, after_runs: int, timeout_s: float = 120.0) -> int:
+    """Run the sweep of ``definition`` into ``out`` in another process and kill it once ``after_runs`` runs are
+    done; the runs done then."""
     code = (
         "from pareto_shev.studies.sweep import SweepRunner; "
         "from pareto_shev.studies.sweep_definition import sweep_from_dict;"
-        f"SweepRunner(sweep_from_dict({TINY | {'weights': {'source': 'lattice', 'step': 0.25}}!r}), "
-        f"__import__('pathlib').Path({str(out)!r}), jobs=1).run()"
+        f"SweepRunner(sweep_from_dict({definition!r}), __import__('pathlib').Path({str(out)!r}), jobs=1).run()"
     )
     proc = subprocess.Popen([sys.executable, "-c", code])
-    deadline = time.time() + 60
-    while time.time() < deadline and completed_runs(out) < 4:
+    deadline = time.time() + timeout_s
+    while time.time() < deadline and completed_runs(out) < after_runs:
         time.sleep(0.05)
     proc.kill()
     proc.wait()
-    done_before = completed_runs(out)
+    return completed_runs(out)
+
+
+def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
+    definition = {**TINY, "weights": {"source": "lattice", "step": 0.25}}  # 15 runs
+    d = sweep_from_dict(definition)
+    full = SweepRunner(d, tmp_path / "full", jobs=1).run().table
+    out = tmp_path / "killed"
+    done_before = kill_mid_sweep(definition, out, 4)
     assert 0 < done_before < 15, "the kill should land mid-sweep"
     res = SweepRunner(d, out, jobs=1).run()
     assert res.meta["runs_executed_this_call"] == 15 - done_before
