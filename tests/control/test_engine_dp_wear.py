@@ -62,7 +62,7 @@ def test_the_priced_compiled_passes_equal_their_numpy_references(tmp_path, times
         assert fast_run["soc_final"] == pytest.approx(ref_run["soc_final"], abs=1e-12)
 
 
-@pytest.mark.parametrize("price", [0.0, 1.0])
+@pytest.mark.parametrize("price", [pytest.param(0.0, marks=pytest.mark.slow), 1.0])
 def test_a_start_stop_run_is_not_below_its_wear_bound(price):
     """The Lagrangian bound (the DP's least fuel at the run's wear) on the start-stop powertrain, whose engine-state
     DP now carries the wear: a run's fuel is not below it by more than 0.1 %."""
