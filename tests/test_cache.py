@@ -256,6 +256,15 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
         {  # a field of the powertrain file (the loaded file is cached by its content and the fields)
             "scenario": {"powertrain": "ddp_shev", "powertrain_fields": {"battery.current_max_a": [216.0, 60.0]}}
         },
+        {  # what the controller does not know: its compiled problem and its engine plan are keyed without it
+            "scenario": {
+                "powertrain": "ddp_shev_start_stop",
+                "soc_initial": 0.6,
+                "controller": {"objectives": "energy", "soc_ref": 0.6},
+                "plant": {"mass_factor": [1.0, 1.1]},
+                "measurement": {"soc_bias": [0.0, 0.02]},
+            }
+        },
     ]
     records = {}
     for i, extra in enumerate(definitions):
@@ -273,7 +282,7 @@ def test_a_sweep_over_cost_and_model_constants_in_one_worker_equals_each_run_alo
         for _, row in result.table.iterrows():
             sc = dict(scenarios[f"{row.group}:udds"], weights=[row.alpha1, row.alpha2, row.alpha3])
             records[json.dumps(sc, sort_keys=True)] = row
-    assert len(records) == 13  # distinct scenarios (the default one and the unpriced energy one recur)
+    assert len(records) == 17  # distinct scenarios (the default one and the unpriced energy one recur)
     env = {**os.environ, "PARETO_SHEV_CACHE_DIR": ""}  # fresh: no disk cache either
     procs = {}
     pending = list(records)
