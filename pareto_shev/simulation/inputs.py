@@ -68,3 +68,12 @@ def prepare_cycle(subject: Scenario | Case, cycle: Cycle | None = None) -> Cycle
     check_engine_states(case.powertrain, scenario.controller.dt_s, len(cyc.speed_mps) - 1, soc_points)
     plant_grade(cyc.grade, cyc.dt_s, scenario.plant)  # a bad grade file fails here, before any step
     return cyc
+
+
+def plant_cycle(subject: Scenario | Case, cycle: Cycle | None = None) -> Cycle:
+    """The scenario's cycle as the plant drives it: :func:`prepare_cycle`'s, its grade the plant's
+    (``model.plant_truth.plant_grade``: the cycle's unless ``[plant]`` adds a seeded grade or gives a file's)."""
+    case = resolve_case(subject)
+    cyc = prepare_cycle(case, cycle)
+    grade = plant_grade(cyc.grade, cyc.dt_s, case.scenario.plant)
+    return cyc if grade is cyc.grade else Cycle(cyc.name, cyc.dt_s, cyc.speed_mps, grade)

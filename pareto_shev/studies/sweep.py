@@ -28,6 +28,7 @@ from pareto_shev.control.objective_sets import objective_set
 from pareto_shev.errors import ConfigError
 from pareto_shev.model.scenario_powertrain import resolve_case
 from pareto_shev.simulation.energy_value import cycle_energy, with_energy_price
+from pareto_shev.simulation.inputs import plant_cycle
 from pareto_shev.simulation.provenance import versions
 from pareto_shev.studies.executor import RunExecutor
 from pareto_shev.studies.refinement import group_fronts, hypervolume_gain, midpoint_candidates, propose
@@ -395,7 +396,10 @@ class SweepRunner:
             "jobs": self.jobs,
             "backend": self.backend,
             "fronts": fronts,
-            "cycle_energy": {group_key(g, sc.cycle): cycle_energy(sc).to_dict() for g, sc in self._bases()},
+            "cycle_energy": {  # the DP reference of the plant's truth (the controller's model unless [plant] differs)
+                group_key(g, sc.cycle): cycle_energy(resolve_case(sc).truth, plant_cycle(sc)).to_dict()
+                for g, sc in self._bases()
+            },
             "cycle_energy_note": (
                 "DP on the cycle made drivable, charge-sustaining: the fuel for the cycle itself; a run's "
                 "dp_fuel_charge_sustaining_g minus it is the fuel for its driving style, its fuel_equivalent_g "

@@ -205,3 +205,27 @@ def test_bad_deviation_input_exits_2_on_the_command_line(tmp_path):
         assert res.exit_code == 2, (text, res.output)
         assert field in res.output and "Traceback" not in res.output
         assert len(res.output.strip().splitlines()) == 1, res.output
+
+
+def test_a_sweeps_dp_reference_is_the_plants(tmp_path):
+    """``sweep.json``'s cycle energy (the DP on the cycle, the report's fuel split) is on the plant's powertrain and
+    grade: heavier and hillier than the controller's model, it needs more fuel than the nominal one."""
+    from pareto_shev.studies.sweep import SweepRunner
+    from pareto_shev.studies.sweep_definition import sweep_from_dict
+
+    definition = {
+        "name": "truth",
+        "cycles": ["udds"],
+        "duration_s": 120,
+        "weights": {"source": "list", "triples": [[0.5, 0.25, 0.25]]},
+        "scenario": {"plant": {"mass_factor": [1.0, 1.2], "grade_noise_std": [0.0, 0.02]}},
+    }
+    meta = SweepRunner(sweep_from_dict(definition), tmp_path, jobs=1, energy_kpi=False).run().meta
+    by_group = {}
+    for key, sc in meta["group_scenarios"].items():
+        plant = sc.get("plant", {})
+        by_group[(plant.get("mass_factor", 1.0), plant.get("grade_noise_std", 0.0))] = meta["cycle_energy"][key]
+    fuel = {k: v["fuel_charge_sustaining_g"] for k, v in by_group.items()}
+    assert len(fuel) == 4
+    assert fuel[(1.2, 0.0)] > fuel[(1.0, 0.0)] * 1.05
+    assert fuel[(1.0, 0.02)] != fuel[(1.0, 0.0)]
