@@ -6,6 +6,7 @@ optimal command at the actual SOC, so the trajectory is exactly feasible.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,6 +14,7 @@ import numpy as np
 from pareto_shev.baselines.drive import drive
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.control.dp.soc_dp import DpSettings, dp_backward
+from pareto_shev.model.plant_truth import plant_grade
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 from pareto_shev.model.speed_trace import SpeedTrace, check_drivable
 from pareto_shev.simulation.closed_loop import RunResult
@@ -30,9 +32,10 @@ class DpResult(RunResult):
 def solve_dp(subject: Scenario | Case, trace: SpeedTrace, settings: DpSettings | None = None) -> DpResult:
     """Fuel-optimal split for ``trace`` on the scenario's plant (see module docstring)."""
     settings = settings or DpSettings()
-    case = resolve_case(subject)
+    case = resolve_case(subject).truth  # the optimum knows the plant: its powertrain and the grade it drives
     scenario = case.scenario
-    policy = dp_backward(case, check_drivable(case, trace), settings)
+    seen = dataclasses.replace(trace, grade=plant_grade(trace.grade, trace.dt_s, scenario.plant))
+    policy = dp_backward(case, check_drivable(case, seen), settings)
     driven = drive(case, trace, policy.command, "dp")
     driven.summary.update(
         {

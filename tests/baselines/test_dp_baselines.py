@@ -156,3 +156,25 @@ def test_the_ecms_split_on_a_linear_map_is_the_closed_form(s, demand, soc):
     left, right = max(demand - pt.genset.power_max_kw, lo), min(hi, demand)
     closed = min(max(v * v * (1.0 - s * s) / (4000.0 * r), left), right)
     assert ecms_battery_power_kw(sc, s, demand, soc) == pytest.approx(closed, abs=1e-6)
+
+
+def test_the_dp_baseline_knows_the_deviated_plant():
+    """With ``[plant]`` deviations (heavier, an unseen aux load and grade) the DP baseline's own prediction is the fuel
+    its plant run burns (it plans on the plant's truth), and it is at least as good as the controller on that plant at
+    the same final SOC."""
+    from pareto_shev.config.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(
+        {"duration_s": 180.0, "plant": {"mass_factor": 1.15, "aux_load_w": 700.0, "grade_noise_std": 0.01, "seed": 2}}
+    )
+    mpc = run_loop(sc)
+    mpc_trace = trace_from_trajectory(sc, mpc.trajectory)
+    settings = DpSettings(soc_points=1601, soc_final=mpc.summary["soc_final"], soc_final_tolerance=0.0005)
+    dp = solve_dp(sc, mpc_trace, settings)
+    assert dp.summary["fuel_g"] == pytest.approx(dp.summary["dp_predicted_fuel_g"], rel=5e-3)
+    np.testing.assert_array_equal(dp.trajectory.grade.to_numpy(), mpc.trajectory.grade.to_numpy())
+    assert dp.summary["fuel_corrected_g"] <= mpc.summary["fuel_corrected_g"] * 1.005
+    from pareto_shev.config.deviations import PlantDeviations
+
+    nominal = solve_dp(sc.replace(plant=PlantDeviations()), mpc_trace, settings)  # the same trace on the model
+    assert dp.summary["fuel_g"] > nominal.summary["fuel_g"] * 1.1
