@@ -73,7 +73,10 @@ def robust_sentence(robust: FrontView, nominal: FrontView, table: pd.DataFrame, 
     p, q = pick_row(robust), pick_row(nominal)
     if p is None:
         return f" Over the {n} samples ({how}), no triple passes the pick's rules on every sample."
-    text = f" Over the {n} samples, the pick on their {how} is {weights_text(p)}: {_kpi_words(table, p)}."
+    text = (
+        f" Over the {n} samples, the pick on their {how} is {weights_text(p)}: {_kpi_words(table, p)} (the tables give"
+        f" each triple's {how}; its figures and the run viewer show its run on the nominal plant)."
+    )
     if q is None:
         return text + " The nominal plant has no pick."
     if _triple(p) == _triple(q):
