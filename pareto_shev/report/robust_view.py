@@ -125,18 +125,18 @@ def out_of_sample(
     results = ResultsDir(results_dir)
     rule = AdmissibleRule.from_dict(results.meta().get("admissible", {}))
     table = results.load_results()
-    picks = _group_picks(table, how, rule, results.group_labels())
-    triples = {_weights(r) for _, _, p, q in picks for r in (p, q) if r is not None}
-    fresh = run_fresh_samples(
-        results_dir, sorted(triples, key=Weights.as_tuple), seed=seed, samples=samples, jobs=jobs, progress=progress
-    )
     rows = []
-    for key, label, p, q in picks:
+    for key, label, p, q in _group_picks(table, how, rule, results.group_labels()):
+        triples = sorted({_weights(r) for r in (p, q) if r is not None}, key=Weights.as_tuple)
+        if not triples:
+            continue
+        fresh = run_fresh_samples(results_dir, key, triples, seed=seed, samples=samples, jobs=jobs, progress=progress)
         for role, r in (("robust_pick", p), ("nominal_pick", q)):
-            if r is None:
-                continue
-            rows.append({"group_key": key, "label": label, "role": role, **_judged(r, table, fresh)})
-            rows[-1]["same_weights"] = p is not None and q is not None and _triple(p) == _triple(q)
+            if r is not None:
+                same = p is not None and q is not None and _triple(p) == _triple(q)
+                rows.append(
+                    {"group_key": key, "label": label, "role": role, **_judged(r, table, fresh), "same_weights": same}
+                )
     out = pd.DataFrame(rows)
     results.write_csv("out_of_sample.csv", out)
     return out
@@ -148,7 +148,7 @@ def _weights(r: pd.Series) -> Weights:
 
 def _judged(r: pd.Series, tuned: pd.DataFrame, fresh: pd.DataFrame) -> dict:
     out: dict = {"alpha1": r.alpha1_nominal, "alpha2": r.alpha2_nominal, "alpha3": r.alpha3_nominal}
-    mine = fresh[(fresh.group == r.group) & (fresh.cycle == r.cycle)]
+    mine = fresh  # the pick's own group, run alone
     for k in ("alpha1_nominal", "alpha2_nominal", "alpha3_nominal"):
         mine = mine[(mine[k] - r[k]).abs() < 1e-12]
     for name, rows in (("tuned", _samples_of(tuned, r)), ("fresh", mine[mine["sample"] >= 0])):

@@ -179,3 +179,26 @@ def test_report_and_tune_on_a_sample_aggregate(tmp_path):
     ).run()
     res = runner.invoke(app, ["report", str(plain), "-o", str(tmp_path / "rep3"), "--sample-aggregate", "mean"])
     assert res.exit_code == 2 and "no samples" in res.output
+
+
+def test_out_of_sample_runs_each_groups_picks_on_fresh_samples_of_that_group(tmp_path):
+    import pareto_shev as ps
+    from pareto_shev.studies.results_dir import ResultsDir
+
+    out = tmp_path / "sweep"
+    definition = {**ROBUST, "scenario": {"controller": {"horizon_steps": [10, 8]}}}
+    SweepRunner(sweep_from_dict(definition), out, jobs=1).run()
+    table = ps.out_of_sample(out, seed=8, samples=2, jobs=1)
+    assert set(table.group_key) == {"0:udds", "1:udds"} and set(table.role) == {"robust_pick", "nominal_pick"}
+    assert (table.fresh_samples == 2).all() and (table.tuned_samples == 3).all()
+    for key, horizon in (("0_udds", 10), ("1_udds", 8)):
+        fresh = ResultsDir(out / "fresh_seed8" / key)
+        (scenario,) = fresh.group_scenarios().values()  # the group alone, its varied field fixed
+        assert scenario.controller.horizon_steps == horizon
+        drawn = fresh.load_results()
+        assert drawn["sample"].max() == 1 and len(drawn) == (2 + 1) * drawn.alpha1_nominal.nunique()
+        tuned = ResultsDir(out).load_results()
+        assert not set(drawn["plant.mass_factor"][drawn["sample"] >= 0]) & set(tuned["plant.mass_factor"])
+    assert (out / "out_of_sample.csv").is_file()
+    with pytest.raises(ConfigError, match=r"^out_of_sample\.seed: 7 is the sweep's own seed"):
+        ps.out_of_sample(out, seed=7, samples=2)
