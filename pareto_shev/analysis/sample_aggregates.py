@@ -15,6 +15,8 @@ import math
 import numpy as np
 import pandas as pd
 
+from pareto_shev.errors import ConfigError
+
 SAMPLE_AGGREGATES = ("mean", "cvar90", "worst")
 HIGHER_IS_BETTER = frozenset({"battery_life_km", "distance_m", "soc_final"})
 """The KPIs whose worst sample is the smallest."""
@@ -72,8 +74,6 @@ def aggregated_table(table: pd.DataFrame, how: str) -> pd.DataFrame:
     the ``how`` aggregate over the samples, ``status`` ok only where every sample ended ok, and the audit flags
     most samples raise (:data:`FLAG_SHARE`)."""
     if how not in SAMPLE_AGGREGATES:
-        from pareto_shev.errors import ConfigError
-
         raise ConfigError(f"sample_aggregate: must be one of {', '.join(SAMPLE_AGGREGATES)}, got {how!r}")
     if "samples_ok" not in table.columns:
         table = add_sample_aggregates(table)

@@ -50,6 +50,13 @@ def check_number(
     return v
 
 
+def check_seed(field: str, value: Any) -> int:
+    """A random seed: an integer >= 0 (never a boolean), or a :class:`ConfigError` naming ``field`` and the value."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(f"{field}: must be an integer >= 0, got {brief(value)}")
+    return value
+
+
 def check_positive(field: str, value: Any) -> float:
     """:func:`check_number` for a field that must be finite and > 0."""
     return check_number(field, value, low=0.0, open_low=True)

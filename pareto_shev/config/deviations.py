@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from pareto_shev.config.checks import check_non_negative, check_number, check_positive
+from pareto_shev.config.checks import check_non_negative, check_number, check_positive, check_seed
 from pareto_shev.errors import ConfigError
 
 FACTOR_MAX = 10.0
@@ -68,7 +68,7 @@ class PlantDeviations:
         check_number("plant.grade_noise_std", self.grade_noise_std, low=0.0, high=0.5)
         check_positive("plant.grade_noise_time_s", self.grade_noise_time_s)
         check_number("plant.ocv_offset_v", self.ocv_offset_v)
-        _check_seed("plant.seed", self.seed)
+        check_seed("plant.seed", self.seed)
         if not isinstance(self.grade_file, str):
             raise ConfigError(f"plant.grade_file: must be a CSV path or empty, got {self.grade_file!r}")
         if self.grade_file and self.grade_noise_std > 0:
@@ -80,11 +80,6 @@ class PlantDeviations:
         if self.grade_noise_std > 0:
             return False
         return dataclasses.replace(self, seed=0, grade_noise_time_s=PlantDeviations.grade_noise_time_s) == _NO_DEVIATION
-
-    @property
-    def changes_grade(self) -> bool:
-        """Whether the plant drives another grade than the cycle's."""
-        return bool(self.grade_file) or self.grade_noise_std > 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -114,17 +109,12 @@ class MeasurementError:
         check_number("measurement.soc_noise_std", self.soc_noise_std, low=0.0, high=0.5)
         check_number("measurement.soc_drift_per_h", self.soc_drift_per_h, low=-1.0, high=1.0)
         check_number("measurement.speed_noise_std_mps", self.speed_noise_std_mps, low=0.0, high=10.0)
-        _check_seed("measurement.seed", self.seed)
+        check_seed("measurement.seed", self.seed)
 
     @property
     def exact(self) -> bool:
         """Whether the controller measures exactly (every field at its default but the seed)."""
         return dataclasses.replace(self, seed=0) == MeasurementError()
-
-
-def _check_seed(field: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ConfigError(f"{field}: must be an integer >= 0, got {value!r}")
 
 
 _NO_DEVIATION = PlantDeviations()

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from pareto_shev.config.checks import check_non_negative, check_number, check_positive
+from pareto_shev.config.checks import check_non_negative, check_number, check_positive, check_seed
 from pareto_shev.config.objective_settings import SET_SETTINGS, normal_set_settings
 from pareto_shev.config.paper_numbers import paper_number
 from pareto_shev.errors import ConfigError
@@ -319,8 +319,7 @@ class ControllerSettings:
                 raise ConfigError(f"controller.{name}: must be an integer >= 1, got {value!r}")
         _positive(self, "s_accel", "preview_decay_s")
         _non_negative(self, "preview_noise_mps")
-        if isinstance(self.preview_seed, bool) or not isinstance(self.preview_seed, int) or self.preview_seed < 0:
-            raise ConfigError(f"controller.preview_seed: must be an integer >= 0, got {self.preview_seed!r}")
+        check_seed("controller.preview_seed", self.preview_seed)
         if not 0 < self.soc_ref < 1:
             raise ConfigError(f"controller.soc_ref: must lie in (0, 1), got {self.soc_ref!r}")
         for name, allowed in (

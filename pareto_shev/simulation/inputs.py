@@ -10,7 +10,7 @@ from pareto_shev.config.weights import Weights
 from pareto_shev.control.dp.engine_dp import check_engine_states
 from pareto_shev.control.engine.engine_planner import PLANNER_DP
 from pareto_shev.model.cycles import Cycle, check_speed_limit, load_cycle
-from pareto_shev.model.plant_truth import plant_grade
+from pareto_shev.model.plant_truth import grade_from_file, plant_grade
 from pareto_shev.model.scenario_powertrain import Case, resolve_case
 
 
@@ -66,7 +66,8 @@ def prepare_cycle(subject: Scenario | Case, cycle: Cycle | None = None) -> Cycle
         check_speed_limit(cyc, case.powertrain.speed_limit_mps)
     soc_points = max(case.powertrain.genset.convex_fuel().dp_grid_points[0], PLANNER_DP.soc_points)
     check_engine_states(case.powertrain, scenario.controller.dt_s, len(cyc.speed_mps) - 1, soc_points)
-    plant_grade(cyc.grade, cyc.dt_s, scenario.plant)  # a bad grade file fails here, before any step
+    if scenario.plant.grade_file:  # a bad grade file fails here, before any step
+        grade_from_file(scenario.plant.grade_file, len(cyc.grade), cyc.dt_s)
     return cyc
 
 

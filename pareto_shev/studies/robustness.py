@@ -29,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from pareto_shev.analysis.sample_aggregates import HIGHER_IS_BETTER, aggregate
+from pareto_shev.config.checks import check_seed
 from pareto_shev.config.deviations import MeasurementError, PlantDeviations
 from pareto_shev.config.scenario import Scenario
 from pareto_shev.errors import ConfigError
@@ -159,8 +160,7 @@ def parse_robustness(data: Any) -> RobustnessPlan:
     samples, seed = data.get("samples", 16), data.get("seed", 0)
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= SAMPLES_MAX:
         raise ConfigError(f"robustness.samples: must be an integer in [1, {SAMPLES_MAX}], got {samples!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"robustness.seed: must be an integer >= 0, got {seed!r}")
+    check_seed("robustness.seed", seed)
     fields = []
     for table, cls in TABLES.items():
         given = data.get(table, {})
