@@ -6,6 +6,7 @@ from another seed, for given weight triples only (an out-of-sample check of a pi
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -70,5 +71,6 @@ def run_fresh_samples(
     any sweep); its table."""
     definition = fresh_sample_definition(results_dir, group_key, triples, seed, samples)
     sweep = sweep_from_dict(definition, definition["name"])
-    out = Path(results_dir) / f"fresh_seed{seed}" / group_key.replace(":", "_")
+    # a cycle may be a path: the folder's name keeps only safe characters, so it stays inside fresh_seedSEED
+    out = Path(results_dir) / f"fresh_seed{seed}" / re.sub(r"[^A-Za-z0-9_.-]", "_", group_key)
     return SweepRunner(sweep, out, jobs=jobs, progress=progress).run().table
